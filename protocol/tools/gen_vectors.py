@@ -1,0 +1,475 @@
+#!/usr/bin/env python3
+"""Generate protocol/vectors/*.json from the field values below.
+
+This is a deliberately small, independent reading of SPEC.md: it shares no code with
+the firmware (C) or the host package (Python), so that the two implementations are
+each checked against a third one. The JSON files it writes are committed; the test
+suite regenerates them and fails if they drift (edit here, never by hand).
+
+    python3 protocol/tools/gen_vectors.py            # rewrite protocol/vectors/
+    python3 protocol/tools/gen_vectors.py --check    # exit 1 if the files differ
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import struct
+import sys
+from pathlib import Path
+
+VERSION = 1
+FRAME_MAX = 256
+ENCODED_MAX = 258
+
+T_SAMPLE, T_STATUS, T_IDENTIFY, T_ACK, T_NACK = 0x01, 0x02, 0x03, 0x04, 0x05
+CMD = {
+    "identify": 0x81, "start": 0x82, "stop": 0x83, "set_rate": 0x84,
+    "set_placement": 0x85, "read_offsets": 0x86, "write_offsets": 0x87,
+    "save_offsets": 0x88, "reset_sensor": 0x89, "get_status": 0x8A,
+}
+CMD_LEN = {"identify": 1, "start": 1, "stop": 1, "set_rate": 3, "set_placement": 3,
+           "read_offsets": 2, "write_offsets": 24, "save_offsets": 2, "reset_sensor": 2,
+           "get_status": 1}
+E_BAD_FRAME, E_BAD_VERSION, E_UNKNOWN_COMMAND, E_BAD_LENGTH, E_BAD_VALUE = 1, 2, 3, 4, 5
+
+
+def crc16(data: bytes) -> int:
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def cobs_encode(data: bytes) -> bytes:
+    out = bytearray()
+    block = bytearray()
+    after_full = False  # the last thing written was a full 0xFF block (no implied zero)
+    for b in data:
+        if b == 0:
+            out.append(len(block) + 1)
+            out += block
+            block.clear()
+            after_full = False
+        else:
+            block.append(b)
+            after_full = False
+            if len(block) == 254:
+                out.append(0xFF)
+                out += block
+                block.clear()
+                after_full = True
+    if not after_full:  # the block ended by the virtual trailing zero
+        out.append(len(block) + 1)
+        out += block
+    return bytes(out)
+
+
+def cobs_decode(enc: bytes) -> bytes | None:
+    out = bytearray()
+    i = 0
+    while i < len(enc):
+        c = enc[i]
+        if c == 0 or i + c > len(enc):
+            return None
+        out += enc[i + 1:i + c]
+        i += c
+        if c < 0xFF and i < len(enc):
+            out.append(0)
+    return bytes(out)
+
+
+def frame(ftype: int, body: bytes, version: int = VERSION) -> bytes:
+    head = bytes([version, ftype]) + body
+    return head + struct.pack("<H", crc16(head))
+
+
+def wire(fr: bytes) -> bytes:
+    return cobs_encode(fr) + b"\x00"
+
+
+# ---- bodies -------------------------------------------------------------------------
+
+def sample_body(f: dict) -> bytes:
+    b = struct.pack("<HI", f["seq"], f["t_us"])
+    for s in f["sensors"]:
+        b += struct.pack("<4hBB", *s["quat"], s["calib_stat"], s["flags"])
+    return b
+
+
+def status_body(f: dict) -> bytes:
+    b = struct.pack("<IIHB", f["uptime_ms"], f["frames_dropped"], f["rx_errors"], f["streaming"])
+    for s in f["sensors"]:
+        b += struct.pack("<6BIH", s["sys_status"], s["sys_err"], s["st_result"], s["opr_mode"],
+                         s["calib_stat"], s["driver_state"], s["i2c_errors"], s["reinit_count"])
+    return b
+
+
+def identify_body(f: dict) -> bytes:
+    name = f["board_name"].encode("ascii")
+    b = bytes(f["fw_version"]) + struct.pack("<BHB", f["protocol_version"], f["rate_hz"],
+                                             f["node_id"])
+    for s in f["sensors"]:
+        b += struct.pack("<BHB", s["chip_id"], s["sw_rev"], s["placement"])
+    return b + bytes([len(name)]) + name
+
+
+def command_body(name: str, f: dict) -> bytes:
+    b = bytes([f["token"]])
+    if name == "set_rate":
+        b += struct.pack("<H", f["rate_hz"])
+    elif name == "set_placement":
+        b += bytes([f["sensor"], f["placement"]])
+    elif name in ("read_offsets", "save_offsets", "reset_sensor"):
+        b += bytes([f["sensor"]])
+    elif name == "write_offsets":
+        b += bytes([f["sensor"]]) + bytes.fromhex(f["offsets"])
+    return b
+
+
+def nack(token: int, command: int, error: int, detail: int) -> bytes:
+    return frame(T_NACK, bytes([token, command, error, detail]))
+
+
+# ---- the vectors ----------------------------------------------------------------------
+
+def offsets_hex(seed: int) -> str:
+    r = random.Random(seed)
+    vals = [r.randint(-2000, 2000) for _ in range(9)] + [1000, r.randint(300, 900)]
+    return struct.pack("<11h", *vals).hex()
+
+
+IDENT = {"fw_version": [0, 1, 0], "protocol_version": 1, "rate_hz": 100, "node_id": 0,
+         "sensors": [{"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1},
+                     {"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1}],
+         "board_name": "glove-sim"}
+STATUS = {"uptime_ms": 123456, "frames_dropped": 0, "rx_errors": 2, "streaming": 1,
+          "sensors": [{"sys_status": 5, "sys_err": 0, "st_result": 0x0F, "opr_mode": 0x0C,
+                       "calib_stat": 0xFF, "driver_state": 5, "i2c_errors": 0,
+                       "reinit_count": 0},
+                      {"sys_status": 1, "sys_err": 3, "st_result": 0x0B, "opr_mode": 0x00,
+                       "calib_stat": 0x00, "driver_state": 6, "i2c_errors": 70000,
+                       "reinit_count": 3}]}
+
+
+def device_messages() -> list[dict]:
+    v: list[dict] = []
+
+    def add(name: str, kind: str, ftype: int, fields: dict, body: bytes) -> None:
+        fr = frame(ftype, body)
+        v.append({"name": name, "type": kind, "type_id": ftype, "fields": fields,
+                  "body": body.hex(), "frame": fr.hex(), "wire": wire(fr).hex()})
+
+    valid = 0x01
+    samples = {
+        "sample_identity": {"seq": 0, "t_us": 0, "sensors": [
+            {"quat": [16384, 0, 0, 0], "calib_stat": 0xFF, "flags": valid},
+            {"quat": [16384, 0, 0, 0], "calib_stat": 0xFF, "flags": valid}]},
+        "sample_typical": {"seq": 4242, "t_us": 12_345_678, "sensors": [
+            {"quat": [11585, 0, 11585, 0], "calib_stat": 0x3F, "flags": valid},
+            {"quat": [-8192, 8192, -8192, 8192], "calib_stat": 0xFC, "flags": valid}]},
+        "sample_wrap": {"seq": 65535, "t_us": 4_294_967_295, "sensors": [
+            {"quat": [32767, -32768, 1, -1], "calib_stat": 0x55, "flags": valid},
+            {"quat": [-32768, 32767, -1, 1], "calib_stat": 0xAA, "flags": valid}]},
+        "sample_forearm_fault": {"seq": 17, "t_us": 170_000, "sensors": [
+            {"quat": [16000, 200, -300, 400], "calib_stat": 0xFF, "flags": valid},
+            {"quat": [0, 0, 0, 0], "calib_stat": 0, "flags": 0x02}]},
+        "sample_hand_reset_seen": {"seq": 300, "t_us": 3_000_000, "sensors": [
+            {"quat": [0, 0, 0, 0], "calib_stat": 0, "flags": 0x04 | 0x08},
+            {"quat": [16384, 0, 0, 0], "calib_stat": 0xFF, "flags": valid}]},
+    }
+    for name, f in samples.items():
+        add(name, "sample", T_SAMPLE, f, sample_body(f))
+    add("status_typical", "status", T_STATUS, STATUS, status_body(STATUS))
+    st0 = json.loads(json.dumps(STATUS))
+    st0.update(uptime_ms=0, rx_errors=0, streaming=0)
+    for s in st0["sensors"]:
+        s.update(sys_status=0, sys_err=0, st_result=0, opr_mode=0, calib_stat=0,
+                 driver_state=1, i2c_errors=0, reinit_count=0)
+    add("status_all_zero", "status", T_STATUS, st0, status_body(st0))
+    add("identify_glove_sim", "identify", T_IDENTIFY, IDENT, identify_body(IDENT))
+    ident2 = dict(IDENT, board_name="", node_id=7, rate_hz=50)
+    add("identify_empty_name", "identify", T_IDENTIFY, ident2, identify_body(ident2))
+    ident3 = dict(IDENT, board_name="S" * 32, fw_version=[255, 254, 253])
+    add("identify_max_name", "identify", T_IDENTIFY, ident3, identify_body(ident3))
+
+    def ack(name: str, token: int, cmd: str, result: bytes) -> None:
+        f = {"token": token, "command": CMD[cmd], "result": result.hex()}
+        add(name, "ack", T_ACK, f, bytes([token, CMD[cmd]]) + result)
+
+    ack("ack_start", 1, "start", b"")
+    ack("ack_set_rate", 2, "set_rate", b"")
+    ack("ack_identify", 3, "identify", identify_body(IDENT))
+    ack("ack_get_status", 4, "get_status", status_body(STATUS))
+    ack("ack_read_offsets", 5, "read_offsets", bytes([1]) + bytes.fromhex(offsets_hex(5)))
+    ack("ack_save_offsets_both", 6, "save_offsets",
+        b"\xff" + bytes.fromhex(offsets_hex(6)) + bytes.fromhex(offsets_hex(7)))
+    for name, (tok, cmd, err, det) in {
+        "nack_bad_frame": (0, 0, E_BAD_FRAME, 1),
+        "nack_bad_value": (9, CMD["set_rate"], E_BAD_VALUE, 1),
+        "nack_busy": (10, CMD["write_offsets"], 7, 1),
+    }.items():
+        f = {"token": tok, "command": cmd, "error": err, "detail": det}
+        add(name, "nack", T_NACK, f, bytes([tok, cmd, err, det]))
+    return v
+
+
+def host_commands() -> list[dict]:
+    v = []
+    cases = [
+        ("identify", {"token": 1}), ("start", {"token": 2}), ("stop", {"token": 3}),
+        ("set_rate", {"token": 4, "rate_hz": 100}), ("set_rate", {"token": 5, "rate_hz": 1}),
+        ("set_placement", {"token": 6, "sensor": 0, "placement": 0}),
+        ("set_placement", {"token": 7, "sensor": 1, "placement": 7}),
+        ("read_offsets", {"token": 8, "sensor": 0}),
+        ("write_offsets", {"token": 9, "sensor": 1, "offsets": offsets_hex(9)}),
+        ("write_offsets", {"token": 10, "sensor": 0, "offsets": "00" * 22}),
+        ("save_offsets", {"token": 11, "sensor": 255}),
+        ("save_offsets", {"token": 12, "sensor": 1}),
+        ("reset_sensor", {"token": 13, "sensor": 0}),
+        ("get_status", {"token": 255}),
+    ]
+    for name, f in cases:
+        body = command_body(name, f)
+        fr = frame(CMD[name], body)
+        v.append({"name": f"cmd_{name}_{f['token']}", "command": name, "type_id": CMD[name],
+                  "fields": f, "body": body.hex(), "frame": fr.hex(), "wire": wire(fr).hex()})
+    return v
+
+
+def invalid_commands() -> list[dict]:
+    """Frames sent to the device and the exact NACK it must answer with."""
+    v = []
+
+    def add(name: str, wire_bytes: bytes, response: bytes, why: str) -> None:
+        v.append({"name": name, "description": why, "wire": wire_bytes.hex(),
+                  "response_frame": response.hex(), "response_wire": wire(response).hex()})
+
+    def cmd(ftype: int, body: bytes, version: int = VERSION) -> bytes:
+        return wire(frame(ftype, body, version))
+
+    add("identify_too_long", cmd(0x81, b"\x01\x00"), nack(1, 0x81, E_BAD_LENGTH, 1),
+        "IDENTIFY with a byte too many")
+    add("start_no_token", cmd(0x82, b""), nack(0, 0x82, E_BAD_LENGTH, 1),
+        "START without its token: token 0 in the answer")
+    add("set_rate_short", cmd(0x84, b"\x02\x64"), nack(2, 0x84, E_BAD_LENGTH, 3),
+        "SET_RATE missing the high byte")
+    add("set_rate_zero", cmd(0x84, b"\x03\x00\x00"), nack(3, 0x84, E_BAD_VALUE, 1),
+        "SET_RATE 0 Hz")
+    add("set_rate_101", cmd(0x84, b"\x04\x65\x00"), nack(4, 0x84, E_BAD_VALUE, 1),
+        "SET_RATE above 100 Hz")
+    add("set_placement_sensor_2", cmd(0x85, b"\x05\x02\x01"), nack(5, 0x85, E_BAD_VALUE, 1),
+        "SET_PLACEMENT for a third sensor")
+    add("set_placement_p8", cmd(0x85, b"\x06\x00\x08"), nack(6, 0x85, E_BAD_VALUE, 2),
+        "SET_PLACEMENT P8 does not exist")
+    add("read_offsets_sensor_255", cmd(0x86, b"\x07\xff"), nack(7, 0x86, E_BAD_VALUE, 1),
+        "READ_OFFSETS: 0xFF (both) is only for SAVE_OFFSETS")
+    add("write_offsets_short", cmd(0x87, b"\x08\x00" + b"\x01" * 21),
+        nack(8, 0x87, E_BAD_LENGTH, 24), "WRITE_OFFSETS with 21 offset bytes")
+    add("write_offsets_sensor_3", cmd(0x87, b"\x09\x03" + b"\x01" * 22),
+        nack(9, 0x87, E_BAD_VALUE, 1), "WRITE_OFFSETS to sensor 3")
+    add("save_offsets_sensor_2", cmd(0x88, b"\x0a\x02"), nack(10, 0x88, E_BAD_VALUE, 1),
+        "SAVE_OFFSETS: only 0, 1 or 0xFF")
+    add("reset_sensor_too_long", cmd(0x89, b"\x0b\x00\x00"), nack(11, 0x89, E_BAD_LENGTH, 2),
+        "RESET_SENSOR with a byte too many")
+    add("unknown_command", cmd(0x9F, b"\x0c"), nack(12, 0x9F, E_UNKNOWN_COMMAND, 0x9F),
+        "type 0x9F is not a command")
+    add("device_type_to_device", cmd(0x01, b"\x0d" + b"\x00" * 25),
+        nack(13, 0x01, E_UNKNOWN_COMMAND, 0x01), "a SAMPLE sent to the device")
+    add("version_2", cmd(0x81, b"\x0e", version=2), nack(14, 0x81, E_BAD_VERSION, 2),
+        "a version-2 frame")
+    good = frame(0x82, b"\x0f")
+    bad_crc = good[:-1] + bytes([good[-1] ^ 0x01])
+    add("bad_crc", wire(bad_crc), nack(0, 0, E_BAD_FRAME, 1), "START with its CRC corrupted")
+    add("too_short", cobs_encode(b"\x01\x82") + b"\x00", nack(0, 0, E_BAD_FRAME, 2),
+        "a 2-byte frame: no room for a CRC")
+    add("cobs_overrun", bytes([0x05, 0x01, 0x82, 0x00]), nack(0, 0, E_BAD_FRAME, 2),
+        "a COBS code byte promising more than the frame holds")
+    add("oversize", bytes([0x11] * 300) + b"\x00", nack(0, 0, E_BAD_FRAME, 3),
+        "300 bytes without a delimiter")
+    return v
+
+
+class RefDecoder:
+    """SPEC.md section 1.3, the device-to-host side, as plainly as possible."""
+
+    KNOWN_MIN = {T_SAMPLE: 26, T_STATUS: 35, T_IDENTIFY: 16, T_ACK: 2, T_NACK: 4}
+    COUNTERS = ("frames", "crc_errors", "truncated", "oversize", "bad_version",
+                "unknown_type", "malformed", "dropped_bytes")
+
+    def __init__(self, synchronised: bool = True) -> None:
+        self.c = dict.fromkeys(self.COUNTERS, 0)
+        self.framing_dropped = 0
+        self.synced = synchronised
+        self.buf = bytearray()
+        self.run_len = 0
+        self.framed: list[str] = []     # frames that passed the framing rules (1-5)
+        self.delivered: list[str] = []  # frames delivered as messages (rule 8)
+
+    def feed(self, data: bytes) -> None:
+        for b in data:
+            if not self.synced:
+                if b == 0:
+                    self.synced = True  # the delimiter itself is not counted
+                else:
+                    self.c["dropped_bytes"] += 1
+                    self.framing_dropped += 1
+            elif b != 0:
+                self.run_len += 1
+                if len(self.buf) < ENCODED_MAX:
+                    self.buf.append(b)
+            else:
+                self._end()
+
+    def _drop(self, counter: str, n: int, framing: bool = True) -> None:
+        self.c[counter] += 1
+        self.c["dropped_bytes"] += n
+        if framing:
+            self.framing_dropped += n
+
+    def _end(self) -> None:
+        run, n = bytes(self.buf), self.run_len
+        self.buf.clear()
+        self.run_len = 0
+        if n == 0:
+            return
+        if n > ENCODED_MAX:
+            return self._drop("oversize", n)
+        fr = cobs_decode(run)
+        if fr is None or len(fr) < 4:
+            return self._drop("truncated", n)
+        if crc16(fr[:-2]) != struct.unpack("<H", fr[-2:])[0]:
+            return self._drop("crc_errors", n)
+        if fr[0] != VERSION:
+            return self._drop("bad_version", n)
+        self.framed.append(fr.hex())
+        ftype, body = fr[1], fr[2:-2]
+        if ftype not in self.KNOWN_MIN:
+            return self._drop("unknown_type", n, framing=False)
+        if len(body) < self.KNOWN_MIN[ftype] or (
+                ftype == T_IDENTIFY and (body[15] > 32 or len(body) < 16 + body[15])):
+            return self._drop("malformed", n, framing=False)
+        self.c["frames"] += 1
+        self.delivered.append(fr.hex())
+
+
+def streams() -> list[dict]:
+    rng = random.Random(2019)
+    v = []
+    s1 = frame(T_SAMPLE, sample_body({"seq": 1, "t_us": 10_000, "sensors": [
+        {"quat": [16384, 0, 0, 0], "calib_stat": 0xFF, "flags": 1},
+        {"quat": [11585, 11585, 0, 0], "calib_stat": 0xFF, "flags": 1}]}))
+    s2 = frame(T_SAMPLE, sample_body({"seq": 2, "t_us": 20_000, "sensors": [
+        {"quat": [16383, 100, -100, 7], "calib_stat": 0xFE, "flags": 1},
+        {"quat": [11584, 11586, 1, -1], "calib_stat": 0xFF, "flags": 1}]}))
+    st = frame(T_STATUS, status_body(STATUS))
+    w1, w2 = wire(s1), wire(s2)
+
+    def add(name: str, data: bytes, why: str, synchronised: bool = True) -> None:
+        d = RefDecoder(synchronised)
+        d.feed(data)
+        v.append({"name": name, "description": why, "start_synchronised": synchronised,
+                  "wire": data.hex(),
+                  "expect": {"framed": d.framed, "delivered": d.delivered,
+                             "counters": d.c, "framing_dropped_bytes": d.framing_dropped}})
+
+    add("clean", w1 + w2 + wire(st), "three good frames")
+    add("empty_frames", b"\x00\x00" + w1 + b"\x00\x00\x00" + w2, "lone delimiters are ignored")
+    flipped = bytearray(w1)
+    flipped[10] ^= 0x10
+    add("bit_flip", bytes(flipped) + w2, "one flipped bit: the first frame fails its CRC")
+    add("dropped_byte", w1[:12] + w1[13:] + w2, "a byte lost in the first frame")
+    add("duplicated_byte", w1[:12] + w1[12:13] + w1[12:] + w2, "a byte received twice")
+    cut = next(k for k in range(len(w1) - 1, 1, -1) if cobs_decode(w1[:k]) is None)
+    add("cut_short", w1[:cut] + b"\x00" + w2, "the first frame cut off: its code byte overruns")
+    add("cut_at_block_end", w1[:15] + b"\x00" + w2,
+        "the first frame cut off at a COBS block boundary: it decodes, but fails its CRC")
+    garbage = bytes(rng.randint(1, 255) for _ in range(40))
+    add("garbage_between", w1 + garbage + b"\x00" + w2, "40 random non-zero bytes between frames")
+    add("oversize", bytes([0x42] * 400) + b"\x00" + w1, "400 bytes without a delimiter")
+    add("bad_version", wire(frame(T_SAMPLE, s1[2:-2], version=2)) + w2,
+        "a version-2 frame is skipped and counted")
+    add("unknown_type", wire(frame(0x42, b"hello")) + w2, "type 0x42 is skipped and counted")
+    add("malformed_sample", wire(frame(T_SAMPLE, s1[2:22])) + w2,
+        "a SAMPLE body of 20 bytes instead of 26")
+    add("malformed_identify", wire(frame(T_IDENTIFY, identify_body(IDENT)[:15] + b"\x28abc")),
+        "IDENTIFY claiming a 40-byte name")
+    add("longer_body_accepted", wire(frame(T_SAMPLE, s1[2:-2] + b"\x01\x02")),
+        "a SAMPLE with 2 bytes appended by a newer minor revision is delivered")
+    add("too_short", cobs_encode(b"\x01\x01\x05") + b"\x00" + w1, "a 3-byte frame")
+    add("max_length_unknown", wire(frame(0x7F, bytes(rng.randint(0, 255) for _ in range(252)))),
+        "a frame of the maximum 256 bytes (unknown type 0x7F): it fits, then is skipped")
+    add("one_over_max", wire(frame(0x7F, bytes([0x33] * 254))) + w1,
+        "a 258-byte frame: its encoding exceeds 258 bytes, so it is oversize")
+    add("unsynchronised_start", w1[7:] + w2, "joined mid-frame: bytes up to the first delimiter "
+        "are dropped without an error count", synchronised=False)
+    add("unsynchronised_clean", b"\x00" + w1, "a receiver that joined just before a delimiter",
+        synchronised=False)
+    return v
+
+
+def cobs_vectors() -> list[dict]:
+    nz254 = bytes(range(1, 255))
+    cases = {
+        "empty": b"", "one_zero": b"\x00", "two_zeros": b"\x00\x00",
+        "zero_in_middle": b"\x11\x22\x00\x33", "zeros_at_end": b"\x11\x00\x00\x00",
+        "zeros_at_both_ends": b"\x00\x11\x22\x00", "no_zeros": b"\x11\x22\x33\x44",
+        "run_253": bytes(range(1, 254)), "run_254": nz254, "run_254_then_zero": nz254 + b"\x00",
+        "zero_then_run_254": b"\x00" + nz254, "run_255": nz254 + b"\xff",
+        "run_508": nz254 + nz254,
+        "max_256_nonzero": bytes((i % 255) + 1 for i in range(256)),
+        "max_256_zeros_both_ends": b"\x00" + bytes((i % 255) + 1 for i in range(254)) + b"\x00",
+        "max_256_all_zero": bytes(256),
+    }
+    out = []
+    for name, data in cases.items():
+        enc = cobs_encode(data)
+        assert cobs_decode(enc) == data, name
+        assert 0 not in enc, name
+        out.append({"name": name, "decoded": data.hex(), "encoded": enc.hex()})
+    return out
+
+
+def crc_vectors() -> list[dict]:
+    cases = [b"123456789", b"", b"\x00", b"\xff\xff", bytes(range(256)), b"\x01\x01"]
+    return [{"input": c.hex(), "crc": crc16(c)} for c in cases]
+
+
+def build() -> dict[str, object]:
+    assert crc16(b"123456789") == 0x29B1
+    return {
+        "crc.json": {"algorithm": "CRC-16/IBM-3740", "poly": 0x1021, "init": 0xFFFF,
+                     "refin": False, "refout": False, "xorout": 0, "check": 0x29B1,
+                     "vectors": crc_vectors()},
+        "cobs.json": {"vectors": cobs_vectors()},
+        "messages.json": {"protocol_version": VERSION, "device_to_host": device_messages(),
+                          "host_to_device": host_commands()},
+        "invalid_commands.json": {"vectors": invalid_commands()},
+        "streams.json": {"vectors": streams()},
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare instead of writing")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "vectors")
+    a = ap.parse_args()
+    bad = 0
+    for name, content in build().items():
+        text = json.dumps(content, indent=1) + "\n"
+        path = a.out / name
+        if a.check:
+            if not path.exists() or path.read_text() != text:
+                print(f"{path}: differs from gen_vectors.py", file=sys.stderr)
+                bad = 1
+        else:
+            path.write_text(text)
+    return bad
+
+
+if __name__ == "__main__":
+    sys.exit(main())
