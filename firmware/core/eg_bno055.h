@@ -1,0 +1,192 @@
+/*
+ * eg_bno055.h -- non-blocking driver for the Bosch BNO055 in NDOF fusion mode.
+ *
+ * Register names and timings are the datasheet's (BST-BNO055-DS000). The driver is a
+ * state machine polled by the application: it never sleeps, so the power-on time of one
+ * sensor (650 ms) or a mode switch (7 / 19 ms) never delays the other sensor. Each call
+ * does at most a few short I2C transfers.
+ */
+#ifndef EG_BNO055_H
+#define EG_BNO055_H
+
+#include "eg_port.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- Register map, page 0 (datasheet section 4.2) ---- */
+#define EG_BNO055_CHIP_ID          0x00u /* reads 0xA0 */
+#define EG_BNO055_ACC_ID           0x01u
+#define EG_BNO055_MAG_ID           0x02u
+#define EG_BNO055_GYR_ID           0x03u
+#define EG_BNO055_SW_REV_ID_LSB    0x04u
+#define EG_BNO055_SW_REV_ID_MSB    0x05u
+#define EG_BNO055_BL_REV_ID        0x06u
+#define EG_BNO055_PAGE_ID          0x07u
+#define EG_BNO055_QUA_DATA_W_LSB   0x20u /* 8 bytes: w, x, y, z as int16 LE, 1.0 = 2^14 */
+#define EG_BNO055_CALIB_STAT       0x35u /* SYS[7:6] GYR[5:4] ACC[3:2] MAG[1:0] */
+#define EG_BNO055_ST_RESULT        0x36u /* MCU[3] GYR[2] MAG[1] ACC[0], 1 = passed */
+#define EG_BNO055_INT_STA          0x37u
+#define EG_BNO055_SYS_CLK_STATUS   0x38u
+#define EG_BNO055_SYS_STATUS       0x39u /* 0 idle .. 5 fusion running, 1 = system error */
+#define EG_BNO055_SYS_ERR          0x3Au
+#define EG_BNO055_UNIT_SEL         0x3Bu
+#define EG_BNO055_OPR_MODE         0x3Du
+#define EG_BNO055_PWR_MODE         0x3Eu
+#define EG_BNO055_SYS_TRIGGER      0x3Fu /* CLK_SEL[7] RST_INT[6] RST_SYS[5] Self_Test[0] */
+#define EG_BNO055_TEMP_SOURCE      0x40u
+#define EG_BNO055_AXIS_MAP_CONFIG  0x41u
+#define EG_BNO055_AXIS_MAP_SIGN    0x42u
+#define EG_BNO055_ACC_OFFSET_X_LSB 0x55u /* first of the 22 calibration offset bytes */
+#define EG_BNO055_MAG_RADIUS_MSB   0x6Au /* last of them */
+
+#define EG_BNO055_CHIP_ID_VALUE    0xA0u
+#define EG_BNO055_OPR_MODE_CONFIG  0x00u
+#define EG_BNO055_OPR_MODE_NDOF    0x0Cu
+#define EG_BNO055_PWR_MODE_NORMAL  0x00u
+#define EG_BNO055_SYS_TRIGGER_RST_SYS 0x20u
+#define EG_BNO055_SYS_TRIGGER_CLK_SEL 0x80u
+#define EG_BNO055_SYS_STATUS_ERROR 0x01u
+#define EG_BNO055_SYS_STATUS_FUSION 0x05u
+
+#define EG_BNO055_OFFSETS_LEN      22u
+#define EG_BNO055_ADDR_A           0x28u /* COM3 low (default on most breakouts) */
+#define EG_BNO055_ADDR_B           0x29u /* COM3 high */
+
+/* ---- Timing (datasheet table 3-6 and section 1.2), microseconds ---- */
+#define EG_BNO055_T_POR_US          650000u /* power-on reset to CONFIG mode */
+#define EG_BNO055_T_CONFIG_TO_OP_US   7000u /* CONFIG -> any operation mode */
+#define EG_BNO055_T_OP_TO_CONFIG_US  19000u /* any operation mode -> CONFIG */
+
+/* ---- Driver tuning, documented here where they are defined ---- */
+/* Interval between CHIP_ID probes while the chip boots. */
+#define EG_BNO055_PROBE_INTERVAL_US  10000u
+/* Extra time beyond T_POR during which CHIP_ID probes are retried before giving up. */
+#define EG_BNO055_PROBE_EXTRA_US    350000u
+/* Consecutive failed transfers that put the sensor into back-off. */
+#define EG_BNO055_MAX_CONSECUTIVE_ERRORS 3u
+/* Back-off after a failure: starts here, doubles per failed retry, capped. */
+#define EG_BNO055_BACKOFF_MIN_US     50000u
+#define EG_BNO055_BACKOFF_MAX_US   2000000u
+/* An all-zero quaternion in NDOF right after the mode switch is normal for a moment;
+ * this many consecutive zero readings with OPR_MODE still NDOF count as a fusion fault. */
+#define EG_BNO055_MAX_ZERO_SAMPLES   10u
+/* ... and the run must also have lasted this long, so that an application that samples
+ * faster than the chip's 100 Hz fusion rate does not mistake the start-up for a fault. */
+#define EG_BNO055_ZERO_RUN_US       100000u
+
+/* Driver state. */
+typedef enum {
+    EG_BNO055_OFF = 0,        /* not started */
+    EG_BNO055_POWER_ON,       /* waiting out T_POR after power-up or RST_SYS */
+    EG_BNO055_PROBE,          /* reading CHIP_ID until it reads 0xA0 */
+    EG_BNO055_CONFIGURING,    /* CONFIG mode entered, waiting T_OP_TO_CONFIG */
+    EG_BNO055_WAIT_FUSION,    /* NDOF written, waiting T_CONFIG_TO_OP */
+    EG_BNO055_RUNNING,        /* fusion output valid */
+    EG_BNO055_BACKOFF,        /* failed: waiting before retrying from PROBE */
+} eg_bno055_state_t;
+
+/* Asynchronous operations that need CONFIG mode (one at a time per sensor). */
+typedef enum {
+    EG_BNO055_OP_NONE = 0,
+    EG_BNO055_OP_WRITE_OFFSETS,
+    EG_BNO055_OP_READ_OFFSETS,
+    EG_BNO055_OP_SET_PLACEMENT,
+    EG_BNO055_OP_RESET,
+} eg_bno055_op_t;
+
+typedef enum {
+    EG_BNO055_OP_IDLE = 0,    /* no operation was started (or its result was taken) */
+    EG_BNO055_OP_PENDING,
+    EG_BNO055_OP_DONE,
+    EG_BNO055_OP_FAILED,
+} eg_bno055_op_status_t;
+
+typedef struct {
+    uint8_t address;          /* EG_BNO055_ADDR_A or _B */
+    uint8_t placement;        /* P0..P7 of datasheet section 3.4; P1 is the chip default */
+    bool external_crystal;    /* set CLK_SEL: breakouts with a 32.768 kHz crystal */
+} eg_bno055_config_t;
+
+/* Status registers as last read (eg_bno055_read_status). */
+typedef struct {
+    uint8_t chip_id;          /* 0 until a probe succeeded */
+    uint16_t sw_rev;          /* SW_REV_ID */
+    uint8_t sys_status;
+    uint8_t sys_err;
+    uint8_t st_result;
+    uint8_t opr_mode;
+    uint8_t calib_stat;
+} eg_bno055_regs_t;
+
+typedef struct eg_bno055 {
+    const eg_i2c_bus_t *bus;
+    eg_bno055_config_t cfg;
+    eg_bno055_state_t state;
+    uint32_t deadline_us;     /* when the current wait ends */
+    uint32_t probe_until_us;  /* end of the probe window */
+    uint32_t backoff_us;      /* next back-off length */
+    uint8_t consecutive_errors;
+    uint8_t zero_samples;
+    uint8_t offsets[EG_BNO055_OFFSETS_LEN]; /* restored at every (re)initialisation */
+    bool have_offsets;
+    bool reset_seen;          /* sticky until eg_bno055_take_reset_seen() */
+    bool initialised_once;
+    uint32_t i2c_errors;      /* failed transfers, total */
+    uint16_t reinit_count;    /* re-initialisations after the first one */
+    uint16_t backoff_count;   /* times the driver entered BACKOFF */
+    eg_bno055_regs_t regs;
+    /* pending asynchronous operation */
+    eg_bno055_op_t op;
+    eg_bno055_op_status_t op_status;
+    uint8_t op_placement;
+    uint8_t op_offsets[EG_BNO055_OFFSETS_LEN];
+    /* internal bookkeeping of the state machine (not for the application) */
+    uint8_t todo;             /* configuration steps still to do (EG_BNO055_STEP_* bits) */
+    bool op_started;          /* the pending operation has begun touching the chip */
+    bool valid_since_init;    /* a valid sample was read since the last (re)initialisation */
+    uint32_t zero_since_us;   /* time of the first zero quaternion of the current run */
+} eg_bno055_t;
+
+/* Start the driver: it waits T_POR from `now_us`, probes, configures NDOF with the axis
+ * remap of cfg->placement and, if `offsets` is not NULL, writes those offsets.
+ * A placement above 7 is replaced by the chip default P1. */
+void eg_bno055_init(eg_bno055_t *s, const eg_i2c_bus_t *bus, const eg_bno055_config_t *cfg,
+                    const uint8_t *offsets, uint32_t now_us);
+
+/* Advance the state machine. Call at least every millisecond or so. */
+void eg_bno055_poll(eg_bno055_t *s, uint32_t now_us);
+
+/* One sample: burst-read QUA_DATA (8 bytes) and CALIB_STAT. Returns true and fills
+ * `quat` (w, x, y, z raw) and `calib_stat` if the sensor is RUNNING and the read worked.
+ * A zero quaternion is not valid; an OPR_MODE other than NDOF or a run of zeros means the
+ * chip reset or left fusion: reset_seen is set and the driver re-initialises, restoring
+ * the offsets. Failed transfers count in i2c_errors and lead to back-off. */
+bool eg_bno055_read_sample(eg_bno055_t *s, uint32_t now_us, int16_t quat[4], uint8_t *calib_stat);
+
+/* Burst-read ST_RESULT..OPR_MODE into s->regs (about once a second). Also checks for a
+ * reset (OPR_MODE not NDOF, SYS_STATUS system error) while RUNNING. */
+void eg_bno055_read_status(eg_bno055_t *s, uint32_t now_us);
+
+/* Begin an operation. Returns false (nothing started) if another operation is pending or
+ * the sensor is not RUNNING (for RESET: any state but OFF is accepted). */
+bool eg_bno055_begin(eg_bno055_t *s, eg_bno055_op_t op, const uint8_t *offsets, uint8_t placement);
+
+/* Poll the operation's outcome. On DONE or FAILED the result is returned once and the
+ * slot returns to IDLE. For READ_OFFSETS, the 22 bytes are copied to `out` on DONE. */
+eg_bno055_op_status_t eg_bno055_op_result(eg_bno055_t *s, uint8_t out[EG_BNO055_OFFSETS_LEN]);
+
+/* True once after the driver noticed a reset or fusion loss. */
+bool eg_bno055_take_reset_seen(eg_bno055_t *s);
+
+static inline bool eg_bno055_running(const eg_bno055_t *s) { return s->state == EG_BNO055_RUNNING; }
+
+/* AXIS_MAP_CONFIG and AXIS_MAP_SIGN for placement P0..P7 (datasheet table 3-5).
+ * Returns false for placement > 7. */
+bool eg_bno055_placement_regs(uint8_t placement, uint8_t *axis_map_config, uint8_t *axis_map_sign);
+
+#ifdef __cplusplus
+}
+#endif
+#endif /* EG_BNO055_H */
