@@ -1,0 +1,505 @@
+#include "eg_glove.h"
+
+#include "eg_crc.h"
+
+/* ---- output ------------------------------------------------------------------------ */
+
+static void send_frame(eg_glove_t *g, uint8_t type, const uint8_t *body, size_t len)
+{
+    uint8_t wire[EG_WIRE_MAX];
+    size_t n = eg_frame_encode(EG_PROTOCOL_VERSION, type, body, len, wire, sizeof wire);
+    if (n == 0 || !g->cfg.output.write(g->cfg.output.ctx, wire, n)) {
+        g->frames_dropped++;
+    }
+}
+
+static void send_ack(eg_glove_t *g, uint8_t token, uint8_t command, const uint8_t *result,
+                     size_t rlen)
+{
+    uint8_t body[2 + EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX + 1 + 2 * EG_OFFSETS_LEN];
+    body[0] = token;
+    body[1] = command;
+    for (size_t i = 0; i < rlen && i + 2 < sizeof body; i++) {
+        body[2 + i] = result[i];
+    }
+    send_frame(g, EG_T_ACK, body, 2 + rlen);
+}
+
+static void send_nack(eg_glove_t *g, uint8_t token, uint8_t command, uint8_t error,
+                      uint8_t detail)
+{
+    const uint8_t body[EG_NACK_BODY_LEN] = {token, command, error, detail};
+    send_frame(g, EG_T_NACK, body, sizeof body);
+}
+
+static uint32_t now_us(const eg_glove_t *g) { return g->cfg.clock.now_us(g->cfg.clock.ctx); }
+
+/* ---- offsets records (SPEC section 6) -------------------------------------------------- */
+
+void eg_record_encode(uint8_t sensor, uint8_t placement, const uint8_t offsets[EG_OFFSETS_LEN],
+                      uint8_t out[EG_RECORD_LEN])
+{
+    out[0] = 'E';
+    out[1] = 'G';
+    out[2] = 'O';
+    out[3] = EG_RECORD_VERSION;
+    out[4] = sensor;
+    out[5] = placement;
+    for (unsigned i = 0; i < EG_OFFSETS_LEN; i++) {
+        out[6 + i] = offsets[i];
+    }
+    eg_put_u16(out + 28, eg_crc16(EG_CRC16_INIT, out, 28));
+}
+
+bool eg_record_parse(const uint8_t *rec, size_t len, uint8_t sensor, uint8_t *placement,
+                     uint8_t offsets[EG_OFFSETS_LEN])
+{
+    if (len != EG_RECORD_LEN || rec[0] != 'E' || rec[1] != 'G' || rec[2] != 'O' ||
+        rec[3] != EG_RECORD_VERSION || rec[4] != sensor || rec[5] > 7 ||
+        eg_crc16(EG_CRC16_INIT, rec, 28) != eg_get_u16(rec + 28)) {
+        return false;
+    }
+    *placement = rec[5];
+    for (unsigned i = 0; i < EG_OFFSETS_LEN; i++) {
+        offsets[i] = rec[6 + i];
+    }
+    return true;
+}
+
+static bool store_offsets(eg_glove_t *g, uint8_t s, const uint8_t offsets[EG_OFFSETS_LEN])
+{
+    uint8_t rec[EG_RECORD_LEN];
+    if (g->cfg.storage.save == 0) {
+        return false;
+    }
+    eg_record_encode(s, g->imu[s].cfg.placement, offsets, rec);
+    return g->cfg.storage.save(g->cfg.storage.ctx, s, rec, sizeof rec);
+}
+
+/* ---- status and identify ---------------------------------------------------------------- */
+
+void eg_glove_status(const eg_glove_t *g, eg_status_t *out)
+{
+    *out = (eg_status_t){0};
+    out->uptime_ms = g->uptime_ms;
+    out->frames_dropped = g->frames_dropped;
+    out->rx_errors = g->rx_errors;
+    out->streaming = g->streaming ? 1u : 0u;
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        const eg_bno055_t *d = &g->imu[s];
+        eg_status_sensor_t *q = &out->sensor[s];
+        q->sys_status = d->regs.sys_status;
+        q->sys_err = d->regs.sys_err;
+        q->st_result = d->regs.st_result;
+        q->opr_mode = d->regs.opr_mode;
+        q->calib_stat = d->regs.calib_stat;
+        q->driver_state = (uint8_t)d->state;
+        q->i2c_errors = d->i2c_errors;
+        q->reinit_count = d->reinit_count;
+    }
+}
+
+void eg_glove_identify(const eg_glove_t *g, eg_identify_t *out)
+{
+    *out = (eg_identify_t){0};
+    out->fw_version[0] = EG_FW_VERSION_MAJOR;
+    out->fw_version[1] = EG_FW_VERSION_MINOR;
+    out->fw_version[2] = EG_FW_VERSION_PATCH;
+    out->protocol_version = EG_PROTOCOL_VERSION;
+    out->rate_hz = g->rate_hz;
+    out->node_id = g->cfg.node_id;
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        out->sensor[s].chip_id = g->imu[s].regs.chip_id;
+        out->sensor[s].sw_rev = g->imu[s].regs.sw_rev;
+        out->sensor[s].placement = g->imu[s].cfg.placement;
+    }
+    const char *name = g->cfg.board_name != 0 ? g->cfg.board_name : "";
+    uint8_t n = 0;
+    while (n < EG_BOARD_NAME_MAX && name[n] != '\0') {
+        out->board_name[n] = name[n];
+        n++;
+    }
+    out->name_len = n;
+}
+
+static void send_identify(eg_glove_t *g, bool as_ack, uint8_t token)
+{
+    eg_identify_t id;
+    uint8_t body[EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX];
+    eg_glove_identify(g, &id);
+    size_t n = eg_identify_body(&id, body);
+    if (as_ack) {
+        send_ack(g, token, EG_C_IDENTIFY, body, n);
+    } else {
+        send_frame(g, EG_T_IDENTIFY, body, n);
+    }
+}
+
+static void set_rate(eg_glove_t *g, uint16_t hz, uint32_t now)
+{
+    g->rate_hz = hz;
+    g->period_us = 1000000u / hz;
+    g->next_sample_us = now + g->period_us;
+}
+
+/* ---- init ----------------------------------------------------------------------------------- */
+
+void eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg)
+{
+    *g = (eg_glove_t){0};
+    g->cfg = *cfg;
+    const uint32_t now = now_us(g);
+    g->last_now_us = now;
+    g->seq = cfg->first_seq;
+    g->streaming = true;
+    set_rate(g, cfg->rate_hz >= EG_RATE_MIN_HZ && cfg->rate_hz <= EG_RATE_MAX_HZ
+                    ? cfg->rate_hz : (uint16_t)EG_DEFAULT_RATE_HZ, now);
+    g->next_status_us = now + EG_STATUS_PERIOD_US;
+    eg_rx_init(&g->rx, true);
+
+    for (uint8_t s = 0; s < EG_SENSORS; s++) {
+        uint8_t rec[EG_RECORD_LEN];
+        uint8_t offsets[EG_OFFSETS_LEN];
+        uint8_t placement = 0;
+        bool have = false;
+        if (g->cfg.storage.load != 0) {
+            size_t n = g->cfg.storage.load(g->cfg.storage.ctx, s, rec, sizeof rec);
+            have = eg_record_parse(rec, n, s, &placement, offsets);
+        }
+        if (have) {
+            g->cfg.sensor[s].placement = placement;
+        }
+        eg_bno055_init(&g->imu[s], &g->cfg.bus[s], &g->cfg.sensor[s], have ? offsets : 0, now);
+    }
+    const uint8_t zero = 0;
+    (void)g->cfg.output.write(g->cfg.output.ctx, &zero, 1); /* delimit the first frame */
+    send_identify(g, false, 0);
+}
+
+/* ---- commands --------------------------------------------------------------------------------- */
+
+static eg_bno055_op_t op_for(uint8_t type)
+{
+    switch (type) {
+    case EG_C_SET_PLACEMENT: return EG_BNO055_OP_SET_PLACEMENT;
+    case EG_C_READ_OFFSETS:  return EG_BNO055_OP_READ_OFFSETS;
+    case EG_C_SAVE_OFFSETS:  return EG_BNO055_OP_READ_OFFSETS;
+    case EG_C_WRITE_OFFSETS: return EG_BNO055_OP_WRITE_OFFSETS;
+    case EG_C_RESET_SENSOR:  return EG_BNO055_OP_RESET;
+    default:                 return EG_BNO055_OP_NONE;
+    }
+}
+
+static bool begin_op(eg_glove_t *g, uint8_t s, const eg_command_t *c, bool both, uint32_t now)
+{
+    if (!eg_bno055_begin(&g->imu[s], op_for(c->type), c->offsets, c->placement)) {
+        return false;
+    }
+    g->pending[s] = (eg_pending_t){.active = true, .type = c->type, .token = c->token,
+                                   .both = both, .started_us = now};
+    return true;
+}
+
+static void handle_command(eg_glove_t *g, const eg_command_t *c, uint32_t now)
+{
+    switch (c->type) {
+    case EG_C_IDENTIFY:
+        send_identify(g, true, c->token);
+        return;
+    case EG_C_START:
+        if (!g->streaming) {
+            g->streaming = true;
+            g->next_sample_us = now;
+        }
+        send_ack(g, c->token, c->type, 0, 0);
+        return;
+    case EG_C_STOP:
+        g->streaming = false;
+        send_ack(g, c->token, c->type, 0, 0);
+        return;
+    case EG_C_SET_RATE:
+        set_rate(g, c->rate_hz, now);
+        send_ack(g, c->token, c->type, 0, 0);
+        return;
+    case EG_C_GET_STATUS: {
+        eg_status_t st;
+        uint8_t body[EG_STATUS_BODY_LEN];
+        eg_glove_status(g, &st);
+        send_ack(g, c->token, c->type, body, eg_status_body(&st, body));
+        return;
+    }
+    default:
+        break;
+    }
+    /* Sensor operations. */
+    if (c->type == EG_C_SAVE_OFFSETS && c->sensor == EG_SENSOR_BOTH) {
+        for (uint8_t s = 0; s < EG_SENSORS; s++) {
+            if (g->pending[s].active) {
+                send_nack(g, c->token, c->type, EG_E_BUSY, s);
+                return;
+            }
+            if (!eg_bno055_running(&g->imu[s])) {
+                send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
+                return;
+            }
+        }
+        if (!begin_op(g, 0, c, true, now)) {
+            send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 0);
+            return;
+        }
+        if (!begin_op(g, 1, c, true, now)) {
+            g->pending[0].active = false; /* its result is drained in poll */
+            send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 1);
+        }
+        return;
+    }
+    const uint8_t s = c->sensor;
+    if (g->pending[s].active) {
+        send_nack(g, c->token, c->type, EG_E_BUSY, s);
+        return;
+    }
+    if (!begin_op(g, s, c, false, now)) {
+        send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
+    }
+}
+
+static void handle_frame(eg_glove_t *g, const uint8_t *frame, size_t len)
+{
+    eg_command_t cmd;
+    eg_nack_t nack;
+    if (!eg_command_parse(frame, len, &cmd, &nack)) {
+        send_nack(g, nack.token, nack.command, nack.error, nack.detail);
+        return;
+    }
+    handle_command(g, &cmd, now_us(g));
+}
+
+void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
+{
+    for (size_t i = 0; i < len; i++) {
+        switch (eg_rx_push(&g->rx, data[i])) {
+        case EG_RX_FRAME:
+            handle_frame(g, g->rx.frame, g->rx.frame_len);
+            break;
+        case EG_RX_CRC_ERROR:
+            g->rx_errors++;
+            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_CRC);
+            break;
+        case EG_RX_TRUNCATED:
+            g->rx_errors++;
+            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_TRUNCATED);
+            break;
+        case EG_RX_OVERSIZE:
+            g->rx_errors++;
+            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_OVERSIZE);
+            break;
+        case EG_RX_BAD_VERSION: {
+            const uint8_t *f = g->rx.frame;
+            send_nack(g, g->rx.frame_len > 4 ? f[2] : 0, f[1], EG_E_BAD_VERSION, f[0]);
+            break;
+        }
+        case EG_RX_NONE:
+        default:
+            break;
+        }
+    }
+}
+
+/* ---- pending operations -------------------------------------------------------------------------- */
+
+static void finish_both(eg_glove_t *g)
+{
+    eg_pending_t *p0 = &g->pending[0];
+    eg_pending_t *p1 = &g->pending[1];
+    if (!(p0->done && p1->done)) {
+        return;
+    }
+    uint8_t result[1 + 2 * EG_OFFSETS_LEN];
+    result[0] = EG_SENSOR_BOTH;
+    for (unsigned i = 0; i < EG_OFFSETS_LEN; i++) {
+        result[1 + i] = p0->result[i];
+        result[1 + EG_OFFSETS_LEN + i] = p1->result[i];
+    }
+    const uint8_t token = p0->token;
+    p0->active = p1->active = false;
+    for (uint8_t s = 0; s < EG_SENSORS; s++) {
+        if (!store_offsets(g, s, g->pending[s].result)) {
+            send_nack(g, token, EG_C_SAVE_OFFSETS, EG_E_STORAGE_FAILED, s);
+            return;
+        }
+    }
+    send_ack(g, token, EG_C_SAVE_OFFSETS, result, sizeof result);
+}
+
+static void fail_pending(eg_glove_t *g, uint8_t s)
+{
+    eg_pending_t *p = &g->pending[s];
+    send_nack(g, p->token, p->type, EG_E_SENSOR_UNAVAILABLE, s);
+    if (p->both) {
+        g->pending[0].active = g->pending[1].active = false;
+    }
+    p->active = false;
+}
+
+static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
+{
+    eg_pending_t *p = &g->pending[s];
+    if (!p->active || p->done) {
+        if (!p->active) {
+            (void)eg_bno055_op_result(&g->imu[s], p->result); /* drain orphaned results */
+        }
+        return;
+    }
+    uint8_t out[EG_OFFSETS_LEN];
+    eg_bno055_op_status_t r = eg_bno055_op_result(&g->imu[s], out);
+    if (r == EG_BNO055_OP_PENDING) {
+        if (eg_time_reached(now, p->started_us + EG_OP_TIMEOUT_US)) {
+            fail_pending(g, s);
+        }
+        return;
+    }
+    if (r != EG_BNO055_OP_DONE) {
+        fail_pending(g, s); /* FAILED, or IDLE: the driver lost the operation */
+        return;
+    }
+    if (p->type == EG_C_SAVE_OFFSETS && p->both) {
+        for (unsigned i = 0; i < EG_OFFSETS_LEN; i++) {
+            p->result[i] = out[i];
+        }
+        p->done = true;
+        finish_both(g);
+        return;
+    }
+    p->active = false;
+    uint8_t result[1 + EG_OFFSETS_LEN];
+    result[0] = s;
+    for (unsigned i = 0; i < EG_OFFSETS_LEN; i++) {
+        result[1 + i] = out[i];
+    }
+    switch (p->type) {
+    case EG_C_READ_OFFSETS:
+        send_ack(g, p->token, p->type, result, sizeof result);
+        break;
+    case EG_C_SAVE_OFFSETS:
+        if (store_offsets(g, s, out)) {
+            send_ack(g, p->token, p->type, result, sizeof result);
+        } else {
+            send_nack(g, p->token, p->type, EG_E_STORAGE_FAILED, s);
+        }
+        break;
+    default:
+        send_ack(g, p->token, p->type, 0, 0);
+        break;
+    }
+}
+
+/* ---- sampling ---------------------------------------------------------------------------------- */
+
+static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t *out)
+{
+    eg_bno055_t *d = &g->imu[s];
+    *out = (eg_sample_sensor_t){0};
+    if (eg_bno055_running(d)) {
+        uint8_t calib = 0;
+        if (eg_bno055_read_sample(d, t, out->quat, &calib)) {
+            out->calib_stat = calib;
+            out->flags |= EG_FLAG_VALID;
+            g->faulted[s] = false;
+        } else {
+            out->quat[0] = out->quat[1] = out->quat[2] = out->quat[3] = 0;
+            if (d->consecutive_errors > 0) {
+                g->faulted[s] = true;
+            }
+        }
+    }
+    if (d->state == EG_BNO055_BACKOFF) {
+        g->faulted[s] = true;
+    }
+    if (eg_bno055_take_reset_seen(d)) {
+        g->reset_pending[s] = true;
+    }
+    if (g->reset_pending[s]) {
+        out->flags |= EG_FLAG_RESET_SEEN;
+        g->reset_pending[s] = false;
+    }
+    if (g->faulted[s]) {
+        out->flags |= EG_FLAG_FAULT;
+    } else if (!(out->flags & EG_FLAG_VALID) && !eg_bno055_running(d)) {
+        out->flags |= EG_FLAG_CONFIGURING;
+    }
+}
+
+static void sample(eg_glove_t *g, uint32_t t)
+{
+    eg_sample_t m;
+    uint8_t body[EG_SAMPLE_BODY_LEN];
+    m.seq = g->seq++;
+    m.t_us = t;
+    for (uint8_t s = 0; s < EG_SENSORS; s++) {
+        read_sensor(g, s, now_us(g), &m.sensor[s]);
+    }
+    g->samples_produced++;
+    if (g->cfg.on_sample != 0) {
+        g->cfg.on_sample(g->cfg.on_sample_ctx, &m);
+    }
+    send_frame(g, EG_T_SAMPLE, body, eg_sample_body(&m, body));
+}
+
+static void status(eg_glove_t *g, uint32_t now)
+{
+    eg_status_t st;
+    uint8_t body[EG_STATUS_BODY_LEN];
+    for (uint8_t s = 0; s < EG_SENSORS; s++) {
+        if (eg_bno055_running(&g->imu[s])) {
+            eg_bno055_read_status(&g->imu[s], now);
+        }
+        if (eg_bno055_take_reset_seen(&g->imu[s])) {
+            g->reset_pending[s] = true;
+        }
+    }
+    eg_glove_status(g, &st);
+    send_frame(g, EG_T_STATUS, body, eg_status_body(&st, body));
+}
+
+/* Advance a periodic deadline; if more than one period late, restart from now rather
+ * than bursting to catch up (a burst of stale samples helps nobody). */
+static void advance(uint32_t *deadline, uint32_t period, uint32_t now)
+{
+    *deadline += period;
+    if (eg_time_reached(now, *deadline)) {
+        *deadline = now + period;
+    }
+}
+
+void eg_glove_poll(eg_glove_t *g)
+{
+    uint32_t now = now_us(g);
+    g->uptime_rem_us += now - g->last_now_us;
+    g->last_now_us = now;
+    g->uptime_ms += g->uptime_rem_us / 1000u;
+    g->uptime_rem_us %= 1000u;
+
+    for (uint8_t s = 0; s < EG_SENSORS; s++) {
+        eg_bno055_poll(&g->imu[s], now);
+        poll_pending(g, s, now);
+    }
+    if (g->streaming && eg_time_reached(now, g->next_sample_us)) {
+        advance(&g->next_sample_us, g->period_us, now);
+        sample(g, now);
+    }
+    now = now_us(g);
+    if (eg_time_reached(now, g->next_status_us)) {
+        advance(&g->next_status_us, EG_STATUS_PERIOD_US, now);
+        status(g, now);
+    }
+}
+
+uint32_t eg_glove_idle_us(const eg_glove_t *g)
+{
+    const uint32_t now = now_us(g);
+    uint32_t until = g->next_status_us;
+    if (g->streaming && (int32_t)(g->next_sample_us - until) < 0) {
+        until = g->next_sample_us;
+    }
+    return eg_time_reached(now, until) ? 0u : until - now;
+}

@@ -1,0 +1,47 @@
+/* eg_vectors.h -- types of the test vectors that protocol/tools/vectors_to_c.py turns
+ * protocol/vectors/ JSON files into (the generated eg_vectors.inc defines the arrays). */
+#ifndef EG_VECTORS_H
+#define EG_VECTORS_H
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "eg_proto.h"
+
+typedef struct { const uint8_t *input; size_t len; uint16_t crc; } egv_crc_t;
+typedef struct { const char *name; const uint8_t *decoded; size_t dlen;
+                 const uint8_t *encoded; size_t elen; } egv_cobs_t;
+
+typedef enum { EGV_SAMPLE, EGV_STATUS, EGV_IDENTIFY, EGV_ACK, EGV_NACK } egv_kind_t;
+typedef struct {
+    const char *name;
+    egv_kind_t kind;
+    eg_sample_t sample;
+    eg_status_t status;
+    eg_identify_t identify;
+    uint8_t token, command, error, detail;   /* ACK / NACK */
+    const uint8_t *result; size_t result_len; /* ACK */
+    const uint8_t *wire; size_t wire_len;
+} egv_message_t;
+
+typedef struct {
+    const char *name;
+    eg_command_t cmd;                        /* expected after parsing */
+    const uint8_t *wire; size_t wire_len;
+} egv_command_t;
+
+typedef struct {
+    const char *name;
+    const uint8_t *wire; size_t wire_len;
+    const uint8_t *response; size_t response_len; /* the NACK on the wire */
+} egv_invalid_t;
+
+typedef struct {
+    const char *name;
+    bool synchronised;
+    const uint8_t *wire; size_t wire_len;
+    uint32_t frames, crc_errors, truncated, oversize, bad_version, dropped_bytes;
+    size_t n_framed;
+    const uint8_t *const *framed; const size_t *framed_len;
+} egv_stream_t;
+#endif

@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""Turn protocol/vectors/*.json into C arrays for the firmware's cmocka tests.
+
+Usage: vectors_to_c.py VECTORS_DIR OUT.inc
+The output defines egv_crc[], egv_cobs[], egv_messages[], egv_commands[], egv_invalid[],
+egv_streams[] and their counts, typed by firmware/tests/eg_vectors.h. Only a change of
+representation: every value comes from the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+CMD_IDS = {"identify": 0x81, "start": 0x82, "stop": 0x83, "set_rate": 0x84,
+           "set_placement": 0x85, "read_offsets": 0x86, "write_offsets": 0x87,
+           "save_offsets": 0x88, "reset_sensor": 0x89, "get_status": 0x8A}
+
+
+class Out:
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.n = 0
+
+    def blob(self, hexstr: str) -> tuple[str, int]:
+        data = bytes.fromhex(hexstr)
+        self.n += 1
+        name = f"egv_b{self.n}"
+        body = ",".join(str(b) for b in data) or "0"
+        self.lines.append(f"static const uint8_t {name}[] = {{{body}}};")
+        return name, len(data)
+
+
+def c_str(s: str) -> str:
+    return json.dumps(s)
+
+
+def sample_init(f: dict) -> str:
+    sens = ",".join(
+        "{{%s},%d,%d}" % (",".join(str(q) for q in s["quat"]), s["calib_stat"], s["flags"])
+        for s in f["sensors"])
+    return f"{{{f['seq']}u,{f['t_us']}u,{{{sens}}}}}"
+
+
+def status_init(f: dict) -> str:
+    sens = ",".join(
+        "{%d,%d,%d,%d,%d,%d,%du,%d}" % (s["sys_status"], s["sys_err"], s["st_result"],
+                                        s["opr_mode"], s["calib_stat"], s["driver_state"],
+                                        s["i2c_errors"], s["reinit_count"])
+        for s in f["sensors"])
+    return (f"{{{f['uptime_ms']}u,{f['frames_dropped']}u,{f['rx_errors']},{f['streaming']},"
+            f"{{{sens}}}}}")
+
+
+def identify_init(f: dict) -> str:
+    sens = ",".join("{%d,%d,%d}" % (s["chip_id"], s["sw_rev"], s["placement"])
+                    for s in f["sensors"])
+    name = f["board_name"]
+    return (f"{{{{{','.join(map(str, f['fw_version']))}}},{f['protocol_version']},"
+            f"{f['rate_hz']},{f['node_id']},{{{sens}}},{len(name)},{c_str(name)}}}")
+
+
+def main() -> int:
+    vdir, out_path = Path(sys.argv[1]), Path(sys.argv[2])
+    o = Out()
+    rows: list[str] = []
+
+    crc = json.loads((vdir / "crc.json").read_text())["vectors"]
+    items = []
+    for v in crc:
+        b, n = o.blob(v["input"])
+        items.append(f"{{{b},{n},{v['crc']}}}")
+    rows.append("static const egv_crc_t egv_crc[] = {%s};" % ",".join(items))
+
+    items = []
+    for v in json.loads((vdir / "cobs.json").read_text())["vectors"]:
+        d, dn = o.blob(v["decoded"])
+        e, en = o.blob(v["encoded"])
+        items.append(f"{{{c_str(v['name'])},{d},{dn},{e},{en}}}")
+    rows.append("static const egv_cobs_t egv_cobs[] = {%s};" % ",".join(items))
+
+    msgs = json.loads((vdir / "messages.json").read_text())
+    items = []
+    for v in msgs["device_to_host"]:
+        w, wn = o.blob(v["wire"])
+        f, kind = v["fields"], v["type"]
+        fields = [f".name={c_str(v['name'])}", f".kind=EGV_{kind.upper()}",
+                  f".wire={w}", f".wire_len={wn}"]
+        if kind == "sample":
+            fields.append(f".sample={sample_init(f)}")
+        elif kind == "status":
+            fields.append(f".status={status_init(f)}")
+        elif kind == "identify":
+            fields.append(f".identify={identify_init(f)}")
+        elif kind == "ack":
+            r, rn = o.blob(f["result"])
+            fields += [f".token={f['token']}", f".command={f['command']}", f".result={r}",
+                       f".result_len={rn}"]
+        elif kind == "nack":
+            fields += [f".token={f['token']}", f".command={f['command']}",
+                       f".error={f['error']}", f".detail={f['detail']}"]
+        items.append("{%s}" % ",".join(fields))
+    rows.append("static const egv_message_t egv_messages[] = {%s};" % ",".join(items))
+
+    items = []
+    for v in msgs["host_to_device"]:
+        w, wn = o.blob(v["wire"])
+        f = v["fields"]
+        offs = bytes.fromhex(f.get("offsets", ""))
+        offs_init = ",".join(str(b) for b in offs) or "0"
+        cmd = (f"{{.type={CMD_IDS[v['command']]},.token={f['token']},.sensor={f.get('sensor', 0)},"
+               f".placement={f.get('placement', 0)},.rate_hz={f.get('rate_hz', 0)},"
+               f".offsets={{{offs_init}}}}}")
+        items.append(f"{{{c_str(v['name'])},{cmd},{w},{wn}}}")
+    rows.append("static const egv_command_t egv_commands[] = {%s};" % ",".join(items))
+
+    items = []
+    for v in json.loads((vdir / "invalid_commands.json").read_text())["vectors"]:
+        w, wn = o.blob(v["wire"])
+        r, rn = o.blob(v["response_wire"])
+        items.append(f"{{{c_str(v['name'])},{w},{wn},{r},{rn}}}")
+    rows.append("static const egv_invalid_t egv_invalid[] = {%s};" % ",".join(items))
+
+    items = []
+    for i, v in enumerate(json.loads((vdir / "streams.json").read_text())["vectors"]):
+        w, wn = o.blob(v["wire"])
+        e = v["expect"]
+        blobs = [o.blob(h) for h in e["framed"]]
+        o.lines.append("static const uint8_t *const egv_s%d_f[] = {%s};"
+                       % (i, ",".join(b for b, _ in blobs) or "0"))
+        o.lines.append("static const size_t egv_s%d_n[] = {%s};"
+                       % (i, ",".join(str(n) for _, n in blobs) or "0"))
+        c = e["counters"]
+        items.append(
+            f"{{{c_str(v['name'])},{'true' if v['start_synchronised'] else 'false'},{w},{wn},"
+            f"{len(e['framed'])},{c['crc_errors']},{c['truncated']},{c['oversize']},"
+            f"{c['bad_version']},{e['framing_dropped_bytes']},{len(blobs)},"
+            f"egv_s{i}_f,egv_s{i}_n}}")
+    rows.append("static const egv_stream_t egv_streams[] = {%s};" % ",".join(items))
+
+    for arr in ("egv_crc", "egv_cobs", "egv_messages", "egv_commands", "egv_invalid",
+                "egv_streams"):
+        rows.append(f"#define {arr}_count (sizeof {arr} / sizeof {arr}[0])")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text("/* generated by protocol/tools/vectors_to_c.py: do not edit */\n"
+                        + "\n".join(o.lines + rows) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
