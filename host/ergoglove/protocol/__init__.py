@@ -1,0 +1,60 @@
+"""The glove wire protocol (protocol/SPEC.md, version 1): framing, messages, commands."""
+
+from .commands import BODY_LEN, Cmd, Command, validate_command
+from .framing import (
+    COBS_IMPL,
+    DELIMITER,
+    ENCODED_MAX,
+    FRAME_MAX,
+    VERSION,
+    DecoderCounters,
+    FrameDecoder,
+    cobs_decode,
+    cobs_encode,
+    crc16,
+    encode_frame,
+    encode_wire,
+    wire,
+)
+from .messages import (
+    OFFSET_FIELDS,
+    OFFSETS_LEN,
+    QUAT_ONE,
+    SENSOR_BOTH,
+    Ack,
+    BadFrameDetail,
+    DriverState,
+    ErrorCode,
+    Flag,
+    Identify,
+    MalformedError,
+    Message,
+    MsgType,
+    Nack,
+    Offsets,
+    Sample,
+    SampleSensor,
+    Sensor,
+    SensorInfo,
+    SensorStatus,
+    Status,
+    encode_message,
+    message_type,
+    parse_ack,
+    parse_identify,
+    parse_nack,
+    parse_sample,
+    parse_status,
+)
+from .receiver import Receiver
+
+__all__ = [
+    "BODY_LEN", "COBS_IMPL", "DELIMITER", "ENCODED_MAX", "FRAME_MAX", "OFFSETS_LEN",
+    "OFFSET_FIELDS", "QUAT_ONE", "SENSOR_BOTH", "VERSION", "Ack", "BadFrameDetail", "Cmd",
+    "Command", "DecoderCounters", "DriverState", "ErrorCode", "Flag", "FrameDecoder",
+    "Identify", "MalformedError", "Message", "MsgType", "Nack", "Offsets", "Receiver",
+    "Sample", "SampleSensor", "Sensor", "SensorInfo", "SensorStatus", "Status",
+    "cobs_decode", "cobs_encode", "crc16", "encode_frame", "encode_message", "encode_wire",
+    "message_type", "parse_ack", "parse_identify", "parse_nack", "parse_sample",
+    "parse_status", "validate_command", "wire",
+]

@@ -1,0 +1,54 @@
+"""The complete host receiver of SPEC 1.3: frame layer plus rules 6-8 (message types)."""
+
+from __future__ import annotations
+
+from .framing import DecoderCounters, FrameDecoder
+from .messages import PARSERS, MalformedError, Message
+
+
+class Receiver:
+    """Feed arbitrary chunks of wire bytes; get typed messages back.
+
+    Never raises on wire data, keeps at most one encoded frame of state, and exposes the
+    eight SPEC counters in :attr:`counters`. A host opening a port the glove may already
+    be streaming on starts unsynchronised (the default).
+    """
+
+    __slots__ = ("_frames", "counters", "_parsers")
+
+    def __init__(self, synchronised: bool = False) -> None:
+        self._frames = FrameDecoder(synchronised)
+        self.counters: DecoderCounters = self._frames.counters
+        self._parsers = {int(k): v for k, v in PARSERS.items()}
+
+    @property
+    def synchronised(self) -> bool:
+        return self._frames.synchronised
+
+    @property
+    def framing_dropped_bytes(self) -> int:
+        return self._frames.framing_dropped_bytes
+
+    def resync(self) -> None:
+        """Drop the pending partial run and wait for a delimiter (e.g. after reconnect)."""
+        self._frames.resync()
+
+    def feed(self, data: bytes | bytearray | memoryview) -> list[Message]:
+        out: list[Message] = []
+        parsers = self._parsers
+        counters = self.counters
+        for ftype, body, n in self._frames.feed(data):
+            parse = parsers.get(ftype)
+            if parse is None:  # rule 6
+                counters.unknown_type += 1
+                counters.dropped_bytes += n
+                continue
+            try:
+                msg = parse(body)
+            except MalformedError:  # rule 7
+                counters.malformed += 1
+                counters.dropped_bytes += n
+                continue
+            counters.frames += 1  # rule 8
+            out.append(msg)
+        return out
