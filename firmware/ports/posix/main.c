@@ -1,0 +1,608 @@
+/*
+ * glove-sim -- the ergoglove firmware core built for Linux against two simulated
+ * BNO055s: it behaves like the real glove on a serial line (a pty, or stdin/stdout).
+ *
+ * Thin on purpose: all glove logic is in firmware/core; this file only supplies a clock,
+ * a transmit buffer (the board's UART FIFO), files for the offsets "flash", a pty, and
+ * the fault schedule. Run with --help for the options.
+ */
+#include <errno.h>
+#include <fcntl.h>
+#include <getopt.h>
+#include <math.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "eg_glove.h"
+#include "egsim_bno055.h"
+#include "egsim_motion.h"
+
+#define MAX_FAULTS 32
+#define TX_CAP 65536u /* like a generous UART DMA buffer: when full, frames are dropped */
+
+typedef struct {
+    unsigned sensor;
+    egsim_fault_t kind;
+    double at_s, dur_s; /* dur_s < 0: no clearing */
+    int state;          /* 0 pending, 1 applied, 2 cleared */
+} fault_t;
+
+typedef struct {
+    /* options */
+    bool use_pty;
+    const char *link;
+    unsigned rate_hz;
+    unsigned seq0;
+    uint64_t t0_us;
+    uint64_t seed;
+    double noise;
+    const char *motion_path[EG_SENSORS];
+    const char *truth_path;
+    const char *store_dir;
+    double duration_s;
+    const char *board;
+    unsigned node_id;
+    uint32_t stretch_us;
+    fault_t faults[MAX_FAULTS];
+    int n_faults;
+    double drop_at_s, drop_dur_s; /* link drop; drop_at_s < 0: none */
+    /* runtime */
+    struct timespec start;
+    int in_fd, out_fd, slave_fd;
+    char pty_path[128];
+    uint8_t tx[TX_CAP];
+    size_t tx_head, tx_len;
+    uint8_t store_mem[EG_SENSORS][EG_RECORD_LEN];
+    size_t store_len[EG_SENSORS];
+    FILE *truth;
+    egsim_bno055_t sim[EG_SENSORS];
+    egsim_builtin_motion_t builtin[EG_SENSORS];
+    egsim_file_motion_t file_motion[EG_SENSORS];
+    eg_clock_t clock;
+    eg_glove_t glove;
+} app_t;
+
+static volatile sig_atomic_t g_stop;
+static void on_signal(int sig) { (void)sig; g_stop = 1; }
+
+/* ---- clock ------------------------------------------------------------------------------ */
+
+static uint64_t elapsed_us(const app_t *a)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (uint64_t)(now.tv_sec - a->start.tv_sec) * 1000000u +
+           (uint64_t)((now.tv_nsec - a->start.tv_nsec) / 1000);
+}
+
+static uint32_t clock_now_us(void *ctx)
+{
+    const app_t *a = ctx;
+    return (uint32_t)(a->t0_us + elapsed_us(a));
+}
+
+/* The simulated chip's clock stretching and bus timeouts take real time, as on a board. */
+static void stall(void *ctx, uint32_t us)
+{
+    (void)ctx;
+    struct timespec ts = {.tv_sec = us / 1000000u, .tv_nsec = (long)(us % 1000000u) * 1000L};
+    while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
+    }
+}
+
+/* ---- output: a transmit buffer drained to the fd -------------------------------------------- */
+
+static bool out_write(void *ctx, const uint8_t *data, size_t len)
+{
+    app_t *a = ctx;
+    if (a->out_fd < 0 || len > TX_CAP - a->tx_len) {
+        return false; /* the link is down or the host does not read: drop the frame */
+    }
+    for (size_t i = 0; i < len; i++) {
+        a->tx[(a->tx_head + a->tx_len + i) % TX_CAP] = data[i];
+    }
+    a->tx_len += len;
+    return true;
+}
+
+static void flush_tx(app_t *a)
+{
+    while (a->tx_len > 0 && a->out_fd >= 0) {
+        size_t chunk = a->tx_len;
+        if (a->tx_head + chunk > TX_CAP) {
+            chunk = TX_CAP - a->tx_head;
+        }
+        ssize_t n = write(a->out_fd, a->tx + a->tx_head, chunk);
+        if (n <= 0) {
+            return; /* EAGAIN: try again when writable */
+        }
+        a->tx_head = (a->tx_head + (size_t)n) % TX_CAP;
+        a->tx_len -= (size_t)n;
+    }
+}
+
+/* ---- storage: one small file per slot (or memory) ------------------------------------------- */
+
+static size_t store_load(void *ctx, uint8_t slot, uint8_t *buf, size_t cap)
+{
+    app_t *a = ctx;
+    if (a->store_dir == NULL) {
+        size_t n = a->store_len[slot] < cap ? a->store_len[slot] : cap;
+        memcpy(buf, a->store_mem[slot], n);
+        return n;
+    }
+    char path[512];
+    snprintf(path, sizeof path, "%s/offsets-%u.bin", a->store_dir, (unsigned)slot);
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        return 0;
+    }
+    size_t n = fread(buf, 1, cap, f);
+    fclose(f);
+    return n;
+}
+
+static bool store_save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
+{
+    app_t *a = ctx;
+    if (a->store_dir == NULL) {
+        if (len > EG_RECORD_LEN) {
+            return false;
+        }
+        memcpy(a->store_mem[slot], buf, len);
+        a->store_len[slot] = len;
+        return true;
+    }
+    char path[512], tmp[520];
+    snprintf(path, sizeof path, "%s/offsets-%u.bin", a->store_dir, (unsigned)slot);
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "wb");
+    if (f == NULL) {
+        return false;
+    }
+    bool ok = fwrite(buf, 1, len, f) == len;
+    ok = (fclose(f) == 0) && ok;
+    return ok && rename(tmp, path) == 0; /* atomic, like a flash record with a CRC */
+}
+
+/* ---- truth log ----------------------------------------------------------------------------- */
+
+static void on_sample(void *ctx, const eg_sample_t *s)
+{
+    app_t *a = ctx;
+    if (a->truth == NULL) {
+        return;
+    }
+    double q[EG_SENSORS][4];
+    for (unsigned i = 0; i < EG_SENSORS; i++) {
+        if (s->sensor[i].flags & EG_FLAG_VALID) {
+            egsim_bno055_last_quat(&a->sim[i], q[i]);
+        } else {
+            q[i][0] = q[i][1] = q[i][2] = q[i][3] = 0.0;
+        }
+    }
+    fprintf(a->truth, "%u %u %.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", (unsigned)s->seq,
+            (unsigned)s->t_us, q[0][0], q[0][1], q[0][2], q[0][3], q[1][0], q[1][1], q[1][2],
+            q[1][3]);
+}
+
+/* ---- pty ----------------------------------------------------------------------------------- */
+
+static int open_pty(app_t *a)
+{
+    int m = posix_openpt(O_RDWR | O_NOCTTY);
+    if (m < 0 || grantpt(m) != 0 || unlockpt(m) != 0) {
+        perror("glove-sim: pty");
+        return -1;
+    }
+    const char *name = ptsname(m);
+    if (name == NULL) {
+        perror("glove-sim: ptsname");
+        return -1;
+    }
+    snprintf(a->pty_path, sizeof a->pty_path, "%s", name);
+    /* Hold the slave open in raw mode: bytes sent before the host opens the port are not
+     * mangled by a cooked line discipline, and the master never sees a hangup. */
+    a->slave_fd = open(a->pty_path, O_RDWR | O_NOCTTY);
+    if (a->slave_fd >= 0) {
+        struct termios t;
+        if (tcgetattr(a->slave_fd, &t) == 0) {
+            cfmakeraw(&t);
+            tcsetattr(a->slave_fd, TCSANOW, &t);
+        }
+    }
+    fcntl(m, F_SETFL, fcntl(m, F_GETFL) | O_NONBLOCK);
+    if (a->link != NULL) {
+        char tmp[600];
+        snprintf(tmp, sizeof tmp, "%s.tmp%d", a->link, (int)getpid());
+        unlink(tmp);
+        if (symlink(a->pty_path, tmp) != 0 || rename(tmp, a->link) != 0) {
+            perror("glove-sim: --link");
+        }
+    }
+    a->in_fd = a->out_fd = m;
+    return 0;
+}
+
+static void close_pty(app_t *a)
+{
+    if (a->in_fd >= 0) {
+        close(a->in_fd);
+    }
+    if (a->slave_fd >= 0) {
+        close(a->slave_fd);
+    }
+    a->in_fd = a->out_fd = a->slave_fd = -1;
+    a->tx_len = 0; /* whatever was in flight is lost with the cable */
+    if (a->link != NULL) {
+        unlink(a->link);
+    }
+}
+
+/* ---- options -------------------------------------------------------------------------------- */
+
+static void usage(FILE *f)
+{
+    fputs(
+        "usage: glove-sim [options]\n"
+        "The ergoglove firmware built for the host, with two simulated BNO055s.\n"
+        "  --pty                 serve on a new pty; its path is the last word of the first\n"
+        "                        line of stdout (default: speak on stdin/stdout)\n"
+        "  --link PATH           keep a symlink PATH -> the pty (stable across --link-drop)\n"
+        "  --rate HZ             sampling rate, 1..100 (default 100)\n"
+        "  --seq0 N              first sequence number (default 0)\n"
+        "  --t0-us N             device clock at start, microseconds (default 0)\n"
+        "  --seed N              noise seed (default 1)\n"
+        "  --noise STD           quaternion noise per component (default 0)\n"
+        "  --motion-hand FILE    motion file for the hand sensor (lines: t_s w x y z)\n"
+        "  --motion-forearm FILE motion file for the forearm sensor\n"
+        "  --fault S:KIND:AT[:DUR]  inject a fault: S hand|forearm, KIND nack|stuck|zeros|\n"
+        "                        reset|unplug|syserr, AT and DUR in seconds (repeatable)\n"
+        "  --link-drop AT:DUR    the link disappears at AT s for DUR s (a USB unplug)\n"
+        "  --truth FILE          write 'seq t_us hw hx hy hz fw fx fy fz' per sample\n"
+        "  --store DIR           keep saved offsets in DIR (default: in memory)\n"
+        "  --duration S          exit after S seconds\n"
+        "  --board NAME          board name in IDENTIFY (default glove-sim)\n"
+        "  --node-id N           CAN node id in IDENTIFY (default 0)\n"
+        "  --stretch-us N        I2C clock stretch per transfer (default 100)\n",
+        f);
+}
+
+static bool parse_double(const char *s, double *out)
+{
+    char *end = NULL;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (errno != 0 || end == s || *end != '\0' || !isfinite(v) || v < 0) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static bool parse_uint(const char *s, uint64_t max, uint64_t *out)
+{
+    char *end = NULL;
+    errno = 0;
+    if (*s == '-') {
+        return false;
+    }
+    unsigned long long v = strtoull(s, &end, 0);
+    if (errno != 0 || end == s || *end != '\0' || v > max) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static bool parse_sensor(const char *s, unsigned *out)
+{
+    if (strcmp(s, "hand") == 0) {
+        *out = EG_SENSOR_HAND;
+    } else if (strcmp(s, "forearm") == 0) {
+        *out = EG_SENSOR_FOREARM;
+    } else {
+        return false;
+    }
+    return true;
+}
+
+static bool parse_fault(const char *arg, fault_t *f)
+{
+    char buf[128];
+    snprintf(buf, sizeof buf, "%s", arg);
+    char *save = NULL;
+    char *s = strtok_r(buf, ":", &save);
+    char *k = strtok_r(NULL, ":", &save);
+    char *at = strtok_r(NULL, ":", &save);
+    char *dur = strtok_r(NULL, ":", &save);
+    if (s == NULL || k == NULL || at == NULL || strtok_r(NULL, ":", &save) != NULL ||
+        !parse_sensor(s, &f->sensor) || !parse_double(at, &f->at_s)) {
+        return false;
+    }
+    static const struct { const char *name; egsim_fault_t kind; } kinds[] = {
+        {"nack", EGSIM_FAULT_NACK}, {"stuck", EGSIM_FAULT_STUCK}, {"zeros", EGSIM_FAULT_ZEROS},
+        {"reset", EGSIM_FAULT_RESET}, {"unplug", EGSIM_FAULT_UNPLUG},
+        {"syserr", EGSIM_FAULT_SYS_ERROR},
+    };
+    bool found = false;
+    for (size_t i = 0; i < sizeof kinds / sizeof kinds[0]; i++) {
+        if (strcmp(k, kinds[i].name) == 0) {
+            f->kind = kinds[i].kind;
+            found = true;
+        }
+    }
+    f->dur_s = -1;
+    if (!found || (dur != NULL && !parse_double(dur, &f->dur_s))) {
+        return false;
+    }
+    f->state = 0;
+    return true;
+}
+
+static int parse_args(app_t *a, int argc, char **argv)
+{
+    enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
+           O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP };
+    static const struct option opts[] = {
+        {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
+        {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
+        {"t0-us", required_argument, 0, O_T0}, {"seed", required_argument, 0, O_SEED},
+        {"noise", required_argument, 0, O_NOISE},
+        {"motion-hand", required_argument, 0, O_MH},
+        {"motion-forearm", required_argument, 0, O_MF},
+        {"fault", required_argument, 0, O_FAULT}, {"link-drop", required_argument, 0, O_DROP},
+        {"truth", required_argument, 0, O_TRUTH}, {"store", required_argument, 0, O_STORE},
+        {"duration", required_argument, 0, O_DUR}, {"board", required_argument, 0, O_BOARD},
+        {"node-id", required_argument, 0, O_NODE},
+        {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
+        {0, 0, 0, 0},
+    };
+    int c;
+    uint64_t u;
+    while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+        const char *bad = NULL;
+        switch (c) {
+        case O_PTY: a->use_pty = true; break;
+        case O_LINK: a->link = optarg; break;
+        case O_RATE:
+            if (!parse_uint(optarg, EG_RATE_MAX_HZ, &u) || u < EG_RATE_MIN_HZ) bad = "--rate (1..100)";
+            else a->rate_hz = (unsigned)u;
+            break;
+        case O_SEQ0:
+            if (!parse_uint(optarg, 65535, &u)) bad = "--seq0 (0..65535)";
+            else a->seq0 = (unsigned)u;
+            break;
+        case O_T0:
+            if (!parse_uint(optarg, UINT32_MAX, &u)) bad = "--t0-us (0..4294967295)";
+            else a->t0_us = u;
+            break;
+        case O_SEED:
+            if (!parse_uint(optarg, UINT64_MAX, &u)) bad = "--seed";
+            else a->seed = u;
+            break;
+        case O_NOISE:
+            if (!parse_double(optarg, &a->noise) || a->noise > 0.5) bad = "--noise (0..0.5)";
+            break;
+        case O_MH: a->motion_path[EG_SENSOR_HAND] = optarg; break;
+        case O_MF: a->motion_path[EG_SENSOR_FOREARM] = optarg; break;
+        case O_FAULT:
+            if (a->n_faults >= MAX_FAULTS || !parse_fault(optarg, &a->faults[a->n_faults])) {
+                bad = "--fault (SENSOR:KIND:AT[:DUR])";
+            } else {
+                a->n_faults++;
+            }
+            break;
+        case O_DROP: {
+            char buf[64];
+            snprintf(buf, sizeof buf, "%s", optarg);
+            char *colon = strchr(buf, ':');
+            if (colon == NULL) {
+                bad = "--link-drop (AT:DUR)";
+                break;
+            }
+            *colon = '\0';
+            if (!parse_double(buf, &a->drop_at_s) || !parse_double(colon + 1, &a->drop_dur_s)) {
+                bad = "--link-drop (AT:DUR)";
+            }
+            break;
+        }
+        case O_TRUTH: a->truth_path = optarg; break;
+        case O_STORE: a->store_dir = optarg; break;
+        case O_DUR:
+            if (!parse_double(optarg, &a->duration_s)) bad = "--duration (seconds)";
+            break;
+        case O_BOARD:
+            if (strlen(optarg) > EG_BOARD_NAME_MAX) bad = "--board (at most 32 characters)";
+            else a->board = optarg;
+            break;
+        case O_NODE:
+            if (!parse_uint(optarg, 127, &u)) bad = "--node-id (0..127)";
+            else a->node_id = (unsigned)u;
+            break;
+        case O_STRETCH:
+            if (!parse_uint(optarg, 100000, &u)) bad = "--stretch-us (0..100000)";
+            else a->stretch_us = (uint32_t)u;
+            break;
+        case O_HELP: usage(stdout); exit(0);
+        default: usage(stderr); return 2;
+        }
+        if (bad != NULL) {
+            fprintf(stderr, "glove-sim: invalid value '%s' for %s\n", optarg, bad);
+            return 2;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "glove-sim: unexpected argument '%s'\n", argv[optind]);
+        return 2;
+    }
+    if (a->link != NULL && !a->use_pty) {
+        fprintf(stderr, "glove-sim: --link needs --pty\n");
+        return 2;
+    }
+    return 0;
+}
+
+/* ---- main loop -------------------------------------------------------------------------------- */
+
+static void apply_faults(app_t *a, double t)
+{
+    for (int i = 0; i < a->n_faults; i++) {
+        fault_t *f = &a->faults[i];
+        if (f->state == 0 && t >= f->at_s) {
+            egsim_bno055_set_fault(&a->sim[f->sensor], f->kind);
+            f->state = 1;
+        }
+        if (f->state == 1 && f->dur_s >= 0 && t >= f->at_s + f->dur_s) {
+            if (f->kind != EGSIM_FAULT_RESET) {
+                egsim_bno055_set_fault(&a->sim[f->sensor], EGSIM_FAULT_NONE);
+            }
+            f->state = 2;
+        }
+    }
+}
+
+static int setup_sensors(app_t *a)
+{
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        egsim_bno055_config_t sc;
+        egsim_bno055_config_defaults(&sc);
+        sc.clock = &a->clock;
+        sc.stretch_us = a->stretch_us;
+        sc.stall = stall;
+        sc.stall_ctx = a;
+        sc.noise_std = a->noise;
+        sc.seed = a->seed * 2u + s;
+        if (a->motion_path[s] != NULL) {
+            egsim_motion_error_t err;
+            if (egsim_file_motion_load(&a->file_motion[s], a->motion_path[s], EGSIM_MOTION_LOOP,
+                                       &err) != 0) {
+                fprintf(stderr, "glove-sim: %s: %s\n", a->motion_path[s], err.msg);
+                return 2;
+            }
+            sc.motion = egsim_motion_file(&a->file_motion[s]);
+        } else {
+            /* the built-in motion numbers its sensors forearm 0, hand 1 */
+            egsim_builtin_motion_defaults(&a->builtin[s], s == EG_SENSOR_HAND ? 1u : 0u);
+            sc.motion = egsim_motion_builtin(&a->builtin[s]);
+        }
+        egsim_bno055_init(&a->sim[s], &sc);
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    static app_t app; /* large (TX buffer): static storage, not the stack */
+    app_t *a = &app;
+    a->rate_hz = EG_DEFAULT_RATE_HZ;
+    a->seed = 1;
+    a->board = "glove-sim";
+    a->stretch_us = 100;
+    a->drop_at_s = -1;
+    a->in_fd = a->out_fd = a->slave_fd = -1;
+    int rc = parse_args(a, argc, argv);
+    if (rc != 0) {
+        return rc;
+    }
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+    clock_gettime(CLOCK_MONOTONIC, &a->start);
+    a->clock = (eg_clock_t){.ctx = a, .now_us = clock_now_us};
+
+    if (a->truth_path != NULL && (a->truth = fopen(a->truth_path, "w")) == NULL) {
+        fprintf(stderr, "glove-sim: cannot write --truth %s: %s\n", a->truth_path, strerror(errno));
+        return 2;
+    }
+    if ((rc = setup_sensors(a)) != 0) {
+        return rc;
+    }
+    if (a->use_pty) {
+        if (open_pty(a) != 0) {
+            return 1;
+        }
+        printf("glove-sim: serving on %s\n", a->pty_path);
+        fflush(stdout);
+    } else {
+        a->in_fd = STDIN_FILENO;
+        a->out_fd = STDOUT_FILENO;
+        fcntl(a->out_fd, F_SETFL, fcntl(a->out_fd, F_GETFL) | O_NONBLOCK);
+    }
+
+    eg_glove_config_t gc = {0};
+    gc.clock = a->clock;
+    gc.output = (eg_output_t){.ctx = a, .write = out_write};
+    gc.storage = (eg_storage_t){.ctx = a, .load = store_load, .save = store_save};
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        gc.bus[s] = egsim_bno055_bus(&a->sim[s]);
+        gc.sensor[s] = (eg_bno055_config_t){.address = EG_BNO055_ADDR_A, .placement = 1,
+                                            .external_crystal = true};
+    }
+    gc.rate_hz = (uint16_t)a->rate_hz;
+    gc.first_seq = (uint16_t)a->seq0;
+    gc.node_id = (uint8_t)a->node_id;
+    gc.board_name = a->board;
+    gc.on_sample = on_sample;
+    gc.on_sample_ctx = a;
+    eg_glove_init(&a->glove, &gc);
+
+    bool link_dropped = false;
+    bool link_restored = false;
+    while (!g_stop) {
+        const double t = (double)elapsed_us(a) / 1e6;
+        if (a->duration_s > 0 && t >= a->duration_s) {
+            break;
+        }
+        apply_faults(a, t);
+        if (a->use_pty && a->drop_at_s >= 0 && !link_dropped && t >= a->drop_at_s) {
+            close_pty(a);
+            link_dropped = true;
+        }
+        if (link_dropped && !link_restored && t >= a->drop_at_s + a->drop_dur_s) {
+            if (open_pty(a) != 0) {
+                return 1;
+            }
+            link_restored = true;
+        }
+        flush_tx(a);
+        /* Sleep until input, writability, the next sample, or 1 ms (drivers need polling). */
+        uint32_t idle = eg_glove_idle_us(&a->glove);
+        if (idle > 1000u) {
+            idle = 1000u;
+        }
+        struct pollfd pfd = {.fd = a->in_fd, .events = POLLIN};
+        if (a->tx_len > 0 && a->out_fd == a->in_fd) {
+            pfd.events |= POLLOUT;
+        }
+        struct timespec ts = {.tv_sec = 0, .tv_nsec = (long)idle * 1000L};
+        int n = a->in_fd >= 0 ? ppoll(&pfd, 1, &ts, NULL) : (nanosleep(&ts, NULL), 0);
+        if (n > 0 && (pfd.revents & POLLIN)) {
+            uint8_t buf[512];
+            ssize_t got = read(a->in_fd, buf, sizeof buf);
+            if (got > 0) {
+                eg_glove_rx(&a->glove, buf, (size_t)got);
+            } else if (got == 0 && !a->use_pty) {
+                break; /* stdin closed: the host is gone */
+            }
+        }
+        eg_glove_poll(&a->glove);
+        flush_tx(a);
+    }
+    if (a->truth != NULL) {
+        fclose(a->truth);
+    }
+    if (a->use_pty && a->link != NULL) {
+        unlink(a->link);
+    }
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        egsim_file_motion_free(&a->file_motion[s]);
+    }
+    return 0;
+}
