@@ -1,0 +1,72 @@
+# ergoglove -- one entry point for people and CI.
+#   make demo    set up, then run the main job on the simulated glove (no hardware)
+#   make test    set up, then run every test (C under ASan/UBSan, fuzz smoke, Python, HIL)
+#   make bench   run the benchmarks and write bench/results.json
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BUILD := build
+JOBS ?= 2
+FUZZ_SECONDS ?= 10
+
+.PHONY: all demo test test-c test-py lint fuzz fuzz-long glove-sim firmware-asan bench clean venv
+
+all: glove-sim venv
+
+# ---- Python environment ------------------------------------------------------------------------
+$(VENV)/.stamp: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+venv: $(VENV)/.stamp
+
+# ---- firmware, host build -------------------------------------------------------------------------
+# build/glove-sim: optimised, what users and the demo run.
+glove-sim:
+	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim
+	cp $(BUILD)/release/glove-sim $(BUILD)/glove-sim
+
+# build/asan: everything under AddressSanitizer + UndefinedBehaviorSanitizer, with the tests.
+firmware-asan:
+	cmake -S firmware -B $(BUILD)/asan -DCMAKE_BUILD_TYPE=Debug -DEG_SANITIZE=ON >/dev/null
+	cmake --build $(BUILD)/asan -j$(JOBS)
+
+test-c: firmware-asan
+	ctest --test-dir $(BUILD)/asan --output-on-failure -j$(JOBS)
+
+# libFuzzer (clang): the frame receiver and the command parser. A short run in `make test`,
+# a long one with `make fuzz-long` (FUZZ_SECONDS=3600 for an hour per target).
+fuzz:
+	CC=clang cmake -S firmware -B $(BUILD)/fuzz -DEG_FUZZ=ON -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/fuzz -j$(JOBS)
+	@mkdir -p $(BUILD)/fuzz/corpus
+	@for t in $(BUILD)/fuzz/fuzz_*; do \
+	  [ -x $$t ] || continue; n=$$(basename $$t); mkdir -p $(BUILD)/fuzz/corpus/$$n; \
+	  echo "fuzz: $$n for $(FUZZ_SECONDS) s"; \
+	  $$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(BUILD)/fuzz/corpus/$$n \
+	      firmware/fuzz/seeds 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" ; \
+	  test $${PIPESTATUS[0]} -eq 0 || exit 1; \
+	done
+fuzz-long:
+	$(MAKE) fuzz FUZZ_SECONDS=600
+
+# ---- Python ------------------------------------------------------------------------------------------
+test-py: venv glove-sim
+	$(PY) -m pytest -q
+
+lint: venv
+	$(VENV)/bin/ruff check host tests bench protocol/tools
+
+test: test-c fuzz test-py lint
+
+demo: venv glove-sim
+	$(PY) -m ergoglove.cli demo --headless --duration 20 --out demo-out
+
+bench: venv glove-sim
+	$(PY) bench/run_all.py --json bench/results.json
+
+clean:
+	rm -rf $(BUILD)

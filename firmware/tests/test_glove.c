@@ -1,0 +1,654 @@
+/* The glove application (eg_glove) against two simulated BNO055s on a virtual clock:
+ * boot, the sampler's timing, every command, every malformed command (from the vectors),
+ * sensor faults, persistence, and output overflow. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "eg_glove.h"
+#include "egsim_bno055.h"
+#include "eg_vectors.h"
+#include "eg_vectors.inc"
+
+#define MAX_FRAMES 4096
+
+typedef struct {
+    uint8_t data[EG_FRAME_MAX];
+    size_t len;
+    uint32_t at_us;
+} frame_t;
+
+typedef struct {
+    uint32_t t;
+    egsim_bno055_t sim[2];
+    egsim_constant_motion_t motion[2];
+    eg_clock_t clock;
+    eg_glove_t glove;
+    eg_glove_config_t cfg;
+    eg_rx_t out_rx;
+    frame_t frames[MAX_FRAMES];
+    size_t n_frames;
+    size_t wire_bytes;
+    bool out_full;          /* the output refuses everything */
+    uint8_t store[2][64];
+    size_t store_len[2];
+    uint8_t first_bytes[4];
+    size_t mark;            /* frame count when the last command was sent */
+} rig_t;
+
+static rig_t R;
+
+static uint32_t now(void *ctx) { return ((rig_t *)ctx)->t; }
+static void stall(void *ctx, uint32_t us) { ((rig_t *)ctx)->t += us; }
+
+static bool out(void *ctx, const uint8_t *d, size_t n)
+{
+    rig_t *r = ctx;
+    if (r->out_full) {
+        return false;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (r->wire_bytes < sizeof r->first_bytes) {
+            r->first_bytes[r->wire_bytes] = d[i];
+        }
+        r->wire_bytes++;
+        eg_rx_event_t ev = eg_rx_push(&r->out_rx, d[i]);
+        assert_true(ev == EG_RX_NONE || ev == EG_RX_FRAME);
+        if (ev == EG_RX_FRAME && r->n_frames < MAX_FRAMES) {
+            frame_t *f = &r->frames[r->n_frames++];
+            memcpy(f->data, r->out_rx.frame, r->out_rx.frame_len);
+            f->len = r->out_rx.frame_len;
+            f->at_us = r->t;
+        }
+    }
+    return true;
+}
+
+static size_t load(void *ctx, uint8_t slot, uint8_t *buf, size_t cap)
+{
+    rig_t *r = ctx;
+    size_t n = r->store_len[slot] < cap ? r->store_len[slot] : cap;
+    memcpy(buf, r->store[slot], n);
+    return n;
+}
+
+static bool save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
+{
+    rig_t *r = ctx;
+    if (len > sizeof r->store[0]) {
+        return false;
+    }
+    memcpy(r->store[slot], buf, len);
+    r->store_len[slot] = len;
+    return true;
+}
+
+/* Start a glove; keeps the storage contents of the previous rig (a power cycle). */
+static void boot(uint32_t t0, uint16_t first_seq)
+{
+    uint8_t store[2][64];
+    size_t store_len[2];
+    memcpy(store, R.store, sizeof store);
+    memcpy(store_len, R.store_len, sizeof store_len);
+    memset(&R, 0, sizeof R);
+    memcpy(R.store, store, sizeof store);
+    memcpy(R.store_len, store_len, sizeof store_len);
+    R.t = t0;
+    R.clock = (eg_clock_t){.ctx = &R, .now_us = now};
+    eg_rx_init(&R.out_rx, true);
+    const double qh[4] = {0.9238795, 0.0, 0.3826834, 0.0}; /* 45 deg about y */
+    const double qf[4] = {1.0, 0.0, 0.0, 0.0};
+    for (int s = 0; s < 2; s++) {
+        egsim_bno055_config_t sc;
+        egsim_bno055_config_defaults(&sc);
+        sc.clock = &R.clock;
+        sc.stall = stall;
+        sc.stall_ctx = &R;
+        sc.stretch_us = 20;
+        sc.motion = egsim_motion_constant(&R.motion[s], s == 0 ? qh : qf);
+        egsim_bno055_init(&R.sim[s], &sc);
+        R.cfg.bus[s] = egsim_bno055_bus(&R.sim[s]);
+        R.cfg.sensor[s] = (eg_bno055_config_t){.address = 0x28, .placement = 1};
+    }
+    R.cfg.clock = R.clock;
+    R.cfg.output = (eg_output_t){.ctx = &R, .write = out};
+    R.cfg.storage = (eg_storage_t){.ctx = &R, .load = load, .save = save};
+    R.cfg.board_name = "test-rig";
+    R.cfg.first_seq = first_seq;
+    eg_glove_init(&R.glove, &R.cfg);
+}
+
+/* Advance the virtual clock in 100 us steps, polling the glove. */
+static void run_for(uint32_t us)
+{
+    uint32_t end = R.t + us;
+    while (!eg_time_reached(R.t, end)) {
+        R.t += 100;
+        eg_glove_poll(&R.glove);
+    }
+}
+
+static void send_cmd(uint8_t type, const uint8_t *body, size_t len)
+{
+    uint8_t wire[EG_WIRE_MAX];
+    size_t n = eg_frame_encode(1, type, body, len, wire, sizeof wire);
+    assert_true(n > 0);
+    R.mark = R.n_frames;
+    eg_glove_rx(&R.glove, wire, n);
+}
+
+/* The first frame of `type` at or after index `from`; NULL if none. */
+static const frame_t *find(uint8_t type, size_t from)
+{
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == type) {
+            return &R.frames[i];
+        }
+    }
+    return NULL;
+}
+
+/* Run until an ACK or NACK with this token appears (at most `budget_us`). */
+static const frame_t *answer(uint8_t token, uint32_t budget_us)
+{
+    size_t from = R.mark;
+    for (uint32_t waited = 0; waited <= budget_us; waited += 1000) {
+        for (size_t i = from; i < R.n_frames; i++) {
+            const uint8_t *f = R.frames[i].data;
+            if ((f[1] == EG_T_ACK || f[1] == EG_T_NACK) && f[2] == token) {
+                return &R.frames[i];
+            }
+        }
+        run_for(1000);
+    }
+    return NULL;
+}
+
+static void sample_at(const frame_t *f, eg_sample_t *s)
+{
+    const uint8_t *b = f->data + 2;
+    s->seq = (uint16_t)(b[0] | b[1] << 8);
+    s->t_us = (uint32_t)b[2] | (uint32_t)b[3] << 8 | (uint32_t)b[4] << 16 | (uint32_t)b[5] << 24;
+    for (int k = 0; k < 2; k++) {
+        const uint8_t *p = b + 6 + 10 * k;
+        for (int j = 0; j < 4; j++) {
+            s->sensor[k].quat[j] = (int16_t)(p[2 * j] | p[2 * j + 1] << 8);
+        }
+        s->sensor[k].calib_stat = p[8];
+        s->sensor[k].flags = p[9];
+    }
+}
+
+/* ---- boot and sampling ----------------------------------------------------------------- */
+
+static void test_boot_sends_delimiter_then_identify(void **st)
+{
+    (void)st;
+    boot(1000, 0);
+    assert_int_equal(R.first_bytes[0], 0x00);
+    assert_true(R.n_frames >= 1);
+    assert_int_equal(R.frames[0].data[1], EG_T_IDENTIFY);
+    assert_memory_equal(R.frames[0].data + 2 + 16, "test-rig", 8);
+}
+
+static void test_streams_from_power_up_and_sensors_become_valid(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(300000);
+    const frame_t *f = find(EG_T_SAMPLE, 0);
+    assert_non_null(f);
+    eg_sample_t s;
+    sample_at(f, &s);
+    assert_int_equal(s.sensor[0].flags & EG_FLAG_VALID, 0); /* still booting */
+    assert_true(s.sensor[0].flags & EG_FLAG_CONFIGURING);
+    run_for(900000);
+    sample_at(find(EG_T_SAMPLE, R.n_frames - 3), &s);
+    assert_true(s.sensor[0].flags & EG_FLAG_VALID);
+    assert_true(s.sensor[1].flags & EG_FLAG_VALID);
+    /* 45 degrees about y: w = x... quaternion (0.92388, 0, 0.38268, 0) * 2^14 */
+    assert_in_range(s.sensor[0].quat[0], 15135, 15137);
+    assert_in_range(s.sensor[0].quat[2], 6269, 6270);
+    assert_int_equal(s.sensor[1].quat[0], 16384);
+}
+
+static void test_sampling_period_and_sequence_across_wraps(void **st)
+{
+    (void)st;
+    boot(0xFFFFFFFFu - 2000000u, 65500); /* both wrap during the run */
+    run_for(3000000);
+    eg_sample_t prev, cur;
+    size_t n = 0;
+    bool have = false;
+    for (size_t i = 0; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &cur);
+        if (have) {
+            assert_int_equal((uint16_t)(prev.seq + 1), cur.seq);
+            uint32_t dt = cur.t_us - prev.t_us; /* modulo 2^32 */
+            assert_in_range(dt, 9900, 10100);
+        } else {
+            assert_int_equal(cur.seq, 65500);
+        }
+        prev = cur;
+        have = true;
+        n++;
+    }
+    assert_in_range(n, 298, 301);
+    assert_true(prev.seq < 300); /* it wrapped */
+}
+
+static void test_status_about_once_a_second(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(5050000);
+    size_t n = 0;
+    for (size_t i = 0; i < R.n_frames; i++) {
+        n += R.frames[i].data[1] == EG_T_STATUS;
+    }
+    assert_int_equal(n, 5);
+    const frame_t *f = NULL;
+    for (size_t i = 0; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == EG_T_STATUS) {
+            f = &R.frames[i]; /* the last one */
+        }
+    }
+    assert_non_null(f);
+    const uint8_t *b = f->data + 2;
+    uint32_t uptime = (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16;
+    assert_in_range(uptime, 4990, 5010);
+    assert_int_equal(b[10], 1);          /* streaming */
+    assert_int_equal(b[11 + 0], 5);      /* hand SYS_STATUS: fusion running */
+    assert_int_equal(b[11 + 3], 0x0C);   /* OPR_MODE NDOF */
+    assert_int_equal(b[11 + 5], EG_BNO055_RUNNING);
+}
+
+static void test_set_rate_changes_the_period(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(100000);
+    const uint8_t body[] = {7, 25, 0};
+    send_cmd(EG_C_SET_RATE, body, sizeof body);
+    const frame_t *a = answer(7, 1000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    size_t from = R.n_frames;
+    run_for(1000000);
+    size_t n = 0;
+    for (size_t i = from; i < R.n_frames; i++) {
+        n += R.frames[i].data[1] == EG_T_SAMPLE;
+    }
+    assert_in_range(n, 24, 26);
+}
+
+static void test_stop_pauses_samples_but_not_status_and_start_resumes(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(200000);
+    eg_sample_t before, after;
+    const uint8_t stop[] = {3};
+    send_cmd(EG_C_STOP, stop, 1);
+    assert_int_equal(answer(3, 1000)->data[1], EG_T_ACK);
+    size_t from = R.n_frames;
+    sample_at(find(EG_T_SAMPLE, from > 40 ? from - 40 : 0), &before);
+    run_for(2000000);
+    assert_null(find(EG_T_SAMPLE, from));
+    assert_non_null(find(EG_T_STATUS, from));
+    const uint8_t start[] = {4};
+    send_cmd(EG_C_START, start, 1);
+    assert_int_equal(answer(4, 1000)->data[1], EG_T_ACK);
+    run_for(50000);
+    const frame_t *f = find(EG_T_SAMPLE, from);
+    assert_non_null(f);
+    sample_at(f, &after);
+    assert_true(after.seq > before.seq); /* seq continues: no numbers used while stopped */
+}
+
+/* ---- commands ------------------------------------------------------------------------- */
+
+static void test_every_malformed_command_gets_its_nack(void **st)
+{
+    (void)st;
+    assert_true(egv_invalid_count >= 15);
+    for (size_t i = 0; i < egv_invalid_count; i++) {
+        const egv_invalid_t *v = &egv_invalid[i];
+        boot(0, 0);
+        size_t from = R.n_frames;
+        eg_glove_rx(&R.glove, v->wire, v->wire_len);
+        const frame_t *f = find(EG_T_NACK, from);
+        if (f == NULL) {
+            fail_msg("%s: no NACK", v->name);
+        }
+        uint8_t wire[EG_WIRE_MAX];
+        size_t n = eg_frame_encode(1, EG_T_NACK, f->data + 2, f->len - 4, wire, sizeof wire);
+        if (n != v->response_len || memcmp(wire, v->response, n) != 0) {
+            fail_msg("%s: NACK %02x %02x %02x %02x differs from the vector", v->name,
+                     f->data[2], f->data[3], f->data[4], f->data[5]);
+        }
+    }
+}
+
+static void test_identify_answers_with_the_identify_record(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    const uint8_t body[] = {9};
+    send_cmd(EG_C_IDENTIFY, body, 1);
+    const frame_t *a = answer(9, 1000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    assert_int_equal(a->data[3], EG_C_IDENTIFY);
+    const uint8_t *id = a->data + 4;
+    assert_int_equal(id[3], 1);                 /* protocol version */
+    assert_int_equal(id[4] | id[5] << 8, 100);  /* rate */
+    assert_int_equal(id[7], 0xA0);              /* hand CHIP_ID */
+    assert_int_equal(id[11], 0xA0);             /* forearm CHIP_ID */
+    assert_int_equal(id[8] | id[9] << 8, EGSIM_BNO055_SW_REV_ID);
+    assert_int_equal(id[15], 8);
+}
+
+static void test_write_then_read_offsets_round_trip(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    uint8_t body[24] = {21, 1};
+    for (int i = 0; i < 22; i++) {
+        body[2 + i] = (uint8_t)(3 * i + 1);
+    }
+    send_cmd(EG_C_WRITE_OFFSETS, body, sizeof body);
+    const frame_t *a = answer(21, 200000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    /* the chip holds them (written in CONFIG mode) */
+    for (int i = 0; i < 22; i++) {
+        assert_int_equal(egsim_bno055_peek(&R.sim[1], 0, (uint8_t)(0x55 + i)), body[2 + i]);
+    }
+    const uint8_t rd[] = {22, 1};
+    send_cmd(EG_C_READ_OFFSETS, rd, sizeof rd);
+    a = answer(22, 200000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    assert_int_equal(a->data[4], 1);
+    assert_memory_equal(a->data + 5, body + 2, 22);
+}
+
+static void test_forearm_keeps_streaming_while_hand_is_in_config_mode(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    uint8_t body[24] = {30, 0};
+    size_t from = R.n_frames;
+    send_cmd(EG_C_WRITE_OFFSETS, body, sizeof body);
+    assert_non_null(answer(30, 200000));
+    bool hand_paused = false;
+    eg_sample_t s, prev;
+    bool have = false;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &s);
+        assert_true(s.sensor[1].flags & EG_FLAG_VALID);
+        if (!(s.sensor[0].flags & EG_FLAG_VALID)) {
+            hand_paused = true;
+            assert_true(s.sensor[0].flags & EG_FLAG_CONFIGURING);
+        }
+        if (have) {
+            assert_int_equal((uint16_t)(prev.seq + 1), s.seq);
+        }
+        prev = s;
+        have = true;
+    }
+    assert_true(hand_paused);
+}
+
+static void test_save_offsets_persists_across_a_power_cycle(void **st)
+{
+    (void)st;
+    memset(&R, 0, sizeof R);
+    boot(0, 0);
+    run_for(1000000);
+    uint8_t body[24] = {40, 0};
+    for (int i = 0; i < 22; i++) {
+        body[2 + i] = (uint8_t)(0x40 + i);
+    }
+    send_cmd(EG_C_WRITE_OFFSETS, body, sizeof body);
+    assert_int_equal(answer(40, 200000)->data[1], EG_T_ACK);
+    const uint8_t save_both[] = {41, 0xFF};
+    send_cmd(EG_C_SAVE_OFFSETS, save_both, sizeof save_both);
+    const frame_t *a = answer(41, 300000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    assert_int_equal(a->len, 4 + 2 + 1 + 44);
+    assert_int_equal(a->data[4], 0xFF);
+    assert_memory_equal(a->data + 5, body + 2, 22);
+    uint8_t placement = 9, offs[22];
+    assert_true(eg_record_parse(R.store[0], R.store_len[0], 0, &placement, offs));
+    assert_memory_equal(offs, body + 2, 22);
+    assert_int_equal(placement, 1);
+
+    boot(0, 0); /* power cycle: new chips with default registers, storage kept */
+    run_for(1000000);
+    for (int i = 0; i < 22; i++) {
+        assert_int_equal(egsim_bno055_peek(&R.sim[0], 0, (uint8_t)(0x55 + i)), body[2 + i]);
+    }
+}
+
+static void test_corrupt_record_is_ignored(void **st)
+{
+    (void)st;
+    uint8_t offs[22] = {1, 2, 3}, rec[EG_RECORD_LEN], p;
+    eg_record_encode(0, 3, offs, rec);
+    assert_true(eg_record_parse(rec, sizeof rec, 0, &p, offs));
+    assert_int_equal(p, 3);
+    assert_false(eg_record_parse(rec, sizeof rec, 1, &p, offs)); /* other sensor's slot */
+    assert_false(eg_record_parse(rec, sizeof rec - 1, 0, &p, offs));
+    rec[10] ^= 1;
+    assert_false(eg_record_parse(rec, sizeof rec, 0, &p, offs));
+}
+
+static void test_set_placement_writes_axis_remap(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    const uint8_t body[] = {50, 1, 6};
+    send_cmd(EG_C_SET_PLACEMENT, body, sizeof body);
+    assert_int_equal(answer(50, 200000)->data[1], EG_T_ACK);
+    assert_int_equal(egsim_bno055_peek(&R.sim[1], 0, 0x41), 0x21);
+    assert_int_equal(egsim_bno055_peek(&R.sim[1], 0, 0x42), 0x07);
+    assert_int_equal(R.glove.imu[1].cfg.placement, 6);
+}
+
+static void test_busy_and_unavailable(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(100000); /* sensors still booting */
+    const uint8_t rd[] = {60, 0};
+    send_cmd(EG_C_READ_OFFSETS, rd, sizeof rd);
+    const frame_t *a = answer(60, 0);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_NACK);
+    assert_int_equal(a->data[4], EG_E_SENSOR_UNAVAILABLE);
+    run_for(1000000);
+    uint8_t w1[24] = {61, 0}, w2[24] = {62, 0};
+    send_cmd(EG_C_WRITE_OFFSETS, w1, sizeof w1);
+    send_cmd(EG_C_WRITE_OFFSETS, w2, sizeof w2);
+    a = answer(62, 0);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_NACK);
+    assert_int_equal(a->data[4], EG_E_BUSY);
+    assert_int_equal(answer(61, 200000)->data[1], EG_T_ACK);
+}
+
+static void test_reset_sensor_acks_once_running_again(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    const uint8_t body[] = {70, 0};
+    uint32_t t0 = R.t;
+    send_cmd(EG_C_RESET_SENSOR, body, sizeof body);
+    const frame_t *a = answer(70, 2000000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    assert_true(a->at_us - t0 >= 650000); /* the BNO055's boot time */
+    assert_true(eg_bno055_running(&R.glove.imu[0]));
+}
+
+/* ---- faults -------------------------------------------------------------------------- */
+
+static void check_fault_isolated(egsim_fault_t fault)
+{
+    boot(0, 0);
+    uint8_t body[24] = {80, 0};
+    for (int i = 0; i < 22; i++) {
+        body[2 + i] = (uint8_t)(0x10 + i);
+    }
+    run_for(1000000);
+    send_cmd(EG_C_WRITE_OFFSETS, body, sizeof body);
+    assert_int_equal(answer(80, 200000)->data[1], EG_T_ACK);
+    size_t from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[0], fault);
+    run_for(1500000);
+    if (fault != EGSIM_FAULT_RESET) {
+        egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_NONE);
+    }
+    run_for(4000000);
+    bool saw_problem = false, valid_again = false;
+    eg_sample_t s, prev;
+    bool have = false;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &s);
+        assert_true(s.sensor[1].flags & EG_FLAG_VALID); /* the forearm never notices */
+        if (have) {
+            assert_int_equal((uint16_t)(prev.seq + 1), s.seq); /* no gap */
+            uint32_t dt = s.t_us - prev.t_us;
+            assert_in_range(dt, 5000, 20000);
+        }
+        if (!(s.sensor[0].flags & EG_FLAG_VALID)) {
+            saw_problem = true;
+        } else if (saw_problem) {
+            valid_again = true;
+        }
+        prev = s;
+        have = true;
+    }
+    assert_true(saw_problem);
+    assert_true(valid_again);
+    for (int i = 0; i < 22; i++) { /* offsets restored after recovery */
+        assert_int_equal(egsim_bno055_peek(&R.sim[0], 0, (uint8_t)(0x55 + i)), body[2 + i]);
+    }
+}
+
+static void test_fault_nack(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_NACK); }
+static void test_fault_stuck(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_STUCK); }
+static void test_fault_zeros(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_ZEROS); }
+static void test_fault_reset(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_RESET); }
+static void test_fault_unplug(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_UNPLUG); }
+
+static void test_fault_flags_and_reset_seen(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    size_t from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[1], EGSIM_FAULT_NACK);
+    run_for(500000);
+    eg_sample_t s;
+    sample_at(find(EG_T_SAMPLE, R.n_frames - 3), &s);
+    assert_true(s.sensor[1].flags & EG_FLAG_FAULT);
+    assert_false(s.sensor[1].flags & EG_FLAG_VALID);
+    assert_true(R.glove.imu[1].i2c_errors > 0);
+    egsim_bno055_set_fault(&R.sim[1], EGSIM_FAULT_NONE);
+    run_for(3000000);
+    from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_RESET);
+    run_for(2000000);
+    size_t resets = 0;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == EG_T_SAMPLE) {
+            sample_at(&R.frames[i], &s);
+            resets += (s.sensor[0].flags & EG_FLAG_RESET_SEEN) != 0;
+        }
+    }
+    assert_int_equal(resets, 1);
+    assert_int_equal(R.glove.imu[0].reinit_count, 1);
+}
+
+static void test_full_output_drops_whole_frames_and_counts_them(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    R.out_full = true;
+    run_for(100000); /* ~10 samples lost */
+    R.out_full = false;
+    size_t from = R.n_frames;
+    run_for(2000000);
+    const frame_t *f = find(EG_T_STATUS, from);
+    assert_non_null(f);
+    const uint8_t *b = f->data + 2;
+    uint32_t dropped = (uint32_t)b[4] | (uint32_t)b[5] << 8;
+    assert_in_range(dropped, 9, 11);
+    /* the seq numbers show the gap */
+    eg_sample_t s, prev;
+    bool have = false;
+    int gaps = 0;
+    for (size_t i = 0; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == EG_T_SAMPLE) {
+            sample_at(&R.frames[i], &s);
+            if (have && (uint16_t)(prev.seq + 1) != s.seq) {
+                gaps += (uint16_t)(s.seq - prev.seq - 1);
+            }
+            prev = s;
+            have = true;
+        }
+    }
+    assert_in_range(gaps, 9, 11);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_boot_sends_delimiter_then_identify),
+        cmocka_unit_test(test_streams_from_power_up_and_sensors_become_valid),
+        cmocka_unit_test(test_sampling_period_and_sequence_across_wraps),
+        cmocka_unit_test(test_status_about_once_a_second),
+        cmocka_unit_test(test_set_rate_changes_the_period),
+        cmocka_unit_test(test_stop_pauses_samples_but_not_status_and_start_resumes),
+        cmocka_unit_test(test_every_malformed_command_gets_its_nack),
+        cmocka_unit_test(test_identify_answers_with_the_identify_record),
+        cmocka_unit_test(test_write_then_read_offsets_round_trip),
+        cmocka_unit_test(test_forearm_keeps_streaming_while_hand_is_in_config_mode),
+        cmocka_unit_test(test_save_offsets_persists_across_a_power_cycle),
+        cmocka_unit_test(test_corrupt_record_is_ignored),
+        cmocka_unit_test(test_set_placement_writes_axis_remap),
+        cmocka_unit_test(test_busy_and_unavailable),
+        cmocka_unit_test(test_reset_sensor_acks_once_running_again),
+        cmocka_unit_test(test_fault_nack),
+        cmocka_unit_test(test_fault_stuck),
+        cmocka_unit_test(test_fault_zeros),
+        cmocka_unit_test(test_fault_reset),
+        cmocka_unit_test(test_fault_unplug),
+        cmocka_unit_test(test_fault_flags_and_reset_seen),
+        cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
