@@ -292,7 +292,6 @@ static void verify_fusion(eg_bno055_t *s, uint32_t now_us)
     s->consecutive_errors = 0u;
     s->zero_samples = 0u;
     s->valid_since_init = false;
-    s->backoff_us = EG_BNO055_BACKOFF_MIN_US;
     s->initialised_once = true;
     if (s->op_status == EG_BNO055_OP_PENDING && s->op_started) {
         if (s->op == EG_BNO055_OP_WRITE_OFFSETS) {
@@ -429,6 +428,7 @@ bool eg_bno055_read_sample(eg_bno055_t *s, uint32_t now_us, int16_t quat[4], uin
     }
     s->zero_samples = 0u;
     s->valid_since_init = true;
+    s->backoff_us = EG_BNO055_BACKOFF_MIN_US; /* only real data proves the sensor healthy */
     if (quat != NULL) {
         memcpy(quat, q, sizeof q);
     }

@@ -5,6 +5,30 @@
  * state machine polled by the application: it never sleeps, so the power-on time of one
  * sensor (650 ms) or a mode switch (7 / 19 ms) never delays the other sensor. Each call
  * does at most a few short I2C transfers.
+ *
+ * Behaviour, in short:
+ *  - init: wait T_POR, then probe (PAGE_ID=0, burst CHIP_ID..BL_REV_ID, status burst)
+ *    every PROBE_INTERVAL for PROBE_EXTRA; then OPR_MODE=CONFIG, wait 19 ms, PWR_MODE
+ *    normal, CLK_SEL (if external_crystal), AXIS_MAP_CONFIG/SIGN (one 2-byte burst), the
+ *    22 offset bytes (one burst, if any), OPR_MODE=NDOF, wait 7 ms, read back OPR_MODE:
+ *    NDOF -> RUNNING (about 680 ms after power-on), anything else -> BACKOFF.
+ *  - sample: burst QUA_DATA (8 bytes) + CALIB_STAT (1 byte). A zero quaternion is
+ *    followed at once by an OPR_MODE read: not NDOF = the chip reset. A zero run of
+ *    MAX_ZERO_SAMPLES samples and ZERO_RUN_US = fusion lost.
+ *  - status: burst ST_RESULT..OPR_MODE; OPR_MODE not NDOF or SYS_STATUS 1 = reset/lost.
+ *  - reset or fusion lost: reset_seen, then re-initialise from PROBE (offsets and the
+ *    placement restored). If no valid sample came since the last initialisation (a chip
+ *    that never fuses), BACKOFF instead.
+ *  - A probe that finds the chip answering but not in NDOF after it had been RUNNING
+ *    (it reset during a NACK period, or was replugged) also sets reset_seen (not for a
+ *    commanded OP_RESET).
+ *  - Errors: every failed transfer counts in i2c_errors. MAX_CONSECUTIVE_ERRORS in a
+ *    row (RUNNING, CONFIGURING, or timeouts/bus errors while probing; NACKs while
+ *    probing are retried until the window ends) -> bus->recover (if any), BACKOFF for
+ *    backoff_us (50 ms doubling to 2 s; reset by the first valid sample), then PROBE
+ *    with a window of T_POR + PROBE_EXTRA so that a replugged chip's boot is covered.
+ *  - reinit_count counts every configuration after the first one (fault recovery and
+ *    OP_RESET alike); backoff_count counts entries into BACKOFF.
  */
 #ifndef EG_BNO055_H
 #define EG_BNO055_H

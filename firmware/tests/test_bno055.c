@@ -605,7 +605,9 @@ static void test_fault_nack_detect_backoff_recover(void **state)
     assert_int_equal(f.s[0].drv.reinit_count, 1);
     assert_false(eg_bno055_take_reset_seen(&f.s[0].drv)); /* the chip kept running */
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
-    assert_int_equal(f.s[0].drv.backoff_us, EG_BNO055_BACKOFF_MIN_US);
+    assert_int_equal(f.s[0].drv.backoff_us, 2u * EG_BNO055_BACKOFF_MIN_US);
+    assert_true(sample_for(&f, 0, 50) >= 4u);
+    assert_int_equal(f.s[0].drv.backoff_us, EG_BNO055_BACKOFF_MIN_US); /* reset by real data */
 }
 
 static void test_fault_nack_backoff_doubles_and_caps(void **state)
@@ -716,10 +718,17 @@ static void test_fault_zeros_detected_and_reinit(void **state)
     assert_int_equal(f.s[0].drv.state, EG_BNO055_BACKOFF);
     assert_int_equal(f.s[0].drv.backoff_count, 1);
     assert_true(f.s[0].drv.reset_seen);
+    /* A chip that never fuses is retried with growing back-off, not every 100 ms. */
+    for (int i = 0; i < 300 && f.s[0].drv.backoff_count < 4u; i++) {
+        (void)sample_for(&f, 0, 10);
+    }
+    assert_int_equal(f.s[0].drv.backoff_count, 4);
+    assert_int_equal(f.s[0].drv.backoff_us, 16u * EG_BNO055_BACKOFF_MIN_US);
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE);
-    assert_true(sample_for(&f, 0, 500) >= 30u);
+    assert_true(sample_for(&f, 0, 1000) >= 50u);
     assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
-    assert_int_equal(f.s[0].drv.reinit_count, 2);
+    assert_int_equal(f.s[0].drv.reinit_count, 5);
+    assert_int_equal(f.s[0].drv.backoff_us, EG_BNO055_BACKOFF_MIN_US);
 }
 
 static void test_fault_reset_detected_after_boot(void **state)
