@@ -580,6 +580,67 @@ static void test_op_fails_on_fault_midway(void **state)
     assert_int_equal(egsim_bno055_peek(&f.s[0].sim, 0, 0x55), 0);
 }
 
+static void test_verify_sees_chip_not_in_ndof(void **state)
+{
+    /* Something puts the chip back into CONFIG during the 7 ms NDOF wait: the read-back
+     * catches it and the driver backs off rather than trusting the writes. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_driver(&f, 0, 1, NULL, false);
+    assert_true(run_until_state(&f, EG_BNO055_WAIT_FUSION, 800000u) != UINT32_MAX);
+    uint8_t w[2] = {EG_BNO055_OPR_MODE, EG_BNO055_OPR_MODE_CONFIG};
+    assert_int_equal(f.s[0].bus.write(f.s[0].bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_true(run_until_state(&f, EG_BNO055_BACKOFF, 20000u) != UINT32_MAX);
+    assert_int_equal(f.s[0].drv.regs.opr_mode, EG_BNO055_OPR_MODE_CONFIG);
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 200000u) != UINT32_MAX);
+}
+
+static void test_verify_read_fails(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_driver(&f, 0, 1, k_offsets, false);
+    assert_true(run_until_state(&f, EG_BNO055_WAIT_FUSION, 800000u) != UINT32_MAX);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_RESET);
+    assert_true(run_until_state(&f, EG_BNO055_BACKOFF, 20000u) != UINT32_MAX);
+    assert_int_equal(f.s[0].drv.i2c_errors, EG_BNO055_MAX_CONSECUTIVE_ERRORS);
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 1000000u) != UINT32_MAX);
+    assert_offsets_in_sim(&f.s[0].sim, k_offsets);
+    assert_false(f.s[0].drv.reset_seen); /* it never ran, so nothing was "lost" */
+}
+
+static void test_op_reset_from_backoff(void **state)
+{
+    /* RESET is accepted in any state but OFF, even when the chip does not answer. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, NULL);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NACK);
+    (void)sample_for(&f, 0, 30);
+    assert_int_equal(f.s[0].drv.state, EG_BNO055_BACKOFF);
+    assert_false(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_READ_OFFSETS, NULL, 0));
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
+    uint32_t errors = f.s[0].drv.i2c_errors;
+    fx_tick(&f, 1, 1000u);
+    assert_int_equal(f.s[0].drv.state, EG_BNO055_POWER_ON);
+    assert_int_equal(f.s[0].drv.i2c_errors, errors + 1u); /* the RST_SYS write NACKed */
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE);
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_DONE);
+    assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
+}
+
+static void test_op_reset_fails_if_chip_gone(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, NULL);
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
+    fx_tick(&f, 1, 1000u);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_UNPLUG);
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_FAILED);
+    assert_int_equal(f.s[0].drv.state, EG_BNO055_BACKOFF);
+}
+
 /* ---- faults ---- */
 
 static void test_fault_nack_detect_backoff_recover(void **state)
@@ -1018,6 +1079,10 @@ int main(void)
         cmocka_unit_test(test_op_set_placement),
         cmocka_unit_test(test_op_reset),
         cmocka_unit_test(test_op_fails_on_fault_midway),
+        cmocka_unit_test(test_verify_sees_chip_not_in_ndof),
+        cmocka_unit_test(test_verify_read_fails),
+        cmocka_unit_test(test_op_reset_from_backoff),
+        cmocka_unit_test(test_op_reset_fails_if_chip_gone),
         cmocka_unit_test(test_fault_nack_detect_backoff_recover),
         cmocka_unit_test(test_fault_nack_backoff_doubles_and_caps),
         cmocka_unit_test(test_fault_stuck_times_out_and_recovers),
