@@ -1,0 +1,58 @@
+"""Shared by the benchmarks: one result record, printed and collected the same way.
+
+Every figure is a ratio against a baseline measured in the same run, with the absolute
+values beside it (README, "Figures").
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str            # what is measured
+    value: float         # the absolute figure
+    unit: str
+    baseline: str        # what it is compared with, measured in the same run
+    baseline_value: float
+    better: str          # "lower" or "higher"
+    command: str         # how to reproduce it
+
+    @property
+    def ratio(self) -> float:
+        """How many times better than the baseline (> 1 is better)."""
+        if self.better == "lower":
+            return self.baseline_value / self.value if self.value else float("inf")
+        return self.value / self.baseline_value if self.baseline_value else float("inf")
+
+    def line(self) -> str:
+        return (f"{self.name}: {self.ratio:.2f}x the baseline  "
+                f"({self.value:,.4g} {self.unit}; baseline {self.baseline}: "
+                f"{self.baseline_value:,.4g} {self.unit})")
+
+
+def report(figures: list[Figure], json_path: str | None) -> None:
+    for f in figures:
+        print(f.line())
+    if json_path:
+        path = Path(json_path)
+        data = json.loads(path.read_text()) if path.exists() else {}
+        for f in figures:
+            data[f.name] = asdict(f) | {"ratio": f.ratio}
+        path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+def json_arg(argv: list[str] | None = None) -> str | None:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--json" in argv:
+        i = argv.index("--json")
+        if i + 1 >= len(argv):
+            raise SystemExit("--json needs a path")
+        return argv[i + 1]
+    return None
