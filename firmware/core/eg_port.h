@@ -70,6 +70,17 @@ typedef struct eg_storage {
     bool (*save)(void *ctx, uint8_t slot, const uint8_t *buf, size_t len);
 } eg_storage_t;
 
+/*
+ * Classic CAN 2.0A (11-bit identifiers, DLC 0..8), the glove's second link (SPEC.md
+ * section 7). `send` queues one frame and returns false if the controller's transmit
+ * mailboxes/queue are full (the core counts the frame as dropped). Received frames are
+ * passed to eg_glove_can_rx() by the port. Leave `send` NULL on a board without CAN.
+ */
+typedef struct eg_can {
+    void *ctx;
+    bool (*send)(void *ctx, uint16_t id, const uint8_t *data, uint8_t dlc);
+} eg_can_t;
+
 /* True if time `a` is at or after time `b`, for a clock that wraps at 2^32 (valid while
  * the two are less than 2^31 us, about 35 minutes, apart). */
 static inline bool eg_time_reached(uint32_t a, uint32_t b) { return (int32_t)(a - b) >= 0; }
