@@ -1,0 +1,44 @@
+"""The ``ergoglove`` command. Each subcommand lives in its own module with a
+``register(subparsers)`` function; add a module name to ``SUBCOMMANDS`` to add one."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+
+from ._common import CliError, Parser
+
+SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports"]
+
+
+def build_parser() -> Parser:
+    p = Parser(prog="ergoglove", description="Host tools for the ergoglove IMU glove.")
+    sub = p.add_subparsers(title="commands", metavar="COMMAND", parser_class=Parser)
+    for name in SUBCOMMANDS:
+        importlib.import_module(f"{__name__}.{name}").register(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from ..device import DeviceError
+    from ..transport import TransportError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "run"):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+    except (CliError, DeviceError, TransportError, TimeoutError, OSError, ValueError) as e:
+        print(f"ergoglove: error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

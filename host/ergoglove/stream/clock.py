@@ -1,0 +1,83 @@
+"""Firmware-to-host clock estimation from (device time, host receive time) pairs.
+
+Every receive time is the device time plus an offset plus a non-negative delay (USB
+polling, the OS, the reader thread). The delays' lower envelope is the offset, so the
+estimator keeps the minimum of ``host - device`` in bins of ``bin_s`` seconds of device
+time over a sliding ``window_s`` and fits a least-squares line through those minima:
+intercept = offset, slope = drift. Bounded memory: ``window_s / bin_s`` bins.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class ClockEstimate:
+    offset_s: float  # host_time - device_time at ``ref_device_s``
+    drift_ppm: float  # host seconds gained per device second, in parts per million
+    ref_device_s: float
+    points: int  # bins used
+
+    def device_to_host(self, device_s: float) -> float:
+        return device_s + self.offset_s + (device_s - self.ref_device_s) * self.drift_ppm * 1e-6
+
+
+class ClockEstimator:
+    MIN_FIT_BINS = 4
+
+    def __init__(self, window_s: float = 30.0, bin_s: float = 0.5) -> None:
+        if window_s <= 0 or bin_s <= 0:
+            raise ValueError("window_s and bin_s must be positive")
+        self.window_s = window_s
+        self.bin_s = bin_s
+        # each bin: [bin index, device time of its minimum, minimum of host - device]
+        self._bins: collections.deque[list[float]] = collections.deque()
+        self._cache: ClockEstimate | None = None
+
+    def reset(self) -> None:
+        self._bins.clear()
+        self._cache = None
+
+    def add(self, device_s: float, host_s: float) -> None:
+        off = host_s - device_s
+        idx = device_s // self.bin_s
+        bins = self._bins
+        if bins and bins[-1][0] == idx:
+            if off < bins[-1][2]:
+                bins[-1][1] = device_s
+                bins[-1][2] = off
+                self._cache = None
+            return
+        if bins and idx < bins[-1][0]:  # device time went backwards: a new epoch
+            bins.clear()
+        bins.append([idx, device_s, off])
+        while bins and bins[0][0] < idx - self.window_s / self.bin_s:
+            bins.popleft()
+        self._cache = None
+
+    def estimate(self) -> ClockEstimate | None:
+        if self._cache is not None:
+            return self._cache
+        bins = self._bins
+        if not bins:
+            return None
+        # the newest bin is still filling: it is used only when it is all there is
+        pts = list(bins)[:-1] if len(bins) > 2 else list(bins)
+        n = len(pts)
+        ref = pts[-1][1]
+        if n < self.MIN_FIT_BINS:  # too short a baseline for a slope: the envelope alone
+            best = min(pts, key=lambda p: p[2])
+            est = ClockEstimate(best[2], 0.0, best[1], n)
+        else:
+            xs = [p[1] - ref for p in pts]
+            ys = [p[2] for p in pts]
+            mx = sum(xs) / n
+            my = sum(ys) / n
+            sxx = sum((x - mx) ** 2 for x in xs)
+            slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx \
+                if sxx > 0 else 0.0
+            est = ClockEstimate(my - slope * mx, slope * 1e6, ref, n)
+        self._cache = est
+        return est

@@ -1,0 +1,342 @@
+"""The glove stream: a reader thread turning transport bytes into typed samples, with
+callbacks, a blocking iterator, an asyncio iterator and a staleness signal."""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+import threading
+import time
+from collections.abc import AsyncIterator, Callable, Iterator
+from types import TracebackType
+from typing import Any
+
+from ..protocol import DecoderCounters, Identify, Message, Receiver, Sample, Status
+from ..transport import Transport
+from .clock import ClockEstimate
+from .tracker import SampleTracker, StreamStats
+from .types import GloveSample
+
+log = logging.getLogger(__name__)
+
+SampleCallback = Callable[[GloveSample], None]
+MessageCallback = Callable[[Message, float], None]
+StaleCallback = Callable[[bool], None]
+_END = object()
+
+
+class StreamClosedError(Exception):
+    """The stream was closed (or its recording ended) while waiting for samples."""
+
+
+class _Subscriber:
+    """A bounded queue of samples for one iterator; the oldest are dropped on overflow."""
+
+    def __init__(self, maxsize: int) -> None:
+        self.items: collections.deque[Any] = collections.deque(maxlen=maxsize)
+        self.cv = threading.Condition()
+        self.dropped = 0
+
+    def put(self, item: Any) -> None:
+        with self.cv:
+            if len(self.items) == self.items.maxlen:
+                self.dropped += 1
+            self.items.append(item)
+            self.cv.notify()
+
+
+class GloveStream:
+    """Decoded glove data from one transport.
+
+    ``stale_after``: seconds without a valid sample (of either sensor) after which the
+    stream is *stale*; stale callbacks get ``True`` on entering and ``False`` on leaving
+    that state, checked every ``poll_interval`` even when no bytes arrive. Later layers
+    stop the robot on ``True``.
+    """
+
+    def __init__(self, transport: Transport, *, stale_after: float = 0.1,
+                 synchronised: bool = False, poll_interval: float = 0.01,
+                 rate_window_s: float = 1.0, clock_window_s: float = 30.0) -> None:
+        self.transport = transport
+        self.stale_after = stale_after
+        self.poll_interval = poll_interval
+        self.receiver = Receiver(synchronised=synchronised)
+        self.tracker = SampleTracker(rate_window_s=rate_window_s, clock_window_s=clock_window_s)
+        self.status: Status | None = None
+        self.status_time: float | None = None
+        self.identify: Identify | None = None
+        self.identify_time: float | None = None
+        self.reconnects = 0
+        self.bytes_received = 0
+        self.callback_errors = 0
+        self._sample_cbs: list[SampleCallback] = []
+        self._message_cbs: list[MessageCallback] = []
+        self._stale_cbs: list[StaleCallback] = []
+        self._subs: list[_Subscriber] = []
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._ended = threading.Event()
+        self._synced = threading.Event()
+        self._stale_state: bool | None = None
+        self._started_at = 0.0
+        transport.on_connect = self._on_connect
+
+    # ------------------------------------------------------------------ lifecycle
+    def start(self) -> GloveStream:
+        if self._thread is not None:
+            return self
+        if not self.transport.is_open:
+            self.transport.open()
+        self._started_at = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="glove-stream", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop the reader thread and close the transport."""
+        self._stop.set()
+        self.transport.close()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._finish()
+
+    def __enter__(self) -> GloveStream:
+        return self.start()
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and not self._ended.is_set()
+
+    def wait_ended(self, timeout: float | None = None) -> bool:
+        """Wait until the stream ends (closed, or its replay is exhausted)."""
+        return self._ended.wait(timeout)
+
+    @property
+    def synchronised(self) -> bool:
+        """The decoder has seen a delimiter since the (re)connection: answers can be read."""
+        return self._synced.is_set()
+
+    def wait_synchronised(self, timeout: float) -> bool:
+        """Wait until :attr:`synchronised` (a host joining a running glove loses the
+        first frame to synchronisation, so a command sent earlier may lose its answer)."""
+        return self._synced.wait(timeout)
+
+    # ------------------------------------------------------------------ sending
+    def send(self, data: bytes) -> None:
+        """Write raw bytes to the glove (the device layer sends its commands here)."""
+        self.transport.write(data)
+
+    # ------------------------------------------------------------------ observers
+    def add_sample_callback(self, fn: SampleCallback) -> Callable[[], None]:
+        """Call ``fn(sample)`` on the reader thread for every sample; returns a remover."""
+        return self._add(self._sample_cbs, fn)
+
+    def add_message_callback(self, fn: MessageCallback) -> Callable[[], None]:
+        """Call ``fn(message, host_time)`` for every delivered message (samples too)."""
+        return self._add(self._message_cbs, fn)
+
+    def add_stale_callback(self, fn: StaleCallback) -> Callable[[], None]:
+        """Call ``fn(stale)`` when the stream becomes stale (True) or fresh (False)."""
+        return self._add(self._stale_cbs, fn)
+
+    def _add(self, lst: list[Any], fn: Any) -> Callable[[], None]:
+        with self._lock:
+            lst.append(fn)
+
+        def remove() -> None:
+            with self._lock:
+                if fn in lst:
+                    lst.remove(fn)
+        return remove
+
+    # ------------------------------------------------------------------ iterators
+    def samples(self, timeout: float | None = None, maxsize: int = 10_000
+                ) -> Iterator[GloveSample]:
+        """An iterator over the samples received from this call on (call it before
+        :meth:`start` to miss none). ``timeout``: raise TimeoutError when no sample
+        arrives for that long. Ends when the stream ends. ``maxsize`` samples are
+        buffered; beyond that the oldest are dropped."""
+        sub = _Subscriber(maxsize)
+        with self._lock:
+            self._subs.append(sub)
+        return self._iterate(sub, timeout)
+
+    def _iterate(self, sub: _Subscriber, timeout: float | None) -> Iterator[GloveSample]:
+        try:
+            while True:
+                with sub.cv:
+                    deadline = None if timeout is None else time.monotonic() + timeout
+                    while not sub.items:
+                        if self._ended.is_set():
+                            return
+                        remaining = None if deadline is None else deadline - time.monotonic()
+                        if remaining is not None and remaining <= 0:
+                            raise TimeoutError(f"no sample from {self.transport.url} "
+                                               f"for {timeout:.3g} s")
+                        sub.cv.wait(remaining if remaining is not None else 0.5)
+                    item = sub.items.popleft()
+                if item is _END:
+                    return
+                yield item
+        finally:
+            with self._lock:
+                if sub in self._subs:
+                    self._subs.remove(sub)
+
+    async def aiter_samples(self, maxsize: int = 10_000) -> AsyncIterator[GloveSample]:
+        """``async for sample in stream.aiter_samples()``; ends when the stream ends."""
+        loop = asyncio.get_running_loop()
+        q: asyncio.Queue[Any] = asyncio.Queue(maxsize=maxsize)
+
+        def put(item: Any) -> None:
+            if q.full():
+                q.get_nowait()
+            q.put_nowait(item)
+
+        def on_sample(s: GloveSample) -> None:
+            loop.call_soon_threadsafe(put, s)
+
+        remove = self.add_sample_callback(on_sample)
+        end_watch = threading.Thread(
+            target=lambda: (self._ended.wait(), loop.call_soon_threadsafe(put, _END)),
+            daemon=True)
+        end_watch.start()
+        try:
+            while True:
+                item = await q.get()
+                if item is _END:
+                    return
+                yield item
+        finally:
+            remove()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def counters(self) -> DecoderCounters:
+        """The SPEC 1.3 decoder counters (live object; ``.copy()`` for a snapshot)."""
+        return self.receiver.counters
+
+    @property
+    def stats(self) -> StreamStats:
+        return self.tracker.stats()
+
+    @property
+    def last_sample(self) -> GloveSample | None:
+        return self.tracker.last
+
+    def rate(self, sensor: int) -> float:
+        """Valid samples per second for sensor 0 (hand) or 1 (forearm)."""
+        return self.tracker.rate(sensor)
+
+    def clock(self) -> ClockEstimate | None:
+        """Current firmware-to-host clock estimate (offset and drift)."""
+        return self.tracker.clock_estimate()
+
+    def device_to_host(self, t_us: int) -> float | None:
+        """Host monotonic time at which the device's ``t_us`` happened, if known."""
+        est = self.tracker.clock_estimate()
+        return None if est is None else est.device_to_host(t_us * 1e-6)
+
+    def is_stale(self, now: float | None = None, sensor: int | None = None) -> bool:
+        """True if ``sensor`` (or any sensor when None) had no valid sample for longer
+        than ``stale_after`` (a stream with no valid sample yet is stale)."""
+        now = time.monotonic() if now is None else now
+        sensors = (0, 1) if sensor is None else (sensor,)
+        for s in sensors:
+            age = self.tracker.age(s, now)
+            if age is None or age > self.stale_after:
+                return True
+        return False
+
+    def wait_for_sample(self, predicate: Callable[[GloveSample], bool] = lambda s: True,
+                        timeout: float = 5.0) -> GloveSample:
+        """Block until a sample satisfying ``predicate`` arrives (TimeoutError if not)."""
+        for s in self.samples(timeout=timeout):
+            if predicate(s):
+                return s
+        raise StreamClosedError("stream ended")
+
+    # ------------------------------------------------------------------ reader thread
+    def _on_connect(self) -> None:
+        if self.transport.connects > 1:  # a reconnection: we may join mid-frame
+            self.reconnects += 1
+            self.receiver.resync()
+            self._synced.clear()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                try:
+                    data = self.transport.read(self.poll_interval)
+                except Exception:  # a transport bug must not kill the stream silently
+                    log.exception("transport read failed")
+                    time.sleep(self.poll_interval)
+                    continue
+                now = time.monotonic()
+                if data:
+                    self.bytes_received += len(data)
+                    for msg in self.receiver.feed(data):
+                        self._dispatch(msg, now)
+                    if not self._synced.is_set() and self.receiver.synchronised:
+                        self._synced.set()
+                elif self.transport.exhausted or not self.transport.is_open:
+                    break
+                self._check_stale(now)
+        finally:
+            self._finish()
+
+    def _finish(self) -> None:
+        if self._ended.is_set():
+            return
+        self._ended.set()
+        with self._lock:
+            subs = list(self._subs)
+        for sub in subs:
+            sub.put(_END)
+
+    def _dispatch(self, msg: Message, now: float) -> None:
+        if isinstance(msg, Sample):
+            sample = self.tracker.add(msg, now)
+            with self._lock:
+                cbs = list(self._sample_cbs)
+                subs = list(self._subs)
+            for sub in subs:
+                sub.put(sample)
+            for cb in cbs:
+                self._call(cb, sample)
+        elif isinstance(msg, Status):
+            self.status, self.status_time = msg, now
+        elif isinstance(msg, Identify):
+            # IDENTIFY is sent unsolicited only after a reset: seq and clock start over
+            if self.identify is not None:
+                self.tracker.device_restarted()
+            self.identify, self.identify_time = msg, now
+        with self._lock:
+            mcbs = list(self._message_cbs)
+        for mcb in mcbs:
+            self._call(mcb, msg, now)
+
+    def _call(self, fn: Callable[..., None], *args: Any) -> None:
+        try:
+            fn(*args)
+        except Exception:
+            self.callback_errors += 1
+            log.exception("stream callback %r failed", fn)
+
+    def _check_stale(self, now: float) -> None:
+        stale = self.is_stale(now)
+        if stale == self._stale_state:
+            return
+        if self._stale_state is None and stale and now - self._started_at < self.stale_after:
+            return  # give a fresh stream its first stale_after before crying
+        self._stale_state = stale
+        with self._lock:
+            cbs = list(self._stale_cbs)
+        for cb in cbs:
+            self._call(cb, stale)

@@ -1,0 +1,143 @@
+"""Stream bookkeeping without threads: seq/time unwrapping, gaps, rates, staleness.
+
+Fed one wire Sample and its host receive time at a time; returns the GloveSample. All
+times are passed in, so tests drive it with synthetic clocks.
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass
+
+from ..protocol.messages import QUAT_ONE, Flag, Sample
+from .clock import ClockEstimate, ClockEstimator
+from .types import GloveSample, SensorReading
+
+_SCALE = 1.0 / QUAT_ONE
+SEQ_MOD = 1 << 16
+T_MOD = 1 << 32
+
+
+@dataclass(frozen=True, slots=True)
+class StreamStats:
+    received: int  # samples delivered
+    gaps: int  # samples missing according to seq (sum of all gaps)
+    gap_events: int  # how many times seq jumped
+    duplicates: int  # samples with the seq of the previous one
+    restarts: int  # device restarts seen (seq/time went backwards, or IDENTIFY)
+    valid: tuple[int, int]  # samples with VALID set, per sensor
+    resets_seen: tuple[int, int]  # RESET_SEEN events, per sensor
+
+
+class SampleTracker:
+    """Unwraps seq and t_us, counts gaps, estimates the clock, tracks per-sensor rates.
+
+    A jump of ``seq`` by more than half its range backwards, or of ``t_us`` backwards, is
+    taken as a device restart (not a gap): unwrapping and the clock fit start afresh.
+    """
+
+    def __init__(self, rate_window_s: float = 1.0, clock_window_s: float = 30.0) -> None:
+        self.rate_window_s = rate_window_s
+        self.clock = ClockEstimator(window_s=clock_window_s)
+        self._last_seq: int | None = None
+        self._index = 0
+        self._last_t: int | None = None
+        self._t_base = 0  # multiple of 2^32 added to the raw t_us
+        self._first_t_us: int | None = None
+        self._valid_times: tuple[collections.deque[int], collections.deque[int]] = (
+            collections.deque(), collections.deque())
+        self.last_valid_host: list[float | None] = [None, None]
+        self.received = 0
+        self.gaps = 0
+        self.gap_events = 0
+        self.duplicates = 0
+        self.restarts = 0
+        self.valid = [0, 0]
+        self.resets_seen = [0, 0]
+        self.last: GloveSample | None = None
+
+    def device_restarted(self) -> None:
+        """Forget the unwrapping state (the device booted: seq and clock start over)."""
+        if self._last_seq is not None:
+            self.restarts += 1
+        self._last_seq = None
+        self._last_t = None
+        self._t_base = 0
+        self._first_t_us = None
+        self.clock.reset()
+        for d in self._valid_times:
+            d.clear()
+
+    def add(self, s: Sample, host_time: float) -> GloveSample:
+        seq, t = s.seq, s.t_us
+        gap = 0
+        if self._last_t is not None:
+            dt = (t - self._last_t) % T_MOD
+            dseq = (seq - self._last_seq) % SEQ_MOD  # type: ignore[operator]
+            if dt >= T_MOD // 2 or dseq >= SEQ_MOD // 2:
+                self.device_restarted()  # went backwards: not a gap
+        if self._last_seq is None:
+            self._index = seq
+            self._t_base = 0
+        else:
+            dseq = (seq - self._last_seq) % SEQ_MOD
+            if dseq == 0:
+                self.duplicates += 1
+            else:
+                gap = dseq - 1
+                if gap:
+                    self.gaps += gap
+                    self.gap_events += 1
+            self._index += dseq
+            if t < self._last_t:  # type: ignore[operator]
+                self._t_base += T_MOD
+        self._last_seq = seq
+        self._last_t = t
+        t_us = self._t_base + t
+        if self._first_t_us is None:
+            self._first_t_us = t_us
+        h, f = s.sensors
+        hand = SensorReading((h.quat[0] * _SCALE, h.quat[1] * _SCALE, h.quat[2] * _SCALE,
+                              h.quat[3] * _SCALE), h.calib_stat, h.flags)
+        fore = SensorReading((f.quat[0] * _SCALE, f.quat[1] * _SCALE, f.quat[2] * _SCALE,
+                              f.quat[3] * _SCALE), f.calib_stat, f.flags)
+        horizon = t_us - int(self.rate_window_s * 1e6)
+        for i, blk in enumerate(s.sensors):
+            d = self._valid_times[i]
+            if blk.flags & Flag.VALID:
+                self.valid[i] += 1
+                self.last_valid_host[i] = host_time
+                d.append(t_us)
+            if blk.flags & Flag.RESET_SEEN:
+                self.resets_seen[i] += 1
+            while d and d[0] <= horizon:
+                d.popleft()
+        self.clock.add(t_us * 1e-6, host_time)
+        self.received += 1
+        g = GloveSample(seq, self._index, t_us, host_time, hand, fore, gap, s)
+        self.last = g
+        return g
+
+    def rate(self, sensor: int) -> float:
+        """Valid samples per second of device time over the last ``rate_window_s``
+        (over the time seen so far when the stream is younger than that)."""
+        if self.last is None or self._first_t_us is None:
+            return 0.0
+        span = min(self.rate_window_s, (self.last.t_us - self._first_t_us) * 1e-6)
+        d = self._valid_times[sensor]
+        if span <= 0:
+            return 0.0
+        return len(d) / span if span >= self.rate_window_s else max(len(d) - 1, 0) / span
+
+    def age(self, sensor: int, now: float) -> float | None:
+        """Seconds since the last valid sample of ``sensor`` was received, or None."""
+        t = self.last_valid_host[sensor]
+        return None if t is None else now - t
+
+    def clock_estimate(self) -> ClockEstimate | None:
+        return self.clock.estimate()
+
+    def stats(self) -> StreamStats:
+        return StreamStats(self.received, self.gaps, self.gap_events, self.duplicates,
+                           self.restarts, (self.valid[0], self.valid[1]),
+                           (self.resets_seen[0], self.resets_seen[1]))

@@ -1,0 +1,54 @@
+"""Byte transports behind one interface, picked by URL.
+
+``open_transport("replay:rec.bin")`` replays a recording; a registered scheme
+(``register_backend``, e.g. a later CAN backend) uses its factory; anything else goes to
+pyserial's ``serial_for_url`` (``/dev/ttyACM0``, ``COM3``, ``socket://``, ``loop://``,
+``rfc2217://``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from .base import NotConnectedError, Transport, TransportError
+from .replay import ReplayTransport
+from .serial import DEFAULT_BAUDRATE, SerialTransport
+
+TransportFactory = Callable[..., Transport]
+_BACKENDS: dict[str, TransportFactory] = {}
+
+
+def register_backend(scheme: str, factory: TransportFactory) -> None:
+    """Make ``open_transport("SCHEME:...")`` call ``factory(url, **kwargs)``."""
+    _BACKENDS[scheme.lower()] = factory
+
+
+def _replay_factory(url: str, **kwargs: Any) -> Transport:
+    return ReplayTransport.from_url(url)
+
+
+register_backend("replay", _replay_factory)
+
+
+def create_transport(url: str, **kwargs: Any) -> Transport:
+    """A transport for ``url``, not yet opened."""
+    if not url:
+        raise TransportError("empty port URL")
+    scheme = url.split(":", 1)[0].lower() if ":" in url else ""
+    factory = _BACKENDS.get(scheme)
+    if factory is not None:
+        return factory(url, **kwargs)
+    return SerialTransport(url, **kwargs)
+
+
+def open_transport(url: str, **kwargs: Any) -> Transport:
+    """A transport for ``url``, opened (raises TransportError if it cannot be)."""
+    t = create_transport(url, **kwargs)
+    t.open()
+    return t
+
+
+__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "ReplayTransport", "SerialTransport",
+           "Transport", "TransportError", "create_transport", "open_transport",
+           "register_backend"]

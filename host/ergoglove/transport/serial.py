@@ -1,0 +1,210 @@
+"""Serial backend on pyserial: any ``serial_for_url`` URL (``/dev/ttyACM0``, ``COM3``,
+``socket://host:port``, ``loop://``, ``rfc2217://host:port``).
+
+A read thread moves bytes from the port into a bounded buffer that :meth:`read` drains.
+When the port fails (a USB glove unplugged, a pty closed, a socket dropped) the thread
+closes it, reports the loss, and reopens the same URL with exponential back-off until it
+is back; the new connection is reported through ``on_connect`` in byte order.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import threading
+import time
+from typing import Any
+
+import serial  # pyserial
+
+from .base import NotConnectedError, Transport, TransportError
+
+DEFAULT_BAUDRATE = 921600
+
+
+class _Event:
+    __slots__ = ("kind", "exc")
+
+    def __init__(self, kind: str, exc: BaseException | None = None) -> None:
+        self.kind = kind
+        self.exc = exc
+
+
+class SerialTransport(Transport):
+    """Serial port transport with a read thread and reconnection.
+
+    ``reconnect``: after a link loss, keep reopening the URL (back-off from
+    ``backoff_initial`` doubling to ``backoff_max`` seconds). ``max_buffer``: bytes kept
+    for a reader that falls behind; beyond it new bytes are discarded and counted in
+    :attr:`overflow_bytes` (the decoder then sees a gap, never unbounded memory).
+    """
+
+    def __init__(self, url: str, baudrate: int = DEFAULT_BAUDRATE, *, reconnect: bool = True,
+                 backoff_initial: float = 0.02, backoff_max: float = 1.0,
+                 max_buffer: int = 8 << 20, poll_interval: float = 0.05,
+                 **serial_kwargs: Any) -> None:
+        super().__init__()
+        self.url = url
+        self.baudrate = baudrate
+        self.reconnect = reconnect
+        self.backoff_initial = backoff_initial
+        self.backoff_max = backoff_max
+        self.max_buffer = max_buffer
+        self.poll_interval = poll_interval
+        self._serial_kwargs = serial_kwargs
+        self._port: serial.SerialBase | None = None
+        self._items: collections.deque[bytes | _Event] = collections.deque()
+        self._buffered = 0
+        self._cv = threading.Condition()
+        self._wlock = threading.Lock()
+        self._closing = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._open = False
+        self.overflow_bytes = 0
+        self.disconnects = 0
+        self.last_error: BaseException | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self) -> None:
+        if self._open:
+            return
+        try:
+            port = self._open_port()
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise TransportError(f"cannot open {self.url}: {e}") from e
+        self._port = port
+        self._closing.clear()
+        self._open = True
+        self._push(_Event("connect"))
+        self._thread = threading.Thread(target=self._run, name=f"serial-rx {self.url}",
+                                        daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        if not self._open:
+            return
+        self._open = False
+        self._closing.set()
+        port = self._port
+        if port is not None:
+            with contextlib.suppress(Exception):
+                port.cancel_read()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._thread = None
+        self._close_port()
+        with self._cv:
+            self._cv.notify_all()
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    @property
+    def connected(self) -> bool:
+        return self._open and self._port is not None
+
+    # ------------------------------------------------------------------ I/O
+    def read(self, timeout: float | None = None) -> bytes:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            with self._cv:
+                while not self._items:
+                    if not self._open:
+                        return b""
+                    remaining = None if deadline is None else deadline - time.monotonic()
+                    if remaining is not None and remaining <= 0:
+                        return b""
+                    self._cv.wait(remaining)
+                item = self._items[0]
+                if isinstance(item, _Event):
+                    self._items.popleft()
+                else:
+                    chunks = []
+                    while self._items and not isinstance(self._items[0], _Event):
+                        chunks.append(self._items.popleft())
+                    data = b"".join(chunks)  # type: ignore[arg-type]
+                    self._buffered -= len(data)
+                    return data
+            # events are reported outside the lock, in order with the bytes
+            if item.kind == "connect":
+                self._notify_connect()
+            else:
+                self._notify_disconnect(item.exc)
+
+    def write(self, data: bytes) -> None:
+        if not self._open:
+            raise TransportError(f"{self.url} is closed")
+        with self._wlock:
+            port = self._port
+            if port is None:
+                raise NotConnectedError(f"{self.url} is disconnected (reconnecting)")
+            try:
+                port.write(data)
+            except (serial.SerialException, OSError) as e:
+                raise NotConnectedError(f"write to {self.url} failed: {e}") from e
+
+    # ------------------------------------------------------------------ internals
+    def _open_port(self) -> serial.SerialBase:
+        return serial.serial_for_url(self.url, baudrate=self.baudrate,
+                                     timeout=self.poll_interval, write_timeout=2.0,
+                                     **self._serial_kwargs)
+
+    def _close_port(self) -> None:
+        with self._wlock:
+            port, self._port = self._port, None
+        if port is not None:
+            with contextlib.suppress(Exception):
+                port.close()
+
+    def _push(self, item: bytes | _Event) -> None:
+        with self._cv:
+            if isinstance(item, bytes):
+                if self._buffered + len(item) > self.max_buffer:
+                    self.overflow_bytes += len(item)
+                    return
+                self._buffered += len(item)
+            self._items.append(item)
+            self._cv.notify_all()
+
+    def _run(self) -> None:
+        backoff = self.backoff_initial
+        while not self._closing.is_set():
+            port = self._port
+            if port is None:
+                try:
+                    port = self._open_port()
+                except (serial.SerialException, OSError, ValueError) as e:
+                    self.last_error = e
+                    self._closing.wait(backoff)
+                    backoff = min(backoff * 2, self.backoff_max)
+                    continue
+                if self._closing.is_set():
+                    with contextlib.suppress(Exception):
+                        port.close()
+                    break
+                backoff = self.backoff_initial
+                with self._wlock:
+                    self._port = port
+                self._push(_Event("connect"))
+            try:
+                data = port.read(1)
+                if data:
+                    waiting = port.in_waiting
+                    if waiting:
+                        data += port.read(waiting)
+            except Exception as e:  # pyserial raises several types on a vanished port
+                if self._closing.is_set():
+                    break
+                self.last_error = e
+                self.disconnects += 1
+                self._close_port()
+                self._push(_Event("disconnect", e))
+                if not self.reconnect:
+                    self._open = False
+                    with self._cv:
+                        self._cv.notify_all()
+                    break
+                continue
+            if data:
+                self._push(data)
