@@ -34,6 +34,56 @@ static void send_nack(eg_glove_t *g, uint8_t token, uint8_t command, uint8_t err
 
 static uint32_t now_us(const eg_glove_t *g) { return g->cfg.clock.now_us(g->cfg.clock.ctx); }
 
+static bool has_can(const eg_glove_t *g) { return g->cfg.can.send != 0 && g->cfg.node_id != 0; }
+
+
+/* Answer a command on the link it came from. On CAN the result is spread over the frames
+ * SPEC 7.4 gives for that command. */
+static void reply_ack(eg_glove_t *g, bool via_can, uint8_t token, uint8_t command,
+                      const uint8_t *result, size_t rlen)
+{
+    if (!via_can) {
+        send_ack(g, token, command, result, rlen);
+        return;
+    }
+    const eg_can_t *can = &g->cfg.can;
+    const uint8_t node = g->cfg.node_id;
+    unsigned refused = 0;
+    if ((command == EG_C_READ_OFFSETS || command == EG_C_SAVE_OFFSETS) &&
+        rlen >= 1 + EG_OFFSETS_LEN) {
+        if (result[0] == EG_SENSOR_BOTH && rlen >= 1 + 2 * EG_OFFSETS_LEN) {
+            refused += eg_can_send_offsets(can, node, token, command, 0, result + 1);
+            refused += eg_can_send_offsets(can, node, token, command, 1,
+                                           result + 1 + EG_OFFSETS_LEN);
+        } else {
+            refused += eg_can_send_offsets(can, node, token, command, result[0], result + 1);
+        }
+    } else {
+        refused += eg_can_send_ack(can, node, token, command);
+        if (command == EG_C_IDENTIFY) {
+            eg_identify_t id;
+            eg_glove_identify(g, &id);
+            refused += eg_can_send_identify(can, node, &id);
+        } else if (command == EG_C_GET_STATUS) {
+            eg_status_t st;
+            eg_glove_status(g, &st);
+            refused += eg_can_send_status(can, node, &st);
+        }
+    }
+    g->frames_dropped += refused;
+}
+
+static void reply_nack(eg_glove_t *g, bool via_can, uint8_t token, uint8_t command,
+                       uint8_t error, uint8_t detail)
+{
+    if (!via_can) {
+        send_nack(g, token, command, error, detail);
+        return;
+    }
+    const eg_nack_t n = {token, command, error, detail};
+    g->frames_dropped += eg_can_send_nack(&g->cfg.can, g->cfg.node_id, &n);
+}
+
 /* ---- offsets records (SPEC section 6) -------------------------------------------------- */
 
 void eg_record_encode(uint8_t sensor, uint8_t placement, const uint8_t offsets[EG_OFFSETS_LEN],
@@ -174,6 +224,11 @@ void eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg)
     const uint8_t zero = 0;
     (void)g->cfg.output.write(g->cfg.output.ctx, &zero, 1); /* delimit the first frame */
     send_identify(g, false, 0);
+    if (has_can(g)) {
+        eg_identify_t id;
+        eg_glove_identify(g, &id);
+        g->frames_dropped += eg_can_send_identify(&g->cfg.can, g->cfg.node_id, &id);
+    }
 }
 
 /* ---- commands --------------------------------------------------------------------------------- */
@@ -190,42 +245,47 @@ static eg_bno055_op_t op_for(uint8_t type)
     }
 }
 
-static bool begin_op(eg_glove_t *g, uint8_t s, const eg_command_t *c, bool both, uint32_t now)
+static bool begin_op(eg_glove_t *g, uint8_t s, const eg_command_t *c, bool both, uint32_t now,
+                     bool via_can)
 {
     if (!eg_bno055_begin(&g->imu[s], op_for(c->type), c->offsets, c->placement)) {
         return false;
     }
     g->pending[s] = (eg_pending_t){.active = true, .type = c->type, .token = c->token,
-                                   .both = both, .started_us = now};
+                                   .both = both, .started_us = now, .via_can = via_can};
     return true;
 }
 
-static void handle_command(eg_glove_t *g, const eg_command_t *c, uint32_t now)
+static void handle_command(eg_glove_t *g, const eg_command_t *c, uint32_t now, bool via)
 {
     switch (c->type) {
     case EG_C_IDENTIFY:
-        send_identify(g, true, c->token);
+        if (via) {
+            reply_ack(g, via, c->token, c->type, 0, 0);
+        } else {
+            send_identify(g, true, c->token);
+        }
         return;
     case EG_C_START:
         if (!g->streaming) {
             g->streaming = true;
             g->next_sample_us = now;
         }
-        send_ack(g, c->token, c->type, 0, 0);
+        reply_ack(g, via, c->token, c->type, 0, 0);
         return;
     case EG_C_STOP:
         g->streaming = false;
-        send_ack(g, c->token, c->type, 0, 0);
+        reply_ack(g, via, c->token, c->type, 0, 0);
         return;
     case EG_C_SET_RATE:
         set_rate(g, c->rate_hz, now);
-        send_ack(g, c->token, c->type, 0, 0);
+        reply_ack(g, via, c->token, c->type, 0, 0);
         return;
     case EG_C_GET_STATUS: {
         eg_status_t st;
         uint8_t body[EG_STATUS_BODY_LEN];
         eg_glove_status(g, &st);
-        send_ack(g, c->token, c->type, body, eg_status_body(&st, body));
+        reply_ack(g, via, c->token, c->type, body, eg_status_body(&st, body));
         return;
     }
     default:
@@ -235,31 +295,31 @@ static void handle_command(eg_glove_t *g, const eg_command_t *c, uint32_t now)
     if (c->type == EG_C_SAVE_OFFSETS && c->sensor == EG_SENSOR_BOTH) {
         for (uint8_t s = 0; s < EG_SENSORS; s++) {
             if (g->pending[s].active) {
-                send_nack(g, c->token, c->type, EG_E_BUSY, s);
+                reply_nack(g, via, c->token, c->type, EG_E_BUSY, s);
                 return;
             }
             if (!eg_bno055_running(&g->imu[s])) {
-                send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
+                reply_nack(g, via, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
                 return;
             }
         }
-        if (!begin_op(g, 0, c, true, now)) {
-            send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 0);
+        if (!begin_op(g, 0, c, true, now, via)) {
+            reply_nack(g, via, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 0);
             return;
         }
-        if (!begin_op(g, 1, c, true, now)) {
+        if (!begin_op(g, 1, c, true, now, via)) {
             g->pending[0].active = false; /* its result is drained in poll */
-            send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 1);
+            reply_nack(g, via, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, 1);
         }
         return;
     }
     const uint8_t s = c->sensor;
     if (g->pending[s].active) {
-        send_nack(g, c->token, c->type, EG_E_BUSY, s);
+        reply_nack(g, via, c->token, c->type, EG_E_BUSY, s);
         return;
     }
-    if (!begin_op(g, s, c, false, now)) {
-        send_nack(g, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
+    if (!begin_op(g, s, c, false, now, via)) {
+        reply_nack(g, via, c->token, c->type, EG_E_SENSOR_UNAVAILABLE, s);
     }
 }
 
@@ -271,7 +331,26 @@ static void handle_frame(eg_glove_t *g, const uint8_t *frame, size_t len)
         send_nack(g, nack.token, nack.command, nack.error, nack.detail);
         return;
     }
-    handle_command(g, &cmd, now_us(g));
+    handle_command(g, &cmd, now_us(g), false);
+}
+
+void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dlc)
+{
+    eg_command_t cmd;
+    eg_nack_t nack;
+    if (!has_can(g)) {
+        return;
+    }
+    switch (eg_can_parse_command(&g->can_rx, g->cfg.node_id, id, data, dlc, &cmd, &nack)) {
+    case EG_CAN_RX_COMMAND:
+        handle_command(g, &cmd, now_us(g), true);
+        break;
+    case EG_CAN_RX_NACK:
+        reply_nack(g, true, nack.token, nack.command, nack.error, nack.detail);
+        break;
+    default:
+        break;
+    }
 }
 
 void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
@@ -321,20 +400,21 @@ static void finish_both(eg_glove_t *g)
         result[1 + EG_OFFSETS_LEN + i] = p1->result[i];
     }
     const uint8_t token = p0->token;
+    const bool via = p0->via_can;
     p0->active = p1->active = false;
     for (uint8_t s = 0; s < EG_SENSORS; s++) {
         if (!store_offsets(g, s, g->pending[s].result)) {
-            send_nack(g, token, EG_C_SAVE_OFFSETS, EG_E_STORAGE_FAILED, s);
+            reply_nack(g, via, token, EG_C_SAVE_OFFSETS, EG_E_STORAGE_FAILED, s);
             return;
         }
     }
-    send_ack(g, token, EG_C_SAVE_OFFSETS, result, sizeof result);
+    reply_ack(g, via, token, EG_C_SAVE_OFFSETS, result, sizeof result);
 }
 
 static void fail_pending(eg_glove_t *g, uint8_t s)
 {
     eg_pending_t *p = &g->pending[s];
-    send_nack(g, p->token, p->type, EG_E_SENSOR_UNAVAILABLE, s);
+    reply_nack(g, p->via_can, p->token, p->type, EG_E_SENSOR_UNAVAILABLE, s);
     if (p->both) {
         g->pending[0].active = g->pending[1].active = false;
     }
@@ -378,17 +458,17 @@ static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
     }
     switch (p->type) {
     case EG_C_READ_OFFSETS:
-        send_ack(g, p->token, p->type, result, sizeof result);
+        reply_ack(g, p->via_can, p->token, p->type, result, sizeof result);
         break;
     case EG_C_SAVE_OFFSETS:
         if (store_offsets(g, s, out)) {
-            send_ack(g, p->token, p->type, result, sizeof result);
+            reply_ack(g, p->via_can, p->token, p->type, result, sizeof result);
         } else {
-            send_nack(g, p->token, p->type, EG_E_STORAGE_FAILED, s);
+            reply_nack(g, p->via_can, p->token, p->type, EG_E_STORAGE_FAILED, s);
         }
         break;
     default:
-        send_ack(g, p->token, p->type, 0, 0);
+        reply_ack(g, p->via_can, p->token, p->type, 0, 0);
         break;
     }
 }
@@ -443,6 +523,9 @@ static void sample(eg_glove_t *g, uint32_t t)
         g->cfg.on_sample(g->cfg.on_sample_ctx, &m);
     }
     send_frame(g, EG_T_SAMPLE, body, eg_sample_body(&m, body));
+    if (has_can(g)) {
+        g->frames_dropped += eg_can_send_sample(&g->cfg.can, g->cfg.node_id, &m);
+    }
 }
 
 static void status(eg_glove_t *g, uint32_t now)
@@ -459,6 +542,9 @@ static void status(eg_glove_t *g, uint32_t now)
     }
     eg_glove_status(g, &st);
     send_frame(g, EG_T_STATUS, body, eg_status_body(&st, body));
+    if (has_can(g)) {
+        g->frames_dropped += eg_can_send_status(&g->cfg.can, g->cfg.node_id, &st);
+    }
 }
 
 /* Advance a periodic deadline; if more than one period late, restart from now rather

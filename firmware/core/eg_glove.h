@@ -11,6 +11,7 @@
 #define EG_GLOVE_H
 
 #include "eg_bno055.h"
+#include "eg_can.h"
 #include "eg_frame.h"
 #include "eg_port.h"
 #include "eg_proto.h"
@@ -39,11 +40,12 @@ typedef struct {
     eg_clock_t clock;
     eg_output_t output;
     eg_storage_t storage;                  /* load/save may be NULL: nothing persists */
+    eg_can_t can;                          /* send may be NULL: no CAN (then node_id 0) */
     eg_i2c_bus_t bus[EG_SENSORS];          /* one bus per sensor: hand, forearm */
     eg_bno055_config_t sensor[EG_SENSORS]; /* address, placement, crystal */
     uint16_t rate_hz;                      /* 0 means EG_DEFAULT_RATE_HZ */
     uint16_t first_seq;                    /* seq of the first SAMPLE (tests start near the wrap) */
-    uint8_t node_id;                       /* CAN node id, 0 if none */
+    uint8_t node_id;                       /* CAN node id 1..127 (SPEC 7.1), 0 if no CAN */
     const char *board_name;                /* up to 32 ASCII characters */
     /* Optional observer, called with every SAMPLE produced (sent or dropped). */
     void (*on_sample)(void *ctx, const eg_sample_t *sample);
@@ -57,6 +59,7 @@ typedef struct {
     uint8_t token;
     bool both;          /* SAVE_OFFSETS of both sensors */
     bool done;          /* this sensor's part finished (SAVE_OFFSETS both) */
+    bool via_can;       /* answer on CAN, not on the serial link */
     uint32_t started_us;
     uint8_t result[EG_OFFSETS_LEN];
 } eg_pending_t;
@@ -65,6 +68,7 @@ typedef struct {
     eg_glove_config_t cfg;
     eg_bno055_t imu[EG_SENSORS];
     eg_rx_t rx;
+    eg_can_rx_t can_rx;
     bool streaming;
     uint16_t rate_hz;
     uint32_t period_us;
@@ -74,7 +78,7 @@ typedef struct {
     uint32_t uptime_ms;
     uint32_t uptime_rem_us;
     uint16_t seq;
-    uint32_t frames_dropped;
+    uint32_t frames_dropped;               /* frames refused by either link */
     uint16_t rx_errors;
     bool faulted[EG_SENSORS];              /* latched until the next valid read */
     bool reset_pending[EG_SENSORS];        /* RESET_SEEN to report in the next SAMPLE */
@@ -89,6 +93,9 @@ void eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg);
 /* Bytes received from the host (any chunking). Commands are answered from here or,
  * for sensor operations, from a later eg_glove_poll(). */
 void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len);
+
+/* A CAN frame received by the port (any id: frames not for this glove are ignored). */
+void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dlc);
 
 /* Run: drivers, pending operations, the SAMPLE deadline, the STATUS period. */
 void eg_glove_poll(eg_glove_t *g);

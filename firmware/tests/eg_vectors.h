@@ -44,4 +44,29 @@ typedef struct {
     size_t n_framed;
     const uint8_t *const *framed; const size_t *framed_len;
 } egv_stream_t;
+
+typedef struct { uint16_t id; uint8_t dlc; uint8_t data[8]; } egv_can_frame_t;
+
+typedef struct {
+    const char *name;
+    egv_kind_t kind;
+    eg_sample_t sample;
+    eg_status_t status;
+    eg_identify_t identify;
+    uint8_t token, command, error, detail;
+    const uint8_t *result; size_t result_len;
+    const egv_can_frame_t *frames; size_t n_frames;
+    int16_t decoded_quats[2][4];                  /* SAMPLE: after restoring w */
+} egv_can_message_t;
+
+typedef struct {
+    const char *name;
+    eg_command_t cmd;
+    const egv_can_frame_t *frames; size_t n_frames;
+} egv_can_command_t;
+
+typedef struct {
+    const char *name;
+    egv_can_frame_t frame, response;
+} egv_can_invalid_t;
 #endif

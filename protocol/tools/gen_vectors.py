@@ -412,6 +412,148 @@ def streams() -> list[dict]:
     return v
 
 
+# ---- CAN (SPEC section 7) -------------------------------------------------------------
+
+F_COMMAND, F_RESPONSE, F_QUAT_HAND, F_QUAT_FOREARM, F_TIME = 1, 2, 3, 4, 5
+F_STATUS_GLOVE, F_STATUS_HAND, F_STATUS_FOREARM, F_IDENTIFY = 6, 7, 8, 9
+
+
+def can_id(function: int, node: int) -> int:
+    return function << 7 | node
+
+
+def can_frame(function: int, node: int, data: bytes) -> dict:
+    assert len(data) <= 8
+    return {"id": can_id(function, node), "data": data.hex()}
+
+
+def can_sample(f: dict, node: int) -> list[dict]:
+    out = []
+    for k, s in enumerate(f["sensors"]):
+        w, x, y, z = s["quat"]
+        if w < 0:
+            w, x, y, z = -w, -x, -y, -z
+        # -(-32768) does not fit an int16; the BNO055 never outputs it for a unit quaternion
+        x, y, z = (max(-32768, min(32767, v)) for v in (x, y, z))
+        out.append(can_frame(F_QUAT_HAND + k, node, struct.pack(
+            "<3hBB", x, y, z, f["seq"] & 0xFF, s["flags"] & 0x0F)))
+    out.append(can_frame(F_TIME, node, struct.pack(
+        "<HIBB", f["seq"], f["t_us"], f["sensors"][0]["calib_stat"],
+        f["sensors"][1]["calib_stat"])))
+    return out
+
+
+def can_status(f: dict, node: int) -> list[dict]:
+    out = [can_frame(F_STATUS_GLOVE, node, struct.pack(
+        "<IHBB", f["uptime_ms"], f["frames_dropped"] & 0xFFFF, f["rx_errors"] & 0xFF,
+        f["streaming"]))]
+    for k, s in enumerate(f["sensors"]):
+        out.append(can_frame(F_STATUS_HAND + k, node, struct.pack(
+            "<5BHB", s["sys_status"], s["sys_err"],
+            (s["st_result"] & 0x0F) | (s["driver_state"] & 0x0F) << 4, s["opr_mode"],
+            s["calib_stat"], s["i2c_errors"] & 0xFFFF, s["reinit_count"] & 0xFF)))
+    return out
+
+
+def can_identify(f: dict, node: int) -> list[dict]:
+    name = f["board_name"].encode("ascii")
+    h, fa = f["sensors"]
+    pages = [
+        bytes([0, *f["fw_version"], f["protocol_version"]]) + struct.pack("<H", f["rate_hz"])
+        + bytes([f["node_id"]]),
+        bytes([1, h["chip_id"]]) + struct.pack("<H", h["sw_rev"]) + bytes([h["placement"],
+                                                                         len(name)]),
+        bytes([2, fa["chip_id"]]) + struct.pack("<H", fa["sw_rev"]) + bytes([fa["placement"]]),
+    ]
+    for i in range(0, len(name), 7):
+        pages.append(bytes([3 + i // 7]) + name[i:i + 7])
+    return [can_frame(F_IDENTIFY, node, p.ljust(8, b"\x00")) for p in pages]
+
+
+def can_command(name: str, f: dict, node: int) -> list[dict]:
+    body = command_body(name, f)
+    cmd = CMD[name]
+    if name != "write_offsets":
+        return [can_frame(F_COMMAND, node, bytes([cmd]) + body)]
+    offs = bytes.fromhex(f["offsets"])
+    return [can_frame(F_COMMAND, node, bytes([cmd, f["token"], f["sensor"], seg])
+                      + offs[4 * seg:4 * seg + 4]) for seg in range(6)]
+
+
+def can_ack_offsets(token: int, cmd: int, sensor: int, offs: bytes, node: int) -> list[dict]:
+    return [can_frame(F_RESPONSE, node, bytes([T_ACK, token, cmd, sensor, seg])
+                      + offs[3 * seg:3 * seg + 3]) for seg in range(8)]
+
+
+def can_vectors() -> dict:
+    node = 5
+    msgs = {m["name"]: m for m in device_messages()}
+    dev = []
+    for m in device_messages():
+        f = m["fields"]
+        if m["type"] == "sample":
+            frames = can_sample(f, node)
+        elif m["type"] == "status":
+            frames = can_status(f, node)
+        elif m["type"] == "identify":
+            frames = can_identify(f, node)
+        elif m["type"] == "nack":
+            if f["error"] == E_BAD_FRAME:
+                continue  # no BAD_FRAME on CAN
+            frames = [can_frame(F_RESPONSE, node, bytes([T_NACK, f["token"], f["command"],
+                                                         f["error"], f["detail"]]))]
+        elif m["type"] == "ack":
+            res = bytes.fromhex(f["result"])
+            head = can_frame(F_RESPONSE, node, bytes([T_ACK, f["token"], f["command"]]))
+            if f["command"] == CMD["identify"]:
+                frames = [head] + can_identify(IDENT, node)
+            elif f["command"] == CMD["get_status"]:
+                frames = [head] + can_status(STATUS, node)
+            elif f["command"] in (CMD["read_offsets"], CMD["save_offsets"]):
+                if res[0] == 0xFF:
+                    frames = (can_ack_offsets(f["token"], f["command"], 0, res[1:23], node)
+                              + can_ack_offsets(f["token"], f["command"], 1, res[23:45], node))
+                else:
+                    frames = can_ack_offsets(f["token"], f["command"], res[0], res[1:23], node)
+            else:
+                frames = [head]
+        else:
+            raise AssertionError(m["type"])
+        dev.append({"name": m["name"], "type": m["type"], "fields": f, "node": node,
+                    "frames": frames})
+    host = [{"name": c["name"], "command": c["command"], "fields": c["fields"], "node": node,
+             "frames": can_command(c["command"], c["fields"], node)} for c in host_commands()]
+    # the reconstruction of w, as SPEC 7.2 gives it, for the sample vectors
+    for d in dev:
+        if d["type"] == "sample":
+            rec = []
+            for s in d["fields"]["sensors"]:
+                w, x, y, z = s["quat"]
+                if w < 0:
+                    w, x, y, z = -w, -x, -y, -z
+                x, y, z = (max(-32768, min(32767, v)) for v in (x, y, z))
+                rec.append([round(max(0, 16384**2 - x * x - y * y - z * z) ** 0.5), x, y, z])
+            d["decoded_quats"] = rec
+    invalid = [
+        {"name": "dlc_too_short_for_set_rate", "frame": can_frame(F_COMMAND, node,
+                                                                  bytes([0x84, 1, 100])),
+         "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 1, 0x84, E_BAD_LENGTH, 4]))},
+        {"name": "unknown_command", "frame": can_frame(F_COMMAND, node, bytes([0x9F, 2])),
+         "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 2, 0x9F, E_UNKNOWN_COMMAND,
+                                                        0x9F]))},
+        {"name": "set_rate_zero", "frame": can_frame(F_COMMAND, node, bytes([0x84, 3, 0, 0])),
+         "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 3, 0x84, E_BAD_VALUE, 1]))},
+        {"name": "write_offsets_segment_out_of_order",
+         "frame": can_frame(F_COMMAND, node, bytes([0x87, 4, 0, 2, 1, 2, 3, 4])),
+         "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 4, 0x87, E_BAD_VALUE, 3]))},
+        {"name": "empty_command", "frame": can_frame(F_COMMAND, node, b""),
+         "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 0, 0, E_BAD_LENGTH, 2]))},
+    ]
+    del msgs
+    return {"node": node, "device_to_host": dev, "host_to_device": host,
+            "invalid_commands": invalid}
+
+
 def cobs_vectors() -> list[dict]:
     nz254 = bytes(range(1, 255))
     cases = {
@@ -450,6 +592,7 @@ def build() -> dict[str, object]:
                           "host_to_device": host_commands()},
         "invalid_commands.json": {"vectors": invalid_commands()},
         "streams.json": {"vectors": streams()},
+        "can.json": can_vectors(),
     }
 
 
