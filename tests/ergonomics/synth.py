@@ -1,0 +1,185 @@
+"""Synthetic worker for the tests: skeletons from chosen angles, glove quaternions from
+chosen wrist angles, with arbitrary camera placement and IMU mountings."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ergoglove.ergonomics import quat
+from ergoglove.ergonomics.skeleton import JOINTS, Skeleton
+from ergoglove.ergonomics.wrist import jcs_rotation
+
+A_LEN = 0.30
+B_LEN = 0.26
+
+
+def unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def rot_z(deg: float) -> np.ndarray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def rot_x(deg: float) -> np.ndarray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def rot_y(deg: float) -> np.ndarray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def upper_arm_dir(flexion: float, abduction: float, s: int) -> np.ndarray:
+    """Body-frame unit vector with the given sagittal projection and out-of-plane angle."""
+    f, a = np.radians(flexion), np.radians(abduction)
+    return np.array([s * np.sin(a), np.cos(a) * np.sin(f), -np.cos(a) * np.cos(f)])
+
+
+def forearm_dir(u: np.ndarray, elbow: float, yaw: float, s: int) -> np.ndarray:
+    """Rotate u by `elbow` towards the anterior direction turned by `yaw` (out to the side
+    for yaw > 0)."""
+    fwd = np.array([s * np.sin(np.radians(yaw)), np.cos(np.radians(yaw)), 0.0])
+    p = fwd - np.dot(fwd, u) * u
+    if np.linalg.norm(p) < 1e-9:
+        p = np.array([0.0, 0.0, 1.0]) - u[2] * u
+    p = unit(p)
+    e = np.radians(elbow)
+    return np.cos(e) * u + np.sin(e) * p
+
+
+def body_points(
+    arm: str = "right",
+    flexion: float = 0.0,
+    abduction: float = 0.0,
+    elbow: float = 90.0,
+    yaw: float = 0.0,
+    other_elbow: float = 10.0,
+    neck_flexion: float = 0.0,
+    trunk_flexion: float = 0.0,
+    head_turn: float = 0.0,
+    shoulder_raise: float = 0.0,
+    a: float = A_LEN,
+    b: float = B_LEN,
+) -> dict[str, np.ndarray]:
+    """Joints in a world frame aligned with the body (x right, y anterior, z up).
+
+    The trunk leans forward by `trunk_flexion` about the hips; everything above them is
+    built in the trunk frame and then tilted.
+    """
+    pts: dict[str, np.ndarray] = {}
+    hip_c = np.array([0.0, 0.0, 1.0])
+    pts["pelvis"] = hip_c
+    for side, sx in (("left", -1), ("right", 1)):
+        pts[f"{side}_hip"] = hip_c + [0.1 * sx, 0, 0]
+        pts[f"{side}_knee"] = hip_c + [0.1 * sx, 0, -0.45]
+        pts[f"{side}_ankle"] = hip_c + [0.1 * sx, 0, -0.9]
+        pts[f"{side}_toe"] = hip_c + [0.1 * sx, 0.15, -0.95]
+    trunk: dict[str, np.ndarray] = {}
+    trunk["torso"] = np.array([0.0, 0.0, 0.25])
+    trunk["neck"] = np.array([0.0, 0.0, 0.5])
+    h = rot_z(head_turn) @ rot_x(-neck_flexion) @ np.array([0.0, 0.0, 0.2])
+    trunk["head"] = trunk["neck"] + h
+    hr = rot_z(head_turn) @ rot_x(-neck_flexion)
+    trunk["nose"] = trunk["neck"] + hr @ np.array([0.0, 0.1, 0.2])
+    trunk["left_ear"] = trunk["neck"] + hr @ np.array([-0.08, 0.0, 0.2])
+    trunk["right_ear"] = trunk["neck"] + hr @ np.array([0.08, 0.0, 0.2])
+    for side, sx in (("left", -1), ("right", 1)):
+        raise_ = shoulder_raise if side == arm else 0.0
+        r = np.radians(raise_)
+        sh = trunk["neck"] + 0.19 * np.array([sx * np.cos(r), 0.0, np.sin(r)])
+        trunk[f"{side}_shoulder"] = sh
+        if side == arm:
+            u = upper_arm_dir(flexion, abduction, sx)
+            f = forearm_dir(u, elbow, yaw, sx)
+        else:
+            u = np.array([0.0, 0.0, -1.0])
+            f = forearm_dir(u, other_elbow, 0.0, sx)
+        trunk[f"{side}_elbow"] = sh + a * u
+        trunk[f"{side}_wrist"] = trunk[f"{side}_elbow"] + b * f
+    tilt = rot_x(-trunk_flexion)  # leaning forward turns +z towards +y
+    for k, v in trunk.items():
+        pts[k] = hip_c + tilt @ v
+    return pts
+
+
+def skeleton(
+    rotation: np.ndarray | None = None,
+    translation: np.ndarray | None = None,
+    timestamp: float = 0.0,
+    drop: tuple[str, ...] = (),
+    **pose: float | str,
+) -> Skeleton:
+    """A Skeleton in a camera frame: world point p -> rotation @ p + translation.
+
+    The camera stands 2.5 m in front of the person, looking at them.
+    """
+    r = np.eye(3) if rotation is None else rotation
+    tr = np.zeros(3) if translation is None else translation
+    pts = body_points(**pose)  # type: ignore[arg-type]
+    pos = np.full((len(JOINTS), 3), np.nan)
+    for k, v in pts.items():
+        if k not in drop:
+            pos[JOINTS.index(k)] = r @ v + tr
+    cam_world = np.array([0.0, 2.5, 1.4])
+    return Skeleton(pos, timestamp=timestamp, up=r @ np.array([0.0, 0.0, 1.0]),
+                    camera=r @ cam_world + tr, source="synthetic")
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return quat.to_matrix(q / np.linalg.norm(q))
+
+
+def random_quat(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def forearm_segment(f_dir: np.ndarray, s: int, thumb_hint: np.ndarray | None = None) -> np.ndarray:
+    """Forearm segment frame (world) as a quaternion: Y proximal (-f), Z = s * thumb side
+    made perpendicular, X = Y x Z (palmar)."""
+    y = -unit(f_dir)
+    t = np.array([0.0, 0.0, 1.0]) if thumb_hint is None else thumb_hint
+    if abs(np.dot(unit(t), y)) > 0.95:
+        t = np.array([0.0, 1.0, 0.0])
+    z = s * unit(t - np.dot(t, y) * y)
+    x = np.cross(y, z)
+    return quat.from_matrix(np.stack([x, y, z], axis=1))
+
+
+class Glove:
+    """Two IMUs with fixed random mountings; world frame = body frame turned by `heading`."""
+
+    def __init__(self, rng: np.random.Generator, arm: str = "right", heading: float = 37.0,
+                 mount_f: np.ndarray | None = None, mount_h: np.ndarray | None = None) -> None:
+        self.s = 1 if arm == "right" else -1
+        self.m_f = random_quat(rng) if mount_f is None else mount_f
+        self.m_h = random_quat(rng) if mount_h is None else mount_h
+        self.world = quat.from_matrix(rot_z(heading))
+
+    def sample(self, q_forearm_segment: np.ndarray, flexion: float = 0.0,
+               deviation: float = 0.0, twist: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(q_hand, q_forearm) for a forearm segment orientation (body frame) and ISB wrist
+        angles (flexion +, ulnar +, pronation +)."""
+        s = self.s
+        a_q = quat.from_matrix(jcs_rotation(flexion, s * deviation, s * twist))
+        q_f_seg = quat.qmul(self.world, q_forearm_segment)
+        q_f = quat.qmul(q_f_seg, self.m_f)
+        q_h = quat.qmul(quat.qmul(q_f_seg, a_q), self.m_h)
+        return q_h, q_f
+
+    def reference_sample(self, **wrist: float) -> tuple[np.ndarray, np.ndarray]:
+        """Calibration posture: forearm forward, thumb up."""
+        return self.sample(forearm_segment(np.array([0.0, 1.0, 0.0]), self.s), **wrist)
+
+    def hanging_sample(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.sample(forearm_segment(np.array([0.0, 0.0, -1.0]), self.s,
+                                           thumb_hint=np.array([0.0, 1.0, 0.0])))
+
+    def for_pose(self, pts: dict[str, np.ndarray], arm: str, **wrist: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        f = pts[f"{arm}_wrist"] - pts[f"{arm}_elbow"]
+        return self.sample(forearm_segment(f, self.s), **wrist)
