@@ -183,3 +183,45 @@ class Glove:
                  ) -> tuple[np.ndarray, np.ndarray]:
         f = pts[f"{arm}_wrist"] - pts[f"{arm}_elbow"]
         return self.sample(forearm_segment(f, self.s), **wrist)
+
+
+def feed_stage(proc: object, glove: Glove, stage: str, arm: str, rng: np.random.Generator,
+               *, t0: float = 0.0, duration: float = 2.5, noise_m: float = 0.003,
+               rotation: np.ndarray | None = None, pose: dict | None = None,
+               drift_m_per_s: float = 0.0) -> float:
+    """Feed one calibration stage: skeleton at 30 Hz, glove at 100 Hz. Returns end time."""
+    if pose is None:
+        pose = ({"elbow": 90.0} if stage == "reference" else {"elbow": 5.0})
+    if stage == "reference":
+        qh, qf = glove.reference_sample()
+    else:
+        qh, qf = glove.hanging_sample()
+    for i in range(int(duration * 30)):
+        t = t0 + i / 30.0
+        sk = skeleton(rotation=rotation, timestamp=t, arm=arm, **pose)
+        jitter = rng.normal(scale=noise_m, size=sk.positions.shape)
+        drift = np.zeros(3)
+        drift[1] = drift_m_per_s * (t - t0)
+        p = sk.positions + jitter
+        p[JOINTS.index(f"{arm}_wrist")] += drift
+        proc.add_skeleton(Skeleton(p, timestamp=t, up=sk.up, camera=sk.camera))  # type: ignore[attr-defined]
+    for i in range(int(duration * 100)):
+        proc.add_glove(t0 + i / 100.0, qh, qf)  # type: ignore[attr-defined]
+    return t0 + duration
+
+
+def calibrate(arm: str = "right", seed: int = 0, person: str = "p01",
+              rotation: np.ndarray | None = None) -> tuple[object, Glove]:
+    """A calibration from synthetic data, and the glove it was made with."""
+    from ergoglove.ergonomics.calibration import CalibrationProcedure
+
+    rng = np.random.default_rng(seed)
+    glove = Glove(rng, arm)
+    proc = CalibrationProcedure(person, arm)  # type: ignore[arg-type]
+    t = feed_stage(proc, glove, "reference", arm, rng, rotation=rotation)
+    r1 = proc.finish_stage()
+    assert r1.accepted, r1.reason
+    feed_stage(proc, glove, "hanging", arm, rng, t0=t + 1.0, rotation=rotation)
+    r2 = proc.finish_stage()
+    assert r2.accepted, r2.reason
+    return proc.result(), glove
