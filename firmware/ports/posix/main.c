@@ -24,6 +24,7 @@
 #include "egsim_motion.h"
 
 #define MAX_FAULTS 32
+#define MAX_GLOVES 8  /* on one simulated CAN bus (--slcan --gloves N) */
 #define TX_CAP 65536u /* like a generous UART DMA buffer: when full, frames are dropped */
 
 typedef struct {
@@ -33,7 +34,21 @@ typedef struct {
     int state;          /* 0 pending, 1 applied, 2 cleared */
 } fault_t;
 
+struct app;
+
+/* One simulated glove: two BNO055 models and the firmware core. */
 typedef struct {
+    struct app *app;
+    unsigned index;
+    egsim_bno055_t sim[EG_SENSORS];
+    egsim_builtin_motion_t builtin[EG_SENSORS];
+    egsim_file_motion_t file_motion[EG_SENSORS];
+    uint8_t store_mem[EG_SENSORS][EG_RECORD_LEN];
+    size_t store_len[EG_SENSORS];
+    eg_glove_t glove;
+} glove_t;
+
+typedef struct app {
     /* options */
     bool use_pty;
     const char *link;
@@ -58,14 +73,15 @@ typedef struct {
     char pty_path[128];
     uint8_t tx[TX_CAP];
     size_t tx_head, tx_len;
-    uint8_t store_mem[EG_SENSORS][EG_RECORD_LEN];
-    size_t store_len[EG_SENSORS];
     FILE *truth;
-    egsim_bno055_t sim[EG_SENSORS];
-    egsim_builtin_motion_t builtin[EG_SENSORS];
-    egsim_file_motion_t file_motion[EG_SENSORS];
     eg_clock_t clock;
-    eg_glove_t glove;
+    glove_t gl[MAX_GLOVES];
+    unsigned n_gloves;
+    /* SLCAN (Lawicel) adapter state, with --slcan */
+    bool slcan, slcan_open, slcan_timestamps;
+    char line[96];
+    size_t line_len;
+    unsigned slcan_bitrate_code;
 } app_t;
 
 static volatile sig_atomic_t g_stop;
@@ -111,6 +127,14 @@ static bool out_write(void *ctx, const uint8_t *data, size_t len)
     return true;
 }
 
+static bool discard(void *ctx, const uint8_t *data, size_t len)
+{
+    (void)ctx;
+    (void)data;
+    (void)len;
+    return true;
+}
+
 static void flush_tx(app_t *a)
 {
     while (a->tx_len > 0 && a->out_fd >= 0) {
@@ -129,16 +153,27 @@ static void flush_tx(app_t *a)
 
 /* ---- storage: one small file per slot (or memory) ------------------------------------------- */
 
+/* Glove 0 keeps offsets-<slot>.bin; further gloves offsets-<glove>-<slot>.bin. */
+static void store_path(const glove_t *gl, uint8_t slot, char *path, size_t cap)
+{
+    if (gl->index == 0) {
+        snprintf(path, cap, "%s/offsets-%u.bin", gl->app->store_dir, (unsigned)slot);
+    } else {
+        snprintf(path, cap, "%s/offsets-%u-%u.bin", gl->app->store_dir, gl->index,
+                 (unsigned)slot);
+    }
+}
+
 static size_t store_load(void *ctx, uint8_t slot, uint8_t *buf, size_t cap)
 {
-    app_t *a = ctx;
-    if (a->store_dir == NULL) {
+    glove_t *a = ctx;
+    if (a->app->store_dir == NULL) {
         size_t n = a->store_len[slot] < cap ? a->store_len[slot] : cap;
         memcpy(buf, a->store_mem[slot], n);
         return n;
     }
     char path[512];
-    snprintf(path, sizeof path, "%s/offsets-%u.bin", a->store_dir, (unsigned)slot);
+    store_path(a, slot, path, sizeof path);
     FILE *f = fopen(path, "rb");
     if (f == NULL) {
         return 0;
@@ -150,8 +185,8 @@ static size_t store_load(void *ctx, uint8_t slot, uint8_t *buf, size_t cap)
 
 static bool store_save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
 {
-    app_t *a = ctx;
-    if (a->store_dir == NULL) {
+    glove_t *a = ctx;
+    if (a->app->store_dir == NULL) {
         if (len > EG_RECORD_LEN) {
             return false;
         }
@@ -160,7 +195,7 @@ static bool store_save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
         return true;
     }
     char path[512], tmp[520];
-    snprintf(path, sizeof path, "%s/offsets-%u.bin", a->store_dir, (unsigned)slot);
+    store_path(a, slot, path, sizeof path);
     snprintf(tmp, sizeof tmp, "%s.tmp", path);
     FILE *f = fopen(tmp, "wb");
     if (f == NULL) {
@@ -175,14 +210,15 @@ static bool store_save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
 
 static void on_sample(void *ctx, const eg_sample_t *s)
 {
-    app_t *a = ctx;
-    if (a->truth == NULL) {
+    glove_t *gl = ctx;
+    app_t *a = gl->app;
+    if (a->truth == NULL || gl->index != 0) {
         return;
     }
     double q[EG_SENSORS][4];
     for (unsigned i = 0; i < EG_SENSORS; i++) {
         if (s->sensor[i].flags & EG_FLAG_VALID) {
-            egsim_bno055_last_quat(&a->sim[i], q[i]);
+            egsim_bno055_last_quat(&gl->sim[i], q[i]);
         } else {
             q[i][0] = q[i][1] = q[i][2] = q[i][3] = 0.0;
         }
@@ -269,7 +305,10 @@ static void usage(FILE *f)
         "  --store DIR           keep saved offsets in DIR (default: in memory)\n"
         "  --duration S          exit after S seconds\n"
         "  --board NAME          board name in IDENTIFY (default glove-sim)\n"
-        "  --node-id N           CAN node id in IDENTIFY (default 0)\n"
+        "  --node-id N           CAN node id 1..127 (default 0: no CAN; 1 with --slcan)\n"
+        "  --slcan               the pty/stdio is a SLCAN (Lawicel) USB-CAN adapter on the\n"
+        "                        glove's CAN bus, instead of the glove's serial protocol\n"
+        "  --gloves N            with --slcan: N gloves on the bus, node ids node-id..+N-1\n"
         "  --stretch-us N        I2C clock stretch per transfer (default 100)\n",
         f);
 }
@@ -349,7 +388,8 @@ static bool parse_fault(const char *arg, fault_t *f)
 static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
-           O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP };
+           O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
+           O_GLOVES };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -362,6 +402,7 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"duration", required_argument, 0, O_DUR}, {"board", required_argument, 0, O_BOARD},
         {"node-id", required_argument, 0, O_NODE},
         {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
+        {"slcan", no_argument, 0, O_SLCAN}, {"gloves", required_argument, 0, O_GLOVES},
         {0, 0, 0, 0},
     };
     int c;
@@ -423,12 +464,17 @@ static int parse_args(app_t *a, int argc, char **argv)
             else a->board = optarg;
             break;
         case O_NODE:
-            if (!parse_uint(optarg, 127, &u)) bad = "--node-id (0..127)";
+            if (!parse_uint(optarg, EG_CAN_NODE_MAX, &u)) bad = "--node-id (0..127)";
             else a->node_id = (unsigned)u;
             break;
         case O_STRETCH:
             if (!parse_uint(optarg, 100000, &u)) bad = "--stretch-us (0..100000)";
             else a->stretch_us = (uint32_t)u;
+            break;
+        case O_SLCAN: a->slcan = true; break;
+        case O_GLOVES:
+            if (!parse_uint(optarg, MAX_GLOVES, &u) || u < 1) bad = "--gloves (1..8)";
+            else a->n_gloves = (unsigned)u;
             break;
         case O_HELP: usage(stdout); exit(0);
         default: usage(stderr); return 2;
@@ -440,6 +486,17 @@ static int parse_args(app_t *a, int argc, char **argv)
     }
     if (optind < argc) {
         fprintf(stderr, "glove-sim: unexpected argument '%s'\n", argv[optind]);
+        return 2;
+    }
+    if (a->slcan && a->node_id == 0) {
+        a->node_id = 1;
+    }
+    if (a->n_gloves > 1 && !a->slcan) {
+        fprintf(stderr, "glove-sim: --gloves needs --slcan (gloves share a CAN bus)\n");
+        return 2;
+    }
+    if (a->node_id + a->n_gloves - 1 > EG_CAN_NODE_MAX) {
+        fprintf(stderr, "glove-sim: node ids beyond 127\n");
         return 2;
     }
     if (a->link != NULL && !a->use_pty) {
@@ -456,19 +513,19 @@ static void apply_faults(app_t *a, double t)
     for (int i = 0; i < a->n_faults; i++) {
         fault_t *f = &a->faults[i];
         if (f->state == 0 && t >= f->at_s) {
-            egsim_bno055_set_fault(&a->sim[f->sensor], f->kind);
+            egsim_bno055_set_fault(&a->gl[0].sim[f->sensor], f->kind);
             f->state = 1;
         }
         if (f->state == 1 && f->dur_s >= 0 && t >= f->at_s + f->dur_s) {
             if (f->kind != EGSIM_FAULT_RESET) {
-                egsim_bno055_set_fault(&a->sim[f->sensor], EGSIM_FAULT_NONE);
+                egsim_bno055_set_fault(&a->gl[0].sim[f->sensor], EGSIM_FAULT_NONE);
             }
             f->state = 2;
         }
     }
 }
 
-static int setup_sensors(app_t *a)
+static int setup_sensors(app_t *a, glove_t *gl)
 {
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         egsim_bno055_config_t sc;
@@ -478,23 +535,181 @@ static int setup_sensors(app_t *a)
         sc.stall = stall;
         sc.stall_ctx = a;
         sc.noise_std = a->noise;
-        sc.seed = a->seed * 2u + s;
+        sc.seed = a->seed * 2u + s + 16u * gl->index;
         if (a->motion_path[s] != NULL) {
             egsim_motion_error_t err;
-            if (egsim_file_motion_load(&a->file_motion[s], a->motion_path[s], EGSIM_MOTION_LOOP,
+            if (egsim_file_motion_load(&gl->file_motion[s], a->motion_path[s], EGSIM_MOTION_LOOP,
                                        &err) != 0) {
                 fprintf(stderr, "glove-sim: %s: %s\n", a->motion_path[s], err.msg);
                 return 2;
             }
-            sc.motion = egsim_motion_file(&a->file_motion[s]);
+            sc.motion = egsim_motion_file(&gl->file_motion[s]);
         } else {
             /* the built-in motion numbers its sensors forearm 0, hand 1 */
-            egsim_builtin_motion_defaults(&a->builtin[s], s == EG_SENSOR_HAND ? 1u : 0u);
-            sc.motion = egsim_motion_builtin(&a->builtin[s]);
+            egsim_builtin_motion_defaults(&gl->builtin[s], s == EG_SENSOR_HAND ? 1u : 0u);
+            gl->builtin[s].heading_rad += 0.5 * gl->index; /* gloves differ */
+            sc.motion = egsim_motion_builtin(&gl->builtin[s]);
         }
-        egsim_bno055_init(&a->sim[s], &sc);
+        egsim_bno055_init(&gl->sim[s], &sc);
     }
     return 0;
+}
+
+/* ---- SLCAN: the glove's CAN side as a Lawicel serial adapter --------------------------------
+ * What a USB-CAN adapter (CANable, USBtin, Lawicel CANUSB) shows a host: ASCII lines ending
+ * in CR. The gloves share one simulated bus: a frame any glove sends reaches the others
+ * and, while the channel is open, the host. */
+
+static const char HEX[] = "0123456789ABCDEF";
+
+static void slcan_reply(app_t *a, const char *text)
+{
+    (void)out_write(a, (const uint8_t *)text, strlen(text));
+}
+
+static void slcan_frame_to_host(app_t *a, uint16_t id, const uint8_t *data, uint8_t dlc)
+{
+    char line[32];
+    size_t n = 0;
+    line[n++] = 't';
+    line[n++] = HEX[(id >> 8) & 0x7u];
+    line[n++] = HEX[(id >> 4) & 0xFu];
+    line[n++] = HEX[id & 0xFu];
+    line[n++] = HEX[dlc & 0xFu];
+    for (uint8_t i = 0; i < dlc; i++) {
+        line[n++] = HEX[data[i] >> 4];
+        line[n++] = HEX[data[i] & 0xFu];
+    }
+    if (a->slcan_timestamps) { /* milliseconds modulo 60000, as Lawicel adapters do */
+        unsigned ms = (unsigned)((elapsed_us(a) / 1000u) % 60000u);
+        for (int k = 3; k >= 0; k--) {
+            line[n++] = HEX[(ms >> (4 * k)) & 0xFu];
+        }
+    }
+    line[n++] = '\r';
+    (void)out_write(a, (const uint8_t *)line, n); /* a full adapter buffer drops the frame */
+}
+
+static void bus_deliver(app_t *a, const glove_t *from, uint16_t id, const uint8_t *data,
+                        uint8_t dlc)
+{
+    for (unsigned k = 0; k < a->n_gloves; k++) {
+        if (&a->gl[k] != from) {
+            eg_glove_can_rx(&a->gl[k].glove, id, data, dlc);
+        }
+    }
+    if (from != NULL && a->slcan_open) {
+        slcan_frame_to_host(a, id, data, dlc);
+    }
+}
+
+static bool can_send(void *ctx, uint16_t id, const uint8_t *data, uint8_t dlc)
+{
+    glove_t *gl = ctx;
+    bus_deliver(gl->app, gl, id, data, dlc);
+    return true; /* the simulated bus never refuses: there is no arbitration loss here */
+}
+
+static int hexval(char c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    return -1;
+}
+
+static bool parse_hex(const char *p, size_t n, unsigned long *out)
+{
+    unsigned long v = 0;
+    for (size_t i = 0; i < n; i++) {
+        int h = hexval(p[i]);
+        if (h < 0) {
+            return false;
+        }
+        v = v << 4 | (unsigned long)h;
+    }
+    *out = v;
+    return true;
+}
+
+static void slcan_command(app_t *a, const char *l, size_t n)
+{
+    unsigned long v;
+    if (n == 0) {
+        slcan_reply(a, "\r");
+        return;
+    }
+    switch (l[0]) {
+    case 'S': /* bit rate S0..S8; accepted while closed */
+        if (n != 2 || l[1] < '0' || l[1] > '8' || a->slcan_open) break;
+        a->slcan_bitrate_code = (unsigned)(l[1] - '0');
+        slcan_reply(a, "\r");
+        return;
+    case 'O': a->slcan_open = true; slcan_reply(a, "\r"); return;
+    case 'L': a->slcan_open = true; slcan_reply(a, "\r"); return; /* listen only */
+    case 'C': a->slcan_open = false; slcan_reply(a, "\r"); return;
+    case 'V': slcan_reply(a, "V1013\r"); return;
+    case 'v': slcan_reply(a, "vSTM32\r"); return;
+    case 'N': slcan_reply(a, "NEG01\r"); return;
+    case 'F': slcan_reply(a, "F00\r"); return;
+    case 'Z':
+        if (n == 2 && (l[1] == '0' || l[1] == '1')) {
+            a->slcan_timestamps = l[1] == '1';
+            slcan_reply(a, "\r");
+            return;
+        }
+        break;
+    case 'M': case 'm': case 'X': case 'W': case 'Q': case 's':
+        slcan_reply(a, "\r"); /* filters and options: accept, the bus is ours */
+        return;
+    case 't': case 'T': {
+        const size_t idlen = l[0] == 't' ? 3u : 8u;
+        unsigned long id, dlc;
+        if (!a->slcan_open || n < idlen + 2 || !parse_hex(l + 1, idlen, &id) ||
+            !parse_hex(l + 1 + idlen, 1, &dlc) || dlc > 8 || n != idlen + 2 + 2 * dlc) {
+            break;
+        }
+        uint8_t data[8];
+        for (unsigned long i = 0; i < dlc; i++) {
+            if (!parse_hex(l + idlen + 2 + 2 * i, 2, &v)) {
+                slcan_reply(a, "\a");
+                return;
+            }
+            data[i] = (uint8_t)v;
+        }
+        if (l[0] == 't') {
+            bus_deliver(a, NULL, (uint16_t)id, data, (uint8_t)dlc);
+        } /* extended frames are not the glove's: on the bus, ignored by every glove */
+        slcan_reply(a, l[0] == 't' ? "z\r" : "Z\r");
+        return;
+    }
+    case 'r': case 'R':
+        if (a->slcan_open) {
+            slcan_reply(a, l[0] == 'r' ? "z\r" : "Z\r"); /* remote frames: no glove answers */
+            return;
+        }
+        break;
+    default:
+        break;
+    }
+    slcan_reply(a, "\a"); /* Lawicel's error answer */
+}
+
+static void slcan_rx(app_t *a, const uint8_t *data, size_t len)
+{
+    for (size_t i = 0; i < len; i++) {
+        char c = (char)data[i];
+        if (c == '\r') {
+            slcan_command(a, a->line, a->line_len);
+            a->line_len = 0;
+        } else if (c == '\n') {
+            continue;
+        } else if (a->line_len < sizeof a->line - 1) {
+            a->line[a->line_len++] = c;
+        } else {
+            a->line_len = sizeof a->line; /* too long: answered with an error at CR */
+        }
+    }
 }
 
 int main(int argc, char **argv)
@@ -506,6 +721,7 @@ int main(int argc, char **argv)
     a->board = "glove-sim";
     a->stretch_us = 100;
     a->drop_at_s = -1;
+    a->n_gloves = 1;
     a->in_fd = a->out_fd = a->slave_fd = -1;
     int rc = parse_args(a, argc, argv);
     if (rc != 0) {
@@ -521,14 +737,19 @@ int main(int argc, char **argv)
         fprintf(stderr, "glove-sim: cannot write --truth %s: %s\n", a->truth_path, strerror(errno));
         return 2;
     }
-    if ((rc = setup_sensors(a)) != 0) {
-        return rc;
+    for (unsigned k = 0; k < a->n_gloves; k++) {
+        a->gl[k].app = a;
+        a->gl[k].index = k;
+        if ((rc = setup_sensors(a, &a->gl[k])) != 0) {
+            return rc;
+        }
     }
     if (a->use_pty) {
         if (open_pty(a) != 0) {
             return 1;
         }
-        printf("glove-sim: serving on %s\n", a->pty_path);
+        printf("glove-sim: serving %s on %s\n", a->slcan ? "SLCAN" : "the glove protocol",
+               a->pty_path);
         fflush(stdout);
     } else {
         a->in_fd = STDIN_FILENO;
@@ -536,22 +757,30 @@ int main(int argc, char **argv)
         fcntl(a->out_fd, F_SETFL, fcntl(a->out_fd, F_GETFL) | O_NONBLOCK);
     }
 
-    eg_glove_config_t gc = {0};
-    gc.clock = a->clock;
-    gc.output = (eg_output_t){.ctx = a, .write = out_write};
-    gc.storage = (eg_storage_t){.ctx = a, .load = store_load, .save = store_save};
-    for (unsigned s = 0; s < EG_SENSORS; s++) {
-        gc.bus[s] = egsim_bno055_bus(&a->sim[s]);
-        gc.sensor[s] = (eg_bno055_config_t){.address = EG_BNO055_ADDR_A, .placement = 1,
-                                            .external_crystal = true};
+    for (unsigned k = 0; k < a->n_gloves; k++) {
+        glove_t *gl = &a->gl[k];
+        eg_glove_config_t gc = {0};
+        gc.clock = a->clock;
+        /* In SLCAN mode the serial link is the adapter's: the glove's own serial output
+         * goes nowhere, like a glove wired to CAN only. */
+        gc.output = a->slcan ? (eg_output_t){.ctx = a, .write = discard}
+                             : (eg_output_t){.ctx = a, .write = out_write};
+        gc.storage = (eg_storage_t){.ctx = gl, .load = store_load, .save = store_save};
+        for (unsigned s = 0; s < EG_SENSORS; s++) {
+            gc.bus[s] = egsim_bno055_bus(&gl->sim[s]);
+            gc.sensor[s] = (eg_bno055_config_t){.address = EG_BNO055_ADDR_A, .placement = 1,
+                                                .external_crystal = true};
+        }
+        gc.rate_hz = (uint16_t)a->rate_hz;
+        gc.first_seq = (uint16_t)a->seq0;
+        gc.node_id = (uint8_t)(a->node_id + k);
+        gc.can = a->slcan || a->node_id != 0 ? (eg_can_t){.ctx = gl, .send = can_send}
+                                             : (eg_can_t){0};
+        gc.board_name = a->board;
+        gc.on_sample = on_sample;
+        gc.on_sample_ctx = gl;
+        eg_glove_init(&gl->glove, &gc);
     }
-    gc.rate_hz = (uint16_t)a->rate_hz;
-    gc.first_seq = (uint16_t)a->seq0;
-    gc.node_id = (uint8_t)a->node_id;
-    gc.board_name = a->board;
-    gc.on_sample = on_sample;
-    gc.on_sample_ctx = a;
-    eg_glove_init(&a->glove, &gc);
 
     bool link_dropped = false;
     bool link_restored = false;
@@ -563,6 +792,7 @@ int main(int argc, char **argv)
         apply_faults(a, t);
         if (a->use_pty && a->drop_at_s >= 0 && !link_dropped && t >= a->drop_at_s) {
             close_pty(a);
+            a->slcan_open = false; /* an unplugged adapter forgets it was open */
             link_dropped = true;
         }
         if (link_dropped && !link_restored && t >= a->drop_at_s + a->drop_dur_s) {
@@ -573,9 +803,10 @@ int main(int argc, char **argv)
         }
         flush_tx(a);
         /* Sleep until input, writability, the next sample, or 1 ms (drivers need polling). */
-        uint32_t idle = eg_glove_idle_us(&a->glove);
-        if (idle > 1000u) {
-            idle = 1000u;
+        uint32_t idle = 1000u;
+        for (unsigned k = 0; k < a->n_gloves; k++) {
+            uint32_t i = eg_glove_idle_us(&a->gl[k].glove);
+            idle = i < idle ? i : idle;
         }
         struct pollfd pfd = {.fd = a->in_fd, .events = POLLIN};
         if (a->tx_len > 0 && a->out_fd == a->in_fd) {
@@ -587,12 +818,18 @@ int main(int argc, char **argv)
             uint8_t buf[512];
             ssize_t got = read(a->in_fd, buf, sizeof buf);
             if (got > 0) {
-                eg_glove_rx(&a->glove, buf, (size_t)got);
+                if (a->slcan) {
+                    slcan_rx(a, buf, (size_t)got);
+                } else {
+                    eg_glove_rx(&a->gl[0].glove, buf, (size_t)got);
+                }
             } else if (got == 0 && !a->use_pty) {
                 break; /* stdin closed: the host is gone */
             }
         }
-        eg_glove_poll(&a->glove);
+        for (unsigned k = 0; k < a->n_gloves; k++) {
+            eg_glove_poll(&a->gl[k].glove);
+        }
         flush_tx(a);
     }
     if (a->truth != NULL) {
@@ -601,8 +838,10 @@ int main(int argc, char **argv)
     if (a->use_pty && a->link != NULL) {
         unlink(a->link);
     }
-    for (unsigned s = 0; s < EG_SENSORS; s++) {
-        egsim_file_motion_free(&a->file_motion[s]);
+    for (unsigned k = 0; k < a->n_gloves; k++) {
+        for (unsigned s = 0; s < EG_SENSORS; s++) {
+            egsim_file_motion_free(&a->gl[k].file_motion[s]);
+        }
     }
     return 0;
 }
