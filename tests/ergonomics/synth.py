@@ -225,3 +225,54 @@ def calibrate(arm: str = "right", seed: int = 0, person: str = "p01",
     r2 = proc.finish_stage()
     assert r2.accepted, r2.reason
     return proc.result(), glove
+
+
+def worker_events(glove: Glove, arm: str, pose_at, duration: float, *,  # type: ignore[no-untyped-def]
+                  t0: float = 0.0, skel_hz: float = 30.0, glove_hz: float = 100.0,
+                  noise_m: float = 0.0, rng: np.random.Generator | None = None,
+                  drop_at=None):  # type: ignore[no-untyped-def]
+    """Time-ordered events of a synthetic worker.
+
+    pose_at(t) -> (body pose kwargs, wrist kwargs).  drop_at(t) -> tuple of joints the
+    camera does not see at t.  Yields ("skeleton", t, Skeleton) and
+    ("glove", t, q_hand, q_forearm); the glove's forearm matches the skeleton's.
+    """
+    rng = rng or np.random.default_rng(0)
+    events = []
+    for i in range(int(duration * skel_hz)):
+        t = t0 + i / skel_hz
+        pose, _ = pose_at(t)
+        drop = drop_at(t) if drop_at else ()
+        sk = skeleton(timestamp=t, arm=arm, drop=drop, **pose)
+        if noise_m:
+            sk = Skeleton(sk.positions + rng.normal(scale=noise_m, size=sk.positions.shape),
+                          timestamp=t, up=sk.up, camera=sk.camera)
+        events.append((t, 0, ("skeleton", t, sk)))
+    for i in range(int(duration * glove_hz)):
+        t = t0 + i / glove_hz + 0.001  # the glove clock is offset from the camera's
+        pose, wrist = pose_at(t)
+        pts = body_points(arm=arm, **pose)
+        qh, qf = glove.for_pose(pts, arm, **wrist)
+        events.append((t, 1, ("glove", t, qh, qf)))
+    events.sort(key=lambda e: (e[0], e[1]))
+    return [e[2] for e in events]
+
+
+def run_stream(scorer, events):  # type: ignore[no-untyped-def]
+    frames = []
+    for ev in events:
+        if ev[0] == "skeleton":
+            frames.append(scorer.push_skeleton(ev[2]))
+        else:
+            frames.append(scorer.push_glove(ev[1], ev[2], ev[3]))
+    return frames
+
+
+def recording_arrays(events):  # type: ignore[no-untyped-def]
+    sk = [e[2] for e in events if e[0] == "skeleton"]
+    gl = [e for e in events if e[0] == "glove"]
+    batch = Skeleton(np.stack([s.positions for s in sk]),
+                     timestamp=np.array([float(s.timestamp) for s in sk]),
+                     up=sk[0].up, camera=sk[0].camera)
+    return (batch, np.array([g[1] for g in gl]), np.stack([g[2] for g in gl]),
+            np.stack([g[3] for g in gl]))

@@ -1,0 +1,638 @@
+"""RULA scoring of a working arm: real-time stream scorer and whole-recording scorer.
+
+Both share one vectorised core (:func:`score_posture`), so a recording scored offline
+gives the same numbers as the live stream (``align="hold"``, the default).
+
+Validity: a frame is scored only when its inputs are present, fresh and humanly
+plausible; otherwise its scores are 0 (not a RULA score) and ``problems`` says why.
+The arm/wrist part (steps 1-4, table A) needs the arm joints and the glove; the rest of
+the worksheet (neck, trunk, table B, C) needs the head and hips as well.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from types import MappingProxyType
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import rula
+from . import quat
+from .angles import ANGLE_NAMES, SkeletonAngles, skeleton_angles
+from .calibration import PersonCalibration
+from .filters import OneEuroConfig, OneEuroFilter, enforce_bone_lengths, one_euro_series
+from .fusion import HeadingAlignment, forearm_directions, latest_index, reconstruct_wrist
+from .skeleton import Arm, Skeleton
+from .wrist import WristAngles, WristRulaConfig, wrist_rula_inputs
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+class Problem(enum.IntFlag):
+    """Why a frame is not (fully) scored.  Combined as bit flags."""
+
+    NONE = 0
+    NO_SKELETON = enum.auto()
+    NO_GLOVE = enum.auto()
+    SKELETON_STALE = enum.auto()
+    GLOVE_STALE = enum.auto()
+    ARM_JOINTS_MISSING = enum.auto()
+    MIRRORED = enum.auto()
+    UPPER_ARM_IMPLAUSIBLE = enum.auto()
+    ELBOW_IMPLAUSIBLE = enum.auto()
+    WRIST_IMPLAUSIBLE = enum.auto()
+    BONE_LENGTH = enum.auto()
+    # Not blocking the arm score:
+    NECK_TRUNK_MISSING = enum.auto()
+    SAGITTAL_ILL_DEFINED = enum.auto()
+
+
+# Problems that make the arm/wrist score (table A) unusable.
+BLOCKING = (
+    Problem.NO_SKELETON | Problem.NO_GLOVE | Problem.SKELETON_STALE | Problem.GLOVE_STALE
+    | Problem.ARM_JOINTS_MISSING | Problem.MIRRORED | Problem.UPPER_ARM_IMPLAUSIBLE
+    | Problem.ELBOW_IMPLAUSIBLE | Problem.WRIST_IMPLAUSIBLE | Problem.BONE_LENGTH
+)
+DEFAULT_SMOOTHING = OneEuroConfig()
+
+
+def describe(problems: int) -> tuple[str, ...]:
+    """Names of the set problem flags."""
+    p = Problem(int(problems))
+    return tuple(m.name for m in Problem if m.value and m in p and m.name is not None)
+
+
+@dataclass(frozen=True)
+class PlausibleRange:
+    """Human range of motion, generous, for calibrated angles (degrees)."""
+
+    upper_arm_extension_max: float = 75.0  # flexion below -75 (and not overhead) is not human
+    upper_arm_adduction_max: float = 70.0
+    elbow_min: float = -15.0
+    elbow_max: float = 165.0
+    wrist_flexion: tuple[float, float] = (-90.0, 95.0)
+    wrist_deviation: tuple[float, float] = (-40.0, 50.0)  # radial (-) .. ulnar (+)
+    wrist_twist_abs: float = 100.0
+    bone_length_error: float = 0.2  # |measured / calibrated - 1|
+
+
+@dataclass(frozen=True)
+class ScoringConfig:
+    """Thresholds of the worksheet's adjustments and the task's constant steps.
+
+    Defaults are the paper's: abduction counts above 10 deg, the lower arm is out of the
+    sagittal plane above 10 deg; the task of the study (0.9 kg load, 20 s holds,
+    standing still) sets muscle use 0, force 0, legs 1.
+    """
+
+    abduction_deg: float = 10.0
+    forearm_lateral_deg: float = 10.0
+    shoulder_raise_deg: float = 10.0
+    wrist: WristRulaConfig = field(default_factory=WristRulaConfig)
+    neck_extension_band_deg: float = 5.0  # within this, "extension" is noise -> neutral
+    neck_twist_deg: float = 10.0
+    neck_side_bend_deg: float = 10.0
+    neck_twisted_if_unmeasured: bool = False  # 15-joint sources cannot see head rotation
+    trunk_neutral_band_deg: float = 5.0
+    trunk_twist_deg: float = 10.0
+    trunk_side_bend_deg: float = 10.0
+    arm_supported: bool = False
+    legs_supported_and_balanced: bool = True
+    muscle_static_or_repeated: bool = False
+    load_kg: float = 0.9
+    load_static_or_repeated: bool = False
+    load_shock: bool = False
+    max_skeleton_age_s: float = 0.15  # ~4 frames at 30 Hz
+    max_glove_age_s: float = 0.05  # 5 samples at 100 Hz
+    forearm_keepalive_s: float = 1.0
+    plausible: PlausibleRange = field(default_factory=PlausibleRange)
+
+
+@dataclass(frozen=True)
+class RulaScores:
+    """Every step of the worksheet for one frame (ints; 0 = not scored)."""
+
+    upper_arm: int
+    lower_arm: int
+    wrist: int
+    wrist_twist: int
+    posture_a: int  # table A: the "RULA arm score" of the paper
+    muscle_use: int
+    force_load: int
+    wrist_arm: int  # A + muscle + force (row of table C)
+    neck: int
+    trunk: int
+    legs: int
+    posture_b: int  # table B
+    neck_trunk_legs: int  # B + muscle + force (column of table C)
+    final: int  # table C, the grand score
+    action_level: int
+    shoulder_raised: bool
+    abducted: bool
+    lower_arm_out_of_plane: bool
+    wrist_deviated: bool
+    wrist_twist_near_end: bool
+
+
+@dataclass(frozen=True)
+class RulaArrays:
+    """The same as :class:`RulaScores`, as arrays over frames."""
+
+    upper_arm: IntArray
+    lower_arm: IntArray
+    wrist: IntArray
+    wrist_twist: IntArray
+    posture_a: IntArray
+    muscle_use: IntArray
+    force_load: IntArray
+    wrist_arm: IntArray
+    neck: IntArray
+    trunk: IntArray
+    legs: IntArray
+    posture_b: IntArray
+    neck_trunk_legs: IntArray
+    final: IntArray
+    action_level: IntArray
+    shoulder_raised: BoolArray
+    abducted: BoolArray
+    lower_arm_out_of_plane: BoolArray
+    wrist_deviated: BoolArray
+    wrist_twist_near_end: BoolArray
+
+    def frame(self, index: int | tuple[int, ...] = ()) -> RulaScores:
+        vals = {}
+        for f in fields(self):
+            v = np.asarray(getattr(self, f.name))[index]
+            vals[f.name] = bool(v) if v.dtype == np.bool_ else int(v)
+        return RulaScores(**vals)
+
+
+def _b(x: object, shape: tuple[int, ...]) -> BoolArray:
+    return np.broadcast_to(np.asarray(x, dtype=bool), shape)
+
+
+def score_posture(
+    angles: SkeletonAngles,
+    wrist: WristAngles,
+    config: ScoringConfig,
+    *,
+    problems: npt.ArrayLike = 0,
+    upper_arm_length_error: npt.ArrayLike = 0.0,
+    lower_arm_length_error: npt.ArrayLike = 0.0,
+) -> tuple[RulaArrays, IntArray]:
+    """Score calibrated angles (any batch shape).  Returns (scores, problem flags)."""
+    c = config
+    pr = c.plausible
+    shape = np.broadcast_shapes(np.shape(angles.upper_arm_flexion), np.shape(wrist.flexion))
+    prob = np.broadcast_to(np.asarray(problems, dtype=np.int64), shape).copy()
+
+    def bc(x: npt.ArrayLike) -> FloatArray:
+        return np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+
+    flex, abd = bc(angles.upper_arm_flexion), bc(angles.upper_arm_abduction)
+    elbow, lat = bc(angles.elbow_flexion), bc(angles.forearm_lateral)
+    raise_ = bc(angles.shoulder_raise)
+    wf, wd, wt = bc(wrist.flexion), bc(wrist.deviation), bc(wrist.twist)
+
+    arm_finite = np.isfinite(flex) & np.isfinite(abd) & np.isfinite(elbow) & np.isfinite(lat)
+    arm_finite &= np.isfinite(raise_)
+    prob |= np.where(arm_finite, 0, Problem.ARM_JOINTS_MISSING.value)
+    with np.errstate(invalid="ignore"):
+        bad_upper = ((flex < -pr.upper_arm_extension_max) & (flex > -150.0)) | (
+            abd < -pr.upper_arm_adduction_max
+        )
+        bad_elbow = (elbow < pr.elbow_min) | (elbow > pr.elbow_max)
+        bad_wrist = (
+            (wf < pr.wrist_flexion[0]) | (wf > pr.wrist_flexion[1])
+            | (wd < pr.wrist_deviation[0]) | (wd > pr.wrist_deviation[1])
+            | (np.abs(wt) > pr.wrist_twist_abs)
+            | ~(np.isfinite(wf) & np.isfinite(wd) & np.isfinite(wt))
+        )
+        bad_len = (np.abs(bc(upper_arm_length_error)) > pr.bone_length_error) | (
+            np.abs(bc(lower_arm_length_error)) > pr.bone_length_error
+        )
+    prob |= np.where(bad_upper, Problem.UPPER_ARM_IMPLAUSIBLE.value, 0)
+    prob |= np.where(bad_elbow, Problem.ELBOW_IMPLAUSIBLE.value, 0)
+    prob |= np.where(bad_wrist, Problem.WRIST_IMPLAUSIBLE.value, 0)
+    prob |= np.where(bad_len, Problem.BONE_LENGTH.value, 0)
+    prob |= np.where(bc(angles.sagittal_defined) > 0, 0, Problem.SAGITTAL_ILL_DEFINED.value)
+
+    nf, ns = bc(angles.neck_flexion), bc(angles.neck_side_bend)
+    nt = bc(angles.neck_twist)
+    tf, ts, tt = bc(angles.trunk_flexion), bc(angles.trunk_side_bend), bc(angles.trunk_twist)
+    nt_ok = np.isfinite(nf) & np.isfinite(ns) & np.isfinite(tf) & np.isfinite(ts)
+    nt_ok &= np.isfinite(tt)
+    prob |= np.where(nt_ok, 0, Problem.NECK_TRUNK_MISSING.value)
+
+    arm_ok = (prob & BLOCKING.value) == 0
+    full_ok = arm_ok & nt_ok
+
+    def safe(x: FloatArray, ok: BoolArray) -> FloatArray:
+        return np.where(ok, x, 0.0)
+
+    with np.errstate(invalid="ignore"):
+        raised = arm_ok & (raise_ > c.shoulder_raise_deg)
+        abducted = arm_ok & (abd > c.abduction_deg)
+        out_of_plane = arm_ok & (np.abs(lat) > c.forearm_lateral_deg)
+    upper = rula.upper_arm_score_array(
+        safe(flex, arm_ok), raised, abducted, _b(c.arm_supported, shape)
+    )
+    lower = rula.lower_arm_score_array(np.where(arm_ok, elbow, 90.0), out_of_plane)
+    w_flex, w_dev, w_end = wrist_rula_inputs(
+        WristAngles(safe(wf, arm_ok), safe(wd, arm_ok), safe(wt, arm_ok)), c.wrist
+    )
+    wrist_s = rula.wrist_score_array(w_flex, w_dev)
+    twist_s = np.where(w_end, 2, 1).astype(np.int64)
+    posture_a = rula.table_a_array(upper, lower, wrist_s, twist_s)
+    muscle = rula.muscle_use_score(c.muscle_static_or_repeated)
+    force = rula.force_load_score(c.load_kg, c.load_static_or_repeated, c.load_shock)
+    wrist_arm = posture_a + muscle + force
+
+    nf0 = safe(nf, full_ok)
+    nf0 = np.where((nf0 < 0) & (nf0 >= -c.neck_extension_band_deg), 0.0, nf0)
+    with np.errstate(invalid="ignore"):
+        neck_twisted = np.where(
+            np.isfinite(nt), np.abs(nt) > c.neck_twist_deg, c.neck_twisted_if_unmeasured
+        )
+        neck = rula.neck_score_array(
+            nf0, full_ok & neck_twisted, full_ok & (np.abs(ns) > c.neck_side_bend_deg)
+        )
+        tf0 = safe(tf, full_ok)
+        tf0 = np.where(np.abs(tf0) <= c.trunk_neutral_band_deg, 0.0, tf0)
+        trunk = rula.trunk_score_array(
+            tf0,
+            full_ok & (np.abs(tt) > c.trunk_twist_deg),
+            full_ok & (np.abs(ts) > c.trunk_side_bend_deg),
+        )
+    legs = np.full(shape, rula.legs_score(c.legs_supported_and_balanced), dtype=np.int64)
+    posture_b = rula.table_b_array(neck, trunk, legs)
+    ntl = posture_b + muscle + force
+    final = rula.table_c_array(wrist_arm, ntl)
+    action = rula.action_level_array(final)
+
+    def arm_only(x: IntArray) -> IntArray:
+        return np.where(arm_ok, x, 0).astype(np.int64)
+
+    def full_only(x: IntArray) -> IntArray:
+        return np.where(full_ok, x, 0).astype(np.int64)
+
+    scores = RulaArrays(
+        upper_arm=arm_only(upper),
+        lower_arm=arm_only(lower),
+        wrist=arm_only(wrist_s),
+        wrist_twist=arm_only(twist_s),
+        posture_a=arm_only(posture_a),
+        muscle_use=arm_only(np.full(shape, muscle)),
+        force_load=arm_only(np.full(shape, force)),
+        wrist_arm=arm_only(wrist_arm),
+        neck=full_only(neck),
+        trunk=full_only(trunk),
+        legs=full_only(legs),
+        posture_b=full_only(posture_b),
+        neck_trunk_legs=full_only(ntl),
+        final=full_only(final),
+        action_level=full_only(action),
+        shoulder_raised=np.asarray(raised),
+        abducted=np.asarray(abducted),
+        lower_arm_out_of_plane=np.asarray(out_of_plane),
+        wrist_deviated=np.asarray(arm_ok & w_dev),
+        wrist_twist_near_end=np.asarray(arm_ok & w_end),
+    )
+    return scores, prob
+
+
+# --------------------------------------------------------------------------- stream
+
+
+@dataclass(frozen=True)
+class ArmFrame:
+    """One scored instant of the working arm (output of :class:`StreamScorer`).
+
+    angles: calibrated skeleton angles (``ANGLE_NAMES``) plus the measured segment
+        lengths "upper_arm_length", "lower_arm_length" (m); NaN when unavailable.
+    wrist: calibrated wrist angles (ISB signs, see ``wrist.py``).
+    scores: all worksheet steps; 0 where not scored (see ``problems``).
+    """
+
+    t: float
+    arm: Arm
+    skeleton_time: float | None
+    glove_time: float | None
+    angles: Mapping[str, float]
+    wrist: WristAngles
+    scores: RulaScores
+    problems: Problem
+    wrist_from_imu: bool
+    upper_arm_length_error: float
+    lower_arm_length_error: float
+
+    @property
+    def valid(self) -> bool:
+        """True when the arm/wrist score (table A) is usable."""
+        return not (self.problems & BLOCKING)
+
+    @property
+    def arm_score(self) -> int:
+        return self.scores.posture_a
+
+    @property
+    def skeleton_age(self) -> float:
+        return np.inf if self.skeleton_time is None else self.t - self.skeleton_time
+
+    @property
+    def glove_age(self) -> float:
+        return np.inf if self.glove_time is None else self.t - self.glove_time
+
+
+_NAN_WRIST = WristAngles(np.array(np.nan), np.array(np.nan), np.array(np.nan))
+
+
+class StreamScorer:
+    """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
+
+    Each ``push_skeleton`` / ``push_glove`` returns a fresh :class:`ArmFrame` at that
+    sample's time, using the latest sample of the other stream (its age is checked
+    against ``max_*_age_s``).  Timestamps: seconds, one clock, increasing per stream.
+
+    Per skeleton frame: One Euro smoothing (``smoothing=None`` to skip), bone lengths
+    checked then enforced to the calibrated a, b, the wrist rebuilt from the forearm
+    IMU when the camera lost it (for ``forearm_keepalive_s``), angles, calibration
+    offsets removed, scoring.
+    """
+
+    def __init__(
+        self,
+        calibration: PersonCalibration,
+        config: ScoringConfig | None = None,
+        *,
+        smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+    ) -> None:
+        self.calibration = calibration
+        self.arm: Arm = calibration.arm
+        self.config = config or ScoringConfig()
+        self._wrist_model = calibration.wrist_model()
+        self._filter = OneEuroFilter(smoothing) if smoothing is not None else None
+        self._skeleton: Skeleton | None = None
+        self._skeleton_t: float | None = None
+        self._wrist_seen_t: float | None = None
+        self._glove: tuple[float, FloatArray, FloatArray] | None = None
+        self._alignment: HeadingAlignment | None = None
+        self.latest: ArmFrame | None = None
+
+    def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
+        if skeleton.batch_shape:
+            raise ValueError("push one skeleton frame at a time; use score_recording")
+        t = float(skeleton.timestamp)
+        if not np.isfinite(t):
+            raise ValueError("skeleton timestamp must be finite")
+        if self._skeleton_t is not None and t <= self._skeleton_t:
+            raise ValueError(f"skeleton timestamps must increase ({t} <= {self._skeleton_t})")
+        if self._filter is not None:
+            skeleton = replace(skeleton, positions=self._filter(t, skeleton.positions))
+        self._skeleton, self._skeleton_t = skeleton, t
+        if self._alignment is None:
+            self._alignment = HeadingAlignment(camera_up=skeleton.up)
+        wrist_seen = bool(np.all(np.isfinite(skeleton.joint(f"{self.arm}_wrist"))))
+        if wrist_seen:
+            self._wrist_seen_t = t
+            if self._glove is not None and t - self._glove[0] <= self.config.max_glove_age_s:
+                d_cam = forearm_directions(skeleton, self.arm)
+                d_imu = self._wrist_model.forearm_distal_world(self._glove[2])
+                if np.all(np.isfinite(d_cam)):
+                    self._alignment.update(d_cam, d_imu)
+        return self._compose(t)
+
+    def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> ArmFrame:
+        t = float(t)
+        if not np.isfinite(t):
+            raise ValueError("glove timestamp must be finite")
+        if self._glove is not None and t <= self._glove[0]:
+            raise ValueError(f"glove timestamps must increase ({t} <= {self._glove[0]})")
+        qh = quat.as_quaternions(q_hand, "q_hand")
+        qf = quat.as_quaternions(q_forearm, "q_forearm")
+        if qh.shape != (4,) or qf.shape != (4,):
+            raise ValueError("push one glove sample at a time")
+        self._glove = (t, qh, qf)
+        return self._compose(t)
+
+    def _compose(self, t: float) -> ArmFrame:
+        c = self.config
+        prob = Problem.NONE
+        wrist_from_imu = False
+        err_u = err_l = 0.0
+        cal = self.calibration
+        sk = self._skeleton
+        if sk is None or self._skeleton_t is None:
+            prob |= Problem.NO_SKELETON
+        else:
+            if t - self._skeleton_t > c.max_skeleton_age_s:
+                prob |= Problem.SKELETON_STALE
+            if sk.mirrored:
+                prob |= Problem.MIRRORED
+            wrist_lost = not bool(np.all(np.isfinite(sk.joint(f"{self.arm}_wrist"))))
+            elbow_ok = bool(np.all(np.isfinite(sk.joint(f"{self.arm}_elbow"))))
+            rot = self._alignment.rotation if self._alignment is not None else None
+            if (
+                wrist_lost and elbow_ok and rot is not None and self._glove is not None
+                and self._wrist_seen_t is not None
+                and self._skeleton_t - self._wrist_seen_t <= c.forearm_keepalive_s
+                and t - self._glove[0] <= c.max_glove_age_s
+            ):
+                sk = reconstruct_wrist(sk, self.arm, self._wrist_model, self._glove[2], rot,
+                                       cal.lower_arm_length, np.array(True))
+                wrist_from_imu = True
+            sk, report = enforce_bone_lengths(sk, self.arm, cal.segment_lengths)
+            err_u = float(report.upper_arm)
+            err_l = 0.0 if wrist_from_imu else float(report.lower_arm)
+        if self._glove is None:
+            prob |= Problem.NO_GLOVE
+            wrist = _NAN_WRIST
+        else:
+            if t - self._glove[0] > c.max_glove_age_s:
+                prob |= Problem.GLOVE_STALE
+            wrist = self._wrist_model.angles(self._glove[1], self._glove[2])
+        if sk is None:
+            ang = _nan_angles()
+        else:
+            ang = skeleton_angles(sk, self.arm).with_offsets_removed(cal.angle_offsets)
+        scores, problems = score_posture(
+            ang, wrist, c, problems=prob.value,
+            upper_arm_length_error=np.nan_to_num(err_u),
+            lower_arm_length_error=np.nan_to_num(err_l),
+        )
+        frame = ArmFrame(
+            t=t,
+            arm=self.arm,
+            skeleton_time=self._skeleton_t,
+            glove_time=None if self._glove is None else self._glove[0],
+            angles=MappingProxyType({k: float(v) for k, v in ang.as_dict().items()
+                                     if k != "sagittal_defined"}),
+            wrist=WristAngles(*(np.asarray(float(x)) for x in
+                                (wrist.flexion, wrist.deviation, wrist.twist))),
+            scores=scores.frame(),
+            problems=Problem(int(problems)),
+            wrist_from_imu=wrist_from_imu,
+            upper_arm_length_error=err_u,
+            lower_arm_length_error=err_l,
+        )
+        self.latest = frame
+        return frame
+
+
+def _nan_angles(shape: tuple[int, ...] = ()) -> SkeletonAngles:
+    nan = np.full(shape, np.nan)
+    vals: dict[str, object] = {n: nan for n in ANGLE_NAMES}
+    vals.update(upper_arm_length=nan, lower_arm_length=nan,
+                sagittal_defined=np.zeros(shape, dtype=bool))
+    return SkeletonAngles(**vals)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- recordings
+
+
+@dataclass(frozen=True)
+class RecordingScores:
+    """A whole recording scored at the output instants ``t`` (N,)."""
+
+    t: FloatArray
+    arm: Arm
+    angles: SkeletonAngles
+    wrist: WristAngles
+    scores: RulaArrays
+    problems: IntArray
+    wrist_from_imu: BoolArray
+    skeleton_age: FloatArray
+    glove_age: FloatArray
+    upper_arm_length_error: FloatArray
+    lower_arm_length_error: FloatArray
+
+    @property
+    def valid(self) -> BoolArray:
+        return (self.problems & BLOCKING.value) == 0
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+
+def score_recording(
+    skeleton: Skeleton,
+    glove_t: npt.ArrayLike,
+    q_hand: npt.ArrayLike,
+    q_forearm: npt.ArrayLike,
+    calibration: PersonCalibration,
+    config: ScoringConfig | None = None,
+    *,
+    at: Literal["glove", "skeleton"] = "glove",
+    align: Literal["hold", "interpolate"] = "hold",
+    smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+) -> RecordingScores:
+    """Score a recording: skeleton (N, J, 3) with timestamps (N,), glove samples (M,).
+
+    ``at`` picks the output instants (each glove sample, or each skeleton frame).  With
+    ``align="hold"`` each instant uses the latest sample of each stream at or before it,
+    which reproduces :class:`StreamScorer` frame for frame (the forearm keep-alive's
+    heading is estimated over the whole recording here, so frames rebuilt from the IMU
+    may differ slightly).  ``"interpolate"`` interpolates joints linearly between the
+    two skeleton frames around an instant.
+    """
+    c = config or ScoringConfig()
+    arm = calibration.arm
+    model = calibration.wrist_model()
+    if len(skeleton.batch_shape) != 1:
+        raise ValueError(f"skeleton must have shape (N, J, 3), got {skeleton.positions.shape}")
+    ts = np.asarray(skeleton.timestamp, dtype=np.float64)
+    if ts.shape != skeleton.batch_shape:
+        raise ValueError("skeleton.timestamp must have one time per frame")
+    tg = np.asarray(glove_t, dtype=np.float64)
+    qh = quat.as_quaternions(q_hand, "q_hand")
+    qf = quat.as_quaternions(q_forearm, "q_forearm")
+    if tg.ndim != 1 or qh.shape != tg.shape + (4,) or qf.shape != tg.shape + (4,):
+        raise ValueError("glove_t (M,), q_hand (M, 4), q_forearm (M, 4) do not match")
+    pos = skeleton.positions
+    if smoothing is not None:
+        pos = one_euro_series(ts, pos, smoothing)
+    t_out = tg if at == "glove" else ts
+    i_s, age_s = latest_index(ts, t_out)
+    i_g, age_g = latest_index(tg, t_out)
+    have_s, have_g = i_s >= 0, i_g >= 0
+    p = pos[np.maximum(i_s, 0)]
+    if align == "interpolate":
+        nxt = np.minimum(i_s + 1, len(ts) - 1)
+        span = ts[nxt] - ts[np.maximum(i_s, 0)]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            w = np.where(span > 0, (t_out - ts[np.maximum(i_s, 0)]) / span, 0.0)
+        w = np.clip(np.where(have_s, w, 0.0), 0.0, 1.0)[:, None, None]
+        interp = (1 - w) * p + w * pos[nxt]
+        p = np.where(np.isfinite(interp), interp, p)
+        age_s = np.where(have_s & (w[:, 0, 0] > 0), 0.0, age_s)
+    p = np.where(have_s[:, None, None], p, np.nan)
+    sk = Skeleton(p, timestamp=t_out, up=skeleton.up, camera=skeleton.camera,
+                  source=skeleton.source)
+
+    prob = np.zeros(t_out.shape, dtype=np.int64)
+    prob |= np.where(have_s, 0, Problem.NO_SKELETON.value)
+    prob |= np.where(have_g, 0, Problem.NO_GLOVE.value)
+    prob |= np.where(have_s & (age_s > c.max_skeleton_age_s), Problem.SKELETON_STALE.value, 0)
+    prob |= np.where(have_g & (age_g > c.max_glove_age_s), Problem.GLOVE_STALE.value, 0)
+    if skeleton.mirrored:
+        prob |= Problem.MIRRORED.value
+    qh_o, qf_o = qh[np.maximum(i_g, 0)], qf[np.maximum(i_g, 0)]
+
+    # Forearm keep-alive: heading learnt from every frame where both see the forearm.
+    wrist_ok = np.all(np.isfinite(sk.joint(f"{arm}_wrist")), axis=-1)
+    elbow_ok = np.all(np.isfinite(sk.joint(f"{arm}_elbow")), axis=-1)
+    seen_t = np.where(wrist_ok, ts[np.maximum(i_s, 0)], -np.inf)
+    last_seen = np.maximum.accumulate(seen_t) if seen_t.size else seen_t
+    skel_time = np.where(have_s, ts[np.maximum(i_s, 0)], np.nan)
+    alive = (~wrist_ok & elbow_ok & have_g & (age_g <= c.max_glove_age_s)
+             & (skel_time - last_seen <= c.forearm_keepalive_s))
+    from_imu = np.zeros(t_out.shape, dtype=bool)
+    if np.any(alive):
+        align_ = HeadingAlignment(camera_up=skeleton.up)
+        both = wrist_ok & have_g & (age_g <= c.max_glove_age_s)
+        if np.any(both):
+            align_.set_from_many(forearm_directions(sk[np.flatnonzero(both)], arm),
+                                 model.forearm_distal_world(qf_o[both]))
+        rot = align_.rotation
+        if rot is not None:
+            sk = reconstruct_wrist(sk, arm, model, qf_o, rot, calibration.lower_arm_length,
+                                   alive)
+            from_imu = alive
+    sk, report = enforce_bone_lengths(sk, arm, calibration.segment_lengths)
+    err_l = np.where(from_imu, 0.0, report.lower_arm)
+
+    ang = skeleton_angles(sk, arm).with_offsets_removed(calibration.angle_offsets)
+    wr = model.angles(qh_o, qf_o)
+    wr = WristAngles(*(np.where(have_g, x, np.nan) for x in (wr.flexion, wr.deviation, wr.twist)))
+    scores, problems = score_posture(
+        ang, wr, c, problems=prob,
+        upper_arm_length_error=np.nan_to_num(report.upper_arm),
+        lower_arm_length_error=np.nan_to_num(err_l),
+    )
+    return RecordingScores(
+        t=t_out, arm=arm, angles=ang, wrist=wr, scores=scores, problems=problems,
+        wrist_from_imu=from_imu, skeleton_age=age_s, glove_age=age_g,
+        upper_arm_length_error=report.upper_arm, lower_arm_length_error=err_l,
+    )
+
+
+__all__ = [
+    "BLOCKING",
+    "ArmFrame",
+    "PlausibleRange",
+    "Problem",
+    "RecordingScores",
+    "RulaArrays",
+    "RulaScores",
+    "ScoringConfig",
+    "StreamScorer",
+    "describe",
+    "score_posture",
+    "score_recording",
+]
