@@ -1,0 +1,76 @@
+"""Run every benchmark (bench/bench_*.py) and rewrite the README's figures table.
+
+    python bench/run_all.py [--json bench/results.json] [--only NAME ...] [--no-readme]
+
+Each benchmark appends its figures to the JSON file (see bench/common.py); the README
+table between the FIGURES markers is then produced from that file, so that the README
+always shows the figures of the last full run and the command that made them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BEGIN, END = "<!-- FIGURES:BEGIN -->", "<!-- FIGURES:END -->"
+
+
+def table(results: dict, when: str) -> str:
+    lines = [f"Latest run: {when}, on this project's CI machine kind (2 cores). "
+             "Produced by `make bench` from `bench/results.json`.", "",
+             "| figure | value | baseline (same run) | ratio | command |",
+             "|---|---|---|---|---|"]
+    for name in sorted(results):
+        r = results[name]
+        lines.append(f"| {name} | {r['value']:,.4g} {r['unit']} | {r['baseline']}: "
+                     f"{r['baseline_value']:,.4g} {r['unit']} | {r['ratio']:.2f}× "
+                     f"({'lower' if r['better'] == 'lower' else 'higher'} is better) | "
+                     f"`{r['command']}` |")
+    return "\n".join(lines)
+
+
+def update_readme(results: dict, when: str) -> None:
+    path = ROOT / "README.md"
+    text = path.read_text()
+    block = f"{BEGIN}\n{table(results, when)}\n{END}"
+    if BEGIN in text and END in text:
+        head, rest = text.split(BEGIN, 1)
+        _, tail = rest.split(END, 1)
+        text = head + block + tail
+    else:
+        text = text.rstrip() + "\n\n## Figures\n\n" + block + "\n"
+    path.write_text(text)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", default=str(ROOT / "bench/results.json"))
+    ap.add_argument("--only", nargs="*", default=None, help="benchmark names (bench_X.py)")
+    ap.add_argument("--no-readme", action="store_true")
+    a = ap.parse_args()
+    out = Path(a.json)
+    out.unlink(missing_ok=True)
+    failed = []
+    for script in sorted((ROOT / "bench").glob("bench_*.py")):
+        if a.only and script.stem not in a.only and script.stem[6:] not in a.only:
+            continue
+        print(f"== {script.name}", flush=True)
+        r = subprocess.run([sys.executable, str(script), "--json", str(out)], cwd=ROOT)
+        if r.returncode != 0:
+            failed.append(script.name)
+    results = json.loads(out.read_text()) if out.exists() else {}
+    if not a.no_readme and results:
+        update_readme(results, time.strftime("%Y-%m-%d"))
+    if failed:
+        print(f"failed: {', '.join(failed)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
