@@ -18,6 +18,9 @@
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 
 #include "eg_glove.h"
 #include "egsim_bno055.h"
@@ -43,6 +46,7 @@ typedef struct {
     egsim_bno055_t sim[EG_SENSORS];
     egsim_builtin_motion_t builtin[EG_SENSORS];
     egsim_file_motion_t file_motion[EG_SENSORS];
+    egsim_constant_motion_t live[EG_SENSORS]; /* --motion-udp: set by datagrams */
     uint8_t store_mem[EG_SENSORS][EG_RECORD_LEN];
     size_t store_len[EG_SENSORS];
     eg_glove_t glove;
@@ -59,6 +63,8 @@ typedef struct app {
     double noise;
     const char *motion_path[EG_SENSORS];
     const char *truth_path;
+    long motion_udp_port; /* -1: none; 0: any free port */
+    int udp_fd;
     const char *store_dir;
     double duration_s;
     const char *board;
@@ -301,6 +307,9 @@ static void usage(FILE *f)
         "  --fault S:KIND:AT[:DUR]  inject a fault: S hand|forearm, KIND nack|stuck|zeros|\n"
         "                        reset|unplug|syserr, AT and DUR in seconds (repeatable)\n"
         "  --link-drop AT:DUR    the link disappears at AT s for DUR s (a USB unplug)\n"
+        "  --motion-udp PORT     take both orientations live from UDP datagrams on\n"
+        "                        127.0.0.1:PORT, text 'hw hx hy hz fw fx fy fz' (PORT 0: a\n"
+        "                        free port, printed on the second line of stdout)\n"
         "  --truth FILE          write 'seq t_us hw hx hy hz fw fx fy fz' per sample\n"
         "  --store DIR           keep saved offsets in DIR (default: in memory)\n"
         "  --duration S          exit after S seconds\n"
@@ -389,7 +398,7 @@ static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
            O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
-           O_GLOVES };
+           O_GLOVES, O_UDP };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -402,7 +411,7 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"duration", required_argument, 0, O_DUR}, {"board", required_argument, 0, O_BOARD},
         {"node-id", required_argument, 0, O_NODE},
         {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
-        {"slcan", no_argument, 0, O_SLCAN}, {"gloves", required_argument, 0, O_GLOVES},
+        {"slcan", no_argument, 0, O_SLCAN}, {"motion-udp", required_argument, 0, O_UDP}, {"gloves", required_argument, 0, O_GLOVES},
         {0, 0, 0, 0},
     };
     int c;
@@ -472,6 +481,10 @@ static int parse_args(app_t *a, int argc, char **argv)
             else a->stretch_us = (uint32_t)u;
             break;
         case O_SLCAN: a->slcan = true; break;
+        case O_UDP:
+            if (!parse_uint(optarg, 65535, &u)) bad = "--motion-udp (0..65535)";
+            else a->motion_udp_port = (long)u;
+            break;
         case O_GLOVES:
             if (!parse_uint(optarg, MAX_GLOVES, &u) || u < 1) bad = "--gloves (1..8)";
             else a->n_gloves = (unsigned)u;
@@ -536,7 +549,9 @@ static int setup_sensors(app_t *a, glove_t *gl)
         sc.stall_ctx = a;
         sc.noise_std = a->noise;
         sc.seed = a->seed * 2u + s + 16u * gl->index;
-        if (a->motion_path[s] != NULL) {
+        if (a->motion_udp_port >= 0 && gl->index == 0) {
+            sc.motion = egsim_motion_constant(&gl->live[s], NULL);
+        } else if (a->motion_path[s] != NULL) {
             egsim_motion_error_t err;
             if (egsim_file_motion_load(&gl->file_motion[s], a->motion_path[s], EGSIM_MOTION_LOOP,
                                        &err) != 0) {
@@ -553,6 +568,58 @@ static int setup_sensors(app_t *a, glove_t *gl)
         egsim_bno055_init(&gl->sim[s], &sc);
     }
     return 0;
+}
+
+/* ---- live motion over UDP ------------------------------------------------------------------ */
+
+static int open_udp(app_t *a)
+{
+    struct sockaddr_in addr = {.sin_family = AF_INET, .sin_port = htons((uint16_t)a->motion_udp_port)};
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a->udp_fd = socket(AF_INET, SOCK_DGRAM | SOCK_NONBLOCK, 0);
+    socklen_t len = sizeof addr;
+    if (a->udp_fd < 0 || bind(a->udp_fd, (struct sockaddr *)&addr, sizeof addr) != 0 ||
+        getsockname(a->udp_fd, (struct sockaddr *)&addr, &len) != 0) {
+        perror("glove-sim: --motion-udp");
+        return -1;
+    }
+    printf("glove-sim: motion udp port %u\n", (unsigned)ntohs(addr.sin_port));
+    fflush(stdout);
+    return 0;
+}
+
+/* Datagrams are untrusted: anything but 8 finite numbers of a plausible quaternion norm is
+ * ignored, and the last good orientation is held. */
+static void read_udp(app_t *a)
+{
+    char buf[512];
+    ssize_t n;
+    while (a->udp_fd >= 0 && (n = recv(a->udp_fd, buf, sizeof buf - 1, 0)) > 0) {
+        buf[n] = '\0';
+        double v[8];
+        char *p = buf, *end = NULL;
+        int k = 0;
+        for (; k < 8; k++) {
+            errno = 0;
+            v[k] = strtod(p, &end);
+            if (end == p || errno != 0 || !isfinite(v[k])) {
+                break;
+            }
+            p = end;
+        }
+        if (k != 8) {
+            continue;
+        }
+        for (unsigned s = 0; s < EG_SENSORS; s++) {
+            const double *q = v + 4 * s;
+            double norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            if (norm > 0.9 && norm < 1.1) {
+                for (int j = 0; j < 4; j++) {
+                    a->gl[0].live[s].q[j] = q[j] / norm;
+                }
+            }
+        }
+    }
 }
 
 /* ---- SLCAN: the glove's CAN side as a Lawicel serial adapter --------------------------------
@@ -722,6 +789,8 @@ int main(int argc, char **argv)
     a->stretch_us = 100;
     a->drop_at_s = -1;
     a->n_gloves = 1;
+    a->motion_udp_port = -1;
+    a->udp_fd = -1;
     a->in_fd = a->out_fd = a->slave_fd = -1;
     int rc = parse_args(a, argc, argv);
     if (rc != 0) {
@@ -757,6 +826,9 @@ int main(int argc, char **argv)
         fcntl(a->out_fd, F_SETFL, fcntl(a->out_fd, F_GETFL) | O_NONBLOCK);
     }
 
+    if (a->motion_udp_port >= 0 && open_udp(a) != 0) {
+        return 1;
+    }
     for (unsigned k = 0; k < a->n_gloves; k++) {
         glove_t *gl = &a->gl[k];
         eg_glove_config_t gc = {0};
@@ -802,6 +874,7 @@ int main(int argc, char **argv)
             link_restored = true;
         }
         flush_tx(a);
+        read_udp(a);
         /* Sleep until input, writability, the next sample, or 1 ms (drivers need polling). */
         uint32_t idle = 1000u;
         for (unsigned k = 0; k < a->n_gloves; k++) {
