@@ -1,0 +1,120 @@
+"""Hardware-in-the-loop fixtures: start a glove, talk to it through the real serial
+transport as a host talks to the board.
+
+How the glove is started is pluggable: ``ERGOGLOVE_HIL_LAUNCHER=package.module:factory``
+names a callable ``factory(options: GloveOptions, workdir: Path) -> GloveHandle`` (e.g. a
+QEMU image serving a pty). The default runs build/glove-sim, building it with
+``make glove-sim`` if it is missing; a failing build fails the tests, it never skips them.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import pytest
+
+from ergoglove.cli.sim_glove import SimGlove
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "build" / "glove-sim"
+
+
+@dataclass
+class GloveOptions:
+    """What a test needs from the glove; a launcher maps it to its own flags."""
+
+    rate: int | None = None
+    seq0: int | None = None
+    t0_us: int | None = None
+    faults: list[str] = field(default_factory=list)  # "hand:nack:2.0:1.0"
+    link_drop: str | None = None  # "AT:DUR"
+    truth: bool = False
+    store: Path | None = None
+    seed: int | None = None
+
+
+class GloveHandle(Protocol):
+    port: str  # a path or URL the serial transport opens (stable across link drops)
+    truth_path: Path | None
+
+    def stop(self) -> None: ...
+
+
+@dataclass
+class SimHandle:
+    sim: SimGlove
+    port: str
+    truth_path: Path | None
+
+    def stop(self) -> None:
+        self.sim.stop()
+
+    @property
+    def pid(self) -> int:
+        return self.sim.proc.pid
+
+
+def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
+    args: list[str] = []
+    for flag, v in (("--rate", o.rate), ("--seq0", o.seq0), ("--t0-us", o.t0_us),
+                    ("--link-drop", o.link_drop), ("--seed", o.seed),
+                    ("--store", o.store)):
+        if v is not None:
+            args += [flag, str(v)]
+    for f in o.faults:
+        args += ["--fault", f]
+    truth = None
+    if o.truth:
+        truth = workdir / "truth.txt"
+        args += ["--truth", str(truth)]
+    link = workdir / "glove.pty"
+    sim = SimGlove(args, binary=SIM, link=link)
+    return SimHandle(sim, str(link), truth)
+
+
+Launcher = Callable[[GloveOptions, Path], GloveHandle]
+
+
+def _launcher() -> Launcher:
+    spec = os.environ.get("ERGOGLOVE_HIL_LAUNCHER")
+    if not spec:
+        return sim_launcher
+    mod, _, name = spec.partition(":")
+    return getattr(importlib.import_module(mod), name)  # type: ignore[no-any-return]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def glove_sim_built() -> None:
+    if os.environ.get("ERGOGLOVE_HIL_LAUNCHER"):
+        return
+    if not SIM.exists():
+        r = subprocess.run(["make", "glove-sim"], cwd=ROOT, capture_output=True, text=True)
+        if r.returncode != 0 or not SIM.exists():
+            pytest.fail(f"`make glove-sim` failed, HIL tests cannot run:\n{r.stdout}\n{r.stderr}")
+
+
+StartGlove = Callable[..., GloveHandle]
+
+
+@pytest.fixture
+def start_glove(tmp_path: Path) -> Iterator[StartGlove]:
+    """``start_glove(rate=..., faults=[...], ...)`` -> a running glove, stopped after."""
+    handles: list[GloveHandle] = []
+    launcher = _launcher()
+
+    def start(**kw: object) -> GloveHandle:
+        d = tmp_path / f"glove{len(handles)}"
+        d.mkdir()
+        h = launcher(GloveOptions(**kw), d)  # type: ignore[arg-type]
+        handles.append(h)
+        return h
+
+    yield start
+    for h in handles:
+        h.stop()

@@ -1,0 +1,91 @@
+"""Thousands of samples at 100 Hz across the seq and clock wraps, against ground truth."""
+
+from __future__ import annotations
+
+import time
+
+from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
+
+from ergoglove.protocol import QUAT_ONE
+
+N_SAMPLES = 2000
+SEQ0 = 65536 - 800  # seq wraps after 8 s
+T0_US = (1 << 32) - 11_000_000  # the device clock wraps after 11 s
+
+
+def test_long_stream_across_wraps_matches_truth(start_glove: StartGlove) -> None:
+    glove = start_glove(seq0=SEQ0, t0_us=T0_US, truth=True)
+    dev, rec = open_device(glove.port)
+    try:
+        wait_until(lambda: len(rec.samples) >= N_SAMPLES, N_SAMPLES / 100 + 10,
+                   f"{N_SAMPLES} samples")
+        stream = dev.stream
+        counters = stream.counters.copy()
+        clock = stream.clock()
+        rates = (stream.rate(0), stream.rate(1))
+        stale_now = stream.is_stale()
+    finally:
+        dev.close()
+    glove.stop()
+    samples = rec.snapshot()[:N_SAMPLES]
+
+    # no gaps, no decoder errors
+    assert seq_gaps(samples) == []
+    assert counters.errors == 0 and counters.frames >= N_SAMPLES
+    # seq and time continuous across their wraps
+    raw_seqs = [s.seq for s in samples]
+    assert 0 in raw_seqs and 65535 in raw_seqs, "the run must cross the seq wrap"
+    idx = [s.index for s in samples]
+    assert idx == list(range(idx[0], idx[0] + len(samples)))
+    assert samples[-1].t_us > 1 << 32 > samples[0].t_us, "the run must cross the clock wrap"
+    dts = [b.t_us - a.t_us for a, b in zip(samples, samples[1:], strict=False)]
+    # the simulator is a Linux process: a period may start late when it is descheduled
+    # (and the next one catches up), but time never stalls or runs backwards
+    assert all(0 < d <= 50_000 for d in dts), (min(dts), max(dts))
+    assert sorted(dts)[len(dts) // 2] in range(9_000, 11_001)
+    mean_dt = (samples[-1].t_us - samples[0].t_us) / (len(samples) - 1)
+    assert abs(mean_dt - 10_000) < 50
+    # rates and clock estimate: the simulator's clock is the host's CLOCK_MONOTONIC
+    assert all(95 <= r <= 105 for r in rates), rates
+    assert clock is not None and abs(clock.drift_ppm) < 500, clock
+    assert not stale_now
+
+    # quaternions equal to the simulator's truth within the int16 quantisation
+    assert glove.truth_path is not None
+    truth = {}
+    for line in glove.truth_path.read_text().splitlines():
+        f = line.split()
+        truth[int(f[0]), int(f[1])] = [float(x) for x in f[2:]]
+    lsb = 1.0 / QUAT_ONE
+    compared = 0
+    worst = 0.0
+    for s in samples:
+        t = truth.get((s.seq, s.t_us & 0xFFFFFFFF))
+        assert t is not None, f"sample seq {s.seq} t_us {s.t_us} not in the truth log"
+        for i, r in enumerate(s.sensors):
+            if not r.valid:
+                continue
+            for got, want in zip(r.quat, t[4 * i : 4 * i + 4], strict=True):
+                worst = max(worst, abs(got - want))
+            compared += 1
+    assert compared >= 2 * (N_SAMPLES - 150), compared  # valid after the BNO055 boot
+    assert worst <= lsb * 0.5 + 1e-9, f"worst error {worst / lsb:.3f} LSB"
+
+
+def test_staleness_signal_follows_stop_and_start(start_glove: StartGlove) -> None:
+    glove = start_glove()
+    dev, rec = open_device(glove.port, stale_after=0.1)
+    try:
+        wait_until(lambda: not dev.stream.is_stale(), 5, "valid samples")
+        wait_until(lambda: rec.stale_events[-1:] == [rec.stale_events[-1]]
+                   and bool(rec.stale_events) and not rec.stale_events[-1][1], 2,
+                   "a fresh signal")
+        dev.stop()
+        t_stop = time.monotonic()
+        wait_until(lambda: rec.stale_events[-1][1], 1.0, "stale after STOP")
+        assert rec.stale_events[-1][0] - t_stop < 0.3
+        assert dev.stream.is_stale()
+        dev.start()
+        wait_until(lambda: not rec.stale_events[-1][1], 1.0, "fresh after START")
+    finally:
+        dev.close()
