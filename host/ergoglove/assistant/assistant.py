@@ -1,0 +1,327 @@
+"""The assistant: from scored frames to robot decisions.
+
+Rules (paper section II.C, working note):
+- act only when the RULA arm score (table A) reaches ``threshold`` (default 2,
+  "leaving the ergonomic window") and has stayed there for ``transient_s`` (default 1 s);
+- a cause counts only once it has held continuously for ``transient_s``;
+- of the causes that count, the first in ``PRIORITY`` is answered, one at a time;
+- nothing new while the previous response executes: the robot layer calls ``done(id)``
+  (or ``cancel(id)``); persistence then starts again from that moment, so the person has
+  to be out of the window for another ``transient_s`` after the robot stopped;
+- nothing from stale, NaN or implausible input: such a frame also resets the
+  persistence timers (a cause must persist on good data).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+import numpy.typing as npt
+
+from ..ergonomics.calibration import PersonCalibration
+from ..ergonomics.scoring import BLOCKING, ArmFrame, Problem, RecordingScores, describe
+from ..ergonomics.skeleton import Arm, arm_sign
+from .causes import (
+    PRIORITY,
+    Cause,
+    CauseAngles,
+    CauseThresholds,
+    Response,
+    active_causes,
+    response,
+)
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AssistantConfig:
+    threshold: int = 2
+    transient_s: float = 1.0
+    window: CauseThresholds = field(default_factory=CauseThresholds)
+    # Preset averages, not measurable by the camera (paper section II.B): an adult hand
+    # (wrist to fingertips ~0.19 m) plus the grip-to-tip offset of a welding gun.
+    hand_length_m: float = 0.19
+    tool_length_m: float = 0.20
+    max_input_age_s: float = 0.2  # now - frame.t beyond this is stale
+    execution_timeout_s: float | None = None  # None: wait for done() forever
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
+            raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
+        if self.transient_s < 0 or self.max_input_age_s <= 0:
+            raise ValueError("transient_s must be >= 0 and max_input_age_s > 0")
+        if self.hand_length_m <= 0 or self.tool_length_m < 0:
+            raise ValueError("hand and tool lengths must be positive")
+
+    @property
+    def hand_tool_length_m(self) -> float:
+        return self.hand_length_m + self.tool_length_m
+
+
+@dataclass(frozen=True)
+class Why:
+    """What triggered a decision."""
+
+    angles: Mapping[str, float]  # alpha_s, alpha_c, beta_s, beta_t, wrist_flexion, wrist_up
+    scores: Mapping[str, int]  # upper_arm, lower_arm, wrist, wrist_twist, posture_a
+    arm_score: int
+    threshold: int
+    persisted_s: float
+    active_causes: tuple[Cause, ...]
+
+    def text(self) -> str:
+        ang = ", ".join(f"{k}={v:.1f}" for k, v in self.angles.items())
+        return (
+            f"arm score {self.arm_score} >= {self.threshold}; causes "
+            f"{[c.name for c in self.active_causes]} held {self.persisted_s:.2f} s; {ang}"
+        )
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One response for the robot layer.
+
+    id: increasing per assistant; pass it back to ``done``/``cancel``.
+    t: data time of the frame that triggered it (s).
+    response: translation and/or rotation in the body frame (``causes.Response``).
+    """
+
+    id: int
+    t: float
+    arm: Arm
+    cause: Cause
+    response: Response
+    why: Why
+
+
+def _cause_angles_from_frame(frame: ArmFrame) -> CauseAngles:
+    a = frame.angles
+    return CauseAngles(
+        alpha_s=np.asarray(a["upper_arm_flexion"]),
+        alpha_c=np.asarray(a["upper_arm_abduction"]),
+        beta_s=np.asarray(a["elbow_flexion"]),
+        beta_t=np.asarray(a["forearm_lateral"]),
+        wrist_flexion=np.asarray(frame.wrist.flexion),
+        wrist_up=np.asarray(frame.wrist.sagittal_up),
+    )
+
+
+def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float]:
+    return MappingProxyType({k: float(np.asarray(getattr(ca, k))[i]) for k in
+                             ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
+                              "wrist_up")})
+
+
+_INPUT_PROBLEMS = BLOCKING | Problem.SAGITTAL_ILL_DEFINED
+
+
+class Assistant:
+    """Turns a stream of :class:`ArmFrame` into :class:`Decision` objects."""
+
+    def __init__(
+        self, calibration: PersonCalibration, config: AssistantConfig | None = None
+    ) -> None:
+        self.calibration = calibration
+        self.arm: Arm = calibration.arm
+        self.config = config or AssistantConfig()
+        self._s = arm_sign(self.arm)
+        self._onsets: dict[Cause, float] = {}
+        self._activation_onset: float | None = None
+        self._executing: Decision | None = None
+        self._next_id = 1
+        self.status = "idle"
+
+    @property
+    def executing(self) -> Decision | None:
+        """The decision the robot is carrying out, if any."""
+        return self._executing
+
+    def done(self, decision_id: int) -> None:
+        """The robot finished ``decision_id``; decisions may follow after a new transient."""
+        if self._executing is None or self._executing.id != decision_id:
+            raise ValueError(f"decision {decision_id} is not executing")
+        self._executing = None
+        self._reset("response done")
+
+    def cancel(self, decision_id: int) -> None:
+        """The robot could not carry out ``decision_id`` (same effect as done)."""
+        self.done(decision_id)
+
+    def _reset(self, status: str) -> None:
+        self._onsets.clear()
+        self._activation_onset = None
+        self.status = status
+
+    def update(self, frame: ArmFrame, now: float | None = None) -> Decision | None:
+        """Feed one scored frame; ``now`` is the current time on the frames' clock
+        (defaults to ``frame.t``).  Returns a decision or None (see ``status``)."""
+        c = self.config
+        if frame.arm != self.arm:
+            raise ValueError(f"frame is for the {frame.arm} arm, assistant for the {self.arm}")
+        now = frame.t if now is None else float(now)
+        if self._executing is not None:
+            timeout = c.execution_timeout_s
+            if timeout is not None and now - self._executing.t > timeout:
+                self._executing = None
+                self._reset("previous response timed out")
+            else:
+                self.status = f"executing decision {self._executing.id}"
+                return None
+        if now - frame.t > c.max_input_age_s:
+            self._reset(f"stale input ({now - frame.t:.3f} s old)")
+            return None
+        bad = frame.problems & _INPUT_PROBLEMS
+        if bad:
+            self._reset("no decision from bad input: " + ", ".join(describe(bad)))
+            return None
+        ca = _cause_angles_from_frame(frame)
+        if not all(np.isfinite(v) for v in _angles_dict(ca).values()):
+            self._reset("no decision from NaN angles")
+            return None
+        active = active_causes(ca, c.window)
+        t = frame.t
+        for k, cause in enumerate(Cause):
+            if active[k]:
+                self._onsets.setdefault(cause, t)
+            else:
+                self._onsets.pop(cause, None)
+        score = frame.scores.posture_a
+        if score >= c.threshold:
+            if self._activation_onset is None:
+                self._activation_onset = t
+        else:
+            self._activation_onset = None
+            self.status = f"arm score {score} below threshold {c.threshold}"
+            return None
+        if t - self._activation_onset < c.transient_s:
+            self.status = "arm score above threshold, waiting out the transient"
+            return None
+        for cause in PRIORITY:
+            onset = self._onsets.get(cause)
+            if onset is not None and t - onset >= c.transient_s:
+                return self._issue(frame, cause, ca, t - onset)
+        self.status = "above threshold but no cause has persisted (or none is actionable)"
+        return None
+
+    def _issue(self, frame: ArmFrame, cause: Cause, ca: CauseAngles, held: float) -> Decision:
+        resp = self._response(cause, ca)
+        sc = frame.scores
+        why = Why(
+            angles=_angles_dict(ca),
+            scores=MappingProxyType({"upper_arm": sc.upper_arm, "lower_arm": sc.lower_arm,
+                                     "wrist": sc.wrist, "wrist_twist": sc.wrist_twist,
+                                     "posture_a": sc.posture_a}),
+            arm_score=sc.posture_a,
+            threshold=self.config.threshold,
+            persisted_s=held,
+            active_causes=tuple(k for k in PRIORITY if k in self._onsets),
+        )
+        d = Decision(self._next_id, frame.t, self.arm, cause, resp, why)
+        self._next_id += 1
+        self._executing = d
+        self.status = f"issued decision {d.id}: {cause.name}"
+        return d
+
+    def _response(self, cause: Cause, ca: CauseAngles) -> Response:
+        cal = self.calibration
+        return response(cause, ca, upper_arm_length=cal.upper_arm_length,
+                        lower_arm_length=cal.lower_arm_length,
+                        hand_tool_length=self.config.hand_tool_length_m, s=self._s)
+
+
+# --------------------------------------------------------------------------- offline
+
+
+def _run_start_times(t: FloatArray, on: npt.NDArray[np.bool_]) -> FloatArray:
+    """For each frame, the time at which the current run of ``on`` began (NaN if off)."""
+    n = t.shape[0]
+    idx = np.arange(n)
+    starts = on & ~np.concatenate([[False], on[:-1]])
+    start_idx = np.maximum.accumulate(np.where(starts, idx, 0))
+    return np.where(on, t[start_idx], np.nan)
+
+
+def decide_recording(
+    rec: RecordingScores,
+    calibration: PersonCalibration,
+    config: AssistantConfig | None = None,
+    *,
+    execution_s: float = 2.0,
+) -> list[Decision]:
+    """Vectorised assistant over a scored recording.
+
+    The robot is assumed to finish each response ``execution_s`` after it is issued
+    (``done`` at that time); everything else follows :class:`Assistant` exactly, so the
+    two give the same decisions on the same frames.
+    """
+    c = config or AssistantConfig()
+    if rec.arm != calibration.arm:
+        raise ValueError("recording and calibration are for different arms")
+    s = arm_sign(rec.arm)
+    t = rec.t
+    a = rec.angles
+    ca = CauseAngles(a.upper_arm_flexion, a.upper_arm_abduction, a.elbow_flexion,
+                     a.forearm_lateral, rec.wrist.flexion, rec.wrist.sagittal_up)
+    finite = np.all(np.isfinite(np.stack([np.asarray(getattr(ca, k), dtype=float) for k in
+                                          ("alpha_s", "alpha_c", "beta_s", "beta_t",
+                                           "wrist_flexion", "wrist_up")])), axis=0)
+    good = ((rec.problems & _INPUT_PROBLEMS.value) == 0) & finite
+    active = active_causes(ca, c.window) & good[:, None]
+    activated = good & (rec.scores.posture_a >= c.threshold)
+    act_start = _run_start_times(t, activated)
+    cause_start = np.stack([_run_start_times(t, active[:, k]) for k in range(6)], axis=1)
+    order = np.array([int(k) - 1 for k in PRIORITY])
+
+    decisions: list[Decision] = []
+    done_t = -np.inf
+    i0 = 0
+    next_id = 1
+    n = t.shape[0]
+    while i0 < n:
+        tt = t[i0:]
+        with np.errstate(invalid="ignore"):
+            held_act = tt - np.maximum(act_start[i0:], done_t)
+            held = tt[:, None] - np.maximum(cause_start[i0:], done_t)
+            # A run that began before the robot finished restarts at the first frame
+            # after it, as the stream assistant's reset does.
+            ok_act = activated[i0:] & (held_act >= c.transient_s)
+            ok_cause = active[i0:] & (held >= c.transient_s)
+        cand = ok_act & np.any(ok_cause, axis=1)
+        hits = np.flatnonzero(cand)
+        if hits.size == 0:
+            break
+        j = int(hits[0]) + i0
+        ranked = [k for k in order if ok_cause[j - i0, k]]
+        cause = Cause(int(ranked[0]) + 1)
+        cai = CauseAngles(*(np.asarray(getattr(ca, f))[j] for f in
+                            ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
+                             "wrist_up")))
+        resp = response(cause, cai, upper_arm_length=calibration.upper_arm_length,
+                        lower_arm_length=calibration.lower_arm_length,
+                        hand_tool_length=c.hand_tool_length_m, s=s)
+        sc = rec.scores
+        why = Why(
+            angles=_angles_dict(cai),
+            scores=MappingProxyType({k: int(getattr(sc, k)[j]) for k in
+                                     ("upper_arm", "lower_arm", "wrist", "wrist_twist",
+                                      "posture_a")}),
+            arm_score=int(sc.posture_a[j]),
+            threshold=c.threshold,
+            persisted_s=float(held[j - i0, int(cause) - 1]),
+            active_causes=tuple(Cause(int(k) + 1) for k in order if active[j, k]),
+        )
+        decisions.append(Decision(next_id, float(t[j]), rec.arm, cause, resp, why))
+        next_id += 1
+        done_t = float(t[j]) + execution_s
+        # The stream assistant ignores frames while executing and restarts its timers
+        # at the first frame it sees after done(); emulate that exactly.
+        after = np.flatnonzero(t > done_t)
+        if after.size == 0:
+            break
+        i0 = int(after[0])
+        done_t = float(t[i0])
+    return decisions
