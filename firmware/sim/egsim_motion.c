@@ -3,12 +3,14 @@
  */
 #include "egsim_motion.h"
 
-#include <errno.h>
 #include <math.h>
+#include <string.h>
+#ifndef EGSIM_NO_FILE_MOTION
+#include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
+#endif
 
 #define EGSIM_PI 3.14159265358979323846
 
@@ -155,7 +157,8 @@ egsim_motion_t egsim_motion_constant(egsim_constant_motion_t *c, const double q[
     return mo;
 }
 
-/* ---- file motion ---- */
+/* ---- file motion (host only: heap and stdio; left out under EGSIM_NO_FILE_MOTION) ---- */
+#ifndef EGSIM_NO_FILE_MOTION
 
 static void set_error(egsim_motion_error_t *err, size_t line, const char *fmt, ...)
 {
@@ -403,3 +406,4 @@ egsim_motion_t egsim_motion_file(egsim_file_motion_t *fm)
     egsim_motion_t mo = {fm, file_orientation};
     return mo;
 }
+#endif /* EGSIM_NO_FILE_MOTION */

@@ -87,6 +87,9 @@ typedef struct {
     char msg[128]; /* "line 3: time not increasing (1.5 after 2)" */
 } egsim_motion_error_t;
 
+#ifndef EGSIM_NO_FILE_MOTION
+/* Built without stdio and heap (an embedded image, e.g. the STM32 QEMU variant) with
+ * -DEGSIM_NO_FILE_MOTION: the file motion functions below do not exist there. */
 /* Parse `len` bytes of text (need not be NUL-terminated). Returns 0 on success; on error
  * returns -1, fills `err` (may be NULL) and leaves `fm` empty. `fm` needs no preparation
  * and must be released with egsim_file_motion_free in both cases. */
@@ -99,6 +102,7 @@ void egsim_file_motion_free(egsim_file_motion_t *fm);
 egsim_motion_t egsim_motion_file(egsim_file_motion_t *fm);
 /* The same evaluation as the motion callback, at a time in seconds. */
 void egsim_file_motion_eval(const egsim_file_motion_t *fm, double t_s, double q[4]);
+#endif /* EGSIM_NO_FILE_MOTION */
 
 #ifdef __cplusplus
 }
