@@ -27,7 +27,7 @@ venv: $(VENV)/.stamp
 glove-sim:
 	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
 	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim
-	cp $(BUILD)/release/glove-sim $(BUILD)/glove-sim
+	cp $(BUILD)/release/glove-sim $(BUILD)/glove-sim.tmp && mv -f $(BUILD)/glove-sim.tmp $(BUILD)/glove-sim
 
 # build/asan: everything under AddressSanitizer + UndefinedBehaviorSanitizer, with the tests.
 firmware-asan:
@@ -70,3 +70,6 @@ bench: venv glove-sim
 
 clean:
 	rm -rf $(BUILD)
+
+# ---- firmware, STM32F405 images (firmware/ports/stm32f405/stm32.mk: make firmware-stm32) ----
+-include firmware/ports/stm32f405/stm32.mk

@@ -1,0 +1,35 @@
+/*
+ * usart.h -- USART1 (PA9 TX, PA10 RX), 8N1: an interrupt-driven transmit ring that takes
+ * whole frames or nothing (eg_output_t's contract) and a receive ring filled by the RXNE
+ * interrupt.
+ */
+#ifndef STM32_USART_H
+#define STM32_USART_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define USART_TX_SIZE 1024u /* ~11 ms of 921600 baud; a SAMPLE frame is 32 bytes */
+#define USART_RX_SIZE 512u
+
+void usart_init(uint32_t pclk_hz, uint32_t baud);
+/* eg_output_t.write: all `len` bytes queued, or none (false). */
+bool usart_write(void *ctx, const uint8_t *data, size_t len);
+/* Up to `cap` received bytes; returns how many. */
+size_t usart_read(uint8_t *out, size_t cap);
+bool usart_rx_pending(void);
+/* Move queued bytes to the data register while it is empty. The TXE interrupt does this
+ * on hardware; the main loop calls it too, which is what keeps QEMU's model (whose TXE
+ * interrupt is not raised on every version) transmitting. */
+void usart_pump(void);
+/* Bytes lost to receive-ring overflow or UART overruns. */
+uint32_t usart_rx_lost(void);
+
+/* BRR for oversampling by 16 (RM0090 section 30.3.4): mantissa.fraction in 1/16, rounded. */
+static inline uint32_t usart_brr(uint32_t pclk_hz, uint32_t baud)
+{
+    return (pclk_hz + baud / 2u) / baud;
+}
+
+#endif /* STM32_USART_H */
