@@ -1,0 +1,200 @@
+"""The one robot interface the assistant drives, and the types it speaks.
+
+Frames. Commands are in the worker's *body frame* (method.md: origin at the working
+shoulder, x to the person's right, y anterior towards the workpiece, z up). The robot
+works in its *base frame*. The human-to-robot transform ``T_base_body`` (4x4, maps body
+coordinates to base coordinates) is configuration, so the assistant never needs to know
+where the robot stands. Directions (translations, rotation axes) map with its rotation
+part only; points (pivots, targets) with the whole transform.
+
+Move semantics, for every implementation: ``move_workpiece(t, r, pivot_body=c, stamp=s)``
+moves every point p of the workpiece to ``R(r) (p - c) + c + t`` (body frame), starting
+from where the workpiece *is* when the command arrives; a command during a move replaces
+that move (reported as ``preempted``). The command carries ``stamp``, the time (on the
+robot's clock, ``now()``) of the sensor data it was computed from, so stale data can be
+refused. A refused command makes the robot hold: it stops any move in progress.
+
+A real robot is added by subclassing ``RobotInterface``; nothing above needs to change.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+import numpy.typing as npt
+
+from .safety import IssueCode, SafetyConfig, SafetyIssue, SafetyVerdict
+from .transforms import FloatArray, invert, is_rotation_matrix, make_transform, rot_z
+from .workpiece import Target
+
+__all__ = [
+    "DEFAULT_T_BASE_BODY",
+    "MoveResult",
+    "MoveState",
+    "RobotInterface",
+    "WorkpiecePose",
+    "body_to_base",
+    "check_rigid_transform",
+]
+
+
+def body_to_base(yaw_rad: float, origin_base: npt.ArrayLike) -> FloatArray:
+    """``T_base_body`` for a worker standing upright: body z = base z, body frame turned
+    by ``yaw_rad`` about z, working shoulder at ``origin_base`` (m)."""
+    return make_transform(rot_z(yaw_rad), origin_base)
+
+
+# The worker faces the robot across the workpiece: body y (anterior) = base -x, body x
+# (the person's right) = base +y, z up; i.e. a 90 deg yaw. Working shoulder 1.30 m in front
+# of the base origin, level with the default box's centre in y and 0.50 m above the base
+# frame (Baxter's base sits near hip height on its pedestal). Set it from the real
+# layout; the simulated worker may place the person elsewhere.
+DEFAULT_T_BASE_BODY: FloatArray = body_to_base(math.pi / 2.0, (1.30, 0.15, 0.50))
+DEFAULT_T_BASE_BODY.setflags(write=False)
+
+
+def check_rigid_transform(t: npt.ArrayLike, name: str = "transform") -> FloatArray:
+    m = np.asarray(t, dtype=float)
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise ValueError(f"{name} must be a finite 4x4 matrix")
+    if not is_rotation_matrix(m[:3, :3], tol=1e-6) or not np.allclose(m[3], [0, 0, 0, 1]):
+        raise ValueError(f"{name} must be a rigid transform (rotation + translation)")
+    return m.copy()
+
+
+class MoveState(StrEnum):
+    IDLE = "idle"  # nothing commanded yet
+    MOVING = "moving"
+    DONE = "done"  # the last accepted move finished
+    STOPPED = "stopped"  # halted by stop() or by a refused command
+    REFUSED = "refused"  # the last command was refused while idle; nothing moved
+
+
+@dataclass(frozen=True)
+class WorkpiecePose:
+    """Where the workpiece is, measured (from the joint angles), at robot time ``stamp``."""
+
+    stamp: float
+    T_base_box: FloatArray
+    T_body_box: FloatArray
+    T_base_gripper: FloatArray
+    targets_base: Mapping[str, Target]
+    targets_body: Mapping[str, Target]
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """What became of one move command.
+
+    ``translation_body`` / ``rotation_body`` (axis-angle, rad) are what will actually be
+    executed after every bound and clamp (zero when refused); ``requested_*`` are the
+    command as given (NaN-filled if it was not usable). ``issues`` lists every refusal,
+    clamp and note, from the command checks and from planning."""
+
+    accepted: bool
+    state: MoveState
+    translation_body: FloatArray
+    rotation_body: FloatArray
+    pivot_body: FloatArray | None
+    requested_translation_body: FloatArray
+    requested_rotation_body: FloatArray
+    issues: tuple[SafetyIssue, ...]
+    verdict: SafetyVerdict
+    planned_duration_s: float = 0.0
+    fraction: float = 0.0  # of the bounded command that the planned path covers
+    stamp: float = math.nan  # robot time when the command was judged
+    data_age_s: float = math.nan
+    goal_T_base_gripper: FloatArray | None = field(default=None, repr=False)
+
+    @property
+    def clamped(self) -> bool:
+        return self.accepted and any(not i.refuses for i in self.issues
+                                     if i.code != IssueCode.PREEMPTED)
+
+    @property
+    def reasons(self) -> tuple[str, ...]:
+        return tuple(f"{i.code}: {i.message}" for i in self.issues)
+
+    def has(self, code: IssueCode) -> bool:
+        return any(i.code == code for i in self.issues)
+
+
+class RobotInterface(ABC):
+    """A robot that holds the workpiece and moves it on the assistant's behalf."""
+
+    def __init__(self, T_base_body: npt.ArrayLike, safety: SafetyConfig) -> None:
+        self._T_base_body = check_rigid_transform(T_base_body, "T_base_body")
+        self._T_body_base = invert(self._T_base_body)
+        self.safety = safety
+
+    # ---- frames -----------------------------------------------------------------------------
+
+    @property
+    def T_base_body(self) -> FloatArray:
+        return self._T_base_body.copy()
+
+    def vector_to_base(self, v_body: npt.ArrayLike) -> FloatArray:
+        return self._T_base_body[:3, :3] @ np.asarray(v_body, dtype=float)
+
+    def point_to_base(self, p_body: npt.ArrayLike) -> FloatArray:
+        t = self._T_base_body
+        return t[:3, :3] @ np.asarray(p_body, dtype=float) + t[:3, 3]
+
+    def point_to_body(self, p_base: npt.ArrayLike) -> FloatArray:
+        t = self._T_body_base
+        return t[:3, :3] @ np.asarray(p_base, dtype=float) + t[:3, 3]
+
+    # ---- the interface --------------------------------------------------------------------
+
+    @abstractmethod
+    def now(self) -> float:
+        """The robot's clock (s); command stamps must be on this clock."""
+
+    @abstractmethod
+    def move_workpiece(
+        self,
+        translation_body: npt.ArrayLike,
+        rotation_body: npt.ArrayLike | None = None,
+        *,
+        pivot_body: npt.ArrayLike | None = None,
+        stamp: float,
+    ) -> MoveResult:
+        """Move the workpiece by ``translation_body`` (m) and ``rotation_body`` (axis-angle
+        3-vector in rad, or a 3x3 rotation) about ``pivot_body`` (m; default: the box
+        centre), all in the body frame. Never blocks: the move runs as time advances."""
+
+    @abstractmethod
+    def workpiece_pose(self) -> WorkpiecePose:
+        """The workpiece's measured pose and its targets, in base and body frames."""
+
+    @abstractmethod
+    def is_moving(self) -> bool:
+        """True while an accepted move is being executed."""
+
+    def move_done(self) -> bool:
+        """True when no move is in progress (finished, stopped, refused or none yet)."""
+        return not self.is_moving()
+
+    @property
+    @abstractmethod
+    def state(self) -> MoveState:
+        """Where the last command stands."""
+
+    @property
+    @abstractmethod
+    def last_move(self) -> MoveResult | None:
+        """The result of the last ``move_workpiece`` call."""
+
+    @abstractmethod
+    def stop(self) -> None:
+        """Halt at once: zero velocity from the next control step; the move is dropped.
+        Not a latch: later commands are judged as usual."""
+
+    @abstractmethod
+    def display_score(self, score: int | None, label: str | None = None) -> None:
+        """Show the current RULA arm/wrist score on the robot's screen (None: no data)."""
