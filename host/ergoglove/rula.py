@@ -31,29 +31,41 @@ import numpy.typing as npt
 
 __all__ = [
     "TABLE_A",
+    "TABLE_A_ROWS",
     "TABLE_B",
+    "TABLE_B_ROWS",
     "TABLE_C",
+    "TABLE_C_ROWS",
     "action_level",
     "action_level_array",
+    "action_level_unchecked",
     "force_load_score",
     "legs_score",
     "lower_arm_score",
     "lower_arm_score_array",
+    "lower_arm_unchecked",
     "muscle_use_score",
     "neck_score",
     "neck_score_array",
+    "neck_unchecked",
     "table_a",
     "table_a_array",
+    "table_a_unchecked",
     "table_b",
     "table_b_array",
+    "table_b_unchecked",
     "table_c",
     "table_c_array",
+    "table_c_unchecked",
     "trunk_score",
     "trunk_score_array",
+    "trunk_unchecked",
     "upper_arm_score",
     "upper_arm_score_array",
+    "upper_arm_unchecked",
     "wrist_score",
     "wrist_score_array",
+    "wrist_unchecked",
     "wrist_twist_score",
 ]
 
@@ -102,6 +114,25 @@ TABLE_C: npt.NDArray[np.int64] = np.array(
 )
 for _t in (TABLE_A, TABLE_B, TABLE_C):
     _t.flags.writeable = False
+
+# The same tables as nested tuples, for the per-frame scalar path (indexing a numpy array
+# with Python ints costs ~10x a tuple lookup).  Derived, so the arrays stay the one source.
+TABLE_A_ROWS: tuple[tuple[tuple[tuple[int, ...], ...], ...], ...] = tuple(
+    tuple(tuple(tuple(r) for r in lo) for lo in u) for u in TABLE_A.tolist()
+)
+TABLE_B_ROWS: tuple[tuple[tuple[int, ...], ...], ...] = tuple(
+    tuple(tuple(r) for r in n) for n in TABLE_B.tolist()
+)
+TABLE_C_ROWS: tuple[tuple[int, ...], ...] = tuple(tuple(r) for r in TABLE_C.tolist())
+
+# Band edges (degrees), shared by the scalar and the array forms of each step.
+UPPER_ARM_EXTENSION_EDGE = -20.0
+UPPER_ARM_EDGES = (20.0, 45.0, 90.0)
+LOWER_ARM_NEUTRAL = (60.0, 100.0)
+WRIST_EDGE = 15.0
+NECK_EDGES = (10.0, 20.0)
+TRUNK_EDGES = (20.0, 60.0)
+ACTION_EDGES = (2, 4, 6)
 
 ArrayLike = npt.ArrayLike
 IntArray = npt.NDArray[np.int64]
@@ -172,20 +203,27 @@ def upper_arm_score(
     45-90 deg: 3; beyond 90 deg: 4.  +1 shoulder raised, +1 abducted, -1 arm supported or
     person leaning (never below 1).
     """
-    f = _angle(flexion_deg, "flexion_deg")
-    if f < -20.0:
+    return upper_arm_unchecked(
+        _angle(flexion_deg, "flexion_deg"), _flag(shoulder_raised, "shoulder_raised"),
+        _flag(abducted, "abducted"), _flag(supported, "supported"))
+
+
+def upper_arm_unchecked(f: float, raised: bool, abducted: bool, supported: bool) -> int:
+    """:func:`upper_arm_score` without argument checks, for the per-frame scorer (the
+    caller guarantees a finite float and bools)."""
+    e1, e2, e3 = UPPER_ARM_EDGES
+    if f < UPPER_ARM_EXTENSION_EDGE:
         score = 2
-    elif f <= 20.0:
+    elif f <= e1:
         score = 1
-    elif f <= 45.0:
+    elif f <= e2:
         score = 2
-    elif f <= 90.0:
+    elif f <= e3:
         score = 3
     else:
         score = 4
-    score += _flag(shoulder_raised, "shoulder_raised") + _flag(abducted, "abducted")
-    score -= _flag(supported, "supported")
-    return max(score, 1)
+    score += raised + abducted - supported
+    return score if score > 1 else 1
 
 
 def upper_arm_score_array(
@@ -196,8 +234,10 @@ def upper_arm_score_array(
 ) -> IntArray:
     """Vectorised :func:`upper_arm_score`."""
     f = _angle_array(flexion_deg, "flexion_deg")
-    base = np.where(f < -20.0, 2, np.where(f <= 20.0, 1, np.where(f <= 45.0, 2, 3)))
-    base = base + (f > 90.0)
+    e1, e2, e3 = UPPER_ARM_EDGES
+    base = np.where(f < UPPER_ARM_EXTENSION_EDGE, 2,
+                    np.where(f <= e1, 1, np.where(f <= e2, 2, 3)))
+    base = base + (f > e3)
     score = (
         base
         + _flag_array(shoulder_raised, "shoulder_raised")
@@ -213,9 +253,15 @@ def upper_arm_score_array(
 def lower_arm_score(flexion_deg: float, across_midline_or_out_to_side: bool = False) -> int:
     """Step 2: elbow flexion 60-100 deg: 1, otherwise 2; +1 working across the midline
     of the body or out to the side."""
-    f = _angle(flexion_deg, "flexion_deg")
-    score = 1 if 60.0 <= f <= 100.0 else 2
-    return score + _flag(across_midline_or_out_to_side, "across_midline_or_out_to_side")
+    return lower_arm_unchecked(
+        _angle(flexion_deg, "flexion_deg"),
+        _flag(across_midline_or_out_to_side, "across_midline_or_out_to_side"))
+
+
+def lower_arm_unchecked(f: float, out: bool) -> int:
+    """:func:`lower_arm_score` without argument checks."""
+    lo, hi = LOWER_ARM_NEUTRAL
+    return (1 if lo <= f <= hi else 2) + out
 
 
 def lower_arm_score_array(
@@ -223,7 +269,8 @@ def lower_arm_score_array(
 ) -> IntArray:
     """Vectorised :func:`lower_arm_score`."""
     f = _angle_array(flexion_deg, "flexion_deg")
-    base = np.where((f >= 60.0) & (f <= 100.0), 1, 2)
+    lo, hi = LOWER_ARM_NEUTRAL
+    base = np.where((f >= lo) & (f <= hi), 1, 2)
     extra = _flag_array(across_midline_or_out_to_side, "across_midline_or_out_to_side")
     return (base + extra).astype(np.int64)
 
@@ -234,15 +281,19 @@ def lower_arm_score_array(
 def wrist_score(flexion_deg: float, deviated: bool = False) -> int:
     """Step 3: wrist neutral (0 deg): 1; up to 15 deg flexion or extension: 2; beyond: 3;
     +1 bent from the midline (radial/ulnar deviation)."""
-    f = abs(_angle(flexion_deg, "flexion_deg"))
-    score = 1 if f == 0.0 else (2 if f <= 15.0 else 3)
-    return score + _flag(deviated, "deviated")
+    return wrist_unchecked(_angle(flexion_deg, "flexion_deg"), _flag(deviated, "deviated"))
+
+
+def wrist_unchecked(flexion: float, deviated: bool) -> int:
+    """:func:`wrist_score` without argument checks."""
+    f = abs(flexion)
+    return (1 if f == 0.0 else (2 if f <= WRIST_EDGE else 3)) + deviated
 
 
 def wrist_score_array(flexion_deg: ArrayLike, deviated: ArrayLike = False) -> IntArray:
     """Vectorised :func:`wrist_score`."""
     f = np.abs(_angle_array(flexion_deg, "flexion_deg"))
-    base = np.where(f == 0.0, 1, np.where(f <= 15.0, 2, 3))
+    base = np.where(f == 0.0, 1, np.where(f <= WRIST_EDGE, 2, 3))
     return (base + _flag_array(deviated, "deviated")).astype(np.int64)
 
 
@@ -285,16 +336,22 @@ def force_load_score(
 def neck_score(flexion_deg: float, twisted: bool = False, side_bent: bool = False) -> int:
     """Step 9: neck flexion 0-10 deg: 1; 10-20 deg: 2; beyond 20 deg: 3; in extension
     (negative): 4; +1 twisted, +1 side-bent."""
-    f = _angle(flexion_deg, "flexion_deg")
+    return neck_unchecked(_angle(flexion_deg, "flexion_deg"), _flag(twisted, "twisted"),
+                          _flag(side_bent, "side_bent"))
+
+
+def neck_unchecked(f: float, twisted: bool, side_bent: bool) -> int:
+    """:func:`neck_score` without argument checks."""
+    e1, e2 = NECK_EDGES
     if f < 0.0:
         score = 4
-    elif f <= 10.0:
+    elif f <= e1:
         score = 1
-    elif f <= 20.0:
+    elif f <= e2:
         score = 2
     else:
         score = 3
-    return score + _flag(twisted, "twisted") + _flag(side_bent, "side_bent")
+    return score + twisted + side_bent
 
 
 def neck_score_array(
@@ -302,7 +359,8 @@ def neck_score_array(
 ) -> IntArray:
     """Vectorised :func:`neck_score`."""
     f = _angle_array(flexion_deg, "flexion_deg")
-    base = np.where(f < 0.0, 4, np.where(f <= 10.0, 1, np.where(f <= 20.0, 2, 3)))
+    e1, e2 = NECK_EDGES
+    base = np.where(f < 0.0, 4, np.where(f <= e1, 1, np.where(f <= e2, 2, 3)))
     extra = _flag_array(twisted, "twisted").astype(np.int64) + _flag_array(
         side_bent, "side_bent"
     )
@@ -313,16 +371,23 @@ def trunk_score(flexion_deg: float, twisted: bool = False, side_bent: bool = Fal
     """Step 10: trunk upright (0 deg, or well supported when seated): 1; 0-20 deg: 2;
     20-60 deg: 3; beyond 60 deg: 4; +1 twisted, +1 side-bent.  Extension, which the
     worksheet does not band, is scored by its magnitude."""
-    f = abs(_angle(flexion_deg, "flexion_deg"))
+    return trunk_unchecked(_angle(flexion_deg, "flexion_deg"), _flag(twisted, "twisted"),
+                           _flag(side_bent, "side_bent"))
+
+
+def trunk_unchecked(flexion: float, twisted: bool, side_bent: bool) -> int:
+    """:func:`trunk_score` without argument checks."""
+    f = abs(flexion)
+    e1, e2 = TRUNK_EDGES
     if f == 0.0:
         score = 1
-    elif f <= 20.0:
+    elif f <= e1:
         score = 2
-    elif f <= 60.0:
+    elif f <= e2:
         score = 3
     else:
         score = 4
-    return score + _flag(twisted, "twisted") + _flag(side_bent, "side_bent")
+    return score + twisted + side_bent
 
 
 def trunk_score_array(
@@ -330,7 +395,8 @@ def trunk_score_array(
 ) -> IntArray:
     """Vectorised :func:`trunk_score`."""
     f = np.abs(_angle_array(flexion_deg, "flexion_deg"))
-    base = np.where(f == 0.0, 1, np.where(f <= 20.0, 2, np.where(f <= 60.0, 3, 4)))
+    e1, e2 = TRUNK_EDGES
+    base = np.where(f == 0.0, 1, np.where(f <= e1, 2, np.where(f <= e2, 3, 4)))
     extra = _flag_array(twisted, "twisted").astype(np.int64) + _flag_array(
         side_bent, "side_bent"
     )
@@ -347,11 +413,14 @@ def legs_score(supported_and_balanced: bool = True) -> int:
 
 def table_a(upper_arm: int, lower_arm: int, wrist: int, wrist_twist: int) -> int:
     """Table A: posture score A (arm and wrist).  Inputs above range are capped."""
-    u = min(_step(upper_arm, "upper_arm"), 6)
-    lo = min(_step(lower_arm, "lower_arm"), 3)
-    w = min(_step(wrist, "wrist"), 4)
-    t = min(_step(wrist_twist, "wrist_twist"), 2)
-    return int(TABLE_A[u - 1, lo - 1, w - 1, t - 1])
+    return table_a_unchecked(_step(upper_arm, "upper_arm"), _step(lower_arm, "lower_arm"),
+                             _step(wrist, "wrist"), _step(wrist_twist, "wrist_twist"))
+
+
+def table_a_unchecked(u: int, lo: int, w: int, t: int) -> int:
+    """:func:`table_a` without argument checks (ints >= 1)."""
+    return TABLE_A_ROWS[(u if u < 6 else 6) - 1][(lo if lo < 3 else 3) - 1][
+        (w if w < 4 else 4) - 1][(t if t < 2 else 2) - 1]
 
 
 def table_a_array(
@@ -367,10 +436,13 @@ def table_a_array(
 
 def table_b(neck: int, trunk: int, legs: int) -> int:
     """Table B: posture score B (neck, trunk, legs).  Inputs above range are capped."""
-    n = min(_step(neck, "neck"), 6)
-    t = min(_step(trunk, "trunk"), 6)
-    g = min(_step(legs, "legs"), 2)
-    return int(TABLE_B[n - 1, t - 1, g - 1])
+    return table_b_unchecked(_step(neck, "neck"), _step(trunk, "trunk"), _step(legs, "legs"))
+
+
+def table_b_unchecked(n: int, t: int, g: int) -> int:
+    """:func:`table_b` without argument checks (ints >= 1)."""
+    return TABLE_B_ROWS[(n if n < 6 else 6) - 1][(t if t < 6 else 6) - 1][
+        (g if g < 2 else 2) - 1]
 
 
 def table_b_array(neck: ArrayLike, trunk: ArrayLike, legs: ArrayLike) -> IntArray:
@@ -384,9 +456,13 @@ def table_b_array(neck: ArrayLike, trunk: ArrayLike, legs: ArrayLike) -> IntArra
 def table_c(wrist_arm: int, neck_trunk_legs: int) -> int:
     """Table C: grand score from the wrist/arm score (A + muscle + force; 8+ capped) and
     the neck/trunk/leg score (B + muscle + force; 7+ capped)."""
-    r = min(_step(wrist_arm, "wrist_arm"), 8)
-    c = min(_step(neck_trunk_legs, "neck_trunk_legs"), 7)
-    return int(TABLE_C[r - 1, c - 1])
+    return table_c_unchecked(_step(wrist_arm, "wrist_arm"),
+                             _step(neck_trunk_legs, "neck_trunk_legs"))
+
+
+def table_c_unchecked(r: int, c: int) -> int:
+    """:func:`table_c` without argument checks (ints >= 1)."""
+    return TABLE_C_ROWS[(r if r < 8 else 8) - 1][(c if c < 7 else 7) - 1]
 
 
 def table_c_array(wrist_arm: ArrayLike, neck_trunk_legs: ArrayLike) -> IntArray:
@@ -399,11 +475,17 @@ def table_c_array(wrist_arm: ArrayLike, neck_trunk_legs: ArrayLike) -> IntArray:
 def action_level(final_score: int) -> int:
     """Action level: 1-2 acceptable (1); 3-4 investigate further (2); 5-6 investigate and
     change soon (3); 7 investigate and change immediately (4)."""
-    s = _step(final_score, "final_score")
-    return 1 if s <= 2 else 2 if s <= 4 else 3 if s <= 6 else 4
+    return action_level_unchecked(_step(final_score, "final_score"))
+
+
+def action_level_unchecked(s: int) -> int:
+    """:func:`action_level` without argument checks."""
+    e1, e2, e3 = ACTION_EDGES
+    return 1 if s <= e1 else 2 if s <= e2 else 3 if s <= e3 else 4
 
 
 def action_level_array(final_score: ArrayLike) -> IntArray:
     """Vectorised :func:`action_level`."""
     s = _step_array(final_score, "final_score")
-    return np.select([s <= 2, s <= 4, s <= 6], [1, 2, 3], 4).astype(np.int64)
+    e1, e2, e3 = ACTION_EDGES
+    return np.select([s <= e1, s <= e2, s <= e3], [1, 2, 3], 4).astype(np.int64)
