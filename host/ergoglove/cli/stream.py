@@ -47,8 +47,11 @@ def run(a: argparse.Namespace) -> int:
     stream.start()
     t0 = time.monotonic()
     n = 0
+    gaps = 0
     try:
         for s in it:
+            if n:
+                gaps += s.gap
             n += 1
             if not a.quiet:
                 print(json.dumps(s.to_json()) if a.json else _line(s), flush=a.json)
@@ -63,8 +66,8 @@ def run(a: argparse.Namespace) -> int:
     finally:
         elapsed = time.monotonic() - t0
         stream.close()
-    st, c = stream.stats, stream.counters
-    print(f"received {st.received} samples in {elapsed:.2f} s, gaps {st.gaps}, "
+    c = stream.counters
+    print(f"received {n} samples in {elapsed:.2f} s, gaps {gaps}, "
           f"CRC errors {c.crc_errors}, rate hand {stream.rate(0):.1f} Hz forearm "
           f"{stream.rate(1):.1f} Hz; decoder {c.as_dict()}", file=sys.stderr)
     return 0

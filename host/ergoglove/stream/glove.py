@@ -79,6 +79,8 @@ class GloveStream:
         self._stop = threading.Event()
         self._ended = threading.Event()
         self._synced = threading.Event()
+        if synchronised:
+            self._synced.set()
         self._stale_state: bool | None = None
         self._started_at = 0.0
         transport.on_connect = self._on_connect
