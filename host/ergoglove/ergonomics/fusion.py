@@ -15,6 +15,8 @@ calibrated distance b from the elbow.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -84,6 +86,10 @@ class HeadingAlignment:
         self._c = 0.0
         self._s = 0.0
         self._n = 0
+        # Plain-float copies for the per-frame path (update3 / rotation_rows).
+        self._up3: tuple[float, float, float] = tuple(self.camera_up.tolist())  # type: ignore[assignment]
+        self._tilt_rows = tuple(tuple(r) for r in self._tilt.tolist())
+        self._rows: tuple[tuple[float, ...], ...] | None = None
 
     def heading_offsets(self, d_camera: FloatArray, d_imu: FloatArray) -> FloatArray:
         """Per pair, the heading offset (rad) about camera up; NaN where unusable."""
@@ -108,6 +114,46 @@ class HeadingAlignment:
         self._c = (1 - w) * self._c + w * np.cos(psi)
         self._s = (1 - w) * self._s + w * np.sin(psi)
         self._n += 1
+        self._rows = None
+
+    def update3(self, d_camera: tuple[float, float, float],
+                d_imu: tuple[float, float, float]) -> None:
+        """:meth:`update` for one pair of plain-float 3-vectors (same formulas)."""
+        up = self._up3
+        t0, t1, t2 = self._tilt_rows
+        di = (t0[0] * d_imu[0] + t0[1] * d_imu[1] + t0[2] * d_imu[2],
+              t1[0] * d_imu[0] + t1[1] * d_imu[1] + t1[2] * d_imu[2],
+              t2[0] * d_imu[0] + t2[1] * d_imu[1] + t2[2] * d_imu[2])
+        dc = d_camera
+        kc = dc[0] * up[0] + dc[1] * up[1] + dc[2] * up[2]
+        ki = di[0] * up[0] + di[1] * up[1] + di[2] * up[2]
+        hc = (dc[0] - kc * up[0], dc[1] - kc * up[1], dc[2] - kc * up[2])
+        hi = (di[0] - ki * up[0], di[1] - ki * up[1], di[2] - ki * up[2])
+        nc = math.sqrt(hc[0] * hc[0] + hc[1] * hc[1] + hc[2] * hc[2])
+        ni = math.sqrt(hi[0] * hi[0] + hi[1] * hi[1] + hi[2] * hi[2])
+        ndc = math.sqrt(dc[0] * dc[0] + dc[1] * dc[1] + dc[2] * dc[2])
+        if not (nc > MIN_HORIZONTAL_FRACTION * ndc and ni > MIN_HORIZONTAL_FRACTION):
+            return
+        cr = (hi[1] * hc[2] - hi[2] * hc[1], hi[2] * hc[0] - hi[0] * hc[2],
+              hi[0] * hc[1] - hi[1] * hc[0])
+        psi = math.atan2(cr[0] * up[0] + cr[1] * up[1] + cr[2] * up[2],
+                         hi[0] * hc[0] + hi[1] * hc[1] + hi[2] * hc[2])
+        if not math.isfinite(psi):
+            return
+        w = 1.0 if self._n == 0 else self.weight
+        self._c = (1 - w) * self._c + w * math.cos(psi)
+        self._s = (1 - w) * self._s + w * math.sin(psi)
+        self._n += 1
+        self._rows = None
+
+    def rotation_rows(self) -> tuple[tuple[float, ...], ...] | None:
+        """:attr:`rotation` as nested tuples, cached until the next update."""
+        if self._rows is None:
+            rot = self.rotation
+            if rot is None:
+                return None
+            self._rows = tuple(tuple(r) for r in rot.tolist())
+        return self._rows
 
     def set_from_many(self, d_camera: FloatArray, d_imu: FloatArray) -> None:
         """Offline: circular mean over all usable pairs."""
@@ -117,6 +163,7 @@ class HeadingAlignment:
             self._c, self._s, self._n = float(np.mean(np.cos(psi))), float(
                 np.mean(np.sin(psi))
             ), int(psi.size)
+            self._rows = None
 
     @property
     def rotation(self) -> FloatArray | None:

@@ -12,7 +12,8 @@ the worksheet (neck, trunk, table B, C) needs the head and hips as well.
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 from typing import Literal
@@ -22,6 +23,7 @@ import numpy.typing as npt
 
 from .. import rula
 from . import quat
+from . import scalar as sc
 from .angles import ANGLE_NAMES, SkeletonAngles, skeleton_angles
 from .calibration import PersonCalibration
 from .filters import OneEuroConfig, OneEuroFilter, enforce_bone_lengths, one_euro_series
@@ -335,7 +337,7 @@ class ArmFrame:
     @property
     def valid(self) -> bool:
         """True when the arm/wrist score (table A) is usable."""
-        return not (self.problems & BLOCKING)
+        return not (int(self.problems) & _BLOCKING)  # int: IntFlag's & is ~1 us
 
     @property
     def arm_score(self) -> int:
@@ -353,8 +355,12 @@ class ArmFrame:
 _NAN_WRIST = WristAngles(np.array(np.nan), np.array(np.nan), np.array(np.nan))
 
 
-class StreamScorer:
-    """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
+class ReferenceStreamScorer:
+    """:class:`StreamScorer` built directly on the vectorised functions, one frame at a
+    time (numpy on 3-vectors: ~1 ms a frame).  Same API and results; kept as the
+    reference the scalar scorer is tested against and as the benchmark's baseline.
+
+    Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
 
     Each ``push_skeleton`` / ``push_glove`` returns a fresh :class:`ArmFrame` at that
     sample's time, using the latest sample of the other stream (its age is checked
@@ -493,6 +499,326 @@ def _nan_angles(shape: tuple[int, ...] = ()) -> SkeletonAngles:
     return SkeletonAngles(**vals)  # type: ignore[arg-type]
 
 
+# --------------------------------------------------------------------------- stream, scalar
+
+_BLOCKING = BLOCKING.value
+_P_NO_SKELETON = Problem.NO_SKELETON.value
+_P_NO_GLOVE = Problem.NO_GLOVE.value
+_P_SKELETON_STALE = Problem.SKELETON_STALE.value
+_P_GLOVE_STALE = Problem.GLOVE_STALE.value
+_P_ARM_JOINTS_MISSING = Problem.ARM_JOINTS_MISSING.value
+_P_MIRRORED = Problem.MIRRORED.value
+_P_UPPER_ARM_IMPLAUSIBLE = Problem.UPPER_ARM_IMPLAUSIBLE.value
+_P_ELBOW_IMPLAUSIBLE = Problem.ELBOW_IMPLAUSIBLE.value
+_P_WRIST_IMPLAUSIBLE = Problem.WRIST_IMPLAUSIBLE.value
+_P_BONE_LENGTH = Problem.BONE_LENGTH.value
+_P_NECK_TRUNK_MISSING = Problem.NECK_TRUNK_MISSING.value
+_P_SAGITTAL_ILL_DEFINED = Problem.SAGITTAL_ILL_DEFINED.value
+
+# Problem(int) goes through the enum machinery (~0.4 us); the set of combinations seen
+# in a run is small.
+_PROBLEMS: dict[int, Problem] = {}
+
+
+def _problem(v: int) -> Problem:
+    p = _PROBLEMS.get(v)
+    if p is None:
+        p = _PROBLEMS[v] = Problem(v)
+    return p
+
+
+_new_scores = sc.frozen_builder(RulaScores)
+_new_frame = sc.frozen_builder(ArmFrame)
+_new_wrist = sc.frozen_builder(WristAngles)
+_isfinite = math.isfinite
+_NAN = math.nan
+_NAN_ANGLE_VALUES = [_NAN] * len(sc.ARM_ANGLE_FIELDS)
+_NAN_ANGLES_PROXY = MappingProxyType(dict.fromkeys(sc.ARM_ANGLE_FIELDS, _NAN))
+
+
+class _FrameRules:
+    """A :class:`ScoringConfig` flattened into attributes, with its constant steps
+    (muscle, force, legs) scored once, for :func:`_score_frame`."""
+
+    __slots__ = (
+        "abd", "arm_supported", "bone", "elbow_max", "elbow_min", "force", "glove_age",
+        "keepalive", "lat", "legs", "muscle", "neck_band", "neck_side", "neck_twist",
+        "neck_twist_unmeasured", "raise_", "skeleton_age", "trunk_band", "trunk_side",
+        "trunk_twist", "ua_add", "ua_ext", "wd_hi", "wd_lo", "wf_hi", "wf_lo", "w_dev",
+        "w_end", "w_neutral", "wt_abs",
+    )
+
+    def __init__(self, c: ScoringConfig) -> None:
+        pr = c.plausible
+        self.ua_ext = pr.upper_arm_extension_max
+        self.ua_add = pr.upper_arm_adduction_max
+        self.elbow_min, self.elbow_max = pr.elbow_min, pr.elbow_max
+        self.wf_lo, self.wf_hi = pr.wrist_flexion
+        self.wd_lo, self.wd_hi = pr.wrist_deviation
+        self.wt_abs = pr.wrist_twist_abs
+        self.bone = pr.bone_length_error
+        self.raise_, self.abd, self.lat = (c.shoulder_raise_deg, c.abduction_deg,
+                                           c.forearm_lateral_deg)
+        self.arm_supported = bool(c.arm_supported)
+        self.w_neutral = c.wrist.neutral_band_deg
+        self.w_dev = c.wrist.deviation_deg
+        self.w_end = c.wrist.twist_end_of_range_deg
+        self.neck_band, self.neck_twist = c.neck_extension_band_deg, c.neck_twist_deg
+        self.neck_side = c.neck_side_bend_deg
+        self.neck_twist_unmeasured = bool(c.neck_twisted_if_unmeasured)
+        self.trunk_band, self.trunk_twist = c.trunk_neutral_band_deg, c.trunk_twist_deg
+        self.trunk_side = c.trunk_side_bend_deg
+        self.muscle = rula.muscle_use_score(c.muscle_static_or_repeated)
+        self.force = rula.force_load_score(c.load_kg, c.load_static_or_repeated, c.load_shock)
+        self.legs = rula.legs_score(c.legs_supported_and_balanced)
+        self.skeleton_age, self.glove_age = c.max_skeleton_age_s, c.max_glove_age_s
+        self.keepalive = c.forearm_keepalive_s
+
+
+def _score_frame(
+    ang: Sequence[float], sagittal_defined: bool, wf: float, wd: float, wt: float,
+    r: _FrameRules, problems: int, err_u: float, err_l: float,
+) -> tuple[RulaScores, int]:
+    """:func:`score_posture` for one frame of plain floats (``ang`` in
+    ``scalar.ARM_ANGLE_FIELDS`` order, offsets removed; errors NaN-free).  Same rules,
+    same order; ``test_stream_agreement`` holds the two together."""
+    isf = _isfinite
+    prob = problems
+    flex, abd, elbow, lat, raise_ = ang[4], ang[5], ang[7], ang[8], ang[9]
+    if not (isf(flex) and isf(abd) and isf(elbow) and isf(lat) and isf(raise_)):
+        prob |= _P_ARM_JOINTS_MISSING
+    # NaN compares False, as in the array form.
+    if (-150.0 < flex < -r.ua_ext) or abd < -r.ua_add:
+        prob |= _P_UPPER_ARM_IMPLAUSIBLE
+    if elbow < r.elbow_min or elbow > r.elbow_max:
+        prob |= _P_ELBOW_IMPLAUSIBLE
+    if (wf < r.wf_lo or wf > r.wf_hi or wd < r.wd_lo or wd > r.wd_hi or abs(wt) > r.wt_abs
+            or not (isf(wf) and isf(wd) and isf(wt))):
+        prob |= _P_WRIST_IMPLAUSIBLE
+    if abs(err_u) > r.bone or abs(err_l) > r.bone:
+        prob |= _P_BONE_LENGTH
+    if not sagittal_defined:
+        prob |= _P_SAGITTAL_ILL_DEFINED
+    nf, ns, nt, tf, ts, tt = ang[10], ang[11], ang[12], ang[13], ang[14], ang[15]
+    nt_ok = isf(nf) and isf(ns) and isf(tf) and isf(ts) and isf(tt)
+    if not nt_ok:
+        prob |= _P_NECK_TRUNK_MISSING
+    if prob & _BLOCKING:
+        # Nothing is scored; the array form's "safe" zeros give these same flags.
+        return _ZERO_SCORES, prob
+
+    raised = raise_ > r.raise_
+    abducted = abd > r.abd
+    out_of_plane = abs(lat) > r.lat
+    upper = rula.upper_arm_unchecked(flex, raised, abducted, r.arm_supported)
+    lower = rula.lower_arm_unchecked(elbow, out_of_plane)
+    w_flex = 0.0 if abs(wf) <= r.w_neutral else wf  # wrist.wrist_rula_inputs
+    w_dev = abs(wd) > r.w_dev
+    w_end = abs(wt) > r.w_end
+    wrist_s = rula.wrist_unchecked(w_flex, w_dev)
+    twist_s = 2 if w_end else 1
+    posture_a = rula.table_a_unchecked(upper, lower, wrist_s, twist_s)
+    muscle, force = r.muscle, r.force
+    wrist_arm = posture_a + muscle + force
+    if nt_ok:
+        nf0 = 0.0 if -r.neck_band <= nf < 0.0 else nf
+        neck_twisted = abs(nt) > r.neck_twist if isf(nt) else r.neck_twist_unmeasured
+        neck = rula.neck_unchecked(nf0, neck_twisted, abs(ns) > r.neck_side)
+        tf0 = 0.0 if abs(tf) <= r.trunk_band else tf
+        trunk = rula.trunk_unchecked(tf0, abs(tt) > r.trunk_twist, abs(ts) > r.trunk_side)
+        legs = r.legs
+        posture_b = rula.table_b_unchecked(neck, trunk, legs)
+        ntl = posture_b + muscle + force
+        final = rula.table_c_unchecked(wrist_arm, ntl)
+        action = rula.action_level_unchecked(final)
+    else:
+        neck = trunk = legs = posture_b = ntl = final = action = 0
+    return _new_scores(upper, lower, wrist_s, twist_s, posture_a, muscle, force, wrist_arm,
+                       neck, trunk, legs, posture_b, ntl, final, action, raised, abducted,
+                       out_of_plane, w_dev, w_end), prob
+
+
+_ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5))
+
+
+class StreamScorer:
+    """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
+
+    Each ``push_skeleton`` / ``push_glove`` returns a fresh :class:`ArmFrame` at that
+    sample's time, using the latest sample of the other stream (its age is checked
+    against ``max_*_age_s``).  Timestamps: seconds, one clock, increasing per stream.
+
+    Per skeleton frame: One Euro smoothing (``smoothing=None`` to skip), bone lengths
+    checked then enforced to the calibrated a, b, the wrist rebuilt from the forearm
+    IMU when the camera lost it (for ``forearm_keepalive_s``), angles, calibration
+    offsets removed, scoring.
+
+    Runs on plain floats (``scalar.py``): the skeleton's angles are computed once per
+    skeleton frame and reused by the glove samples that follow it; results equal
+    :class:`ReferenceStreamScorer`'s (the vectorised functions) to rounding.
+    """
+
+    def __init__(
+        self,
+        calibration: PersonCalibration,
+        config: ScoringConfig | None = None,
+        *,
+        smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+    ) -> None:
+        self.calibration = calibration
+        self.arm: Arm = calibration.arm
+        self.config = config or ScoringConfig()
+        self._rules = _FrameRules(self.config)
+        self._s = 1 if self.arm == "right" else -1
+        self._wrist_model = calibration.wrist_model()
+        self._wrist = sc.ScalarWrist(self._wrist_model)
+        self._a = float(calibration.upper_arm_length)
+        self._b = float(calibration.lower_arm_length)
+        if not (self._a > 0 and self._b > 0):
+            raise ValueError(f"segment lengths must be positive, got a={self._a}, b={self._b}")
+        fields_ = sc.ARM_ANGLE_FIELDS
+        self._offsets = tuple((fields_.index(k), float(v))
+                              for k, v in calibration.angle_offsets.items())
+        self._filter = sc.ScalarOneEuro(smoothing) if smoothing is not None else None
+        self._idx = sc.stream_joint_indices(self.arm)
+        # Latest skeleton: filtered stream joints, up, flags; arm angles cached lazily.
+        self._skeleton_t: float | None = None
+        self._joints: list[float] = []
+        self._up: sc.Vec = (0.0, 0.0, 1.0)
+        self._mirrored = False
+        self._wrist_lost = True
+        self._elbow_ok = False
+        self._arm: tuple[list[float], bool, float, float, Mapping[str, float]] | None = None
+        self._wrist_seen_t: float | None = None
+        # Latest glove sample and its wrist angles.
+        self._glove_t: float | None = None
+        self._qf: sc.Quat = (1.0, 0.0, 0.0, 0.0)
+        self._wrist_angles = (_NAN, _NAN, _NAN)
+        self._alignment: HeadingAlignment | None = None
+        self.latest: ArmFrame | None = None
+
+    def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
+        if skeleton.batch_shape:
+            raise ValueError("push one skeleton frame at a time; use score_recording")
+        t = float(skeleton.timestamp)
+        if not _isfinite(t):
+            raise ValueError("skeleton timestamp must be finite")
+        if self._skeleton_t is not None and t <= self._skeleton_t:
+            raise ValueError(f"skeleton timestamps must increase ({t} <= {self._skeleton_t})")
+        flat = skeleton.positions.ravel().tolist()
+        x = [flat[i] for i in self._idx]  # only the joints scoring reads (filter is per element)
+        if self._filter is not None:
+            x = self._filter(t, x)
+        self._skeleton_t = t
+        self._joints = x
+        up = skeleton.up.tolist()
+        self._up = (up[0], up[1], up[2])
+        self._mirrored = bool(skeleton.mirrored)
+        self._arm = None
+        if self._alignment is None:
+            self._alignment = HeadingAlignment(camera_up=skeleton.up)
+        wrist_seen = sc.finite_joint(x, sc.WRIST)
+        self._wrist_lost = not wrist_seen
+        self._elbow_ok = sc.finite_joint(x, sc.ELBOW)
+        if wrist_seen:
+            self._wrist_seen_t = t
+            if self._glove_t is not None and t - self._glove_t <= self._rules.glove_age:
+                f = sc.sub(sc.joint(x, sc.WRIST), sc.joint(x, sc.ELBOW))
+                n = sc.norm(f)
+                d_cam = (sc.div(f[0], n), sc.div(f[1], n), sc.div(f[2], n))
+                if _isfinite(d_cam[0]) and _isfinite(d_cam[1]) and _isfinite(d_cam[2]):
+                    self._alignment.update3(d_cam, self._wrist.forearm_distal_world(self._qf))
+        return self._compose(t)
+
+    def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> ArmFrame:
+        t = float(t)
+        if not _isfinite(t):
+            raise ValueError("glove timestamp must be finite")
+        if self._glove_t is not None and t <= self._glove_t:
+            raise ValueError(f"glove timestamps must increase ({t} <= {self._glove_t})")
+        qh = sc.unit_quaternion(q_hand, "q_hand")
+        qf = sc.unit_quaternion(q_forearm, "q_forearm")
+        if qh is None or qf is None:
+            raise ValueError("push one glove sample at a time")
+        self._glove_t, self._qf = t, qf
+        self._wrist_angles = self._wrist.angles(qh, qf)
+        return self._compose(t)
+
+    def _arm_angles(self, p: list[float]) -> tuple[list[float], bool, float, float]:
+        """Bone lengths enforced on ``p`` (in place), angles, offsets removed."""
+        err_u, err_l = sc.enforce_bone_lengths(p, self._s, self._a, self._b)
+        ang, sag = sc.arm_angles(p, self._s, self._up)
+        for k, off in self._offsets:
+            ang[k] -= off
+        return ang, sag, err_u, err_l
+
+    def _compose(self, t: float) -> ArmFrame:
+        r = self._rules
+        prob = 0
+        wrist_from_imu = False
+        err_u = err_l = 0.0
+        sk_t = self._skeleton_t
+        glove_t = self._glove_t
+        if sk_t is None:
+            prob |= _P_NO_SKELETON
+            ang, sag, angles = _NAN_ANGLE_VALUES, False, _NAN_ANGLES_PROXY
+        else:
+            if t - sk_t > r.skeleton_age:
+                prob |= _P_SKELETON_STALE
+            if self._mirrored:
+                prob |= _P_MIRRORED
+            rows = None
+            if (
+                self._wrist_lost and self._elbow_ok and glove_t is not None
+                and self._wrist_seen_t is not None
+                and sk_t - self._wrist_seen_t <= r.keepalive
+                and t - glove_t <= r.glove_age
+                and self._alignment is not None
+            ):
+                rows = self._alignment.rotation_rows()
+            if rows is not None:
+                # Forearm keep-alive (fusion.reconstruct_wrist): depends on the glove
+                # sample, so not cached.
+                p = list(self._joints)
+                d = self._wrist.forearm_distal_world(self._qf)
+                e = sc.joint(p, sc.ELBOW)
+                b = self._b
+                k = 3 * sc.WRIST
+                p[k: k + 3] = [e[i] + b * (rows[i][0] * d[0] + rows[i][1] * d[1]
+                                           + rows[i][2] * d[2]) for i in range(3)]
+                ang, sag, err_u, _ = self._arm_angles(p)
+                angles = MappingProxyType(dict(zip(sc.ARM_ANGLE_FIELDS, ang, strict=True)))
+                wrist_from_imu = True
+            else:
+                cached = self._arm
+                if cached is None:
+                    ang, sag, err_u, err_l = self._arm_angles(list(self._joints))
+                    # Read-only and shared by every frame of this skeleton.
+                    angles = MappingProxyType(dict(zip(sc.ARM_ANGLE_FIELDS, ang, strict=True)))
+                    self._arm = (ang, sag, err_u, err_l, angles)
+                else:
+                    ang, sag, err_u, err_l, angles = cached
+        if glove_t is None:
+            prob |= _P_NO_GLOVE
+            wf = wd = wt = _NAN
+        else:
+            if t - glove_t > r.glove_age:
+                prob |= _P_GLOVE_STALE
+            wf, wd, wt = self._wrist_angles
+        scores, problems = _score_frame(
+            ang, sag, wf, wd, wt, r, prob,
+            err_u if err_u == err_u else 0.0,  # nan_to_num
+            err_l if err_l == err_l else 0.0,
+        )
+        frame = _new_frame(
+            t, self.arm, sk_t, glove_t, angles,
+            _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)),
+            scores, _problem(problems), wrist_from_imu, err_u, err_l,
+        )
+        self.latest = frame
+        return frame
+
+
 # --------------------------------------------------------------------------- recordings
 
 
@@ -628,6 +954,7 @@ __all__ = [
     "PlausibleRange",
     "Problem",
     "RecordingScores",
+    "ReferenceStreamScorer",
     "RulaArrays",
     "RulaScores",
     "ScoringConfig",

@@ -1,0 +1,378 @@
+"""Scalar kernels for one frame: plain floats and ``math``, no numpy.
+
+The stream scorer handles one skeleton (~30 Hz) or one glove sample (~100 Hz) at a time;
+numpy's per-call overhead (~1 us per ufunc on a 3-vector) made that path ~1 ms a frame.
+These functions are the same formulas as the vectorised ones they name, written for
+single values in the same operation order, so both paths agree to rounding (a few ULP:
+numpy's SIMD atan2/asin differ from libm's in the last bit).  The vectorised functions
+remain the reference; ``tests/ergonomics/test_stream_agreement.py`` checks the two
+frame for frame.
+
+Vectors are tuples ``(x, y, z)``, quaternions ``(w, x, y, z)``.  NaN in, NaN out; where
+numpy would divide by zero (giving inf/NaN), these give what numpy gives instead of
+raising.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from typing import TypeVar
+
+import numpy as np
+
+from . import quat
+from .angles import SAGITTAL_DEFINED_MIN_RATIO
+from .filters import OneEuroConfig
+from .skeleton import JOINT_INDEX, Arm, arm_sign
+from .wrist import WristModel
+
+T = TypeVar("T")
+Vec = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+_NAN = math.nan
+_isfinite = math.isfinite
+_sqrt = math.sqrt
+_atan2 = math.atan2
+_asin = math.asin
+_degrees = math.degrees
+_TWO_PI = 2.0 * np.pi  # as filters._alpha computes it
+
+# Joints the arm's angles read, in this order (slots HEAD ... R_EAR below).
+_STREAM_JOINT_NAMES = ("head", "neck", "torso", "left_shoulder", "right_shoulder",
+                       "{arm}_elbow", "{arm}_wrist", "left_hip", "right_hip", "left_ear",
+                       "right_ear")
+HEAD, NECK, TORSO, L_SHOULDER, R_SHOULDER, ELBOW, WRIST, L_HIP, R_HIP, L_EAR, R_EAR = range(11)
+
+
+def stream_joint_indices(arm: Arm) -> tuple[int, ...]:
+    """Indices into ``positions.ravel()`` (J*3 floats) of the coordinates of the joints
+    the arm needs, three per joint, in the order of the constants above."""
+    arm_sign(arm)
+    out: list[int] = []
+    for name in _STREAM_JOINT_NAMES:
+        j = JOINT_INDEX[name.format(arm=arm)]
+        out.extend((3 * j, 3 * j + 1, 3 * j + 2))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------- vectors
+
+
+def sub(a: Sequence[float], b: Sequence[float]) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def dot(a: Sequence[float], b: Sequence[float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def cross(a: Sequence[float], b: Sequence[float]) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def norm(a: Sequence[float]) -> float:
+    return _sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def div(a: float, b: float) -> float:
+    """a / b with numpy's result for b == 0 (inf with a's sign, NaN for 0/0)."""
+    if b == 0.0:
+        if a != a or a == 0.0:
+            return _NAN
+        return math.copysign(math.inf, a) * math.copysign(1.0, b)
+    return a / b
+
+
+def unit(v: Vec) -> Vec:
+    """v / |v|, NaN when |v| <= 1e-9 (bodyframe._unit)."""
+    n = norm(v)
+    if n > 1e-9:
+        return (v[0] / n, v[1] / n, v[2] / n)
+    return (_NAN, _NAN, _NAN)
+
+
+def angle_deg(u: Vec, v: Vec) -> float:
+    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector."""
+    c = norm(cross(u, v))
+    d = dot(u, v)
+    if norm(u) < 1e-9 or norm(v) < 1e-9:
+        return _NAN
+    return _degrees(_atan2(c, d))
+
+
+def asin_deg(num: float, den: float) -> float:
+    """angles._asin_deg: asin of the clipped ratio, degrees."""
+    r = div(num, den)
+    if r > 1.0:
+        r = 1.0
+    elif r < -1.0:
+        r = -1.0
+    return _degrees(_asin(r))
+
+
+# --------------------------------------------------------------------------- quaternions
+
+
+def unit_quaternion(q: object, name: str) -> Quat | None:
+    """quat.as_quaternions for one quaternion: validated, normalised, as floats; None
+    when ``q`` is a valid batch of another shape than (4,).
+
+    A float64 ndarray of shape (4,) or a sequence of 4 Python floats/ints takes the
+    scalar path; anything else goes through ``as_quaternions`` (same errors).
+    """
+    vals: list[float] | None = None
+    if type(q) is np.ndarray:
+        if q.shape == (4,) and q.dtype == np.float64:
+            vals = q.tolist()
+    elif (isinstance(q, (tuple, list)) and len(q) == 4
+          and all(type(v) is float or type(v) is int for v in q)):
+        vals = [float(v) for v in q]
+    if vals is None:
+        a = quat.as_quaternions(q, name)  # type: ignore[arg-type]
+        if a.shape != (4,):
+            return None
+        vals = a.tolist()
+        return (vals[0], vals[1], vals[2], vals[3])
+    w, x, y, z = vals
+    if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
+        raise ValueError(f"{name} contains NaN or infinite components")
+    n = _sqrt(w * w + x * x + y * y + z * z)
+    if abs(n - 1.0) > quat.UNIT_NORM_TOLERANCE:
+        raise ValueError(f"{name} is not a unit quaternion (norm off by {abs(n - 1.0):.3g})")
+    return (w / n, x / n, y / n, z / n)
+
+
+def qmul(a: Quat, b: Quat) -> Quat:
+    """quat.qmul, same operation order."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def qconj(q: Quat) -> Quat:
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def qrotate(q: Quat, v: Vec) -> Vec:
+    """quat.qrotate: v + w t + u x t with t = 2 u x v."""
+    w = q[0]
+    u = (q[1], q[2], q[3])
+    c = cross(u, v)
+    t = (2.0 * c[0], 2.0 * c[1], 2.0 * c[2])
+    ut = cross(u, t)
+    return (v[0] + w * t[0] + ut[0], v[1] + w * t[1] + ut[1], v[2] + w * t[2] + ut[2])
+
+
+def _as_quat(a: object) -> Quat:
+    w, x, y, z = np.asarray(a, dtype=np.float64).tolist()
+    return (w, x, y, z)
+
+
+class ScalarWrist:
+    """A :class:`~.wrist.WristModel` with its constant quaternions precomputed."""
+
+    __slots__ = ("_distal_sensor", "_m_h", "_m_h_conj", "_ref_conj", "_s")
+
+    def __init__(self, model: WristModel) -> None:
+        ref = model.reference
+        m_h = quat.qmul(model.forearm_mounting, ref)
+        self._ref_conj = _as_quat(quat.qconj(ref))
+        self._m_h = _as_quat(m_h)
+        self._m_h_conj = _as_quat(quat.qconj(m_h))
+        d = quat.qrotate(quat.qconj(model.forearm_mounting), np.array([0.0, -1.0, 0.0]))
+        self._distal_sensor: Vec = (float(d[0]), float(d[1]), float(d[2]))
+        self._s = arm_sign(model.arm)
+
+    def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
+        """WristModel.angles: (flexion, deviation, twist) in degrees."""
+        rel = qmul(qconj(q_forearm), q_hand)
+        q_w = qmul(self._ref_conj, rel)
+        w, x, y, z = qmul(qmul(self._m_h, q_w), self._m_h_conj)
+        # Only the five matrix entries jcs_angles reads (quat.to_matrix).
+        r01 = 2 * (x * y - w * z)
+        r11 = 1 - 2 * (x * x + z * z)
+        r20 = 2 * (x * z - w * y)
+        r21 = 2 * (y * z + w * x)
+        r22 = 1 - 2 * (x * x + y * y)
+        sb = r21 if r21 < 1.0 else 1.0
+        if sb < -1.0:
+            sb = -1.0
+        s = self._s
+        return (_degrees(_atan2(-r01, r11)), s * _degrees(_asin(sb)),
+                s * _degrees(_atan2(-r20, r22)))
+
+    def forearm_distal_world(self, q_forearm: Quat) -> Vec:
+        """WristModel.forearm_distal_world: unit elbow -> wrist in the IMU world."""
+        return qrotate(q_forearm, self._distal_sensor)
+
+
+# --------------------------------------------------------------------------- One Euro
+
+
+class ScalarOneEuro:
+    """filters.OneEuroFilter over a fixed-length list of floats (same update rule)."""
+
+    __slots__ = ("_a_d_cut", "_beta", "_dx", "_min_cut", "_t", "_x")
+
+    def __init__(self, config: OneEuroConfig) -> None:
+        self._min_cut = config.min_cutoff_hz
+        self._beta = config.beta
+        self._a_d_cut = config.d_cutoff_hz
+        self._x: list[float] | None = None
+        self._dx: list[float] = []
+        self._t = 0.0
+
+    def __call__(self, t: float, x: list[float]) -> list[float]:
+        if not _isfinite(t):
+            raise ValueError(f"timestamp must be finite, got {t}")
+        px = self._x
+        if px is None or len(px) != len(x):
+            self._x, self._dx, self._t = list(x), [0.0] * len(x), t
+            return list(x)
+        dt = t - self._t
+        if dt <= 0.0:
+            raise ValueError(f"timestamps must increase (dt = {dt} s)")
+        a_d = 1.0 / (1.0 + (1.0 / (_TWO_PI * self._a_d_cut)) / dt)
+        mc, beta = self._min_cut, self._beta
+        dxs = self._dx
+        out = [0.0] * len(x)
+        isf = _isfinite
+        for k, xi in enumerate(x):
+            p = px[k]
+            if isf(p):
+                d0 = dxs[k]
+                d = d0 + a_d * ((xi - p) / dt - d0)
+                a = 1.0 / (1.0 + (1.0 / (_TWO_PI * (mc + beta * abs(d)))) / dt)
+                out[k] = p + a * (xi - p)
+                dxs[k] = d if isf(d) else 0.0
+            else:
+                # NaN before: restart this element at its new value (or stay NaN).
+                out[k] = xi if isf(xi) else _NAN
+                dxs[k] = 0.0
+        self._x, self._t = out, t
+        return out
+
+
+# --------------------------------------------------------------------------- skeleton
+
+
+def enforce_bone_lengths(p: list[float], s: int, a: float, b: float) -> tuple[float, float]:
+    """filters.enforce_bone_lengths on the stream joint list ``p`` of arm ``s`` (in place:
+    elbow and wrist moved).  Returns the relative errors (upper, lower) before."""
+    sh = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
+    e = p[3 * ELBOW: 3 * ELBOW + 3]
+    w = p[3 * WRIST: 3 * WRIST + 3]
+    up = (e[0] - sh[0], e[1] - sh[1], e[2] - sh[2])
+    fo = (w[0] - e[0], w[1] - e[1], w[2] - e[2])
+    nu = norm(up)
+    nf = norm(fo)
+    el = (sh[0] + div(a * up[0], nu), sh[1] + div(a * up[1], nu), sh[2] + div(a * up[2], nu))
+    p[3 * WRIST: 3 * WRIST + 3] = (el[0] + div(b * fo[0], nf), el[1] + div(b * fo[1], nf),
+                                   el[2] + div(b * fo[2], nf))
+    p[3 * ELBOW: 3 * ELBOW + 3] = el
+    return nu / a - 1.0, nf / b - 1.0
+
+
+def joint(p: Sequence[float], slot: int) -> Vec:
+    k = 3 * slot
+    return (p[k], p[k + 1], p[k + 2])
+
+
+def finite_joint(p: Sequence[float], slot: int) -> bool:
+    k = 3 * slot
+    return _isfinite(p[k]) and _isfinite(p[k + 1]) and _isfinite(p[k + 2])
+
+
+# Order of the values arm_angles returns: angles.ANGLE_NAMES, then the two lengths.
+ARM_ANGLE_FIELDS = (
+    "alpha_s", "alpha_c", "beta_s", "beta_t", "upper_arm_flexion", "upper_arm_abduction",
+    "upper_arm_elevation", "elbow_flexion", "forearm_lateral", "shoulder_raise",
+    "neck_flexion", "neck_side_bend", "neck_twist", "trunk_flexion", "trunk_side_bend",
+    "trunk_twist", "upper_arm_length", "lower_arm_length",
+)
+_DOWN: Vec = (0.0, 0.0, -1.0)
+
+
+def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
+    """angles.skeleton_angles for one frame of stream joints ``p``: the values in
+    ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``."""
+    r_n = joint(p, NECK)
+    r_t = joint(p, TORSO)
+    r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
+    r_e = joint(p, ELBOW)
+    r_h = joint(p, WRIST)
+    upper = sub(r_e, r_s)
+    fore = sub(r_h, r_e)
+    # Paper's formulas (angles.paper_arm_angles).
+    alpha_s = angle_deg(sub(r_t, r_n), upper)
+    alpha_c = angle_deg(sub(r_n, r_s), upper) - 90.0
+    beta_s = angle_deg(fore, upper)
+    beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
+    # Trunk axes (bodyframe.trunk_axes), rows x, y, z.
+    z = unit(sub(r_n, r_t))
+    across = sub(joint(p, R_SHOULDER), joint(p, L_SHOULDER))
+    ac = dot(across, z)
+    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
+    y = cross(z, x)
+
+    def body(v: Vec) -> Vec:
+        return (dot(x, v), dot(y, v), dot(z, v))
+
+    u = body(upper)
+    f = body(fore)
+    a = norm(u)
+    b = norm(f)
+    hyp = math.hypot(u[1], u[2])
+    # numpy: hyp / 0 = inf >= ratio, 0 / 0 = NaN -> False; NaN stays False.
+    sag = hyp > 0.0 if a == 0.0 else hyp / a >= SAGITTAL_DEFINED_MIN_RATIO
+    v = body(sub(r_s, r_n))
+    h = body(sub(joint(p, HEAD), r_n))
+    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
+    g = body(up)
+    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
+    deg = _degrees
+    at2 = _atan2
+    return [
+        alpha_s, alpha_c, beta_s, beta_t,
+        deg(at2(u[1], -u[2])),
+        asin_deg(s * u[0], a),
+        angle_deg(u, _DOWN),
+        beta_s,
+        asin_deg(s * f[0], b),
+        deg(at2(v[2], s * v[0])),
+        deg(at2(h[1], h[2])),
+        deg(at2(h[0], h[2])),
+        deg(at2(ears[1], ears[0])),
+        deg(at2(-g[1], g[2])),
+        deg(at2(-g[0], g[2])),
+        deg(at2(-hips[1], hips[0])),
+        a, b,
+    ], sag
+
+
+# --------------------------------------------------------------------------- records
+
+
+def frozen_builder(cls: type[T]) -> Callable[..., T]:
+    """A positional constructor for a frozen (non-slots) dataclass that skips the
+    per-field ``object.__setattr__`` of the generated ``__init__`` (~3x faster for 20
+    fields).  Only for classes without ``__post_init__``; values in field order."""
+    names = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"):
+        raise TypeError(f"{cls.__name__} needs its own __init__")
+    new = object.__new__
+
+    def build(*values: object) -> T:
+        obj = new(cls)
+        obj.__dict__.update(zip(names, values, strict=True))
+        return obj
+
+    return build
