@@ -14,6 +14,8 @@ Rules (paper section II.C, working note):
 
 from __future__ import annotations
 
+import functools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -31,6 +33,7 @@ from .causes import (
     CauseThresholds,
     Response,
     active_causes,
+    active_causes_scalar,
     response,
 )
 
@@ -98,18 +101,6 @@ class Decision:
     why: Why
 
 
-def _cause_angles_from_frame(frame: ArmFrame) -> CauseAngles:
-    a = frame.angles
-    return CauseAngles(
-        alpha_s=np.asarray(a["upper_arm_flexion"]),
-        alpha_c=np.asarray(a["upper_arm_abduction"]),
-        beta_s=np.asarray(a["elbow_flexion"]),
-        beta_t=np.asarray(a["forearm_lateral"]),
-        wrist_flexion=np.asarray(frame.wrist.flexion),
-        wrist_up=np.asarray(frame.wrist.sagittal_up),
-    )
-
-
 def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float]:
     return MappingProxyType({k: float(np.asarray(getattr(ca, k))[i]) for k in
                              ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
@@ -117,6 +108,13 @@ def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float
 
 
 _INPUT_PROBLEMS = BLOCKING | Problem.SAGITTAL_ILL_DEFINED
+_INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1 us
+_CAUSES = tuple(Cause)  # enum iteration per frame is slow
+
+
+@functools.lru_cache(maxsize=256)
+def _bad_input_status(bad: int) -> str:
+    return "no decision from bad input: " + ", ".join(describe(bad))
 
 
 class Assistant:
@@ -174,21 +172,27 @@ class Assistant:
         if now - frame.t > c.max_input_age_s:
             self._reset(f"stale input ({now - frame.t:.3f} s old)")
             return None
-        bad = frame.problems & _INPUT_PROBLEMS
+        bad = int(frame.problems) & _INPUT_PROBLEMS_INT
         if bad:
-            self._reset("no decision from bad input: " + ", ".join(describe(bad)))
+            self._reset(_bad_input_status(bad))
             return None
-        ca = _cause_angles_from_frame(frame)
-        if not all(np.isfinite(v) for v in _angles_dict(ca).values()):
+        # Plain floats per frame (numpy on six scalars cost more than the rest together).
+        a, w = frame.angles, frame.wrist
+        vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
+                float(a["elbow_flexion"]), float(a["forearm_lateral"]), float(w.flexion),
+                float(w.sagittal_up))
+        isf = math.isfinite
+        if not all(isf(v) for v in vals):
             self._reset("no decision from NaN angles")
             return None
-        active = active_causes(ca, c.window)
+        active = active_causes_scalar(*vals, c.window)
         t = frame.t
-        for k, cause in enumerate(Cause):
+        onsets = self._onsets
+        for k, cause in enumerate(_CAUSES):
             if active[k]:
-                self._onsets.setdefault(cause, t)
+                onsets.setdefault(cause, t)
             else:
-                self._onsets.pop(cause, None)
+                onsets.pop(cause, None)
         score = frame.scores.posture_a
         if score >= c.threshold:
             if self._activation_onset is None:
@@ -203,7 +207,7 @@ class Assistant:
         for cause in PRIORITY:
             onset = self._onsets.get(cause)
             if onset is not None and t - onset >= c.transient_s:
-                return self._issue(frame, cause, ca, t - onset)
+                return self._issue(frame, cause, CauseAngles(*vals), t - onset)  # type: ignore[arg-type]
         self.status = "above threshold but no cause has persisted (or none is actionable)"
         return None
 

@@ -98,6 +98,22 @@ def active_causes(angles: CauseAngles, th: CauseThresholds) -> BoolArray:
     return np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1)
 
 
+def active_causes_scalar(
+    alpha_s: float, alpha_c: float, beta_s: float, beta_t: float, wrist_flexion: float,
+    wrist_up: float, th: CauseThresholds,
+) -> tuple[bool, bool, bool, bool, bool, bool]:
+    """:func:`active_causes` for one frame of floats (no numpy: the stream assistant
+    calls it per sample).  Same comparisons; NaN is never active."""
+    return (
+        abs(alpha_s) > th.upper_arm_sagittal_deg,
+        alpha_c > th.abduction_deg,
+        beta_s < th.elbow_min_deg or beta_s > th.elbow_max_deg,
+        abs(beta_t) > th.forearm_lateral_deg,
+        abs(wrist_flexion) > th.wrist_flexion_deg,
+        abs(wrist_up) > th.wrist_deviation_deg,
+    )
+
+
 @dataclass(frozen=True)
 class Response:
     """What the robot should do with the workpiece, in the body frame.
