@@ -5,7 +5,11 @@ Measured (synthetic worker: skeleton 30 Hz, glove 100 Hz, output at the glove ra
   doing the same steps (relative, reference removed, ZXY Euler) vectorised;
 - chain, vectorised: score_recording + decide_recording (skeleton smoothing on / off)
   vs a straightforward per-frame loop (scipy Rotation per sample + scalar rula steps);
-- chain, stream: StreamScorer.push_* + Assistant.update per sample vs the same naive loop.
+- chain, stream: StreamScorer.push_* + Assistant.update per sample vs the same naive loop;
+- stream parts: StreamScorer.push_glove, and push_skeleton + Assistant.update, per call,
+  vs ReferenceStreamScorer (the vectorised functions applied to one frame, the previous
+  stream implementation) with the same Assistant.  Skeleton frames are sliced before
+  timing; every decision is marked done at once so the assistant keeps deciding.
 
 Ratios > 1 mean faster than the baseline.  Not a test; timings vary by machine.
 
@@ -28,7 +32,7 @@ from ergoglove.assistant import Assistant, decide_recording
 from ergoglove.ergonomics import quat
 from ergoglove.ergonomics.angles import skeleton_angles
 from ergoglove.ergonomics.calibration import PersonCalibration
-from ergoglove.ergonomics.scoring import StreamScorer, score_recording
+from ergoglove.ergonomics.scoring import ReferenceStreamScorer, StreamScorer, score_recording
 from ergoglove.ergonomics.skeleton import JOINTS, Skeleton
 
 
@@ -139,22 +143,52 @@ def main() -> None:
     row("full chain -> decision, vectorised, unsmoothed", n, _best(lambda: chain(False)),
         m, t_naive, "naive per-frame loop (scipy + scalar rula)")
 
-    def stream() -> None:
-        sc = StreamScorer(cal)
+    frames = [sk[i] for i in range(sk.timestamp.size)]
+
+    def stream_parts(scorer: type[StreamScorer] | type[ReferenceStreamScorer],
+                     count: int) -> tuple[float, int, float, int, float]:
+        """One pass over ``count`` glove samples: (glove s, glove calls, skeleton +
+        decision s, skeleton calls, whole loop s)."""
+        pc = time.perf_counter
+        sc = scorer(cal)
         asst = Assistant(cal)
         ts = sk.timestamp
         i = 0
-        for j in range(m):
+        t_g = t_s = 0.0
+        n_s = 0
+        t_start = pc()
+        for j in range(count):
             while i < ts.size and ts[i] <= tg[j]:
-                asst.update(sc.push_skeleton(sk[i]))
+                t0 = pc()
+                d = asst.update(sc.push_skeleton(frames[i]))
+                t_s += pc() - t0
+                n_s += 1
                 i += 1
+                if d is not None:
+                    asst.done(d.id)
+            t0 = pc()
             f = sc.push_glove(float(tg[j]), qh[j], qf[j])
+            t_g += pc() - t0
             d = asst.update(f)
             if d is not None:
                 asst.done(d.id)
+        return t_g, count, t_s, n_s, pc() - t_start
 
-    row("full chain -> decision, stream (per sample)", m, _best(stream, repeat=2), m, t_naive,
+    def best_parts(scorer: type[StreamScorer] | type[ReferenceStreamScorer], count: int,
+                   repeat: int) -> tuple[float, int, float, int, float]:
+        runs = [stream_parts(scorer, count) for _ in range(repeat)]
+        return (min(r[0] for r in runs), count, min(r[2] for r in runs), runs[0][3],
+                min(r[4] for r in runs))
+
+    fast = best_parts(StreamScorer, n, 3)
+    ref = best_parts(ReferenceStreamScorer, m, 2)
+    row("full chain -> decision, stream (per sample)", n, fast[4], m, t_naive,
         "naive per-frame loop (scipy + scalar rula)")
+    row("stream push_glove", fast[1], fast[0], ref[1], ref[0], "ReferenceStreamScorer")
+    row("stream push_skeleton + Assistant.update", fast[3], fast[2], ref[3], ref[2],
+        "ReferenceStreamScorer")
+    row("full chain -> decision, stream, vs reference", n, fast[4], m, ref[4],
+        "ReferenceStreamScorer")
 
     print(f"ergonomics bench: {n} glove samples, {sk.timestamp.size} skeleton frames")
     print(f"{'measure':48s} {'frames/s':>11s} {'us/frame':>9s} {'ratio':>8s}  baseline")
