@@ -31,8 +31,8 @@ STM32_LIBS := -lc -lgcc
 
 STM32_CORE_SRC := $(wildcard firmware/core/*.c)
 STM32_BOARD_SRC := $(addprefix $(STM32_DIR)/,startup.c sys.c usart.c i2c.c i2c_timing.c \
-    can.c can_util.c flash_log.c flash_stm32.c main.c) $(STM32_CORE_SRC)
-STM32_QEMU_SRC := $(addprefix $(STM32_DIR)/,startup.c sys.c usart.c flash_log.c main.c) \
+    can.c can_util.c flash_log.c flash_stm32.c board_hw.c main.c) $(STM32_CORE_SRC)
+STM32_QEMU_SRC := $(addprefix $(STM32_DIR)/,startup.c sys.c usart.c flash_log.c board_qemu.c main.c) \
     firmware/sim/egsim_bno055.c firmware/sim/egsim_motion.c $(STM32_CORE_SRC)
 
 STM32_BOARD_OBJ := $(patsubst %.c,$(STM32_BUILD)/obj/%.o,$(STM32_BOARD_SRC))

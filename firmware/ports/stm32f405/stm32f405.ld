@@ -71,5 +71,14 @@ SECTIONS
         _ebss = .;
     } > RAM
 
+    /* Not zeroed by the startup code: the QEMU variant's test options and offsets RAM,
+     * written by QEMU's loader before the CPU starts (board_qemu.c). Empty on the board. */
+    .noinit (NOLOAD) :
+    {
+        . = ALIGN(4);
+        *(.noinit .noinit.*)
+        . = ALIGN(4);
+    } > RAM
+
     /* No heap: nothing may call malloc (tests/firmware checks the symbol table). */
 }

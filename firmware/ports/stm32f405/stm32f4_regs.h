@@ -240,6 +240,26 @@ typedef struct {
 #define CAN_FMR_FINIT  (1u << 0)
 #define CAN_ESR_BOFF   (1u << 2)
 
+/* ---- General-purpose timer TIM2 (section 18.4), 32-bit, 0x4000 0000 ---- */
+typedef struct {
+    REG CR1;   /* 0x00 */
+    REG CR2;   /* 0x04 */
+    REG SMCR;  /* 0x08 */
+    REG DIER;  /* 0x0C */
+    REG SR;    /* 0x10 */
+    REG EGR;   /* 0x14 */
+    REG CCMR1; /* 0x18 */
+    REG CCMR2; /* 0x1C */
+    REG CCER;  /* 0x20 */
+    REG CNT;   /* 0x24 */
+    REG PSC;   /* 0x28 */
+    REG ARR;   /* 0x2C */
+} tim_regs_t;
+#define TIM2 ((tim_regs_t *)0x40000000u)
+#define TIM_CR1_CEN (1u << 0)
+#define TIM_EGR_UG  (1u << 0)
+#define RCC_APB1ENR_TIM2EN (1u << 0)
+
 /* ---- Cortex-M4 core peripherals ---- */
 typedef struct {
     REG CTRL;
@@ -298,5 +318,6 @@ _Static_assert(offsetof(can_regs_t, FMR) == 0x200, "CAN_FMR");
 _Static_assert(offsetof(can_regs_t, FA1R) == 0x21C, "CAN_FA1R");
 _Static_assert(offsetof(can_regs_t, FB) == 0x240, "CAN_F0R1");
 _Static_assert(offsetof(flash_regs_t, CR) == 0x10, "FLASH_CR");
+_Static_assert(offsetof(tim_regs_t, CNT) == 0x24, "TIMx_CNT");
 
 #endif /* STM32F4_REGS_H */

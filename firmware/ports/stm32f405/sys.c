@@ -5,21 +5,21 @@
 
 #include "stm32f4_regs.h"
 
+#ifndef EG_STM32_QEMU_TIM_HZ
+#define EG_STM32_QEMU_TIM_HZ 1000000000u /* QEMU's STM32 timers count at 1 GHz */
+#endif
 #ifndef EG_STM32_HSE_HZ
 #define EG_STM32_HSE_HZ 8000000u
 #endif
 
-static volatile uint32_t g_ms;
-static uint32_t g_cycles_per_us = 16u;
-static uint32_t g_reload = 16000u - 1u;
-
+/* The SysTick interrupt only ends the main loop's WFI. */
 void SysTick_Handler(void);
-void SysTick_Handler(void) { g_ms++; }
+void SysTick_Handler(void) {}
 
 #ifdef EG_STM32_QEMU
 sys_clocks_t sys_clock_init(void)
 {
-    sys_clocks_t c = {168000000u, 42000000u, 84000000u, true};
+    sys_clocks_t c = {168000000u, 42000000u, 84000000u, EG_STM32_QEMU_TIM_HZ, true};
     return c;
 }
 #else
@@ -35,7 +35,7 @@ static bool wait_set(volatile uint32_t *reg, uint32_t mask, uint32_t value, uint
 
 sys_clocks_t sys_clock_init(void)
 {
-    sys_clocks_t c = {16000000u, 16000000u, 16000000u, false};
+    sys_clocks_t c = {16000000u, 16000000u, 16000000u, 16000000u, false};
     RCC->CR |= RCC_CR_HSEON;
     /* HSE start-up is at most a few ms (datasheet t_SU(HSE) 2 ms typ.); the loop runs on
      * HSI at 16 MHz, ~4 cycles per spin: 200000 spins = about 50 ms. */
@@ -69,51 +69,28 @@ sys_clocks_t sys_clock_init(void)
     c.sysclk_hz = 168000000u;
     c.apb1_hz = 42000000u;
     c.apb2_hz = 84000000u;
+    c.tim_hz = 84000000u;
     c.hse_ok = true;
     return c;
 }
 #endif
 
-void sys_tick_init(uint32_t sysclk_hz)
+void sys_tick_init(const sys_clocks_t *clk)
 {
-    g_cycles_per_us = sysclk_hz / 1000000u;
-    g_reload = sysclk_hz / 1000u - 1u;
     SYSTICK->CTRL = 0u;
-    SYSTICK->LOAD = g_reload;
+    SYSTICK->LOAD = clk->sysclk_hz / 1000u - 1u;
     SYSTICK->VAL = 0u;
     SYSTICK->CTRL = SYSTICK_CTRL_CLKSOURCE | SYSTICK_CTRL_TICKINT | SYSTICK_CTRL_ENABLE;
+
+    RCC->APB1ENR |= RCC_APB1ENR_TIM2EN;
+    TIM2->CR1 = 0u;
+    TIM2->PSC = clk->tim_hz / 1000000u - 1u;
+    TIM2->ARR = 0xFFFFFFFFu;
+    TIM2->EGR = TIM_EGR_UG; /* load the prescaler, counter to 0 */
+    TIM2->CR1 = TIM_CR1_CEN;
 }
 
-uint32_t sys_now_ms(void) { return g_ms; }
-
-uint32_t sys_now_us(void)
-{
-    /* The tick count and the down-counter must belong to the same millisecond. A tick
-     * can be due but not yet counted: the counter has reloaded and the SysTick exception
-     * is pending (interrupts masked, or, in QEMU, delivered a little later than the
-     * reload). Then the counter is high (a fresh period) and PENDSTSET is set: count that
-     * millisecond here. A counter read just before the reload is low, which tells the
-     * two apart. */
-    uint32_t ms;
-    uint32_t val;
-    bool pending;
-    do {
-        ms = g_ms;
-        val = SYSTICK->VAL;
-        pending = (SCB_ICSR & SCB_ICSR_PENDSTSET) != 0u;
-    } while (ms != g_ms);
-    if (val > g_reload) {
-        val = g_reload;
-    }
-    if (pending && val > g_reload / 2u) {
-        ms++;
-    }
-    uint32_t sub = (g_reload - val) / g_cycles_per_us;
-    if (sub > 999u) {
-        sub = 999u;
-    }
-    return ms * 1000u + sub;
-}
+uint32_t sys_now_us(void) { return TIM2->CNT; }
 
 void sys_delay_us(uint32_t us)
 {

@@ -11,6 +11,7 @@ typedef struct {
     uint32_t sysclk_hz; /* core and SysTick */
     uint32_t apb1_hz;   /* I2C, CAN */
     uint32_t apb2_hz;   /* USART1 */
+    uint32_t tim_hz;    /* TIM2 kernel clock: 2 x APB1 when APB1 is divided (RM0090 6.2) */
     bool hse_ok;        /* false: the crystal did not start, running from HSI 16 MHz */
 } sys_clocks_t;
 
@@ -22,13 +23,14 @@ typedef struct {
  * 168 MHz, so nothing is configured and 168/42/84 MHz are reported. */
 sys_clocks_t sys_clock_init(void);
 
-/* SysTick every 1 ms from the processor clock. */
-void sys_tick_init(uint32_t sysclk_hz);
+/* SysTick every 1 ms (it only wakes the main loop from WFI), and TIM2 as a free-running
+ * 32-bit counter at 1 MHz: the microsecond clock. A hardware counter rather than counted
+ * ticks because it cannot lose time: under QEMU, SysTick interrupts arrive late and the
+ * next period starts from there, so counting them ran 7 % slow; TIM2's counter is computed
+ * from QEMU's virtual clock, which follows the host's. */
+void sys_tick_init(const sys_clocks_t *clk);
 
-/* Milliseconds and microseconds since sys_tick_init (wrap at 2^32). sys_now_us reads
- * the tick count and SysTick's down-counter consistently; call it from thread mode with
- * interrupts enabled (inside an interrupt-disabled section a pending tick is not seen). */
-uint32_t sys_now_ms(void);
+/* Microseconds since sys_tick_init: TIM2's counter, wraps at 2^32 like eg_clock_t. */
 uint32_t sys_now_us(void);
 void sys_delay_us(uint32_t us);
 

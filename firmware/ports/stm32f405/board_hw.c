@@ -1,0 +1,55 @@
+/*
+ * board_hw.c -- the real board: I2C1 = hand BNO055, I2C2 = forearm BNO055, bxCAN1 with
+ * node id EG_STM32_CAN_NODE (0 = no CAN), offsets log in flash sector 11.
+ */
+#include "board.h"
+#include "board_pins.h"
+#include "can.h"
+#include "flash_stm32.h"
+#include "i2c.h"
+
+#ifndef EG_STM32_CAN_NODE
+#define EG_STM32_CAN_NODE 1u
+#endif
+
+static i2c_bus_t g_i2c[EG_SENSORS] = {
+    [EG_SENSOR_HAND] = {.regs = I2C1, .rcc_bit = RCC_APB1ENR_I2C1EN,
+                        .scl = EG_PIN_I2C_HAND_SCL, .sda = EG_PIN_I2C_HAND_SDA},
+    [EG_SENSOR_FOREARM] = {.regs = I2C2, .rcc_bit = RCC_APB1ENR_I2C2EN,
+                           .scl = EG_PIN_I2C_FOREARM_SCL, .sda = EG_PIN_I2C_FOREARM_SDA},
+};
+static flash_log_t g_log;
+
+static uint32_t clock_now(void *ctx)
+{
+    (void)ctx;
+    return sys_now_us();
+}
+
+void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
+{
+    gc->clock = (eg_clock_t){.ctx = 0, .now_us = clock_now};
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        g_i2c[s].pclk_hz = clk->apb1_hz;
+        i2c_init(&g_i2c[s]);
+        gc->bus[s] = i2c_bus(&g_i2c[s]);
+    }
+    flash_stm32_log(&g_log);
+    gc->storage = (eg_storage_t){.ctx = &g_log, .load = flash_log_load, .save = flash_log_save};
+    gc->node_id = (uint8_t)EG_STM32_CAN_NODE;
+    if (gc->node_id != 0u) {
+        (void)can_init(clk->apb1_hz, gc->node_id); /* no bus yet: frames are refused */
+        gc->can = can_port();
+    }
+    gc->board_name = "stm32f405";
+}
+
+void board_poll(eg_glove_t *g)
+{
+    can_frame_t f;
+    while (can_recv(&f)) {
+        eg_glove_can_rx(g, f.id, f.data, f.dlc);
+    }
+}
+
+bool board_pending(void) { return can_rx_pending(); }

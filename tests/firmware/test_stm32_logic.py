@@ -1,0 +1,33 @@
+"""The STM32F405 port's register-free logic (bxCAN timing and encodings, I2C/USART
+timing, the byte ring, the flash record log) compiled for the host and run under
+AddressSanitizer + UndefinedBehaviorSanitizer (tests/firmware/c/test_stm32_logic.c)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PORT = ROOT / "firmware" / "ports" / "stm32f405"
+
+
+def test_port_logic_on_the_host(tmp_path: Path) -> None:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.fail("no host C compiler")
+    exe = tmp_path / "test_stm32_logic"
+    cmd = [cc, "-std=c11", "-Wall", "-Wextra", "-Werror", "-g",
+           "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+           f"-I{PORT}", f"-I{ROOT / 'firmware' / 'core'}",
+           str(ROOT / "tests" / "firmware" / "c" / "test_stm32_logic.c"),
+           str(PORT / "can_util.c"), str(PORT / "i2c_timing.c"), str(PORT / "flash_log.c"),
+           "-o", str(exe)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    print(r.stdout)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert " 0 failures" in r.stdout
