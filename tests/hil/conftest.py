@@ -3,8 +3,11 @@ transport as a host talks to the board.
 
 How the glove is started is pluggable: ``ERGOGLOVE_HIL_LAUNCHER=package.module:factory``
 names a callable ``factory(options: GloveOptions, workdir: Path) -> GloveHandle`` (e.g. a
-QEMU image serving a pty). The default runs build/glove-sim, building it with
-``make glove-sim`` if it is missing; a failing build fails the tests, it never skips them.
+QEMU image serving a pty). Without it every test runs twice: against build/glove-sim
+(built with ``make glove-sim`` if it is missing; a failing build fails the tests, it
+never skips them) and against the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
+built with ``make firmware-stm32``); the QEMU run skips, with the reason, where
+qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it fails.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import importlib
 import os
 import subprocess
+import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +27,7 @@ from ergoglove.cli.sim_glove import SimGlove
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "build" / "glove-sim"
+sys.path.insert(0, str(ROOT / "tests" / "hil_qemu"))
 
 
 @dataclass
@@ -42,6 +47,7 @@ class GloveOptions:
 class GloveHandle(Protocol):
     port: str  # a path or URL the serial transport opens (stable across link drops)
     truth_path: Path | None
+    board_name: str  # what IDENTIFY says
 
     def stop(self) -> None: ...
 
@@ -51,6 +57,7 @@ class SimHandle:
     sim: SimGlove
     port: str
     truth_path: Path | None
+    board_name: str = "glove-sim"
 
     def stop(self) -> None:
         self.sim.stop()
@@ -81,32 +88,50 @@ def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
 Launcher = Callable[[GloveOptions, Path], GloveHandle]
 
 
-def _launcher() -> Launcher:
-    spec = os.environ.get("ERGOGLOVE_HIL_LAUNCHER")
-    if not spec:
+def qemu_launcher(o: GloveOptions, workdir: Path) -> GloveHandle:
+    import qemu_glove
+
+    return qemu_glove.qemu_launcher(o, workdir)
+
+
+@pytest.fixture(scope="session",
+                params=["env"] if os.environ.get("ERGOGLOVE_HIL_LAUNCHER")
+                else ["glove-sim", "qemu-stm32f405"])
+def launcher(request: pytest.FixtureRequest) -> Launcher:
+    """How gloves are started in this session: glove-sim, the QEMU image, or the
+    ERGOGLOVE_HIL_LAUNCHER factory."""
+    if request.param == "env":
+        spec = os.environ["ERGOGLOVE_HIL_LAUNCHER"]
+        mod, _, name = spec.partition(":")
+        return getattr(importlib.import_module(mod), name)  # type: ignore[no-any-return]
+    if request.param == "glove-sim":
+        if not SIM.exists():
+            r = subprocess.run(["make", "glove-sim"], cwd=ROOT, capture_output=True, text=True)
+            if r.returncode != 0 or not SIM.exists():
+                pytest.fail(f"`make glove-sim` failed, HIL tests cannot run:\n{r.stdout}\n"
+                            f"{r.stderr}")
         return sim_launcher
-    mod, _, name = spec.partition(":")
-    return getattr(importlib.import_module(mod), name)  # type: ignore[no-any-return]
+    import qemu_glove
 
-
-@pytest.fixture(scope="session", autouse=True)
-def glove_sim_built() -> None:
-    if os.environ.get("ERGOGLOVE_HIL_LAUNCHER"):
-        return
-    if not SIM.exists():
-        r = subprocess.run(["make", "glove-sim"], cwd=ROOT, capture_output=True, text=True)
-        if r.returncode != 0 or not SIM.exists():
-            pytest.fail(f"`make glove-sim` failed, HIL tests cannot run:\n{r.stdout}\n{r.stderr}")
+    reason = qemu_glove.missing_tools()
+    if reason:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true but the QEMU HIL run cannot start: {reason}")
+        pytest.skip(f"QEMU HIL run skipped: {reason}")
+    try:
+        qemu_glove.build_image()
+    except RuntimeError as e:
+        pytest.fail(str(e))
+    return qemu_launcher
 
 
 StartGlove = Callable[..., GloveHandle]
 
 
 @pytest.fixture
-def start_glove(tmp_path: Path) -> Iterator[StartGlove]:
+def start_glove(tmp_path: Path, launcher: Launcher) -> Iterator[StartGlove]:
     """``start_glove(rate=..., faults=[...], ...)`` -> a running glove, stopped after."""
     handles: list[GloveHandle] = []
-    launcher = _launcher()
 
     def start(**kw: object) -> GloveHandle:
         d = tmp_path / f"glove{len(handles)}"

@@ -39,7 +39,7 @@ def test_every_command_round_trips(start_glove: StartGlove, tmp_path: Path) -> N
     try:
         ident = dev.identify()
         assert ident.protocol_version == 1 and ident.rate_hz == 100
-        assert ident.board_name == "glove-sim"
+        assert ident.board_name == glove.board_name
         wait_until(lambda: not dev.stream.is_stale(), 5, "both sensors valid")
         assert [s.chip_id for s in dev.identify().sensors] == [0xA0, 0xA0]
 
@@ -143,7 +143,7 @@ def test_malformed_commands_get_their_nacks(start_glove: StartGlove) -> None:
             assert isinstance(nack, Nack), f"{v['name']}: {nack}"
             assert encode_frame(5, nack.body()).hex() == v["response_frame"], v["name"]
         # the device still works after all that
-        assert dev.identify().board_name == "glove-sim"
+        assert dev.identify().board_name == glove.board_name
     finally:
         dev.close()
 
@@ -171,7 +171,7 @@ def test_nack_error_and_timeouts_are_clear(start_glove: StartGlove) -> None:
             assert "IDENTIFY" in str(te.value)
         finally:
             os.kill(pid, signal.SIGCONT)
-        assert dev.identify(timeout=2).board_name == "glove-sim"
+        assert dev.identify(timeout=2).board_name == glove.board_name
         assert dev.request(Command.get_status).command == Cmd.GET_STATUS
     finally:
         dev.close()

@@ -151,7 +151,7 @@ def test_link_cut_and_restored_resumes_by_itself(start_glove: StartGlove) -> Non
         k = len(rec.samples)
         wait_until(lambda: len(rec.samples) >= k + 100, 3, "100 samples after the cut")
         # commands work again on the new connection
-        assert dev.identify().board_name == "glove-sim"
+        assert dev.identify().board_name == glove.board_name
     finally:
         dev.close()
     samples = rec.snapshot()
