@@ -73,6 +73,9 @@ def _mirror_name(name: str) -> str:
 _SWAP = np.array([JOINT_INDEX[_mirror_name(n)] for n in JOINTS])
 
 
+_UP = np.array([0.0, 0.0, 1.0])
+
+
 class MirroredSkeletonError(ValueError):
     """The skeleton's left/right labels contradict its geometry (mirrored source)."""
 
@@ -91,24 +94,27 @@ class Skeleton:
 
     positions: FloatArray
     timestamp: float | FloatArray = 0.0
-    up: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    up: FloatArray = field(default_factory=lambda: _UP.copy())
     camera: FloatArray | None = None
     source: str = "generic"
     mirrored: bool | None = None
 
     def __post_init__(self) -> None:
+        # Array methods rather than np.any/np.all wrappers, one norm: a frame is built
+        # per camera sample in the stream, so this runs ~30 times a second per person.
         p = np.asarray(self.positions, dtype=np.float64)
         if p.ndim < 2 or p.shape[-2:] != (len(JOINTS), 3):
             raise ValueError(
                 f"positions must have shape (..., {len(JOINTS)}, 3), got {p.shape}"
             )
-        if np.any(np.isinf(p)):
+        if np.isinf(p).any():
             raise ValueError("positions contain infinite values")
         up = np.asarray(self.up, dtype=np.float64)
-        if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) < 1e-9:
+        n = np.linalg.norm(up) if up.shape == (3,) and np.isfinite(up).all() else 0.0
+        if not n >= 1e-9:
             raise ValueError(f"up must be a finite non-zero 3-vector, got {self.up!r}")
         object.__setattr__(self, "positions", p)
-        object.__setattr__(self, "up", up / np.linalg.norm(up))
+        object.__setattr__(self, "up", up / n)
         if self.camera is not None:
             object.__setattr__(self, "camera", np.asarray(self.camera, dtype=np.float64))
 
