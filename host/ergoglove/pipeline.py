@@ -1,0 +1,297 @@
+"""The processing pipeline shared by live sessions, recordings and replay: glove samples
+and skeleton frames in, scored arm frames and assistant decisions out.
+
+One concern only: scoring and deciding. It knows no transports, files or robots: the
+caller feeds it inputs with their timestamps and tells it when the robot finished a
+response. Time comes only from those timestamps, never from the wall clock, so the
+same inputs in the same order give the same outputs, bit for bit: that is what lets a
+replay reproduce a recording exactly.
+
+Clock: every timestamp is seconds on one *session clock* (the host's monotonic clock in
+a live session). Glove samples carry the device's own clock; :class:`GloveClock` maps it
+to the session clock from the samples' host receive times (deterministically: the
+receive times are inputs too, and recorded).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy.typing as npt
+
+from .assistant import Assistant, AssistantConfig, Decision
+from .ergonomics.calibration import PersonCalibration
+from .ergonomics.filters import OneEuroConfig
+from .ergonomics.scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
+from .stream.clock import ClockEstimator
+from .stream.types import GloveSample
+
+StepKind = Literal["glove", "skeleton"]
+
+
+@dataclass(frozen=True)
+class Step:
+    """What one input produced: the scored frame at its time and, rarely, a decision.
+
+    ``status``: the assistant's state after this frame, in words (why no decision).
+    """
+
+    kind: StepKind
+    frame: ArmFrame
+    decision: Decision | None
+    status: str
+
+    @property
+    def t(self) -> float:
+        return self.frame.t
+
+
+# --------------------------------------------------------------------------- config
+
+
+def _to_json(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _to_json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [_to_json(v) for v in value]
+    return value
+
+
+def _from_json(tp: Any, value: Any, where: str) -> Any:
+    """``value`` (parsed JSON) as type ``tp``; the dataclass configs' types only."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        for a in args:
+            if a is not type(None):
+                return _from_json(a, value, where)
+    if dataclasses.is_dataclass(tp):
+        return dataclass_from_json(tp, value, where)  # type: ignore[arg-type]
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list) or len(value) != len(args):
+            raise ValueError(f"{where}: expected a list of {len(args)}, got {value!r}")
+        return tuple(_from_json(a, v, f"{where}[{i}]")
+                     for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise ValueError(f"{where}: cannot read a {tp!r} from JSON")
+
+
+def dataclass_from_json(cls: type[Any], d: Any, where: str = "config") -> Any:
+    """Rebuild a (nested, frozen) config dataclass from :func:`config_to_json` output.
+    Unknown keys are errors (a typo must not silently fall back to a default); missing
+    keys take the default."""
+    if not isinstance(d, Mapping):
+        raise ValueError(f"{where}: expected an object, got {d!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - names
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {sorted(unknown)}")
+    kwargs = {k: _from_json(hints[k], v, f"{where}.{k}") for k, v in d.items()}
+    return cls(**kwargs)
+
+
+def config_to_json(value: Any) -> Any:
+    """A config dataclass as plain JSON values (tuples become lists)."""
+    return _to_json(value)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Everything besides the calibration that decides the pipeline's numbers; stored
+    in every recording so replay rebuilds the same pipeline."""
+
+    scoring: ScoringConfig = field(default_factory=ScoringConfig)
+    assistant: AssistantConfig = field(default_factory=AssistantConfig)
+    smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING
+
+    def to_json(self) -> dict[str, Any]:
+        return {"scoring": _to_json(self.scoring), "assistant": _to_json(self.assistant),
+                "smoothing": _to_json(self.smoothing)}
+
+    @classmethod
+    def from_json(cls, d: Any) -> PipelineConfig:
+        if not isinstance(d, Mapping):
+            raise ValueError("pipeline config: expected an object")
+        unknown = set(d) - {"scoring", "assistant", "smoothing"}
+        if unknown:
+            raise ValueError(f"pipeline config: unknown keys {sorted(unknown)}")
+        sm = d.get("smoothing", _to_json(DEFAULT_SMOOTHING))
+        return cls(
+            scoring=dataclass_from_json(ScoringConfig, d.get("scoring", {}), "scoring"),
+            assistant=dataclass_from_json(AssistantConfig, d.get("assistant", {}),
+                                          "assistant"),
+            smoothing=None if sm is None else dataclass_from_json(OneEuroConfig, sm,
+                                                                  "smoothing"),
+        )
+
+
+# --------------------------------------------------------------------------- clock
+
+
+class GloveClock:
+    """Device time of glove samples -> session-clock seconds.
+
+    The receive times of the samples bound the offset between the two clocks from
+    above (every sample arrives after it was taken); :class:`ClockEstimator` tracks that
+    lower envelope and the drift between the crystals, so the mapped times carry
+    neither the USB jitter nor a drift that grows over an hour. The result is forced to
+    increase (the scorer requires it): while the estimate settles it may step back by
+    a little, and a sample is then placed ``min_step_s`` after the previous one.
+    """
+
+    def __init__(self, window_s: float = 30.0, min_step_s: float = 1e-6) -> None:
+        self._est = ClockEstimator(window_s=window_s)
+        self._last: float | None = None
+        self._last_device: float | None = None
+        self.min_step_s = min_step_s
+
+    def reset(self) -> None:
+        """The device restarted: its clock starts over (the session clock does not)."""
+        self._est.reset()
+        self._last_device = None
+
+    def __call__(self, device_s: float, host_s: float) -> float:
+        if self._last_device is not None and device_s < self._last_device:
+            self._est.reset()  # the tracker saw a restart the caller did not report
+        self._last_device = device_s
+        self._est.add(device_s, host_s)
+        est = self._est.estimate()
+        t = host_s if est is None else est.device_to_host(device_s)
+        if self._last is not None and t <= self._last:
+            t = self._last + self.min_step_s
+        self._last = t
+        return t
+
+
+# --------------------------------------------------------------------------- pipeline
+
+
+@dataclass
+class PipelineCounters:
+    glove: int = 0
+    skeleton: int = 0
+    invalid_glove: int = 0  # samples with a sensor not VALID: not scored
+    rejected: int = 0  # inputs refused (time not increasing, bad values)
+    decisions: int = 0
+    last_rejection: str = ""
+
+
+class Pipeline:
+    """Glove + skeleton -> :class:`Step` (ArmFrame and Decision or None).
+
+    ``push_glove``/``push_skeleton`` take one input each; an input the scorer refuses
+    (a timestamp that does not increase, a zero quaternion) is counted in
+    :attr:`counters` and gives ``None`` instead of raising, because live data must not
+    stop a session. ``robot_done(id)``/``robot_cancel(id)`` tell the assistant the robot
+    finished (or could not do) a decision; until then it issues nothing new.
+    """
+
+    def __init__(
+        self,
+        calibration: PersonCalibration,
+        scoring: ScoringConfig | None = None,
+        assistant: AssistantConfig | None = None,
+        smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+    ) -> None:
+        self.calibration = calibration
+        self.config = PipelineConfig(scoring or ScoringConfig(), assistant or AssistantConfig(),
+                                     smoothing)
+        self.scorer = StreamScorer(calibration, self.config.scoring,
+                                   smoothing=self.config.smoothing)
+        self.assistant = Assistant(calibration, self.config.assistant)
+        self.glove_clock = GloveClock()
+        self.counters = PipelineCounters()
+        self.last_step: Step | None = None
+
+    @classmethod
+    def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
+        return cls(calibration, config.scoring, config.assistant, config.smoothing)
+
+    @property
+    def executing(self) -> Decision | None:
+        """The decision the robot is carrying out, if any."""
+        return self.assistant.executing
+
+    def _step(self, kind: StepKind, frame: ArmFrame) -> Step:
+        decision = self.assistant.update(frame)
+        if decision is not None:
+            self.counters.decisions += 1
+        step = Step(kind, frame, decision, self.assistant.status)
+        self.last_step = step
+        return step
+
+    def _reject(self, why: str) -> None:
+        self.counters.rejected += 1
+        self.counters.last_rejection = why
+
+    def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
+                   ) -> Step | None:
+        """One glove sample at session time ``t`` (quaternions w, x, y, z)."""
+        try:
+            frame = self.scorer.push_glove(t, q_hand, q_forearm)
+        except ValueError as e:
+            self._reject(f"glove at {t}: {e}")
+            return None
+        self.counters.glove += 1
+        return self._step("glove", frame)
+
+    def push_sample(self, sample: GloveSample) -> tuple[float, Step | None]:
+        """A decoded sample: its device time mapped to the session clock, then scored if
+        both sensors are valid. Returns (session time, step or None)."""
+        t = self.glove_clock(sample.t_us * 1e-6, sample.host_time)
+        if not (sample.hand.valid and sample.forearm.valid):
+            self.counters.invalid_glove += 1
+            return t, None
+        return t, self.push_glove(t, sample.hand.quat, sample.forearm.quat)
+
+    def device_restarted(self) -> None:
+        """The glove rebooted (its clock starts over)."""
+        self.glove_clock.reset()
+
+    def push_skeleton(self, skeleton: Any) -> Step | None:
+        """One skeleton frame (its ``timestamp`` on the session clock)."""
+        t = getattr(skeleton, "timestamp", math.nan)
+        try:
+            frame = self.scorer.push_skeleton(skeleton)
+        except ValueError as e:
+            self._reject(f"skeleton at {t}: {e}")
+            return None
+        self.counters.skeleton += 1
+        return self._step("skeleton", frame)
+
+    def robot_done(self, decision_id: int) -> None:
+        """The robot finished ``decision_id`` (ValueError if it is not the one executing)."""
+        self.assistant.done(decision_id)
+
+    def robot_cancel(self, decision_id: int) -> None:
+        """The robot could not carry out ``decision_id``."""
+        self.assistant.cancel(decision_id)
+
+
+__all__ = ["GloveClock", "Pipeline", "PipelineConfig", "PipelineCounters", "Step",
+           "config_to_json", "dataclass_from_json"]

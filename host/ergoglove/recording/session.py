@@ -1,0 +1,215 @@
+"""A session: the glove's bytes and the skeleton frames through the pipeline, every
+input and output written to a recording - the one code path of ``record``, ``replay``
+and the live loop, so a replay reproduces a recording exactly.
+
+Why not ``GloveStream``: it stamps the bytes with its own reader thread's clock, which
+is not what a recording can store; here the caller reads the transport, passes each
+chunk with its receive time, and the same chunk with the same time is replayed. The
+decoding is the stream layer's own (``Receiver``, ``SampleTracker``), used the way
+``GloveStream`` uses it.
+
+Order: every call is atomic (one lock) and writes its input before its outputs, and a
+robot event lands only between inputs. Replay relies on both: it feeds the inputs in
+file order and finds each input's outputs right behind it.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from ..ergonomics.skeleton import Skeleton
+from ..pipeline import Pipeline, Step
+from ..protocol import Identify, Receiver, Sample, Status
+from ..stream.tracker import SampleTracker
+from ..stream.types import GloveSample
+
+
+class Sink(Protocol):
+    """Where a session's records go (a :class:`~.writer.RecordingWriter`, or a test's
+    list)."""
+
+    def raw(self, t: float, data: bytes, event: str = "data") -> None: ...
+    def sample(self, s: GloveSample, t: float | None) -> None: ...
+    def skeleton(self, sk: Skeleton, source_time: float | None = None) -> None: ...
+    def step(self, step: Step) -> None: ...
+    def robot(self, t: float, kind: str, decision_id: int | None, *, command: Any = None,
+              result: Any = None, simulated: bool = False) -> None: ...
+
+
+class GloveDecoder:
+    """Wire bytes with their receive time -> samples, as ``GloveStream`` decodes them:
+    the SPEC receiver, the sample tracker, an IDENTIFY after an IDENTIFY taken as a
+    device restart, a reconnection resynchronising the receiver."""
+
+    def __init__(self, synchronised: bool = False) -> None:
+        self.receiver = Receiver(synchronised=synchronised)
+        self.tracker = SampleTracker()
+        self.identify: Identify | None = None
+        self.status: Status | None = None
+        self.connects = 0
+        self.bytes = 0
+
+    def connect(self) -> None:
+        self.connects += 1
+        if self.connects > 1:  # a reconnection: the link may start mid-frame
+            self.receiver.resync()
+
+    def feed(self, data: bytes, host_time: float) -> list[GloveSample | Identify]:
+        """Samples in order, and the IDENTIFYs that restart the device between them."""
+        self.bytes += len(data)
+        out: list[GloveSample | Identify] = []
+        for msg in self.receiver.feed(data):
+            if isinstance(msg, Sample):
+                out.append(self.tracker.add(msg, host_time))
+            elif isinstance(msg, Identify):
+                restarted = self.identify is not None
+                self.identify = msg
+                if restarted:
+                    self.tracker.device_restarted()
+                    out.append(msg)
+            elif isinstance(msg, Status):
+                self.status = msg
+        return out
+
+    @property
+    def counters(self) -> dict[str, int]:
+        return self.receiver.counters.as_dict()
+
+
+StepCallback = Callable[[Step], None]
+
+
+@dataclass
+class SessionCounters:
+    raw_chunks: int = 0
+    samples: int = 0
+    skeletons: int = 0
+    steps: int = 0
+    decisions: int = 0
+    robot_events: int = 0
+
+
+class Session:
+    """Drive a :class:`Pipeline` from raw glove bytes and skeleton frames, recording.
+
+    ``robot_done_after``: with no robot attached (plain ``record``), a decision counts as
+    done this many session seconds after it was issued - recorded as a *simulated* robot
+    ``done`` event, so replay sees the same. ``None``: the caller reports completion
+    with :meth:`robot_done` / :meth:`robot_cancel` (a real or simulated robot).
+    """
+
+    def __init__(self, pipeline: Pipeline, sink: Sink | None = None, *,
+                 on_step: StepCallback | None = None, robot_done_after: float | None = None,
+                 synchronised: bool = False) -> None:
+        self.pipeline = pipeline
+        self.sink = sink
+        self.on_step = on_step
+        self.robot_done_after = robot_done_after
+        self.decoder = GloveDecoder(synchronised=synchronised)
+        self.counters = SessionCounters()
+        self.last_t: float | None = None
+        self._lock = threading.RLock()
+
+    # ------------------------------------------------------------------ inputs
+    def connect(self, t: float) -> None:
+        """The glove link (re)connected at ``t``: call before its first bytes."""
+        with self._lock:
+            self._due(t)
+            if self.sink is not None:
+                self.sink.raw(t, b"", "connect")
+            self.decoder.connect()
+
+    def raw(self, t: float, data: bytes) -> list[Step]:
+        """Bytes as received at session time ``t``; returns the steps they produced."""
+        if not data:
+            return []
+        with self._lock:
+            self._due(t)
+            self.counters.raw_chunks += 1
+            if self.sink is not None:
+                self.sink.raw(t, data)
+            steps: list[Step] = []
+            for item in self.decoder.feed(data, t):
+                if isinstance(item, Identify):
+                    self.pipeline.device_restarted()
+                    continue
+                self.counters.samples += 1
+                tp, step = self.pipeline.push_sample(item)
+                if self.sink is not None:
+                    self.sink.sample(item, tp)
+                if step is not None:
+                    self._emit(step)
+                    steps.append(step)
+            self.last_t = t
+            return steps
+
+    def glove(self, t: float, q_hand: Any, q_forearm: Any) -> Step | None:
+        """A glove sample already decoded and timed (recordings without /glove/raw)."""
+        with self._lock:
+            self._due(t)
+            self.counters.samples += 1
+            step = self.pipeline.push_glove(t, q_hand, q_forearm)
+            if step is not None:
+                self._emit(step)
+            self.last_t = t
+            return step
+
+    def skeleton(self, sk: Skeleton, source_time: float | None = None) -> Step | None:
+        """A skeleton frame, its ``timestamp`` on the session clock."""
+        with self._lock:
+            t = float(sk.timestamp)
+            self._due(t)
+            self.counters.skeletons += 1
+            if self.sink is not None:
+                self.sink.skeleton(sk, source_time)
+            step = self.pipeline.push_skeleton(sk)
+            if step is not None:
+                self._emit(step)
+            self.last_t = t
+            return step
+
+    # ------------------------------------------------------------------ robot
+    def robot_command(self, t: float, decision_id: int | None, command: Any = None,
+                      result: Any = None) -> None:
+        """Record what was sent to the robot and what it made of it (not replayed)."""
+        with self._lock:
+            self.counters.robot_events += 1
+            if self.sink is not None:
+                if command is not None:
+                    self.sink.robot(t, "command", decision_id, command=command)
+                if result is not None:
+                    self.sink.robot(t, "result", decision_id, result=result)
+
+    def robot_done(self, t: float, decision_id: int, *, cancel: bool = False,
+                   simulated: bool = False, result: Any = None) -> None:
+        """The robot finished (or, ``cancel``, gave up on) ``decision_id`` at ``t``."""
+        with self._lock:
+            self.counters.robot_events += 1
+            if self.sink is not None:
+                self.sink.robot(t, "cancel" if cancel else "done", decision_id,
+                                result=result, simulated=simulated)
+            if cancel:
+                self.pipeline.robot_cancel(decision_id)
+            else:
+                self.pipeline.robot_done(decision_id)
+
+    def _due(self, t: float) -> None:
+        """With no robot attached: complete the executing decision once it is due."""
+        if self.robot_done_after is None:
+            return
+        d = self.pipeline.executing
+        if d is not None and t >= d.t + self.robot_done_after:
+            self.robot_done(t, d.id, simulated=True)
+
+    # ------------------------------------------------------------------ outputs
+    def _emit(self, step: Step) -> None:
+        self.counters.steps += 1
+        if step.decision is not None:
+            self.counters.decisions += 1
+        if self.sink is not None:
+            self.sink.step(step)
+        if self.on_step is not None:
+            self.on_step(step)
