@@ -1,0 +1,229 @@
+"""Skeletons from ROS 1 bags and ROS 2 bag directories, read with ``rosbags`` (no ROS).
+
+Two publishers are understood:
+
+* openni_tracker: ``tf/tfMessage`` or ``tf2_msgs/TFMessage`` on ``/tf``; one transform per
+  joint, child frame ``<joint>_<user>`` (``head_1``, ``left_shoulder_1``, ...). The
+  tracker stamps all joints of one cycle with the same time, so a skeleton is the set of
+  15 joints of one user with one stamp, however they are split over messages.
+* Azure Kinect ROS driver: ``visualization_msgs/MarkerArray`` on
+  ``/body_tracking_data``; one marker per joint, ``id = body_id * 100 + joint`` (the
+  k4abt joint enum), position in metres in the depth camera frame.
+
+With several people in view, ``user=`` / ``body=`` picks one; left out, each frame takes
+the lowest id that has a skeleton then (the usual single-worker case needs no setting).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from ..ergonomics.skeleton import Skeleton
+from ..ergonomics.sources import AZURE_KINECT_JOINTS, OPENNI_FRAMES, from_azure_kinect, from_openni
+from .base import HandednessPolicy, SkeletonSource
+from .errors import SkeletonFormatError, SkeletonSourceError
+
+__all__ = ["MARKER_TYPES", "TF_TYPES", "RosbagSource"]
+
+TF_TYPES = frozenset({"tf2_msgs/msg/TFMessage", "tf/msg/tfMessage"})
+MARKER_TYPES = frozenset({"visualization_msgs/msg/MarkerArray"})
+_OPENNI = frozenset(OPENNI_FRAMES)
+_MARKER_ADD = 0  # visualization_msgs/Marker ADD == MODIFY
+# Stamps kept waiting for their missing joints; a tracker cycle completes within a few
+# messages, so anything older is a cycle that lost joints.
+_MAX_PENDING_STAMPS = 16
+
+
+def _stamp(header: Any) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _child_joint(child: str) -> tuple[str, int] | None:
+    """``/tracker/left_hand_2`` -> (``left_hand``, 2); None for frames not the tracker's."""
+    name = child.rsplit("/", 1)[-1]
+    joint, sep, user = name.rpartition("_")
+    if not sep or joint not in _OPENNI or not user.isdigit():
+        return None
+    return joint, int(user)
+
+
+class RosbagSource(SkeletonSource):
+    """``rosbag:PATH[?topic=T&user=N&body=N&labels=tracker|camera&on_error=raise|skip]``.
+
+    PATH is a ROS 1 ``.bag`` file or a ROS 2 bag directory. ``topic`` may be left out
+    when the bag holds exactly one topic of a supported type.
+    """
+
+    def __init__(self, path: str | Path, *, topic: str | None = None,
+                 user: int | None = None, body: int | None = None,
+                 labels: Literal["tracker", "camera"] = "tracker",
+                 on_error: Literal["raise", "skip"] = "raise",
+                 handedness: HandednessPolicy = "raise", spec: str | None = None) -> None:
+        super().__init__(spec or f"rosbag:{path}", handedness=handedness)
+        if labels not in ("tracker", "camera"):
+            raise SkeletonSourceError(f"labels must be tracker or camera, got {labels!r}")
+        if on_error not in ("raise", "skip"):
+            raise SkeletonSourceError(f"on_error must be raise or skip, got {on_error!r}")
+        self.path, self.topic = Path(path), topic
+        self.user, self.body, self.labels, self.on_error = user, body, labels, on_error
+        self._reader: Any = None
+        self._it: Iterator[tuple[Skeleton, str]] | None = None
+        self.msgtype: str | None = None
+
+    # ---- opening ---------------------------------------------------------------------
+
+    def _open(self) -> None:
+        from rosbags.highlevel import AnyReader, AnyReaderError
+        from rosbags.typesys import Stores, get_typestore
+
+        if not self.path.exists():
+            raise SkeletonSourceError(f"cannot read {self.path}: no such file or directory")
+        # ROS 1 bags carry their message definitions; ROS 2 bags may not, and then the
+        # types are taken from a ROS 2 store (TFMessage and MarkerArray are stable).
+        try:
+            reader = AnyReader([self.path],
+                               default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+            reader.open()
+        except (AnyReaderError, OSError, ValueError, KeyError) as e:
+            raise SkeletonSourceError(f"{self.path}: not a readable ROS bag: {e}") from None
+        self._reader = reader
+        supported = TF_TYPES | MARKER_TYPES
+        conns = reader.connections
+        if self.topic is None:
+            topics = sorted({c.topic for c in conns if c.msgtype in supported})
+            if len(topics) != 1:
+                have = ", ".join(f"{c.topic} ({c.msgtype})" for c in conns) or "none"
+                self._close()
+                raise SkeletonSourceError(
+                    f"{self.path}: {'no' if not topics else 'more than one'} skeleton topic; "
+                    f"pick one with ?topic= (topics: {have})")
+            self.topic = topics[0]
+        chosen = [c for c in conns if c.topic == self.topic]
+        if not chosen:
+            have = ", ".join(sorted({c.topic for c in conns})) or "none"
+            self._close()
+            raise SkeletonSourceError(f"{self.path}: no topic {self.topic} (topics: {have})")
+        types = {c.msgtype for c in chosen}
+        if len(types) != 1 or not types <= supported:
+            self._close()
+            raise SkeletonSourceError(
+                f"{self.path}: topic {self.topic} has type {', '.join(sorted(types))}; "
+                f"supported: {', '.join(sorted(supported))}")
+        self.msgtype = types.pop()
+        messages = self._messages(chosen)
+        self._it = self._tf(messages) if self.msgtype in TF_TYPES else self._markers(messages)
+
+    def _close(self) -> None:
+        if self._reader is not None:
+            self._reader.close()
+            self._reader = None
+
+    def _recv(self, timeout: float | None) -> tuple[Skeleton, str] | None:
+        assert self._it is not None
+        try:
+            return next(self._it)
+        except StopIteration:
+            self._end()
+            return None
+
+    # ---- messages --------------------------------------------------------------------
+
+    def _bad(self, err: SkeletonFormatError) -> None:
+        if self.on_error == "raise":
+            raise err
+        self._count("bad", str(err))
+
+    def _messages(self, conns: list[Any]) -> Iterator[tuple[Any, int, str]]:
+        from rosbags.highlevel import AnyReaderError
+
+        reader = self._reader
+        for n, (conn, t_ns, data) in enumerate(reader.messages(connections=conns), 1):
+            where = f"{self.path}:{self.topic}:message {n}"
+            try:
+                msg = reader.deserialize(data, conn.msgtype)
+            except (AnyReaderError, ValueError, KeyError, IndexError, UnicodeDecodeError) as e:
+                self._bad(SkeletonFormatError(f"{where}: cannot decode: {e}"))
+                continue
+            yield msg, t_ns, where
+
+    def _tf(self, messages: Iterator[tuple[Any, int, str]]) -> Iterator[tuple[Skeleton, str]]:
+        # stamp -> user -> joint -> xyz, in arrival order of stamps
+        pending: collections.OrderedDict[int, dict[int, dict[str, np.ndarray]]] = (
+            collections.OrderedDict())
+        for msg, _t_ns, where in messages:
+            for tr in msg.transforms:
+                parsed = _child_joint(str(tr.child_frame_id))
+                if parsed is None or (self.user is not None and parsed[1] != self.user):
+                    self._count("ignored")
+                    continue
+                v = tr.transform.translation
+                xyz = np.array([v.x, v.y, v.z], dtype=np.float64)
+                if not np.all(np.isfinite(xyz)):
+                    self._bad(SkeletonFormatError(
+                        f"{where}: {tr.child_frame_id}: translation not finite"))
+                    continue
+                stamp = _stamp(tr.header)
+                if stamp not in pending and pending and stamp < next(reversed(pending)):
+                    # Older than a cycle already under way: late, can't be ordered.
+                    self._count("out_of_order")
+                    continue
+                pending.setdefault(stamp, {}).setdefault(parsed[1], {})[parsed[0]] = xyz
+                while len(pending) > _MAX_PENDING_STAMPS:
+                    pending.popitem(last=False)
+                    self._count("incomplete")
+            # Emit, in stamp order, every cycle where some (the chosen) user is complete.
+            for stamp in list(pending):
+                users = pending[stamp]
+                done = sorted(u for u, j in users.items() if len(j) == len(OPENNI_FRAMES))
+                if not done:
+                    continue
+                for older in [s for s in pending if s < stamp]:
+                    del pending[older]
+                    self._count("incomplete")
+                del pending[stamp]
+                self.stats.ignored += len(users) - 1
+                frames = {f"{k}_{done[0]}": xyz for k, xyz in users[done[0]].items()}
+                sk = from_openni(frames, user=done[0], timestamp=stamp * 1e-9,
+                                 labels=self.labels, handedness="off")
+                yield sk, f"{where} (user {done[0]})"
+        self.stats.incomplete += len(pending)
+
+    def _markers(self, messages: Iterator[tuple[Any, int, str]]
+                 ) -> Iterator[tuple[Skeleton, str]]:
+        njoints = len(AZURE_KINECT_JOINTS)
+        last = -1
+        for msg, t_ns, where in messages:
+            bodies: dict[int, np.ndarray] = {}
+            stamp = None
+            for m in msg.markers:
+                if int(m.action) != _MARKER_ADD:
+                    continue
+                body, joint = divmod(int(m.id), 100)
+                if joint >= njoints or (self.body is not None and body != self.body):
+                    self._count("ignored")
+                    continue
+                p = m.pose.position
+                a = bodies.setdefault(body, np.full((njoints, 3), np.nan))
+                a[joint] = (p.x, p.y, p.z)
+                stamp = _stamp(m.header) if stamp is None else stamp
+            if not bodies:
+                continue
+            body = min(bodies)
+            self.stats.ignored += len(bodies) - 1
+            xyz = bodies[body]
+            if not np.all(np.isfinite(xyz) | np.isnan(xyz)):
+                self._bad(SkeletonFormatError(f"{where}: marker position not finite"))
+                continue
+            t = stamp if stamp else t_ns  # a zero header stamp: the bag's receive time
+            if t <= last:
+                self._count("out_of_order")
+                continue
+            last = t
+            # The driver publishes metres; the adapter takes the SDK's millimetres.
+            sk = from_azure_kinect(xyz * 1000.0, timestamp=t * 1e-9, handedness="off")
+            yield sk, f"{where} (body {body})"
