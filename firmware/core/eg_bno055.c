@@ -223,7 +223,7 @@ static bool do_step(eg_bno055_t *s, uint32_t now_us)
     case STEP_ENTER_CONFIG:
         rc = write_reg(s, EG_BNO055_OPR_MODE, EG_BNO055_OPR_MODE_CONFIG);
         if (rc == EG_I2C_OK) {
-            s->deadline_us = now_us + EG_BNO055_T_OP_TO_CONFIG_US;
+            s->deadline_us = now_us + EG_BNO055_T_OP_TO_CONFIG_US + EG_BNO055_MODE_SWITCH_MARGIN_US;
         }
         break;
     case STEP_PWR_MODE:
@@ -253,7 +253,7 @@ static bool do_step(eg_bno055_t *s, uint32_t now_us)
         rc = write_reg(s, EG_BNO055_OPR_MODE, EG_BNO055_OPR_MODE_NDOF);
         if (rc == EG_I2C_OK) {
             s->state = EG_BNO055_WAIT_FUSION;
-            s->deadline_us = now_us + EG_BNO055_T_CONFIG_TO_OP_US;
+            s->deadline_us = now_us + EG_BNO055_T_CONFIG_TO_OP_US + EG_BNO055_MODE_SWITCH_MARGIN_US;
         }
         break;
     default:

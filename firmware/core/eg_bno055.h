@@ -84,6 +84,12 @@ extern "C" {
 #define EG_BNO055_T_OP_TO_CONFIG_US  19000u /* any operation mode -> CONFIG */
 
 /* ---- Driver tuning, documented here where they are defined ---- */
+/* Added to every mode-switch wait. The chip counts the switch time from the end of the
+ * OPR_MODE write, but the driver only knows the time its poll started: the write itself
+ * (clock stretching included) and any interrupt in between come on top. Without a margin,
+ * a CONFIG-only write issued right at the deadline can land before CONFIG is in effect
+ * and be silently ignored by the chip. */
+#define EG_BNO055_MODE_SWITCH_MARGIN_US 2000u
 /* Interval between CHIP_ID probes while the chip boots. */
 #define EG_BNO055_PROBE_INTERVAL_US  10000u
 /* Extra time beyond T_POR during which CHIP_ID probes are retried before giving up. */

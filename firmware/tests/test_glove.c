@@ -87,6 +87,8 @@ static bool save(void *ctx, uint8_t slot, const uint8_t *buf, size_t len)
     return true;
 }
 
+static uint32_t g_stretch_us = 20;
+
 /* Start a glove; keeps the storage contents of the previous rig (a power cycle). */
 static void boot(uint32_t t0, uint16_t first_seq)
 {
@@ -108,7 +110,7 @@ static void boot(uint32_t t0, uint16_t first_seq)
         sc.clock = &R.clock;
         sc.stall = stall;
         sc.stall_ctx = &R;
-        sc.stretch_us = 20;
+        sc.stretch_us = g_stretch_us;
         sc.motion = egsim_motion_constant(&R.motion[s], s == 0 ? qh : qf);
         egsim_bno055_init(&R.sim[s], &sc);
         R.cfg.bus[s] = egsim_bno055_bus(&R.sim[s]);
@@ -383,6 +385,40 @@ static void test_write_then_read_offsets_round_trip(void **st)
     assert_memory_equal(a->data + 5, body + 2, 22);
 }
 
+/* A slow bus (long clock stretching) delays the end of the OPR_MODE write, and the chip
+ * counts its mode-switch time from there: the driver's waits must allow for that, or the
+ * CONFIG-only offset writes land too early and are silently ignored. */
+static void test_offsets_reach_the_chip_on_a_slow_bus(void **st)
+{
+    (void)st;
+    for (uint32_t stretch = 0; stretch <= 1500; stretch += 300) {
+        g_stretch_us = stretch;
+        boot(0, 0);
+        run_for(1500000);
+        /* both sensors at once: one driver's transfers delay the other's OPR_MODE write
+         * past the time its poll started */
+        uint8_t body[2][24] = {{90, 0}, {91, 1}};
+        for (int k = 0; k < 2; k++) {
+            for (int i = 0; i < 22; i++) {
+                body[k][2 + i] = (uint8_t)(0x70 + i + k);
+            }
+            send_cmd(EG_C_WRITE_OFFSETS, body[k], sizeof body[k]);
+        }
+        R.mark = 0;
+        for (int k = 0; k < 2; k++) {
+            const frame_t *a = answer((uint8_t)(90 + k), 300000);
+            assert_non_null(a);
+            assert_int_equal(a->data[1], EG_T_ACK);
+            for (int i = 0; i < 22; i++) {
+                if (egsim_bno055_peek(&R.sim[k], 0, (uint8_t)(0x55 + i)) != body[k][2 + i]) {
+                    fail_msg("stretch %u us: sensor %d offset byte %d not written", stretch, k, i);
+                }
+            }
+        }
+    }
+    g_stretch_us = 20;
+}
+
 static void test_forearm_keeps_streaming_while_hand_is_in_config_mode(void **st)
 {
     (void)st;
@@ -636,6 +672,7 @@ int main(void)
         cmocka_unit_test(test_every_malformed_command_gets_its_nack),
         cmocka_unit_test(test_identify_answers_with_the_identify_record),
         cmocka_unit_test(test_write_then_read_offsets_round_trip),
+        cmocka_unit_test(test_offsets_reach_the_chip_on_a_slow_bus),
         cmocka_unit_test(test_forearm_keeps_streaming_while_hand_is_in_config_mode),
         cmocka_unit_test(test_save_offsets_persists_across_a_power_cycle),
         cmocka_unit_test(test_corrupt_record_is_ignored),
