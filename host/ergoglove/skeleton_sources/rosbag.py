@@ -16,7 +16,6 @@ the lowest id that has a skeleton then (the usual single-worker case needs no se
 
 from __future__ import annotations
 
-import collections
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -152,9 +151,11 @@ class RosbagSource(SkeletonSource):
             yield msg, t_ns, where
 
     def _tf(self, messages: Iterator[tuple[Any, int, str]]) -> Iterator[tuple[Skeleton, str]]:
-        # stamp -> user -> joint -> xyz, in arrival order of stamps
-        pending: collections.OrderedDict[int, dict[int, dict[str, np.ndarray]]] = (
-            collections.OrderedDict())
+        # A tracker cycle (one stamp) is complete when a later stamp shows up or the bag
+        # ends: only then is it known which users it has. stamp -> user -> joint -> xyz.
+        pending: dict[int, dict[int, dict[str, np.ndarray]]] = {}
+        first_seen: dict[int, str] = {}  # stamp -> the message where its cycle began
+        finished = -1  # newest stamp already emitted or given up on
         for msg, _t_ns, where in messages:
             for tr in msg.transforms:
                 parsed = _child_joint(str(tr.child_frame_id))
@@ -168,30 +169,37 @@ class RosbagSource(SkeletonSource):
                         f"{where}: {tr.child_frame_id}: translation not finite"))
                     continue
                 stamp = _stamp(tr.header)
-                if stamp not in pending and pending and stamp < next(reversed(pending)):
-                    # Older than a cycle already under way: late, can't be ordered.
-                    self._count("out_of_order")
+                if stamp <= finished:
+                    self._count("out_of_order")  # its cycle is already decided
                     continue
                 pending.setdefault(stamp, {}).setdefault(parsed[1], {})[parsed[0]] = xyz
-                while len(pending) > _MAX_PENDING_STAMPS:
-                    pending.popitem(last=False)
-                    self._count("incomplete")
-            # Emit, in stamp order, every cycle where some (the chosen) user is complete.
-            for stamp in list(pending):
-                users = pending[stamp]
-                done = sorted(u for u, j in users.items() if len(j) == len(OPENNI_FRAMES))
-                if not done:
-                    continue
-                for older in [s for s in pending if s < stamp]:
-                    del pending[older]
-                    self._count("incomplete")
-                del pending[stamp]
-                self.stats.ignored += len(users) - 1
-                frames = {f"{k}_{done[0]}": xyz for k, xyz in users[done[0]].items()}
-                sk = from_openni(frames, user=done[0], timestamp=stamp * 1e-9,
-                                 labels=self.labels, handedness="off")
-                yield sk, f"{where} (user {done[0]})"
-        self.stats.incomplete += len(pending)
+                first_seen.setdefault(stamp, where)
+            newest = max(pending, default=-1)
+            older = sorted(s for s in pending if s < newest)
+            if len(pending) > _MAX_PENDING_STAMPS:
+                older = sorted(pending)[:len(pending) - 1]
+            for stamp in older:
+                out = self._finish_tf(stamp, pending.pop(stamp), first_seen.pop(stamp))
+                finished = stamp
+                if out is not None:
+                    yield out
+        for stamp in sorted(pending):
+            out = self._finish_tf(stamp, pending.pop(stamp), first_seen.pop(stamp))
+            if out is not None:
+                yield out
+
+    def _finish_tf(self, stamp: int, users: dict[int, dict[str, np.ndarray]], where: str
+                   ) -> tuple[Skeleton, str] | None:
+        done = sorted(u for u, j in users.items() if len(j) == len(OPENNI_FRAMES))
+        if not done:
+            self._count("incomplete")
+            return None
+        self.stats.ignored += len(users) - 1
+        user = done[0]
+        frames = {f"{k}_{user}": xyz for k, xyz in users[user].items()}
+        sk = from_openni(frames, user=user, timestamp=stamp * 1e-9, labels=self.labels,
+                         handedness="off")
+        return sk, f"{where} (user {user})"
 
     def _markers(self, messages: Iterator[tuple[Any, int, str]]
                  ) -> Iterator[tuple[Skeleton, str]]:
