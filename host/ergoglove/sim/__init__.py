@@ -1,0 +1,52 @@
+"""The simulated worker for the closed loop and the study (numpy only).
+
+``anthropometry`` (a person from stature, tool and load), ``arm`` (the working arm's
+kinematics), ``reach`` (the least-discomfort posture for a target), ``worker`` (reaction
+delay, minimum-jerk movement, following, sway), ``sensors`` (the skeleton camera and the
+glove through the real codec; the live glove-sim link), ``truth`` (ground-truth RULA).
+Nothing below ``ergoglove.loop`` / ``ergoglove.experiment`` imports this package.
+"""
+
+from .anthropometry import Person, Tool, person
+from .arm import ArmGeometry, ArmPose, forward, segment_frames
+from .reach import DiscomfortWeights, ReachResult, ReachSolver
+from .sensors import (
+    Camera,
+    CameraConfig,
+    GloveConfig,
+    GloveReading,
+    GloveReceiver,
+    GloveSim,
+    SensorSuite,
+    UdpGloveLink,
+)
+from .truth import TrueScore, true_score
+from .worker import HANGING, MotionConfig, Worker, min_jerk, placement
+
+__all__ = [
+    "HANGING",
+    "ArmGeometry",
+    "ArmPose",
+    "Camera",
+    "CameraConfig",
+    "DiscomfortWeights",
+    "GloveConfig",
+    "GloveReading",
+    "GloveReceiver",
+    "GloveSim",
+    "MotionConfig",
+    "Person",
+    "ReachResult",
+    "ReachSolver",
+    "SensorSuite",
+    "Tool",
+    "TrueScore",
+    "UdpGloveLink",
+    "Worker",
+    "forward",
+    "min_jerk",
+    "person",
+    "placement",
+    "segment_frames",
+    "true_score",
+]

@@ -1,0 +1,250 @@
+"""Choosing a natural arm posture for a reach: least discomfort with the tool on the target.
+
+Problem (body frame): find the 7 arm angles ``q`` (see ``arm.py``) that minimise
+
+    D(q) = sum_i w_i ((q_i - n_i) / 1 rad)^2            deviation from the neutral posture
+         + w_lim sum_i (excess of q_i over the inner end of its range / margin)^2
+         + w_moment |wrist_xy|^2                         the load's lever arm at the shoulder
+         + w_tool |axis - (-normal)|^2                   tool not normal to the surface
+
+subject to ``tip(q) = target`` (3 equations) and the joint limits, with the tool normal
+to the surface either as the soft term above (``tool_normal="soft"``, the default of the
+study: a welder tolerates a few degrees of work angle rather than break the wrist) or as
+two more equations (``"exact"``: the axis is exactly -normal).
+
+Solver: Gauss-Newton SQP. Each iteration linearises the residuals r (D = |r|^2) and the
+constraints c, solves the equality-constrained least-squares step from its KKT system,
+fixes joints that sit on a limit and would be pushed past it (active set), and backtracks
+on the merit function D + rho |c|. Jacobians are exact (``arm.forward``). Deterministic:
+no randomness, and the seeds are given. An unreachable target is reported
+(``reached=False``, the remaining distance), never silently approximated.
+
+The weights encode what people do with a load in the hand: the wrist is kept straight
+(small muscles, the load's moment acts on it), the shoulder is kept low and close
+(the load's lever arm), the elbow and the forearm's rotation are cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from .arm import LOWER_LIMITS, NEUTRAL, UPPER_LIMITS, ArmGeometry, ArmPose, forward
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = ["DiscomfortWeights", "ReachResult", "ReachSolver", "discomfort"]
+
+ToolNormal = Literal["soft", "exact", "free"]
+
+
+@dataclass(frozen=True)
+class DiscomfortWeights:
+    """Weights of the discomfort cost (per rad^2, per m^2)."""
+
+    joints: tuple[float, ...] = (3.0, 5.0, 0.6, 0.5, 0.8, 12.0, 12.0)
+    neutral: tuple[float, ...] = tuple(float(v) for v in NEUTRAL)
+    limit_margin_rad: float = float(np.radians(15.0))
+    limit: float = 4.0
+    moment: float = 4.0
+    tool: float = 2.0
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != 7 or len(self.neutral) != 7:
+            raise ValueError("joints and neutral need 7 values")
+        if min(self.joints) < 0 or min(self.limit, self.moment, self.tool) < 0:
+            raise ValueError("weights must be >= 0")
+
+
+@dataclass(frozen=True)
+class ReachResult:
+    q: FloatArray
+    pose: ArmPose
+    reached: bool
+    distance_m: float  # tip to target
+    tool_angle_deg: float  # between the tool axis and -normal
+    cost: float
+    iterations: int
+
+
+def _residuals(
+    pose: ArmPose, w: DiscomfortWeights, a_star: FloatArray | None, wj: FloatArray,
+    neutral: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Residual vector r (D = |r|^2) and its Jacobian."""
+    q = pose.q
+    rows: list[FloatArray] = [wj * (q - neutral)]
+    jac: list[FloatArray] = [np.diag(wj)]
+    m = w.limit_margin_rad
+    lo_in, hi_in = LOWER_LIMITS + m, UPPER_LIMITS - m
+    over = np.maximum(q - hi_in, 0.0) - np.maximum(lo_in - q, 0.0)
+    k = np.sqrt(w.limit) / m
+    rows.append(k * over)
+    jac.append(np.diag(k * ((q > hi_in) | (q < lo_in)).astype(float)))
+    if w.moment > 0:
+        sm = np.sqrt(w.moment)
+        jw = np.cross(pose.axes, pose.wrist - pose.centres).T
+        rows.append(sm * pose.wrist[:2])
+        jac.append(sm * jw[:2])
+    if a_star is not None and w.tool > 0:
+        st = np.sqrt(w.tool)
+        rows.append(st * (pose.tool_axis - a_star))
+        jac.append(st * pose.axis_jacobian())
+    return np.concatenate(rows), np.vstack(jac)
+
+
+def discomfort(geom: ArmGeometry, q: npt.ArrayLike, normal: npt.ArrayLike | None = None,
+               weights: DiscomfortWeights | None = None) -> float:
+    """D(q) as the solver sees it (soft tool term included when ``normal`` is given)."""
+    w = weights or DiscomfortWeights()
+    a_star = None if normal is None else -np.asarray(normal, dtype=float)
+    r, _ = _residuals(forward(geom, q), w, a_star, np.sqrt(np.asarray(w.joints)),
+                      np.asarray(w.neutral))
+    return float(r @ r)
+
+
+def _better(a: ReachResult, b: ReachResult) -> bool:
+    if a.reached != b.reached:
+        return a.reached
+    if a.reached:
+        return a.cost < b.cost - 1e-12
+    return a.distance_m < b.distance_m - 1e-9
+
+
+@dataclass
+class ReachSolver:
+    """Posture for a target point and surface normal (body frame)."""
+
+    geometry: ArmGeometry
+    weights: DiscomfortWeights = field(default_factory=DiscomfortWeights)
+    tool_normal: ToolNormal = "soft"
+    tol_m: float = 1e-4
+    tol_axis: float = 1e-4
+    max_iterations: int = 60
+
+    def __post_init__(self) -> None:
+        if self.tool_normal not in ("soft", "exact", "free"):
+            raise ValueError(f"tool_normal must be soft, exact or free: {self.tool_normal!r}")
+        self._wj = np.sqrt(np.asarray(self.weights.joints, dtype=float))
+        self._neutral = np.asarray(self.weights.neutral, dtype=float)
+
+    def solve(
+        self,
+        target: npt.ArrayLike,
+        normal: npt.ArrayLike,
+        seeds: tuple[npt.ArrayLike, ...] = (NEUTRAL,),
+    ) -> ReachResult:
+        """Best posture over the given seeds (each solved to convergence): a reached one
+        beats an unreached one, then the lower discomfort (or, unreached, the smaller
+        distance) wins; ties keep the first seed's."""
+        p = np.asarray(target, dtype=float)
+        n = np.asarray(normal, dtype=float)
+        if p.shape != (3,) or n.shape != (3,) or not np.all(np.isfinite(p) & np.isfinite(n)):
+            raise ValueError("target and normal must be finite 3-vectors")
+        nn = float(np.linalg.norm(n))
+        if nn < 1e-9:
+            raise ValueError("normal must not be zero")
+        n = n / nn
+        best: ReachResult | None = None
+        for seed in seeds:
+            r = self._solve_one(p, n, np.asarray(seed, dtype=float))
+            if best is None or _better(r, best):
+                best = r
+        assert best is not None
+        return best
+
+    # ------------------------------------------------------------------ one seed
+
+    def _constraints(self, pose: ArmPose, p: FloatArray, e: FloatArray | None
+                     ) -> tuple[FloatArray, FloatArray]:
+        c = pose.tip - p
+        jc = pose.tip_jacobian()
+        if e is not None:
+            c = np.concatenate([c, e @ pose.tool_axis])
+            jc = np.vstack([jc, e @ pose.axis_jacobian()])
+        return c, jc
+
+    def _solve_one(self, p: FloatArray, n: FloatArray, seed: FloatArray) -> ReachResult:
+        g, w = self.geometry, self.weights
+        a_star = None if self.tool_normal == "free" else -n
+        soft_star = a_star if self.tool_normal == "soft" else None
+        e: FloatArray | None = None
+        if self.tool_normal == "exact":
+            # Two unit vectors spanning the plane normal to n: axis . e_k = 0 <=> axis || n.
+            helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+            e1 = np.cross(n, helper)
+            e1 /= np.linalg.norm(e1)
+            e = np.stack([e1, np.cross(n, e1)])
+        q = np.clip(seed, LOWER_LIMITS, UPPER_LIMITS)
+        rho = 50.0
+        it = 0
+        pose = forward(g, q)
+        r, jr = _residuals(pose, w, soft_star, self._wj, self._neutral)
+        c, jc = self._constraints(pose, p, e)
+        merit = float(r @ r) + rho * float(np.linalg.norm(c))
+        for _ in range(self.max_iterations):
+            it += 1
+            dq = self._step(q, r, jr, c, jc)
+            if dq is None:
+                break
+            alpha, improved = 1.0, False
+            for _ in range(12):
+                q_new = np.clip(q + alpha * dq, LOWER_LIMITS, UPPER_LIMITS)
+                pose_new = forward(g, q_new)
+                r_new, jr_new = _residuals(pose_new, w, soft_star, self._wj, self._neutral)
+                c_new, jc_new = self._constraints(pose_new, p, e)
+                m_new = float(r_new @ r_new) + rho * float(np.linalg.norm(c_new))
+                if m_new < merit - 1e-12:
+                    improved = True
+                    break
+                alpha *= 0.5
+            if not improved:
+                break
+            step = float(np.max(np.abs(q_new - q)))
+            q, pose, r, jr, c, jc, merit = q_new, pose_new, r_new, jr_new, c_new, jc_new, m_new
+            if step < 1e-7:
+                break
+        dist = float(np.linalg.norm(pose.tip - p))
+        ang = float(np.degrees(np.arccos(np.clip(pose.tool_axis @ (-n), -1.0, 1.0))))
+        reached = dist <= self.tol_m * 10 and (
+            e is None or float(np.max(np.abs(e @ pose.tool_axis))) <= self.tol_axis * 10)
+        return ReachResult(q.copy(), pose, reached, dist, ang, float(r @ r), it)
+
+    @staticmethod
+    def _step(q: FloatArray, r: FloatArray, jr: FloatArray, c: FloatArray, jc: FloatArray
+              ) -> FloatArray | None:
+        """Equality-constrained Gauss-Newton step with joints on their limits held."""
+        n = q.shape[0]
+        fixed = np.zeros(n, dtype=bool)
+        at_lo = q <= LOWER_LIMITS + 1e-12
+        at_hi = q >= UPPER_LIMITS - 1e-12
+        dq_full = np.zeros(n)
+        for _ in range(n + 1):
+            free = ~fixed
+            k = int(free.sum())
+            if k == 0:
+                return None
+            jrf, jcf = jr[:, free], jc[:, free]
+            h = jrf.T @ jrf + 1e-6 * np.eye(k)
+            m = jcf.shape[0]
+            kkt = np.zeros((k + m, k + m))
+            kkt[:k, :k] = h
+            kkt[:k, k:] = jcf.T
+            kkt[k:, :k] = jcf
+            rhs = np.concatenate([-(jrf.T @ r), -c])
+            if m > k:
+                # Fewer free joints than constraints: best least-squares fit of c.
+                sol = np.linalg.lstsq(jcf, -c, rcond=None)[0]
+            else:
+                sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:k]
+            dq_full = np.zeros(n)
+            dq_full[free] = sol
+            push = (at_lo & (dq_full < 0)) | (at_hi & (dq_full > 0))
+            push &= free
+            if not np.any(push):
+                return dq_full
+            fixed |= push
+        return dq_full

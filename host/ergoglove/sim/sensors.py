@@ -1,0 +1,483 @@
+"""The simulated sensors: the skeleton camera and the glove, seen through the real code.
+
+Camera: the 15 OpenNI joints of the worker as an RGB-D tracker publishes them (ROS
+openni_tracker's frame names and axes: x away from the camera, y to its left, z up,
+camera at the origin), at 30 Hz, with per-coordinate Gaussian noise of about a centimetre
+(larger at the hand), whole frames occasionally lost (tracker hiccups) and the hand joint
+lost in short bursts (occlusion). Every frame goes through ``ergonomics.sources.from_openni``
+- the adapter a real tracker's data would go through - including its handedness check.
+
+Glove: the two IMU orientations at 100 Hz as BNO055 fusion outputs them: sensor -> IMU
+world, z up, an arbitrary heading (magnetic north), each IMU mounted on its segment with a
+random rotation (the wrist calibration must not care), Gaussian orientation noise,
+quantised to the 1/16384 fixed point of the quaternion registers. Each sample is encoded
+as a real SAMPLE frame (``protocol.encode_message``) and decoded by the host's
+``protocol.Receiver``, so the loop consumes exactly what the wire would deliver.
+
+``UdpGloveLink`` is the live alternative: it sends the same orientations to the
+``glove-sim`` firmware build (``--motion-udp``) and reads the glove's serial stream from its
+pty through ``transport.SerialTransport`` and ``stream.GloveStream``.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from ..ergonomics import quat
+from ..ergonomics.skeleton import Skeleton
+from ..ergonomics.sources import OPENNI_FRAMES, from_openni
+from ..protocol import QUAT_ONE, Flag, Receiver, Sample, SampleSensor, encode_message
+from .anthropometry import Person
+from .arm import segment_frames
+from .worker import Worker
+
+FloatArray = npt.NDArray[np.float64]
+
+__all__ = [
+    "SENSOR_NAMES",
+    "BodyModel",
+    "Camera",
+    "CameraConfig",
+    "GloveConfig",
+    "GloveReading",
+    "GloveReceiver",
+    "GloveSim",
+    "SensorSuite",
+    "UdpGloveLink",
+    "random_rotation",
+]
+
+
+def random_rotation(rng: np.random.Generator, max_deg: float = 180.0) -> FloatArray:
+    """A rotation quaternion about a uniformly random axis by an angle drawn uniformly
+    from [0, max_deg] (180: any mounting at all)."""
+    axis = rng.standard_normal(3)
+    axis /= np.linalg.norm(axis)
+    ang = math.radians(float(rng.uniform(0.0, max_deg)))
+    return quat.from_axis_angle(axis, ang)
+
+
+# --------------------------------------------------------------------------- body
+
+
+@dataclass(frozen=True)
+class BodyModel:
+    """Fixed joints of the standing worker (body frame) plus the moving working arm.
+
+    The trunk is upright and still (the study's instruction); the other arm hangs
+    relaxed with the elbow slightly bent."""
+
+    person: Person
+
+    def fixed_joints(self) -> dict[str, FloatArray]:
+        p = self.person
+        s = 1 if p.arm == "right" else -1
+        other = "left" if p.arm == "right" else "right"
+        w = p.biacromial_m - 0.04  # acromion breadth -> shoulder joint centres
+        mid = -s * w / 2.0
+        sh = p.shoulder_height_m
+
+        def at(x: float, y: float, height: float) -> FloatArray:
+            return np.array([x, y, height - sh])
+
+        j = {
+            "head": at(mid, 0.02, p.head_height_m),
+            "neck": at(mid, 0.0, p.neck_height_m),
+            "torso": at(mid, 0.0, p.torso_height_m),
+            f"{p.arm}_shoulder": np.zeros(3),
+            f"{other}_shoulder": at(-s * w, 0.0, sh),
+            f"{other}_elbow": at(-s * w, 0.01, sh - p.upper_arm_m),
+            f"{other}_hand": at(-s * w * 1.0, 0.05, sh - p.upper_arm_m - p.forearm_m),
+        }
+        for side, sx in (("left", -1.0), ("right", 1.0)):
+            hx = mid + sx * p.hip_width_m / 2.0
+            j[f"{side}_hip"] = at(hx, 0.0, p.hip_height_m)
+            j[f"{side}_knee"] = at(hx, 0.01, p.knee_height_m)
+            j[f"{side}_foot"] = at(hx, 0.0, p.ankle_height_m)
+        return j
+
+
+# --------------------------------------------------------------------------- camera
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    rate_hz: float = 30.0
+    noise_m: float = 0.008  # per coordinate, trunk and arm joints
+    hand_noise_m: float = 0.012  # the hand joint is the noisiest
+    frame_drop_p: float = 0.005  # a whole frame not published
+    hand_drop_start_p: float = 0.003  # per frame: the hand joint starts being lost
+    hand_drop_mean_frames: float = 3.0  # mean length of a loss
+    distance_m: float = 2.6  # from the worker's shoulder, horizontally
+    azimuth_deg: float = 25.0  # off the worker's anterior axis, towards the working side
+    height_m: float = 1.2  # above the floor
+
+    def __post_init__(self) -> None:
+        if not (1.0 <= self.rate_hz <= 120.0):
+            raise ValueError("camera rate must be 1..120 Hz")
+        for name in ("noise_m", "hand_noise_m", "frame_drop_p", "hand_drop_start_p"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0")
+        if self.frame_drop_p >= 1 or self.hand_drop_start_p >= 1 or self.hand_drop_mean_frames < 1:
+            raise ValueError("drop probabilities must be < 1 and mean loss >= 1 frame")
+
+
+class Camera:
+    """The skeleton tracker looking at one worker."""
+
+    def __init__(self, person: Person, T_world_body: FloatArray, floor_z: float,
+                 rng: np.random.Generator, config: CameraConfig | None = None) -> None:
+        self.config = c = config or CameraConfig()
+        self.person = person
+        self.rng = rng
+        s = 1.0 if person.arm == "right" else -1.0
+        rb = np.asarray(T_world_body, float)[:3, :3]
+        o = np.asarray(T_world_body, float)[:3, 3]
+        az = math.radians(c.azimuth_deg)
+        offset_body = np.array([s * c.distance_m * math.sin(az), c.distance_m * math.cos(az), 0.0])
+        cam = o + rb @ offset_body
+        cam[2] = floor_z + c.height_m
+        self.position_world = cam
+        look = o - cam
+        look[2] = 0.0
+        fx = look / np.linalg.norm(look)
+        fz = np.array([0.0, 0.0, 1.0])
+        fy = np.cross(fz, fx)
+        self.R_cam_world = np.stack([fx, fy, fz])  # rows: camera axes in world
+        fixed = BodyModel(person).fixed_joints()
+        self._T_world_body = np.asarray(T_world_body, float).copy()
+        self._names = OPENNI_FRAMES
+        self._fixed_cam = {k: self._world_to_cam(self._body_to_world(v)) for k, v in fixed.items()}
+        self._hand_lost = 0
+        self.period_s = 1.0 / c.rate_hz
+        self.frames_made = 0
+        self.frames_dropped = 0
+        self.hand_losses = 0
+
+    def _body_to_world(self, p: FloatArray) -> FloatArray:
+        t = self._T_world_body
+        return p @ t[:3, :3].T + t[:3, 3]
+
+    def _world_to_cam(self, p: FloatArray) -> FloatArray:
+        return (p - self.position_world) @ self.R_cam_world.T
+
+    def frame_times(self, t0: float, t1: float) -> FloatArray:
+        """Frame instants in [t0, t1): multiples of the period."""
+        k0 = math.ceil(t0 * self.config.rate_hz - 1e-9)
+        k1 = math.ceil(t1 * self.config.rate_hz - 1e-9)
+        return np.arange(k0, k1, dtype=float) / self.config.rate_hz
+
+    def capture(self, times: FloatArray, elbow_body: FloatArray, wrist_body: FloatArray
+                ) -> list[Skeleton]:
+        """Skeleton frames at ``times`` for the arm's elbow/wrist (body frame, (N, 3));
+        dropped frames are left out, a lost hand joint is NaN."""
+        n = times.shape[0]
+        if n == 0:
+            return []
+        c, rng = self.config, self.rng
+        elbow_c = self._world_to_cam(self._body_to_world(elbow_body))
+        wrist_c = self._world_to_cam(self._body_to_world(wrist_body))
+        noise = rng.standard_normal((n, len(self._names), 3)) * c.noise_m
+        drop = rng.random(n) < c.frame_drop_p
+        starts = rng.random(n) < c.hand_drop_start_p
+        lengths = rng.geometric(1.0 / c.hand_drop_mean_frames, n)
+        arm = self.person.arm
+        frames: dict[str, FloatArray] = {}
+        for k, name in enumerate(self._names):
+            if name == f"{arm}_elbow":
+                base = elbow_c
+            elif name == f"{arm}_hand":
+                base = wrist_c
+                noise[:, k] *= c.hand_noise_m / max(c.noise_m, 1e-12)
+            else:
+                base = np.broadcast_to(self._fixed_cam[name], (n, 3))
+            frames[name] = base + noise[:, k]
+        hand = frames[f"{arm}_hand"]
+        for i in range(n):
+            if self._hand_lost == 0 and starts[i]:
+                self._hand_lost = int(lengths[i])
+                self.hand_losses += 1
+            if self._hand_lost > 0:
+                hand[i] = np.nan
+                self._hand_lost -= 1
+        keep = np.flatnonzero(~drop)
+        self.frames_made += n
+        self.frames_dropped += int(drop.sum())
+        if keep.size == 0:
+            return []
+        batch = from_openni({k: v[keep] for k, v in frames.items()}, timestamp=times[keep])
+        return [batch[i] for i in range(keep.size)]
+
+
+# --------------------------------------------------------------------------- glove
+
+
+@dataclass(frozen=True)
+class GloveConfig:
+    rate_hz: float = 100.0
+    noise_deg: float = 0.3  # per axis, white
+    mounting_max_deg: float = 180.0  # how the IMUs sit on hand and forearm: anything
+    calib_stat: int = 0xFF  # fully calibrated (sys, gyr, acc, mag all 3)
+
+    def __post_init__(self) -> None:
+        if not (1.0 <= self.rate_hz <= 1000.0):
+            raise ValueError("glove rate must be 1..1000 Hz")
+        if self.noise_deg < 0 or not (0 <= self.mounting_max_deg <= 180):
+            raise ValueError("noise must be >= 0 and mounting 0..180 deg")
+
+
+@dataclass(frozen=True, slots=True)
+class GloveReading:
+    """One decoded glove sample: host time (s, loop clock) and both orientations."""
+
+    t: float
+    q_hand: FloatArray
+    q_forearm: FloatArray
+    seq: int
+
+
+class GloveSim:
+    """The glove on one worker's arm: segment orientations -> encoded SAMPLE frames."""
+
+    def __init__(self, person: Person, T_world_body: FloatArray, rng: np.random.Generator,
+                 config: GloveConfig | None = None, *, boot_offset_s: float | None = None
+                 ) -> None:
+        self.config = c = config or GloveConfig()
+        self.rng = rng
+        self.mount_forearm = random_rotation(rng, c.mounting_max_deg)
+        self.mount_hand = random_rotation(rng, c.mounting_max_deg)
+        heading = float(rng.uniform(-math.pi, math.pi))
+        q_heading = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), heading)
+        q_wb = quat.from_matrix(np.asarray(T_world_body, float)[:3, :3])
+        self.q_imu_body = quat.qmul(q_heading, q_wb)  # body frame -> IMU world
+        # The glove's own clock started some time before the loop's (it was plugged in).
+        self.boot_offset_s = (float(rng.uniform(1.0, 60.0)) if boot_offset_s is None
+                              else float(boot_offset_s))
+        self.period_s = 1.0 / c.rate_hz
+        self.seq = 0
+        self._stalls: list[tuple[float, float]] = []
+        self.samples_made = 0
+        _ = person  # the glove fits anyone; kept for symmetry with Camera
+
+    def stall(self, t_from: float, t_to: float = math.inf) -> None:
+        """No samples in [t_from, t_to) (the link or the firmware stops)."""
+        self._stalls.append((float(t_from), float(t_to)))
+
+    def sample_times(self, t0: float, t1: float) -> FloatArray:
+        k0 = math.ceil(t0 * self.config.rate_hz - 1e-9)
+        k1 = math.ceil(t1 * self.config.rate_hz - 1e-9)
+        ts = np.arange(k0, k1, dtype=float) / self.config.rate_hz
+        for a, b in self._stalls:
+            ts = ts[(ts < a) | (ts >= b)]
+        return ts
+
+    def orientations(self, r_forearm: FloatArray, r_hand: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+        """Exact sensor -> IMU-world quaternions (N, 4) for segment frames (N, 3, 3)."""
+        qf = quat.qmul(quat.qmul(self.q_imu_body, quat.from_matrix(r_forearm)),
+                       self.mount_forearm)
+        qh = quat.qmul(quat.qmul(self.q_imu_body, quat.from_matrix(r_hand)), self.mount_hand)
+        return qh, qf
+
+    def encode(self, times: FloatArray, r_forearm: FloatArray, r_hand: FloatArray) -> bytes:
+        """Wire bytes of the SAMPLE frames at ``times`` (noise and quantisation applied)."""
+        n = times.shape[0]
+        if n == 0:
+            return b""
+        qh, qf = self.orientations(r_forearm, r_hand)
+        sd = math.radians(self.config.noise_deg)
+        if sd > 0:
+            nz = self.rng.standard_normal((2, n, 3)) * sd
+            qh = quat.qmul(_small_rotation(nz[0]), qh)
+            qf = quat.qmul(_small_rotation(nz[1]), qf)
+        ih = _quantise(qh)
+        iff = _quantise(qf)
+        t_us = np.round((times + self.boot_offset_s) * 1e6).astype(np.int64) & 0xFFFFFFFF
+        out = bytearray()
+        cs, fl = self.config.calib_stat, int(Flag.VALID)
+        for i in range(n):
+            msg = Sample(self.seq & 0xFFFF, int(t_us[i]),
+                         (SampleSensor(tuple(int(v) for v in ih[i]), cs, fl),  # type: ignore[arg-type]
+                          SampleSensor(tuple(int(v) for v in iff[i]), cs, fl)))  # type: ignore[arg-type]
+            out += encode_message(msg)
+            self.seq += 1
+        self.samples_made += n
+        return bytes(out)
+
+
+def _small_rotation(v: FloatArray) -> FloatArray:
+    ang = np.linalg.norm(v, axis=-1)
+    half = 0.5 * ang
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(ang > 1e-12, np.sin(half) / ang, 0.5)
+    return np.concatenate([np.cos(half)[:, None], v * k[:, None]], axis=-1)
+
+
+def _quantise(q: FloatArray) -> npt.NDArray[np.int64]:
+    q = np.where(q[:, :1] < 0, -q, q)  # one sign, as the BNO055 reports mostly
+    return np.clip(np.round(q * QUAT_ONE), -32768, 32767).astype(np.int64)
+
+
+class GloveReceiver:
+    """The host side: wire bytes -> decoded readings on the loop's clock.
+
+    Decoding is ``protocol.Receiver``'s; samples whose sensors are not both VALID are
+    dropped (the scorer must not see them). The device clock is unwrapped past 2^32 us
+    and mapped to the loop clock by the boot offset (a real host fits it, as
+    ``stream.ClockEstimator`` does; in simulation it is known exactly)."""
+
+    def __init__(self, boot_offset_s: float) -> None:
+        self.receiver = Receiver()
+        self.boot_offset_s = boot_offset_s
+        self._wraps = 0
+        self._last_us: int | None = None
+        self.invalid = 0
+        self.received = 0
+
+    def feed(self, data: bytes) -> list[GloveReading]:
+        out: list[GloveReading] = []
+        for msg in self.receiver.feed(data):
+            if not isinstance(msg, Sample):
+                continue
+            self.received += 1
+            if self._last_us is not None and msg.t_us < self._last_us - (1 << 31):
+                self._wraps += 1
+            self._last_us = msg.t_us
+            h, f = msg.hand, msg.forearm
+            if not (h.flags & Flag.VALID and f.flags & Flag.VALID):
+                self.invalid += 1
+                continue
+            t = (msg.t_us + (self._wraps << 32)) * 1e-6 - self.boot_offset_s
+            qh = np.asarray(h.quat, dtype=float) / QUAT_ONE
+            qf = np.asarray(f.quat, dtype=float) / QUAT_ONE
+            out.append(GloveReading(t, qh / np.linalg.norm(qh), qf / np.linalg.norm(qf),
+                                    msg.seq))
+        return out
+
+
+# --------------------------------------------------------------------------- both together
+
+SENSOR_NAMES = ("camera", "glove")
+
+
+class SensorSuite:
+    """Camera and glove on one worker, simulated a block of time at a time.
+
+    ``block(t0, t1)`` evaluates the worker's posture at every frame and sample instant in
+    [t0, t1) (one vectorised forward kinematics), captures the skeleton frames, encodes the
+    glove samples and decodes them with the host receiver. Valid while t1 - t0 does not
+    exceed the worker's reaction delay (see ``worker.py``)."""
+
+    def __init__(self, worker: Worker, camera: Camera, glove: GloveSim) -> None:
+        self.worker = worker
+        self.camera = camera
+        self.glove = glove
+        self.receiver = GloveReceiver(glove.boot_offset_s)
+        self.bytes_sent = 0
+
+    def block(self, t0: float, t1: float) -> tuple[list[Skeleton], list[GloveReading],
+                                                    FloatArray, FloatArray]:
+        """(skeleton frames, glove readings, all instants, postures at them)."""
+        ct = self.camera.frame_times(t0, t1)
+        gt = self.glove.sample_times(t0, t1)
+        times = np.union1d(ct, gt)
+        if times.size == 0:
+            return [], [], times, np.zeros((0, 7))
+        q = self.worker.postures(times)
+        elbow, wrist, _tip, _ru, r_fa, r_hand = segment_frames(self.worker.geometry, q)
+        ic = np.searchsorted(times, ct)
+        ig = np.searchsorted(times, gt)
+        skeletons = self.camera.capture(ct, elbow[ic], wrist[ic])
+        wire_bytes = self.glove.encode(gt, r_fa[ig], r_hand[ig])
+        self.bytes_sent += len(wire_bytes)
+        readings = self.receiver.feed(wire_bytes)
+        return skeletons, readings, times, q
+
+
+# --------------------------------------------------------------------------- live glove
+
+
+@dataclass
+class UdpGloveLink:
+    """Drive ``glove-sim --pty --motion-udp 0`` with the worker's orientations and read
+    its serial stream back (the live demo's glove path).
+
+    ``send(q_hand, q_forearm)`` sets both sensors' orientation (the firmware samples and
+    frames them at its own 100 Hz); ``latest()`` is the newest decoded sample on the
+    host's monotonic clock (``GloveStream``'s ``host_time``)."""
+
+    binary: str | None = None
+    extra_args: Sequence[str] = ()
+    startup_timeout_s: float = 5.0
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def __post_init__(self) -> None:
+        from ..cli.sim_glove import SimGlove
+        from ..stream import GloveStream
+        from ..transport.serial import SerialTransport
+
+        self.sim = SimGlove(["--motion-udp", "0", *self.extra_args], binary=self.binary)
+        try:
+            self.udp_port = self._read_udp_port()
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.stream = GloveStream(SerialTransport(self.sim.pty), stale_after=0.1)
+            self._latest: tuple[float, FloatArray, FloatArray] | None = None
+            self.stream.add_sample_callback(self._on_sample)
+            self.stream.start()
+        except BaseException:
+            self.sim.stop()
+            raise
+
+    def _read_udp_port(self) -> int:
+        proc = self.sim.proc
+        assert proc.stdout is not None
+        fd = proc.stdout.fileno()
+        line = b""
+        deadline = time.monotonic() + self.startup_timeout_s
+        while not line.endswith(b"\n"):
+            r, _, _ = select.select([fd], [], [], max(deadline - time.monotonic(), 0.0))
+            if not r:
+                raise TimeoutError("glove-sim printed no motion udp port")
+            import os
+
+            chunk = os.read(fd, 1)
+            if not chunk:
+                raise RuntimeError("glove-sim exited before printing its udp port")
+            line += chunk
+        return int(line.decode().split()[-1])
+
+    def _on_sample(self, s: object) -> None:
+        from ..stream import GloveSample
+
+        assert isinstance(s, GloveSample)
+        if not (s.hand.valid and s.forearm.valid):
+            return
+        with self._lock:
+            self._latest = (s.host_time, np.asarray(s.hand.quat, float),
+                            np.asarray(s.forearm.quat, float))
+
+    def send(self, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> None:
+        h = np.asarray(q_hand, float)
+        f = np.asarray(q_forearm, float)
+        text = " ".join(f"{v:.6f}" for v in (*h, *f))
+        self.sock.sendto(text.encode(), ("127.0.0.1", self.udp_port))
+
+    def latest(self) -> tuple[float, FloatArray, FloatArray] | None:
+        with self._lock:
+            return self._latest
+
+    def close(self) -> None:
+        try:
+            self.stream.close()
+        finally:
+            self.sock.close()
+            self.sim.stop()
