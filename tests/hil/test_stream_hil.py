@@ -40,9 +40,13 @@ def test_long_stream_across_wraps_matches_truth(start_glove: StartGlove) -> None
     assert samples[-1].t_us > 1 << 32 > samples[0].t_us, "the run must cross the clock wrap"
     dts = [b.t_us - a.t_us for a, b in zip(samples, samples[1:], strict=False)]
     # the simulator is a Linux process: a period may start late when it is descheduled
-    # (and the next one catches up), but time never stalls or runs backwards
-    assert all(0 < d <= 50_000 for d in dts), (min(dts), max(dts))
-    assert sorted(dts)[len(dts) // 2] in range(9_000, 11_001)
+    # (the next ones catch up), but the clock never stalls, jumps or runs backwards: every
+    # t_us sits on the 10 ms grid of the first sample, at most a little late
+    assert all(d > 0 for d in dts), min(dts)
+    late = [s.t_us - samples[0].t_us - 10_000 * (s.index - samples[0].index) for s in samples]
+    late = [x - min(late) for x in late]
+    assert max(late) < 200_000, max(late)
+    assert sorted(late)[len(late) // 2] < 2_000
     mean_dt = (samples[-1].t_us - samples[0].t_us) / (len(samples) - 1)
     assert abs(mean_dt - 10_000) < 50
     # rates and clock estimate: the simulator's clock is the host's CLOCK_MONOTONIC
