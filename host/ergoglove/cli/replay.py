@@ -1,0 +1,110 @@
+"""``ergoglove replay FILE.mcap [--speed S] [--json] [--no-check] [--out FILE]``: run a
+recording through the pipeline again and check that it gives the same scores and
+decisions. Also registers the ``mcap:FILE`` port scheme for every command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ._common import CliError
+
+
+def _register_mcap_transport() -> None:
+    # Cheap: the factory imports the recording package only when an mcap: port is used.
+    from ..transport import register_backend
+
+    def factory(url: str, **kwargs: object) -> object:
+        from ..recording.transport import McapTransport
+        return McapTransport.from_url(url)
+
+    register_backend("mcap", factory)  # type: ignore[arg-type]
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    _register_mcap_transport()
+    p = sub.add_parser(
+        "replay", help="run a recording through the pipeline again",
+        description="Re-decode a recording's raw glove bytes and feed its skeleton frames "
+        "and robot events, in recorded order, through the same pipeline, and compare every "
+        "sample, angle, RULA score and decision with the recorded ones. Exit status 0 when "
+        "they all match, 1 when any differs. A recording cut short by a crash replays up "
+        "to where it ends.")
+    p.add_argument("recording", metavar="FILE.mcap", help="the recording")
+    p.add_argument("--speed", type=float, default=0.0,
+                   help="0: as fast as possible (default); 1: real time; 2: twice as fast")
+    p.add_argument("--json", action="store_true",
+                   help="print every RULA step and decision as JSON lines on stdout")
+    p.add_argument("--no-check", dest="check", action="store_false",
+                   help="do not compare with the recorded outputs")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="score with this calibration instead of the recorded one "
+                        "(implies --no-check: the numbers change)")
+    p.add_argument("--out", metavar="FILE.mcap", help="write the replayed session here")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress, only errors")
+    p.set_defaults(run=run)
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..ergonomics.calibration import CalibrationFileError, PersonCalibration
+    from ..recording import RecordingError, replay
+    from ..recording.reader import Recording
+    from ..recording.replay import replay_json_lines
+    from ..report.progress import Progress
+
+    if not a.speed >= 0:
+        raise CliError("--speed must be >= 0")
+    if a.out and Path(a.out).resolve() == Path(a.recording).resolve():
+        raise CliError("--out must not be the recording being replayed")
+    cal = None
+    if a.calibration:
+        try:
+            cal = PersonCalibration.load(a.calibration)
+        except CalibrationFileError as e:
+            raise CliError(str(e)) from None
+        a.check = False
+    try:
+        rec = Recording(a.recording)
+        rec.require_session()
+        on_step = None
+        if a.json:
+            def on_step(step):  # type: ignore[no-untyped-def]
+                for d in replay_json_lines(step):
+                    sys.stdout.write(json.dumps(d) + "\n")
+        with Progress(f"replay {Path(a.recording).name}", rec.size,
+                      enabled=not a.quiet) as bar:
+            res = replay(rec, calibration=cal, speed=a.speed, check=a.check,
+                         on_step=on_step, out=a.out, progress=bar.update)
+    except RecordingError as e:
+        raise CliError(str(e)) from None
+    sys.stdout.flush()
+    err = sys.stderr
+    if res.damage:
+        print(f"ergoglove replay: warning: {a.recording}: {res.damage}", file=err)
+    if a.quiet and res.mismatches == 0:
+        return 0
+    inputs = ", ".join(f"{k} {v}" for k, v in res.inputs.items()) or "none"
+    print(f"replayed {res.duration_s:.2f} s of session time: inputs {inputs}; "
+          f"{res.steps} steps, {res.decisions} decisions", file=err)
+    if not a.check:
+        if a.out:
+            print(f"wrote {a.out}", file=err)
+        return 0
+    compared = ", ".join(f"{k} {v}" for k, v in res.compared.items()) or "nothing"
+    if res.mismatches:
+        print(f"MISMATCH: {res.mismatches} of the recorded outputs differ "
+              f"(compared {compared}); first:", file=err)
+        for line in res.first_mismatches:
+            print(f"  {line}", file=err)
+        return 1
+    tail = (f"; {res.unverified_tail} outputs of the last input were not in the file"
+            if res.unverified_tail else "")
+    if res.compared_total == 0:
+        print("nothing to compare: the recording holds no scores", file=err)
+    else:
+        print(f"exact: every recorded output reproduced ({compared}){tail}", file=err)
+    if a.out:
+        print(f"wrote {a.out}", file=err)
+    return 0

@@ -1,0 +1,171 @@
+"""Recording from live inputs: a glove transport and, optionally, a skeleton source.
+
+One thread does everything that touches the session (reading the glove, stamping and
+feeding skeleton frames), so the order in the file is the order of processing. A live
+skeleton source is read on a helper thread and its frames stamped with the session
+clock on arrival (the source's own time is kept as ``source_time``); a finite one (a
+file) is paced by its own timestamps from the start of the recording.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..ergonomics.skeleton import Skeleton
+from ..transport import Transport
+from .session import Session
+
+Clock = Callable[[], float]
+
+
+@dataclass
+class RecordStats:
+    duration_s: float = 0.0
+    bytes: int = 0
+    reason: str = ""
+    skeleton_errors: int = 0
+    skeleton_error: str = ""
+
+
+class _LiveSkeletons:
+    """Frames of a live source, stamped on arrival, handed over to the recording thread."""
+
+    def __init__(self, source: Any, clock: Clock) -> None:
+        self.source = source
+        self.clock = clock
+        self.q: collections.deque[tuple[float, Skeleton]] = collections.deque(maxlen=1000)
+        self.error: str = ""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="skeleton-source", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                sk = self.source.recv(0.1)
+                if sk is not None:
+                    self.q.append((self.clock(), sk))
+                elif self.source.ended:
+                    return
+        except Exception as e:  # the recording goes on without skeletons; say why
+            self.error = f"{type(e).__name__}: {e}"
+
+    def take(self, until: float) -> list[tuple[float, Skeleton]]:
+        out = []
+        while self.q and self.q[0][0] <= until:
+            out.append(self.q.popleft())
+        return out
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+
+
+class _PacedSkeletons:
+    """Frames of a finite source played at their own pace from ``start``."""
+
+    def __init__(self, source: Any, start: float) -> None:
+        self.source = source
+        self.start = start
+        self._first: float | None = None
+        self._next: Skeleton | None = None
+        self.error = ""
+        self.ended = False
+
+    def take(self, until: float) -> list[tuple[float, Skeleton]]:
+        out: list[tuple[float, Skeleton]] = []
+        while not self.ended:
+            if self._next is None:
+                try:
+                    self._next = self.source.recv(0.0)
+                except Exception as e:
+                    self.error, self.ended = f"{type(e).__name__}: {e}", True
+                    return out
+                if self._next is None:
+                    if self.source.ended:
+                        self.ended = True
+                    return out
+            ts = float(self._next.timestamp)
+            if self._first is None:
+                self._first = ts
+            t = self.start + (ts - self._first)
+            if t > until:
+                return out
+            out.append((t, self._next))
+            self._next = None
+        return out
+
+    def stop(self) -> None:
+        pass
+
+
+class LiveRecorder:
+    """Read ``transport`` (and ``skeletons``) into ``session`` until ``stop()``, the
+    ``duration`` (session seconds) is up, or a replayed transport is exhausted."""
+
+    def __init__(self, session: Session, transport: Transport, *, skeletons: Any = None,
+                 duration: float | None = None, clock: Clock = time.monotonic,
+                 read_timeout: float = 0.01) -> None:
+        self.session = session
+        self.transport = transport
+        self.skeleton_source = skeletons
+        self.duration = duration
+        self.clock = clock
+        self.read_timeout = read_timeout
+        self.stats = RecordStats()
+        self._stop = threading.Event()
+        self._last_skeleton_t = -math.inf
+
+    def stop(self, reason: str = "stopped") -> None:
+        if not self.stats.reason:
+            self.stats.reason = reason
+        self._stop.set()
+
+    def _skeletons(self, feed: Any, until: float) -> None:
+        for t, sk in feed.take(until):
+            if t <= self._last_skeleton_t:  # two frames in one clock tick: keep order
+                t = self._last_skeleton_t + 1e-6
+            self._last_skeleton_t = t
+            self.session.skeleton(dataclasses.replace(sk, timestamp=t),
+                                  source_time=float(sk.timestamp))
+
+    def run(self) -> RecordStats:
+        tr = self.transport
+        tr.on_connect = lambda: self.session.connect(self.clock())
+        if not tr.is_open:
+            tr.open()
+            if tr.connects == 0:  # backends that do not report their first connection
+                self.session.connect(self.clock())
+        start = self.clock()
+        feed: Any = None
+        if self.skeleton_source is not None:
+            src = self.skeleton_source
+            src.open()
+            feed = (_LiveSkeletons(src, self.clock) if getattr(src, "live", False)
+                    else _PacedSkeletons(src, start))
+        try:
+            while not self._stop.is_set():
+                data = tr.read(self.read_timeout)
+                now = self.clock()
+                if feed is not None:
+                    self._skeletons(feed, now)
+                if data:
+                    self.stats.bytes += len(data)
+                    self.session.raw(now, data)
+                elif tr.exhausted:
+                    self.stop("end of input")
+                if self.duration is not None and now - start >= self.duration:
+                    self.stop("duration reached")
+        finally:
+            self.stats.duration_s = self.clock() - start
+            if feed is not None:
+                feed.stop()
+                self.stats.skeleton_error = feed.error
+        return self.stats
