@@ -164,7 +164,7 @@ class TargetResult:
     valid_fraction: float
     frames: int
     adjust_s: float  # cue -> hold start
-    time_to_window_s: float  # cue -> first in-window second (NaN: never)
+    time_to_window_s: float  # cue -> first in-window second after the reach (NaN: never)
     causes: list[int]
     refused: int
     latencies_s: list[float]
@@ -202,7 +202,8 @@ def session_specs(cfg: StudyConfig) -> list[SessionSpec]:
 
 def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDArray[np.bool_],
                     t_cue: float, threshold: int, hold_s: float) -> float:
-    """First t_w >= cue from which every valid frame for ``hold_s`` is below threshold."""
+    """First t_w >= t_cue (here: the end of the reach) from which every valid frame for
+    ``hold_s`` is below the threshold, as t_w - t_cue."""
     sel = t >= t_cue
     t, score, valid = t[sel], score[sel], valid[sel]
     bad = valid & (score >= threshold)
@@ -264,6 +265,7 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
         t_cue = loop.t
         n_resp0 = len(loop.responses)
         loop.set_target(name)
+        t_arrive = max(t_cue, loop.worker.moving_until())  # end of the initial reach
         quiet = _Quiet(n=len(loop.responses))
 
         def ready(lp: ClosedLoop, q: _Quiet = quiet) -> bool:
@@ -305,8 +307,8 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             valid_fraction=float(np.mean(hv)) if hv.size else 0.0,
             frames=int(hv.size),
             adjust_s=t_hold - t_cue,
-            time_to_window_s=_time_to_window(t_arr, s_arr, v_arr, t_cue, threshold,
-                                             cfg.window_hold_s),
+            time_to_window_s=_time_to_window(t_arr, s_arr, v_arr, t_arrive, threshold,
+                                             cfg.window_hold_s) + (t_arrive - t_cue),
             causes=[int(r.decision.cause) for r in resp],
             refused=sum(1 for r in resp if not r.accepted),
             latencies_s=[r.latency_s for r in resp if r.accepted],

@@ -1,0 +1,124 @@
+"""``ergoglove experiment``: the paper's study (section III, Figure 9) in simulation.
+
+Prints the RULA table, writes the Figure 9 plot (PNG) and, with --json, the numbers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ._common import CliError
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "experiment", help="run the paper's study with simulated workers and Baxter",
+        description="Human-only vs robot-assisted RULA per target (Shafti et al. 2019, "
+                    "Figure 9), with simulated participants, sensors and robot.")
+    p.add_argument("--participants", type=int, default=5, help="(default 5)")
+    p.add_argument("--trials", type=int, default=3, help="per mode and participant (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="(default 0)")
+    p.add_argument("--hold", type=float, default=20.0, metavar="S",
+                   help="seconds on each target after the response (default 20)")
+    p.add_argument("--out", default="experiment-out", metavar="DIR",
+                   help="directory for the plot (default ./experiment-out)")
+    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="parallel processes (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(run=run)
+
+
+def _validate(a: argparse.Namespace) -> None:
+    if not 1 <= a.participants <= 100:
+        raise CliError(f"--participants must be 1..100, got {a.participants}")
+    if not 1 <= a.trials <= 50:
+        raise CliError(f"--trials must be 1..50, got {a.trials}")
+    if a.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {a.seed}")
+    if not 0.5 <= a.hold <= 600:
+        raise CliError(f"--hold must be 0.5..600 s, got {a.hold}")
+    if a.jobs is not None and a.jobs < 1:
+        raise CliError(f"--jobs must be >= 1, got {a.jobs}")
+    out = Path(a.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} exists and is not a directory")
+    if a.json is not None:
+        parent = Path(a.json).resolve().parent
+        if not parent.is_dir():
+            raise CliError(f"--json: directory {parent} does not exist")
+        if Path(a.json).is_dir():
+            raise CliError(f"--json {a.json} is a directory")
+
+
+class _Progress:
+    """A rich progress bar on a terminal, plain lines otherwise (both on stderr)."""
+
+    def __init__(self, total: int, quiet: bool) -> None:
+        self.total, self.quiet = total, quiet
+        self.bar: Any = None
+        self.task: Any = None
+        self.t0 = time.monotonic()
+        if not quiet and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+            self.bar = Progress("[progress.description]{task.description}", BarColumn(),
+                                MofNCompleteColumn(), TimeElapsedColumn(),
+                                console=Console(file=sys.stderr), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task("sessions", total=total)
+
+    def __call__(self, done: int, total: int, result: Any) -> None:
+        if self.quiet:
+            return
+        s = result.spec
+        what = f"participant {s.participant + 1} {s.mode} trial {s.trial + 1}"
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, description=what)
+        else:
+            print(f"[{done}/{total}] {what} ({time.monotonic() - self.t0:.1f} s)",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def run(a: argparse.Namespace) -> int:
+    _validate(a)
+    from ..experiment import StudyConfig, format_table, plot, run_study, session_specs
+
+    try:
+        cfg = StudyConfig(participants=a.participants, trials=a.trials, seed=a.seed,
+                          hold_s=a.hold)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    n = len(session_specs(cfg))
+    progress = _Progress(n, a.quiet)
+    t0 = time.perf_counter()
+    try:
+        result = run_study(cfg, jobs=a.jobs, progress=progress)
+    finally:
+        progress.close()
+    wall = time.perf_counter() - t0
+    summary = result.summary()
+    print(format_table(result))
+    png = out / "figure9.png"
+    plot(result, png)
+    sim = summary["simulated_s"] or 0.0
+    print(f"plot: {png}")
+    print(f"{n} sessions, {sim:.0f} s simulated in {wall:.1f} s wall "
+          f"({sim / wall if wall else 0:.0f}x real time, {a.jobs or os.cpu_count()} jobs)",
+          file=sys.stderr)
+    if a.json:
+        Path(a.json).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        print(f"json: {a.json}")
+    return 0
