@@ -43,7 +43,7 @@ __all__ = [
     "defaults",
     "describe",
     "find_file",
-    "keys",
+    "all_keys",
     "load",
     "to_toml",
 ]
@@ -367,7 +367,10 @@ class RobotSettings:
 
 @dataclass(frozen=True)
 class RecordingSettings:
-    directory: str = _setting(".", PathText(), "where recordings are written")
+    # "" rather than ".": a relative path in a file is relative to the file, so "." there
+    # would mean the file's directory, not the current one.
+    directory: str = _setting("", PathText(), "where recordings are written; "
+                              "'' = the current directory")
 
 
 @dataclass(frozen=True)
@@ -498,14 +501,14 @@ _ALIASES = {"handedness": "arm", "height": "height_m", "weight_kg": "load_kg",
             "baud": "baudrate", "rate": "rate_hz", "bustype": "interface"}
 
 
-def keys() -> tuple[str, ...]:
+def all_keys() -> tuple[str, ...]:
     """Every dotted key, in file order."""
     return tuple(k.key for k in KEYS)
 
 
 def _children(table: str) -> list[str]:
     pre = table + "." if table else ""
-    names = {k[len(pre):].split(".")[0] for k in keys() if k.startswith(pre)}
+    names = {k[len(pre):].split(".")[0] for k in all_keys() if k.startswith(pre)}
     return sorted(names)
 
 
@@ -755,7 +758,7 @@ def to_toml(config: Config, *, show_source: bool = False, show_doc: bool = False
 def describe(config: Config) -> str:
     """Which file, and which values are not defaults, with where they came from."""
     out = [f"configuration file: {config.file if config.file else 'none (defaults)'}"]
-    changed = [k for k in keys() if config.source_of(k) != "default"]
+    changed = [k for k in all_keys() if config.source_of(k) != "default"]
     for k in changed:
         out.append(f"  {k} = {_toml_value(config.get(k))}  ({config.source_of(k)})")
     if not changed:
