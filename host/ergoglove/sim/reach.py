@@ -12,10 +12,11 @@ to the surface either as the soft term above (``tool_normal="soft"``, the defaul
 study: a welder tolerates a few degrees of work angle rather than break the wrist) or as
 two more equations (``"exact"``: the axis is exactly -normal).
 
-Solver: Gauss-Newton SQP. Each iteration linearises the residuals r (D = |r|^2) and the
-constraints c, solves the equality-constrained least-squares step from its KKT system,
-fixes joints that sit on a limit and would be pushed past it (active set), and backtracks
-on the merit function D + rho |c|. Jacobians are exact (``arm.forward``). Deterministic:
+Solver: penalty continuation with Levenberg-Marquardt on the stacked residuals
+[r; sqrt(mu) c] for mu = 1e2 .. 1e8, each stage warm-started from the previous one;
+joints on a limit that the gradient would push past it are held (active set), steps are
+clipped into the limits. At mu = 1e8 the constraint residual is far below 0.1 mm.
+Jacobians are exact (``arm.forward``). Deterministic:
 no randomness, and the seeds are given. An unreachable target is reported
 (``reached=False``, the remaining distance), never silently approximated.
 
@@ -26,6 +27,7 @@ The weights encode what people do with a load in the hand: the wrist is kept str
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -123,7 +125,7 @@ class ReachSolver:
     tool_normal: ToolNormal = "soft"
     tol_m: float = 1e-4
     tol_axis: float = 1e-4
-    max_iterations: int = 60
+    max_iterations: int = 40  # per penalty stage
 
     def __post_init__(self) -> None:
         if self.tool_normal not in ("soft", "exact", "free"):
@@ -179,72 +181,64 @@ class ReachSolver:
             e1 /= np.linalg.norm(e1)
             e = np.stack([e1, np.cross(n, e1)])
         q = np.clip(seed, LOWER_LIMITS, UPPER_LIMITS)
-        rho = 50.0
         it = 0
+        # Penalty continuation: Levenberg-Marquardt on [r; sqrt(mu) c] for growing mu,
+        # each stage warm-started from the last; LM always descends, so it neither stalls
+        # on a poor linearisation nor diverges on an unreachable target (where it ends at
+        # the closest the arm can get).
+        for mu in (1e2, 1e4, 1e6, 1e8):
+            q, k = self._lm(q, p, e, soft_star, math.sqrt(mu))
+            it += k
         pose = forward(g, q)
-        r, jr = _residuals(pose, w, soft_star, self._wj, self._neutral)
-        c, jc = self._constraints(pose, p, e)
-        merit = float(r @ r) + rho * float(np.linalg.norm(c))
-        for _ in range(self.max_iterations):
-            it += 1
-            dq = self._step(q, r, jr, c, jc)
-            if dq is None:
-                break
-            alpha, improved = 1.0, False
-            for _ in range(12):
-                q_new = np.clip(q + alpha * dq, LOWER_LIMITS, UPPER_LIMITS)
-                pose_new = forward(g, q_new)
-                r_new, jr_new = _residuals(pose_new, w, soft_star, self._wj, self._neutral)
-                c_new, jc_new = self._constraints(pose_new, p, e)
-                m_new = float(r_new @ r_new) + rho * float(np.linalg.norm(c_new))
-                if m_new < merit - 1e-12:
-                    improved = True
-                    break
-                alpha *= 0.5
-            if not improved:
-                break
-            step = float(np.max(np.abs(q_new - q)))
-            q, pose, r, jr, c, jc, merit = q_new, pose_new, r_new, jr_new, c_new, jc_new, m_new
-            if step < 1e-7:
-                break
+        r, _ = _residuals(pose, w, soft_star, self._wj, self._neutral)
         dist = float(np.linalg.norm(pose.tip - p))
         ang = float(np.degrees(np.arccos(np.clip(pose.tool_axis @ (-n), -1.0, 1.0))))
-        reached = dist <= self.tol_m * 10 and (
-            e is None or float(np.max(np.abs(e @ pose.tool_axis))) <= self.tol_axis * 10)
+        reached = dist <= self.tol_m and (
+            e is None or float(np.max(np.abs(e @ pose.tool_axis))) <= self.tol_axis)
         return ReachResult(q.copy(), pose, reached, dist, ang, float(r @ r), it)
 
-    @staticmethod
-    def _step(q: FloatArray, r: FloatArray, jr: FloatArray, c: FloatArray, jc: FloatArray
-              ) -> FloatArray | None:
-        """Equality-constrained Gauss-Newton step with joints on their limits held."""
-        n = q.shape[0]
-        fixed = np.zeros(n, dtype=bool)
-        at_lo = q <= LOWER_LIMITS + 1e-12
-        at_hi = q >= UPPER_LIMITS - 1e-12
-        dq_full = np.zeros(n)
-        for _ in range(n + 1):
-            free = ~fixed
-            k = int(free.sum())
-            if k == 0:
-                return None
-            jrf, jcf = jr[:, free], jc[:, free]
-            h = jrf.T @ jrf + 1e-6 * np.eye(k)
-            m = jcf.shape[0]
-            kkt = np.zeros((k + m, k + m))
-            kkt[:k, :k] = h
-            kkt[:k, k:] = jcf.T
-            kkt[k:, :k] = jcf
-            rhs = np.concatenate([-(jrf.T @ r), -c])
-            if m > k:
-                # Fewer free joints than constraints: best least-squares fit of c.
-                sol = np.linalg.lstsq(jcf, -c, rcond=None)[0]
-            else:
-                sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0][:k]
-            dq_full = np.zeros(n)
-            dq_full[free] = sol
-            push = (at_lo & (dq_full < 0)) | (at_hi & (dq_full > 0))
-            push &= free
-            if not np.any(push):
-                return dq_full
-            fixed |= push
-        return dq_full
+    def _lm(self, q: FloatArray, p: FloatArray, e: FloatArray | None,
+            soft_star: FloatArray | None, sq_mu: float) -> tuple[FloatArray, int]:
+        g, w = self.geometry, self.weights
+
+        def total(qq: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+            pose = forward(g, qq)
+            r, jr = _residuals(pose, w, soft_star, self._wj, self._neutral)
+            c, jc = self._constraints(pose, p, e)
+            big = np.concatenate([r, sq_mu * c])
+            jac = np.vstack([jr, sq_mu * jc])
+            return big, jac, float(big @ big)
+
+        res, jac, f = total(q)
+        lam = 1e-3
+        k = 0
+        while k < self.max_iterations:
+            k += 1
+            grad = jac.T @ res
+            at_lo = q <= LOWER_LIMITS + 1e-12
+            at_hi = q >= UPPER_LIMITS - 1e-12
+            free = ~((at_lo & (grad > 0)) | (at_hi & (grad < 0)))  # would be pushed out
+            if not np.any(free):
+                break
+            jf = jac[:, free]
+            h = jf.T @ jf
+            accepted = False
+            for _ in range(10):
+                a = h + lam * (np.diag(np.diag(h)) + 1e-9 * np.eye(h.shape[0]))
+                dq = np.zeros_like(q)
+                dq[free] = np.linalg.solve(a, -(jf.T @ res))
+                q_new = np.clip(q + dq, LOWER_LIMITS, UPPER_LIMITS)
+                res_new, jac_new, f_new = total(q_new)
+                if f_new < f:
+                    accepted = True
+                    break
+                lam *= 4.0
+            if not accepted:
+                break
+            step = float(np.max(np.abs(q_new - q)))
+            rel = (f - f_new) / max(f, 1e-300)
+            q, res, jac, f = q_new, res_new, jac_new, f_new
+            lam = max(lam / 3.0, 1e-9)
+            if step < 1e-9 or rel < 1e-12:
+                break
+        return q, k
