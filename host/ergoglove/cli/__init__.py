@@ -9,7 +9,8 @@ from collections.abc import Sequence
 
 from ._common import CliError, Parser
 
-SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports"]
+SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
+               "record", "replay", "plot", "report", "experiment"]
 
 
 def build_parser() -> Parser:
