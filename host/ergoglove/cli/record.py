@@ -88,14 +88,21 @@ def run(a: argparse.Namespace) -> int:
     else:
         cal = nominal_calibration(a.arm)
         cal_source = "nominal (no --calibration)"
-        if not a.quiet:
-            print("ergoglove record: no --calibration: scoring with nominal values",
-                  file=sys.stderr)
+    # Open the inputs before creating the file: a wrong port leaves no empty recording.
     transport = create_transport(a.port, baudrate=a.baudrate)
-    skeletons = _open_skeleton_source(a.skeleton) if a.skeleton else None
+    transport.open()
+    try:
+        skeletons = _open_skeleton_source(a.skeleton) if a.skeleton else None
+    except CliError:
+        transport.close()
+        raise
+    if not a.calibration and not a.quiet:
+        print("ergoglove record: no --calibration: scoring with nominal values",
+              file=sys.stderr)
     pipeline = Pipeline(cal)
     info = SessionInfo(cal, pipeline.config, calibration_source=cal_source,
-                       glove_port=a.port, skeleton_source=a.skeleton)
+                       glove_port=a.port, skeleton_source=a.skeleton,
+                       notes={"robot_done_after": a.robot_done_after})
     writer = RecordingWriter(out, info, compression=a.compression)
     session = Session(pipeline, writer, robot_done_after=a.robot_done_after)
     rec = LiveRecorder(session, transport, skeletons=skeletons, duration=a.duration)

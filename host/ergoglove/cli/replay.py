@@ -75,8 +75,15 @@ def run(a: argparse.Namespace) -> int:
                     sys.stdout.write(json.dumps(d) + "\n")
         with Progress(f"replay {Path(a.recording).name}", rec.size,
                       enabled=not a.quiet) as bar:
+            # A re-scoring decides differently: the recorded robot events do not fit
+            # its decisions, so each counts as done as the recording's robot did.
+            done_after = None
+            if cal is not None:
+                notes = (rec.session or {}).get("notes") or {}
+                done_after = float(notes.get("robot_done_after", 2.0))
             res = replay(rec, calibration=cal, speed=a.speed, check=a.check,
-                         on_step=on_step, out=a.out, progress=bar.update)
+                         on_step=on_step, out=a.out, progress=bar.update,
+                         robot_done_after=done_after)
     except RecordingError as e:
         raise CliError(str(e)) from None
     sys.stdout.flush()

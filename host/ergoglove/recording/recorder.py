@@ -138,11 +138,17 @@ class LiveRecorder:
 
     def run(self) -> RecordStats:
         tr = self.transport
-        tr.on_connect = lambda: self.session.connect(self.clock())
+        seen = []
+
+        def on_connect() -> None:
+            seen.append(True)
+            self.session.connect(self.clock())
+
+        tr.on_connect = on_connect
         if not tr.is_open:
             tr.open()
-            if tr.connects == 0:  # backends that do not report their first connection
-                self.session.connect(self.clock())
+        if not seen:  # opened by the caller, or a backend that does not report it
+            self.session.connect(self.clock())
         start = self.clock()
         feed: Any = None
         if self.skeleton_source is not None:

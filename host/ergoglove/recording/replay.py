@@ -149,12 +149,15 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
            config: PipelineConfig | None = None, speed: float = 0.0, check: bool = True,
            on_step: Callable[[Step], None] | None = None,
            out: str | Path | None = None, progress: ProgressFn | None = None,
+           robot_done_after: float | None = None,
            sleep: Callable[[float], None] = time.sleep,
            clock: Callable[[], float] = time.monotonic) -> ReplayResult:
     """Run a recording through the pipeline. ``speed``: 0 as fast as possible, 1 real
     time (2 twice as fast...). ``check``: compare with the recorded outputs (pointless
     with another ``calibration``/``config``, which change the numbers). ``out``: write
-    what the replay produced as a new recording."""
+    what the replay produced as a new recording. ``robot_done_after``: ignore the
+    recorded robot events and count each decision done this many seconds after it (for
+    a re-scoring, whose decisions differ from the recorded ones)."""
     if speed < 0:
         raise ValueError("speed must be >= 0")
     rec = source if isinstance(source, Recording) else Recording(source)
@@ -170,7 +173,7 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
             notes={"replayed_from": str(rec.path)}))
     produced = _Produced(writer)
     produced.keep = check
-    session = Session(pipeline, produced, on_step=on_step)
+    session = Session(pipeline, produced, on_step=on_step, robot_done_after=robot_done_after)
     res = ReplayResult()
     seen_raw = False
     glove_from_samples: bool | None = None
@@ -195,7 +198,7 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
         if m.topic in (T_RAW, T_SKELETON):
             return True
         if m.topic == T_ROBOT:
-            return m.data.get("kind") in ("done", "cancel")
+            return robot_done_after is None and m.data.get("kind") in ("done", "cancel")
         if m.topic == T_SAMPLES:
             if glove_from_samples is None:
                 glove_from_samples = not seen_raw
@@ -239,7 +242,9 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
                 res.first_t = t
             res.last_t = t
             res.inputs[m.topic] = res.inputs.get(m.topic, 0) + 1
-            _feed(session, m)
+            issue = _feed(session, m)
+            if issue:
+                mismatch(issue)
     finally:
         if writer is not None:
             writer.close({"replayed_from": str(rec.path)})
@@ -258,7 +263,8 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
     return res
 
 
-def _feed(session: Session, m: Message) -> None:
+def _feed(session: Session, m: Message) -> str | None:
+    """Feed one input; returns a divergence to report, if any."""
     d = m.data
     try:
         if m.topic == T_RAW:
@@ -276,8 +282,10 @@ def _feed(session: Session, m: Message) -> None:
             try:
                 session.robot_done(float(d["t"]), did, cancel=d["kind"] == "cancel",
                                    simulated=bool(d.get("simulated", False)))
-            except ValueError as e:  # the recording says done for what is not executing
-                raise RecordError(f"/robot/commands #{m.sequence}: {e}") from None
+            except ValueError as e:
+                # The replay issued other decisions than the recording: a divergence,
+                # reported like any other, not a broken file.
+                return f"/robot/commands #{m.sequence}: {e}"
         elif m.topic == T_SAMPLES:
             t = d.get("t")
             h, f = d.get("hand") or {}, d.get("forearm") or {}
@@ -285,6 +293,7 @@ def _feed(session: Session, m: Message) -> None:
                 session.glove(float(t), h["quat"], f["quat"])
     except (KeyError, TypeError) as e:
         raise RecordError(f"{m.topic} #{m.sequence}: missing or bad field {e}") from None
+    return None
 
 
 def replay_json_lines(step: Step) -> list[Mapping[str, Any]]:
