@@ -1,0 +1,85 @@
+"""The study: the outcome's shape as the paper reports it, determinism, and the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ergoglove.experiment import StudyConfig, participants, run_study
+
+SMALL = StudyConfig(participants=2, trials=1, hold_s=4.0, seed=3)
+
+
+@pytest.fixture(scope="module")
+def small_summary() -> dict:
+    return run_study(SMALL, jobs=2).summary()
+
+
+def test_shape_of_figure_9(small_summary: dict) -> None:
+    ho, ra = small_summary["human_only"], small_summary["robot_assisted"]
+    assert set(ho) == set(ra) == {"1", "2", "3", "4", "5", "6"}
+    for k in ra:
+        assert ra[k] <= 1.5, f"robot-assisted target {k}: {ra[k]}"
+    odd = [ho[k] for k in ("1", "3", "5")]
+    even = [ho[k] for k in ("2", "4", "6")]
+    assert min(odd) > max(even)  # the lower side is the awkward one
+    assert sum(odd) / 3 >= 1.5 and sum(even) / 3 <= 1.3
+    r = small_summary["responses"]
+    assert r["human_only"]["total"] == 0
+    assert r["robot_assisted"]["total"] >= 2 and r["robot_assisted"]["refused"] == 0
+    assert 0.0 <= r["robot_assisted"]["latency_s"]["mean"] < 0.2
+
+
+def test_deterministic_for_a_seed_and_independent_of_jobs(small_summary: dict) -> None:
+    again = run_study(SMALL, jobs=1).summary()
+    assert json.dumps(again, sort_keys=True) == json.dumps(small_summary, sort_keys=True)
+    other = run_study(StudyConfig(participants=2, trials=1, hold_s=4.0, seed=4), jobs=2)
+    assert json.dumps(other.summary(), sort_keys=True) != json.dumps(small_summary,
+                                                                       sort_keys=True)
+
+
+def test_participants_span_the_paper_range() -> None:
+    ps = participants(StudyConfig())
+    hs = [h for h, _ in ps]
+    assert len(ps) == 5 and min(hs) == 1.68 and max(hs) == 1.90
+    assert sum(hs) / 5 == pytest.approx(1.79)
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2] / "host"))
+    return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], capture_output=True,
+                          text=True, env=env, timeout=120)
+
+
+@pytest.mark.parametrize("args", [["--participants", "0"], ["--trials", "-1"],
+                                  ["--hold", "0"], ["--seed", "-2"], ["--jobs", "0"]])
+def test_cli_rejects_bad_arguments(args: list[str]) -> None:
+    r = _cli("experiment", *args)
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0]
+
+
+def test_cli_small_run(tmp_path: Path) -> None:
+    out, js = tmp_path / "out", tmp_path / "r.json"
+    r = _cli("experiment", "--participants", "1", "--trials", "1", "--hold", "1",
+             "--out", str(out), "--json", str(js), "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert "robot_assisted" in r.stdout and "[1/2]" in r.stderr  # plain progress lines
+    d = json.loads(js.read_text())
+    assert set(d["human_only"]) == {"1", "2", "3", "4", "5", "6"}
+    assert set(d["robot_assisted"]) == {"1", "2", "3", "4", "5", "6"}
+    assert (out / "figure9.png").stat().st_size > 10_000
+
+
+@pytest.mark.skipif(not os.environ.get("ERGOGLOVE_FULL_STUDY"),
+                    reason="the full default study takes ~35 s; set ERGOGLOVE_FULL_STUDY=1")
+def test_full_default_study() -> None:
+    s = run_study(StudyConfig()).summary()
+    assert all(v <= 1.5 for v in s["robot_assisted"].values())
+    assert min(s["human_only"][k] for k in "135") > max(s["human_only"][k] for k in "246")
