@@ -198,3 +198,23 @@ def test_bus_off_is_reported_and_the_stream_resumes(slcan_bus: str) -> None:
         assert t.counters.bus_errors == 1
     finally:
         stream.close()
+
+
+def test_cli_stream_and_identify_over_can(slcan_bus: str) -> None:
+    import json
+    import sys
+    run = [sys.executable, "-m", "ergoglove.cli"]
+    r = subprocess.run(run + ["stream", "--can", f"slcan:{slcan_bus}", "--node", "2",
+                              "--bitrate", "500000", "--count", "40", "--json"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(x) for x in r.stdout.splitlines()]
+    assert len(lines) == 40 and "gaps 0" in r.stderr
+    r = subprocess.run(run + ["identify", "--can", f"slcan:{slcan_bus}", "--node", "1"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and "node id    1" in r.stdout, r.stdout + r.stderr
+    for bad, msg in ((["--node", "0"], "--node must be 1..127"),
+                     (["--port", "loop://"], "either --port or --can")):
+        r = subprocess.run(run + ["stream", "--can", f"slcan:{slcan_bus}", *bad],
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode != 0 and msg in r.stderr and "Traceback" not in r.stderr

@@ -13,12 +13,20 @@ from ergoglove.transport import Transport, register_backend
 from .codec import CanCounters, CanDecoder, can_id, command_frames, restore_w
 from .transport import DEFAULT_NODE, CanLogTransport, CanTransport
 
+# Serial-only options that callers pass to every transport (``baudrate``) mean nothing on
+# a CAN bus and are dropped here rather than handed to python-can.
+_SERIAL_ONLY = ("baudrate",)
+
 
 def _live(url: str, **kwargs: Any) -> Transport:
+    for k in _SERIAL_ONLY:
+        kwargs.pop(k, None)
     return CanTransport.from_url(url, **kwargs)
 
 
 def _log(url: str, **kwargs: Any) -> Transport:
+    for k in _SERIAL_ONLY:
+        kwargs.pop(k, None)
     return CanLogTransport.from_url(url, **kwargs)
 
 

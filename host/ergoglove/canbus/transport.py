@@ -86,7 +86,10 @@ class _CanGateway:
 
 def _parse_query(url: str) -> tuple[str, str, dict[str, list[str]]]:
     parts = urlsplit(url)
-    return parts.netloc, unquote(parts.path), parse_qs(parts.query)
+    # the channel is the path without its one leading slash: "can://slcan/%2Fdev%2FttyACM0"
+    # and "can://socketcan/can0" both work
+    path = parts.path[1:] if parts.path.startswith("/") else parts.path
+    return parts.netloc, unquote(path), parse_qs(parts.query)
 
 
 def _int_arg(q: dict[str, list[str]], key: str, default: int | None) -> int | None:
@@ -130,7 +133,7 @@ class CanTransport(Transport):
         node = _int_arg(q, "node", DEFAULT_NODE)
         bitrate = _int_arg(q, "bitrate", None)
         capture = q.get("capture", [None])[-1]
-        return cls(interface or None, channel.lstrip("/") or None, bitrate,
+        return cls(interface or None, channel or None, bitrate,
                    node if node is not None else DEFAULT_NODE, capture, **kwargs)
 
     @property

@@ -7,7 +7,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from ._common import CliError, Parser
+from ._common import CliError, Parser, resolve_port
 
 SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
                "record", "replay", "plot", "report", "experiment"]
@@ -22,6 +22,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from .. import canbus  # noqa: F401  (registers the can:// and canlog: transports)
     from ..device import DeviceError
     from ..transport import TransportError
 
@@ -31,6 +32,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        resolve_port(args)
         return int(args.run(args) or 0)
     except KeyboardInterrupt:
         return 130

@@ -84,7 +84,7 @@ def default_exe(tool: str) -> str:
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("flash", help="flash the firmware, then check the glove's version",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_port_args(p)
+    add_port_args(p, can=False)
     p.add_argument("--board", choices=sorted(BOARDS), required=True)
     p.add_argument("--tool", choices=TOOLS, help="flashing tool (default: st-flash for "
                    "stm32f405, pio for esp32)")
