@@ -1,0 +1,129 @@
+"""The closed loop and the paper's study: speed and response latency.
+
+Figures (each against a baseline measured in the same run):
+- study speed: simulated seconds per wall second for the whole study (default: the
+  paper's 5 participants x 3 trials x 2 modes, 20 s holds, all cores), against real time
+  (1.0, what a live session runs at);
+- loop speed: one robot-assisted session, simulated s per wall s with scoring and the
+  assistant on, against the same session with scoring disabled (sensors, codec, worker
+  and robot only): the cost of the ergonomics engine in the loop;
+- response latency (simulated time): from the first non-ergonomic frame to the robot's
+  first motion, minus the assistant's transient filter (1 s, by design), mean over the
+  study's responses, against the camera frame interval measured in the same run;
+- decision compute time (wall): handling the camera frame that triggers a response
+  (scoring, assistant, move planning on the simulated Baxter), against the camera frame
+  interval (the budget a live loop must stay under).
+
+    python bench/bench_experiment.py [--participants 5] [--trials 3] [--hold 20]
+                                     [--jobs N] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import Figure, report  # noqa: E402
+from ergoglove.ergonomics.skeleton import Skeleton  # noqa: E402
+from ergoglove.experiment import (  # noqa: E402
+    SessionSpec,
+    StudyConfig,
+    build_session,
+    run_session,
+    run_study,
+)
+from ergoglove.loop import ClosedLoop, LoopConfig  # noqa: E402
+
+
+def one_session(cfg: StudyConfig, score: bool) -> tuple[float, float]:
+    """(simulated s, wall s) of one robot-assisted session (participant 3 of 5)."""
+    spec = SessionSpec(0, 2, "robot_assisted", 0, 1.79, "male")
+    t0 = time.perf_counter()
+    if score:
+        r = run_session(spec, cfg)
+        return r.sim_time_s, time.perf_counter() - t0
+    loop = build_session(spec, cfg)
+    loop.config = LoopConfig(score=False)
+    loop.calibrate()
+    for name in cfg.targets:
+        loop.set_target(name)
+        loop.advance(loop.t + 3.0 + cfg.hold_s)
+    return loop.t, time.perf_counter() - t0
+
+
+class _Timed(ClosedLoop):
+    """Times the handling of each camera frame; keeps those that issued a decision."""
+
+    decision_wall: list[float]
+
+    def _on_skeleton(self, sk: Skeleton) -> None:
+        n = len(self.responses)
+        t0 = time.perf_counter()
+        super()._on_skeleton(sk)
+        if len(self.responses) > n:
+            self.decision_wall.append(time.perf_counter() - t0)
+
+
+def decision_compute(cfg: StudyConfig) -> tuple[float, float]:
+    """(mean wall s per decision frame, camera frame interval s)."""
+    spec = SessionSpec(0, 4, "robot_assisted", 0, 1.90, "male")
+    loop = build_session(spec, cfg)
+    timed = _Timed(loop.robot, loop.sensors, loop.config, person_id="bench")
+    timed.decision_wall = []
+    timed.calibrate()
+    for name in cfg.targets:
+        timed.set_target(name)
+        timed.advance(timed.t + 8.0)
+    t, _, _ = timed.frame_arrays()
+    return float(np.mean(timed.decision_wall)), float(np.median(np.diff(t)))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--participants", type=int, default=5)
+    ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--hold", type=float, default=20.0)
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args()
+    cfg = StudyConfig(participants=a.participants, trials=a.trials, hold_s=a.hold)
+    cmd = "python bench/bench_experiment.py"
+
+    t0 = time.perf_counter()
+    study = run_study(cfg, jobs=a.jobs)
+    wall = time.perf_counter() - t0
+    s = study.summary()
+    sim = float(s["simulated_s"])
+    print(f"study: {s['sessions']} sessions, {sim:.0f} s simulated in {wall:.1f} s wall",
+          file=sys.stderr)
+    lat = [v for sess in study.sessions for tr in sess.targets for v in tr.latencies_s]
+
+    sim_on, wall_on = one_session(cfg, score=True)
+    sim_off, wall_off = one_session(cfg, score=False)
+    dec_wall, frame_dt = decision_compute(cfg)
+
+    figures = [
+        Figure("experiment: whole study, simulated s per wall s", sim / wall, "x real time",
+               "real time (a live session)", 1.0, "higher", cmd),
+        Figure("experiment: one assisted session with scoring, simulated s per wall s",
+               sim_on / wall_on, "x real time", "the same session with scoring disabled",
+               sim_off / wall_off, "higher", cmd),
+        Figure("experiment: response latency (first non-ergonomic frame to robot motion, "
+               "minus the 1 s transient)", float(np.mean(lat)), "s",
+               "camera frame interval", frame_dt, "lower", cmd),
+        Figure("experiment: compute per decision frame (score, assistant, move planning)",
+               dec_wall * 1e3, "ms", "camera frame interval", frame_dt * 1e3, "lower", cmd),
+    ]
+    report(figures, a.json)
+    print(f"study wall time: {wall:.1f} s; responses: {len(lat)}, latency max "
+          f"{max(lat) if lat else float('nan'):.3f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
