@@ -21,21 +21,23 @@ from ergoglove.robot import BaxterRobot
 from ergoglove.robot.safety import SafetyConfig
 
 LONG = os.environ.get("ERGOGLOVE_SOAK") == "1"
-EXAMPLES = 300 if LONG else 25
+EXAMPLES = 300 if LONG else 40
 DT = 0.01
 SAFETY = SafetyConfig()
 LO = np.asarray(SAFETY.workspace_min)
 HI = np.asarray(SAFETY.workspace_max)
 EPS = 1e-6
 
+small = st.floats(-0.25, 0.25, allow_nan=False)  # posture fixes are a few cm
 finite = st.floats(-2.0, 2.0, allow_nan=False)
 weird = st.sampled_from([math.nan, math.inf, -math.inf, 1e9, -1e9, 0.0])
-component = st.one_of(finite, finite, finite, weird)
+# mostly plausible moves (so that motion is exercised), sometimes absurd ones
+component = st.one_of(*([small] * 14), finite, weird)
 vec3 = st.tuples(component, component, component)
-rotation = st.one_of(st.none(), vec3, st.tuples(finite, finite, finite).map(
-    lambda v: tuple(x * 3.0 for x in v)))
-age = st.one_of(st.floats(0.0, 0.4), st.floats(0.4, 5.0), st.floats(-1.0, 0.0),
-                st.sampled_from([math.nan, math.inf]))
+rotation = st.one_of(st.none(), st.none(), st.tuples(small, small, small), vec3,
+                     st.tuples(finite, finite, finite).map(lambda v: tuple(x * 3.0 for x in v)))
+age = st.one_of(st.floats(0.0, 0.2), st.floats(0.0, 0.2), st.floats(0.0, 0.2),
+                st.floats(0.4, 5.0), st.floats(-1.0, 0.0), st.sampled_from([math.nan, math.inf]))
 command = st.tuples(vec3, rotation, age, st.integers(1, 60))  # ..., steps to run after it
 
 
