@@ -265,8 +265,9 @@ class Recording:
     def require_session(self) -> dict[str, Any]:
         s = self.session
         if s is None:
+            why = f"; the file {self.damage}" if self.damage else ""
             raise RecordingError(f"{self.path}: not an ergoglove recording (no /session "
-                                 "metadata)")
+                                 f"metadata{why})")
         if s.get("format") != FORMAT:
             raise RecordingError(f"{self.path}: /session format is {s.get('format')!r}, "
                                  f"expected {FORMAT!r}")
