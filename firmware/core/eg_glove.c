@@ -547,13 +547,17 @@ static void status(eg_glove_t *g, uint32_t now)
     }
 }
 
-/* Advance a periodic deadline; if more than one period late, restart from now rather
- * than bursting to catch up (a burst of stale samples helps nobody). */
+/* Advance a periodic deadline to the next instant of its grid after `now`. If the loop
+ * fell more than a period behind (a hung bus timing out, a long interrupt), the missed
+ * periods are skipped rather than sent in a burst of stale samples, and the grid keeps
+ * its phase: sample times stay k * period apart, which the host's clock estimate and
+ * the timestamps' regularity rely on. */
 static void advance(uint32_t *deadline, uint32_t period, uint32_t now)
 {
     *deadline += period;
     if (eg_time_reached(now, *deadline)) {
-        *deadline = now + period;
+        const uint32_t behind = now - *deadline;
+        *deadline += (behind / period + 1u) * period;
     }
 }
 

@@ -246,6 +246,36 @@ static void test_sampling_period_and_sequence_across_wraps(void **st)
     assert_true(prev.seq < 300); /* it wrapped */
 }
 
+/* A loop that stalls for several periods skips them and keeps the sampling grid's phase. */
+static void test_a_stall_skips_periods_and_keeps_the_grid(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    eg_sample_t before, s;
+    sample_at(find(EG_T_SAMPLE, R.n_frames - 2), &before); /* on the grid */
+    size_t from = R.n_frames;
+    R.t += 37000; /* the main loop was stuck for 37 ms */
+    run_for(200000);
+    int n = 0;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &s);
+        assert_int_equal((uint16_t)(before.seq + 1 + n), s.seq); /* no burst, no gap */
+        if (n++ == 0) {
+            assert_true(s.t_us - before.t_us >= 37000); /* the late one says when it was read */
+            continue;
+        }
+        /* after it, every sample is back on the grid of the samples before the stall
+         * (within the test's 100 us poll step) */
+        uint32_t off = (s.t_us - before.t_us) % 10000u;
+        assert_true(off <= 200u);
+    }
+    assert_in_range(n, 19, 21); /* the late one + 200 ms at 100 Hz; skipped periods are not sent */
+}
+
 static void test_status_about_once_a_second(void **st)
 {
     (void)st;
@@ -666,6 +696,7 @@ int main(void)
         cmocka_unit_test(test_boot_sends_delimiter_then_identify),
         cmocka_unit_test(test_streams_from_power_up_and_sensors_become_valid),
         cmocka_unit_test(test_sampling_period_and_sequence_across_wraps),
+        cmocka_unit_test(test_a_stall_skips_periods_and_keeps_the_grid),
         cmocka_unit_test(test_status_about_once_a_second),
         cmocka_unit_test(test_set_rate_changes_the_period),
         cmocka_unit_test(test_stop_pauses_samples_but_not_status_and_start_resumes),
