@@ -4,11 +4,11 @@ incremental receiver of section 1.3 (rules 1-5; rules 6-8 live in ``receiver``).
 CRC-16/IBM-3740 is exactly ``binascii.crc_hqx`` (poly 0x1021, no reflection, no xor-out)
 started at 0xFFFF, so no hand-written CRC is needed.
 
-COBS: the ``cobs`` package on PyPI (1.2.2, C extension) implements exactly SPEC's variant
-(checked against vectors/cobs.json, including the "no code byte after a final 0xFF block"
-rule), but it is not a pinned dependency of this project. So it is used when importable,
-and otherwise the ~20-line pure-Python codec below runs; both are tested against the
-vectors. Each frame is at most 258 encoded bytes, so the Python loop is short.
+COBS: the ``cobs`` package on PyPI (pinned 1.2.2, a C extension) implements exactly
+SPEC's variant (checked against vectors/cobs.json, including the "no code byte after a
+final 0xFF block" rule) and is what runs. The ~20-line pure-Python codec below is kept
+as the fallback for a platform where the extension does not build, and both are tested
+against the vectors.
 """
 
 from __future__ import annotations
