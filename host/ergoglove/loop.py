@@ -6,6 +6,13 @@ It runs simulated (as fast as the machine allows) or paced to the wall clock
 (``realtime=True``, the live demo; with a ``UdpGloveLink`` the glove data then come from
 the glove-sim firmware over its serial pty instead of the in-process codec).
 
+Live (with a ``glove_link``): the glove's raw bytes and the camera frames go through a
+``recording.Session`` - the one path of ``record``/``replay`` - so scores and decisions
+come from ``pipeline.Pipeline`` on the inputs' timestamps only, and the recording the
+session writes (``sink_factory``) replays exactly. The simulated run keeps its own
+scorer and assistant (the study's numbers, scored at the camera's rate, stay as they
+were). Session time is the loop's time: monotonic seconds minus the loop's wall origin.
+
 Per block of ``block_s`` (at most the worker's reaction delay, see ``sim/worker.py``):
 the sensors are simulated for the whole block, then every camera frame and glove sample
 is handled in time order: the robot is stepped up to its instant, the scorer gets the
@@ -32,7 +39,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -47,6 +54,10 @@ from .robot.interface import MoveResult, MoveState
 from .sim.arm import NEUTRAL
 from .sim.sensors import GloveReading, SensorSuite, UdpGloveLink
 from .sim.worker import HANGING
+
+if TYPE_CHECKING:
+    from .pipeline import Pipeline, Step
+    from .recording.session import GloveDecoder, Session, Sink
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -120,7 +131,9 @@ class ClosedLoop:
 
     def __init__(self, robot: BaxterRobot, sensors: SensorSuite,
                  config: LoopConfig | None = None, *, person_id: str = "p01",
-                 glove_link: UdpGloveLink | None = None) -> None:
+                 glove_link: UdpGloveLink | None = None,
+                 sink_factory: Callable[[Pipeline], Sink | None] | None = None,
+                 tap: Any = None, on_step: Callable[[Step], None] | None = None) -> None:
         self.config = cfg = config or LoopConfig()
         self.robot = robot
         self.sensors = sensors
@@ -145,6 +158,25 @@ class ClosedLoop:
         self._wall0: float | None = None
         self._calib_sink: CalibrationProcedure | None = None
         self.ticks = 0
+        # Live path (glove_link): see the module doc.
+        self.sink_factory = sink_factory
+        self.tap = tap  # sees every decoded sample (e.g. the monitor), before and after
+        self.on_step = on_step
+        self.pipeline: Pipeline | None = None
+        self.session: Session | None = None
+        self._pre: GloveDecoder | None = None  # decodes the link until the session starts
+        self._pre_clock: Any = None
+        self._last_glove_t = -math.inf
+        self._finished: list[tuple[int, bool]] = []
+        self._in_step = False
+        if glove_link is not None:
+            if not cfg.realtime:
+                raise ValueError("a live glove link needs realtime=True")
+            from .pipeline import GloveClock
+            from .recording.session import GloveDecoder
+
+            self._pre = GloveDecoder()
+            self._pre_clock = GloveClock()
 
     # ------------------------------------------------------------------ clock
 
@@ -172,10 +204,24 @@ class ClosedLoop:
         if rec is not None and rec.decision.id == a.executing.id and rec.t_done is None:
             rec.t_done = self.robot.now()
             rec.outcome = "done" if state == MoveState.DONE else "stopped"
-        if state == MoveState.DONE:
-            a.done(a.executing.id)
-        else:
-            a.cancel(a.executing.id)
+        self._finish(a.executing.id, cancel=state != MoveState.DONE)
+
+    def _finish(self, decision_id: int, *, cancel: bool) -> None:
+        """The robot finished (or gave up on) a decision: tell the assistant - through
+        the session when live, so the recording holds the event replay feeds back."""
+        if self.session is not None:
+            # Inside a session call (a refusal while its step is handled) the event
+            # waits for the call to return: events land between inputs, where replay
+            # feeds them back, so the live assistant sees them when replay's does.
+            if all(d != decision_id for d, _ in self._finished):
+                self._finished.append((decision_id, cancel))
+            if not self._in_step:
+                self._flush_finished()
+        elif self.assistant is not None:
+            if cancel:
+                self.assistant.cancel(decision_id)
+            else:
+                self.assistant.done(decision_id)
 
     # ------------------------------------------------------------------ targets
 
@@ -227,6 +273,19 @@ class ClosedLoop:
     def start_scoring(self, calibration: PersonCalibration) -> None:
         cfg = self.config
         self.calibration = calibration
+        if cfg.score and self.link is not None:
+            from .pipeline import Pipeline
+            from .recording.session import Session
+
+            self.pipeline = p = Pipeline(calibration, cfg.scoring, cfg.assistant,
+                                         cfg.smoothing)
+            sink = self.sink_factory(p) if self.sink_factory is not None else None
+            if self.tap is not None:
+                sink = _Tee(sink, self.tap)
+            self.session = Session(p, sink, on_step=self._on_step)
+            self.session.connect(self.t)
+            self.assistant = p.assistant
+            return
         if cfg.score:
             self.scorer = StreamScorer(calibration, cfg.scoring, smoothing=cfg.smoothing)
             self.assistant = Assistant(calibration, cfg.assistant) if cfg.assisted else None
@@ -254,6 +313,9 @@ class ClosedLoop:
             skeletons, readings, times, q = self.sensors.block(t0, t1)
         else:
             skeletons, readings, times, q = self._block_live(t0, t1)
+            if self.link.error or not self.link.sim.alive():
+                why = self.link.error or "glove-sim exited"
+                raise RuntimeError(f"the glove link failed: {why}")
         events: list[tuple[float, int, Skeleton | GloveReading]] = [
             (float(s.timestamp), 1, s) for s in skeletons]
         events += [(r.t, 0, r) for r in readings]
@@ -281,33 +343,78 @@ class ClosedLoop:
 
     def _block_live(self, t0: float, t1: float
                     ) -> tuple[list[Skeleton], list[GloveReading], FloatArray, FloatArray]:
-        """Live glove: send this block's orientations to glove-sim, read its stream."""
-        assert self.link is not None
+        """Live glove: at every instant of the block (the glove's 100 Hz grid and the
+        camera frames), wait for the wall clock, send the worker's orientations to
+        glove-sim, take in what it streamed, then the camera frames that are due. The
+        events are handled here, in wall-clock order (the caller gets none back)."""
+        assert self.link is not None and self._wall0 is not None
         s = self.sensors
-        saved = s.glove.sample_times
-        s.glove.sample_times = lambda a, b: np.zeros(0)  # type: ignore[method-assign]
-        try:
-            skeletons, _, times, q = s.block(t0, t1)
-        finally:
-            s.glove.sample_times = saved  # type: ignore[method-assign]
+        # The in-process glove's readings are discarded: only its sample grid is used,
+        # as the instants at which glove-sim's orientation is updated.
+        skeletons, _unused, times, q = s.block(t0, t1)
         from .sim.arm import segment_frames
 
         if times.size:
-            _, _, _, _, r_fa, r_hand = segment_frames(self.worker.geometry, q[-1:])
+            _, _, _, _, r_fa, r_hand = segment_frames(self.worker.geometry, q)
             qh, qf = s.glove.orientations(r_fa, r_hand)
-            self.link.send(qh[0], qf[0])
-        readings: list[GloveReading] = []
-        latest = self.link.latest()
-        if latest is not None and self._wall0 is not None:
-            t_host = latest[0] - self._wall0
-            if t_host > self._pushed_glove_t and t_host <= t1:
-                readings.append(GloveReading(max(t_host, t0), latest[1], latest[2], -1))
-        return skeletons, readings, times, q
+        k = 0
+        for i, te in enumerate(times):
+            self._sleep_until(float(te))
+            self.link.send(qh[i], qf[i])
+            self._take_glove()
+            while k < len(skeletons) and float(skeletons[k].timestamp) <= te + 1e-9:
+                sk = skeletons[k]
+                k += 1
+                self._step_robot_to(float(sk.timestamp))
+                self._on_skeleton(sk)
+                self._watchdog()
+        for sk in skeletons[k:]:
+            self._step_robot_to(float(sk.timestamp))
+            self._on_skeleton(sk)
+        self._sleep_until(t1)
+        self._take_glove()
+        return [], [], times, q
+
+    def _sleep_until(self, t: float) -> None:
+        assert self._wall0 is not None
+        ahead = self._wall0 + t - time.monotonic()
+        if ahead > 0:
+            time.sleep(ahead)
+
+    def _take_glove(self) -> None:
+        """Feed the bytes glove-sim sent since the last call, stamped with their arrival
+        on the loop's clock."""
+        assert self.link is not None and self._wall0 is not None
+        for tm, data in self.link.drain():
+            ts = tm - self._wall0
+            self._step_robot_to(ts)
+            if self.session is not None:
+                for step in self.session.raw(ts, data):
+                    if step.kind == "glove":
+                        self._last_glove_t = step.t
+                self._flush_finished()
+            else:
+                assert self._pre is not None
+                from .stream.types import GloveSample
+
+                for item in self._pre.feed(data, ts):
+                    if not isinstance(item, GloveSample):
+                        continue
+                    if self.tap is not None:
+                        self.tap.sample(item, None)
+                    if item.hand.valid and item.forearm.valid:
+                        t = self._pre_clock(item.t_us * 1e-6, ts)
+                        self._last_glove_t = t
+                        self._on_glove(GloveReading(t, np.asarray(item.hand.quat, float),
+                                                    np.asarray(item.forearm.quat, float),
+                                                    item.seq))
+            self._watchdog()
 
     # ------------------------------------------------------------------ inputs
 
     def _on_glove(self, r: GloveReading) -> None:
         self._latest_glove = r
+        self._last_glove_t = r.t
         if self._calib_sink is not None:
             self._calib_sink.add_glove(r.t, r.q_hand, r.q_forearm)
             return
@@ -321,6 +428,10 @@ class ClosedLoop:
         if self._calib_sink is not None:
             self._calib_sink.add_skeleton(sk)
             return
+        if self.session is not None:
+            self.session.skeleton(sk)  # its step comes back through _on_step
+            self._flush_finished()
+            return
         if self.scorer is None:
             return
         g = self._latest_glove
@@ -329,9 +440,40 @@ class ClosedLoop:
             self.scorer.push_glove(g.t, g.q_hand, g.q_forearm)
         self._handle(self.scorer.push_skeleton(sk))
 
-    def _handle(self, frame: ArmFrame) -> None:
+    def _flush_finished(self) -> None:
+        assert self.session is not None
+        while self._finished:
+            did, cancel = self._finished.pop(0)
+            self.session.robot_done(self.t, did, cancel=cancel)
+
+    def _on_step(self, step: Step) -> None:
+        """A step of the live session's pipeline: the assistant has seen the frame
+        already; a decision becomes a robot move."""
+        self._in_step = True
+        try:
+            self._on_step_inner(step)
+        finally:
+            self._in_step = False
+
+    def _on_step_inner(self, step: Step) -> None:
+        self._record_frame(step.frame)
+        if self.on_step is not None:
+            self.on_step(step)
+        a = self.assistant
+        if a is None:
+            return
+        frame = step.frame
+        executing_before = a.executing is not None and step.decision is None
+        if frame.valid and frame.arm_score >= a.config.threshold and not executing_before:
+            if self._above_since is None:
+                self._above_since = frame.t
+        elif not executing_before:
+            self._above_since = None
+        if step.decision is not None:
+            self._command(step.decision)
+
+    def _record_frame(self, frame: ArmFrame) -> None:
         f = self.frames
-        now = self.t
         f.t.append(frame.t)
         f.score.append(frame.arm_score)
         f.valid.append(frame.valid)
@@ -340,6 +482,10 @@ class ClosedLoop:
             self.robot.display_score(frame.arm_score if frame.valid else None)
         if frame.valid:
             self._last_valid_t = frame.t
+
+    def _handle(self, frame: ArmFrame) -> None:
+        now = self.t
+        self._record_frame(frame)
         a = self.assistant
         if a is None:
             return
@@ -366,6 +512,10 @@ class ClosedLoop:
             if self.target is not None:
                 pivot = self.robot.workpiece_pose().targets_body[self.target].point
         res: MoveResult = self.robot.move_workpiece(t, rot, pivot_body=pivot, stamp=d.t)
+        if self.session is not None:
+            self.session.robot_command(self.t, d.id, command={
+                "translation_body": t, "rotation_body": rot, "pivot_body": pivot,
+                "stamp": d.t}, result=res)
         onset = self._above_since if self._above_since is not None else d.t
         rec = ResponseRecord(
             decision=d, t_decision=self.t, onset_t=onset, accepted=res.accepted,
@@ -377,7 +527,7 @@ class ClosedLoop:
         self._above_since = None
         if not res.accepted:
             rec.outcome = "refused"
-            a.cancel(d.id)
+            self._finish(d.id, cancel=True)
             self.events.append((self.t, f"refused decision {d.id}: {'; '.join(res.reasons)}"))
             return
         rec.t_first_motion = self.t  # the move starts with the next control step
@@ -385,14 +535,13 @@ class ClosedLoop:
         if not self.robot.is_moving():
             rec.t_done = self.t
             rec.outcome = "done"
-            a.done(d.id)
+            self._finish(d.id, cancel=False)
 
     def _watchdog(self) -> None:
         if not self.robot.is_moving() or self._calib_sink is not None:
             return
         now = self.t
-        g = self._latest_glove
-        glove_age = math.inf if g is None else now - g.t
+        glove_age = now - self._last_glove_t
         if now - self._last_valid_t > self.config.watchdog_s or glove_age > self.config.watchdog_s:
             self.robot.stop()
             a = self.assistant
@@ -403,7 +552,7 @@ class ClosedLoop:
                 if self.responses and self.responses[-1].decision.id == a.executing.id:
                     self.responses[-1].outcome = "watchdog"
                     self.responses[-1].t_done = now
-                a.cancel(a.executing.id)
+                self._finish(a.executing.id, cancel=True)
 
     # ------------------------------------------------------------------ results
 
@@ -411,3 +560,31 @@ class ClosedLoop:
         f = self.frames
         return (np.asarray(f.t, float), np.asarray(f.score, np.int64),
                 np.asarray(f.valid, bool))
+
+
+class _Tee:
+    """A session sink that also passes everything to a tap (the live monitor)."""
+
+    def __init__(self, sink: Any, tap: Any) -> None:
+        self.sinks = [x for x in (sink, tap) if x is not None]
+
+    def raw(self, t: float, data: bytes, event: str = "data") -> None:
+        for x in self.sinks:
+            x.raw(t, data, event)
+
+    def sample(self, s: Any, t: float | None) -> None:
+        for x in self.sinks:
+            x.sample(s, t)
+
+    def skeleton(self, sk: Skeleton, source_time: float | None = None) -> None:
+        for x in self.sinks:
+            x.skeleton(sk, source_time)
+
+    def step(self, step: Step) -> None:
+        for x in self.sinks:
+            x.step(step)
+
+    def robot(self, t: float, kind: str, decision_id: int | None, *, command: Any = None,
+              result: Any = None, simulated: bool = False) -> None:
+        for x in self.sinks:
+            x.robot(t, kind, decision_id, command=command, result=result, simulated=simulated)

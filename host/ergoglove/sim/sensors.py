@@ -412,8 +412,15 @@ class UdpGloveLink:
     its serial stream back (the live demo's glove path).
 
     ``send(q_hand, q_forearm)`` sets both sensors' orientation (the firmware samples and
-    frames them at its own 100 Hz); ``latest()`` is the newest decoded sample on the
-    host's monotonic clock (``GloveStream``'s ``host_time``)."""
+    frames them at its own 100 Hz). ``drain()`` hands over the raw bytes received since
+    the last call, each chunk with ``time.monotonic()`` at its arrival: raw bytes, not
+    decoded samples, because the loop feeds them to a ``recording.Session`` - the path a
+    recording stores and a replay re-decodes, so a replay reproduces the live run.
+
+    A reader thread stamps the chunks on arrival (so the loop's sleeping between
+    instants does not shift receive times); ``close()`` (or leaving a ``with`` block)
+    stops it and the simulator, whatever happened before.
+    """
 
     binary: str | None = None
     extra_args: Sequence[str] = ()
@@ -422,20 +429,28 @@ class UdpGloveLink:
 
     def __post_init__(self) -> None:
         from ..cli.sim_glove import SimGlove
-        from ..stream import GloveStream
         from ..transport.serial import SerialTransport
 
         self.sim = SimGlove(["--motion-udp", "0", *self.extra_args], binary=self.binary)
+        self._chunks: list[tuple[float, bytes]] = []
+        self._stop = threading.Event()
+        self.bytes_received = 0
+        self.error: str = ""
         try:
             self.udp_port = self._read_udp_port()
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            self.stream = GloveStream(SerialTransport(self.sim.pty), stale_after=0.1)
-            self._latest: tuple[float, FloatArray, FloatArray] | None = None
-            self.stream.add_sample_callback(self._on_sample)
-            self.stream.start()
+            self.transport = SerialTransport(self.sim.pty)
+            self.transport.open()
+            self._thread = threading.Thread(target=self._read_loop, name="glove-sim-link",
+                                            daemon=True)
+            self._thread.start()
         except BaseException:
             self.sim.stop()
             raise
+
+    @property
+    def port(self) -> str:
+        return self.sim.port
 
     def _read_udp_port(self) -> int:
         proc = self.sim.proc
@@ -455,15 +470,26 @@ class UdpGloveLink:
             line += chunk
         return int(line.decode().split()[-1])
 
-    def _on_sample(self, s: object) -> None:
-        from ..stream import GloveSample
+    def _read_loop(self) -> None:
+        try:
+            while not self._stop.is_set():
+                data = self.transport.read(0.05)
+                if data:
+                    now = time.monotonic()
+                    with self._lock:
+                        self._chunks.append((now, data))
+                        self.bytes_received += len(data)
+        except Exception as e:  # reported by the loop's watchdog / the demo's summary
+            self.error = f"{type(e).__name__}: {e}"
 
-        assert isinstance(s, GloveSample)
-        if not (s.hand.valid and s.forearm.valid):
-            return
+    def drain(self) -> list[tuple[float, bytes]]:
+        """The chunks received since the last call: (monotonic arrival time, bytes)."""
         with self._lock:
-            self._latest = (s.host_time, np.asarray(s.hand.quat, float),
-                            np.asarray(s.forearm.quat, float))
+            out, self._chunks = self._chunks, []
+        return out
+
+    def alive(self) -> bool:
+        return self.sim.alive() and not self.error
 
     def send(self, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> None:
         h = np.asarray(q_hand, float)
@@ -471,13 +497,17 @@ class UdpGloveLink:
         text = " ".join(f"{v:.6f}" for v in (*h, *f))
         self.sock.sendto(text.encode(), ("127.0.0.1", self.udp_port))
 
-    def latest(self) -> tuple[float, FloatArray, FloatArray] | None:
-        with self._lock:
-            return self._latest
-
     def close(self) -> None:
+        self._stop.set()
         try:
-            self.stream.close()
+            self._thread.join(timeout=1.0)
+            self.transport.close()
         finally:
             self.sock.close()
             self.sim.stop()
+
+    def __enter__(self) -> UdpGloveLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
