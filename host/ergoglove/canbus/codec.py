@@ -194,7 +194,7 @@ class CanDecoder:
         else:
             c.lost_time += 1
             base = self._last_seq if self._last_seq is not None else p.seq8
-            dseq = (p.seq8 - base) & 0xFF or 0x100
+            dseq = (p.seq8 - base) & 0xFF or (0x100 if self._last_seq is not None else 0)
             seq = (base + dseq) & 0xFFFF
             last_t = self._last_t if self._last_t is not None else 0
             t_us = (last_t + dseq * self._period_us) & 0xFFFFFFFF  # estimated
