@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from ._common import CliError, Parser, resolve_port
 
 SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
-               "record", "replay", "plot", "report", "experiment"]
+               "record", "replay", "plot", "report", "experiment", "calibrate"]
 
 
 def build_parser() -> Parser:
