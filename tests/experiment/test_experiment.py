@@ -77,8 +77,9 @@ def test_cli_small_run(tmp_path: Path) -> None:
     assert (out / "figure9.png").stat().st_size > 10_000
 
 
-@pytest.mark.skipif(not os.environ.get("ERGOGLOVE_FULL_STUDY"),
-                    reason="the full default study takes ~35 s; set ERGOGLOVE_FULL_STUDY=1")
+@pytest.mark.skipif(not (os.environ.get("ERGOGLOVE_FULL_STUDY") or os.environ.get("CI")),
+                    reason="the full default study takes ~35-55 s: it runs in CI (CI=true) "
+                           "or with ERGOGLOVE_FULL_STUDY=1")
 def test_full_default_study() -> None:
     s = run_study(StudyConfig()).summary()
     assert all(v <= 1.5 for v in s["robot_assisted"].values())

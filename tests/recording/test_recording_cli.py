@@ -19,7 +19,10 @@ from ergoglove.recording import T_RAW, T_RULA, Recording
 
 ROOT = Path(__file__).resolve().parents[2]
 GLOVE_SIM = ROOT / "build" / "glove-sim"
-needs_sim = pytest.mark.skipif(not GLOVE_SIM.exists(), reason="needs `make glove-sim`")
+# `make test` builds glove-sim first; only a bare pytest run on a user's machine may lack it,
+# and CI must never skip
+needs_sim = pytest.mark.skipif(not GLOVE_SIM.exists() and not os.environ.get("CI"),
+                               reason="needs `make glove-sim`")
 
 
 @pytest.fixture
