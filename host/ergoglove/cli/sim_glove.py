@@ -24,13 +24,15 @@ REPO_ROOT = Path(__file__).resolve().parents[3]
 
 def find_sim_binary(explicit: str | None = None) -> Path:
     """``explicit``, $ERGOGLOVE_GLOVE_SIM, the repo's build/glove-sim, or glove-sim on PATH."""
-    candidates = [explicit, os.environ.get("ERGOGLOVE_GLOVE_SIM"),
+    if explicit:  # asked for by name: never silently run another simulator instead
+        if Path(explicit).is_file() and os.access(explicit, os.X_OK):
+            return Path(explicit)
+        raise CliError(f"glove simulator {explicit} not found or not executable")
+    candidates = [os.environ.get("ERGOGLOVE_GLOVE_SIM"),
                   str(REPO_ROOT / "build" / "glove-sim"), shutil.which("glove-sim")]
     for c in candidates:
         if c and Path(c).is_file() and os.access(c, os.X_OK):
             return Path(c)
-    if explicit:
-        raise CliError(f"glove simulator {explicit} not found or not executable")
     raise CliError("glove simulator not found: run `make glove-sim` (or set "
                    "ERGOGLOVE_GLOVE_SIM)")
 
