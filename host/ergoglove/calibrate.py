@@ -303,15 +303,17 @@ def run_bno_calibration(status: Callable[[], Mapping[str, Calibration | None]], 
     """Show the levels every ``interval_s`` until all are 3 or ``timeout_s`` passed."""
     t0 = clock.now()
     ui.bno_start(timeout_s)
+    k = 0
     while True:
         st = BnoStatus(dict(status()))
         elapsed = clock.now() - t0
         ui.bno_status(st, elapsed, timeout_s)
-        if st.complete or elapsed >= timeout_s:
+        if st.complete or elapsed >= timeout_s - 1e-9:
             out = BnoOutcome(st.complete, elapsed, st)
             ui.bno_end(out)
             return out
-        clock.sleep(min(interval_s, timeout_s - elapsed))
+        k += 1  # polls on a fixed grid from t0: a slow poll does not shift the rest
+        clock.sleep(max(0.0, min(t0 + k * interval_s, t0 + timeout_s) - clock.now()))
 
 
 class OffsetsDevice(Protocol):
@@ -566,11 +568,12 @@ def _hold(procedure: CalibrationProcedure, inputs: Inputs, clock: Clock, ui: Cal
         skeletons += sk
         glove += gl
         done = now >= end - 1e-9
-        if done or now >= next_update:
+        if done or now >= next_update - 1e-9:
             st = steadiness(stage, skeletons, glove, procedure.arm, procedure.config,
                             min(now - start, settings.hold_s), settings.hold_s)
             ui.hold(st)
-            next_update = now + settings.update_s
+            while next_update <= now + 1e-9:  # on a fixed grid: no drift, no bursts
+                next_update += settings.update_s
         if done:
             break
         clock.sleep(min(settings.poll_s, end - now))
