@@ -1,70 +1,533 @@
-"""The first demo: the glove built for the host, decoded live by the host codec.
+"""``ergoglove demo``: the whole system on one machine with no hardware.
 
-`make demo` runs this until the full `ergoglove demo` (simulated worker, Baxter, live
-monitor) replaces it. It starts build/glove-sim on stdin/stdout, decodes what it sends
-and prints one line a second: samples, gaps, decoder errors and both quaternions.
+The glove is the real firmware core built for Linux (``build/glove-sim`` on a pty, its
+two BNO055s set live over UDP from the simulated worker's arm); the worker is a person
+of the study's population (``ergoglove.experiment``: height 168..190 cm, a 0.9 kg tool,
+the study's box and targets); the robot is the simulated Baxter holding the box. The
+worker takes the calibration postures, then reaches for a few targets in wall-clock
+time while the assistant scores RULA from the glove's stream and the camera and asks
+the robot to move the box when the posture is not ergonomic.
+
+Everything goes through the one session path (``recording.Session``): the MCAP file it
+writes replays exactly (``ergoglove replay FILE`` exits 0). Then the plots and the HTML
+report are drawn from that file, and a summary printed.
+
+Exit status: 0 only if the session ran - glove samples flowed, no decoder errors, the
+assistant acted and the score fell into the ergonomic window; 1 if it ran but one of
+those failed; 130 on Ctrl-C. glove-sim is stopped on every way out.
 """
 
 from __future__ import annotations
 
-import argparse
-import subprocess
+import dataclasses
+import json
+import math
+import signal
 import sys
+import threading
 import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
+from typing import IO, Any
 
-from ergoglove.protocol import Flag, Identify, Receiver, Sample, Status
+import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
+from .monitor.state import CAUSE_TEXT, MonitorState, describe_response
+
+DEFAULT_TARGETS: tuple[str, ...] = ("1", "3", "4")
+# Seed 3 draws a participant whose calibration passes at the first attempt, which keeps
+# the default demo short; other seeds may repeat a posture (shown as it happens).
+DEFAULT_SEED = 3
+DEFAULT_DURATION_S = 30.0
+MIN_TARGET_S = 6.0  # reach (~1.5 s) + transient (1 s) + the box's move + time in the window
+WINDOW_HOLD_S = 1.0  # "in the window" = below the threshold this long (as the study)
+RECORDING = "ergoglove-demo.mcap"
+REPORT = "ergoglove-demo-report.html"
+SUMMARY = "ergoglove-demo-summary.json"
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="ergoglove-demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=10.0, help="seconds to run")
-    ap.add_argument("--glove-sim", type=Path, default=ROOT / "build" / "glove-sim")
-    a = ap.parse_args(argv)
-    if not a.glove_sim.exists():
-        print(f"error: {a.glove_sim} not found; run `make glove-sim`", file=sys.stderr)
-        return 2
-    proc = subprocess.Popen([str(a.glove_sim), "--duration", str(a.duration)],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-    rx = Receiver(synchronised=False)
-    samples = gaps = 0
-    last_seq: int | None = None
-    last: Sample | None = None
-    next_print = time.monotonic() + 1.0
-    assert proc.stdout is not None
-    while True:
-        chunk = proc.stdout.read1(4096)  # type: ignore[attr-defined]
-        if not chunk:
-            break
-        for m in rx.feed(chunk):
-            if isinstance(m, Identify):
-                print(f"glove: {m.board_name} firmware {'.'.join(map(str, m.fw_version))}, "
-                      f"protocol {m.protocol_version}, {m.rate_hz} Hz")
-            elif isinstance(m, Status):
-                pass
-            elif isinstance(m, Sample):
-                samples += 1
-                if last_seq is not None:
-                    gaps += (m.seq - last_seq - 1) & 0xFFFF
-                last_seq, last = m.seq, m
-        if time.monotonic() >= next_print and last is not None:
-            next_print += 1.0
-            parts = []
-            for name, s in (("hand", last.hand), ("forearm", last.forearm)):
-                if s.flags & Flag.VALID:
-                    q = " ".join(f"{v / 16384:+.3f}" for v in s.quat)
-                    parts.append(f"{name} q=[{q}] calib={s.calib_stat:08b}")
-                else:
-                    parts.append(f"{name} (booting)")
-            c = rx.counters
-            print(f"seq {last.seq:5d}  samples {samples:5d}  gaps {gaps}  crc {c.crc_errors}  "
-                  + "  ".join(parts))
-    proc.wait()
-    print(f"done: {samples} samples, {gaps} gaps, decoder {rx.counters}")
-    return 0 if samples > 0 and gaps == 0 else 1
+class DemoError(Exception):
+    """The demo could not start (one line for the user)."""
 
+
+@dataclass(frozen=True)
+class DemoOptions:
+    duration_s: float = DEFAULT_DURATION_S  # for the targets, after the calibration
+    seed: int = DEFAULT_SEED
+    out: Path = Path(".")
+    targets: tuple[str, ...] = DEFAULT_TARGETS
+    headless: bool = False
+    glove_sim: str | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s >= MIN_TARGET_S):
+            raise DemoError(f"--duration must be at least {MIN_TARGET_S:g} s (one target)")
+        if self.duration_s > 3600:
+            raise DemoError("--duration must be at most 3600 s")
+        if self.seed < 0:
+            raise DemoError("--seed must be >= 0")
+        from .experiment import TARGETS
+        bad = [t for t in self.targets if t not in TARGETS]
+        if bad or not self.targets:
+            raise DemoError(f"--targets: {','.join(bad) or 'none given'}: the box's targets "
+                            f"are {','.join(TARGETS)}")
+
+    def plan(self) -> tuple[tuple[str, ...], float]:
+        """The targets that fit the duration (at least MIN_TARGET_S each), and the time
+        each gets."""
+        n = max(1, min(len(self.targets), int(self.duration_s // MIN_TARGET_S)))
+        return self.targets[:n], self.duration_s / n
+
+
+@dataclass
+class TargetSummary:
+    target: str
+    t_cue: float
+    t_end: float = math.nan
+    decisions: list[dict[str, Any]] = field(default_factory=list)
+    mean_score: float = math.nan  # valid frames of the last third of the slot
+    max_score: int = 0
+    final_score: int | None = None
+    time_to_window_s: float = math.nan  # after the reach and the last response
+
+    @property
+    def in_window(self) -> bool:
+        return math.isfinite(self.time_to_window_s)
+
+
+@dataclass
+class DemoResult:
+    person: str = ""
+    seed: int = 0
+    calibration: list[str] = field(default_factory=list)
+    calibration_s: float = 0.0
+    samples: int = 0
+    gaps: int = 0
+    decoder_errors: int = 0
+    decoder: dict[str, int] = field(default_factory=dict)
+    skeleton_frames: int = 0
+    steps: int = 0
+    targets: list[TargetSummary] = field(default_factory=list)
+    decisions_by_cause: dict[str, int] = field(default_factory=dict)
+    latencies_s: list[float] = field(default_factory=list)
+    wall_latencies_s: list[float] = field(default_factory=list)
+    files: dict[str, str] = field(default_factory=dict)
+    failures: list[str] = field(default_factory=list)
+    interrupted: str = ""
+    wall_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures and not self.interrupted
+
+    def to_json(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["ok"] = self.ok
+        for t, ts in zip(d["targets"], self.targets, strict=True):
+            t["in_window"] = ts.in_window
+        return _finite(d)
+
+
+def _finite(v: Any) -> Any:
+    """JSON without NaN (null instead): the summary must load anywhere."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_finite(x) for x in v]
+    return v
+
+
+class _Terminated(Exception):
+    """SIGTERM/SIGHUP while the demo runs: unwind through the cleanup like Ctrl-C."""
+
+
+def _person_of(seed: int) -> tuple[float, str]:
+    """A participant of the study's population, drawn from the seed."""
+    from .experiment import StudyConfig
+    lo, hi = StudyConfig().height_range_m
+    rng = np.random.default_rng([seed, 11])
+    height = round(float(rng.uniform(lo, hi)), 3)
+    sex = "female" if rng.random() < 0.5 else "male"
+    return height, sex
+
+
+def build(opts: DemoOptions, link: Any, state: MonitorState,
+          sink_factory: Callable[[Any], Any], on_step: Callable[[Any], None]) -> Any:
+    """The study's session (robot-assisted), paced to the wall clock on the live glove."""
+    from .experiment import SessionSpec, StudyConfig, build_session
+    from .loop import ClosedLoop
+
+    height, sex = _person_of(opts.seed)
+    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed)
+    spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
+    sim = build_session(spec, cfg)
+    lc = dataclasses.replace(sim.config, realtime=True)
+    return ClosedLoop(sim.robot, sim.sensors, lc, person_id=sim.person_id, glove_link=link,
+                      sink_factory=sink_factory, tap=state, on_step=on_step)
+
+
+class _Progress:
+    """Headless output: one line a second and a line per event, from its own thread so
+    printing never delays the loop."""
+
+    def __init__(self, view: Callable[[], MonitorState], out: IO[str], t0: float) -> None:
+        self.view = view
+        self._events = 0
+        self.out = out
+        self.t0 = t0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="demo-progress", daemon=True)
+        self.lock = threading.Lock()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+    def line(self, text: str) -> None:
+        with self.lock:
+            print(f"[{time.monotonic() - self.t0:5.1f} s] {text}", file=self.out, flush=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(1.0):
+            self.tick()
+
+    def tick(self) -> None:
+        s = self.view()
+        for text in s.events[self._events:]:
+            self.line(text)
+        self._events = len(s.events)
+        self.line(progress_line(s))
+
+    def flush_events(self) -> None:
+        s = self.view()
+        for text in s.events[self._events:]:
+            self.line(text)
+        self._events = len(s.events)
+
+
+def progress_line(s: MonitorState) -> str:
+    """The state in one line (headless progress)."""
+    h, f = s.sensors["hand"], s.sensors["forearm"]
+    glove = (f"glove {h.rate():3.0f}/{f.rate():3.0f} Hz, {s.samples} samples, {s.gaps} gaps, "
+             f"{s.crc_errors} CRC")
+    parts = [s.phase or "starting"]
+    fr = s.frame
+    if fr is not None and s.phase.startswith("target"):
+        if fr.valid:
+            parts.append(f"RULA arm/wrist {fr.arm_score} (level {level_of(fr.arm_score)})")
+        else:
+            parts.append("RULA -- (no valid frame)")
+        r = s.robot_view
+        if r.cause is not None:
+            parts.append(f"last cause {int(r.cause)} {CAUSE_TEXT[r.cause]} -> {r.response} "
+                         f"({r.state})")
+    parts.append(glove)
+    return " | ".join(parts)
+
+
+def level_of(score: int) -> int:
+    return 1 if score <= 2 else 2 if score <= 4 else 3 if score <= 6 else 4
+
+
+def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
+             live: Any = None) -> DemoResult:
+    """Run the demo; ``live``: a context factory ``live(view)`` for the live monitor (None:
+    headless progress lines on ``out``)."""
+    from .cli.sim_glove import find_sim_binary
+    from .experiment import _time_to_window
+    from .recording import RecordingWriter, SessionInfo
+    from .sim.sensors import UdpGloveLink
+
+    out_dir = opts.out
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DemoError(f"--out {out_dir} is not a directory")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        binary = find_sim_binary(opts.glove_sim)
+    except Exception as e:  # CliError: one line
+        raise DemoError(str(e)) from None
+    targets, slot_s = opts.plan()
+    res = DemoResult(seed=opts.seed)
+    height, sex = _person_of(opts.seed)
+    res.person = f"{sex}, {height * 100:.1f} cm, right-handed, 0.9 kg tool"
+    wall0 = time.monotonic()
+    rec_path = out_dir / RECORDING
+    state = MonitorState(source=f"glove-sim ({binary})", calibration="the worker's own",
+                         skeleton_source="simulated camera (the worker's skeleton)")
+    writer: list[Any] = []
+    loop: Any = None
+
+    def sink_factory(pipeline: Any) -> Any:
+        w = RecordingWriter(rec_path, SessionInfo(
+            pipeline.calibration, pipeline.config, calibration_source="demo: the worker's "
+            "calibration postures", glove_port="glove-sim pty",
+            skeleton_source="simulated camera", clock_mono=loop.t, clock_wall=time.time(),
+            notes={"demo": {"seed": opts.seed, "person": res.person,
+                            "targets": list(targets)}}))
+        writer.append(w)
+        return w
+
+    n_events = 0
+
+    def view() -> MonitorState:
+        """The state with the loop's own context filled in (read on the display thread)."""
+        nonlocal n_events
+        if loop is not None:
+            for _t, text in loop.events[n_events:]:
+                state.event(text)
+            n_events = len(loop.events)
+            stage = loop.calibration_stage
+            if stage is not None:
+                n = sum(1 for r in loop.stage_results if r.stage == stage) + 1
+                what = {"reference": "arm relaxed, elbow at 90 deg, tool forward",
+                        "hanging": "arm hanging by the side"}.get(stage, stage)
+                state.phase = f"calibration: {stage} posture ({what}), attempt {n}"
+            state.robot_status = "moving the box" if loop.robot.is_moving() else "holding"
+            if loop.session is not None and state.decoder_counters is None:
+                state.decoder_counters = lambda: loop.session.decoder.counters
+        return state.snapshot()
+
+    def on_step(step: Any) -> None:
+        """Wall-clock latency of each decision: from its frame's data time to the moment
+        the loop hands it to the robot (decoding, scoring, the assistant, delivery)."""
+        if step.decision is not None and loop.wall_origin is not None:
+            now = time.monotonic() - loop.wall_origin
+            res.wall_latencies_s.append(now - step.decision.t)
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        raise _Terminated(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGHUP)}
+    progress: _Progress | None = None
+    link: Any = None
+    display: Any = None
+    try:
+        print(f"ergoglove demo: starting {binary.name} on a pty; worker: {res.person}; "
+              f"targets {', '.join(targets)} ({slot_s:.0f} s each); seed {opts.seed}",
+              file=out, flush=True)
+        try:
+            link = UdpGloveLink(binary=str(binary))
+        except (OSError, RuntimeError, TimeoutError) as e:
+            raise DemoError(f"glove-sim did not start: {e}") from None
+        except Exception as e:  # CliError from the launcher
+            raise DemoError(str(e)) from None
+        state.source = f"glove-sim on {link.port}"
+        state.decoder_counters = lambda: link_counters(loop)
+        loop = build(opts, link, state, sink_factory, on_step)
+        if live is None:
+            progress = _Progress(view, out, wall0)
+            progress.start()
+            progress.line(f"glove-sim serving on {link.port}, motion over udp port "
+                          f"{link.udp_port}")
+        else:
+            display = live(view)
+            display.__enter__()
+        def note(text: str) -> None:
+            view()  # the loop's own events first, so the story stays in order
+            state.event(text)
+
+        # --- calibration: the worker takes the postures, the pipeline checks them
+        state.phase = "calibration"
+        t_cal0 = loop.t
+        loop.calibrate()
+        res.calibration = [text for _t, text in loop.events]
+        res.calibration_s = loop.t - t_cal0
+        state.calibration = "the worker's own (calibration postures, just now)"
+
+        # --- the assisted session, target by target
+        threshold = loop.config.assistant.threshold
+        for name in targets:
+            ts = TargetSummary(name, loop.t)
+            res.targets.append(ts)
+            state.phase = f"target {name}: the worker reaches for it"
+            note(f"target {name}: cue")
+            n_resp = len(loop.responses)
+            i0 = len(loop.frames.t)
+            loop.set_target(name)
+            t_reach = max(loop.t, loop.worker.moving_until())
+            t_end = ts.t_cue + slot_s
+            seen = n_resp
+            while loop.t < t_end - 1e-9:
+                loop.advance(min(loop.t + 0.2, t_end))
+                if loop.t >= t_reach:
+                    state.phase = f"target {name}: working"
+                for r in loop.responses[seen:]:
+                    d = r.decision
+                    note(f"decision {d.id}: cause {int(d.cause)} {CAUSE_TEXT[d.cause]} "
+                         f"(arm score {d.why.arm_score}) -> "
+                         f"{describe_response(d.response)}; robot "
+                         f"{'accepted' if r.accepted else 'refused: ' + '; '.join(r.reasons)}")
+                seen = len(loop.responses)
+            ts.t_end = loop.t
+            t_arr, s_arr, v_arr = loop.frame_arrays()
+            t_arr, s_arr, v_arr = t_arr[i0:], s_arr[i0:], v_arr[i0:]
+            resp = loop.responses[n_resp:]
+            after = max([t_reach] + [r.t_done for r in resp if r.t_done is not None])
+            ts.time_to_window_s = (_time_to_window(t_arr, s_arr, v_arr, after, threshold,
+                                                   WINDOW_HOLD_S) + after - ts.t_cue)
+            tail = (t_arr >= ts.t_cue + slot_s * 2 / 3) & v_arr
+            ts.mean_score = float(np.mean(s_arr[tail])) if np.any(tail) else math.nan
+            ts.max_score = int(np.max(s_arr[v_arr])) if np.any(v_arr) else 0
+            ts.final_score = int(s_arr[v_arr][-1]) if np.any(v_arr) else None
+            for r in resp:
+                ts.decisions.append({
+                    "id": r.decision.id, "cause": int(r.decision.cause),
+                    "cause_text": CAUSE_TEXT[r.decision.cause], "accepted": r.accepted,
+                    "outcome": r.outcome, "latency_s": r.latency_s,
+                    "response": describe_response(r.decision.response)})
+            note(f"target {name}: done; max score {ts.max_score}, "
+                 f"{len(resp)} decision(s), "
+                 + (f"in the window {ts.time_to_window_s:.1f} s after the cue"
+                    if ts.in_window else "never in the window"))
+        res.wall_s = time.monotonic() - wall0
+    except KeyboardInterrupt:
+        res.interrupted = "SIGINT"
+    except _Terminated as e:
+        res.interrupted = str(e)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if display is not None:
+            display.__exit__(None, None, None)
+        if progress is not None:
+            progress.stop()
+            view()
+            progress.flush_events()
+        if loop is not None:
+            _collect(loop, res)
+        if writer:
+            writer[0].close({"reason": res.interrupted or "demo finished",
+                             "decoder": res.decoder})
+            res.files["recording"] = str(rec_path)
+        if link is not None:
+            link.close()
+    if loop is not None and loop.session is not None and not res.interrupted:
+        _judge(res, loop)
+    if writer and not res.interrupted:
+        _report(rec_path, out_dir, res, out)
+    summary = out_dir / SUMMARY
+    summary.write_text(json.dumps(res.to_json(), indent=1) + "\n", encoding="utf-8")
+    res.files["summary"] = str(summary)
+    print_summary(res, out)
+    return res
+
+
+def link_counters(loop: Any) -> dict[str, int]:
+    """The decoder counters of the glove link: the session's, plus the calibration
+    phase's (before the session started)."""
+    if loop is None:
+        return {}
+    total: dict[str, int] = dict(loop._pre.counters) if loop._pre is not None else {}
+    if loop.session is not None:
+        for k, v in loop.session.decoder.counters.items():
+            total[k] = total.get(k, 0) + v
+    return total
+
+
+def _collect(loop: Any, res: DemoResult) -> None:
+    res.decoder = link_counters(loop)
+    res.decoder_errors = sum(res.decoder.get(k, 0) for k in (
+        "crc_errors", "truncated", "oversize", "bad_version", "unknown_type", "malformed"))
+    if loop.session is not None:
+        c = loop.session.counters
+        res.samples, res.skeleton_frames, res.steps = c.samples, c.skeletons, c.steps
+        res.gaps = loop.session.decoder.tracker.gaps
+    for r in loop.responses:
+        k = f"{int(r.decision.cause)} {CAUSE_TEXT[r.decision.cause]}"
+        res.decisions_by_cause[k] = res.decisions_by_cause.get(k, 0) + 1
+        if r.accepted and math.isfinite(r.latency_s):
+            res.latencies_s.append(r.latency_s)
+
+
+def _judge(res: DemoResult, loop: Any) -> None:
+    if res.samples == 0:
+        res.failures.append("no glove samples reached the session")
+    if res.decoder_errors:
+        res.failures.append(f"{res.decoder_errors} decoder errors on the glove link")
+    done = [r for r in loop.responses if r.accepted and r.outcome == "done"]
+    if not done:
+        res.failures.append("the assistant never acted (no response carried out)")
+    # The window after a response at one target at least: a target whose score flickers
+    # on a step boundary (e.g. the elbow at 60 deg) may never hold the window for 1 s
+    # without the assistant being at fault; the summary lists every target's outcome.
+    settled = [t for t in res.targets if t.in_window and t.decisions]
+    if done and not settled:
+        res.failures.append("the score never settled in the window after a response")
+
+
+def _report(rec_path: Path, out_dir: Path, res: DemoResult, out: IO[str]) -> None:
+    from .report import load_recording, write_figures, write_report
+    try:
+        data = load_recording(rec_path)
+        for name, p in write_figures(data, out_dir).items():
+            res.files[name] = str(p)
+        res.files["report"] = str(write_report(data, out_dir / REPORT))
+    except Exception as e:  # the session ran; a failed figure must not hide its summary
+        res.failures.append(f"report: {type(e).__name__}: {e}")
+
+
+def print_summary(res: DemoResult, out: IO[str]) -> None:
+    p = lambda s="": print(s, file=out)  # noqa: E731
+    p()
+    p("=== ergoglove demo: summary ===")
+    p(f"worker: {res.person} (seed {res.seed})")
+    p(f"calibration: {res.calibration_s:.1f} s; " + "; ".join(res.calibration))
+    p(f"glove: {res.samples} samples, {res.gaps} gaps, {res.decoder_errors} decoder errors "
+      f"({res.decoder.get('crc_errors', 0)} CRC, {res.decoder.get('dropped_bytes', 0)} "
+      f"bytes dropped while synchronising); camera: {res.skeleton_frames} frames; "
+      f"{res.steps} scored steps")
+    if res.targets:
+        p("RULA arm/wrist score per target (max / final / mean of the last third; "
+          "decisions; time to the window):")
+        for t in res.targets:
+            dec = ", ".join(f"cause {d['cause']} {d['outcome']}" for d in t.decisions) or "none"
+            ttw = f"{t.time_to_window_s:.1f} s" if t.in_window else "never"
+            mean = f"{t.mean_score:.2f}" if math.isfinite(t.mean_score) else "-"
+            p(f"  target {t.target}: max {t.max_score}, final {t.final_score}, mean {mean}; "
+              f"decisions: {dec}; window after {ttw}")
+    if res.decisions_by_cause:
+        p("decisions per cause: " + ", ".join(f"{k}: {v}" for k, v in
+                                               sorted(res.decisions_by_cause.items())))
+    else:
+        p("decisions per cause: none")
+    if res.latencies_s:
+        lat = np.asarray(res.latencies_s) * 1e3
+        p(f"response latency (first non-ergonomic frame to robot motion, minus the "
+          f"transient): median {np.median(lat):.0f} ms, max {np.max(lat):.0f} ms "
+          f"over {lat.size}")
+    if res.wall_latencies_s:
+        lat = np.asarray(res.wall_latencies_s) * 1e3
+        p(f"decision delivery (triggering frame's data time to the robot command, wall "
+          f"clock): median {np.median(lat):.1f} ms, max {np.max(lat):.1f} ms")
+    p(f"wall time: {res.wall_s:.1f} s")
+    p("files:")
+    for k, v in res.files.items():
+        p(f"  {k}: {v}")
+    if res.interrupted:
+        p(f"interrupted ({res.interrupted}): the recording is finished and readable")
+    elif res.failures:
+        for f in res.failures:
+            p(f"FAILED: {f}")
+    else:
+        p("OK: samples flowed, no decoder errors, the assistant acted and the score "
+          "settled in the window")
+    out.flush()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m ergoglove.demo`` = ``ergoglove demo``."""
+    from .cli import main as cli_main
+    return cli_main(["demo", *(argv if argv is not None else sys.argv[1:])])
+
+
+__all__ = ["DemoError", "DemoOptions", "DemoResult", "main", "run_demo"]
 
 if __name__ == "__main__":
     sys.exit(main())

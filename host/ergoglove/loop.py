@@ -270,6 +270,16 @@ class ClosedLoop:
         self.start_scoring(cal)
         return cal
 
+    @property
+    def wall_origin(self) -> float | None:
+        """``time.monotonic()`` at loop time 0 when paced to the wall clock (else None)."""
+        return self._wall0
+
+    @property
+    def calibration_stage(self) -> str | None:
+        """The calibration posture being held right now, if any (for displays)."""
+        return None if self._calib_sink is None else self._calib_sink.stage
+
     def start_scoring(self, calibration: PersonCalibration) -> None:
         cfg = self.config
         self.calibration = calibration

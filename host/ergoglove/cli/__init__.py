@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from ._common import CliError, Parser, resolve_port
 
 SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
-               "record", "replay", "plot", "report", "experiment", "calibrate"]
+               "record", "replay", "plot", "report", "experiment", "calibrate", "demo",
+               "monitor"]
 
 
 def build_parser() -> Parser:

@@ -1,0 +1,60 @@
+"""``ergoglove demo [--duration S] [--headless] [--seed N] [--out DIR]``: the whole system
+with no hardware (see ``ergoglove.demo``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ._common import CliError
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    from ..demo import DEFAULT_DURATION_S, DEFAULT_SEED, DEFAULT_TARGETS, MIN_TARGET_S
+    p = sub.add_parser(
+        "demo", help="the simulated glove, worker and Baxter in a live assisted session",
+        description="Start the glove firmware built for this machine (build/glove-sim) on "
+        "a pty, a simulated worker of the study's population and the simulated Baxter "
+        "holding the box; the worker calibrates, then reaches for a few targets in real "
+        "time while the assistant scores RULA and moves the box. Shown through the live "
+        "monitor (plain progress lines with --headless or when stdout is not a terminal). "
+        "Writes the MCAP recording (which `ergoglove replay` reproduces exactly), the "
+        "plots, the HTML report and a JSON summary to --out. Exit status 0 only if "
+        "samples flowed, there were no decoder errors, the assistant acted and the score "
+        "settled in the ergonomic window.")
+    p.add_argument("--duration", "-d", type=float, default=DEFAULT_DURATION_S, metavar="S",
+                   help=f"seconds of assisted work after the calibration (~8 s), split "
+                        f"over the targets, at least {MIN_TARGET_S:g} s each "
+                        f"(default {DEFAULT_DURATION_S:g})")
+    p.add_argument("--headless", action="store_true",
+                   help="plain text progress lines instead of the live monitor")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help=f"draws the worker and the sensors' noise (default {DEFAULT_SEED})")
+    p.add_argument("--out", "-o", default=".", metavar="DIR",
+                   help="where to write the files (default: the current directory)")
+    p.add_argument("--targets", default=",".join(DEFAULT_TARGETS), metavar="LIST",
+                   help=f"the box's targets in order (default {','.join(DEFAULT_TARGETS)})")
+    p.add_argument("--glove-sim", metavar="PATH",
+                   help="the simulator executable (default: build/glove-sim)")
+    p.set_defaults(run=run)
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..demo import DemoError, DemoOptions, run_demo
+
+    try:
+        opts = DemoOptions(duration_s=a.duration, seed=a.seed, out=Path(a.out),
+                           targets=tuple(t.strip() for t in a.targets.split(",") if t.strip()),
+                           headless=a.headless or not sys.stdout.isatty(),
+                           glove_sim=a.glove_sim)
+        live = None
+        if not opts.headless:
+            from ..monitor.live import live_display
+            live = live_display
+        res = run_demo(opts, sys.stdout, live=live)
+    except DemoError as e:
+        raise CliError(str(e)) from None
+    if res.interrupted:
+        return 130
+    return 0 if res.ok else 1

@@ -1,0 +1,163 @@
+"""``ergoglove monitor --port PORT | --can IFACE:CH [--node N] [--skeleton SPEC]
+[--calibration FILE] [--config FILE]``: the live terminal view of a glove session."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from typing import Any
+
+from ._common import CliError, add_port_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "monitor", help="live terminal view: glove, angles, RULA, assistant",
+        description="Read the glove (a real one, glove-sim's pty, or a recording with "
+        "--port mcap:FILE / replay:FILE) and, if given, a skeleton source; score every "
+        "sample and frame through the same pipeline as record/replay, and show per-sensor "
+        "rate, gaps and CRC errors, the BNO055 calibration status, both quaternions, the "
+        "wrist and arm angles, every RULA step, the arm/wrist score by action level, and "
+        "the assistant's cause and response. Ctrl-C to stop. Not a terminal (or "
+        "--frames N): print N frames as text and exit.")
+    add_port_args(p)
+    p.add_argument("--skeleton", metavar="SPEC",
+                   help="skeleton source: sim, file:frames.jsonl, udp://HOST:PORT, "
+                        "rosbag:... (default: none - glove data and wrist angles only)")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="the person's calibration file (default: nominal values, said "
+                        "on screen)")
+    p.add_argument("--config", metavar="FILE", help="settings file (docs/config.md)")
+    p.add_argument("--arm", choices=("right", "left"), default=None,
+                   help="working arm without a calibration (default: config, else right)")
+    p.add_argument("--frames", type=int, default=None, metavar="N",
+                   help="print N frames as plain text, one per --interval, then exit "
+                        "(default when stdout is not a terminal: 1)")
+    p.add_argument("--once", action="store_true", help="= --frames 1")
+    p.add_argument("--interval", type=float, default=1.0, metavar="S",
+                   help="seconds between --frames (default 1; the first after it)")
+    p.add_argument("--width", type=int, default=None, help="columns for --frames "
+                   "(default: the terminal's, else 120)")
+    p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
+                   help="with no robot attached, count a decision carried out S s after "
+                        "it (as record does; default 2)")
+    p.set_defaults(run=run)
+
+
+def _settings(a: argparse.Namespace) -> Any:
+    from .. import config as cfgmod
+    try:
+        return cfgmod.load(a.config) if a.config else None
+    except (cfgmod.ConfigError, OSError) as e:
+        raise CliError(str(e)) from None
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..ergonomics.calibration import CalibrationFileError, PersonCalibration
+    from ..monitor import MonitorState
+    from ..pipeline import Pipeline
+    from ..recording import Session
+    from ..recording.recorder import LiveRecorder
+    from ..transport import create_transport
+    from .record import _open_skeleton_source, nominal_calibration
+
+    once = 1 if a.once else a.frames
+    if once is None and not sys.stdout.isatty():
+        once = 1
+    if once is not None and once < 1:
+        raise CliError("--frames must be >= 1")
+    if not a.interval > 0:
+        raise CliError("--interval must be > 0")
+    if not a.robot_done_after >= 0:
+        raise CliError("--robot-done-after must be >= 0")
+    conf = _settings(a)
+    cal_file = a.calibration or (conf.person.calibration_file if conf is not None else "")
+    arm = a.arm or (conf.person.arm if conf is not None else "right")
+    if cal_file:
+        try:
+            cal = PersonCalibration.load(cal_file)
+        except CalibrationFileError as e:
+            raise CliError(str(e)) from None
+        cal_text: str | None = str(cal_file)
+    else:
+        cal, cal_text = nominal_calibration(arm), None
+    skeleton = a.skeleton
+    if skeleton is None and conf is not None and conf.source_of("skeleton.source") != "default":
+        skeleton = conf.skeleton.source
+    kwargs: dict[str, Any] = {}
+    if conf is not None:
+        kwargs = {"scoring": conf.scoring_config(), "assistant": conf.assistant_config()}
+    transport = create_transport(a.port, baudrate=a.baudrate)
+    transport.open()
+    try:
+        skeletons = _open_skeleton_source(skeleton) if skeleton else None
+    except CliError:
+        transport.close()
+        raise
+    state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton)
+    session = Session(Pipeline(cal, **kwargs), state, robot_done_after=a.robot_done_after)
+    state.decoder_counters = lambda: session.decoder.counters
+    rec = LiveRecorder(session, transport, skeletons=skeletons)
+    failure: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            rec.run()
+        except Exception as e:  # shown as one line by the main thread
+            failure.append(e)
+        finally:
+            state.ended = rec.stats.reason or "error"
+
+    th = threading.Thread(target=work, name="monitor-session", daemon=True)
+    th.start()
+    try:
+        if once is not None:
+            _print_frames(state, once, a.interval, a.width, th)
+        else:
+            _live(state, th)
+    finally:
+        rec.stop("monitor closed")
+        th.join(timeout=2.0)
+        transport.close()
+        if skeletons is not None:
+            skeletons.close()
+    if failure:
+        raise CliError(f"reading {a.port} failed: {failure[0]}")
+    if state.samples == 0:
+        print(f"ergoglove monitor: warning: no glove samples from {a.port}", file=sys.stderr)
+    if not cal_text:
+        print("ergoglove monitor: scored with nominal calibration values (no --calibration)",
+              file=sys.stderr)
+    return 0
+
+
+def _print_frames(state: Any, n: int, interval: float, width: int | None,
+                  worker: threading.Thread) -> None:
+    from rich.console import Console
+
+    from ..monitor.view import render
+    console = Console(width=width or (None if sys.stdout.isatty() else 120))
+    for i in range(n):
+        deadline = time.monotonic() + interval
+        while time.monotonic() < deadline and worker.is_alive():
+            time.sleep(0.02)
+        if i:
+            console.rule(style="dim")
+        console.print(render(state.snapshot(), console.width))
+        if not worker.is_alive():
+            break
+
+
+def _live(state: Any, worker: threading.Thread) -> None:
+    from ..monitor.live import LiveDisplay
+    try:
+        with LiveDisplay(state.snapshot):
+            while worker.is_alive():
+                time.sleep(0.1)
+            time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
+    except KeyboardInterrupt:
+        pass
+
+
