@@ -423,6 +423,7 @@ class Steadiness:
     joint_std_m: float  # largest std of the arm, neck and torso joints (NaN: too few)
     forearm_spread_deg: float  # largest angle of a forearm IMU sample from their mean
     wrist_spread_deg: float  # same for the hand relative to the forearm (reference only)
+    angle_std_deg: float  # larger std of upper-arm flexion and elbow (reference only)
     limits: CalibrationConfig
     posture: tuple[PostureCheck, ...] = ()
 
@@ -439,6 +440,10 @@ class Steadiness:
         return not self.wrist_spread_deg > self.limits.max_orientation_spread_deg
 
     @property
+    def angles_ok(self) -> bool:
+        return not self.angle_std_deg > self.limits.max_angle_std_deg
+
+    @property
     def posture_ok(self) -> bool:
         return all(c.ok for c in self.posture)
 
@@ -449,7 +454,8 @@ class Steadiness:
 
     @property
     def steady(self) -> bool:
-        return self.has_data and self.joints_ok and self.forearm_ok and self.wrist_ok
+        return (self.has_data and self.joints_ok and self.forearm_ok and self.wrist_ok
+                and self.angles_ok)
 
     @property
     def fraction(self) -> float:
@@ -468,7 +474,7 @@ def steadiness(stage: str, skeletons: Sequence[Skeleton], glove: Sequence[GloveF
                ) -> Steadiness:
     """The live check: the same measures and limits as the procedure's ``finish_stage``
     (which stays the judge), so the person sees early what would reject the window."""
-    joint_std = math.nan
+    joint_std = angle_std = math.nan
     checks: list[PostureCheck] = []
     if len(skeletons) >= 2:
         first = skeletons[0]
@@ -483,6 +489,9 @@ def steadiness(stage: str, skeletons: Sequence[Skeleton], glove: Sequence[GloveF
         with np.errstate(invalid="ignore", divide="ignore"):
             ang = skeleton_angles(batch, arm)
         checks = _posture_checks(stage, ang, limits)
+        if stage == "reference":
+            sds = [_nanstd(getattr(ang, n)) for n in ("upper_arm_flexion", "elbow_flexion")]
+            angle_std = max(sds)
     forearm = wrist = math.nan
     if glove:
         qf = np.array([g.q_forearm for g in glove], dtype=float)
@@ -491,13 +500,19 @@ def steadiness(stage: str, skeletons: Sequence[Skeleton], glove: Sequence[GloveF
         if stage == "reference" and qf.shape[0] >= 2:
             wrist = _spread(relative_orientation(qh, qf))
     return Steadiness(stage, elapsed_s, hold_s, len(skeletons), len(glove), joint_std,
-                      forearm, wrist, limits, tuple(checks))
+                      forearm, wrist, angle_std, limits, tuple(checks))
 
 
 def _nanmedian(a: np.ndarray) -> float:
     a = np.asarray(a, dtype=float)
     a = a[np.isfinite(a)]
     return float(np.median(a)) if a.size else math.nan
+
+
+def _nanstd(a: np.ndarray) -> float:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    return float(np.std(a)) if a.size >= 2 else math.nan
 
 
 def _posture_checks(stage: str, ang: object, c: CalibrationConfig) -> list[PostureCheck]:
@@ -518,6 +533,11 @@ def _posture_checks(stage: str, ang: object, c: CalibrationConfig) -> list[Postu
     return out
 
 
+def _ended(spec: str) -> str:
+    return (f"no skeleton frames: {spec} ended (a recorded file is read at once unless "
+            "replayed in real time, e.g. file:frames.jsonl?speed=1)")
+
+
 def _wait_first_frame(inputs: Inputs, clock: Clock, settings: PostureSettings) -> None:
     deadline = clock.now() + settings.frame_timeout_s
     while True:
@@ -525,9 +545,7 @@ def _wait_first_frame(inputs: Inputs, clock: Clock, settings: PostureSettings) -
         if sk:
             return
         if inputs.skeleton_ended:
-            raise CalibrationError(
-                f"no skeleton frames: {inputs.skeleton_spec} ended (a recorded file is read "
-                "at once unless replayed in real time, e.g. file:frames.jsonl?speed=1)")
+            raise CalibrationError(_ended(inputs.skeleton_spec))
         if clock.now() >= deadline:
             raise CalibrationError(
                 f"no skeleton frames from {inputs.skeleton_spec} within "
@@ -570,7 +588,7 @@ def _hold(procedure: CalibrationProcedure, inputs: Inputs, clock: Clock, ui: Cal
         done = now >= end - 1e-9
         if done or now >= next_update - 1e-9:
             st = steadiness(stage, skeletons, glove, procedure.arm, procedure.config,
-                            min(now - start, settings.hold_s), settings.hold_s)
+                            settings.hold_s if done else now - start, settings.hold_s)
             ui.hold(st)
             while next_update <= now + 1e-9:  # on a fixed grid: no drift, no bursts
                 next_update += settings.update_s
@@ -579,7 +597,7 @@ def _hold(procedure: CalibrationProcedure, inputs: Inputs, clock: Clock, ui: Cal
         clock.sleep(min(settings.poll_s, end - now))
     if not skeletons:
         if inputs.skeleton_ended:
-            raise CalibrationError(f"no skeleton frames: {inputs.skeleton_spec} ended")
+            raise CalibrationError(_ended(inputs.skeleton_spec))
         raise CalibrationError(f"no skeleton frames from {inputs.skeleton_spec} during the "
                                f"{settings.hold_s:g} s hold")
     if not glove:

@@ -4,6 +4,7 @@ scripted BNO055 levels, and a glove whose storage fails."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 from dataclasses import dataclass, field
@@ -270,3 +271,23 @@ def test_plain_output_of_a_whole_session() -> None:
     assert sum(ln.startswith("  accepted") for ln in lines) == 2
     # The BNO levels are printed when they change, not at every poll.
     assert sum(ln.startswith("  [") for ln in lines) < 15
+
+
+@pytest.mark.parametrize("sway", [1.0, 3.0, 6.0])
+def test_the_live_verdict_agrees_with_the_procedures(sway: float) -> None:
+    """What the person sees at the end of a hold is what the procedure then decides:
+    "steady" and posture ok when accepted, not steady when rejected as unsteady."""
+    for seed in range(3):
+        who = SimPerson(seed=100 + seed, sway_scale=sway)
+        proc, inputs, clock, ui = _session(who)
+        with contextlib.suppress(CalibrationError):  # rejected twice: still compared
+            run_posture_calibration(proc, inputs, clock, ui,
+                                    PostureSettings(countdown_s=2.0, hold_s=3.0, attempts=2))
+        finals = [h for h in ui.of("hold") if h.elapsed_s == h.hold_s]  # type: ignore[attr-defined]
+        results = ui.of("result")
+        assert len(finals) == len(results)
+        for h, r in zip(finals, results, strict=True):
+            if r.accepted:  # type: ignore[attr-defined]
+                assert h.steady and h.posture_ok, (h, r)  # type: ignore[attr-defined]
+            elif r.reason.startswith("unsteady"):  # type: ignore[attr-defined]
+                assert not h.steady, (h, r)  # type: ignore[attr-defined]

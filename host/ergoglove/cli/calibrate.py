@@ -173,8 +173,9 @@ class PlainUI(CalibrationUI):
             f"samples; joints {_num(100 * s.joint_std_m, '.1f')} cm (max "
             f"{100 * lim.max_joint_std_m:.1f}), forearm {_num(s.forearm_spread_deg, '.1f')}"
             f" deg (max {lim.max_orientation_spread_deg:.1f})"
-            + (f", wrist {_num(s.wrist_spread_deg, '.1f')} deg" if s.stage == "reference"
-               else "")
+            + (f", wrist {_num(s.wrist_spread_deg, '.1f')} deg, angles "
+               f"{_num(s.angle_std_deg, '.1f')} deg (max {lim.max_angle_std_deg:.1f})"
+               if s.stage == "reference" else "")
             + f": {'steady' if s.steady else ('MOVING' if s.has_data else 'no data')}"
             + (f"; {posture}" if posture else ""))
 
@@ -309,6 +310,8 @@ class RichUI(CalibrationUI):
         if s.stage == "reference":
             row("wrist", f"{_num(s.wrist_spread_deg, '.1f')} deg",
                 f"<= {lim.max_orientation_spread_deg:.1f} deg", s.wrist_ok)
+            row("arm angles (std)", f"{_num(s.angle_std_deg, '.1f')} deg",
+                f"<= {lim.max_angle_std_deg:.1f} deg", s.angles_ok)
         for c in s.posture:
             t.add_row(c.name, f"{_num(c.value, '.0f')} deg", c.target,
                       Text("ok" if c.ok else "ADJUST", style="green" if c.ok else "bold red"))
