@@ -123,6 +123,11 @@ def main() -> int:
                "samples/s", text_base, base, "higher", cmd),
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s", text_base,
                base, "higher", cmd),
+        Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
+               "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
+        Figure("host decoder + bookkeeping against a full 921600-baud link", full,
+               "samples/s", "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher",
+               cmd),
         Figure("host core share for a 921600-baud link full of samples", 100 * LINK / full,
                "% of a core", text_base, 100 * LINK / base, "lower", cmd),
     ]

@@ -19,10 +19,11 @@ Ratios > 1 mean faster than the baseline.  Not a test; timings vary by machine.
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -34,6 +35,9 @@ from ergoglove.ergonomics.angles import skeleton_angles
 from ergoglove.ergonomics.calibration import PersonCalibration
 from ergoglove.ergonomics.scoring import ReferenceStreamScorer, StreamScorer, score_recording
 from ergoglove.ergonomics.skeleton import JOINTS, Skeleton
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import Figure, report  # noqa: E402
 
 
 def _worker(seconds: float, rng: np.random.Generator):  # type: ignore[no-untyped-def]
@@ -108,7 +112,7 @@ def _naive_frame(ts, pos, tg, qh, qf, cal, j):  # type: ignore[no-untyped-def]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="length of the recording")
-    ap.add_argument("--json", type=str, default=None, help="write results here")
+    ap.add_argument("--json", type=str, default=None, help="add the figures to this JSON file")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     sk, tg, qh, qf = _worker(args.seconds, rng)
@@ -195,10 +199,10 @@ def main() -> None:
     for r in rows:
         print(f"{r['measure']:48s} {r['frames_per_s']:11.0f} {r['us_per_frame']:9.2f} "
               f"{r['ratio']:7.1f}x  {r['baseline']} ({r['baseline_frames_per_s']:.0f}/s)")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"glove_samples": n, "skeleton_frames": int(sk.timestamp.size),
-                       "results": rows}, fh, indent=2)
+    cmd = "python bench/bench_ergonomics.py"
+    report([Figure(f"ergonomics: {r['measure']}", float(r["frames_per_s"]), "frames/s",
+                   str(r["baseline"]), float(r["baseline_frames_per_s"]), "higher", cmd)
+            for r in rows], args.json)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Firmware figures: instructions per SAMPLE frame (callgrind) and bytes per sample.
+"""Firmware figures: instructions per SAMPLE frame (callgrind), bytes per sample, and the
+STM32F405 images' flash and RAM (arm-none-eabi-size) against the 32 KiB / 8 KiB budgets.
 
     python bench/bench_firmware.py [--json bench/results.json]
 
@@ -20,6 +21,29 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import ROOT, Figure, json_arg, report  # noqa: E402
 
 N = 20000
+FLASH_BUDGET, RAM_BUDGET = 32 * 1024, 8 * 1024
+IMAGES = {"board": ROOT / "build/stm32f405/ergoglove.elf",
+          "qemu": ROOT / "build/stm32f405-qemu/ergoglove.elf"}
+
+
+def image_figures() -> list[Figure]:
+    """flash = text + data, RAM = data + bss (what tests/firmware/test_image_size.py checks)."""
+    if shutil.which("arm-none-eabi-size") is None:
+        raise SystemExit("arm-none-eabi-size not found (apt-get install binutils-arm-none-eabi)")
+    if not all(p.exists() for p in IMAGES.values()):
+        subprocess.run(["make", "-s", "firmware-stm32"], cwd=ROOT, check=True)
+    out = []
+    cmd = "make firmware-stm32 && python bench/bench_firmware.py"
+    for name, elf in IMAGES.items():
+        line = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True,
+                              check=True).stdout.splitlines()[1].split()
+        text, data, bss = (int(v) for v in line[:3])
+        what = "board image" if name == "board" else "QEMU image (with the BNO055 model)"
+        out += [Figure(f"firmware: STM32F405 {what} flash", text + data, "B",
+                       "32 KiB flash budget", FLASH_BUDGET, "lower", cmd),
+                Figure(f"firmware: STM32F405 {what} RAM", data + bss, "B",
+                       "8 KiB RAM budget", RAM_BUDGET, "lower", cmd)]
+    return out
 
 
 def build(out: Path) -> Path:
@@ -65,6 +89,7 @@ def main() -> int:
                "lower", cmd),
         Figure("wire: bytes per sample", b_bytes, "bytes",
                "Arduino-style text line (8 floats, 4 decimals)", t_bytes, "lower", cmd),
+        *image_figures(),
     ], json_arg())
     return 0
 
