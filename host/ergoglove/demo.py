@@ -241,7 +241,6 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
     """Run the demo; ``live``: a context factory ``live(view)`` for the live monitor (None:
     headless progress lines on ``out``)."""
     from .cli.sim_glove import find_sim_binary
-    from .experiment import _time_to_window
     from .recording import RecordingWriter, SessionInfo
     from .sim.sensors import UdpGloveLink
 
@@ -353,9 +352,15 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             loop.set_target(name)
             t_reach = max(loop.t, loop.worker.moving_until())
             t_end = ts.t_cue + slot_s
+            # A response still under way at the end of the slot gets time to finish and
+            # the worker time to settle (up to half a slot more), as the study holds only
+            # once the response is complete.
+            t_cap = t_end + slot_s / 2
             seen = n_resp
-            while loop.t < t_end - 1e-9:
-                loop.advance(min(loop.t + 0.2, t_end))
+            while loop.t < t_cap - 1e-9:
+                if loop.t >= t_end - 1e-9 and not _busy(loop, i0, n_resp, t_reach, threshold):
+                    break
+                loop.advance(min(loop.t + 0.2, t_cap))
                 if loop.t >= t_reach:
                     state.phase = f"target {name}: working"
                 for r in loop.responses[seen:]:
@@ -369,9 +374,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             t_arr, s_arr, v_arr = loop.frame_arrays()
             t_arr, s_arr, v_arr = t_arr[i0:], s_arr[i0:], v_arr[i0:]
             resp = loop.responses[n_resp:]
-            after = max([t_reach] + [r.t_done for r in resp if r.t_done is not None])
-            ts.time_to_window_s = (_time_to_window(t_arr, s_arr, v_arr, after, threshold,
-                                                   WINDOW_HOLD_S) + after - ts.t_cue)
+            ts.time_to_window_s = _window_after(loop, i0, n_resp, t_reach, threshold) - ts.t_cue
             tail = (t_arr >= ts.t_cue + slot_s * 2 / 3) & v_arr
             ts.mean_score = float(np.mean(s_arr[tail])) if np.any(tail) else math.nan
             ts.max_score = int(np.max(s_arr[v_arr])) if np.any(v_arr) else 0
@@ -413,10 +416,29 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
     if writer and not res.interrupted:
         _report(rec_path, out_dir, res, out)
     summary = out_dir / SUMMARY
-    summary.write_text(json.dumps(res.to_json(), indent=1) + "\n", encoding="utf-8")
     res.files["summary"] = str(summary)
+    summary.write_text(json.dumps(res.to_json(), indent=1) + "\n", encoding="utf-8")
     print_summary(res, out)
     return res
+
+
+def _window_after(loop: Any, i0: int, n_resp: int, t_reach: float, threshold: int) -> float:
+    """Loop time from which the score held the window (below the threshold for
+    WINDOW_HOLD_S), after the reach and the target's last response (NaN: not yet)."""
+    from .experiment import _time_to_window
+    t, s, v = loop.frame_arrays()
+    resp = loop.responses[n_resp:]
+    after = max([t_reach] + [r.t_done for r in resp if r.t_done is not None])
+    return _time_to_window(t[i0:], s[i0:], v[i0:], after, threshold, WINDOW_HOLD_S) + after
+
+
+def _busy(loop: Any, i0: int, n_resp: int, t_reach: float, threshold: int) -> bool:
+    """A response is executing, the box moving, or the score not yet settled in the
+    window after the last response."""
+    if loop.robot.is_moving() or (loop.assistant is not None
+                                   and loop.assistant.executing is not None):
+        return True
+    return not math.isfinite(_window_after(loop, i0, n_resp, t_reach, threshold))
 
 
 def link_counters(loop: Any) -> dict[str, int]:

@@ -45,7 +45,7 @@ RULA_STEPS: tuple[tuple[str, str], ...] = (
     ("lower_arm", "2 lower arm"),
     ("wrist", "3 wrist"),
     ("wrist_twist", "4 wrist twist"),
-    ("posture_a", "5 posture A (arm/wrist)"),
+    ("posture_a", "5 table A"),
     ("muscle_use", "6 muscle use"),
     ("force_load", "7 force/load"),
     ("wrist_arm", "8 wrist & arm"),
@@ -53,7 +53,7 @@ RULA_STEPS: tuple[tuple[str, str], ...] = (
     ("trunk", "10 trunk"),
     ("legs", "11 legs"),
     ("posture_b", "12 posture B"),
-    ("neck_trunk_legs", "13 neck, trunk, legs"),
+    ("neck_trunk_legs", "13 neck+trunk+legs"),
     ("final", "final (table C)"),
 )
 ARM_STEPS = {"upper_arm", "lower_arm", "posture_a", "wrist_arm", "final"}
@@ -92,10 +92,10 @@ def _deg(v: float | None, width: int = 7) -> str:
 def _bar(level: int | None) -> Text:
     """A 0-3 calibration status as three cells and the digit."""
     if level is None:
-        return Text("···  ", style="dim")
+        return Text("··· ", style="dim")
     t = Text("█" * level, style=CALIB_COLOURS[level])
     t.append("░" * (3 - level), style="grey35")
-    t.append(f" {level}", style=CALIB_COLOURS[level])
+    t.append(f"{level}", style=CALIB_COLOURS[level])
     return t
 
 
@@ -127,28 +127,23 @@ def header(s: MonitorState) -> Panel:
 
 
 def glove_panel(s: MonitorState) -> Panel:
-    t = Table(box=box.SIMPLE_HEAD, expand=True, padding=(0, 1), show_edge=False)
-    t.add_column("sensor")
-    t.add_column("rate", justify="right")
-    t.add_column("state")
-    for name in ("sys", "gyr", "acc", "mag"):
-        t.add_column(name)
-    t.add_column("quaternion  w       x       y       z", no_wrap=True)
+    # Fixed-width lines rather than a rich Table: a table squeezes the quaternion column
+    # to an ellipsis long before the panel is full.
     age = s.glove_age()
     silent = age is None or age > STALE_AFTER_S
+    head = Text(f"{'sensor':<8}{'rate':>9}  {'state':<8}{'sys':<5}{'gyr':<5}{'acc':<5}"
+                f"{'mag':<5}{'quaternion  w      x      y      z'}", style="bold dim")
+    rows: list[RenderableType] = [head]
     for name, v in s.sensors.items():
-        t.add_row(name, *_sensor_cells(v, silent))
-    c = s.decoder
+        rows.append(_sensor_line(name, v, silent))
     crc = s.crc_errors
     other = s.decoder_errors - crc
-    foot = Text.assemble(
+    rows.append(Text.assemble(
         ("samples ", "dim"), (f"{s.samples}", "bold"),
         ("   gaps ", "dim"), (f"{s.gaps}", "bold red" if s.gaps else "bold"),
         ("   CRC errors ", "dim"), (f"{crc}", "bold red" if crc else "bold"),
         ("   other decoder errors ", "dim"), (f"{other}", "bold red" if other else "bold"),
-        ("   frames ", "dim"), (f"{c.get('frames', 0)}", ""),
-    )
-    rows: list[RenderableType] = [t, foot]
+    ))
     if age is None:
         rows.append(Text("waiting for the glove's first sample...", style="bold yellow"))
     elif silent:
@@ -157,39 +152,45 @@ def glove_panel(s: MonitorState) -> Panel:
     return Panel(Group(*rows), title="glove (BNO055 x2)", box=box.ROUNDED)
 
 
-def _sensor_cells(v: SensorView, silent: bool) -> list[RenderableType]:
+def _sensor_line(name: str, v: SensorView, silent: bool) -> Text:
     rate = 0.0 if silent else v.rate()
-    rate_t = Text(f"{rate:5.1f} Hz", style="red" if silent or rate < 50 else "")
+    t = Text(f"{name:<8}")
+    t.append(f"{rate:6.1f} Hz", style="red" if silent or rate < 50 else "")
+    t.append("  ")
     if v.fault:
-        state = Text("FAULT", style="bold red")
+        t.append(f"{'FAULT':<8}", style="bold red")
     elif v.configuring:
-        state = Text("booting", style="yellow")
+        t.append(f"{'booting':<8}", style="yellow")
     elif not v.valid:
-        state = Text("no data", style="red")
+        t.append(f"{'no data':<8}", style="red")
     else:
-        state = Text("ok", style="green")
+        t.append(f"{'ok':<8}", style="green")
     cal: Calibration | None = v.calib
-    bars = [_bar(None if cal is None else getattr(cal, k)) for k in ("sys", "gyr", "acc", "mag")]
-    q = ("  ".join(f"{x:+.3f}" for x in v.quat) if v.quat is not None else "–")
-    return [rate_t, state, *bars, Text(q, style="dim" if silent else "")]
+    for k in ("sys", "gyr", "acc", "mag"):
+        t.append_text(_bar(None if cal is None else getattr(cal, k)))
+        t.append(" ")
+    q = " ".join(f"{x:+.3f}" for x in v.quat) if v.quat is not None else "–"
+    t.append(q, style="dim" if silent else "")
+    return t
 
 
 def angles_panel(s: MonitorState) -> Panel:
     fr = s.frame
     t = Table.grid(padding=(0, 1))
-    t.add_column()
-    t.add_column(justify="right")
+    t.add_column(no_wrap=True, overflow="ellipsis", min_width=18)
+    t.add_column(justify="right", min_width=7, no_wrap=True)
     t.add_row(Text("wrist (glove)", style="bold"), Text("deg", style="dim"))
     w = fr.wrist if fr is not None else None
-    for label, attr in (("flexion(+)/extension", "flexion"), ("ulnar(+)/radial dev.", "deviation"),
-                        ("pronation(+) twist", "twist")):
+    for label, attr in (("flexion+ / ext-", "flexion"), ("ulnar+ / radial-", "deviation"),
+                        ("pronation+ twist", "twist")):
         val = float(getattr(w, attr)) if w is not None else None
         t.add_row(label, _deg(val))
     t.add_row("", "")
     t.add_row(Text("arm (skeleton)", style="bold"), Text(""))
     if not _has_skeleton(s):
-        t.add_row(Text("no skeleton: RULA arm steps\nneed one (--skeleton)", style="yellow"),
-                  Text(""))
+        t.add_row(Text("none: RULA arm", style="yellow"), Text(""))
+        t.add_row(Text("steps need one", style="yellow"), Text(""))
+        t.add_row(Text("(--skeleton)", style="yellow"), Text(""))
     else:
         ang: Mapping[str, float] = fr.angles if fr is not None else {}
         for key, label in ARM_ANGLES:
@@ -204,16 +205,25 @@ def _has_skeleton(s: MonitorState) -> bool:
 def steps_panel(s: MonitorState) -> Panel:
     fr = s.frame
     t = Table.grid(padding=(0, 1))
-    t.add_column()
-    t.add_column(justify="right")
+    t.add_column(no_wrap=True, overflow="ellipsis")
+    t.add_column(justify="right", width=2, no_wrap=True)
+    t.add_column(no_wrap=True, overflow="ellipsis")
+    t.add_column(justify="right", width=2, no_wrap=True)
     no_sk = not _has_skeleton(s)
+    cells: list[tuple[Text, Text]] = []
     for key, label in RULA_STEPS:
         v = int(getattr(fr.scores, key)) if fr is not None else 0
         cell = Text("–", style="dim") if v <= 0 else Text(str(v), style="bold")
         lab = Text(label, style="dim" if (no_sk and key in ARM_STEPS) else "")
         if key == "posture_a":
             lab.stylize("bold")
-        t.add_row(lab, cell)
+            cell.stylize("bold underline")
+        cells.append((lab, cell))
+    # Side A (arm and wrist, steps 1-8) beside side B (neck, trunk, legs, 9-13, final).
+    a_side, b_side = cells[:8], cells[8:]
+    for i, (lab, cell) in enumerate(a_side):
+        right = b_side[i] if i < len(b_side) else (Text(""), Text(""))
+        t.add_row(lab, cell, *right)
     if fr is not None:
         flags = [n for n, on in (("shoulder raised", fr.scores.shoulder_raised),
                                  ("abducted", fr.scores.abducted),
@@ -283,13 +293,13 @@ def render(s: MonitorState, width: int = 120) -> RenderableType:
     """The whole screen for a terminal ``width`` columns wide (narrow: one column)."""
     if width >= 110:
         top = Table.grid(expand=True, padding=(0, 1))
-        top.add_column(ratio=3)
-        top.add_column(ratio=1, min_width=26)
+        top.add_column(ratio=1)
+        top.add_column(width=30)
         top.add_row(glove_panel(s), card(s))
         mid = Table.grid(expand=True, padding=(0, 1))
-        mid.add_column(ratio=4)
-        mid.add_column(ratio=3)
-        mid.add_column(ratio=5)
+        mid.add_column(width=30)
+        mid.add_column(width=40)
+        mid.add_column(ratio=1)
         mid.add_row(angles_panel(s), steps_panel(s), assistant_panel(s))
         return Group(header(s), top, mid)
     return Group(header(s), card(s), glove_panel(s), angles_panel(s), steps_panel(s),

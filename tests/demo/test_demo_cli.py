@@ -1,0 +1,105 @@
+"""`ergoglove demo` through the real command line: a short headless run with glove-sim,
+its files (MCAP read back with the mcap library, PNG sizes, the HTML's figures), exact
+replay of its recording, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = ROOT / "build" / "glove-sim"
+pytestmark = pytest.mark.skipif(not SIM.exists() and os.environ.get("CI") != "true",
+                                reason="build/glove-sim missing: run `make glove-sim`")
+
+
+def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess[str],
+                                                                 Path]:
+    out = tmp_path_factory.mktemp("demo")
+    # Two targets of 7 s after the ~9 s calibration: ~25 s of wall time.
+    return cli("demo", "--headless", "--duration", "14", "--out", str(out)), out
+
+
+def test_demo_runs_and_says_so(demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    p, out = demo_run
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    assert "=== ergoglove demo: summary ===" in p.stdout
+    assert "OK: samples flowed" in p.stdout
+    assert "calibration reference: accepted" in p.stdout
+    assert "decision 1: cause" in p.stdout  # the assistant acted, said as it happened
+    s = json.loads((out / "ergoglove-demo-summary.json").read_text())
+    assert s["ok"] and s["samples"] > 1000 and s["decoder_errors"] == 0 and s["gaps"] == 0
+    assert [t["target"] for t in s["targets"]] == ["1", "3"]
+    assert sum(s["decisions_by_cause"].values()) >= 1
+    for name in ("recording", "rula_timeline", "action_levels", "report", "summary"):
+        assert Path(s["files"][name]).is_file()
+        assert s["files"][name] in p.stdout  # every path printed
+
+
+def test_demo_recording_reads_back_with_mcap(
+        demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    from mcap.reader import make_reader
+
+    _, out = demo_run
+    with open(out / "ergoglove-demo.mcap", "rb") as f:
+        r = make_reader(f)
+        topics: dict[str, int] = {}
+        for _schema, channel, _msg in r.iter_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+    for t in ("/glove/raw", "/glove/samples", "/skeleton", "/rula", "/assistant/decisions",
+              "/robot/commands"):
+        assert topics.get(t, 0) > 0, topics
+
+
+def test_demo_recording_replays_exactly(
+        demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    _, out = demo_run
+    p = cli("replay", "--quiet", str(out / "ergoglove-demo.mcap"), "--json", timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert '"/assistant/decisions"' in p.stdout
+
+
+def test_demo_figures_and_report(demo_run: tuple[subprocess.CompletedProcess[str], Path]
+                                 ) -> None:
+    from ergoglove.report import SIZES
+
+    _, out = demo_run
+    for name in ("rula_timeline", "action_levels"):
+        head = (out / f"{name}.png").read_bytes()[:24]
+        assert head[:8] == b"\x89PNG\r\n\x1a\n"
+        assert struct.unpack(">II", head[16:24]) == SIZES[name]
+    html = (out / "ergoglove-demo-report.html").read_text()
+    assert 'id="rula_timeline"' in html and 'id="action_levels"' in html
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--duration", "2"], "--duration must be at least"),
+    (["--targets", "1,9"], "--targets: 9"),
+    (["--glove-sim", "/nonexistent/glove-sim"], "not found"),
+    (["--seed", "-1"], "--seed must be >= 0"),
+])
+def test_demo_errors_are_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
+    p = cli("demo", "--headless", "--out", str(tmp_path), *args, timeout=30)
+    assert p.returncode == 1
+    assert needle in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_demo_out_must_be_a_directory(tmp_path: Path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    p = cli("demo", "--headless", "--out", str(f), timeout=30)
+    assert p.returncode == 1 and "is not a directory" in p.stderr
