@@ -247,7 +247,7 @@ def card(s: MonitorState) -> Panel:
     score = fr.arm_score
     lv = level_of(score)
     body = Text("\n".join(big(str(score))), justify="center", style="bold")
-    body.append(f"\naction level {lv}: {LEVEL_TEXT[lv]}", style="bold")
+    body.append(f"\naction level {lv} ({LEVEL_NAME[lv]})\n{LEVEL_TEXT[lv]}", style="bold")
     return Panel(body, title="RULA arm/wrist score", box=box.HEAVY, padding=(0, 1),
                  style=f"{LEVEL_FG[lv]} on {LEVEL_COLOURS[lv]}")
 
@@ -297,7 +297,7 @@ def render(s: MonitorState, width: int = 120) -> RenderableType:
         top.add_column(width=30)
         top.add_row(glove_panel(s), card(s))
         mid = Table.grid(expand=True, padding=(0, 1))
-        mid.add_column(width=30)
+        mid.add_column(width=32)
         mid.add_column(width=40)
         mid.add_column(ratio=1)
         mid.add_row(angles_panel(s), steps_panel(s), assistant_panel(s))

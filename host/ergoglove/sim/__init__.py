@@ -23,6 +23,18 @@ from .sensors import (
 from .truth import TrueScore, true_score
 from .worker import HANGING, MotionConfig, Worker, min_jerk, placement
 
+
+def _register_skeleton_source() -> None:
+    """``sim`` as a skeleton source (skeleton_sources looks it up by importing us)."""
+    from ..skeleton_sources.registry import _BACKENDS, register_backend
+    from .source import factory
+
+    if "sim" not in _BACKENDS:
+        register_backend("sim", factory)
+
+
+_register_skeleton_source()
+
 __all__ = [
     "HANGING",
     "ArmGeometry",
