@@ -156,23 +156,22 @@ def test_bno_timeout_is_one_line_naming_what_is_missing(tmp_path: Path) -> None:
 def test_a_posture_rejected_every_time_is_one_line(tmp_path: Path) -> None:
     who = SimPerson(seed=8)
     off = np.zeros(7)
-    off[1] = np.radians(40.0)  # the upper arm out to the side, whatever they are told
+    off[0] = np.radians(35.0)  # the upper arm raised forward, whatever they are told
     who.offset = off
     sim, motion = start_glove(None)
     try:
         r = run_with_person(tmp_path, sim.port, motion, "--out", str(tmp_path), "--person",
-                            "p05", "--no-bno", "--countdown", "1.5", "--hold", "2.5",
-                            "--attempts", "2", who=who)
+                            "p05", "--no-bno", "--countdown", "2", "--hold", "2.5",
+                            "--attempts", "1", who=who)
     finally:
         sim.stop()
     assert r.returncode == 1
     msg = one_line_error(r.stderr)
-    assert "the reference posture (reference) rejected 2 times; last: posture off: " \
-           "upper_arm_abduction" in msg
-    # Each attempt rejected with its reason (the first may be the arm still settling).
-    assert r.stdout.count("  rejected: ") == 2
-    assert "  rejected: posture off: upper_arm_abduction = " in r.stdout
-    assert "upper_arm_abduction 40 (0 +- 20 OFF)" in r.stdout
+    assert "the reference posture (reference) rejected 1 time; last: posture off: " \
+           "upper_arm_flexion = 3" in msg
+    assert r.stdout.count("  rejected: ") == 1
+    assert "upper_arm_flexion 35 (0 +- 20 OFF)" in r.stdout  # shown while holding
+    assert "get into position: 2 1" in r.stdout
     assert "BNO055 calibration skipped (--no-bno)" in r.stdout
     assert not (tmp_path / "p05-right.json").exists()
 

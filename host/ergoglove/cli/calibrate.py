@@ -191,6 +191,12 @@ class PlainUI(CalibrationUI):
 
 # --------------------------------------------------------------------------- rich UI
 
+# On the panel, words a person reads at a glance (the plain lines keep the procedure's
+# names, which its rejection reasons use).
+_LABELS = {"upper_arm_flexion": "upper arm fwd/back", "upper_arm_abduction":
+           "upper arm sideways", "elbow_flexion": "elbow bend", "forearm_lateral":
+           "forearm sideways", "upper_arm_elevation": "upper arm raised"}
+
 
 class RichUI(CalibrationUI):
     """A live panel on a terminal: bars per sensor and subsystem, the posture with a big
@@ -313,7 +319,7 @@ class RichUI(CalibrationUI):
             row("arm angles (std)", f"{_num(s.angle_std_deg, '.1f')} deg",
                 f"<= {lim.max_angle_std_deg:.1f} deg", s.angles_ok)
         for c in s.posture:
-            t.add_row(c.name, f"{_num(c.value, '.0f')} deg", c.target,
+            t.add_row(_LABELS.get(c.name, c.name), f"{_num(c.value, '.0f')} deg", c.target,
                       Text("ok" if c.ok else "ADJUST", style="green" if c.ok else "bold red"))
         status = Text("steady" if s.steady else ("hold still" if s.has_data else "waiting for "
                       "data"), style="green" if s.steady else "bold red")
