@@ -16,6 +16,7 @@ import os
 import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from robust_tally import tally
 
 from ergoglove.robot import BaxterRobot
 from ergoglove.robot.safety import SafetyConfig
@@ -55,6 +56,9 @@ def in_workspace(p: np.ndarray) -> bool:
 def test_no_command_sequence_breaks_the_bounds(cmds: list, stop_midway: bool) -> None:
     robot = BaxterRobot()
     robot.step(DT)
+    tally("robot safety: random and adversarial command sequences", 1, "sequences")
+    tally("robot safety: random and adversarial command sequences (commands)", len(cmds),
+          "commands")
     prev = points(robot)
     assert in_workspace(prev)
     max_step = SAFETY.max_linear_speed_mps * DT
@@ -97,6 +101,7 @@ def test_no_command_sequence_breaks_the_bounds(cmds: list, stop_midway: bool) ->
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.floats(0.51, 100.0), vec3)
 def test_stale_data_never_moves_the_robot(data_age: float, t: tuple) -> None:
+    tally("robot safety: stale commands", 1, "commands")
     robot = BaxterRobot()
     robot.step(DT)
     before = points(robot)

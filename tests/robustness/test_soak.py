@@ -77,7 +77,7 @@ def test_soak_full_rate_simulated_clock() -> None:
     pipe = Pipeline(cal)
     n_glove_steps = 0
     worst_map_err = 0.0
-    decisions: list[float] = []
+    decisions = [0, 0, 0]  # first fifth, last fifth, all (counts: a list would grow)
     taken: collections.deque[float] = collections.deque()  # when each sample was taken
 
     def on_step(step: Step) -> None:
@@ -88,7 +88,10 @@ def test_soak_full_rate_simulated_clock() -> None:
                 worst_map_err = max(worst_map_err, abs(step.frame.t - t_true))
             n_glove_steps += 1
         if step.decision is not None:
-            decisions.append(step.decision.t)
+            t = step.decision.t
+            decisions[0] += t < T0 + SIM_S / 5
+            decisions[1] += t >= T0 + SIM_S * 4 / 5
+            decisions[2] += 1
 
     session = Session(pipe, None, on_step=on_step, robot_done_after=0.7)
     rng = np.random.default_rng(9)
@@ -144,13 +147,11 @@ def test_soak_full_rate_simulated_clock() -> None:
     # the mapping device clock -> session clock does not drift (through both wraps)
     assert worst_map_err < 0.006, worst_map_err
     # the assistant keeps its pace
-    fifth = SIM_S / 5
-    first = sum(d < T0 + fifth for d in decisions)
-    last = sum(d >= T0 + SIM_S - fifth for d in decisions)
-    per_cycle = len(decisions) / (SIM_S / CYCLE_S)
+    first, last, total = decisions
+    per_cycle = total / (SIM_S / CYCLE_S)
     assert first > 0 and abs(last - first) <= math.ceil(per_cycle) + 1, (first, last)
     # no memory drift after the warm-up (first fifth: clock window, caches fill)
-    warm = [m for i, m in checkpoints if i >= n // 5]
+    warm = [m for i, m in checkpoints if i >= max(n // 5, 4000)]  # past the 30 s clock window
     growth = max(warm) - warm[0]
     assert growth < 64 * 1024, f"traced memory grew by {growth} B: {checkpoints}"
     k = max(1, len(wall) // 10)
@@ -158,4 +159,4 @@ def test_soak_full_rate_simulated_clock() -> None:
     tally("soak: session at full rate, simulated clock",
           found=f"memory after warm-up {growth / 1024:+.1f} KiB; wall time per input, last "
                 f"tenth / first tenth: {trend:.2f}x (reported, not asserted); "
-                f"{len(decisions)} decisions")
+                f"{total} decisions")
