@@ -259,7 +259,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
     wall0 = time.monotonic()
     rec_path = out_dir / RECORDING
     state = MonitorState(source=f"glove-sim ({binary})", calibration="the worker's own",
-                         skeleton_source="simulated camera (the worker's skeleton)")
+                         skeleton_source="simulated camera")
     writer: list[Any] = []
     loop: Any = None
 
@@ -338,7 +338,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
         loop.calibrate()
         res.calibration = [text for _t, text in loop.events]
         res.calibration_s = loop.t - t_cal0
-        state.calibration = "the worker's own (calibration postures, just now)"
+        state.calibration = "the worker's own (postures taken just now)"
 
         # --- the assisted session, target by target
         threshold = loop.config.assistant.threshold

@@ -103,3 +103,27 @@ def test_demo_out_must_be_a_directory(tmp_path: Path) -> None:
     f.write_text("x")
     p = cli("demo", "--headless", "--out", str(f), timeout=30)
     assert p.returncode == 1 and "is not a directory" in p.stderr
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_demo_interrupted_cleans_up(tmp_path: Path, sig: str) -> None:
+    """Ctrl-C / SIGTERM mid-session (here: during the calibration, before the recording
+    starts): exit 130, glove-sim gone, the summary written."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "ergoglove.cli", "demo", "--headless",
+                          "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)
+    children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True,
+                              text=True).stdout.split()
+    assert children, "glove-sim should be running under the demo"
+    p.send_signal(getattr(signal, sig))
+    out, err = p.communicate(timeout=20)
+    assert p.returncode == 130, (out[-2000:], err[-2000:])
+    assert "interrupted" in out
+    for pid in children:
+        assert not Path(f"/proc/{pid}").exists() or \
+            "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+    assert (tmp_path / "ergoglove-demo-summary.json").is_file()
