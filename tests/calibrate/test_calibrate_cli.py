@@ -213,6 +213,7 @@ def test_a_recorded_file_read_at_once_is_one_line(tmp_path: Path) -> None:
     (["--port", "loop://", "--config", "/nonexistent.toml"], "no such configuration file"),
     (["--port", "loop://", "--out", "/proc/no/such"], "--out /proc/no/such: cannot create"),
     ([], "a glove port is needed"),
+    (["--port", "loop://", "--skeleton"], "give --skeleton SPEC"),
 ])
 def test_mistakes_are_one_line_before_anything_happens(tmp_path: Path, args: list[str],
                                                        expect: str) -> None:
@@ -223,6 +224,8 @@ def test_mistakes_are_one_line_before_anything_happens(tmp_path: Path, args: lis
     if "--skeleton" in args:
         i = base.index("--skeleton")
         base[i:i + 2] = []
+        if args[-1] == "--skeleton":  # none given: the configuration's default applies
+            args = args[:-1]
     if "--out" in args:
         i = base.index("--out")
         base[i:i + 2] = []

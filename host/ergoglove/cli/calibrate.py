@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "countdown and a hold checked for steadiness; saved as <person>-<arm>.json.")
     add_port_args(p)
     p.add_argument("--skeleton", metavar="SPEC",
-                   help="skeleton source: udp://HOST:PORT, sim, file:frames.jsonl?speed=1, "
-                        "rosbag:... (default: the configuration's skeleton.source)")
+                   help="skeleton source: udp://HOST:PORT, file:frames.jsonl?speed=1, "
+                        "rosbag:... (default: skeleton.source if the configuration sets it)")
     p.add_argument("--person", required=True, metavar="NAME",
                    help="the person's id (letters, digits, _ . -); names the file")
     p.add_argument("--arm", choices=("right", "left"),
@@ -419,6 +419,11 @@ def run(a: argparse.Namespace) -> int:
     except ValueError as e:
         raise CliError(f"--person: {e}") from None
     offsets_dir, target = _outputs(a, cfg.person.calibration_file)
+    if a.skeleton is None and cfg.source_of("skeleton.source") == "default":
+        # The built-in default ("sim") is a worker reaching targets: it never takes the
+        # calibration postures, so falling back to it would only fail after a minute.
+        raise CliError("give --skeleton SPEC (the camera's feed), or set skeleton.source "
+                       "in the configuration")
     spec = a.skeleton or cfg.skeleton.source
     procedure = CalibrationProcedure(a.person, arm)  # type: ignore[arg-type]
     settings = PostureSettings(countdown_s=a.countdown, hold_s=a.hold, attempts=a.attempts,
