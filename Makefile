@@ -63,7 +63,7 @@ lint: venv
 test: test-c fuzz test-py lint
 
 demo: venv glove-sim
-	$(PY) -m ergoglove.demo --duration 5
+	$(PY) -m ergoglove.cli demo --headless --out demo-out
 
 bench: venv glove-sim
 	$(PY) bench/run_all.py --json bench/results.json
