@@ -85,6 +85,7 @@ typedef struct app {
     unsigned n_gloves;
     /* SLCAN (Lawicel) adapter state, with --slcan */
     bool slcan, slcan_open, slcan_timestamps;
+    pid_t parent;             /* --die-with-parent: the launcher's pid */
     char line[96];
     size_t line_len;
     unsigned slcan_bitrate_code;
@@ -318,7 +319,9 @@ static void usage(FILE *f)
         "  --slcan               the pty/stdio is a SLCAN (Lawicel) USB-CAN adapter on the\n"
         "                        glove's CAN bus, instead of the glove's serial protocol\n"
         "  --gloves N            with --slcan: N gloves on the bus, node ids node-id..+N-1\n"
-        "  --stretch-us N        I2C clock stretch per transfer (default 100)\n",
+        "  --stretch-us N        I2C clock stretch per transfer (default 100)\n"
+        "  --die-with-parent     exit when the process that started it goes away (a\n"
+        "                        launcher killed with SIGKILL leaves no orphan glove)\n",
         f);
 }
 
@@ -398,7 +401,7 @@ static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
            O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
-           O_GLOVES, O_UDP };
+           O_GLOVES, O_UDP, O_PARENT };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -411,7 +414,8 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"duration", required_argument, 0, O_DUR}, {"board", required_argument, 0, O_BOARD},
         {"node-id", required_argument, 0, O_NODE},
         {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
-        {"slcan", no_argument, 0, O_SLCAN}, {"motion-udp", required_argument, 0, O_UDP}, {"gloves", required_argument, 0, O_GLOVES},
+        {"slcan", no_argument, 0, O_SLCAN}, {"motion-udp", required_argument, 0, O_UDP},
+        {"die-with-parent", no_argument, 0, O_PARENT}, {"gloves", required_argument, 0, O_GLOVES},
         {0, 0, 0, 0},
     };
     int c;
@@ -481,6 +485,7 @@ static int parse_args(app_t *a, int argc, char **argv)
             else a->stretch_us = (uint32_t)u;
             break;
         case O_SLCAN: a->slcan = true; break;
+        case O_PARENT: a->parent = getppid(); break;
         case O_UDP:
             if (!parse_uint(optarg, 65535, &u)) bad = "--motion-udp (0..65535)";
             else a->motion_udp_port = (long)u;
@@ -860,6 +865,9 @@ int main(int argc, char **argv)
         const double t = (double)elapsed_us(a) / 1e6;
         if (a->duration_s > 0 && t >= a->duration_s) {
             break;
+        }
+        if (a->parent != 0 && getppid() != a->parent) {
+            break; /* the launcher is gone: we were re-parented */
         }
         apply_faults(a, t);
         if (a->use_pty && a->drop_at_s >= 0 && !link_dropped && t >= a->drop_at_s) {

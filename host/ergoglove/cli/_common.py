@@ -57,8 +57,23 @@ def resolve_port(a: argparse.Namespace) -> None:
             url += f"&bitrate={a.bitrate}"
         a.port = url
     if a.port is None:
+        a.port = _configured_port(getattr(a, "config", None))
+    if a.port is None:
         raise CliError("a glove port is needed: --port PORT" +
                        (" or --can INTERFACE:CHANNEL" if hasattr(a, "can") else ""))
+
+
+def _configured_port(path: object) -> str | None:
+    """The glove port from the configuration ([glove] port, else [can] if it names an
+    interface), or None. A broken configuration is the user's to fix: say so."""
+    from ..config import ConfigError, load
+    try:
+        cfg = load(path if isinstance(path, str) else None)
+    except ConfigError as e:
+        raise CliError(str(e)) from None
+    if cfg.glove.port:
+        return cfg.glove.port
+    return cfg.can_url()
 
 
 def eprint(msg: str) -> None:

@@ -104,6 +104,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(a: argparse.Namespace) -> int:
+    if not (a.boot_wait >= 0):
+        raise CliError(f"--boot-wait must be >= 0 seconds, not {a.boot_wait}")
     tool, image = BOARDS[a.board]
     tool = a.tool or tool
     if tool in ("st-flash", "dfu-util") and a.board != "stm32f405":
@@ -113,11 +115,14 @@ def run(a: argparse.Namespace) -> int:
     image = a.image or image
     exe = a.tool_path or default_exe(tool)
     cmd = tool_command(tool, exe, a.board, image, a.port, a.baudrate)
+    if tool != "pio" and not image.exists():
+        if a.dry_run:
+            eprint(f"flash: warning: no image at {image} yet (build it first, or give --image)")
+        else:
+            raise CliError(f"no image at {image} (build it first, or give --image)")
     if a.dry_run:
         print(shlex.join(cmd))
         return 0
-    if tool != "pio" and not image.exists():
-        raise CliError(f"no image at {image} (build it first, or give --image)")
     eprint(f"flash: {shlex.join(cmd)}")
     try:
         r = subprocess.run(cmd)

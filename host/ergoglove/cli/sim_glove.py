@@ -45,7 +45,8 @@ class SimGlove:
                  link: str | Path | None = None, startup_timeout: float = 5.0) -> None:
         self.binary = find_sim_binary(str(binary) if binary else None)
         self.link = Path(link) if link else None
-        cmd = [str(self.binary), "--pty", *args]
+        # --die-with-parent: a launcher killed outright (SIGKILL) leaves no orphan glove
+        cmd = [str(self.binary), "--pty", "--die-with-parent", *args]
         if self.link is not None:
             cmd += ["--link", str(self.link)]
         self.cmd = cmd
