@@ -81,7 +81,13 @@ def _cell(entry: dict | None) -> str:
 
 
 def table(summary: dict, fuzz: dict[str, tuple[int, int]], fuzz_long: dict) -> str:
-    lines = ["| suite | what it tried (short form / `make soak`) | checks | what it found | "
+    lines = ["## Reliability", "",
+             "What the robustness suites (`tests/robustness/`, [docs/reliability.md]"
+             "(docs/reliability.md)) tried and found. The short form runs in `make test`, "
+             "the long form in `make soak`; produced by "
+             "`tests/robustness/reliability_table.py` from `build/robustness/summary.json` "
+             "and the output of `make fuzz`.", "",
+             "| suite | what it tried (short form / `make soak`) | checks | what it found | "
              "command |", "|---|---|---|---|---|"]
     for suite in sorted(summary):
         if suite.endswith(")") and "(" in suite and suite.split(" (")[0] in summary:

@@ -6,14 +6,17 @@ whole closed loop: bad data never becomes a decision, stale data always stops th
    be built: Skeleton refuses them, the sources' adapters turn them into NaN), joints at absurd
    distances (out-of-range angles), zero/NaN/huge quaternions, joints that jump, the
    glove or the camera going silent. Properties, for every decision:
-   - it comes at least ``transient_s`` after the last detectably bad input (any bad frame
-     resets the assistant; a decision needs a whole transient of good frames);
+   - a detectably bad input is either refused (counted; the scorer keeps its last good
+     sample and the glove-age check covers the hole) or scored as an invalid frame;
+   - it comes at least ``transient_s`` after the last invalid frame the assistant saw
+     (any bad frame resets it; a decision needs a whole transient of good frames);
    - the glove and skeleton data behind it are fresh (within the scorer's max ages);
    - its response is finite;
    and nothing raises: bad input is counted and refused.
 2. ClosedLoop (simulated worker, sensors, Baxter): the glove stalls at a random moment,
    with the camera's frames corrupted or not: once the watchdog's time has passed the
-   workpiece never moves again, and no move is accepted after the stall.
+   workpiece never moves again, and no move is accepted on glove data older than the
+   scorer's max glove age.
 
 ``ERGOGLOVE_SOAK=1``: ten times the examples.
 """
@@ -66,7 +69,7 @@ def clean_inputs() -> list[tuple[str, float, object]]:
 
 
 ARM = [JOINTS.index(n) for n in ("right_shoulder", "right_elbow", "right_wrist")]
-KINDS = ["nan_joint", "far_joint", "jump", "nan_quat", "zero_quat", "huge_quat",
+KINDS = ["nan_joint", "nan_wrist", "far_joint", "jump", "nan_quat", "zero_quat", "huge_quat",
          "glove_silent", "camera_silent"]
 BAD = {"nan_joint", "far_joint", "nan_quat", "zero_quat", "huge_quat"}
 window = st.tuples(st.sampled_from(KINDS), st.floats(0.0, DURATION), st.floats(0.02, 2.5))
@@ -76,7 +79,9 @@ def corrupt_skeleton(sk: Skeleton, kind: str, k: int) -> Skeleton:
     p = np.array(sk.positions, float)
     j = ARM[k % 3]
     if kind == "nan_joint":
-        p[j] = np.nan
+        p[ARM[k % 2]] = np.nan  # shoulder or elbow: nothing can stand in for them
+    elif kind == "nan_wrist":
+        p[ARM[2]] = np.nan  # the camera lost the hand: the glove and bone model fill in
     elif kind == "far_joint":
         p[j] = p[j] * 1e4  # kilometres away: angles and bone lengths out of any range
     elif kind == "jump":
@@ -118,21 +123,29 @@ def test_bad_input_never_becomes_a_decision(windows: list, which: int) -> None:
                     qh = corrupt_quat(qh, qk[0])
                 else:
                     qf = corrupt_quat(qf, qk[0])
-                bad_times.append(t)
+            rejected = pipe.counters.rejected
             step = pipe.push_glove(t, qh, qf)
+            if qk:
+                # refused outright (counted, the scorer keeps its last good sample: the
+                # glove-age check covers the hole) or scored as an invalid frame
+                assert step is None and pipe.counters.rejected == rejected + 1 or \
+                    step is not None and not step.frame.valid, (qk, step)
+                if step is not None:
+                    bad_times.append(t)
             if not qk:
                 last_glove = t
         else:
             if "camera_silent" in active:
                 continue
             sk = x
-            jk = [k for k in active if k.endswith("_joint") or k == "jump"]
+            jk = [k for k in active if k.endswith(("_joint", "_wrist")) or k == "jump"]
             if jk:
                 sk = corrupt_skeleton(x, jk[0], n + which)  # type: ignore[arg-type]
-                if jk[0] in BAD:
-                    bad_times.append(t)
             step = pipe.push_skeleton(sk)
-            if not jk or jk[0] == "jump":
+            if jk and jk[0] in BAD and step is not None:
+                assert not step.frame.valid, jk
+                bad_times.append(t)
+            if not jk or jk[0] not in BAD:
                 last_skel = t
         if step is not None and step.decision is not None:
             d = step.decision
@@ -221,7 +234,10 @@ def test_a_stalled_glove_always_stops_the_robot(stall_after: float, camera: str,
     tally("adversarial: closed loop, glove stalls", 1, "sessions")
     assert all(np.array_equal(poses[0], p) for p in poses), "the robot moved on stale data"
     assert not loop.robot.is_moving()
-    late = [r for r in loop.responses if r.t_decision > t_stall + 1e-9 and r.accepted]
+    # data up to max_glove_age old are fresh by design: a move may start just after the
+    # stall (the watchdog then stops it), never later
+    late = [r for r in loop.responses
+            if r.t_decision > t_stall + SC.max_glove_age_s + 1e-9 and r.accepted]
     assert not late, [(r.t_decision, r.outcome) for r in late]
     moved_before = [r for r in loop.responses if r.accepted]
     if moved_before and moved_before[-1].t_done is not None and \

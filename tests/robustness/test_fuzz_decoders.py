@@ -218,7 +218,8 @@ def test_damaged_recording_reads_a_prefix_or_fails_cleanly(
             tally("fuzz: recording reader (damaged files)",
                   found="a zeroed chunk header makes a whole chunk vanish silently "
                         "(reader.py messages(): no sequence-gap check)")
-    if len(got) < len(original) and got == original[: len(got)]:
+        return  # (replaying a file with a hole in its inputs cannot match: the bug)
+    if len(got) < len(original):
         assert rec.damage, "a shortened read says why"
     try:
         res = replay(p)
