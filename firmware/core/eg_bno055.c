@@ -388,17 +388,29 @@ void eg_bno055_poll(eg_bno055_t *s, uint32_t now_us)
 bool eg_bno055_read_sample(eg_bno055_t *s, uint32_t now_us, int16_t quat[4], uint8_t *calib_stat)
 {
     uint8_t raw[8];
-    uint8_t calib;
+    /* CALIB_STAT..SYS_ERR in the same burst: five more bytes (~0.1 ms at 400 kHz) buy a
+     * SYS_STATUS check with every sample, so a chip in system error is not trusted for
+     * up to a second until the next status read. */
+    uint8_t st[EG_BNO055_SYS_ERR - EG_BNO055_CALIB_STAT + 1u];
     if (s->state != EG_BNO055_RUNNING || s->bus == NULL) {
         return false;
     }
     if (read_regs(s, EG_BNO055_QUA_DATA_W_LSB, raw, sizeof raw) != EG_I2C_OK ||
-        read_regs(s, EG_BNO055_CALIB_STAT, &calib, 1u) != EG_I2C_OK) {
+        read_regs(s, EG_BNO055_CALIB_STAT, st, sizeof st) != EG_I2C_OK) {
         transfer_failed(s, now_us);
         return false;
     }
+    const uint8_t calib = st[0];
     s->consecutive_errors = 0u;
     s->regs.calib_stat = calib;
+    s->regs.st_result = st[EG_BNO055_ST_RESULT - EG_BNO055_CALIB_STAT];
+    s->regs.sys_status = st[EG_BNO055_SYS_STATUS - EG_BNO055_CALIB_STAT];
+    s->regs.sys_err = st[EG_BNO055_SYS_ERR - EG_BNO055_CALIB_STAT];
+    if (s->regs.sys_status == EG_BNO055_SYS_STATUS_ERROR) {
+        s->valid_since_init = true; /* unambiguous, as in eg_bno055_read_status */
+        fusion_lost(s, now_us);
+        return false;
+    }
     bool zero = true;
     int16_t q[4];
     for (unsigned i = 0; i < 4u; i++) {

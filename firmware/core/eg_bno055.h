@@ -188,7 +188,8 @@ void eg_bno055_init(eg_bno055_t *s, const eg_i2c_bus_t *bus, const eg_bno055_con
 /* Advance the state machine. Call at least every millisecond or so. */
 void eg_bno055_poll(eg_bno055_t *s, uint32_t now_us);
 
-/* One sample: burst-read QUA_DATA (8 bytes) and CALIB_STAT. Returns true and fills
+/* One sample: burst-read QUA_DATA (8 bytes), then CALIB_STAT..SYS_ERR (6 bytes: a chip
+ * in system error is caught at once, not at the next status read). Returns true and fills
  * `quat` (w, x, y, z raw) and `calib_stat` if the sensor is RUNNING and the read worked.
  * A zero quaternion is not valid; an OPR_MODE other than NDOF or a run of zeros means the
  * chip reset or left fusion: reset_seen is set and the driver re-initialises, restoring

@@ -629,6 +629,31 @@ static void test_fault_zeros(void **st) { (void)st; check_fault_isolated(EGSIM_F
 static void test_fault_reset(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_RESET); }
 static void test_fault_unplug(void **st) { (void)st; check_fault_isolated(EGSIM_FAULT_UNPLUG); }
 
+/* A chip that reports a system error is not trusted from the very next sample on (it is
+ * re-initialised), not only at the once-a-second status read. */
+static void test_system_error_invalidates_the_next_sample(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1500000);
+    size_t from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_SYS_ERROR);
+    run_for(25000); /* two or three sample periods */
+    eg_sample_t s;
+    int n = 0, valid_after = 0;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == EG_T_SAMPLE) {
+            sample_at(&R.frames[i], &s);
+            valid_after += n > 0 && (s.sensor[0].flags & EG_FLAG_VALID) != 0;
+            n++;
+            assert_true(s.sensor[1].flags & EG_FLAG_VALID);
+        }
+    }
+    assert_true(n >= 2);
+    assert_int_equal(valid_after, 0);
+    assert_true(R.glove.imu[0].reinit_count >= 1);
+}
+
 static void test_fault_flags_and_reset_seen(void **st)
 {
     (void)st;
@@ -715,6 +740,7 @@ int main(void)
         cmocka_unit_test(test_fault_zeros),
         cmocka_unit_test(test_fault_reset),
         cmocka_unit_test(test_fault_unplug),
+        cmocka_unit_test(test_system_error_invalidates_the_next_sample),
         cmocka_unit_test(test_fault_flags_and_reset_seen),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
     };
