@@ -13,7 +13,9 @@ Asserted (none of it timed):
   the sample was really taken, through both wraps and the drift, to the end;
 - the assistant keeps deciding at the same pace: decisions in the last fifth of the run
   as many as in the first fifth (the worker's cycle repeats), give or take one cycle;
-- no drift in memory: tracemalloc's traced memory after warm-up grows by < 64 KiB.
+- no drift in memory: between a tracemalloc snapshot after the warm-up and one at the
+  end, what the session allocated (everything but this file's own bookkeeping) grows by
+  < 32 KiB (a leak of one small object per sample would be megabytes an hour).
 Measured and reported, not asserted (speed belongs in bench/): the wall time per input
 in the last tenth against the first tenth (the "growing latency" trend).
 
@@ -100,8 +102,9 @@ def test_soak_full_rate_simulated_clock() -> None:
     sk_period = 1 / 30
     next_sk = 0
     pending = b"\x00"  # the host syncs on a delimiter first, as GloveStream does
-    checkpoints: list[tuple[int, int]] = []
-    wall: list[float] = []
+    warm_i = max(n // 5, 4000)  # past the 30 s clock window
+    snap_warm: tracemalloc.Snapshot | None = None
+    wall = [0.0] * (n // 1000 + 1)  # preallocated: the test's own lists must not grow
     session.connect(T0 - 0.1)
     tracemalloc.start()
     t_wall = time.perf_counter()
@@ -127,11 +130,12 @@ def test_soak_full_rate_simulated_clock() -> None:
                 pending = pending[cut:]
             if i % 1000 == 999:
                 now = time.perf_counter()
-                wall.append(now - t_wall)
+                wall[i // 1000] = now - t_wall
                 t_wall = now
-            if i % (n // 20) == 0:
-                checkpoints.append((i, tracemalloc.get_traced_memory()[0]))
+            if i == warm_i:
+                snap_warm = tracemalloc.take_snapshot()
         session.raw(T0 + n * 0.01 + 0.01, pending)
+        snap_end = tracemalloc.take_snapshot()
     finally:
         tracemalloc.stop()
 
@@ -150,10 +154,14 @@ def test_soak_full_rate_simulated_clock() -> None:
     first, last, total = decisions
     per_cycle = total / (SIM_S / CYCLE_S)
     assert first > 0 and abs(last - first) <= math.ceil(per_cycle) + 1, (first, last)
-    # no memory drift after the warm-up (first fifth: clock window, caches fill)
-    warm = [m for i, m in checkpoints if i >= max(n // 5, 4000)]  # past the 30 s clock window
-    growth = max(warm) - warm[0]
-    assert growth < 64 * 1024, f"traced memory grew by {growth} B: {checkpoints}"
+    # no memory drift after the warm-up
+    assert snap_warm is not None
+    mine = [tracemalloc.Filter(False, __file__), tracemalloc.Filter(False, tracemalloc.__file__)]
+    diff = snap_end.filter_traces(mine).compare_to(snap_warm.filter_traces(mine), "lineno")
+    growth = sum(d.size_diff for d in diff)
+    top = [str(d) for d in diff[:5]]
+    assert growth < 32 * 1024, f"the session's memory grew by {growth} B: {top}"
+    wall = wall[:n // 1000]
     k = max(1, len(wall) // 10)
     trend = statistics.median(wall[-k:]) / statistics.median(wall[:k])
     tally("soak: session at full rate, simulated clock",
