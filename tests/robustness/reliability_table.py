@@ -117,6 +117,12 @@ def table(summary: dict, fuzz: dict[str, tuple[int, int]], fuzz_long: dict) -> s
         "misspelt (did-you-mean), structural errors | one message naming file and key | "
         "nothing | `pytest tests/config` |",
     ]
+    lines += ["", "Found and fixed: CAN, the first sample without its time frame got seq8 + 256 "
+              "(`canbus/codec.py`, 0e807c4); firmware, a BNO055 in system error streamed VALID "
+              "samples until the next 1 Hz STATUS (d92f682). Open: a recording chunk whose "
+              "header is zeroed vanishes without `damage` being set (`recording/reader.py`; "
+              "a strict xfail in `test_fuzz_decoders.py`). Details: "
+              "[docs/reliability.md](docs/reliability.md)."]
     return "\n".join(lines)
 
 

@@ -226,13 +226,10 @@ def test_sensor_fault_through_the_pipeline(captures: dict[str, Capture], case: s
     during = [st for st in run.steps if t_bad0 + MAX_GLOVE_AGE < st.t <= t_bad1]
     assert not any(st.frame.valid for st in during)
     if kind == "syserr":
-        # SYS_STATUS is read with each STATUS (1 Hz): the error shows at the next one,
-        # then the sensor is re-initialised (a few invalid samples)
-        assert s[bad[0]].t_us - AT * 1e6 <= 1.05e6
-        if s[bad[0]].t_us - AT * 1e6 > 0.1e6:
-            tally("faults: glove-sim sensor faults through the pipeline",
-                  found="syserr: a BNO055 in system error keeps streaming VALID samples "
-                        "until the next 1 Hz STATUS read (up to 1 s)")
+        # SYS_STATUS comes with every sample (d92f682; it used to be read with the 1 Hz
+        # STATUS, so a chip in system error streamed VALID samples for up to 1 s): the
+        # error invalidates the next sample and the chip is re-initialised
+        assert s[bad[0]].t_us - AT * 1e6 <= 30_000, s[bad[0]].t_us
     else:
         assert during, "a fault of a second is seen as one"
     after = [st for st in run.steps if st.t > t_bad1 + 0.5]
