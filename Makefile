@@ -10,7 +10,7 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long glove-sim firmware-asan bench clean venv
+.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
 
 all: glove-sim venv
 
@@ -39,19 +39,30 @@ test-c: firmware-asan
 
 # libFuzzer (clang): the frame receiver and the command parser. A short run in `make test`,
 # a long one with `make fuzz-long` (FUZZ_SECONDS=3600 for an hour per target).
+FUZZ_LOG ?= $(BUILD)/fuzz/fuzz.log
 fuzz:
 	CC=clang cmake -S firmware -B $(BUILD)/fuzz -DEG_FUZZ=ON -DEG_TESTS=OFF >/dev/null
 	cmake --build $(BUILD)/fuzz -j$(JOBS)
 	@mkdir -p $(BUILD)/fuzz/corpus
+	@: > $(FUZZ_LOG)
 	@for t in $(BUILD)/fuzz/fuzz_*; do \
 	  [ -x $$t ] || continue; n=$$(basename $$t); mkdir -p $(BUILD)/fuzz/corpus/$$n; \
-	  echo "fuzz: $$n for $(FUZZ_SECONDS) s"; \
+	  echo "fuzz: $$n for $(FUZZ_SECONDS) s" | tee -a $(FUZZ_LOG); \
 	  $$t -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(BUILD)/fuzz/corpus/$$n \
-	      firmware/fuzz/seeds 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" ; \
+	      firmware/fuzz/seeds 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" \
+	      | tee -a $(FUZZ_LOG); \
 	  test $${PIPESTATUS[0]} -eq 0 || exit 1; \
 	done
 fuzz-long:
-	$(MAKE) fuzz FUZZ_SECONDS=600
+	$(MAKE) fuzz FUZZ_SECONDS=600 FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
+
+# The long form of the robustness suite (~17 min): many more property examples, a 1 h
+# simulated soak, 5 min of libFuzzer per target; then the README's reliability table.
+soak: venv glove-sim
+	ERGOGLOVE_SOAK=1 $(PY) -m pytest -q tests/robustness
+	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=300 FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
+	$(PY) tests/robustness/reliability_table.py --fuzz-log $(BUILD)/fuzz/fuzz.log \
+	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log
 
 # ---- Python ------------------------------------------------------------------------------------------
 test-py: venv glove-sim
