@@ -228,9 +228,6 @@ def test_damaged_recording_reads_a_prefix_or_fails_cleanly(
     assert res.mismatches == 0, res.first_mismatches[:3]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: Recording.messages() does not check the "
-                   "messages' sequence numbers, so a chunk whose header was zeroed (a crash "
-                   "zero-fill) parses as an empty chunk and its messages vanish silently")
 def test_zeroed_chunk_header_is_reported_as_damage(recording: tuple[Path, list],
                                                    tmp_path: Path) -> None:
     from mcap.reader import make_reader

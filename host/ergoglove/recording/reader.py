@@ -223,8 +223,18 @@ class Recording:
         """Messages in file order (only ``topics`` if given), JSON-decoded (and checked
         against their schema with ``validate``)."""
         want = None if topics is None else set(topics)
+        next_seq = 1
         for rec in self._records():
             if isinstance(rec, McapMessage):
+                # The writer numbers every message 1, 2, ... across channels: a jump means
+                # records were lost (a chunk whose header a crash zero-filled parses as an
+                # empty chunk), so the readable prefix ends here.
+                if rec.sequence != next_seq:
+                    self.damage = (f"messages #{next_seq} to #{rec.sequence - 1} are missing "
+                                   "(a damaged chunk)" if rec.sequence > next_seq else
+                                   f"message #{rec.sequence} out of order")
+                    return
+                next_seq += 1
                 ch = self.channels.get(rec.channel_id)
                 if ch is None:
                     self.damage = f"message on unknown channel {rec.channel_id}"
