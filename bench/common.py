@@ -56,3 +56,20 @@ def json_arg(argv: list[str] | None = None) -> str | None:
             raise SystemExit("--json needs a path")
         return argv[i + 1]
     return None
+
+
+def replace_readme_block(begin: str, end: str, body: str, heading: str = "") -> None:
+    """Put ``body`` between the ``begin``/``end`` markers of README.md (appended, after
+    ``heading``, where the markers are missing): generated tables live between markers so
+    that regenerating them never touches the hand-written text around them."""
+    path = ROOT / "README.md"
+    text = path.read_text()
+    block = f"{begin}\n{body}\n{end}"
+    if begin in text and end in text:
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
+        text = head + block + tail
+    else:
+        text = text.rstrip() + "\n\n" + (f"{heading}\n\n" if heading else "") + block + "\n"
+    path.write_text(text)
+

@@ -17,6 +17,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+from common import replace_readme_block  # noqa: E402
+
 BEGIN, END = "<!-- FIGURES:BEGIN -->", "<!-- FIGURES:END -->"
 
 
@@ -35,16 +38,7 @@ def table(results: dict, when: str) -> str:
 
 
 def update_readme(results: dict, when: str) -> None:
-    path = ROOT / "README.md"
-    text = path.read_text()
-    block = f"{BEGIN}\n{table(results, when)}\n{END}"
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        text = head + block + tail
-    else:
-        text = text.rstrip() + "\n\n## Figures\n\n" + block + "\n"
-    path.write_text(text)
+    replace_readme_block(BEGIN, END, table(results, when), heading="## Figures")
 
 
 def main() -> int:

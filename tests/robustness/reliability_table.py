@@ -18,6 +18,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "bench"))
+from common import replace_readme_block  # noqa: E402
+
 SUMMARY = ROOT / "build" / "robustness" / "summary.json"
 BEGIN, END = "<!-- RELIABILITY:BEGIN -->", "<!-- RELIABILITY:END -->"
 
@@ -117,26 +120,18 @@ def table(summary: dict, fuzz: dict[str, tuple[int, int]], fuzz_long: dict) -> s
         "misspelt (did-you-mean), structural errors | one message naming file and key | "
         "nothing | `pytest tests/config` |",
     ]
-    lines += ["", "Found and fixed: CAN, the first sample without its time frame got seq8 + 256 "
-              "(`canbus/codec.py`, 0e807c4); firmware, a BNO055 in system error streamed VALID "
-              "samples until the next 1 Hz STATUS (d92f682). Open: a recording chunk whose "
-              "header is zeroed vanishes without `damage` being set (`recording/reader.py`; "
-              "a strict xfail in `test_fuzz_decoders.py`). Details: "
-              "[docs/reliability.md](docs/reliability.md)."]
+    lines += ["", "Found and fixed by these suites (details in "
+              "[docs/reliability.md](docs/reliability.md)): a CAN sample losing its TIME "
+              "frame before any other was numbered 256 too high; a recording chunk whose "
+              "header a crash zero-filled lost its messages silently (the reader now ends "
+              "the readable prefix at the gap in message numbers); a BNO055 in system error "
+              "streamed VALID samples for up to a second (SYS_STATUS is now read with every "
+              "sample)."]
     return "\n".join(lines)
 
 
 def update_readme(text_block: str) -> None:
-    path = ROOT / "README.md"
-    text = path.read_text()
-    block = f"{BEGIN}\n{text_block}\n{END}"
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        text = head + block + tail
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    path.write_text(text)
+    replace_readme_block(BEGIN, END, text_block)
 
 
 def main() -> int:
