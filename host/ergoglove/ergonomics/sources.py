@@ -40,7 +40,7 @@ MediaPipe Pose, 33 world landmarks:
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Literal
 
@@ -258,6 +258,20 @@ def _mask_unconfident(
     return np.where((c >= minimum)[..., None], a, np.nan)
 
 
+def _from_indexed(a: FloatArray, names: Sequence[str], to_joint: Mapping[str, str],
+                  source: str, timestamp: float | FloatArray, up: npt.ArrayLike,
+                  handedness: HandednessPolicy) -> Skeleton:
+    """A skeleton from an SDK's joint array (..., len(names), 3) in metres: the joints
+    ``to_joint`` names are copied over, the rest of ours stay NaN."""
+    p = _empty(a.shape[:-2])
+    for i, name in enumerate(names):
+        if name in to_joint:
+            _put(p, to_joint[name], a[..., i, :])
+    sk = Skeleton(p, timestamp=timestamp, up=np.asarray(up, dtype=np.float64),
+                  camera=np.zeros(3), source=source)
+    return check_handedness(sk, handedness)
+
+
 def from_openni(
     frames: Mapping[str, npt.ArrayLike],
     *,
@@ -309,13 +323,8 @@ def from_kinect_v2(
     """
     a = _mask_unconfident(_array_joints(joints, KINECT_V2_JOINTS, "kinect_v2"),
                           tracking_state, 1.0)
-    p = _empty(a.shape[:-2])
-    for i, name in enumerate(KINECT_V2_JOINTS):
-        if name in _KINECT_V2_TO_JOINT:
-            _put(p, _KINECT_V2_TO_JOINT[name], a[..., i, :])
-    sk = Skeleton(p, timestamp=timestamp, up=np.asarray(up, dtype=np.float64),
-                  camera=np.zeros(3), source="kinect_v2")
-    return check_handedness(sk, handedness)
+    return _from_indexed(a, KINECT_V2_JOINTS, _KINECT_V2_TO_JOINT, "kinect_v2", timestamp,
+                         up, handedness)
 
 
 def from_azure_kinect(
@@ -334,13 +343,8 @@ def from_azure_kinect(
     """
     a = _array_joints(joints_mm, AZURE_KINECT_JOINTS, "azure_kinect") / 1000.0
     a = _mask_unconfident(a, confidence, float(min_confidence))
-    p = _empty(a.shape[:-2])
-    for i, name in enumerate(AZURE_KINECT_JOINTS):
-        if name in _AZURE_TO_JOINT:
-            _put(p, _AZURE_TO_JOINT[name], a[..., i, :])
-    sk = Skeleton(p, timestamp=timestamp, up=np.asarray(up, dtype=np.float64),
-                  camera=np.zeros(3), source="azure_kinect")
-    return check_handedness(sk, handedness)
+    return _from_indexed(a, AZURE_KINECT_JOINTS, _AZURE_TO_JOINT, "azure_kinect",
+                         timestamp, up, handedness)
 
 
 def from_mediapipe_world(
