@@ -40,10 +40,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import rec_synth  # noqa: E402
 import synth  # noqa: E402
 
-from common import Figure, report  # noqa: E402
+from common import Figure, report, write_paced_samples  # noqa: E402
 from ergoglove.cli.sim_glove import SimGlove  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
-from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message  # noqa: E402
+from ergoglove.protocol import Flag, SampleSensor  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
 from ergoglove.transport import SerialTransport  # noqa: E402
 
@@ -124,16 +124,7 @@ def baseline(seconds: float) -> list[float]:
     stream.start()
     try:
         time.sleep(0.2)
-        os.write(master, b"\x00")
-        t_next = time.monotonic()
-        for i in range(int(seconds * 100)):
-            frame = encode_message(Sample(i, i * 10_000, (blk_h, blk_f)))
-            t_next += 0.01
-            while time.monotonic() < t_next:
-                time.sleep(0.0005)
-            written[i] = time.monotonic()
-            os.write(master, frame)
-        time.sleep(0.2)
+        write_paced_samples(master, seconds, blk_h, blk_f, written)
     finally:
         stream.close()
         os.close(master)

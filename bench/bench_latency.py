@@ -33,10 +33,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
 
-from common import Figure, report  # noqa: E402
+from common import Figure, report, write_paced_samples  # noqa: E402
 from ergoglove.cli.sim_glove import SimGlove  # noqa: E402
 from ergoglove.device import Device  # noqa: E402
-from ergoglove.protocol import Sample, SampleSensor, encode_message  # noqa: E402
+from ergoglove.protocol import SampleSensor  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
 from ergoglove.transport import SerialTransport  # noqa: E402
 
@@ -63,18 +63,8 @@ def baseline(seconds: float) -> list[float]:
     stream.add_sample_callback(on_sample)
     stream.start()
     time.sleep(0.2)
-    os.write(master, b"\x00")
     blk = SampleSensor((16384, 0, 0, 0), 0xFF, 1)
-    n = int(seconds * 100)
-    t_next = time.monotonic()
-    for i in range(n):
-        frame = encode_message(Sample(i, i * 10_000, (blk, blk)))
-        t_next += 0.01
-        while time.monotonic() < t_next:
-            time.sleep(0.0005)
-        written[i] = time.monotonic()
-        os.write(master, frame)
-    time.sleep(0.2)
+    write_paced_samples(master, seconds, blk, blk, written)
     stream.close()
     os.close(master)
     os.close(slave)

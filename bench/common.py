@@ -73,3 +73,24 @@ def replace_readme_block(begin: str, end: str, body: str, heading: str = "") -> 
         text = text.rstrip() + "\n\n" + (f"{heading}\n\n" if heading else "") + block + "\n"
     path.write_text(text)
 
+
+def write_paced_samples(master: int, seconds: float, hand: object, forearm: object,
+                        written: dict[int, float]) -> None:
+    """The latency baseline's writer: SAMPLE frames at 100 Hz on a pty master, each
+    write's time stamped in ``written`` (by seq), so the host path is timed exactly."""
+    import os
+    import time
+
+    from ergoglove.protocol import Sample, encode_message  # the bench puts host/ on the path
+
+    os.write(master, b"\x00")
+    t_next = time.monotonic()
+    for i in range(int(seconds * 100)):
+        frame = encode_message(Sample(i, i * 10_000, (hand, forearm)))  # type: ignore[arg-type]
+        t_next += 0.01
+        while time.monotonic() < t_next:
+            time.sleep(0.0005)
+        written[i] = time.monotonic()
+        os.write(master, frame)
+    time.sleep(0.2)
+

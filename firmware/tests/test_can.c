@@ -13,6 +13,7 @@
 #include "egsim_bno055.h"
 #include "eg_vectors.h"
 #include "eg_vectors.inc"
+#include "egv_check.h"
 
 #define CAP 4096
 static egv_can_frame_t sent[CAP];
@@ -113,12 +114,7 @@ static void test_commands_parse_from_vectors(void **st)
         if (r != EG_CAN_RX_COMMAND) {
             fail_msg("%s: result %d (nack %d/%d)", v->name, r, nack.error, nack.detail);
         }
-        assert_int_equal(cmd.type, v->cmd.type);
-        assert_int_equal(cmd.token, v->cmd.token);
-        assert_int_equal(cmd.sensor, v->cmd.sensor);
-        assert_int_equal(cmd.placement, v->cmd.placement);
-        assert_int_equal(cmd.rate_hz, v->cmd.rate_hz);
-        assert_memory_equal(cmd.offsets, v->cmd.offsets, EG_OFFSETS_LEN);
+        egv_check_command(&cmd, &v->cmd);
     }
 }
 

@@ -14,6 +14,7 @@
 #include "eg_proto.h"
 #include "eg_vectors.h"
 #include "eg_vectors.inc"
+#include "egv_check.h"
 
 static void test_crc_vectors(void **state)
 {
@@ -155,12 +156,7 @@ static void test_host_commands_parse(void **state)
         if (!eg_command_parse(frame, flen, &cmd, &nack)) {
             fail_msg("command %s rejected: error %d detail %d", v->name, nack.error, nack.detail);
         }
-        assert_int_equal(cmd.type, v->cmd.type);
-        assert_int_equal(cmd.token, v->cmd.token);
-        assert_int_equal(cmd.sensor, v->cmd.sensor);
-        assert_int_equal(cmd.placement, v->cmd.placement);
-        assert_int_equal(cmd.rate_hz, v->cmd.rate_hz);
-        assert_memory_equal(cmd.offsets, v->cmd.offsets, EG_OFFSETS_LEN);
+        egv_check_command(&cmd, &v->cmd);
     }
 }
 

@@ -117,11 +117,10 @@ static int wait_idle(i2c_bus_t *b, uint32_t deadline)
     return EG_I2C_OK;
 }
 
-int i2c_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
+/* Bus idle, START, the address for writing, ADDR cleared: how every transfer begins
+ * (a read writes its register address first). Failures are already handled by fail(). */
+static int begin_write(i2c_bus_t *b, uint8_t addr7, uint32_t deadline)
 {
-    i2c_bus_t *b = ctx;
-    i2c_regs_t *r = b->regs;
-    const uint32_t deadline = sys_now_us() + b->timeout_us;
     int rc = wait_idle(b, deadline);
     if (rc == EG_I2C_OK) {
         rc = start(b, (uint8_t)(addr7 << 1), deadline);
@@ -130,6 +129,18 @@ int i2c_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
         return fail(b, rc);
     }
     clear_addr(b);
+    return EG_I2C_OK;
+}
+
+int i2c_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
+{
+    i2c_bus_t *b = ctx;
+    i2c_regs_t *r = b->regs;
+    const uint32_t deadline = sys_now_us() + b->timeout_us;
+    int rc = begin_write(b, addr7, deadline);
+    if (rc != EG_I2C_OK) {
+        return rc;
+    }
     for (size_t i = 0; i < len; i++) {
         if ((rc = wait_sr1(b, I2C_SR1_TXE, deadline)) != EG_I2C_OK) {
             return fail(b, rc);
@@ -151,14 +162,10 @@ int i2c_read(void *ctx, uint8_t addr7, uint8_t reg, uint8_t *out, size_t len)
         return i2c_write(ctx, addr7, &reg, 1u);
     }
     const uint32_t deadline = sys_now_us() + b->timeout_us;
-    int rc = wait_idle(b, deadline);
-    if (rc == EG_I2C_OK) {
-        rc = start(b, (uint8_t)(addr7 << 1), deadline);
-    }
+    int rc = begin_write(b, addr7, deadline);
     if (rc != EG_I2C_OK) {
-        return fail(b, rc);
+        return rc;
     }
-    clear_addr(b);
     if ((rc = wait_sr1(b, I2C_SR1_TXE, deadline)) != EG_I2C_OK) {
         return fail(b, rc);
     }
