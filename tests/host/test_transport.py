@@ -110,6 +110,12 @@ def test_socket_transport_reconnects_after_the_peer_drops() -> None:
         srv.conn.sendall(b"one")
         assert read_until(t, 3) == b"one"
         t.write(b"up")
+        # The server takes "up" before it drops the client: a drop with unread bytes
+        # would lose them in the kernel, which says nothing about the transport.
+        deadline = time.monotonic() + 2
+        while b"up" not in srv.received and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert bytes(srv.received) == b"up"
         srv.drop()
         assert srv.accepted.wait(3), "no reconnection"
         srv.conn.sendall(b"two")
