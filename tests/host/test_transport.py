@@ -118,6 +118,11 @@ def test_socket_transport_reconnects_after_the_peer_drops() -> None:
         assert bytes(srv.received) == b"up"
         srv.drop()
         assert srv.accepted.wait(3), "no reconnection"
+        # pyserial's socket:// open() ends with reset_input_buffer(), which discards what
+        # arrived since the connect: send only once the transport has the port.
+        deadline = time.monotonic() + 3
+        while not t.connected and time.monotonic() < deadline:
+            time.sleep(0.005)
         srv.conn.sendall(b"two")
         assert read_until(t, 3) == b"two"
         assert connects == [1, 2] and len(disconnects) == 1
