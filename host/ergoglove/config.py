@@ -273,6 +273,10 @@ class AssistantSettings:
                                       "older input is stale (s)")
     execution_timeout_s: float = _setting(0.0, Num(0.0, 600.0),
                                           "give up on a robot response after (s); 0 = never")
+    hysteresis_deg: float = _setting(3.0, Num(0.0, 30.0),
+                                     "a held cause holds until this far back inside the "
+                                     "window (deg; at most half of each edge's band); "
+                                     "0 = the paper's rules exactly")
     window: WindowSettings = _table(WindowSettings)
 
 
@@ -411,7 +415,8 @@ class Config:
             window=CauseThresholds(**{f.name: getattr(w, f.name) for f in fields(w)}),
             hand_length_m=self.person.hand_length_m, tool_length_m=self.person.tool_length_m,
             max_input_age_s=a.max_input_age_s,
-            execution_timeout_s=a.execution_timeout_s or None)
+            execution_timeout_s=a.execution_timeout_s or None,
+            hysteresis_deg=a.hysteresis_deg)
 
     def scoring_config(self) -> ScoringConfig:
         from .ergonomics.scoring import ScoringConfig

@@ -141,10 +141,13 @@ class PipelineConfig:
         if unknown:
             raise ValueError(f"pipeline config: unknown keys {sorted(unknown)}")
         sm = d.get("smoothing", _to_json(DEFAULT_SMOOTHING))
+        assistant = d.get("assistant", {})
+        if isinstance(assistant, Mapping) and "hysteresis_deg" not in assistant:
+            # Written before the assistant had hysteresis: replay with the rules of then.
+            assistant = {**assistant, "hysteresis_deg": 0.0}
         return cls(
             scoring=dataclass_from_json(ScoringConfig, d.get("scoring", {}), "scoring"),
-            assistant=dataclass_from_json(AssistantConfig, d.get("assistant", {}),
-                                          "assistant"),
+            assistant=dataclass_from_json(AssistantConfig, assistant, "assistant"),
             smoothing=None if sm is None else dataclass_from_json(OneEuroConfig, sm,
                                                                   "smoothing"),
         )

@@ -257,3 +257,79 @@ def test_wrong_arm_frame_raises(calibrated) -> None:  # type: ignore[no-untyped-
     f = _frames(cal, glove, _step(0.0, {}, {}), 0.1)[-1]
     with pytest.raises(ValueError, match="arm"):
         Assistant(cal).update(replace(f, arm="left"))
+
+
+# --------------------------------------------------------------------------- hysteresis
+
+
+def _edge(lo: float, hi: float, period: float = 0.8):  # type: ignore[no-untyped-def]
+    """An elbow that flips between ``lo`` and ``hi`` every half period (a person on the
+    60 deg edge of the window, seen through a jittering camera)."""
+    def pose(t):  # type: ignore[no-untyped-def]
+        return {"elbow": lo if (t % period) < period / 2 else hi}, {}
+    return pose
+
+
+def test_narrowed_window_caps_each_edge() -> None:
+    w = CauseThresholds().narrowed(3.0)
+    assert (w.upper_arm_sagittal_deg, w.abduction_deg, w.elbow_min_deg, w.elbow_max_deg,
+            w.forearm_lateral_deg, w.wrist_deviation_deg) == (17.0, 7.0, 63.0, 97.0, 7.0, 7.0)
+    assert w.wrist_flexion_deg == 2.5  # a 5 deg neutral band keeps half of itself
+    assert CauseThresholds().narrowed(0.0) == CauseThresholds()
+    assert CauseThresholds(abduction_deg=0.0).narrowed(3.0).abduction_deg == 0.0
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="hysteresis"):
+            AssistantConfig(hysteresis_deg=bad)
+
+
+def test_elbow_flickering_on_the_edge_is_answered_with_hysteresis(calibrated) -> None:  # type: ignore[no-untyped-def]
+    cal, glove = calibrated
+    frames = _frames(cal, glove, _edge(57.0, 61.5), 5.0)
+    beta = np.array([f.angles["elbow_flexion"] for f in frames])
+    scores = np.array([f.arm_score for f in frames])
+    # The worksheet itself flickers: in the window half the time, out the other half.
+    assert beta.min() < 58 and beta.max() > 61 and {1, 2} <= set(scores.tolist())
+    # The paper's rules never see the cause hold for a second ...
+    assert _run(Assistant(cal, AssistantConfig(hysteresis_deg=0.0)), frames) == []
+    # ... with the hysteresis the cause holds (61.5 is inside 60 + 3) and is answered.
+    got = _run(Assistant(cal), frames)
+    assert got and got[0].cause is Cause.LOWER_ARM_SAGITTAL
+    assert got[0].why.arm_score >= 2  # issued on a frame at the threshold
+    assert 1.0 <= got[0].t < 2.0 and got[0].why.persisted_s >= 1.0
+
+
+def test_returning_well_inside_the_window_releases_the_cause(calibrated) -> None:  # type: ignore[no-untyped-def]
+    cal, glove = calibrated
+    # 66 deg is more than the 3 deg margin inside: each return releases the cause.
+    frames = _frames(cal, glove, _edge(57.0, 66.0), 5.0)
+    assert _run(Assistant(cal), frames) == []
+    # A wider margin holds it again.
+    got = _run(Assistant(cal, AssistantConfig(hysteresis_deg=8.0)), frames)
+    assert got and got[0].cause is Cause.LOWER_ARM_SAGITTAL
+
+
+@pytest.mark.parametrize("h", [0.0, 3.0, 8.0])
+def test_vectorised_equals_the_stream_on_a_jittering_edge(calibrated, h: float) -> None:  # type: ignore[no-untyped-def]
+    cal, glove = calibrated
+    rng = np.random.default_rng(int(h) + 5)
+
+    def pose(t):  # type: ignore[no-untyped-def]
+        # An elbow wobbling across the 60 deg edge on a slow drift, and a wrist doing the
+        # same over its neutral band, under camera noise: every hold / release path.
+        elbow = 61.0 + 2.5 * math.sin(2 * math.pi * t / 0.9) + 4.0 * math.sin(
+            2 * math.pi * t / 9.0)
+        flexion = 4.5 + 2.0 * math.sin(2 * math.pi * t / 0.7) + 2.0 * math.sin(
+            2 * math.pi * t / 5.3)
+        return {"elbow": elbow}, {"flexion": flexion}
+
+    ev = synth.worker_events(glove, "right", pose, 16.0, noise_m=0.004, rng=rng)
+    frames = [f for f in synth.run_stream(StreamScorer(cal), ev) if f.glove_time == f.t]
+    cfg = AssistantConfig(hysteresis_deg=h)
+    stream = _run(Assistant(cal, cfg), frames, done_after=1.2)
+    rec = score_recording(*synth.recording_arrays(ev), cal)
+    vec = decide_recording(rec, cal, cfg, execution_s=1.2)
+    assert len(stream) >= (2 if h == 0 else 5)  # the margin answers more of the wobble
+    assert [(d.cause, d.why.active_causes) for d in vec] == [
+        (d.cause, d.why.active_causes) for d in stream]
+    assert [d.t for d in vec] == pytest.approx([d.t for d in stream])
+    assert [d.why.persisted_s for d in vec] == pytest.approx([d.why.persisted_s for d in stream])

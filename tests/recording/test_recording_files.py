@@ -238,6 +238,10 @@ def test_pipeline_config_round_trips_through_json() -> None:
                        smoothing=OneEuroConfig(beta=2.5))
     assert PipelineConfig.from_json(json.loads(json.dumps(c.to_json()))) == c
     assert PipelineConfig.from_json({"smoothing": None}).smoothing is None
+    # A recording from before the assistant's hysteresis replays with the rules of then;
+    # a current one keeps what it says.
+    assert PipelineConfig.from_json({"assistant": {"threshold": 2}}).assistant.hysteresis_deg == 0
+    assert c.to_json()["assistant"]["hysteresis_deg"] == 3.0
     with pytest.raises(ValueError, match="unknown keys"):
         PipelineConfig.from_json({"scoring": {"abduction": 3}})
 

@@ -9,7 +9,15 @@ Rules (paper section II.C, working note):
   (or ``cancel(id)``); persistence then starts again from that moment, so the person has
   to be out of the window for another ``transient_s`` after the robot stopped;
 - nothing from stale, NaN or implausible input: such a frame also resets the
-  persistence timers (a cause must persist on good data).
+  persistence timers (a cause must persist on good data);
+- hysteresis (``hysteresis_deg``, default 3 deg): a cause that holds keeps holding until
+  its angle is back inside the window by that margin, and while one does, a dip of the
+  arm score below the threshold does not restart the transient.  The camera's joints
+  jitter by a few degrees, so a person who settles on an edge of the window (an elbow
+  at 59-61 deg) would otherwise flip in and out of it every few hundred milliseconds and
+  never hold a cause for the transient: the assistant would leave them there.  With
+  ``hysteresis_deg = 0`` the rules are exactly the paper's.  A decision is still only
+  issued on a frame whose score is at the threshold.
 """
 
 from __future__ import annotations
@@ -51,8 +59,12 @@ class AssistantConfig:
     tool_length_m: float = 0.20
     max_input_age_s: float = 0.2  # now - frame.t beyond this is stale
     execution_timeout_s: float | None = None  # None: wait for done() forever
+    # A held cause stays held until back inside the window by this margin (module doc);
+    # ~1 cm of joint jitter on a 25-30 cm segment is ~2 deg, so 3 deg covers it.
+    hysteresis_deg: float = 3.0
 
     def __post_init__(self) -> None:
+        self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -63,6 +75,11 @@ class AssistantConfig:
     @property
     def hand_tool_length_m(self) -> float:
         return self.hand_length_m + self.tool_length_m
+
+    @property
+    def hold_window(self) -> CauseThresholds:
+        """The narrower window a held cause must get back inside to stop holding."""
+        return self.window.narrowed(self.hysteresis_deg)
 
 
 @dataclass(frozen=True)
@@ -129,9 +146,16 @@ class Assistant:
         self._s = arm_sign(self.arm)
         self._onsets: dict[Cause, float] = {}
         self._activation_onset: float | None = None
+        self._hold = self.config.hold_window
         self._executing: Decision | None = None
         self._next_id = 1
         self.status = "idle"
+
+    @property
+    def activation_onset(self) -> float | None:
+        """Data time from which the arm score has been at the threshold (through dips
+        that the hysteresis holds), None when it is not; kept while a decision executes."""
+        return self._activation_onset
 
     @property
     def executing(self) -> Decision | None:
@@ -186,17 +210,22 @@ class Assistant:
             self._reset("no decision from NaN angles")
             return None
         active = active_causes_scalar(*vals, c.window)
+        held = active_causes_scalar(*vals, self._hold) if c.hysteresis_deg else active
         t = frame.t
         onsets = self._onsets
         for k, cause in enumerate(_CAUSES):
             if active[k]:
                 onsets.setdefault(cause, t)
-            else:
+            elif not held[k]:
                 onsets.pop(cause, None)
         score = frame.scores.posture_a
         if score >= c.threshold:
             if self._activation_onset is None:
                 self._activation_onset = t
+        elif c.hysteresis_deg and self._activation_onset is not None and onsets:
+            self.status = (f"arm score {score} dipped below threshold {c.threshold}; "
+                           "a cause still holds within the hysteresis band")
+            return None
         else:
             self._activation_onset = None
             self.status = f"arm score {score} below threshold {c.threshold}"
@@ -240,13 +269,24 @@ class Assistant:
 # --------------------------------------------------------------------------- offline
 
 
-def _run_start_times(t: FloatArray, on: npt.NDArray[np.bool_]) -> FloatArray:
-    """For each frame, the time at which the current run of ``on`` began (NaN if off)."""
+def _held_onsets(t: FloatArray, enter: npt.NDArray[np.bool_],
+                 stay: npt.NDArray[np.bool_]) -> FloatArray:
+    """For each frame, the time of the first ``enter`` frame in the current run of
+    ``stay`` (NaN: none yet, or not in a run).  ``enter`` implies ``stay``.  This is the
+    stream assistant's ``setdefault`` on entering / ``pop`` on leaving, vectorised; with
+    ``stay == enter`` it is the start of the current run of ``enter``."""
     n = t.shape[0]
+    if n == 0:
+        return np.empty(0)
     idx = np.arange(n)
-    starts = on & ~np.concatenate([[False], on[:-1]])
-    start_idx = np.maximum.accumulate(np.where(starts, idx, 0))
-    return np.where(on, t[start_idx], np.nan)
+    run_start = np.maximum.accumulate(
+        np.where(stay & ~np.concatenate([[False], stay[:-1]]), idx, 0))
+    last_enter = np.maximum.accumulate(np.where(enter, idx, -1))
+    prev_enter = np.concatenate([[-1], last_enter[:-1]])
+    first_enter = enter & (prev_enter < run_start)  # the run's first entry
+    onset_idx = np.maximum.accumulate(np.where(first_enter, idx, -1))
+    ok = stay & (onset_idx >= run_start)
+    return np.where(ok, t[np.maximum(onset_idx, 0)], np.nan)
 
 
 def decide_recording(
@@ -275,25 +315,30 @@ def decide_recording(
                                            "wrist_flexion", "wrist_up")])), axis=0)
     good = ((rec.problems & _INPUT_PROBLEMS.value) == 0) & finite
     active = active_causes(ca, c.window) & good[:, None]
+    holding = (active_causes(ca, c.hold_window) & good[:, None]) if c.hysteresis_deg \
+        else active
     activated = good & (rec.scores.posture_a >= c.threshold)
-    act_start = _run_start_times(t, activated)
-    cause_start = np.stack([_run_start_times(t, active[:, k]) for k in range(6)], axis=1)
     order = np.array([int(k) - 1 for k in PRIORITY])
 
     decisions: list[Decision] = []
-    done_t = -np.inf
     i0 = 0
     next_id = 1
     n = t.shape[0]
     while i0 < n:
+        # Each segment starts from the stream assistant's reset (the start, or the first
+        # frame after done()), so its timers and held causes are computed afresh.
         tt = t[i0:]
+        cause_start = np.stack([_held_onsets(tt, active[i0:, k], holding[i0:, k])
+                                for k in range(6)], axis=1)
+        present = np.isfinite(cause_start)
+        stay_act = activated[i0:] | (present.any(axis=1) & good[i0:]
+                                     if c.hysteresis_deg else False)
+        act_start = _held_onsets(tt, activated[i0:], stay_act)
         with np.errstate(invalid="ignore"):
-            held_act = tt - np.maximum(act_start[i0:], done_t)
-            held = tt[:, None] - np.maximum(cause_start[i0:], done_t)
-            # A run that began before the robot finished restarts at the first frame
-            # after it, as the stream assistant's reset does.
+            held_act = tt - act_start
+            held = tt[:, None] - cause_start
             ok_act = activated[i0:] & (held_act >= c.transient_s)
-            ok_cause = active[i0:] & (held >= c.transient_s)
+            ok_cause = present & (held >= c.transient_s)
         cand = ok_act & np.any(ok_cause, axis=1)
         hits = np.flatnonzero(cand)
         if hits.size == 0:
@@ -316,7 +361,7 @@ def decide_recording(
             arm_score=int(sc.posture_a[j]),
             threshold=c.threshold,
             persisted_s=float(held[j - i0, int(cause) - 1]),
-            active_causes=tuple(Cause(int(k) + 1) for k in order if active[j, k]),
+            active_causes=tuple(Cause(int(k) + 1) for k in order if present[j - i0, k]),
         )
         decisions.append(Decision(next_id, float(t[j]), rec.arm, cause, resp, why))
         next_id += 1
@@ -327,5 +372,4 @@ def decide_recording(
         if after.size == 0:
             break
         i0 = int(after[0])
-        done_t = float(t[i0])
     return decisions

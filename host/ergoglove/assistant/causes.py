@@ -69,6 +69,27 @@ class CauseThresholds:
     wrist_flexion_deg: float = 5.0  # the wrist's neutral band
     wrist_deviation_deg: float = 10.0
 
+    def narrowed(self, margin_deg: float) -> CauseThresholds:
+        """The window shrunk by ``margin_deg`` on every edge: a cause that holds stays
+        held until its angle is back inside this narrower window (hysteresis).  Each
+        edge's margin is capped at half its half-width, so that a narrow band (a wrist
+        neutral band of 2 deg) keeps an inside."""
+        m = float(margin_deg)
+        if not (math.isfinite(m) and m >= 0.0):
+            raise ValueError(f"hysteresis must be a finite angle >= 0, got {margin_deg!r}")
+
+        def cap(half_width: float) -> float:
+            return min(m, max(half_width, 0.0) / 2.0)
+
+        e = cap((self.elbow_max_deg - self.elbow_min_deg) / 2.0)
+        return CauseThresholds(
+            self.upper_arm_sagittal_deg - cap(self.upper_arm_sagittal_deg),
+            self.abduction_deg - cap(self.abduction_deg),
+            self.elbow_min_deg + e, self.elbow_max_deg - e,
+            self.forearm_lateral_deg - cap(self.forearm_lateral_deg),
+            self.wrist_flexion_deg - cap(self.wrist_flexion_deg),
+            self.wrist_deviation_deg - cap(self.wrist_deviation_deg))
+
 
 @dataclass(frozen=True)
 class CauseAngles:
