@@ -97,7 +97,7 @@ class ResponseRecord:
 
     decision: Decision
     t_decision: float  # loop time when it was issued (= command time)
-    onset_t: float  # first frame at or above the threshold that led to it
+    onset_t: float  # the assistant's activation onset (score at the threshold) behind it
     accepted: bool
     reasons: tuple[str, ...]
     translation_body: FloatArray
@@ -153,7 +153,6 @@ class ClosedLoop:
         self._latest_glove: GloveReading | None = None
         self._pushed_glove_t = -math.inf
         self._last_valid_t = -math.inf
-        self._above_since: float | None = None
         self._target_dirty = True
         self._wall0: float | None = None
         self._calib_sink: CalibrationProcedure | None = None
@@ -472,13 +471,6 @@ class ClosedLoop:
         a = self.assistant
         if a is None:
             return
-        frame = step.frame
-        executing_before = a.executing is not None and step.decision is None
-        if frame.valid and frame.arm_score >= a.config.threshold and not executing_before:
-            if self._above_since is None:
-                self._above_since = frame.t
-        elif not executing_before:
-            self._above_since = None
         if step.decision is not None:
             self._command(step.decision)
 
@@ -499,13 +491,6 @@ class ClosedLoop:
         a = self.assistant
         if a is None:
             return
-        th = a.config.threshold
-        was_executing = a.executing is not None
-        if frame.valid and frame.arm_score >= th and not was_executing:
-            if self._above_since is None:
-                self._above_since = frame.t
-        elif not was_executing:
-            self._above_since = None
         d = a.update(frame, now)
         if d is not None:
             self._command(d)
@@ -526,7 +511,9 @@ class ClosedLoop:
             self.session.robot_command(self.t, d.id, command={
                 "translation_body": t, "rotation_body": rot, "pivot_body": pivot,
                 "stamp": d.t}, result=res)
-        onset = self._above_since if self._above_since is not None else d.t
+        # The assistant's own onset: with its hysteresis, a dip of the score at a window
+        # edge does not restart it, so the latency is measured from where it started.
+        onset = a.activation_onset if a.activation_onset is not None else d.t
         rec = ResponseRecord(
             decision=d, t_decision=self.t, onset_t=onset, accepted=res.accepted,
             reasons=res.reasons, translation_body=res.translation_body,
@@ -534,7 +521,6 @@ class ClosedLoop:
             transient_s=a.config.transient_s,
         )
         self.responses.append(rec)
-        self._above_since = None
         if not res.accepted:
             rec.outcome = "refused"
             self._finish(d.id, cancel=True)
