@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import cmath
+import math
 import time
 
 from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
@@ -39,16 +41,31 @@ def test_long_stream_across_wraps_matches_truth(start_glove: StartGlove) -> None
     assert idx == list(range(idx[0], idx[0] + len(samples)))
     assert samples[-1].t_us > 1 << 32 > samples[0].t_us, "the run must cross the clock wrap"
     dts = [b.t_us - a.t_us for a, b in zip(samples, samples[1:], strict=False)]
-    # the simulator is a Linux process: a period may start late when it is descheduled
-    # (the next ones catch up), but the clock never stalls, jumps or runs backwards: every
-    # t_us sits on the 10 ms grid of the first sample, at most a little late
+    # The simulator (or QEMU) is a Linux process: a period starts late when the process
+    # is descheduled. Up to a period late, the next sample is on time again; more than
+    # that, the firmware skips the missed periods (eg_glove.c advance(): no burst of stale
+    # samples) and keeps the grid's phase. So every t_us sits on the 10 ms grid of the
+    # first sample, at most a little late, and skipped periods are rare.
     assert all(d > 0 for d in dts), min(dts)
-    late = [s.t_us - samples[0].t_us - 10_000 * (s.index - samples[0].index) for s in samples]
+    period = 10_000
+    # Where the grid is: the phases of t_us modulo the period cluster at the on-time
+    # samples (the first sample may itself be late); their circular mean is the centre.
+    phases = [(s.t_us - samples[0].t_us) % period for s in samples]
+    z = sum(cmath.exp(2j * math.pi * p / period) for p in phases)
+    centre = (cmath.phase(z) / (2 * math.pi) * period) % period
+    slack = 1_000  # jitter of the on-time samples around the centre
+    late = [(p - centre + slack) % period - slack for p in phases]
+    # The grid slots of the first and last samples: the periods between them that have
+    # no sample were skipped (no burst after a stall is the C tests' business).
+    first, last = (round((s.t_us - samples[0].t_us - lt - centre) / period)
+                   for s, lt in ((samples[0], late[0]), (samples[-1], late[-1])))
+    skipped = last - first - (len(samples) - 1)
+    assert skipped <= len(samples) // 200, f"{skipped} periods skipped"
     late = [x - min(late) for x in late]
-    assert max(late) < 200_000, max(late)
-    assert sorted(late)[len(late) // 2] < 2_000
-    mean_dt = (samples[-1].t_us - samples[0].t_us) / (len(samples) - 1)
-    assert abs(mean_dt - 10_000) < 50
+    assert sorted(late)[len(late) // 2] < 2_000, sorted(late)[len(late) // 2]
+    assert sorted(late)[len(late) * 9 // 10] < 5_000, sorted(late)[len(late) * 9 // 10]
+    mean_dt = (samples[-1].t_us - samples[0].t_us) / (last - first)
+    assert abs(mean_dt - period) < 50, mean_dt
     # rates and clock estimate: the simulator's clock is the host's CLOCK_MONOTONIC
     assert all(95 <= r <= 105 for r in rates), rates
     assert clock is not None and abs(clock.drift_ppm) < 500, clock
