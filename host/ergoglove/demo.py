@@ -476,9 +476,9 @@ def _judge(res: DemoResult, loop: Any) -> None:
     done = [r for r in loop.responses if r.accepted and r.outcome == "done"]
     if not done:
         res.failures.append("the assistant never acted (no response carried out)")
-    # The window after a response at one target at least: a target whose score flickers
-    # on a step boundary (e.g. the elbow at 60 deg) may never hold the window for 1 s
-    # without the assistant being at fault; the summary lists every target's outcome.
+    # The window after a response at one target at least: a short slot may end before a
+    # second response (an edge posture answered again through the assistant's hysteresis)
+    # has settled; the summary lists every target's outcome.
     settled = [t for t in res.targets if t.in_window and t.decisions]
     if done and not settled:
         res.failures.append("the score never settled in the window after a response")
