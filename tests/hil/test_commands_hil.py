@@ -64,12 +64,14 @@ def test_every_command_round_trips(start_glove: StartGlove, tmp_path: Path) -> N
         dev.set_rate(25)
         time.sleep(0.05)
         k = len(rec.samples)
-        wait_until(lambda: len(rec.samples) > k + 6, 2, "samples at 25 Hz")
-        s = rec.snapshot()[k + 1 : k + 6]
-        assert all(39_000 <= b.t_us - a.t_us <= 41_000 or b.t_us - a.t_us > 41_000
-                   for a, b in zip(s, s[1:], strict=False))
-        assert sorted(b.t_us - a.t_us for a, b in zip(s, s[1:], strict=False))[1] \
-            in range(39_000, 41_001)
+        wait_until(lambda: len(rec.samples) > k + 10, 2, "samples at 25 Hz")
+        s = rec.snapshot()[k + 1 : k + 10]
+        dts = sorted(b.t_us - a.t_us for a, b in zip(s, s[1:], strict=False))
+        # On a 40 ms grid: a sample the OS (or QEMU) started late shortens the step to the
+        # next one, on time again, so single steps vary; none is near the old 10 ms, and
+        # the typical one is the period.
+        assert dts[0] > 25_000, dts
+        assert 39_000 <= dts[len(dts) // 2] <= 41_000, dts
         assert dev.identify().rate_hz == 25
         dev.set_rate(100)
 
