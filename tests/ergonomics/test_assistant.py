@@ -309,7 +309,8 @@ def test_returning_well_inside_the_window_releases_the_cause(calibrated) -> None
 
 
 @pytest.mark.parametrize("h", [0.0, 3.0, 8.0])
-def test_vectorised_equals_the_stream_on_a_jittering_edge(calibrated, h: float) -> None:  # type: ignore[no-untyped-def]
+def test_vectorised_equals_the_stream_on_a_jittering_edge(  # type: ignore[no-untyped-def]
+        calibrated, h: float, monkeypatch: pytest.MonkeyPatch) -> None:
     cal, glove = calibrated
     rng = np.random.default_rng(int(h) + 5)
 
@@ -333,3 +334,8 @@ def test_vectorised_equals_the_stream_on_a_jittering_edge(calibrated, h: float) 
         (d.cause, d.why.active_causes) for d in stream]
     assert [d.t for d in vec] == pytest.approx([d.t for d in stream])
     assert [d.why.persisted_s for d in vec] == pytest.approx([d.why.persisted_s for d in stream])
+    # The search in growing prefixes finds the same decisions from any first width.
+    import ergoglove.assistant.assistant as impl
+    monkeypatch.setattr(impl, "_SEARCH_FRAMES", 3)
+    again = decide_recording(rec, cal, cfg, execution_s=1.2)
+    assert [(d.t, d.cause) for d in again] == [(d.t, d.cause) for d in vec]

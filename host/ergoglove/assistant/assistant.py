@@ -289,6 +289,31 @@ def _held_onsets(t: FloatArray, enter: npt.NDArray[np.bool_],
     return np.where(ok, t[np.maximum(onset_idx, 0)], np.nan)
 
 
+_SEARCH_FRAMES = 512  # first prefix of a segment searched for the next decision (x4 after)
+
+
+def _first_decision(
+    t: FloatArray, active: npt.NDArray[np.bool_], holding: npt.NDArray[np.bool_],
+    activated: npt.NDArray[np.bool_], good: npt.NDArray[np.bool_], c: AssistantConfig,
+) -> tuple[int, npt.NDArray[np.bool_], npt.NDArray[np.bool_], FloatArray] | None:
+    """The first frame of a segment (starting at a reset) where the stream assistant
+    decides, with that frame's causes past the transient, causes held, and held times."""
+    cause_start = np.stack([_held_onsets(t, active[:, k], holding[:, k])
+                            for k in range(6)], axis=1)
+    present = np.isfinite(cause_start)
+    stay_act = activated | (present.any(axis=1) & good) if c.hysteresis_deg else activated
+    act_start = _held_onsets(t, activated, stay_act)
+    with np.errstate(invalid="ignore"):
+        ok_act = activated & (t - act_start >= c.transient_s)
+        held = t[:, None] - cause_start
+        ok_cause = present & (held >= c.transient_s)
+    hits = np.flatnonzero(ok_act & np.any(ok_cause, axis=1))
+    if hits.size == 0:
+        return None
+    h = int(hits[0])
+    return h, ok_cause[h], present[h], held[h]
+
+
 def decide_recording(
     rec: RecordingScores,
     calibration: PersonCalibration,
@@ -324,27 +349,25 @@ def decide_recording(
     i0 = 0
     next_id = 1
     n = t.shape[0]
+    in_order = bool(np.all(np.diff(t) >= 0))
     while i0 < n:
         # Each segment starts from the stream assistant's reset (the start, or the first
-        # frame after done()), so its timers and held causes are computed afresh.
-        tt = t[i0:]
-        cause_start = np.stack([_held_onsets(tt, active[i0:, k], holding[i0:, k])
-                                for k in range(6)], axis=1)
-        present = np.isfinite(cause_start)
-        stay_act = activated[i0:] | (present.any(axis=1) & good[i0:]
-                                     if c.hysteresis_deg else False)
-        act_start = _held_onsets(tt, activated[i0:], stay_act)
-        with np.errstate(invalid="ignore"):
-            held_act = tt - act_start
-            held = tt[:, None] - cause_start
-            ok_act = activated[i0:] & (held_act >= c.transient_s)
-            ok_cause = present & (held >= c.transient_s)
-        cand = ok_act & np.any(ok_cause, axis=1)
-        hits = np.flatnonzero(cand)
-        if hits.size == 0:
+        # frame after done()), so its timers and held causes are computed afresh. They
+        # depend only on the past, so a growing prefix of the segment is searched first:
+        # the work per decision is the frames up to it, not the rest of the recording.
+        width = _SEARCH_FRAMES
+        while True:
+            end = min(n, i0 + width)
+            found = _first_decision(t[i0:end], active[i0:end], holding[i0:end],
+                                    activated[i0:end], good[i0:end], c)
+            if found is not None or end == n:
+                break
+            width *= 4
+        if found is None:
             break
-        j = int(hits[0]) + i0
-        ranked = [k for k in order if ok_cause[j - i0, k]]
+        hit, ok_cause, present, held = found
+        j = hit + i0
+        ranked = [k for k in order if ok_cause[k]]
         cause = Cause(int(ranked[0]) + 1)
         cai = CauseAngles(*(np.asarray(getattr(ca, f))[j] for f in
                             ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
@@ -360,16 +383,17 @@ def decide_recording(
                                       "posture_a")}),
             arm_score=int(sc.posture_a[j]),
             threshold=c.threshold,
-            persisted_s=float(held[j - i0, int(cause) - 1]),
-            active_causes=tuple(Cause(int(k) + 1) for k in order if present[j - i0, k]),
+            persisted_s=float(held[int(cause) - 1]),
+            active_causes=tuple(Cause(int(k) + 1) for k in order if present[k]),
         )
         decisions.append(Decision(next_id, float(t[j]), rec.arm, cause, resp, why))
         next_id += 1
         done_t = float(t[j]) + execution_s
         # The stream assistant ignores frames while executing and restarts its timers
         # at the first frame it sees after done(); emulate that exactly.
-        after = np.flatnonzero(t > done_t)
-        if after.size == 0:
-            break
-        i0 = int(after[0])
+        if in_order:
+            i0 = int(np.searchsorted(t, done_t, side="right"))
+        else:
+            after = np.flatnonzero(t[j:] > done_t)
+            i0 = j + int(after[0]) if after.size else n
     return decisions
