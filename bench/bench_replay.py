@@ -10,8 +10,11 @@ Figures:
 - replay throughput (glove samples/s): read the file, re-decode /glove/raw, score every
   sample and frame, run the assistant, compare every recorded output; baseline: reading
   the same file's /glove/raw and decoding it (Receiver + SampleTracker) alone.
-- replay peak memory (tracemalloc) of a recording 10x as long vs the 1x one: a streaming
-  replay holds one chunk and one input's outputs, so the ratio stays about 1.
+- replay peak memory (tracemalloc) of a recording 30x as long vs the 10x one: a streaming
+  replay holds one chunk and one input's outputs, so the ratio stays about 1. The 10x one
+  is the baseline because a 1x (10 s) recording does not yet reach every state of a
+  session (its first responses, the largest chunk): its peak is ~15 % lower, and from
+  100 s on the peak is flat (measured: 1.28 MiB at 10 s, 1.48 at 100 s, 1.50 at 300 s).
 
     python bench/bench_replay.py [--seconds S] [--json PATH]
 """
@@ -81,14 +84,16 @@ def main() -> int:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         short, long_ = Path(tmp) / "1x.mcap", Path(tmp) / "10x.mcap"
+        longest = Path(tmp) / "30x.mcap"
         rec_synth.record(short, a.seconds)
         rec_synth.record(long_, 10 * a.seconds)
+        rec_synth.record(longest, 30 * a.seconds)
         timed_replay(short)  # warm-up (imports, caches)
         n_dec, t_dec = min((decode_only(long_) for _ in range(2)), key=lambda r: r[1])
         n_rep, msgs, t_rep, span = min((timed_replay(long_) for _ in range(2)),
                                        key=lambda r: r[2])
         assert n_dec == n_rep, (n_dec, n_rep)
-        m1, m10 = peak_memory(short), peak_memory(long_)
+        m10, m30 = peak_memory(long_), peak_memory(longest)
         size1, size10 = short.stat().st_size, long_.stat().st_size
     print(f"replay: {msgs} messages of {span:.0f} s session in {t_rep:.2f} s "
           f"({msgs / t_rep:,.0f} messages/s, {span / t_rep:.0f}x real time); "
@@ -98,8 +103,8 @@ def main() -> int:
         Figure("replay throughput (re-decode, score, decide, compare every output)",
                n_rep / t_rep, "samples/s", "decoding /glove/raw alone", n_dec / t_dec,
                "higher", cmd),
-        Figure("replay peak memory, recording 10x as long", m10, "MiB",
-               "the 1x recording", m1, "lower", cmd),
+        Figure(f"replay peak memory, recording of {30 * a.seconds:g} s", m30, "MiB",
+               f"the {10 * a.seconds:g} s recording", m10, "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
     return 0
