@@ -4,13 +4,23 @@
 
 /* ---- output ------------------------------------------------------------------------ */
 
-static void send_frame(eg_glove_t *g, uint8_t type, const uint8_t *body, size_t len)
+/* `lead`: a lone 0x00 before the frame, in the same write (SPEC 1.3). Answers carry it,
+ * so a host that opened the port mid-frame decodes the answer to its first command
+ * without waiting for the stream's next delimiter; samples do not (a byte each). */
+static void emit(eg_glove_t *g, uint8_t type, const uint8_t *body, size_t len, bool lead)
 {
-    uint8_t wire[EG_WIRE_MAX];
-    size_t n = eg_frame_encode(EG_PROTOCOL_VERSION, type, body, len, wire, sizeof wire);
-    if (n == 0 || !g->cfg.output.write(g->cfg.output.ctx, wire, n)) {
+    uint8_t wire[1 + EG_WIRE_MAX];
+    wire[0] = 0x00;
+    size_t n = eg_frame_encode(EG_PROTOCOL_VERSION, type, body, len, wire + 1, EG_WIRE_MAX);
+    const uint8_t *from = lead ? wire : wire + 1;
+    if (n == 0 || !g->cfg.output.write(g->cfg.output.ctx, from, n + (lead ? 1u : 0u))) {
         g->frames_dropped++;
     }
+}
+
+static void send_frame(eg_glove_t *g, uint8_t type, const uint8_t *body, size_t len)
+{
+    emit(g, type, body, len, false);
 }
 
 static void send_ack(eg_glove_t *g, uint8_t token, uint8_t command, const uint8_t *result,
@@ -22,14 +32,14 @@ static void send_ack(eg_glove_t *g, uint8_t token, uint8_t command, const uint8_
     for (size_t i = 0; i < rlen && i + 2 < sizeof body; i++) {
         body[2 + i] = result[i];
     }
-    send_frame(g, EG_T_ACK, body, 2 + rlen);
+    emit(g, EG_T_ACK, body, 2 + rlen, true);
 }
 
 static void send_nack(eg_glove_t *g, uint8_t token, uint8_t command, uint8_t error,
                       uint8_t detail)
 {
     const uint8_t body[EG_NACK_BODY_LEN] = {token, command, error, detail};
-    send_frame(g, EG_T_NACK, body, sizeof body);
+    emit(g, EG_T_NACK, body, sizeof body, true);
 }
 
 static uint32_t now_us(const eg_glove_t *g) { return g->cfg.clock.now_us(g->cfg.clock.ctx); }

@@ -20,6 +20,7 @@ typedef struct {
     uint8_t data[EG_FRAME_MAX];
     size_t len;
     uint32_t at_us;
+    bool led;               /* its write began with a lone 0x00 right before it */
 } frame_t;
 
 typedef struct {
@@ -38,6 +39,8 @@ typedef struct {
     size_t store_len[2];
     uint8_t first_bytes[4];
     size_t mark;            /* frame count when the last command was sent */
+    uint8_t prev_byte;      /* the last byte written */
+    long frame_start;       /* index in the current write where a frame began, -1: earlier */
 } rig_t;
 
 static rig_t R;
@@ -51,10 +54,15 @@ static bool out(void *ctx, const uint8_t *d, size_t n)
     if (r->out_full) {
         return false;
     }
+    r->frame_start = -1;
     for (size_t i = 0; i < n; i++) {
         if (r->wire_bytes < sizeof r->first_bytes) {
             r->first_bytes[r->wire_bytes] = d[i];
         }
+        if (d[i] != 0x00 && (r->prev_byte == 0x00 || r->wire_bytes == 0)) {
+            r->frame_start = (long)i;
+        }
+        r->prev_byte = d[i];
         r->wire_bytes++;
         eg_rx_event_t ev = eg_rx_push(&r->out_rx, d[i]);
         assert_true(ev == EG_RX_NONE || ev == EG_RX_FRAME);
@@ -63,6 +71,7 @@ static bool out(void *ctx, const uint8_t *d, size_t n)
             memcpy(f->data, r->out_rx.frame, r->out_rx.frame_len);
             f->len = r->out_rx.frame_len;
             f->at_us = r->t;
+            f->led = r->frame_start == 1 && d[0] == 0x00;
         }
     }
     return true;
@@ -195,6 +204,36 @@ static void test_boot_sends_delimiter_then_identify(void **st)
     assert_true(R.n_frames >= 1);
     assert_int_equal(R.frames[0].data[1], EG_T_IDENTIFY);
     assert_memory_equal(R.frames[0].data + 2 + 16, "test-rig", 8);
+}
+
+/* SPEC 1.3: every answer is led by a lone 0x00 in the same write, so a host that joined
+ * mid-frame decodes it at once; samples, status and the boot IDENTIFY are not. */
+static void test_answers_are_led_by_a_delimiter(void **st)
+{
+    (void)st;
+    boot(1000, 0);
+    run_for(30000);
+    const uint8_t identify[] = {1};
+    send_cmd(EG_C_IDENTIFY, identify, sizeof identify);
+    const frame_t *ack = answer(1, 10000);
+    assert_non_null(ack);
+    assert_int_equal(ack->data[1], EG_T_ACK);
+    assert_true(ack->led);
+    const uint8_t short_rate[] = {2, 50}; /* a byte short: NACK */
+    send_cmd(EG_C_SET_RATE, short_rate, sizeof short_rate);
+    const frame_t *nack = answer(2, 10000);
+    assert_non_null(nack);
+    assert_int_equal(nack->data[1], EG_T_NACK);
+    assert_true(nack->led);
+    size_t samples = 0;
+    for (size_t i = 0; i < R.n_frames; i++) {
+        const uint8_t t = R.frames[i].data[1];
+        if (t == EG_T_SAMPLE || t == EG_T_STATUS || t == EG_T_IDENTIFY) {
+            assert_false(R.frames[i].led);
+            samples += t == EG_T_SAMPLE;
+        }
+    }
+    assert_true(samples >= 2);
 }
 
 static void test_streams_from_power_up_and_sensors_become_valid(void **st)
@@ -719,6 +758,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_boot_sends_delimiter_then_identify),
+        cmocka_unit_test(test_answers_are_led_by_a_delimiter),
         cmocka_unit_test(test_streams_from_power_up_and_sensors_become_valid),
         cmocka_unit_test(test_sampling_period_and_sequence_across_wraps),
         cmocka_unit_test(test_a_stall_skips_periods_and_keeps_the_grid),
