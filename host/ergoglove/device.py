@@ -106,8 +106,8 @@ class Device:
 
     #: sensor operations (CONFIG mode, reboot) take longer than plain commands
     SLOW_TIMEOUT = 4.0
-    #: how long a command waits for the decoder to synchronise before it is sent anyway
-    #: (the glove sends at least a STATUS a second, so one second is enough)
+    #: how long a command waits to have heard the glove (a first delimiter) before it is
+    #: sent anyway: a stopped glove still sends a STATUS a second
     SYNC_TIMEOUT = 1.2
 
     def __init__(self, stream: GloveStream, timeout: float = 1.0) -> None:
@@ -158,7 +158,9 @@ class Device:
         token = self._token()
         cmd: Command = build(token, *args)
         fut: Future[Ack] = Future()
-        # until the decoder saw a delimiter, the first frame (maybe our answer) is lost
+        # Send only once the glove has been heard: a board still booting (an ESP32 resets
+        # when its port opens) would lose the command. The answer itself is decodable
+        # even if this times out: the glove leads it with a lone 0x00 (SPEC 1.3).
         self.stream.wait_synchronised(self.SYNC_TIMEOUT)
         with self._lock:
             self._pending[token] = (cmd.cmd, fut)

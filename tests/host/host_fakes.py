@@ -118,7 +118,7 @@ class FakeGlove:
             self._answer(answer)
 
     def _send(self, frame: bytes) -> None:
-        data = wire(frame)
+        data = b"\x00" + wire(frame)  # answers are led by a lone 0x00 (SPEC 1.3)
         if self.delay:
             threading.Timer(self.delay, self.transport.feed, (data,)).start()
         else:

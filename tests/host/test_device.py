@@ -93,6 +93,26 @@ def test_timeout_is_a_timeout_error_and_late_answers_are_ignored(
     assert dev.identify().board_name == "fake"
 
 
+def test_first_command_is_answered_on_a_port_opened_mid_frame() -> None:
+    # The host joined in the middle of a frame and hears no delimiter before its command
+    # goes out (the device API's wait for one runs out). The answer's leading 0x00
+    # (SPEC 1.3) synchronises the decoder: the answer is not lost.
+    g = FakeGlove()
+    g.streaming = False
+    stream = GloveStream(g.transport)  # unsynchronised, as on a real port
+    stream.start()
+    dev = Device(stream, timeout=0.5)
+    try:
+        g.transport.feed(bytes([0x11, 0x22, 0x33, 0x44]))  # the tail of a frame
+        assert not stream.synchronised
+        assert dev.identify().board_name == "fake"
+        assert stream.synchronised
+        assert stream.counters.dropped_bytes == 4 and stream.counters.errors == 0
+        assert dev.get_status().streaming == 0
+    finally:
+        dev.close()
+
+
 def test_bad_frame_nack_is_counted_not_matched(fake: tuple[FakeGlove, Device]) -> None:
     g, dev = fake
     from ergoglove.protocol import encode_frame, wire

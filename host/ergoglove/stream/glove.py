@@ -125,8 +125,8 @@ class GloveStream:
         return self._synced.is_set()
 
     def wait_synchronised(self, timeout: float) -> bool:
-        """Wait until :attr:`synchronised` (a host joining a running glove loses the
-        first frame to synchronisation, so a command sent earlier may lose its answer)."""
+        """Wait until :attr:`synchronised`: the glove has been heard (a host joining a
+        running glove loses the first frame to synchronisation)."""
         return self._synced.wait(timeout)
 
     # ------------------------------------------------------------------ sending
