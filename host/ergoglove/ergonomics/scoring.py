@@ -355,6 +355,22 @@ class ArmFrame:
 _NAN_WRIST = WristAngles(np.array(np.nan), np.array(np.nan), np.array(np.nan))
 
 
+def _next_time(what: str, t: object, last: float | None) -> float:
+    """The input contract of both stream scorers, one definition so that they refuse the
+    same inputs: a finite timestamp (s), increasing per stream."""
+    t = float(t)  # type: ignore[arg-type]
+    if not math.isfinite(t):
+        raise ValueError(f"{what} timestamp must be finite")
+    if last is not None and t <= last:
+        raise ValueError(f"{what} timestamps must increase ({t} <= {last})")
+    return t
+
+
+def _one_skeleton(skeleton: Skeleton) -> None:
+    if skeleton.batch_shape:
+        raise ValueError("push one skeleton frame at a time; use score_recording")
+
+
 class ReferenceStreamScorer:
     """:class:`StreamScorer` built directly on the vectorised functions, one frame at a
     time (numpy on 3-vectors: ~1 ms a frame).  Same API and results; kept as the
@@ -392,13 +408,8 @@ class ReferenceStreamScorer:
         self.latest: ArmFrame | None = None
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
-        if skeleton.batch_shape:
-            raise ValueError("push one skeleton frame at a time; use score_recording")
-        t = float(skeleton.timestamp)
-        if not np.isfinite(t):
-            raise ValueError("skeleton timestamp must be finite")
-        if self._skeleton_t is not None and t <= self._skeleton_t:
-            raise ValueError(f"skeleton timestamps must increase ({t} <= {self._skeleton_t})")
+        _one_skeleton(skeleton)
+        t = _next_time("skeleton", skeleton.timestamp, self._skeleton_t)
         if self._filter is not None:
             skeleton = replace(skeleton, positions=self._filter(t, skeleton.positions))
         self._skeleton, self._skeleton_t = skeleton, t
@@ -415,11 +426,7 @@ class ReferenceStreamScorer:
         return self._compose(t)
 
     def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> ArmFrame:
-        t = float(t)
-        if not np.isfinite(t):
-            raise ValueError("glove timestamp must be finite")
-        if self._glove is not None and t <= self._glove[0]:
-            raise ValueError(f"glove timestamps must increase ({t} <= {self._glove[0]})")
+        t = _next_time("glove", t, None if self._glove is None else self._glove[0])
         qh = quat.as_quaternions(q_hand, "q_hand")
         qf = quat.as_quaternions(q_forearm, "q_forearm")
         if qh.shape != (4,) or qf.shape != (4,):
@@ -698,13 +705,8 @@ class StreamScorer:
         self.latest: ArmFrame | None = None
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
-        if skeleton.batch_shape:
-            raise ValueError("push one skeleton frame at a time; use score_recording")
-        t = float(skeleton.timestamp)
-        if not _isfinite(t):
-            raise ValueError("skeleton timestamp must be finite")
-        if self._skeleton_t is not None and t <= self._skeleton_t:
-            raise ValueError(f"skeleton timestamps must increase ({t} <= {self._skeleton_t})")
+        _one_skeleton(skeleton)
+        t = _next_time("skeleton", skeleton.timestamp, self._skeleton_t)
         flat = skeleton.positions.ravel().tolist()
         x = [flat[i] for i in self._idx]  # only the joints scoring reads (filter is per element)
         if self._filter is not None:
@@ -731,11 +733,7 @@ class StreamScorer:
         return self._compose(t)
 
     def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike) -> ArmFrame:
-        t = float(t)
-        if not _isfinite(t):
-            raise ValueError("glove timestamp must be finite")
-        if self._glove_t is not None and t <= self._glove_t:
-            raise ValueError(f"glove timestamps must increase ({t} <= {self._glove_t})")
+        t = _next_time("glove", t, self._glove_t)
         qh = sc.unit_quaternion(q_hand, "q_hand")
         qf = sc.unit_quaternion(q_forearm, "q_forearm")
         if qh is None or qf is None:
