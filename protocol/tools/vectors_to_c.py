@@ -61,6 +61,11 @@ def identify_init(f: dict) -> str:
             f"{f['rate_hz']},{f['node_id']},{{{sens}}},{len(name)},{c_str(name)}}}")
 
 
+
+def c_table(rows: list[str], ctype: str, name: str, items: list[str]) -> None:
+    """One const array of the include, from its C initialisers."""
+    rows.append("static const %s %s[] = {%s};" % (ctype, name, ",".join(items)))
+
 def main() -> int:
     vdir, out_path = Path(sys.argv[1]), Path(sys.argv[2])
     o = Out()
@@ -71,14 +76,14 @@ def main() -> int:
     for v in crc:
         b, n = o.blob(v["input"])
         items.append(f"{{{b},{n},{v['crc']}}}")
-    rows.append("static const egv_crc_t egv_crc[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_crc_t", "egv_crc", items)
 
     items = []
     for v in json.loads((vdir / "cobs.json").read_text())["vectors"]:
         d, dn = o.blob(v["decoded"])
         e, en = o.blob(v["encoded"])
         items.append(f"{{{c_str(v['name'])},{d},{dn},{e},{en}}}")
-    rows.append("static const egv_cobs_t egv_cobs[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_cobs_t", "egv_cobs", items)
 
     msgs = json.loads((vdir / "messages.json").read_text())
     items = []
@@ -101,7 +106,7 @@ def main() -> int:
             fields += [f".token={f['token']}", f".command={f['command']}",
                        f".error={f['error']}", f".detail={f['detail']}"]
         items.append("{%s}" % ",".join(fields))
-    rows.append("static const egv_message_t egv_messages[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_message_t", "egv_messages", items)
 
     items = []
     for v in msgs["host_to_device"]:
@@ -113,14 +118,14 @@ def main() -> int:
                f".placement={f.get('placement', 0)},.rate_hz={f.get('rate_hz', 0)},"
                f".offsets={{{offs_init}}}}}")
         items.append(f"{{{c_str(v['name'])},{cmd},{w},{wn}}}")
-    rows.append("static const egv_command_t egv_commands[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_command_t", "egv_commands", items)
 
     items = []
     for v in json.loads((vdir / "invalid_commands.json").read_text())["vectors"]:
         w, wn = o.blob(v["wire"])
         r, rn = o.blob(v["response_wire"])
         items.append(f"{{{c_str(v['name'])},{w},{wn},{r},{rn}}}")
-    rows.append("static const egv_invalid_t egv_invalid[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_invalid_t", "egv_invalid", items)
 
     items = []
     for i, v in enumerate(json.loads((vdir / "streams.json").read_text())["vectors"]):
@@ -137,7 +142,7 @@ def main() -> int:
             f"{len(e['framed'])},{c['crc_errors']},{c['truncated']},{c['oversize']},"
             f"{c['bad_version']},{e['framing_dropped_bytes']},{len(blobs)},"
             f"egv_s{i}_f,egv_s{i}_n}}")
-    rows.append("static const egv_stream_t egv_streams[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_stream_t", "egv_streams", items)
 
     can = json.loads((vdir / "can.json").read_text())
     rows.append(f"#define egv_can_node {can['node']}")
@@ -177,7 +182,7 @@ def main() -> int:
             fields += [f".token={f['token']}", f".command={f['command']}",
                        f".error={f['error']}", f".detail={f['detail']}"]
         items.append("{%s}" % ",".join(fields))
-    rows.append("static const egv_can_message_t egv_can_messages[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_can_message_t", "egv_can_messages", items)
 
     items = []
     for v in can["host_to_device"]:
@@ -188,7 +193,7 @@ def main() -> int:
                f".placement={f.get('placement', 0)},.rate_hz={f.get('rate_hz', 0)},"
                f".offsets={{{offs_init}}}}}")
         items.append(f"{{{c_str(v['name'])},{cmd},{can_frames(v['frames'])}}}")
-    rows.append("static const egv_can_command_t egv_can_commands[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_can_command_t", "egv_can_commands", items)
 
     def one(f: dict) -> str:
         data = bytes.fromhex(f["data"])
@@ -196,7 +201,7 @@ def main() -> int:
 
     items = [f"{{{c_str(v['name'])},{one(v['frame'])},{one(v['response'])}}}"
              for v in can["invalid_commands"]]
-    rows.append("static const egv_can_invalid_t egv_can_invalid[] = {%s};" % ",".join(items))
+    c_table(rows, "egv_can_invalid_t", "egv_can_invalid", items)
 
     for arr in ("egv_crc", "egv_cobs", "egv_messages", "egv_commands", "egv_invalid",
                 "egv_streams", "egv_can_messages", "egv_can_commands", "egv_can_invalid"):
