@@ -278,3 +278,28 @@ def test_mcap_transport_feeds_the_glove_stream(synthetic_recording: Path) -> Non
     assert stream.counters.crc_errors == 1
     with pytest.raises(TransportError):
         create_transport("mcap:/nonexistent.mcap").open()
+
+
+@pytest.mark.parametrize("kind", ["mcap", "replay"])
+def test_playback_transports_end_idle_keep_writes_and_refuse_after_close(
+        synthetic_recording: Path, kind: str) -> None:
+    # Both playbacks share PlaybackTransport: the same end, writes and closed state.
+    from ergoglove.recording.transport import McapTransport
+    from ergoglove.transport import PlaybackTransport, ReplayTransport, TransportError
+    t: PlaybackTransport = (McapTransport(synthetic_recording, speed=0) if kind == "mcap"
+                            else ReplayTransport(b"\x00abc\x00"))
+    t.open()
+    assert t.is_open
+    got = b""
+    while not t.exhausted:
+        got += t.read(0.01)
+    assert got and t.read(0.02) == b""  # the end is an idle link, not an error
+    t.write(b"\x00cmd")
+    t.max_written = 6
+    t.write(b"more")  # kept until the cap is reached, then dropped
+    t.write(b"dropped")
+    assert bytes(t.written) == b"\x00cmdmore"
+    t.close()
+    assert not t.is_open and t.read(0.01) == b""
+    with pytest.raises(TransportError, match="closed"):
+        t.write(b"x")

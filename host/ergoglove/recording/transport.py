@@ -11,19 +11,18 @@ from __future__ import annotations
 
 import base64
 import binascii
-import threading
 import time
 import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from ..transport import Transport, TransportError
+from ..transport import PlaybackTransport, Transport, TransportError
 from .reader import Recording, RecordingError
 from .schema import T_RAW
 
 
-class McapTransport(Transport):
+class McapTransport(PlaybackTransport):
     def __init__(self, path: str | Path, *, speed: float = 1.0) -> None:
         super().__init__()
         if not speed >= 0:
@@ -32,12 +31,9 @@ class McapTransport(Transport):
         self.url = f"mcap:{self.path}"
         self.speed = speed
         self._it: Iterator[tuple[str, float, bytes]] | None = None
-        self._open = False
         self._done = False
-        self._closed = threading.Event()
         self._t0: tuple[float, float] | None = None
         self._pending: tuple[str, float, bytes] | None = None
-        self.written = bytearray()
 
     @classmethod
     def from_url(cls, url: str, **kwargs: Any) -> McapTransport:
@@ -69,18 +65,9 @@ class McapTransport(Transport):
         except RecordingError as e:
             raise TransportError(str(e)) from None
         self._it = self._events(rec)
-        self._open = True
         self._done = False
-        self._closed.clear()
         self._t0 = None
-
-    def close(self) -> None:
-        self._open = False
-        self._closed.set()
-
-    @property
-    def is_open(self) -> bool:
-        return self._open
+        self._opened()
 
     @property
     def exhausted(self) -> bool:
@@ -96,9 +83,7 @@ class McapTransport(Transport):
                     self._pending = next(self._it)
                 except StopIteration:
                     self._done = True
-                    if timeout:
-                        self._closed.wait(timeout)  # an idle link, like ReplayTransport
-                    return b""
+                    return self._idle(timeout)
             event, t, data = self._pending
             if self.speed > 0:
                 now = time.monotonic()
@@ -117,12 +102,6 @@ class McapTransport(Transport):
                 continue
             if data:
                 return data
-
-    def write(self, data: bytes) -> None:
-        if not self._open:
-            raise TransportError("mcap transport is closed")
-        if len(self.written) < 1 << 20:
-            self.written += data  # a recording cannot answer commands: kept for tests
 
 
 def _factory(url: str, **kwargs: Any) -> Transport:

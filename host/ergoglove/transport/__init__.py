@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from .base import NotConnectedError, Transport, TransportError
+from .base import NotConnectedError, PlaybackTransport, Transport, TransportError
 from .replay import ReplayTransport
 from .serial import DEFAULT_BAUDRATE, SerialTransport
 
@@ -49,6 +49,7 @@ def open_transport(url: str, **kwargs: Any) -> Transport:
     return t
 
 
-__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "ReplayTransport", "SerialTransport",
+__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "PlaybackTransport", "ReplayTransport",
+           "SerialTransport",
            "Transport", "TransportError", "create_transport", "open_transport",
            "register_backend"]

@@ -11,6 +11,7 @@ so a reader can resynchronise its decoder at exactly the right byte.
 from __future__ import annotations
 
 import abc
+import threading
 from collections.abc import Callable
 from types import TracebackType
 
@@ -86,3 +87,41 @@ class Transport(abc.ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.url!r})"
+
+
+class PlaybackTransport(Transport):
+    """The part every playback of recorded bytes shares (``replay:``, ``mcap:``): open and
+    closed state, an end that behaves like an idle link, and writes that go nowhere (a
+    recording cannot answer) but are kept, up to :attr:`max_written`, for tests."""
+
+    max_written = 1 << 20
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._open = False
+        self._closed = threading.Event()
+        self.written = bytearray()
+
+    def _opened(self) -> None:
+        self._closed.clear()
+        self._open = True
+
+    def close(self) -> None:
+        self._open = False
+        self._closed.set()
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    def _idle(self, timeout: float | None) -> bytes:
+        """At the end: wait like a link with nothing to say (until close), then b""."""
+        if timeout:
+            self._closed.wait(timeout)
+        return b""
+
+    def write(self, data: bytes) -> None:
+        if not self._open:
+            raise TransportError(f"{self.url} is closed")
+        if len(self.written) < self.max_written:
+            self.written += data

@@ -8,15 +8,14 @@ data, :attr:`exhausted` becomes true and :meth:`read` returns ``b""``.
 
 from __future__ import annotations
 
-import threading
 import time
 import urllib.parse
 from pathlib import Path
 
-from .base import Transport, TransportError
+from .base import PlaybackTransport, TransportError
 
 
-class ReplayTransport(Transport):
+class ReplayTransport(PlaybackTransport):
     def __init__(self, source: str | Path | bytes, *, bytes_per_second: float | None = None,
                  chunk_size: int = 4096, loop: bool = False) -> None:
         super().__init__()
@@ -38,10 +37,6 @@ class ReplayTransport(Transport):
         self._pos = 0
         self._t0 = 0.0
         self._sent = 0
-        self._open = False
-        self._closed = threading.Event()
-        self.written = bytearray()
-        self.max_written = 1 << 20
 
     @classmethod
     def from_url(cls, url: str) -> ReplayTransport:
@@ -71,17 +66,8 @@ class ReplayTransport(Transport):
         self._pos = 0
         self._sent = 0
         self._t0 = time.monotonic()
-        self._closed.clear()
-        self._open = True
+        self._opened()
         self._notify_connect()
-
-    def close(self) -> None:
-        self._open = False
-        self._closed.set()
-
-    @property
-    def is_open(self) -> bool:
-        return self._open
 
     @property
     def exhausted(self) -> bool:
@@ -94,9 +80,7 @@ class ReplayTransport(Transport):
         data = self._data
         if self._pos >= len(data):
             if not self.loop or not data:
-                if timeout:
-                    self._closed.wait(timeout)  # behave like an idle link
-                return b""
+                return self._idle(timeout)
             self._pos = 0
         n = self.chunk_size
         if self.bytes_per_second is not None:
@@ -114,9 +98,3 @@ class ReplayTransport(Transport):
         self._pos += len(chunk)
         self._sent += len(chunk)
         return chunk
-
-    def write(self, data: bytes) -> None:
-        if not self._open:
-            raise TransportError("replay transport is closed")
-        if len(self.written) < self.max_written:
-            self.written += data
