@@ -82,13 +82,20 @@ def test_sim_is_registered_from_outside() -> None:
         unregister_backend("sim")
 
 
-def test_sim_without_a_provider_is_a_clear_error() -> None:
-    # Until ergoglove.sim registers itself, asking for it says so in one line.
-    try:
-        import ergoglove.sim  # noqa: F401
-    except ImportError:
-        with pytest.raises(SkeletonSourceError, match="'sim' source is not available"):
-            open_source("sim")
+@pytest.mark.parametrize("provider, message", [
+    ("ergoglove_no_such_provider", r"'sim' source is not available \(No module named"),
+    ("json", r"'sim' source is not available: json did not register it"),
+])
+def test_sim_without_a_provider_is_a_clear_error(monkeypatch: pytest.MonkeyPatch,
+                                                 provider: str, message: str) -> None:
+    # Whether or not ergoglove.sim is importable here, a provider that cannot be imported
+    # or that imports without registering gives one clear line (never a KeyError).
+    from ergoglove.skeleton_sources import registry
+
+    monkeypatch.setitem(registry._PROVIDERS, "sim", provider)
+    monkeypatch.delitem(registry._BACKENDS, "sim", raising=False)
+    with pytest.raises(SkeletonSourceError, match=message):
+        open_source("sim")
 
 
 def test_closed_source_cannot_reopen() -> None:
