@@ -6,7 +6,9 @@ tests/protocol/test_properties.py, tests/canbus/test_can_properties.py and
 tests/recording/test_recording_files.py (never raise, everything counted):
 
 - serial: a stream of SAMPLE/STATUS frames with bytes flipped, dropped, inserted and
-  cut: every frame the damage did not touch is decoded, in order, exactly;
+  cut: every frame the damage did not touch is decoded, in order, exactly; everything
+  emitted is an input frame, exactly (a damaged frame is counted as an error, never
+  passed on), and frames lost are counted;
 - CAN: a sample stream with frames lost (and other nodes' traffic between): a sample
   is never assembled from another sample's data - a sensor whose frame was lost is
   marked invalid, never filled with old values - and the sequence number is right;
@@ -93,11 +95,23 @@ def test_serial_damage_loses_only_the_touched_frames(n: int, ops: list, chunks: 
         out += rx.feed(wire[i: i + c])
         i += c
     out += rx.feed(wire[i:])
+    out += rx.feed(b"\x00")  # end of the stream: a run still pending is judged too
     tally("fuzz: serial decoder (damaged streams)", 1, "streams")
-    intact = [m for k, m in enumerate(msgs) if k not in touched]
-    it = iter(out)
-    for m in intact:  # the intact frames come out, in order (a subsequence of the output)
-        assert any(o == m for o in it), f"intact frame {m} lost"
+    # Every message that comes out is one of the input's frames, exactly, in order (the
+    # messages are all distinct): a damaged frame is counted as an error, never emitted.
+    index = {id(m): k for k, m in enumerate(msgs)}
+    pos = -1
+    for o in out:
+        k = next((k for k in range(pos + 1, n) if msgs[k] == o), None)
+        assert k is not None, f"emitted {o}: not an input frame after #{pos} (damage passed)"
+        pos = k
+    got = {index[id(msgs[k])] for k in range(n) if msgs[k] in out}
+    # The frames the damage did not touch all come out.
+    lost = [k for k in range(n) if k not in touched and k not in got]
+    assert not lost, f"intact frames {lost} lost"
+    # Whatever was lost was counted: some rule 2-7 counter moved.
+    if len(out) < n:
+        assert rx.counters.errors > 0, "frames lost without an error counted"
     if not touched:
         assert out == msgs and rx.counters.errors == 0
 
