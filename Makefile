@@ -10,7 +10,8 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
+.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv \
+	mutants
 
 all: glove-sim venv
 
@@ -63,6 +64,11 @@ soak: venv glove-sim
 	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=300 FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
 	$(PY) tests/robustness/reliability_table.py --fuzz-log $(BUILD)/fuzz/fuzz.log \
 	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log
+
+# Deliberate faults (C and Python) that the fast subsets of `make test` must catch, on a
+# scratch copy of the tree; writes the README's mutation table (~1.5 min). Not in make test.
+mutants: venv
+	$(PY) tests/robustness/mutants.py
 
 # ---- Python ------------------------------------------------------------------------------------------
 test-py: venv glove-sim
