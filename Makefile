@@ -54,16 +54,26 @@ fuzz:
 	      | tee -a $(FUZZ_LOG); \
 	  test $${PIPESTATUS[0]} -eq 0 || exit 1; \
 	done
+FUZZ_LONG_SECONDS ?= 600
 fuzz-long:
-	$(MAKE) fuzz FUZZ_SECONDS=600 FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
+	$(MAKE) fuzz FUZZ_SECONDS=$(FUZZ_LONG_SECONDS) FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
 
-# The long form of the robustness suite (~17 min): many more property examples, a 1 h
-# simulated soak, 5 min of libFuzzer per target; then the README's reliability table.
+# The long form of the robustness suite (~30 min): many more property examples, a 1 h
+# simulated soak, the suites the table lists from elsewhere, `make fuzz` and `make fuzz-long`
+# (10 min per target); then the README's reliability table, from those runs' own logs,
+# written even when a step failed (the failure is what it found; soak then fails).
+ROBUST := $(BUILD)/robustness
 soak: venv glove-sim
-	ERGOGLOVE_SOAK=1 $(PY) -m pytest -q tests/robustness
-	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=300 FUZZ_LOG=$(BUILD)/fuzz/fuzz-long.log
+	@mkdir -p $(ROBUST); st=0; \
+	ERGOGLOVE_SOAK=1 $(PY) -m pytest -q tests/robustness || st=1; \
+	$(PY) -m pytest -q tests/recording -k 'sigkill or killed' \
+	    --junitxml=$(ROBUST)/recording-killed.xml || st=1; \
+	$(PY) -m pytest -q tests/config --junitxml=$(ROBUST)/config.xml || st=1; \
+	$(MAKE) --no-print-directory fuzz || st=1; \
+	$(MAKE) --no-print-directory fuzz-long || st=1; \
 	$(PY) tests/robustness/reliability_table.py --fuzz-log $(BUILD)/fuzz/fuzz.log \
-	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log
+	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log --junit-dir $(ROBUST) || st=1; \
+	exit $$st
 
 # Deliberate faults (C and Python) that the fast subsets of `make test` must catch, on a
 # scratch copy of the tree; writes the README's mutation table (~1.5 min). Not in make test.

@@ -30,10 +30,17 @@ from robust_tally import FOUND as _FOUND  # noqa: E402
 from robust_tally import TRIED as _TRIED  # noqa: E402
 from robust_tally import UNIT as _UNIT  # noqa: E402
 
+_FAILED: list[str] = []  # node ids of the tests that failed in this run
+
 
 @pytest.fixture
 def soak() -> bool:
     return LONG
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.failed and report.nodeid not in _FAILED:
+        _FAILED.append(report.nodeid)
 
 
 def pytest_terminal_summary(terminalreporter: Any) -> None:
@@ -59,6 +66,8 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         data.setdefault(suite, {})[mode] = {
             "tried": n, "unit": _UNIT[suite], "found": _FOUND[suite],
             "passed": exitstatus == 0, "date": time.strftime("%Y-%m-%d")}
+    # the table names the failed tests of a failed run (a failure is a finding, too)
+    data.setdefault("_failed", {})[mode] = list(_FAILED)
     tmp = SUMMARY.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     tmp.replace(SUMMARY)
