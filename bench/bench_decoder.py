@@ -1,11 +1,18 @@
 #!/usr/bin/env python3
-"""Decoder throughput, streaming on one core, against a baseline measured in the same run:
-parsing the same samples as Arduino-style text lines ("w,x,y,z,w,x,y,z\\n", 4 decimals).
+"""Decoder throughput, streaming on one core, against the strongest fair alternative
+measured in the same run: a text decoder that produces the same typed samples.
 
-Figures: samples per second for (a) the protocol receiver alone (COBS, CRC, typed
-Sample), (b) receiver + stream bookkeeping (unwrapping, gaps, clock fit, rates: what a
-GloveStream does per sample), each as a ratio to the text baseline, and the share of one
-core needed for a 921600-baud link full of SAMPLE frames (2880 samples/s, SPEC 5).
+The text glove would send each SAMPLE as an Arduino-style line carrying the same fields
+("seq,t_us,w,x,y,z,calib,flags,w,x,y,z,calib,flags\\n", quaternions with 4 decimals); its
+decoder splits lines across reads, checks the field count, converts the floats back to
+the wire's int16 units and builds the same ``Sample`` objects the binary receiver does.
+
+Figures: samples per second for (a) the protocol receiver (COBS, CRC, typed Sample)
+against that text decoder and against its own framing alone (COBS + CRC + version,
+no objects: what building the samples costs), (b) receiver + stream bookkeeping
+(unwrapping, gaps, clock fit, rates: what a GloveStream does per sample) against the
+text decoder + the same bookkeeping, and the share of one core needed for a 921600-baud
+link full of SAMPLE frames (2880 samples/s, SPEC 5).
 
     python bench/bench_decoder.py [--samples N] [--chunk BYTES] [--json PATH]
 """
@@ -23,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
 
 from common import Figure, report  # noqa: E402
 from ergoglove.protocol import COBS_IMPL, Receiver, Sample, SampleSensor, encode_message  # noqa: E402
+from ergoglove.protocol.framing import FrameDecoder  # noqa: E402
 from ergoglove.stream import SampleTracker  # noqa: E402
 
 LINK = 921600 / 10 / 32  # 8N1, 32 wire bytes per SAMPLE
@@ -48,24 +56,61 @@ def binary_stream(qs: list[tuple[tuple[float, ...], tuple[float, ...]]]) -> byte
 
 
 def text_stream(qs: list[tuple[tuple[float, ...], tuple[float, ...]]]) -> bytes:
-    return "".join(",".join(f"{v:.4f}" for v in (*h, *f)) + "\n" for h, f in qs).encode()
+    """The same samples (seq, t_us, both sensors with CALIB_STAT and flags) as text."""
+    return "".join(
+        f"{i & 0xFFFF},{(i * 10_000) & 0xFFFFFFFF},"
+        + ",".join(f"{v:.4f}" for v in h) + ",255,1,"
+        + ",".join(f"{v:.4f}" for v in f) + ",255,1\n"
+        for i, (h, f) in enumerate(qs)).encode()
 
 
 def chunks(data: bytes, size: int) -> list[bytes]:
     return [data[i : i + size] for i in range(0, len(data), size)]
 
 
-def parse_text(cs: list[bytes]) -> int:
-    """A careful text parser: split lines across chunks, 8 floats per line."""
-    n = 0
+def _text_samples(cs: list[bytes]):  # noqa: ANN202 - a generator of Sample
+    """A careful text decoder: lines split across reads, 14 fields, the same Samples."""
     pending = b""
     for c in cs:
         lines = (pending + c).split(b"\n")
         pending = lines.pop()
         for line in lines:
-            vals = [float(x) for x in line.split(b",")]
-            if len(vals) == 8:
-                n += 1
+            v = line.split(b",")
+            if len(v) != 14:
+                continue  # a damaged line is dropped (and would be counted)
+            try:
+                hq = (round(float(v[2]) * 16384), round(float(v[3]) * 16384),
+                      round(float(v[4]) * 16384), round(float(v[5]) * 16384))
+                fq = (round(float(v[8]) * 16384), round(float(v[9]) * 16384),
+                      round(float(v[10]) * 16384), round(float(v[11]) * 16384))
+                yield Sample(int(v[0]), int(v[1]), (SampleSensor(hq, int(v[6]), int(v[7])),
+                                                    SampleSensor(fq, int(v[12]), int(v[13]))))
+            except ValueError:
+                continue
+
+
+def parse_text(cs: list[bytes]) -> int:
+    n = 0
+    for _ in _text_samples(cs):
+        n += 1
+    return n
+
+
+def parse_text_and_track(cs: list[bytes]) -> int:
+    tr = SampleTracker()
+    n = 0
+    t = time.monotonic()
+    for m in _text_samples(cs):
+        tr.add(m, t)
+        n += 1
+    return n
+
+
+def frame_only(cs: list[bytes]) -> int:
+    fd = FrameDecoder(synchronised=True)
+    n = 0
+    for c in cs:
+        n += len(fd.feed(c))
     return n
 
 
@@ -88,6 +133,16 @@ def decode_and_track(cs: list[bytes]) -> int:
             tr.add(m, t)  # type: ignore[arg-type]
             n += 1
     return n
+
+
+def check_same(txt_cs: list[bytes], bin_cs: list[bytes]) -> None:
+    """Both decoders give the same Samples (quaternions within the text's 4 decimals:
+    1e-4 is 1.6 LSB of 2^-14)."""
+    for t, b in zip(_text_samples(txt_cs), Receiver(True).feed(b"".join(bin_cs)), strict=True):
+        assert isinstance(b, Sample) and (t.seq, t.t_us) == (b.seq, b.t_us), (t, b)
+        for st, sb in zip(t.sensors, b.sensors, strict=True):
+            assert (st.calib_stat, st.flags) == (sb.calib_stat, sb.flags)
+            assert max(abs(x - y) for x, y in zip(st.quat, sb.quat, strict=True)) <= 2, (t, b)
 
 
 def best_rate(fn: Callable[[list[bytes]], int], cs: list[bytes], expect: int,
@@ -114,22 +169,29 @@ def main() -> int:
     txt = text_stream(qs)
     txt_cs = chunks(txt, a.chunk)
     base = best_rate(parse_text, txt_cs, a.samples, a.repeat)
+    base_track = best_rate(parse_text_and_track, txt_cs, a.samples, a.repeat)
+    framing = best_rate(frame_only, bin_cs, a.samples, a.repeat)
     dec = best_rate(decode_binary, bin_cs, a.samples, a.repeat)
     full = best_rate(decode_and_track, bin_cs, a.samples, a.repeat)
+    check_same(txt_cs, bin_cs)
     cmd = "python bench/bench_decoder.py"
-    text_base = f"text lines ({len(txt) / a.samples:.0f} B/sample) parsed in Python"
+    text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
+                 "lines)")
     figures = [
         Figure(f"host decoder throughput (COBS {COBS_IMPL}, CRC, typed samples)", dec,
                "samples/s", text_base, base, "higher", cmd),
-        Figure("host decoder + stream bookkeeping throughput", full, "samples/s", text_base,
-               base, "higher", cmd),
+        Figure("host decoder throughput, against its framing alone", dec, "samples/s",
+               "COBS + CRC + version, no objects (FrameDecoder)", framing, "higher", cmd),
+        Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
+               f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
         Figure("host decoder + bookkeeping against a full 921600-baud link", full,
                "samples/s", "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher",
                cmd),
         Figure("host core share for a 921600-baud link full of samples", 100 * LINK / full,
-               "% of a core", text_base, 100 * LINK / base, "lower", cmd),
+               "% of a core", f"{text_base} + the same bookkeeping", 100 * LINK / base_track,
+               "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
     return 0
