@@ -16,6 +16,10 @@ from .types import GloveSample, SensorReading
 _SCALE = 1.0 / QUAT_ONE
 SEQ_MOD = 1 << 16
 T_MOD = 1 << 32
+# Plain ints for the per-sample flag tests: an IntFlag ``&`` builds an enum member each
+# time (two thirds of add()'s cost when profiled).
+_VALID = int(Flag.VALID)
+_RESET_SEEN = int(Flag.RESET_SEEN)
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,18 +101,19 @@ class SampleTracker:
         if self._first_t_us is None:
             self._first_t_us = t_us
         h, f = s.sensors
-        hand = SensorReading((h.quat[0] * _SCALE, h.quat[1] * _SCALE, h.quat[2] * _SCALE,
-                              h.quat[3] * _SCALE), h.calib_stat, h.flags)
-        fore = SensorReading((f.quat[0] * _SCALE, f.quat[1] * _SCALE, f.quat[2] * _SCALE,
-                              f.quat[3] * _SCALE), f.calib_stat, f.flags)
+        hq, fq = h.quat, f.quat
+        hand = SensorReading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
+                             h.calib_stat, h.flags)
+        fore = SensorReading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
+                             f.calib_stat, f.flags)
         horizon = t_us - int(self.rate_window_s * 1e6)
-        for i, blk in enumerate(s.sensors):
+        for i, flags in ((0, h.flags), (1, f.flags)):
             d = self._valid_times[i]
-            if blk.flags & Flag.VALID:
+            if flags & _VALID:
                 self.valid[i] += 1
                 self.last_valid_host[i] = host_time
                 d.append(t_us)
-            if blk.flags & Flag.RESET_SEEN:
+            if flags & _RESET_SEEN:
                 self.resets_seen[i] += 1
             while d and d[0] <= horizon:
                 d.popleft()
