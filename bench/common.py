@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -48,6 +49,54 @@ def report(figures: list[Figure], json_path: str | None) -> None:
         path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
+# ---- figures outside the main table, rendered from bench/results.json ------------------
+# (file, marker name, renderer): every measured number in README.md, docs/ and hw/ is
+# written between <!-- NAME:BEGIN --> / <!-- NAME:END --> by bench/run_all.py from the
+# results file, and tests/robustness/test_figure_blocks.py checks that the committed
+# blocks have the layout the results file gives (not the values).
+
+def _b(results: dict, name: str) -> str:
+    r = results.get(name)
+    return "not measured" if r is None else f"{r['value']:,.0f} B".replace(",", " ")
+
+
+IMG = "firmware: STM32F405 {} {}"
+
+
+def images_readme(results: dict) -> str:
+    board, qemu = "board image", "QEMU image (with the BNO055 model)"
+    return "\n".join([
+        "| image | flash | RAM |", "|---|---|---|",
+        f"| `build/stm32f405/ergoglove.elf` (board) | {_b(results, IMG.format(board, 'flash'))}"
+        f" | {_b(results, IMG.format(board, 'RAM'))} (3 KiB of it stack) |",
+        "| `build/stm32f405-qemu/ergoglove.elf` (with the BNO055 model) | "
+        f"{_b(results, IMG.format(qemu, 'flash'))} | {_b(results, IMG.format(qemu, 'RAM'))} |"])
+
+
+def images_hw(results: dict) -> str:
+    board, qemu = "board image", "QEMU image (with the BNO055 model)"
+    return "\n".join([
+        "| image | flash (text + data) | RAM (data + bss) |", "|---|---|---|",
+        f"| board, `build/stm32f405/` | {_b(results, IMG.format(board, 'flash'))} | "
+        f"{_b(results, IMG.format(board, 'RAM'))}, of it the 3 KiB stack the linker script "
+        "reserves |",
+        f"| QEMU variant, `build/stm32f405-qemu/` | {_b(results, IMG.format(qemu, 'flash'))} "
+        "(soft-float doubles and libm of the simulated sensors) | "
+        f"{_b(results, IMG.format(qemu, 'RAM'))} |"])
+
+
+BLOCKS: tuple[tuple[str, str, Callable[[dict], str]], ...] = (
+    ("README.md", "IMAGES", images_readme),
+    ("hw/README.md", "IMAGES", images_hw),
+)
+
+
+def write_blocks(results: dict) -> None:
+    for rel, name, render in BLOCKS:
+        replace_readme_block(f"<!-- {name}:BEGIN -->", f"<!-- {name}:END -->",
+                             render(results), path=ROOT / rel)
+
+
 def json_arg(argv: list[str] | None = None) -> str | None:
     argv = sys.argv[1:] if argv is None else argv
     if "--json" in argv:
@@ -58,11 +107,13 @@ def json_arg(argv: list[str] | None = None) -> str | None:
     return None
 
 
-def replace_readme_block(begin: str, end: str, body: str, heading: str = "") -> None:
-    """Put ``body`` between the ``begin``/``end`` markers of README.md (appended, after
-    ``heading``, where the markers are missing): generated tables live between markers so
-    that regenerating them never touches the hand-written text around them."""
-    path = ROOT / "README.md"
+def replace_readme_block(begin: str, end: str, body: str, heading: str = "",
+                         path: Path | None = None) -> None:
+    """Put ``body`` between the ``begin``/``end`` markers of README.md (or ``path``;
+    appended, after ``heading``, where the markers are missing): generated tables live
+    between markers so that regenerating them never touches the hand-written text around
+    them."""
+    path = path or ROOT / "README.md"
     text = path.read_text()
     block = f"{begin}\n{body}\n{end}"
     if begin in text and end in text:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
-from common import replace_readme_block  # noqa: E402
+from common import replace_readme_block, write_blocks  # noqa: E402
 
 BEGIN, END = "<!-- FIGURES:BEGIN -->", "<!-- FIGURES:END -->"
 
@@ -39,6 +39,7 @@ def table(results: dict, when: str) -> str:
 
 def update_readme(results: dict, when: str) -> None:
     replace_readme_block(BEGIN, END, table(results, when), heading="## Figures")
+    write_blocks(results)  # the figures quoted elsewhere (README, hw/README.md)
 
 
 def main() -> int:
@@ -46,7 +47,12 @@ def main() -> int:
     ap.add_argument("--json", default=str(ROOT / "bench/results.json"))
     ap.add_argument("--only", nargs="*", default=None, help="benchmark names (bench_X.py)")
     ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--blocks-only", action="store_true",
+                    help="measure nothing: rewrite the blocks outside the table from --json")
     a = ap.parse_args()
+    if a.blocks_only:
+        write_blocks(json.loads(Path(a.json).read_text()))
+        return 0
     out = Path(a.json)
     out.unlink(missing_ok=True)
     failed = []
