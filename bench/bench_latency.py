@@ -1,21 +1,20 @@
 #!/usr/bin/env python3
-"""Latency from a frame's write to the host's sample callback, over a pty.
+"""Latency from a sample to the host's sample callback, over a pty, exact on one clock.
 
-Three figures, median and 99th percentile each:
+glove-sim runs with ``--clock-monotonic``: its t_us is CLOCK_MONOTONIC in microseconds
+(mod 2^32), the clock of Python's ``time.monotonic()``, so nothing is estimated and
+nothing is subtracted. Per sample, from the first sample with both sensors valid:
 
-1. baseline (same run): a Python writer puts SAMPLE frames on a pty at 100 Hz, stamping
-   the time of each write.write(); the host path (SerialTransport read thread, Receiver,
-   GloveStream, callback) reads them. Exact: both ends use the same monotonic clock.
-2. glove-sim: the firmware built for Linux writes the frames. Its device clock is not
-   exposed, so the method is the clock-offset estimate of the stream: latency_i =
-   callback_i - (t_us_i + offset), offset = the lower envelope of host - device time.
-   The figure is the latency *above the fastest sample*, which includes the firmware's
-   own time from the start of the period's sensor reads (t_us) to the write.
-   (glove-sim's clock is CLOCK_MONOTONIC too, but its epoch is unknown to the host.)
-3. command round trip: GET_STATUS written -> its ACK delivered to the waiting caller,
-   exact; an upper bound for twice the one-way latency.
+- sample -> callback: the callback's time minus the sample's t_us (the start of the
+  period's sensor reads in the firmware), median / p99 / max;
+- the breakdown: sample -> bytes handed to the stream (the firmware's reads and write, the
+  pty, the reader thread, scheduling) and bytes handed to the stream -> callback (what the
+  host adds: Receiver, tracker, dispatch).
 
-Ratios are against the baseline's median.
+Baseline (same run, same host path, exact): a Python writer puts SAMPLE frames on a pty at
+100 Hz, stamping each write; write -> callback, and its host-added part likewise.
+GET_STATUS round trip (written -> ACK delivered to the caller), exact, against twice the
+baseline's one-way p99 (two pty crossings against two).
 
     python bench/bench_latency.py [--seconds S] [--json PATH]
 """
@@ -46,12 +45,17 @@ def pct(xs: list[float], p: float) -> float:
     return s[min(len(s) - 1, int(p / 100 * len(s)))]
 
 
-def baseline(seconds: float) -> list[float]:
+T_MOD = 1 << 32
+
+
+def baseline(seconds: float) -> tuple[list[float], list[float]]:
+    """(write -> callback, bytes handed to the stream -> callback), seconds."""
     master, slave = os.openpty()
     tty.setraw(slave)
     path = os.ttyname(slave)
     written: dict[int, float] = {}
     lat: list[float] = []
+    host: list[float] = []
     stream = GloveStream(SerialTransport(path), synchronised=False)
 
     def on_sample(s: GloveSample) -> None:
@@ -59,6 +63,7 @@ def baseline(seconds: float) -> list[float]:
         w = written.get(s.seq)
         if w is not None:
             lat.append(t - w)
+            host.append(t - s.host_time)
 
     stream.add_sample_callback(on_sample)
     stream.start()
@@ -68,20 +73,30 @@ def baseline(seconds: float) -> list[float]:
     stream.close()
     os.close(master)
     os.close(slave)
-    return lat
+    return lat, host
 
 
-def glove_sim(seconds: float) -> tuple[list[float], list[float]]:
-    with SimGlove() as sim:
+def device_time(t_us: int, host_now: float) -> float:
+    """The host-clock time of a 32-bit CLOCK_MONOTONIC microsecond stamp taken before
+    ``host_now`` (unwrapped to the latest 2^32 us period that does not pass it)."""
+    now_us = int(host_now * 1e6)
+    t = now_us - ((now_us - t_us) % T_MOD)
+    return t * 1e-6
+
+
+def glove_sim(seconds: float) -> tuple[dict[str, list[float]], list[float]]:
+    with SimGlove(["--clock-monotonic"]) as sim:
         transport = SerialTransport(sim.port)
         stream = GloveStream(transport)
-        got: list[tuple[float, int]] = []
+        got: list[tuple[float, float, int]] = []  # (callback, handed to stream, raw t_us)
         lock = threading.Lock()
 
         def on_sample(s: GloveSample) -> None:
             t = time.monotonic()
+            if not got and not (s.hand.valid and s.forearm.valid):
+                return  # the sensors still booting: figures start at the first valid one
             with lock:
-                got.append((t, s.t_us))
+                got.append((t, s.host_time, s.raw.t_us))
 
         stream.add_sample_callback(on_sample)
         stream.start()
@@ -94,9 +109,15 @@ def glove_sim(seconds: float) -> tuple[list[float], list[float]]:
             rtts.append(time.monotonic() - t0)
             time.sleep(0.005)
         dev.close()
-    offs = [t - tu * 1e-6 for t, tu in got]
-    base = min(offs)
-    return [o - base for o in offs], rtts
+    if not got:
+        raise SystemExit("glove-sim delivered no valid sample")
+    parts: dict[str, list[float]] = {"total": [], "to_stream": [], "host": []}
+    for cb, handed, t_us in got:
+        t_dev = device_time(t_us, cb)
+        parts["total"].append(cb - t_dev)
+        parts["to_stream"].append(handed - t_dev)
+        parts["host"].append(cb - handed)
+    return parts, rtts
 
 
 def summary(xs: list[float]) -> dict[str, float]:
@@ -109,24 +130,33 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
-    b = summary(baseline(a.seconds))
-    sim_lat, rtt = glove_sim(a.seconds)
-    s = summary(sim_lat)
+    b_lat, b_host = baseline(a.seconds)
+    b, bh = summary(b_lat), summary(b_host)
+    parts, rtt = glove_sim(a.seconds)
+    s, sp, sh = summary(parts["total"]), summary(parts["to_stream"]), summary(parts["host"])
     r = summary(rtt)
     cmd = "python bench/bench_latency.py"
-    base = "a Python writer on the same pty path (exact)"
+    base = "a Python writer on the same pty path, write -> callback (exact)"
+    what = "glove-sim sample (t_us) -> host callback latency (exact, one clock)"
     figures = [
-        Figure("glove-sim frame -> host callback latency, median (above clock envelope)",
-               s["median_ms"], "ms", base, b["median_ms"], "lower", cmd),
-        Figure("glove-sim frame -> host callback latency, p99 (above clock envelope)",
-               s["p99_ms"], "ms", base, b["p99_ms"], "lower", cmd),
+        Figure(f"{what}, median", s["median_ms"], "ms", base + ", median", b["median_ms"],
+               "lower", cmd),
+        Figure(f"{what}, p99", s["p99_ms"], "ms", base + ", p99", b["p99_ms"], "lower", cmd),
+        Figure(f"{what}, max", s["max_ms"], "ms", base + ", max", b["max_ms"], "lower", cmd),
+        Figure("host-added latency (bytes handed to the stream -> callback), glove-sim, p99",
+               sh["p99_ms"], "ms", "the same for the Python writer's frames, p99",
+               bh["p99_ms"], "lower", cmd),
         Figure("GET_STATUS command round trip, p99", r["p99_ms"], "ms",
-               "one-way " + base, b["p99_ms"], "lower", cmd),
+               "twice the one-way p99 of " + base, 2 * b["p99_ms"], "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
-    print(f"(baseline median {b['median_ms']:.3f} ms p99 {b['p99_ms']:.3f} ms; glove-sim "
-          f"median {s['median_ms']:.3f} ms p99 {s['p99_ms']:.3f} ms over {s['n']} samples; "
-          f"round trip median {r['median_ms']:.3f} ms p99 {r['p99_ms']:.3f} ms)")
+    print(f"breakdown over {s['n']} glove-sim samples, median / p99 / max ms: sample -> "
+          f"stream {sp['median_ms']:.3f} / {sp['p99_ms']:.3f} / {sp['max_ms']:.3f} "
+          "(firmware reads and write, pty, reader thread, scheduling); stream -> callback "
+          f"{sh['median_ms']:.3f} / {sh['p99_ms']:.3f} / {sh['max_ms']:.3f} (host). "
+          f"Baseline write -> callback {b['median_ms']:.3f} / {b['p99_ms']:.3f} / "
+          f"{b['max_ms']:.3f}; its host part {bh['median_ms']:.3f} / {bh['p99_ms']:.3f}. "
+          f"Round trip {r['median_ms']:.3f} / {r['p99_ms']:.3f}.")
     return 0
 
 

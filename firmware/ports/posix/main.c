@@ -59,6 +59,7 @@ typedef struct app {
     unsigned rate_hz;
     unsigned seq0;
     uint64_t t0_us;
+    bool clock_monotonic; /* t_us from CLOCK_MONOTONIC's origin, not from the start */
     uint64_t seed;
     double noise;
     const char *motion_path[EG_SENSORS];
@@ -301,6 +302,8 @@ static void usage(FILE *f)
         "  --rate HZ             sampling rate, 1..100 (default 100)\n"
         "  --seq0 N              first sequence number (default 0)\n"
         "  --t0-us N             device clock at start, microseconds (default 0)\n"
+        "  --clock-monotonic     device clock = CLOCK_MONOTONIC in microseconds (mod 2^32,\n"
+        "                        plus --t0-us): the host's clock, for exact latencies\n"
         "  --seed N              noise seed (default 1)\n"
         "  --noise STD           quaternion noise per component (default 0)\n"
         "  --motion-hand FILE    motion file for the hand sensor (lines: t_s w x y z)\n"
@@ -401,7 +404,7 @@ static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
            O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
-           O_GLOVES, O_UDP, O_PARENT };
+           O_GLOVES, O_UDP, O_PARENT, O_MONO };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -416,6 +419,7 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
         {"slcan", no_argument, 0, O_SLCAN}, {"motion-udp", required_argument, 0, O_UDP},
         {"die-with-parent", no_argument, 0, O_PARENT}, {"gloves", required_argument, 0, O_GLOVES},
+        {"clock-monotonic", no_argument, 0, O_MONO},
         {0, 0, 0, 0},
     };
     int c;
@@ -468,6 +472,7 @@ static int parse_args(app_t *a, int argc, char **argv)
             break;
         }
         case O_TRUTH: a->truth_path = optarg; break;
+        case O_MONO: a->clock_monotonic = true; break;
         case O_STORE: a->store_dir = optarg; break;
         case O_DUR:
             if (!parse_double(optarg, &a->duration_s)) bad = "--duration (seconds)";
@@ -805,6 +810,10 @@ int main(int argc, char **argv)
     signal(SIGINT, on_signal);
     signal(SIGPIPE, SIG_IGN);
     clock_gettime(CLOCK_MONOTONIC, &a->start);
+    if (a->clock_monotonic) {
+        /* the device clock then reads CLOCK_MONOTONIC itself (Python's time.monotonic()) */
+        a->t0_us += (uint64_t)a->start.tv_sec * 1000000u + (uint64_t)a->start.tv_nsec / 1000u;
+    }
     a->clock = (eg_clock_t){.ctx = a, .now_us = clock_now_us};
 
     if (a->truth_path != NULL && (a->truth = fopen(a->truth_path, "w")) == NULL) {
