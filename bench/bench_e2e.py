@@ -1,19 +1,24 @@
 #!/usr/bin/env python3
-"""End-to-end latency: the firmware writes a SAMPLE frame -> the assistant has decided on
-it, over the pty, for the host build (build/glove-sim) and for the STM32F405 image under
-QEMU (qemu-system-arm -M netduinoplus2, as tests/hil_qemu/qemu_glove.py launches it).
+"""End-to-end latency: a SAMPLE -> the assistant has decided on it, over the pty, exact.
 
 Host path measured: SerialTransport read thread -> Receiver -> GloveStream -> callback ->
 Pipeline.push_sample (glove clock, StreamScorer, Assistant.update) -> verdict, with a
-camera skeleton pushed every 1/30 s so the assistant evaluates real frames.
+camera skeleton pushed every 1/30 s so the assistant evaluates real frames. The decider
+plays a robot that completes every move at once (``Pipeline.robot_done``), so decisions
+keep being made and every sample takes the assistant's full path, not the early return
+of "executing".
 
-Method: the firmware's clock is not the host's, so latency_i = decided_i - (t_us_i +
-offset), offset = the lower envelope of host - device time (bench_latency.py's method):
-the figure is the latency above the fastest sample. Baseline (same run, same path, exact
-because both ends use the host clock): a Python writer puts the frames on a pty at
-100 Hz, stamping each write. Median and p99; ratio = baseline / measured.
+Method, one clock, nothing subtracted, figures from the first sample with both sensors
+valid, median / p99 / max:
+- glove-sim (``--clock-monotonic``: t_us is the host's CLOCK_MONOTONIC): decided - t_us
+  (the sample's time in the firmware), and the host-added part, decided - the time the
+  bytes were handed to the stream;
+- baseline (same run, same host path): a Python writer puts the frames on a pty at 100 Hz,
+  stamping each write: decided - written, and its host-added part likewise;
+- ``--qemu``: the STM32F405 image under QEMU (its clock is QEMU's, not the host's, so only
+  the host-added part is exact and only that is reported).
 
-    python bench/bench_e2e.py [--seconds S] [--no-qemu] [--json PATH]
+    python bench/bench_e2e.py [--seconds S] [--qemu] [--json PATH]
 """
 
 from __future__ import annotations
@@ -63,7 +68,9 @@ class Decider:
         self.pipe = Pipeline(cal)
         self._sk = synth.skeleton(timestamp=0.0, arm="right", **POSE)
         self._next_sk = 0.0
-        self.out: list[tuple[float, int, int]] = []  # (decided, t_us, seq)
+        # (decided, raw t_us, seq, bytes handed to the stream)
+        self.out: list[tuple[float, int, int, float]] = []
+        self.decisions = 0
         self.lock = threading.Lock()
 
     def quats(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -78,10 +85,15 @@ class Decider:
             with contextlib.suppress(ValueError):
                 self.pipe.push_skeleton(sk)
             self._next_sk = now + 1 / 30
-        self.pipe.push_sample(s)  # scored, then the assistant decides (or says why not)
+        _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
+        if step is not None and step.decision is not None:
+            self.decisions += 1
+            self.pipe.robot_done(step.decision.id)  # the move is done: decide again
+        if not self.out and not (s.hand.valid and s.forearm.valid):
+            return  # the sensors still booting: figures start at the first valid sample
         with self.lock:
-            self.out.append((decided, s.t_us, s.seq))
+            self.out.append((decided, s.raw.t_us, s.seq, s.host_time))
 
 
 def stream_on(port: str, seconds: float, synchronised: bool = True,
@@ -99,18 +111,26 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
     return d
 
 
-def envelope_latency(d: Decider, skip_s: float = 1.5) -> list[float]:
+T_MOD = 1 << 32
+
+
+def device_time(t_us: int, host_now: float) -> float:
+    """Host-clock time of a 32-bit CLOCK_MONOTONIC microsecond stamp before ``host_now``."""
+    now_us = int(host_now * 1e6)
+    return (now_us - ((now_us - t_us) % T_MOD)) * 1e-6
+
+
+def exact_latency(d: Decider) -> tuple[list[float], list[float]]:
+    """(t_us -> decided, handed to the stream -> decided) per sample, seconds."""
     with d.lock:
         rows = list(d.out)
     if not rows:
-        raise SystemExit("no samples received")
-    t_first = rows[0][0]
-    offs = [t - tu * 1e-6 for t, tu, _ in rows if t - t_first >= skip_s]  # sensors booted
-    base = min(offs)
-    return [o - base for o in offs]
+        raise SystemExit("no valid samples received")
+    return ([t - device_time(tu, t) for t, tu, _, _ in rows],
+            [t - h for t, _, _, h in rows])
 
 
-def baseline(seconds: float) -> list[float]:
+def baseline(seconds: float) -> tuple[list[float], list[float]]:
     """Exact: a Python writer on a pty, stamping each write; the same host path."""
     master, slave = os.openpty()
     tty.setraw(slave)
@@ -130,7 +150,8 @@ def baseline(seconds: float) -> list[float]:
         os.close(master)
         os.close(slave)
     with d.lock:
-        return [t - written[seq] for t, _, seq in d.out if seq in written]
+        rows = [(t, seq, h) for t, _, seq, h in d.out if seq in written]
+    return [t - written[seq] for t, seq, _ in rows], [t - h for t, _, h in rows]
 
 
 @contextlib.contextmanager
@@ -143,7 +164,7 @@ def glove_sim() -> Iterator[str]:
             line = " ".join(f"{v / 16384:.9f}" for v in q)
             f.write_text(f"0 {line}\n100000 {line}\n")
             args += [f"--motion-{name}", str(f)]
-        with SimGlove(args) as sim:
+        with SimGlove([*args, "--clock-monotonic"]) as sim:
             yield sim.port
 
 
@@ -175,35 +196,47 @@ def qemu() -> Iterator[str]:
             g.stop()
 
 
-def summary(xs: list[float]) -> tuple[float, float]:
-    return 1e3 * statistics.median(xs), 1e3 * pct(xs, 99)
+def summary(xs: list[float]) -> tuple[float, float, float]:
+    return 1e3 * statistics.median(xs), 1e3 * pct(xs, 99), 1e3 * max(xs)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--no-qemu", action="store_true")
+    ap.add_argument("--qemu", action="store_true", help="also the STM32F405 image (host part)")
+    ap.add_argument("--no-qemu", action="store_true", help=argparse.SUPPRESS)  # the old default
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
-    b_med, b_p99 = summary(baseline(a.seconds))
+    b_tot, b_host = baseline(a.seconds)
     with glove_sim() as port:
-        s_med, s_p99 = summary(envelope_latency(stream_on(port, a.seconds + 1.5)))
-    runs = [("glove-sim (host build)", s_med, s_p99)]
-    if not a.no_qemu:
-        with qemu() as port:
-            q_med, q_p99 = summary(envelope_latency(stream_on(port, a.seconds + 1.5)))
-        runs.append(("STM32F405 image under QEMU", q_med, q_p99))
+        d = stream_on(port, a.seconds + 1.5)
+    s_tot, s_host = exact_latency(d)
     cmd = "python bench/bench_e2e.py"
-    base = "a Python writer on the same pty and host path (exact)"
+    base = "a Python writer on the same pty and host path, write -> decision (exact)"
+    what = "end to end, glove-sim sample (t_us) -> assistant decision (exact, one clock)"
     figures = []
-    for name, med, p99 in runs:
-        figures += [
-            Figure(f"end to end, firmware write -> assistant decision, {name}, median",
-                   med, "ms", base + ", median", b_med, "lower", cmd),
-            Figure(f"end to end, firmware write -> assistant decision, {name}, p99",
-                   p99, "ms", base + ", p99", b_p99, "lower", cmd),
-        ]
+    for stat, i in (("median", 0), ("p99", 1), ("max", 2)):
+        figures.append(Figure(f"{what}, {stat}", summary(s_tot)[i], "ms", f"{base}, {stat}",
+                              summary(b_tot)[i], "lower", cmd))
+    figures.append(Figure(
+        "end to end, host-added (bytes handed to the stream -> decision), glove-sim, p99",
+        summary(s_host)[1], "ms", "the same for the Python writer's frames, p99",
+        summary(b_host)[1], "lower", cmd))
+    if a.qemu:
+        with qemu() as port:
+            dq = stream_on(port, a.seconds + 1.5)
+        _, q_host = exact_latency(dq)
+        figures.append(Figure(
+            "end to end, host-added (bytes handed to the stream -> decision), STM32F405 "
+            "image under QEMU, p99", summary(q_host)[1], "ms",
+            "the same for the Python writer's frames, p99", summary(b_host)[1], "lower", cmd))
     report(figures, str(a.json) if a.json else None)
+    print(f"glove-sim: {len(s_tot)} samples, {d.decisions} decisions (each move completed "
+          "at once); median / p99 / max ms: sample -> decision "
+          + " / ".join(f"{v:.3f}" for v in summary(s_tot)) + "; of it the host "
+          + " / ".join(f"{v:.3f}" for v in summary(s_host)) + "; baseline write -> decision "
+          + " / ".join(f"{v:.3f}" for v in summary(b_tot)) + ", its host part "
+          + " / ".join(f"{v:.3f}" for v in summary(b_host)))
     return 0
 
 
