@@ -103,12 +103,35 @@ class Sample:
                             *f.quat, f.calib_stat, f.flags)
 
 
+# The per-sample hot path builds these frozen objects through their slot descriptors: the
+# same classes and values as calling them, without the frozen __init__'s object.__setattr__
+# round trips (a third of a sample's decode when profiled). Only for classes without
+# __post_init__ checks; tests/protocol compares both ways of building.
+_new = object.__new__
+_SS_QUAT, _SS_CALIB, _SS_FLAGS = (SampleSensor.quat.__set__,  # type: ignore[attr-defined]
+                                  SampleSensor.calib_stat.__set__,  # type: ignore[attr-defined]
+                                  SampleSensor.flags.__set__)  # type: ignore[attr-defined]
+_S_SEQ, _S_T, _S_SENSORS = (Sample.seq.__set__, Sample.t_us.__set__,  # type: ignore[attr-defined]
+                            Sample.sensors.__set__)  # type: ignore[attr-defined]
+
+
+def _sensor(quat: tuple[int, int, int, int], calib_stat: int, flags: int) -> SampleSensor:
+    o = _new(SampleSensor)
+    _SS_QUAT(o, quat)
+    _SS_CALIB(o, calib_stat)
+    _SS_FLAGS(o, flags)
+    return o
+
+
 def parse_sample(body: bytes) -> Sample:
     if len(body) < SAMPLE_BODY_LEN:
         raise MalformedError(f"SAMPLE body of {len(body)} bytes, needs {SAMPLE_BODY_LEN}")
     (seq, t_us, hw, hx, hy, hz, hc, hf, fw, fx, fy, fz, fc, ff) = _SAMPLE.unpack_from(body)
-    return Sample(seq, t_us, (SampleSensor((hw, hx, hy, hz), hc, hf),
-                              SampleSensor((fw, fx, fy, fz), fc, ff)))
+    o = _new(Sample)
+    _S_SEQ(o, seq)
+    _S_T(o, t_us)
+    _S_SENSORS(o, (_sensor((hw, hx, hy, hz), hc, hf), _sensor((fw, fx, fy, fz), fc, ff)))
+    return o
 
 
 # --------------------------------------------------------------------------- STATUS

@@ -20,6 +20,37 @@ T_MOD = 1 << 32
 # time (two thirds of add()'s cost when profiled).
 _VALID = int(Flag.VALID)
 _RESET_SEEN = int(Flag.RESET_SEEN)
+# Built through the slot descriptors, as protocol.messages.parse_sample does (same
+# classes and values, without the frozen __init__'s per-field object.__setattr__).
+_new = object.__new__
+_R_SET = tuple(getattr(SensorReading, f).__set__ for f in ("quat", "calib_stat", "flags"))
+_G_SET = tuple(getattr(GloveSample, f).__set__ for f in (
+    "seq", "index", "t_us", "host_time", "hand", "forearm", "gap", "raw"))
+
+
+def _reading(quat: tuple[float, float, float, float], calib_stat: int,
+             flags: int) -> SensorReading:
+    o = _new(SensorReading)
+    q, c, f = _R_SET
+    q(o, quat)
+    c(o, calib_stat)
+    f(o, flags)
+    return o
+
+
+def _glove_sample(seq: int, index: int, t_us: int, host_time: float, hand: SensorReading,
+                  fore: SensorReading, gap: int, raw: Sample) -> GloveSample:
+    o = _new(GloveSample)
+    s_seq, s_index, s_t, s_host, s_hand, s_fore, s_gap, s_raw = _G_SET
+    s_seq(o, seq)
+    s_index(o, index)
+    s_t(o, t_us)
+    s_host(o, host_time)
+    s_hand(o, hand)
+    s_fore(o, fore)
+    s_gap(o, gap)
+    s_raw(o, raw)
+    return o
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,10 +133,10 @@ class SampleTracker:
             self._first_t_us = t_us
         h, f = s.sensors
         hq, fq = h.quat, f.quat
-        hand = SensorReading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
-                             h.calib_stat, h.flags)
-        fore = SensorReading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
-                             f.calib_stat, f.flags)
+        hand = _reading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
+                        h.calib_stat, h.flags)
+        fore = _reading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
+                        f.calib_stat, f.flags)
         horizon = t_us - int(self.rate_window_s * 1e6)
         for i, flags in ((0, h.flags), (1, f.flags)):
             d = self._valid_times[i]
@@ -119,7 +150,7 @@ class SampleTracker:
                 d.popleft()
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
-        g = GloveSample(seq, self._index, t_us, host_time, hand, fore, gap, s)
+        g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
         self.last = g
         return g
 
