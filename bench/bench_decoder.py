@@ -26,7 +26,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "host"))
+sys.path.insert(0, str(ROOT / "tests" / "recording"))
+sys.path.insert(0, str(ROOT / "tests" / "hil_qemu"))
 
 from common import Figure, report  # noqa: E402
 from ergoglove.protocol import COBS_IMPL, Receiver, Sample, SampleSensor, encode_message  # noqa: E402
@@ -145,6 +148,48 @@ def check_same(txt_cs: list[bytes], bin_cs: list[bytes]) -> None:
             assert max(abs(x - y) for x, y in zip(st.quat, sb.quat, strict=True)) <= 2, (t, b)
 
 
+def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
+    """A stream of the synthetic person's glove quaternions and their skeleton (bench_e2e's
+    pose), so the scorer and the assistant do their real work on every sample."""
+    import rec_synth
+    import synth
+
+    cal, glove = rec_synth.calibration()
+    pose = {"abduction": 35.0, "elbow": 90.0}
+    qh, qf = glove.for_pose(synth.body_points(arm="right", **pose), "right")
+    sh = SampleSensor(tuple(round(float(v) * 16384) for v in qh), 0xFF, 1)  # type: ignore[arg-type]
+    sf = SampleSensor(tuple(round(float(v) * 16384) for v in qf), 0xFF, 1)  # type: ignore[arg-type]
+    wire = b"".join(encode_message(Sample(i & 0xFFFF, (i * 10_000) & 0xFFFFFFFF, (sh, sf)))
+                    for i in range(n))
+    return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
+
+
+def decode_to_decision(cs: list[bytes], setup: object) -> int:
+    """Bytes in -> decision: Receiver, tracker, Pipeline.push_sample (glove clock,
+    StreamScorer, Assistant.update), a camera frame every 1/30 s of device time, and a
+    robot that completes each move at once (so the assistant keeps deciding)."""
+    from ergoglove.pipeline import Pipeline
+
+    cal, sk = setup  # type: ignore[misc]
+    pipe = Pipeline(cal)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    next_sk = 0.0
+    for c in cs:
+        for m in rx.feed(c):
+            g = tr.add(m, m.t_us * 1e-6)  # type: ignore[union-attr]
+            if g.t_us * 1e-6 >= next_sk:
+                pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
+                                            camera=sk.camera))
+                next_sk += 1 / 30
+            _, step = pipe.push_sample(g)
+            if step is not None and step.decision is not None:
+                pipe.robot_done(step.decision.id)
+            n += 1
+    return n
+
+
 def best_rate(fn: Callable[[list[bytes]], int], cs: list[bytes], expect: int,
               repeat: int) -> float:
     best = 0.0
@@ -174,6 +219,10 @@ def main() -> int:
     dec = best_rate(decode_binary, bin_cs, a.samples, a.repeat)
     full = best_rate(decode_and_track, bin_cs, a.samples, a.repeat)
     check_same(txt_cs, bin_cs)
+    n_chain = min(a.samples, 20_000)  # ~30 us per sample: fewer suffice
+    chain_cs, setup = chain_inputs(n_chain, a.chunk)
+    chain = best_rate(lambda cs: decode_to_decision(cs, setup), chain_cs, n_chain,
+                      max(1, a.repeat // 2))
     cmd = "python bench/bench_decoder.py"
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
@@ -184,6 +233,8 @@ def main() -> int:
                "COBS + CRC + version, no objects (FrameDecoder)", framing, "higher", cmd),
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
+        Figure("host chain bytes -> decision (receiver, tracker, scorer, assistant)", chain,
+               "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
         Figure("host decoder + bookkeeping against a full 921600-baud link", full,

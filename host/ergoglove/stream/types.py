@@ -6,6 +6,11 @@ from dataclasses import dataclass
 
 from ..protocol.messages import Flag, Sample
 
+# Plain ints: an IntFlag ``&`` builds an enum member per test, and ``valid`` is asked of
+# every sample by the pipeline.
+_VALID, _FAULT = int(Flag.VALID), int(Flag.FAULT)
+_RESET_SEEN, _CONFIGURING = int(Flag.RESET_SEEN), int(Flag.CONFIGURING)
+
 
 @dataclass(frozen=True, slots=True)
 class Calibration:
@@ -32,19 +37,19 @@ class SensorReading:
 
     @property
     def valid(self) -> bool:
-        return bool(self.flags & Flag.VALID)
+        return bool(self.flags & _VALID)
 
     @property
     def fault(self) -> bool:
-        return bool(self.flags & Flag.FAULT)
+        return bool(self.flags & _FAULT)
 
     @property
     def reset_seen(self) -> bool:
-        return bool(self.flags & Flag.RESET_SEEN)
+        return bool(self.flags & _RESET_SEEN)
 
     @property
     def configuring(self) -> bool:
-        return bool(self.flags & Flag.CONFIGURING)
+        return bool(self.flags & _CONFIGURING)
 
     @property
     def calib(self) -> Calibration:
