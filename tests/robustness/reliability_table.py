@@ -41,7 +41,7 @@ FILES = {
 CHECKS = {
     "fuzz: serial decoder (damaged streams)":
         "bytes flipped/dropped/inserted/zeroed in a frame stream: every untouched frame "
-        "decoded, in order",
+        "decoded, in order; everything emitted is an input frame exactly; losses counted",
     "fuzz: CAN decoder (frame loss)":
         "frames lost among other nodes' traffic: no sample mixed from two, a lost frame "
         "makes its sensor invalid, seq right",
