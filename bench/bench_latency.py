@@ -13,8 +13,8 @@ nothing is subtracted. Per sample, from the first sample with both sensors valid
 
 Baseline (same run, same host path, exact): a Python writer puts SAMPLE frames on a pty at
 100 Hz, stamping each write; write -> callback, and its host-added part likewise.
-GET_STATUS round trip (written -> ACK delivered to the caller), exact, against twice the
-baseline's one-way p99 (two pty crossings against two).
+GET_STATUS round trip (written -> ACK delivered to the caller), exact, against the same
+round trip answered by a Python responder on a pty.
 
     python bench/bench_latency.py [--seconds S] [--json PATH]
 """
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import select
 import statistics
 import sys
 import threading
@@ -74,6 +75,52 @@ def baseline(seconds: float) -> tuple[list[float], list[float]]:
     os.close(master)
     os.close(slave)
     return lat, host
+
+
+def baseline_rtt(n: int = 200) -> list[float]:
+    """GET_STATUS round trips against a Python responder on a pty (exact): the same host
+    path as glove-sim's (Device, GloveStream, SerialTransport), the same two crossings."""
+    from ergoglove.protocol import Ack, Cmd, SensorStatus, Status, encode_message
+    from ergoglove.protocol.framing import FrameDecoder
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    st_ = SensorStatus(3, 0xFF, 0, 0, 12, 0, 0, 0)
+    status = Status(0, 0, 0, 0, (st_, st_)).body()
+    stop = threading.Event()
+
+    def respond() -> None:
+        fd = FrameDecoder(synchronised=True)  # the host writes whole frames from the start
+        os.write(master, b"\x00")
+        while not stop.is_set():
+            r, _, _ = select.select([master], [], [], 0.05)
+            if not r:
+                continue
+            for ftype, body, _ in fd.feed(os.read(master, 4096)):
+                if ftype == Cmd.GET_STATUS and body:
+                    # a lone delimiter first, as the glove leads every answer (SPEC 1.3)
+                    os.write(master, b"\x00" + encode_message(
+                        Ack(body[0], Cmd.GET_STATUS, status)))
+
+    th = threading.Thread(target=respond, daemon=True)
+    th.start()
+    stream = GloveStream(SerialTransport(os.ttyname(slave)), synchronised=False)
+    stream.start()
+    dev = Device(stream, timeout=1.0)
+    rtts = []
+    try:
+        for _ in range(n):
+            t0 = time.monotonic()
+            dev.get_status()
+            rtts.append(time.monotonic() - t0)
+            time.sleep(0.005)
+    finally:
+        dev.close()
+        stop.set()
+        th.join()
+        os.close(master)
+        os.close(slave)
+    return rtts
 
 
 def device_time(t_us: int, host_now: float) -> float:
@@ -135,6 +182,7 @@ def main() -> int:
     parts, rtt = glove_sim(a.seconds)
     s, sp, sh = summary(parts["total"]), summary(parts["to_stream"]), summary(parts["host"])
     r = summary(rtt)
+    br = summary(baseline_rtt())
     cmd = "python bench/bench_latency.py"
     base = "a Python writer on the same pty path, write -> callback (exact)"
     what = "glove-sim sample (t_us) -> host callback latency (exact, one clock)"
@@ -147,7 +195,8 @@ def main() -> int:
                sh["p99_ms"], "ms", "the same for the Python writer's frames, p99",
                bh["p99_ms"], "lower", cmd),
         Figure("GET_STATUS command round trip, p99", r["p99_ms"], "ms",
-               "twice the one-way p99 of " + base, 2 * b["p99_ms"], "lower", cmd),
+               "a Python responder on the same pty and host path (exact), p99",
+               br["p99_ms"], "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
     print(f"breakdown over {s['n']} glove-sim samples, median / p99 / max ms: sample -> "
@@ -156,7 +205,8 @@ def main() -> int:
           f"{sh['median_ms']:.3f} / {sh['p99_ms']:.3f} / {sh['max_ms']:.3f} (host). "
           f"Baseline write -> callback {b['median_ms']:.3f} / {b['p99_ms']:.3f} / "
           f"{b['max_ms']:.3f}; its host part {bh['median_ms']:.3f} / {bh['p99_ms']:.3f}. "
-          f"Round trip {r['median_ms']:.3f} / {r['p99_ms']:.3f}.")
+          f"Round trip {r['median_ms']:.3f} / {r['p99_ms']:.3f}; Python responder "
+          f"{br['median_ms']:.3f} / {br['p99_ms']:.3f}.")
     return 0
 
 
