@@ -3,9 +3,9 @@
     python tests/robustness/mutants.py [--only NAME] [--no-readme] [--keep]
 
 Each mutant is one textual change to one source file (C or Python), the kind of slip the
-suites exist for: a COBS 254-byte run decoded wrongly, a CRC checked on its low byte only,
-no CRC check, a response with the wrong sign, the stale-data limit gone, the t_us wrap
-forgotten. The tracked tree is copied to a scratch directory (the worktree is never
+suites exist for: a COBS 254-byte run decoded wrongly, a wrong CRC table entry, a CRC
+checked on its low byte only, no CRC check, a response with the wrong sign, the
+stale-data limit gone, the t_us wrap forgotten. The tracked tree is copied to a scratch directory (the worktree is never
 edited), the unmutated copy must pass every subset first, then each mutant is applied in
 the copy and its subset of the tests run: a FAST targeted part of ``make test`` (a few
 test files, or one cmocka executable built under ASan/UBSan). A mutant is caught when
@@ -46,6 +46,9 @@ class Mutant:
 MUTANTS: tuple[Mutant, ...] = (
     Mutant("COBS: a 254-byte run followed by a zero (C decoder)", "firmware/core/eg_cobs.c",
            "if (code < 0xFF && i < len) {", "if (i < len) {",
+           ("c:test_vectors",)),
+    Mutant("CRC: one entry of the C table wrong", "firmware/core/eg_crc.c",
+           "0x0000u, 0x1021u, 0x2042u,", "0x0000u, 0x1020u, 0x2042u,",
            ("c:test_vectors",)),
     Mutant("CRC: low byte only checked (C receiver)", "firmware/core/eg_frame.c",
            "if (eg_crc16(EG_CRC16_INIT, rx->buf, flen - 2) != want) {",
