@@ -4,13 +4,14 @@
 
 Each mutant is one textual change to one source file (C or Python), the kind of slip the
 suites exist for: a COBS 254-byte run decoded wrongly, a wrong CRC table entry, a CRC
-checked on its low byte only, no CRC check, a response with the wrong sign, the
-stale-data limit gone, the t_us wrap forgotten. The tracked tree is copied to a scratch directory (the worktree is never
-edited), the unmutated copy must pass every subset first, then each mutant is applied in
-the copy and its subset of the tests run: a FAST targeted part of ``make test`` (a few
-test files, or one cmocka executable built under ASan/UBSan). A mutant is caught when
-that subset fails. The table (mutant, where, what caught it, caught or not, catch rate)
-goes between the MUTANTS markers of README.md. ``make mutants``; not part of ``make test``.
+checked on its low byte only, no CRC check, a response with the wrong sign, the stale-
+data limit gone, the t_us wrap forgotten. The tracked tree is copied to a scratch
+directory (the worktree is never edited), the unmutated copy must pass every subset
+first, then each mutant is applied in the copy and its subset of the tests run: a FAST
+targeted part of ``make test`` (a few test files, or one cmocka executable built under
+ASan/UBSan). A mutant is caught when that subset fails. The table (mutant, where, what
+caught it, caught or not, catch rate) goes between the MUTANTS markers of README.md.
+``make mutants``; not part of ``make test``.
 """
 
 from __future__ import annotations
