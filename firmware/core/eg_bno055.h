@@ -6,27 +6,43 @@
  * sensor (650 ms) or a mode switch (7 / 19 ms) never delays the other sensor. Each call
  * does at most a few short I2C transfers.
  *
- * Behaviour, in short:
+ * Behaviour, in short (docs/bno055-model.md has the datasheet sections behind it):
  *  - init: wait T_POR, then probe (PAGE_ID=0, burst CHIP_ID..BL_REV_ID, status burst)
  *    every PROBE_INTERVAL for PROBE_EXTRA; then OPR_MODE=CONFIG, wait 19 ms, PWR_MODE
- *    normal, CLK_SEL (if external_crystal), AXIS_MAP_CONFIG/SIGN (one 2-byte burst), the
- *    22 offset bytes (one burst, if any), OPR_MODE=NDOF, wait 7 ms, read back OPR_MODE:
- *    NDOF -> RUNNING (about 680 ms after power-on), anything else -> BACKOFF.
- *  - sample: burst QUA_DATA (8 bytes) + CALIB_STAT (1 byte). A zero quaternion is
- *    followed at once by an OPR_MODE read: not NDOF = the chip reset. A zero run of
- *    MAX_ZERO_SAMPLES samples and ZERO_RUN_US = fusion lost.
- *  - status: burst ST_RESULT..OPR_MODE; OPR_MODE not NDOF or SYS_STATUS 1 = reset/lost.
- *  - reset or fusion lost: reset_seen, then re-initialise from PROBE (offsets and the
- *    placement restored). If no valid sample came since the last initialisation (a chip
- *    that never fuses), BACKOFF instead.
- *  - A probe that finds the chip answering but not in NDOF after it had been RUNNING
- *    (it reset during a NACK period, or was replugged) also sets reset_seen (not for a
- *    commanded OP_RESET).
+ *    normal, CLK_SEL (if external_crystal, once SYS_CLK_STATUS says it is free),
+ *    AXIS_MAP_CONFIG/SIGN and the 22 offset bytes one byte per transfer (the datasheet,
+ *    section 4.6, documents auto-increment for reads only), a read-back of what was
+ *    written, OPR_MODE=NDOF, wait 7 ms, then SYS_STATUS must read 5 (fusion running;
+ *    OPR_MODE reads back what was written, so it proves nothing) -> RUNNING.
+ *  - first fused output: after NDOF the chip reads zero quaternions until its fusion has
+ *    started. Bosch's BNO055_driver waits 600 ms (BNO055_MODE_SWITCHING_DELAY); the driver
+ *    waits FIRST_OUTPUT_MAX before it calls such a sensor lost. Once it has delivered, a
+ *    run of MAX_ZERO_SAMPLES zeros lasting ZERO_RUN_US means fusion lost.
+ *  - sample: burst QUA_DATA (8 bytes) + CALIB_STAT..SYS_ERR. A zero quaternion is
+ *    followed at once by an OPR_MODE read: not NDOF = the chip reset.
+ *  - status: burst ST_RESULT..OPR_MODE; OPR_MODE not NDOF = reset, SYS_STATUS 1 = system
+ *    error.
+ *  - reset or fusion lost after valid samples: reset_seen (once per event), then
+ *    re-initialise from PROBE (offsets and the placement restored). A sensor that has
+ *    not delivered since its last initialisation (never fuses, or a system error that
+ *    persists) goes to BACKOFF instead, whose length grows: the persistent error is
+ *    counted in backoff_count and reported (EG_BNO055_HEALTH_PERSISTENT_ERROR).
+ *  - A probe that finds the chip answering but not in NDOF while the driver believed it
+ *    fusing (it reset behind our back, or was replugged) sets reset_seen; not when the
+ *    driver itself left it in CONFIG (an operation that failed half-way) and not for a
+ *    commanded OP_RESET.
+ *  - OP_RESET: CONFIG mode first (section 3.3.1: SYS_TRIGGER is writable only there),
+ *    then RST_SYS; RESET_CHECK later the chip must be booting (NACK or no chip id), or
+ *    the reset did not happen and the operation FAILS; then T_POR and the probe.
  *  - Errors: every failed transfer counts in i2c_errors. MAX_CONSECUTIVE_ERRORS in a
  *    row (RUNNING, CONFIGURING, or timeouts/bus errors while probing; NACKs while
  *    probing are retried until the window ends) -> bus->recover (if any), BACKOFF for
  *    backoff_us (50 ms doubling to 2 s; reset by the first valid sample), then PROBE
  *    with a window of T_POR + PROBE_EXTRA so that a replugged chip's boot is covered.
+ *  - A chip that was reached once and has not answered a probe for POWER_CYCLE_AFTER
+ *    despite bus recovery is reported as needing a power cycle
+ *    (EG_BNO055_HEALTH_POWER_CYCLE_NEEDED): a BNO055 can stay NACKing after a reset
+ *    without a power cycle. The driver keeps probing; the flag clears when it answers.
  *  - reinit_count counts every configuration after the first one (fault recovery and
  *    OP_RESET alike); backoff_count counts entries into BACKOFF.
  */
@@ -71,6 +87,7 @@ extern "C" {
 #define EG_BNO055_PWR_MODE_NORMAL  0x00u
 #define EG_BNO055_SYS_TRIGGER_RST_SYS 0x20u
 #define EG_BNO055_SYS_TRIGGER_CLK_SEL 0x80u
+#define EG_BNO055_SYS_CLK_STATUS_BUSY 0x01u /* ST_MAIN_CLK: 1 = in configuration state */
 #define EG_BNO055_SYS_STATUS_ERROR 0x01u
 #define EG_BNO055_SYS_STATUS_FUSION 0x05u
 
@@ -94,6 +111,21 @@ extern "C" {
 #define EG_BNO055_PROBE_INTERVAL_US  10000u
 /* Extra time beyond T_POR during which CHIP_ID probes are retried before giving up. */
 #define EG_BNO055_PROBE_EXTRA_US    350000u
+/* The first fused output after the switch to NDOF is awaited this long before the sensor
+ * is called lost. The datasheet gives no figure; Bosch's driver waits 600 ms
+ * (BNO055_MODE_SWITCHING_DELAY) and chips have been seen to take up to about 1 s. */
+#define EG_BNO055_FIRST_OUTPUT_MAX_US 1200000u
+/* After NDOF is written, SYS_STATUS must read 5 within this (polled every 2 ms). */
+#define EG_BNO055_FUSION_VERIFY_MAX_US 50000u
+/* SYS_CLK_STATUS polls before CLK_SEL is written (every 10 ms, Bosch community advice). */
+#define EG_BNO055_CLK_POLL_US        10000u
+#define EG_BNO055_CLK_POLLS          10u
+/* After RST_SYS the chip must be booting (not answering with its chip id) by then. */
+#define EG_BNO055_RESET_CHECK_US      2000u
+/* No answer for this long after the chip was reached once: it needs a power cycle. */
+#define EG_BNO055_POWER_CYCLE_AFTER_US 5000000u
+/* Bytes of a one-byte-per-transfer write done per poll (each ~50 us at 400 kHz). */
+#define EG_BNO055_WRITES_PER_POLL     8u
 /* Consecutive failed transfers that put the sensor into back-off. */
 #define EG_BNO055_MAX_CONSECUTIVE_ERRORS 3u
 /* Back-off after a failure: starts here, doubles per failed retry, capped. */
@@ -150,6 +182,12 @@ typedef struct {
     uint8_t calib_stat;
 } eg_bno055_regs_t;
 
+/* Health bits (eg_bno055_health, STATUS and IDENTIFY `sensor_health`). */
+#define EG_BNO055_HEALTH_POWER_CYCLE_NEEDED 0x01u /* reached once, silent for POWER_CYCLE_AFTER */
+#define EG_BNO055_HEALTH_PERSISTENT_ERROR   0x02u /* answers, but refuses fusion: backing off */
+#define EG_BNO055_HEALTH_RESET_FAILED       0x04u /* the last commanded reset did not happen */
+#define EG_BNO055_HEALTH_VERIFY_FAILED      0x08u /* the last read-back of the configuration differed */
+
 typedef struct eg_bno055 {
     const eg_i2c_bus_t *bus;
     eg_bno055_config_t cfg;
@@ -173,10 +211,19 @@ typedef struct eg_bno055 {
     uint8_t op_placement;
     uint8_t op_offsets[EG_BNO055_OFFSETS_LEN];
     /* internal bookkeeping of the state machine (not for the application) */
-    uint8_t todo;             /* configuration steps still to do (EG_BNO055_STEP_* bits) */
+    uint16_t todo;            /* configuration steps still to do (STEP_* bits) */
     bool op_started;          /* the pending operation has begun touching the chip */
     bool valid_since_init;    /* a valid sample was read since the last (re)initialisation */
+    bool reset_check;         /* OP_RESET: RST_SYS written, booting not yet confirmed */
     uint32_t zero_since_us;   /* time of the first zero quaternion of the current run */
+    uint32_t fusion_at_us;    /* when RUNNING was entered (first-output wait) */
+    uint8_t write_index;      /* next byte of a one-byte-per-transfer write */
+    uint8_t polls;            /* SYS_CLK_STATUS / SYS_STATUS polls of the current step */
+    bool written_offsets;     /* this configuration wrote offsets: read them back */
+    bool believed_ndof;       /* the driver saw the chip fusing and has not left NDOF since */
+    bool silent;              /* probes unanswered since silent_since_us */
+    uint32_t silent_since_us;
+    uint8_t health;           /* EG_BNO055_HEALTH_* */
 } eg_bno055_t;
 
 /* Start the driver: it waits T_POR from `now_us`, probes, configures NDOF with the axis
@@ -207,6 +254,12 @@ bool eg_bno055_begin(eg_bno055_t *s, eg_bno055_op_t op, const uint8_t *offsets, 
 /* Poll the operation's outcome. On DONE or FAILED the result is returned once and the
  * slot returns to IDLE. For READ_OFFSETS, the 22 bytes are copied to `out` on DONE. */
 eg_bno055_op_status_t eg_bno055_op_result(eg_bno055_t *s, uint8_t out[EG_BNO055_OFFSETS_LEN]);
+
+/* Make `offsets` what is restored at every re-initialisation (after SAVE_OFFSETS). */
+void eg_bno055_set_restore_offsets(eg_bno055_t *s, const uint8_t offsets[EG_BNO055_OFFSETS_LEN]);
+
+/* EG_BNO055_HEALTH_* bits. */
+static inline uint8_t eg_bno055_health(const eg_bno055_t *s) { return s->health; }
 
 /* True once after the driver noticed a reset or fusion loss. */
 bool eg_bno055_take_reset_seen(eg_bno055_t *s);

@@ -106,10 +106,14 @@ static void power_on(egsim_bno055_t *sim, uint64_t t)
     sim->mode = MODE_CONFIG;
     sim->mode_pending = false;
     sim->mode_target = MODE_CONFIG;
-    sim->boot_until = t + EGSIM_BNO055_T_POR_US;
+    sim->boot_until = t + sim->cfg.t_por_us;
     sim->calib_us = 0u;
     sim->offsets_loaded = false;
-    sim->sys_error = false;
+    sim->offset_mask = 0u;
+    sim->clk_busy_until = 0u;
+    /* A system error is the state of its cause (EGSIM_FAULT_SYS_ERROR), not of the boot:
+     * it comes back after the reset for as long as the fault is set. */
+    sim->sys_error = sim->fault == EGSIM_FAULT_SYS_ERROR;
     sim->counters.resets++;
 }
 
@@ -126,9 +130,6 @@ static void tick(egsim_bno055_t *sim, uint64_t t)
         sim->mode_pending = false;
         if (is_fusion(sim->mode)) {
             sim->fusing_since = sim->mode_at;
-        }
-        if (sim->mode == MODE_CONFIG) {
-            sim->sys_error = false;
         }
     }
 }
@@ -242,7 +243,7 @@ static int16_t quantise(double v)
 static void latch_quaternion(egsim_bno055_t *sim, uint64_t t, uint8_t out[8])
 {
     double q[4] = {0.0, 0.0, 0.0, 0.0};
-    bool fused = is_fusion(sim->mode) && t >= sim->fusing_since + EGSIM_BNO055_FUSION_START_US &&
+    bool fused = is_fusion(sim->mode) && t >= sim->fusing_since + sim->cfg.fusion_start_us &&
                  sim->fault != EGSIM_FAULT_ZEROS;
     sim->counters.quat_reads++;
     if (fused) {
@@ -296,6 +297,8 @@ static uint8_t read_reg(egsim_bno055_t *sim, uint64_t t, unsigned reg, const uin
         return is_fusion(sim->mode) ? 0x05u : 0x00u;
     case R_SYS_ERR:
         return sim->sys_error ? 0x09u : 0x00u;
+    case R_SYS_CLK_STATUS:
+        return t < sim->clk_busy_until ? 0x01u : 0x00u;
     default:
         return sim->p0[reg];
     }
@@ -337,25 +340,38 @@ static bool write_reg(egsim_bno055_t *sim, uint64_t t, unsigned reg, uint8_t v, 
         if (target != from || sim->mode_pending) {
             sim->mode_pending = true;
             sim->mode_target = target;
-            sim->mode_at = t + (target == MODE_CONFIG ? EGSIM_BNO055_T_TO_CONFIG_US : EGSIM_BNO055_T_TO_OP_US);
+            sim->mode_at = t + (target == MODE_CONFIG ? sim->cfg.t_to_config_us : sim->cfg.t_to_op_us);
         }
         return true;
     }
     case R_PWR_MODE:
-        sim->p0[R_PWR_MODE] = (uint8_t)(v & 0x03u);
+        if (config) {
+            sim->p0[R_PWR_MODE] = (uint8_t)(v & 0x03u);
+        } else {
+            sim->counters.ignored_writes++;
+        }
         return true;
     case R_SYS_TRIGGER:
         if ((v & TRIG_RST_SYS) != 0u) {
-            power_on(sim, t);
-            return false;
+            if (config || sim->cfg.reset_any_mode) {
+                power_on(sim, t);
+                return false;
+            }
+            /* Section 3.3.1: outside CONFIG mode the write has no effect, silently. */
+            sim->counters.resets_ignored++;
+            sim->counters.ignored_writes++;
+            return true;
         }
         if ((v & TRIG_RST_INT) != 0u) {
-            sim->p0[R_INT_STA] = 0u;
+            sim->p0[R_INT_STA] = 0u; /* an interrupt register: any mode */
         }
-        if (config) {
-            sim->p0[R_SYS_TRIGGER] = (uint8_t)(v & TRIG_CLK_SEL);
-        } else if ((v & TRIG_CLK_SEL) != (sim->p0[R_SYS_TRIGGER] & TRIG_CLK_SEL)) {
-            sim->counters.ignored_writes++;
+        if ((v & TRIG_CLK_SEL) != (sim->p0[R_SYS_TRIGGER] & TRIG_CLK_SEL)) {
+            if (config && t >= sim->clk_busy_until) {
+                sim->p0[R_SYS_TRIGGER] = (uint8_t)(v & TRIG_CLK_SEL);
+                sim->clk_busy_until = t + sim->cfg.clk_config_us;
+            } else {
+                sim->counters.ignored_writes++;
+            }
         }
         return true;
     case R_UNIT_SEL:
@@ -383,6 +399,7 @@ static bool write_reg(egsim_bno055_t *sim, uint64_t t, unsigned reg, uint8_t v, 
         sim->p0[reg] = v;
         if (reg >= R_OFFSET_FIRST) {
             *offsets = true;
+            sim->offset_mask |= 1u << (reg - R_OFFSET_FIRST);
         }
         return true;
     }
@@ -402,11 +419,15 @@ static int gate(egsim_bno055_t *sim, uint8_t addr7, uint64_t *t)
     }
     *t = now64(sim);
     if (addr7 != sim->cfg.address || sim->fault == EGSIM_FAULT_NACK ||
-        sim->fault == EGSIM_FAULT_UNPLUG || booting(sim, *t)) {
+        sim->fault == EGSIM_FAULT_UNPLUG || sim->wedged || booting(sim, *t)) {
         sim->counters.nacks++;
         return EG_I2C_NACK;
     }
-    stall(sim, sim->cfg.stretch_us);
+    uint32_t stretch = sim->cfg.stretch_us;
+    if (sim->cfg.stretch_max_us > stretch) {
+        stretch += (uint32_t)(rng_next(&sim->stretch_rng) % (sim->cfg.stretch_max_us - stretch + 1u));
+    }
+    stall(sim, stretch);
     *t = now64(sim);
     tick(sim, *t);
     return EG_I2C_OK;
@@ -426,14 +447,21 @@ int egsim_bno055_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len
     }
     bool offsets = false;
     unsigned reg = data[0];
-    for (size_t i = 1; i < len; i++, reg++) {
+    size_t end = len;
+    if (sim->cfg.burst_write == EGSIM_WRITE_ONE_BYTE && len > 2u) {
+        /* Section 4.6 shows auto-increment for reads only: take the documented byte. */
+        sim->counters.burst_bytes_ignored += (uint32_t)(len - 2u);
+        end = 2u;
+    }
+    for (size_t i = 1; i < end; i++, reg++) {
         if (!write_reg(sim, t, reg, data[i], &offsets)) {
             break;
         }
     }
     if (offsets) {
         sim->counters.offset_writes++;
-        sim->offsets_loaded = true;
+        /* Calibrated from the offsets only once all 22 bytes are in (section 3.11.4). */
+        sim->offsets_loaded = sim->offset_mask == (1u << (R_OFFSET_LAST - R_OFFSET_FIRST + 1)) - 1u;
     }
     return EG_I2C_OK;
 }
@@ -474,6 +502,36 @@ void egsim_bno055_config_defaults(egsim_bno055_config_t *cfg)
     cfg->address = 0x28u;
     cfg->stuck_timeout_us = 5000u;
     cfg->seed = 1u;
+    cfg->t_por_us = EGSIM_BNO055_T_POR_US;
+    cfg->t_to_op_us = EGSIM_BNO055_T_TO_OP_US;
+    cfg->t_to_config_us = EGSIM_BNO055_T_TO_CONFIG_US;
+    cfg->fusion_start_us = EGSIM_BNO055_FUSION_START_US;
+    cfg->clk_config_us = EGSIM_BNO055_CLK_CONFIG_US;
+    cfg->burst_write = EGSIM_WRITE_ONE_BYTE;
+}
+
+static uint32_t draw_between(uint64_t *rng, uint32_t lo, uint32_t hi)
+{
+    return lo + (uint32_t)(rng_next(rng) % ((uint64_t)(hi - lo) + 1u));
+}
+
+void egsim_bno055_draw_timing(egsim_bno055_config_t *cfg, uint64_t seed)
+{
+    uint64_t rng = seed ^ 0x42ull;
+    cfg->t_por_us = draw_between(&rng, EGSIM_BNO055_T_POR_MIN_US, EGSIM_BNO055_T_POR_MAX_US);
+    cfg->fusion_start_us =
+        draw_between(&rng, EGSIM_BNO055_FUSION_START_MIN_US, EGSIM_BNO055_FUSION_START_MAX_US);
+    cfg->stretch_max_us = draw_between(&rng, cfg->stretch_us, cfg->stretch_us + EGSIM_BNO055_STRETCH_MAX_US);
+}
+
+void egsim_bno055_power_cycle(egsim_bno055_t *sim)
+{
+    uint64_t t = now64(sim);
+    sim->wedged = false;
+    if (sim->fault == EGSIM_FAULT_WEDGED || sim->fault == EGSIM_FAULT_UNPLUG) {
+        sim->fault = EGSIM_FAULT_NONE;
+    }
+    power_on(sim, t);
 }
 
 void egsim_bno055_init(egsim_bno055_t *sim, const egsim_bno055_config_t *cfg)
@@ -483,6 +541,7 @@ void egsim_bno055_init(egsim_bno055_t *sim, const egsim_bno055_config_t *cfg)
     sim->last32 = cfg->clock->now_us(cfg->clock->ctx);
     sim->t64 = sim->last32;
     sim->rng = cfg->seed;
+    sim->stretch_rng = cfg->seed ^ 0x5354u;
     power_on(sim, sim->t64);
 }
 
@@ -498,6 +557,8 @@ void egsim_bno055_set_fault(egsim_bno055_t *sim, egsim_fault_t fault)
     tick(sim, t);
     egsim_fault_t old = sim->fault;
     if (old == EGSIM_FAULT_UNPLUG && fault != EGSIM_FAULT_UNPLUG) {
+        sim->wedged = false; /* the power was cut: the one cure for a wedged chip */
+        sim->fault = fault;
         power_on(sim, t); /* replug */
     }
     switch (fault) {
@@ -511,8 +572,14 @@ void egsim_bno055_set_fault(egsim_bno055_t *sim, egsim_fault_t fault)
     case EGSIM_FAULT_SYS_ERROR:
         sim->sys_error = true;
         break;
+    case EGSIM_FAULT_WEDGED:
+        sim->wedged = true;
+        break;
     default:
         break;
+    }
+    if (old == EGSIM_FAULT_SYS_ERROR && fault != EGSIM_FAULT_SYS_ERROR) {
+        sim->sys_error = false; /* the cause removed */
     }
     sim->fault = fault;
 }
@@ -547,7 +614,7 @@ uint8_t egsim_bno055_mode(egsim_bno055_t *sim)
 {
     uint64_t t = now64(sim);
     tick(sim, t);
-    if (sim->fault == EGSIM_FAULT_UNPLUG || booting(sim, t)) {
+    if (sim->fault == EGSIM_FAULT_UNPLUG || sim->wedged || booting(sim, t)) {
         return 0xFFu;
     }
     return sim->mode;

@@ -2,23 +2,46 @@
  * egsim_bno055.h -- a register-level model of the Bosch BNO055 behind eg_i2c_bus_t
  * (host only). It models what the driver relies on, with the datasheet's values:
  *
- *  - page 0 and page 1 register maps with their reset values, PAGE_ID switching, and
- *    auto-incrementing burst reads and writes (addresses above 0x7F read 0, ignore writes);
- *  - the write rules: read-only registers ignore writes; outside CONFIG mode only
- *    PAGE_ID, OPR_MODE, PWR_MODE, SYS_TRIGGER and the interrupt registers (page 1 INT_MSK,
- *    INT_EN) can be written, every other write is ignored (and counted);
+ * Every behaviour the driver depends on is a parameter (egsim_bno055_config_t), with the
+ * datasheet (BST-BNO055-DS000-14) section it follows; docs/bno055-model.md has the table.
+ *
+ *  - page 0 and page 1 register maps with their reset values (section 4.2/4.3), PAGE_ID
+ *    switching, auto-incrementing burst reads (section 4.6; addresses above 0x7F read 0);
+ *  - writes: section 4.6 documents auto-increment for reads only, so by default a write
+ *    transfer stores its first data byte and ignores the rest (counted in
+ *    burst_bytes_ignored); `burst_write = EGSIM_WRITE_AUTO_INCREMENT` stores them all;
+ *  - the write rules (section 3.3.1): read-only registers ignore writes; outside CONFIG
+ *    mode only PAGE_ID, OPR_MODE, the interrupt registers (page 1 INT_MSK, INT_EN) and
+ *    SYS_TRIGGER's RST_INT bit take effect; everything else, RST_SYS included, is ignored
+ *    (and counted) unless `reset_any_mode`;
  *  - power-on: after power-up, RST_SYS or a spontaneous reset the chip NACKs everything
- *    for T_POR (650 ms), then is in CONFIG mode with reset values;
- *  - mode switches: a new OPR_MODE takes effect 7 ms (from CONFIG) or 19 ms (to CONFIG)
- *    after the write; the register reads back the written value at once. Writes that need
- *    CONFIG mode are accepted only once CONFIG is in effect;
- *  - fusion: in a fusion mode (OPR_MODE 0x08..0x0C) the quaternion follows the motion
- *    source from EGSIM_BNO055_FUSION_START_US after the mode took effect; before that and
- *    in other modes it reads zero. SYS_STATUS is 5 while fusing, 0 otherwise;
+ *    for `t_por_us` (Table 0-2: 650 ms typ.), then is in CONFIG mode with reset values;
+ *  - mode switches: a new OPR_MODE takes effect `t_to_op_us` (7 ms) from CONFIG or
+ *    `t_to_config_us` (19 ms) to CONFIG after the write (Table 3-6); the register reads
+ *    back the written value at once, so reading it back proves nothing. Writes that need
+ *    CONFIG mode are accepted only once CONFIG is in effect. SYS_STATUS reads 5 only
+ *    once a fusion mode is in effect (section 4.3.58);
+ *  - fusion: the quaternion follows the motion source from `fusion_start_us` after the
+ *    fusion mode took effect (not specified by the datasheet; Bosch's BNO055_driver waits
+ *    BNO055_MODE_SWITCHING_DELAY = 600 ms; drawn up to 1 s); before that and in other
+ *    modes it reads zero;
+ *  - CLK_SEL (section 4.3.63): SYS_CLK_STATUS.ST_MAIN_CLK reads 1 ("in configuration
+ *    state") for `clk_config_us` after a CLK_SEL change; a CLK_SEL write meanwhile is
+ *    ignored;
+ *  - a system error (EGSIM_FAULT_SYS_ERROR: SYS_STATUS 1, SYS_ERR 0x09) persists across
+ *    mode switches and resets until the fault is cleared (its cause removed);
+ *  - EGSIM_FAULT_WEDGED: the chip stops answering (NACK) until its power is cycled
+ *    (EGSIM_FAULT_UNPLUG then NONE, or egsim_bno055_power_cycle); clearing the fault or
+ *    RST_SYS cannot reach it;
  *  - CALIB_STAT rises while fusing (gyro after 0.5 s, mag 1 s, acc 2 s per level, SYS the
  *    lowest of them), or reads 0xFF as soon as fusion runs if the 22 offset bytes were
- *    written in CONFIG mode since the last reset;
- *  - every ACKed transfer costs `stretch_us` of clock stretching, spent through `stall`.
+ *    all written in CONFIG mode since the last reset (section 3.11.4);
+ *  - clock stretching (section 4.6): every ACKed transfer stretches for a time drawn
+ *    uniformly in [stretch_us, stretch_max_us] (fixed stretch_us if max <= it), spent
+ *    through `stall`.
+ *
+ * egsim_bno055_draw_timing() draws t_por_us, fusion_start_us and the stretch from those
+ * ranges for one run (the HIL suites print the seed).
  *
  * Axis remap: the motion source gives R, the orientation of the chip's own frame (P1).
  * AXIS_MAP_CONFIG/SIGN define M, with v_out = M v_chip (row i of M has the sign of axis i
@@ -45,7 +68,14 @@ extern "C" {
 #define EGSIM_BNO055_T_POR_US         650000u
 #define EGSIM_BNO055_T_TO_OP_US         7000u /* CONFIG -> operation mode */
 #define EGSIM_BNO055_T_TO_CONFIG_US    19000u /* operation mode -> CONFIG */
-#define EGSIM_BNO055_FUSION_START_US   10000u /* first fused output after NDOF took effect */
+#define EGSIM_BNO055_FUSION_START_US  100000u /* default first fused output after NDOF */
+#define EGSIM_BNO055_CLK_CONFIG_US     10000u /* SYS_CLK_STATUS busy after a CLK_SEL change */
+/* Ranges egsim_bno055_draw_timing() draws from (docs/bno055-model.md says why). */
+#define EGSIM_BNO055_T_POR_MIN_US     550000u
+#define EGSIM_BNO055_T_POR_MAX_US     750000u
+#define EGSIM_BNO055_FUSION_START_MIN_US 10000u
+#define EGSIM_BNO055_FUSION_START_MAX_US 1000000u
+#define EGSIM_BNO055_STRETCH_MAX_US      500u
 #define EGSIM_BNO055_SW_REV_ID        0x0311u
 #define EGSIM_BNO055_BL_REV_ID          0x15u
 
@@ -60,8 +90,16 @@ typedef enum {
     EGSIM_FAULT_UNPLUG,   /* no power: NACK; clearing = replug = power-on with T_POR,
                              reset values, offsets and calibration lost */
     EGSIM_FAULT_SYS_ERROR,/* SYS_STATUS reads 1 (system error), SYS_ERR 0x09 (fusion
-                             configuration error) until the next switch to CONFIG mode */
+                             configuration error) while set: mode switches and RST_SYS do
+                             not clear it, only clearing the fault (removing its cause) */
+    EGSIM_FAULT_WEDGED,   /* NACKs until the power is cycled: clearing the fault does not
+                             bring it back, UNPLUG then NONE (or power_cycle) does */
 } egsim_fault_t;
+
+typedef enum {
+    EGSIM_WRITE_ONE_BYTE = 0,   /* default: only the first data byte of a write is stored */
+    EGSIM_WRITE_AUTO_INCREMENT, /* every byte, at successive addresses */
+} egsim_burst_write_t;
 
 typedef struct {
     const eg_clock_t *clock;   /* required; the 32-bit time is extended to 64 bits */
@@ -73,6 +111,15 @@ typedef struct {
     void *stall_ctx;
     double noise_std;          /* per quaternion component, unit quaternion scale; 0 = none */
     uint64_t seed;
+    /* datasheet behaviours (defaults: the datasheet's values) */
+    uint32_t t_por_us;         /* power-on / RST_SYS to CONFIG mode (650 ms) */
+    uint32_t t_to_op_us;       /* CONFIG -> operation mode (7 ms) */
+    uint32_t t_to_config_us;   /* operation mode -> CONFIG (19 ms) */
+    uint32_t fusion_start_us;  /* first fused quaternion after the fusion mode took effect */
+    uint32_t clk_config_us;    /* SYS_CLK_STATUS busy after a CLK_SEL change (10 ms) */
+    uint32_t stretch_max_us;   /* stretch drawn in [stretch_us, stretch_max_us] */
+    egsim_burst_write_t burst_write;
+    bool reset_any_mode;       /* accept RST_SYS outside CONFIG (not the datasheet) */
 } egsim_bno055_config_t;
 
 typedef struct {
@@ -85,6 +132,8 @@ typedef struct {
     uint32_t resets;          /* power-ups: init, RST_SYS, RESET fault, replug */
     uint32_t recovers;        /* bus->recover calls */
     uint32_t mode_writes;     /* OPR_MODE writes */
+    uint32_t burst_bytes_ignored; /* data bytes after the first of a write (EGSIM_WRITE_ONE_BYTE) */
+    uint32_t resets_ignored;  /* RST_SYS written outside CONFIG mode */
 } egsim_bno055_counters_t;
 
 typedef struct egsim_bno055 {
@@ -104,8 +153,12 @@ typedef struct egsim_bno055 {
     uint64_t boot_until;      /* NACK until then */
     uint64_t calib_us;        /* time spent fusing since the last reset */
     uint64_t calib_last;      /* last time calib_us was advanced */
-    bool offsets_loaded;      /* offsets written in CONFIG since the last reset */
+    bool offsets_loaded;      /* all 22 offset bytes written in CONFIG since the last reset */
+    uint32_t offset_mask;     /* which of them */
     bool sys_error;
+    bool wedged;              /* EGSIM_FAULT_WEDGED: NACK until power_on */
+    uint64_t clk_busy_until;  /* SYS_CLK_STATUS reads 1 until then */
+    uint64_t stretch_rng;     /* separate stream, so noise stays what the seed made it */
     /* bus and faults */
     egsim_fault_t fault;
     bool hung;
@@ -116,8 +169,14 @@ typedef struct egsim_bno055 {
     egsim_bno055_counters_t counters;
 } egsim_bno055_t;
 
-/* Defaults: address 0x28, stretch 0, stuck timeout 5 ms, no noise, seed 1, identity. */
+/* Defaults: address 0x28, stretch 0, stuck timeout 5 ms, no noise, seed 1, identity, the
+ * datasheet's timings, fusion output 100 ms after NDOF, one byte per write transfer. */
 void egsim_bno055_config_defaults(egsim_bno055_config_t *cfg);
+/* Draw t_por_us, fusion_start_us and stretch_max_us for one run from the EGSIM_BNO055_*
+ * ranges (uniform, from `seed`: the same seed gives the same chip). */
+void egsim_bno055_draw_timing(egsim_bno055_config_t *cfg, uint64_t seed);
+/* Cut and restore the chip's power now (what a board with a sensor power switch does). */
+void egsim_bno055_power_cycle(egsim_bno055_t *sim);
 /* Power the chip up now (it boots for T_POR). */
 void egsim_bno055_init(egsim_bno055_t *sim, const egsim_bno055_config_t *cfg);
 /* The bus the driver uses; ctx is `sim`. */

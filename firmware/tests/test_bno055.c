@@ -62,6 +62,8 @@ static void fx_setup(fx_t *f, uint32_t start_us, unsigned n, uint32_t stretch_us
         cfg.motion = egsim_motion_builtin(&f->s[i].bmotion);
         cfg.stretch_us = stretch_us;
         cfg.stuck_timeout_us = 3000u;
+        /* A quick chip for the logic tests; the datasheet ranges have their own tests. */
+        cfg.fusion_start_us = 10000u;
         cfg.stall = vclock_stall;
         cfg.stall_ctx = &f->vc;
         egsim_bno055_init(&f->s[i].sim, &cfg);
@@ -238,7 +240,8 @@ static void test_init_writes_offsets_in_config(void **state)
     fx_setup(&f, 0, 1, 0);
     fx_up(&f, 1, k_offsets);
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
-    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->offset_writes, 1);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->offset_writes, EG_BNO055_OFFSETS_LEN); /* a byte each */
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->burst_bytes_ignored, 0);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->ignored_writes, 0);
     /* The sim says CALIB_STAT 0xFF once offsets are loaded and fusion runs. */
     (void)sample_for(&f, 0, 50);
@@ -338,7 +341,7 @@ static void test_sample_zero_at_fusion_start_not_fault(void **state)
     assert_false(eg_bno055_read_sample(&f.s[0].drv, f.vc.now, q, &cs));
     assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
     assert_false(f.s[0].drv.reset_seen);
-    f.vc.now += EGSIM_BNO055_FUSION_START_US;
+    f.vc.now += f.s[0].sim.cfg.fusion_start_us;
     assert_true(eg_bno055_read_sample(&f.s[0].drv, f.vc.now, q, &cs));
     assert_int_equal(f.s[0].drv.zero_samples, 0);
 }
@@ -443,7 +446,7 @@ static void test_op_write_offsets(void **state)
     assert_false(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_READ_OFFSETS, NULL, 0)); /* busy */
     assert_int_equal(run_op(&f, NULL, &took), EG_BNO055_OP_DONE);
     assert_true(took >= 19000u + 7000u);
-    assert_true(took <= 19000u + 7000u + 5000u);
+    assert_true(took <= 19000u + 7000u + 10000u); /* + 3 polls of byte writes, the read-back */
     assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->ignored_writes, 0);
@@ -555,9 +558,11 @@ static void test_op_reset(void **state)
     fx_up(&f, 1, k_offsets);
     assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
     assert_int_equal(run_op(&f, NULL, &took), EG_BNO055_OP_DONE);
-    assert_true(took >= EG_BNO055_T_POR_US + 26000u);
-    assert_true(took <= EG_BNO055_T_POR_US + 40000u);
+    /* CONFIG first (19 ms), RST_SYS, T_POR, then CONFIG again and NDOF */
+    assert_true(took >= EG_BNO055_T_POR_US + 19000u + 19000u + 7000u);
+    assert_true(took <= EG_BNO055_T_POR_US + 70000u);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets, 2); /* power-up + RST_SYS */
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets_ignored, 0);
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
     assert_int_equal(f.s[0].drv.reinit_count, 1);
     assert_int_equal(f.s[0].drv.i2c_errors, 0);
@@ -611,7 +616,8 @@ static void test_verify_read_fails(void **state)
 
 static void test_op_reset_from_backoff(void **state)
 {
-    /* RESET is accepted in any state but OFF, even when the chip does not answer. */
+    /* RESET is accepted in any state but OFF; it goes through CONFIG mode, so a chip that
+     * does not answer fails it, and one that answers again is reset. */
     fx_t f;
     fx_setup(&f, 0, 1, 0);
     fx_up(&f, 1, NULL);
@@ -620,13 +626,38 @@ static void test_op_reset_from_backoff(void **state)
     assert_int_equal(f.s[0].drv.state, EG_BNO055_BACKOFF);
     assert_false(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_READ_OFFSETS, NULL, 0));
     assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
-    uint32_t errors = f.s[0].drv.i2c_errors;
-    fx_tick(&f, 1, 1000u);
-    assert_int_equal(f.s[0].drv.state, EG_BNO055_POWER_ON);
-    assert_int_equal(f.s[0].drv.i2c_errors, errors + 1u); /* the RST_SYS write NACKed */
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_FAILED);
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE);
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 3000000u) != UINT32_MAX);
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
     assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_DONE);
     assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets, 2);
+}
+
+static void test_op_reset_goes_through_config(void **state)
+{
+    /* Datasheet 3.3.1: RST_SYS outside CONFIG is ignored. The driver switches to CONFIG
+     * first; a chip that still does not reset (a model that accepts it nowhere) is caught
+     * by its chip id answering right away: FAILED, and the sensor runs on. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, k_offsets);
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_DONE);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets_ignored, 0);
+    assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_RESET_FAILED, 0);
+    /* Now a chip whose reset never happens: every RST_SYS write lands outside CONFIG
+     * because the mode switch never completes in time (make CONFIG take 1 s). */
+    f.s[0].sim.cfg.t_to_config_us = 1000000u;
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_RESET, NULL, 0));
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_FAILED);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets_ignored, 1);
+    assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_RESET_FAILED);
+    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
+    f.s[0].sim.cfg.t_to_config_us = EGSIM_BNO055_T_TO_CONFIG_US;
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 3000000u) != UINT32_MAX);
+    assert_true(sample_for(&f, 0, 100) >= 5u);
 }
 
 static void test_op_reset_fails_if_chip_gone(void **state)
@@ -771,16 +802,19 @@ static void test_fault_zeros_detected_and_reinit(void **state)
     assert_int_equal(f.s[0].drv.state, EG_BNO055_PROBE);
     assert_true(run_until_state(&f, EG_BNO055_RUNNING, 100000u) != UINT32_MAX);
     assert_int_equal(f.s[0].drv.reinit_count, 1);
-    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->offset_writes, 2);
-    /* Still zeros after the re-init: no valid sample since, so it backs off now. */
-    for (int i = 0; i < 30 && f.s[0].drv.state != EG_BNO055_BACKOFF; i++) {
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->offset_writes, 2u * EG_BNO055_OFFSETS_LEN);
+    /* Still zeros after the re-init: no valid sample since, so once the first output has
+     * been awaited as long as a chip may take, it backs off. */
+    uint32_t zero_from = f.vc.now;
+    for (int i = 0; i < 200 && f.s[0].drv.state != EG_BNO055_BACKOFF; i++) {
         (void)sample_for(&f, 0, 10);
     }
     assert_int_equal(f.s[0].drv.state, EG_BNO055_BACKOFF);
+    assert_true(f.vc.now - zero_from >= EG_BNO055_FIRST_OUTPUT_MAX_US);
     assert_int_equal(f.s[0].drv.backoff_count, 1);
-    assert_true(f.s[0].drv.reset_seen);
+    assert_false(f.s[0].drv.reset_seen); /* it never delivered since: nothing was lost */
     /* A chip that never fuses is retried with growing back-off, not every 100 ms. */
-    for (int i = 0; i < 300 && f.s[0].drv.backoff_count < 4u; i++) {
+    for (int i = 0; i < 1000 && f.s[0].drv.backoff_count < 4u; i++) {
         (void)sample_for(&f, 0, 10);
     }
     assert_int_equal(f.s[0].drv.backoff_count, 4);
@@ -852,18 +886,47 @@ static void test_status_detects_wrong_mode(void **state)
 
 static void test_status_detects_sys_error(void **state)
 {
+    /* A transient system error after valid samples: flagged once, re-initialised. */
     fx_t f;
     fx_setup(&f, 0, 1, 0);
     fx_up(&f, 1, NULL);
+    assert_true(sample_for(&f, 0, 50) >= 3u);
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_SYS_ERROR);
     eg_bno055_read_status(&f.s[0].drv, f.vc.now);
     assert_int_equal(f.s[0].drv.regs.sys_status, EG_BNO055_SYS_STATUS_ERROR);
     assert_int_equal(f.s[0].drv.regs.sys_err, 0x09);
     assert_true(eg_bno055_take_reset_seen(&f.s[0].drv));
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE); /* the cause goes away */
     assert_true(run_until_state(&f, EG_BNO055_RUNNING, 100000u) != UINT32_MAX);
     eg_bno055_read_status(&f.s[0].drv, f.vc.now);
     assert_int_equal(f.s[0].drv.regs.sys_status, EG_BNO055_SYS_STATUS_FUSION);
     assert_false(f.s[0].drv.reset_seen);
+}
+
+static void test_persistent_sys_error_backs_off(void **state)
+{
+    /* The error persists across re-initialisations: growing back-off, counted, one RESET
+     * flag for the episode, the health bit set; recovery once the cause is removed. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, k_offsets);
+    assert_true(sample_for(&f, 0, 50) >= 3u);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_SYS_ERROR);
+    unsigned flags = 0;
+    for (int i = 0; i < 800; i++) { /* 8 s */
+        (void)sample_for(&f, 0, 10);
+        flags += eg_bno055_take_reset_seen(&f.s[0].drv) ? 1u : 0u;
+    }
+    assert_int_equal(flags, 1);
+    assert_true(f.s[0].drv.reinit_count <= 10u); /* not the 200 of a retry every 40 ms */
+    assert_true(f.s[0].drv.backoff_count >= 4u);
+    assert_int_equal(f.s[0].drv.backoff_us, EG_BNO055_BACKOFF_MAX_US);
+    assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_PERSISTENT_ERROR);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE);
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, EG_BNO055_BACKOFF_MAX_US + 100000u) != UINT32_MAX);
+    assert_true(sample_for(&f, 0, 100) >= 5u);
+    assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_PERSISTENT_ERROR, 0);
+    assert_offsets_in_sim(&f.s[0].sim, k_offsets);
 }
 
 static void test_fault_unplug_replug(void **state)
@@ -969,6 +1032,7 @@ static void test_isolation_zeros(void **state)
     fx_t f;
     fx_setup(&f, 0, 2, 0);
     two_up(&f);
+    assert_true(sample_for(&f, 0, 50) >= 4u); /* it delivered: zeros now mean fusion lost */
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_ZEROS);
     assert_int_equal(sample_for(&f, 1, 1000), 100);
     (void)sample_for(&f, 0, 300);
@@ -1082,6 +1146,7 @@ int main(void)
         cmocka_unit_test(test_verify_sees_chip_not_in_ndof),
         cmocka_unit_test(test_verify_read_fails),
         cmocka_unit_test(test_op_reset_from_backoff),
+        cmocka_unit_test(test_op_reset_goes_through_config),
         cmocka_unit_test(test_op_reset_fails_if_chip_gone),
         cmocka_unit_test(test_fault_nack_detect_backoff_recover),
         cmocka_unit_test(test_fault_nack_backoff_doubles_and_caps),
@@ -1092,6 +1157,7 @@ int main(void)
         cmocka_unit_test(test_fault_reset_detected_by_followup_read),
         cmocka_unit_test(test_status_detects_wrong_mode),
         cmocka_unit_test(test_status_detects_sys_error),
+        cmocka_unit_test(test_persistent_sys_error_backs_off),
         cmocka_unit_test(test_fault_unplug_replug),
         cmocka_unit_test(test_fault_unplug_long_keeps_retrying),
         cmocka_unit_test(test_isolation_stuck),

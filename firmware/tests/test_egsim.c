@@ -142,10 +142,38 @@ static void test_page1_switch_and_reset_values(void **state)
     assert_int_equal(rd1(&f, 0x07), 0x00);
 }
 
+/* Section 4.6 documents auto-increment for reads only: by default a write transfer
+ * stores its first byte and ignores the rest, so a driver relying on burst writes fails. */
+static void test_burst_write_stores_first_byte_only(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    booted(&f);
+    uint8_t w[1 + 22];
+    w[0] = 0x55;
+    for (int i = 0; i < 22; i++) {
+        w[1 + i] = (uint8_t)(i * 7 + 1);
+    }
+    assert_int_equal(f.bus.write(f.bus.ctx, 0x28, w, sizeof w), EG_I2C_OK);
+    uint8_t r[22];
+    const uint8_t reset_tail[4] = {0xE8, 0x03, 0xE0, 0x01}; /* ACC_RADIUS 1000, MAG_RADIUS 480 */
+    assert_int_equal(rd(&f, 0x55, r, 22), EG_I2C_OK);
+    assert_int_equal(r[0], w[1]);
+    for (int i = 1; i < 18; i++) {
+        assert_int_equal(r[i], 0);
+    }
+    assert_memory_equal(&r[18], reset_tail, 4);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->burst_bytes_ignored, 21);
+    /* one byte is not a calibration: CALIB_STAT is not 0xFF in fusion */
+    to_ndof(&f);
+    assert_int_equal(rd1(&f, 0x35), 0x00);
+}
+
 static void test_auto_increment_write_read(void **state)
 {
     fx_t f;
     fx_setup(&f, 0, NULL);
+    f.sim.cfg.burst_write = EGSIM_WRITE_AUTO_INCREMENT;
     booted(&f);
     uint8_t w[1 + 22];
     w[0] = 0x55;
@@ -192,9 +220,9 @@ static void test_config_write_rules(void **state)
     assert_int_equal(rd1(&f, 0x3B), 0x80);
     assert_int_equal(egsim_bno055_counters(&f.sim)->ignored_writes, ign + 3);
     assert_int_equal(egsim_bno055_counters(&f.sim)->offset_writes, 0);
-    /* ... but PWR_MODE, PAGE_ID and page-1 interrupt registers are writable */
+    /* ... but PAGE_ID and the page-1 interrupt registers are writable (3.3.1); PWR_MODE not */
     assert_int_equal(wr1(&f, 0x3E, 0x01), EG_I2C_OK);
-    assert_int_equal(rd1(&f, 0x3E), 0x01);
+    assert_int_equal(rd1(&f, 0x3E), 0x00);
     assert_int_equal(wr1(&f, 0x07, 1), EG_I2C_OK);
     assert_int_equal(wr1(&f, 0x10, 0x44), EG_I2C_OK); /* INT_EN */
     assert_int_equal(wr1(&f, 0x08, 0x00), EG_I2C_OK); /* ACC_Config: CONFIG only */
@@ -482,6 +510,8 @@ static void test_calib_rises_over_time(void **state)
     f.vc.now += 20000u;
     to_ndof(&f);
     assert_int_equal(rd1(&f, 0x35), 0xFF);
+    assert_int_equal(wr1(&f, 0x3D, 0x00), EG_I2C_OK);
+    f.vc.now += 20000u;
     assert_int_equal(wr1(&f, 0x3F, 0x20), EG_I2C_OK);
     booted(&f);
     to_ndof(&f);
@@ -493,7 +523,12 @@ static void test_calib_ff_with_offsets(void **state)
     fx_t f;
     fx_setup(&f, 0, NULL);
     booted(&f);
-    assert_int_equal(wr1(&f, 0x55, 0x01), EG_I2C_OK);
+    for (uint8_t r = 0x55; r <= 0x6A; r++) {
+        assert_int_equal(wr1(&f, r, 0x01), EG_I2C_OK);
+        if (r < 0x6A) {
+            assert_false(f.sim.offsets_loaded); /* all 22 bytes, or it is not a calibration */
+        }
+    }
     assert_int_equal(rd1(&f, 0x35), 0x00); /* CONFIG: not fusing */
     to_ndof(&f);
     assert_int_equal(rd1(&f, 0x35), 0xFF);
@@ -509,7 +544,14 @@ static void test_rst_sys_resets(void **state)
     assert_int_equal(wr1(&f, 0x41, 0x21), EG_I2C_OK);
     assert_int_equal(wr1(&f, 0x55, 0x77), EG_I2C_OK);
     to_ndof(&f);
-    assert_int_equal(wr1(&f, 0x3F, 0x20), EG_I2C_OK); /* allowed outside CONFIG */
+    /* Section 3.3.1: outside CONFIG mode RST_SYS is silently ignored */
+    assert_int_equal(wr1(&f, 0x3F, 0x20), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x00), 0xA0);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->resets_ignored, 1);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->resets, 1);
+    assert_int_equal(wr1(&f, 0x3D, 0x00), EG_I2C_OK);
+    f.vc.now += EGSIM_BNO055_T_TO_CONFIG_US;
+    assert_int_equal(wr1(&f, 0x3F, 0x20), EG_I2C_OK);
     uint8_t v;
     assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_NACK);
     booted(&f);
@@ -637,10 +679,115 @@ static void test_fault_sys_error(void **state)
     egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_SYS_ERROR);
     assert_int_equal(rd1(&f, 0x39), 0x01);
     assert_int_equal(rd1(&f, 0x3A), 0x09);
+    /* persists across mode switches and a reset: only removing its cause clears it */
     assert_int_equal(wr1(&f, 0x3D, 0x00), EG_I2C_OK);
     f.vc.now += 19000u;
-    assert_int_equal(rd1(&f, 0x39), 0x00);
+    assert_int_equal(rd1(&f, 0x39), 0x01);
+    assert_int_equal(wr1(&f, 0x3F, 0x20), EG_I2C_OK);
+    booted(&f);
+    to_ndof(&f);
+    assert_int_equal(rd1(&f, 0x39), 0x01);
+    assert_int_equal(rd1(&f, 0x3A), 0x09);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_NONE);
+    assert_int_equal(rd1(&f, 0x39), 0x05);
     assert_int_equal(rd1(&f, 0x3A), 0x00);
+}
+
+static void test_fault_wedged_needs_power_cycle(void **state)
+{
+    fx_t f;
+    uint8_t v;
+    fx_setup(&f, 0, NULL);
+    booted(&f);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_WEDGED);
+    assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_NACK);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_NONE); /* clearing does not reach it */
+    f.vc.now += 2000000u;
+    assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_NACK);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_UNPLUG);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_NONE); /* power cut and back: it boots */
+    assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_NACK);
+    booted(&f);
+    assert_int_equal(rd1(&f, 0x00), 0xA0);
+    egsim_bno055_set_fault(&f.sim, EGSIM_FAULT_WEDGED);
+    egsim_bno055_power_cycle(&f.sim);
+    booted(&f);
+    assert_int_equal(rd1(&f, 0x00), 0xA0);
+}
+
+static void test_timings_are_parameters(void **state)
+{
+    fx_t f;
+    uint8_t v;
+    fx_setup(&f, 0, NULL);
+    f.sim.cfg.t_por_us = 700000u;
+    f.sim.cfg.fusion_start_us = 900000u;
+    egsim_bno055_power_cycle(&f.sim);
+    f.vc.now += 699999u;
+    assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_NACK);
+    f.vc.now += 1u;
+    assert_int_equal(rd1(&f, 0x00), 0xA0);
+    assert_int_equal(wr1(&f, 0x3D, 0x0C), EG_I2C_OK);
+    f.vc.now += 7000u + 899999u;
+    int16_t q[4];
+    read_quat(&f, q);
+    assert_int_equal(q[0], 0);
+    assert_int_equal(rd1(&f, 0x39), 0x05); /* fusion runs, output not there yet */
+    f.vc.now += 1u;
+    read_quat(&f, q);
+    assert_int_not_equal(q[0], 0);
+}
+
+static void test_draw_timing_within_ranges_and_seeded(void **state)
+{
+    egsim_bno055_config_t a, b;
+    unsigned late = 0;
+    for (uint64_t seed = 0; seed < 200u; seed++) {
+        egsim_bno055_config_defaults(&a);
+        egsim_bno055_config_defaults(&b);
+        a.stretch_us = b.stretch_us = 50u;
+        egsim_bno055_draw_timing(&a, seed);
+        egsim_bno055_draw_timing(&b, seed);
+        assert_memory_equal(&a, &b, sizeof a);
+        assert_in_range(a.t_por_us, EGSIM_BNO055_T_POR_MIN_US, EGSIM_BNO055_T_POR_MAX_US);
+        assert_in_range(a.fusion_start_us, EGSIM_BNO055_FUSION_START_MIN_US, EGSIM_BNO055_FUSION_START_MAX_US);
+        assert_in_range(a.stretch_max_us, 50u, 50u + EGSIM_BNO055_STRETCH_MAX_US);
+        late += a.fusion_start_us > 600000u; /* beyond Bosch's 600 ms: must happen */
+    }
+    assert_true(late > 40u);
+}
+
+static void test_stretch_drawn_up_to_max(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    f.sim.cfg.stretch_us = 10u;
+    f.sim.cfg.stretch_max_us = 300u;
+    booted(&f);
+    uint32_t lo = UINT32_MAX, hi = 0;
+    for (int i = 0; i < 200; i++) {
+        uint32_t t0 = f.vc.now;
+        (void)rd1(&f, 0x00);
+        uint32_t d = f.vc.now - t0;
+        lo = d < lo ? d : lo;
+        hi = d > hi ? d : hi;
+    }
+    assert_in_range(lo, 10u, 40u);
+    assert_in_range(hi, 270u, 300u);
+}
+
+static void test_clk_sel_busy_after_change(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    booted(&f);
+    assert_int_equal(rd1(&f, 0x38), 0x00);
+    assert_int_equal(wr1(&f, 0x3F, 0x80), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x38), 0x01); /* in configuration state */
+    assert_int_equal(wr1(&f, 0x3F, 0x00), EG_I2C_OK); /* ignored meanwhile */
+    assert_int_equal(rd1(&f, 0x3F), 0x80);
+    f.vc.now += EGSIM_BNO055_CLK_CONFIG_US;
+    assert_int_equal(rd1(&f, 0x38), 0x00);
 }
 
 static void test_two_sims_independent(void **state)
@@ -682,7 +829,8 @@ static void test_time_extends_across_wrap(void **state)
     to_ndof(&f);
     int16_t q[4];
     read_quat(&f, q);
-    uint64_t expect = (uint64_t)0xFFFFFFFFu - 100000u + EGSIM_BNO055_T_POR_US + 17000u;
+    uint64_t expect = (uint64_t)0xFFFFFFFFu - 100000u + EGSIM_BNO055_T_POR_US + EGSIM_BNO055_T_TO_OP_US +
+                      EGSIM_BNO055_FUSION_START_US;
     assert_int_equal(spy.last_t, expect);
     assert_true(spy.last_t > 0xFFFFFFFFull);
     f.vc.now += 1000u;
@@ -947,6 +1095,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_page0_reset_values),
         cmocka_unit_test(test_page1_switch_and_reset_values),
+        cmocka_unit_test(test_burst_write_stores_first_byte_only),
         cmocka_unit_test(test_auto_increment_write_read),
         cmocka_unit_test(test_read_only_registers_ignore_writes),
         cmocka_unit_test(test_config_write_rules),
@@ -973,6 +1122,11 @@ int main(void)
         cmocka_unit_test(test_fault_reset_one_shot),
         cmocka_unit_test(test_fault_unplug_replug),
         cmocka_unit_test(test_fault_sys_error),
+        cmocka_unit_test(test_fault_wedged_needs_power_cycle),
+        cmocka_unit_test(test_timings_are_parameters),
+        cmocka_unit_test(test_draw_timing_within_ranges_and_seeded),
+        cmocka_unit_test(test_stretch_drawn_up_to_max),
+        cmocka_unit_test(test_clk_sel_busy_after_change),
         cmocka_unit_test(test_two_sims_independent),
         cmocka_unit_test(test_time_extends_across_wrap),
         cmocka_unit_test(test_builtin_motion),

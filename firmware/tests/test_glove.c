@@ -310,6 +310,7 @@ static void test_a_stall_skips_periods_and_keeps_the_grid(void **st)
         /* after it, every sample is back on the grid of the samples before the stall
          * (within the test's 100 us poll step) */
         uint32_t off = (s.t_us - before.t_us) % 10000u;
+        off = off > 5000u ? 10000u - off : off; /* either side: `before` may be late itself */
         assert_true(off <= 200u);
     }
     assert_in_range(n, 19, 21); /* the late one + 200 ms at 100 Hz; skipped periods are not sent */
