@@ -417,6 +417,8 @@ static void finish_both(eg_glove_t *g)
             reply_nack(g, via, token, EG_C_SAVE_OFFSETS, EG_E_STORAGE_FAILED, s);
             return;
         }
+        /* What was saved is what a chip reset must get back, not the boot-time copy. */
+        eg_bno055_set_restore_offsets(&g->imu[s], g->pending[s].result);
     }
     reply_ack(g, via, token, EG_C_SAVE_OFFSETS, result, sizeof result);
 }
@@ -472,6 +474,7 @@ static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
         break;
     case EG_C_SAVE_OFFSETS:
         if (store_offsets(g, s, out)) {
+            eg_bno055_set_restore_offsets(&g->imu[s], out);
             reply_ack(g, p->via_can, p->token, p->type, result, sizeof result);
         } else {
             reply_nack(g, p->via_can, p->token, p->type, EG_E_STORAGE_FAILED, s);

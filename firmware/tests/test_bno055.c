@@ -583,6 +583,101 @@ static void test_op_fails_on_fault_midway(void **state)
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE);
     assert_true(run_until_state(&f, EG_BNO055_RUNNING, 200000u) != UINT32_MAX);
     assert_int_equal(egsim_bno055_peek(&f.s[0].sim, 0, 0x55), 0);
+    /* The probe found the chip in CONFIG, where the failed operation left it: no reset. */
+    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
+}
+
+static void test_written_configuration_is_read_back(void **state)
+{
+    /* A chip slower into CONFIG than the driver's wait ignores the writes (3.3.1); the
+     * read-back catches it: the operation fails, nothing runs on offsets it does not have. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, NULL);
+    f.s[0].sim.cfg.t_to_config_us = 30000u;
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_WRITE_OFFSETS, k_offsets, 0));
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_FAILED);
+    assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_VERIFY_FAILED);
+    assert_false(f.s[0].drv.have_offsets);
+    assert_true(egsim_bno055_counters(&f.s[0].sim)->ignored_writes > 0u);
+    f.s[0].sim.cfg.t_to_config_us = EGSIM_BNO055_T_TO_CONFIG_US;
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 1000000u) != UINT32_MAX);
+    assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_VERIFY_FAILED, 0);
+    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
+}
+
+static void test_first_output_late_chip_is_awaited(void **state)
+{
+    /* A chip whose fusion starts 1 s after NDOF (beyond Bosch's 600 ms) is waited for:
+     * no back-off, no RESET flag, valid samples from then on. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    f.s[0].sim.cfg.fusion_start_us = EGSIM_BNO055_FUSION_START_MAX_US;
+    fx_up(&f, 1, NULL);
+    uint32_t t0 = f.vc.now;
+    unsigned valid = 0;
+    uint32_t first = 0;
+    for (int i = 0; i < 150; i++) {
+        unsigned v = sample_for(&f, 0, 10);
+        if (v > 0u && valid == 0u) {
+            first = f.vc.now - t0;
+        }
+        valid += v;
+        assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
+    }
+    assert_int_equal(f.s[0].drv.backoff_count, 0);
+    assert_int_equal(f.s[0].drv.reinit_count, 0);
+    assert_true(first >= 990000u && first <= 1010000u);
+    assert_true(valid >= 45u);
+}
+
+static void test_verify_needs_fusion_running(void **state)
+{
+    /* OPR_MODE reads back NDOF the moment it is written; only SYS_STATUS = 5 shows the
+     * switch happened. A chip whose switch does not complete is not called RUNNING. */
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    f.s[0].sim.cfg.t_to_op_us = 300000u;
+    fx_driver(&f, 0, 1, NULL, false);
+    assert_true(run_until_state(&f, EG_BNO055_WAIT_FUSION, 800000u) != UINT32_MAX);
+    for (int i = 0; i < 200; i++) {
+        fx_tick(&f, 1, 1000u);
+        assert_int_not_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
+    }
+    assert_true(f.s[0].drv.backoff_count >= 1u);
+    f.s[0].sim.cfg.t_to_op_us = EGSIM_BNO055_T_TO_OP_US;
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 1000000u) != UINT32_MAX);
+}
+
+static void test_clk_sel_waits_for_sys_clk_status(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_driver(&f, 0, 1, NULL, true);
+    f.s[0].sim.clk_busy_until = EGSIM_BNO055_T_POR_US + 50000u; /* busy into the configuration */
+    assert_true(run_until_state(&f, EG_BNO055_RUNNING, 1000000u) != UINT32_MAX);
+    assert_int_equal(egsim_bno055_peek(&f.s[0].sim, 0, EG_BNO055_SYS_TRIGGER) & 0x80u, 0x80u);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->ignored_writes, 0);
+}
+
+static void test_wedged_chip_reported_as_needing_power_cycle(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 1, k_offsets);
+    assert_true(sample_for(&f, 0, 50) >= 3u);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_WEDGED);
+    (void)sample_for(&f, 0, 4000);
+    assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED, 0);
+    (void)sample_for(&f, 0, 4000);
+    assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED);
+    egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE); /* does not help */
+    (void)sample_for(&f, 0, 3000);
+    assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED);
+    egsim_bno055_power_cycle(&f.s[0].sim);
+    assert_true(sample_for(&f, 0, 4000) >= 10u);
+    assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED, 0);
+    assert_offsets_in_sim(&f.s[0].sim, k_offsets);
 }
 
 static void test_verify_sees_chip_not_in_ndof(void **state)
@@ -1147,6 +1242,11 @@ int main(void)
         cmocka_unit_test(test_verify_read_fails),
         cmocka_unit_test(test_op_reset_from_backoff),
         cmocka_unit_test(test_op_reset_goes_through_config),
+        cmocka_unit_test(test_written_configuration_is_read_back),
+        cmocka_unit_test(test_first_output_late_chip_is_awaited),
+        cmocka_unit_test(test_verify_needs_fusion_running),
+        cmocka_unit_test(test_clk_sel_waits_for_sys_clk_status),
+        cmocka_unit_test(test_wedged_chip_reported_as_needing_power_cycle),
         cmocka_unit_test(test_op_reset_fails_if_chip_gone),
         cmocka_unit_test(test_fault_nack_detect_backoff_recover),
         cmocka_unit_test(test_fault_nack_backoff_doubles_and_caps),

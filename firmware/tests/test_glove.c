@@ -552,6 +552,35 @@ static void test_save_offsets_persists_across_a_power_cycle(void **st)
     }
 }
 
+static void test_save_offsets_is_what_a_chip_reset_gets_back(void **st)
+{
+    /* The chip calibrated itself (its offset registers changed); SAVE_OFFSETS stores them,
+     * and after a spontaneous reset the driver must restore those, not the boot copy. */
+    (void)st;
+    memset(&R, 0, sizeof R);
+    boot(0, 0);
+    run_for(1000000);
+    uint8_t learned[22];
+    for (uint8_t i = 0; i < 22; i++) {
+        learned[i] = (uint8_t)(0x90u + i);
+        egsim_bno055_poke(&R.sim[0], 0, (uint8_t)(0x55u + i), learned[i]);
+    }
+    const uint8_t save_hand[] = {42, 0};
+    send_cmd(EG_C_SAVE_OFFSETS, save_hand, sizeof save_hand);
+    const frame_t *a = answer(42, 300000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_RESET);
+    for (uint8_t i = 0; i < 22; i++) {
+        assert_int_not_equal(egsim_bno055_peek(&R.sim[0], 0, (uint8_t)(0x55u + i)), learned[i]);
+    }
+    run_for(2000000);
+    assert_true(eg_bno055_running(&R.glove.imu[0]));
+    for (uint8_t i = 0; i < 22; i++) {
+        assert_int_equal(egsim_bno055_peek(&R.sim[0], 0, (uint8_t)(0x55u + i)), learned[i]);
+    }
+}
+
 static void test_corrupt_record_is_ignored(void **st)
 {
     (void)st;
@@ -772,6 +801,7 @@ int main(void)
         cmocka_unit_test(test_offsets_reach_the_chip_on_a_slow_bus),
         cmocka_unit_test(test_forearm_keeps_streaming_while_hand_is_in_config_mode),
         cmocka_unit_test(test_save_offsets_persists_across_a_power_cycle),
+        cmocka_unit_test(test_save_offsets_is_what_a_chip_reset_gets_back),
         cmocka_unit_test(test_corrupt_record_is_ignored),
         cmocka_unit_test(test_set_placement_writes_axis_remap),
         cmocka_unit_test(test_busy_and_unavailable),
