@@ -263,7 +263,7 @@ static const uint8_t *target_offsets(const eg_bno055_t *s)
 static int verify_written(eg_bno055_t *s, bool *same)
 {
     uint8_t map[2];
-    uint8_t want[2];
+    uint8_t want[2] = {0u, 0u};
     uint8_t got[EG_BNO055_OFFSETS_LEN];
     *same = true;
     int rc = read_regs(s, EG_BNO055_AXIS_MAP_CONFIG, map, sizeof map);
@@ -330,7 +330,7 @@ static bool do_step(eg_bno055_t *s, uint32_t now_us)
         break;
     }
     case STEP_AXIS_MAP: {
-        uint8_t map[2];
+        uint8_t map[2] = {0u, 0u};
         (void)eg_bno055_placement_regs(target_placement(s), &map[0], &map[1]);
         rc = write_reg(s, EG_BNO055_AXIS_MAP_CONFIG, map[0]);
         if (rc == EG_I2C_OK) {

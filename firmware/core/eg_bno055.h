@@ -125,7 +125,7 @@ extern "C" {
 /* No answer for this long after the chip was reached once: it needs a power cycle. */
 #define EG_BNO055_POWER_CYCLE_AFTER_US 5000000u
 /* Bytes of a one-byte-per-transfer write done per poll (each ~50 us at 400 kHz). */
-#define EG_BNO055_WRITES_PER_POLL     8u
+#define EG_BNO055_WRITES_PER_POLL     4u
 /* Consecutive failed transfers that put the sensor into back-off. */
 #define EG_BNO055_MAX_CONSECUTIVE_ERRORS 3u
 /* Back-off after a failure: starts here, doubles per failed retry, capped. */

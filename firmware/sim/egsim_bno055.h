@@ -75,7 +75,9 @@ extern "C" {
 #define EGSIM_BNO055_T_POR_MAX_US     750000u
 #define EGSIM_BNO055_FUSION_START_MIN_US 10000u
 #define EGSIM_BNO055_FUSION_START_MAX_US 1000000u
-#define EGSIM_BNO055_STRETCH_MAX_US      500u
+/* Extra stretch drawn per run: glove-sim spends stretching in real time (nanosleep), so
+ * the HIL draw stays small; the C tests on a virtual clock set longer ones themselves. */
+#define EGSIM_BNO055_STRETCH_MAX_US      200u
 #define EGSIM_BNO055_SW_REV_ID        0x0311u
 #define EGSIM_BNO055_BL_REV_ID          0x15u
 

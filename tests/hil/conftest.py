@@ -8,12 +8,18 @@ QEMU image serving a pty). Without it every test runs twice: against build/glove
 never skips them) and against the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
 built with ``make firmware-stm32``); the QEMU run skips, with the reason, where
 qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it fails.
+
+Each glove's simulated BNO055s draw their timings (power-on time, first fused output,
+clock stretching) from the datasheet ranges (docs/bno055-model.md) with one seed per
+session: ``ERGOGLOVE_HIL_TIMING_SEED`` (CI sets a fixed one), else a random seed. The seed
+is printed in the session header; rerun a failure with it.
 """
 
 from __future__ import annotations
 
 import importlib
 import os
+import random
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -42,6 +48,26 @@ class GloveOptions:
     truth: bool = False
     store: Path | None = None
     seed: int | None = None
+    timing_seed: int | None = None  # None: the session's TIMING_SEED
+
+
+def _timing_seed() -> int:
+    env = os.environ.get("ERGOGLOVE_HIL_TIMING_SEED")
+    if env:
+        try:
+            return int(env)
+        except ValueError:
+            raise pytest.UsageError(f"ERGOGLOVE_HIL_TIMING_SEED must be an integer, not {env!r}")
+    return random.SystemRandom().randrange(1, 2**31)
+
+
+#: the BNO055 timing seed of this session (see the module docstring)
+TIMING_SEED = _timing_seed()
+
+
+def pytest_report_header() -> str:
+    return (f"HIL BNO055 timing seed: {TIMING_SEED} "
+            f"(rerun with ERGOGLOVE_HIL_TIMING_SEED={TIMING_SEED})")
 
 
 class GloveHandle(Protocol):
@@ -71,7 +97,7 @@ def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
     args: list[str] = []
     for flag, v in (("--rate", o.rate), ("--seq0", o.seq0), ("--t0-us", o.t0_us),
                     ("--link-drop", o.link_drop), ("--seed", o.seed),
-                    ("--store", o.store)):
+                    ("--store", o.store), ("--timing-seed", o.timing_seed)):
         if v is not None:
             args += [flag, str(v)]
     for f in o.faults:
@@ -136,6 +162,7 @@ def start_glove(tmp_path: Path, launcher: Launcher) -> Iterator[StartGlove]:
     def start(**kw: object) -> GloveHandle:
         d = tmp_path / f"glove{len(handles)}"
         d.mkdir()
+        kw.setdefault("timing_seed", TIMING_SEED)
         h = launcher(GloveOptions(**kw), d)  # type: ignore[arg-type]
         handles.append(h)
         return h

@@ -90,6 +90,10 @@ def test_every_command_round_trips(start_glove: StartGlove, tmp_path: Path) -> N
 
         # RESET_SENSOR: ACK when it runs again (CONFIGURING meanwhile), offsets re-applied.
         # RESET_SEEN marks resets the host did not ask for: at most once here.
+        # Every command above switched the chips through CONFIG mode, and a BNO055's first
+        # fused output after NDOF may take up to ~1 s (docs/bno055-model.md): wait for both.
+        wait_until(lambda: all(s.hand.valid and s.forearm.valid for s in rec.snapshot()[-5:]),
+                   3, "both sensors valid again")
         k = len(rec.samples)
         t0 = time.monotonic()
         dev.reset_sensor(Sensor.HAND)

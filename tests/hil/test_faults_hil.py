@@ -10,18 +10,20 @@ from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
 
 from ergoglove.protocol import DriverState, Flag, Offsets, Sensor
 
-FAULT_AT, FAULT_FOR = 1.6, 1.0
+# After the set-up: sensors up (a BNO055 may take 0.75 s to boot and 1 s more to its first
+# fused output, docs/bno055-model.md), offsets written and read back.
+FAULT_AT, FAULT_FOR = 2.8, 1.0
 OFFS = Offsets(120, -230, 340, -450, 560, -670, 3, -4, 5, 1000, 640)
 
 
-@pytest.mark.parametrize("kind", ["nack", "stuck", "zeros", "reset", "unplug"])
+@pytest.mark.parametrize("kind", ["nack", "stuck", "zeros", "reset", "unplug", "syserr"])
 def test_fault_on_one_sensor(start_glove: StartGlove, kind: str) -> None:
     spec = f"hand:{kind}:{FAULT_AT}" + ("" if kind == "reset" else f":{FAULT_FOR}")
     glove = start_glove(faults=[spec])
     t_start = time.monotonic()
     dev, rec = open_device(glove.port)
     try:
-        wait_until(lambda: not dev.stream.is_stale(), 3, "both sensors valid")
+        wait_until(lambda: not dev.stream.is_stale(), FAULT_AT - 0.4, "both sensors valid")
         dev.write_offsets(Sensor.HAND, OFFS)
         assert dev.read_offsets(Sensor.HAND) == OFFS
         assert time.monotonic() - t_start < FAULT_AT - 0.2, "set-up took too long"
@@ -68,7 +70,7 @@ def test_fault_on_one_sensor(start_glove: StartGlove, kind: str) -> None:
     assert all(st.sensors[1].driver_state == DriverState.RUNNING for st in status_seen)
     final = status_seen[-1].sensors[0]
     assert final.driver_state == DriverState.RUNNING
-    if kind in ("reset", "unplug", "zeros", "stuck"):
+    if kind in ("reset", "unplug", "zeros", "stuck", "syserr"):
         assert final.reinit_count > h0.reinit_count  # re-initialised: offsets restored
     # recovery re-applied the offsets written before the fault
     assert offsets_after == OFFS

@@ -39,13 +39,15 @@ ELF = ROOT / "build" / "stm32f405-qemu" / "ergoglove.elf"
 BOARD_NAME = "stm32f405-qemu"
 
 CFG_MAGIC = 0x43514745  # "EGQC"
-CFG_VERSION = 1
+CFG_VERSION = 2
 CFG_TRUTH = 1 << 0
 CFG_STORE_LOADED = 1 << 1
+CFG_TIMING = 1 << 2
 MAX_FAULTS = 8
 RAM_SECTOR_SIZE = 1024
 #: egsim_fault_t (firmware/sim/egsim_bno055.h), by glove-sim's --fault names
-FAULT_KINDS = {"nack": 1, "stuck": 2, "zeros": 3, "reset": 4, "unplug": 5, "syserr": 6}
+FAULT_KINDS = {"nack": 1, "stuck": 2, "zeros": 3, "reset": 4, "unplug": 5, "syserr": 6,
+               "wedged": 7}
 SENSORS = {"hand": 0, "forearm": 1}
 TRUTH_RECORD = struct.Struct("<HHI8d")
 
@@ -61,6 +63,7 @@ class Options(Protocol):
     truth: bool
     store: Path | None
     seed: int | None
+    timing_seed: int | None
 
 
 def missing_tools() -> str | None:
@@ -106,10 +109,13 @@ def config_block(o: Options, store_loaded: bool) -> bytes:
     if len(faults) > MAX_FAULTS:
         raise ValueError(f"at most {MAX_FAULTS} faults")
     flags = (CFG_TRUTH if o.truth else 0) | (CFG_STORE_LOADED if store_loaded else 0)
+    if o.timing_seed is not None:
+        flags |= CFG_TIMING
     head = struct.pack("<8I", CFG_MAGIC, CFG_VERSION, flags, o.rate or 0, o.seq0 or 0,
                        (o.t0_us or 0) & 0xFFFFFFFF, o.seed or 0, len(faults))
     body = b"".join(struct.pack("<IIIi", *f) for f in faults)
-    return head + body.ljust(16 * MAX_FAULTS, b"\0")
+    tail = struct.pack("<I", (o.timing_seed or 0) & 0xFFFFFFFF)
+    return head + body.ljust(16 * MAX_FAULTS, b"\0") + tail
 
 
 def truth_to_text(src: Path, dst: Path) -> None:

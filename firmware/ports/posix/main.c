@@ -70,6 +70,8 @@ typedef struct app {
     const char *board;
     unsigned node_id;
     uint32_t stretch_us;
+    bool timing_seeded;   /* --timing-seed: chip timings drawn from the datasheet ranges */
+    uint64_t timing_seed;
     fault_t faults[MAX_FAULTS];
     int n_faults;
     double drop_at_s, drop_dur_s; /* link drop; drop_at_s < 0: none */
@@ -306,7 +308,8 @@ static void usage(FILE *f)
         "  --motion-hand FILE    motion file for the hand sensor (lines: t_s w x y z)\n"
         "  --motion-forearm FILE motion file for the forearm sensor\n"
         "  --fault S:KIND:AT[:DUR]  inject a fault: S hand|forearm, KIND nack|stuck|zeros|\n"
-        "                        reset|unplug|syserr, AT and DUR in seconds (repeatable)\n"
+        "                        reset|unplug|syserr|wedged, AT and DUR in seconds\n"
+        "                        (repeatable; a wedged chip needs an unplug to come back)\n"
         "  --link-drop AT:DUR    the link disappears at AT s for DUR s (a USB unplug)\n"
         "  --motion-udp PORT     take both orientations live from UDP datagrams on\n"
         "                        127.0.0.1:PORT, text 'hw hx hy hz fw fx fy fz' (PORT 0: a\n"
@@ -320,6 +323,9 @@ static void usage(FILE *f)
         "                        glove's CAN bus, instead of the glove's serial protocol\n"
         "  --gloves N            with --slcan: N gloves on the bus, node ids node-id..+N-1\n"
         "  --stretch-us N        I2C clock stretch per transfer (default 100)\n"
+        "  --timing-seed N       draw each chip's power-on time, first fused output and\n"
+        "                        clock stretching from the datasheet ranges (printed on\n"
+        "                        stderr; default: the datasheet's typical values)\n"
         "  --die-with-parent     exit when the process that started it goes away (a\n"
         "                        launcher killed with SIGKILL leaves no orphan glove)\n",
         f);
@@ -380,7 +386,7 @@ static bool parse_fault(const char *arg, fault_t *f)
     static const struct { const char *name; egsim_fault_t kind; } kinds[] = {
         {"nack", EGSIM_FAULT_NACK}, {"stuck", EGSIM_FAULT_STUCK}, {"zeros", EGSIM_FAULT_ZEROS},
         {"reset", EGSIM_FAULT_RESET}, {"unplug", EGSIM_FAULT_UNPLUG},
-        {"syserr", EGSIM_FAULT_SYS_ERROR},
+        {"syserr", EGSIM_FAULT_SYS_ERROR}, {"wedged", EGSIM_FAULT_WEDGED},
     };
     bool found = false;
     for (size_t i = 0; i < sizeof kinds / sizeof kinds[0]; i++) {
@@ -401,7 +407,7 @@ static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
            O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
-           O_GLOVES, O_UDP, O_PARENT };
+           O_GLOVES, O_UDP, O_PARENT, O_TSEED };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -416,6 +422,7 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"stretch-us", required_argument, 0, O_STRETCH}, {"help", no_argument, 0, O_HELP},
         {"slcan", no_argument, 0, O_SLCAN}, {"motion-udp", required_argument, 0, O_UDP},
         {"die-with-parent", no_argument, 0, O_PARENT}, {"gloves", required_argument, 0, O_GLOVES},
+        {"timing-seed", required_argument, 0, O_TSEED},
         {0, 0, 0, 0},
     };
     int c;
@@ -479,6 +486,10 @@ static int parse_args(app_t *a, int argc, char **argv)
         case O_NODE:
             if (!parse_uint(optarg, EG_CAN_NODE_MAX, &u)) bad = "--node-id (0..127)";
             else a->node_id = (unsigned)u;
+            break;
+        case O_TSEED:
+            if (!parse_uint(optarg, UINT64_MAX, &u)) bad = "--timing-seed";
+            else { a->timing_seed = u; a->timing_seeded = true; }
             break;
         case O_STRETCH:
             if (!parse_uint(optarg, 100000, &u)) bad = "--stretch-us (0..100000)";
@@ -554,6 +565,13 @@ static int setup_sensors(app_t *a, glove_t *gl)
         sc.stall_ctx = a;
         sc.noise_std = a->noise;
         sc.seed = a->seed * 2u + s + 16u * gl->index;
+        if (a->timing_seeded) {
+            egsim_bno055_draw_timing(&sc, a->timing_seed * 2u + s + 16u * gl->index);
+            fprintf(stderr, "glove-sim: timing seed %llu, glove %u %s: t_por %u us, first fused output "
+                    "%u us after NDOF, stretch %u..%u us\n", (unsigned long long)a->timing_seed,
+                    gl->index, s == EG_SENSOR_HAND ? "hand" : "forearm", sc.t_por_us,
+                    sc.fusion_start_us, sc.stretch_us, sc.stretch_max_us);
+        }
         if (a->motion_udp_port >= 0 && gl->index == 0) {
             sc.motion = egsim_motion_constant(&gl->live[s], NULL);
         } else if (a->motion_path[s] != NULL) {

@@ -27,9 +27,10 @@
 #include "stm32f4_regs.h"
 
 #define QEMU_CFG_MAGIC 0x43514745u /* "EGQC" */
-#define QEMU_CFG_VERSION 1u
+#define QEMU_CFG_VERSION 2u
 #define QEMU_CFG_TRUTH (1u << 0)
 #define QEMU_CFG_STORE_LOADED (1u << 1)
+#define QEMU_CFG_TIMING (1u << 2) /* draw chip timings from timing_seed (glove-sim --timing-seed) */
 #define QEMU_MAX_FAULTS 8u
 
 typedef struct {
@@ -42,6 +43,7 @@ typedef struct {
     uint32_t rate_hz, seq0, t0_us, seed;
     uint32_t n_faults;
     qemu_fault_t faults[QEMU_MAX_FAULTS];
+    uint32_t timing_seed;
 } qemu_cfg_t;
 
 #define NOINIT __attribute__((section(".noinit"), used))
@@ -142,6 +144,9 @@ void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
         sc.stretch_us = 100u; /* as glove-sim */
         sc.stall = sim_stall;
         sc.seed = (uint64_t)seed * 2u + s;
+        if (have_cfg && (g_qemu_cfg.flags & QEMU_CFG_TIMING) != 0u) {
+            egsim_bno055_draw_timing(&sc, (uint64_t)g_qemu_cfg.timing_seed * 2u + s); /* as glove-sim */
+        }
         /* the built-in motion numbers its sensors forearm 0, hand 1 */
         egsim_builtin_motion_defaults(&g_motion[s], s == EG_SENSOR_HAND ? 1u : 0u);
         sc.motion = egsim_motion_builtin(&g_motion[s]);
