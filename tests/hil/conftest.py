@@ -57,7 +57,8 @@ def _timing_seed() -> int:
         try:
             return int(env)
         except ValueError:
-            raise pytest.UsageError(f"ERGOGLOVE_HIL_TIMING_SEED must be an integer, not {env!r}")
+            raise pytest.UsageError(
+                f"ERGOGLOVE_HIL_TIMING_SEED must be an integer, not {env!r}") from None
     return random.SystemRandom().randrange(1, 2**31)
 
 
