@@ -26,7 +26,7 @@ static void send_frame(eg_glove_t *g, uint8_t type, const uint8_t *body, size_t 
 static void send_ack(eg_glove_t *g, uint8_t token, uint8_t command, const uint8_t *result,
                      size_t rlen)
 {
-    uint8_t body[2 + EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX + 1 + 2 * EG_OFFSETS_LEN];
+    uint8_t body[2 + EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX + EG_IDENTIFY_EXT_LEN + 1 + 2 * EG_OFFSETS_LEN];
     body[0] = token;
     body[1] = command;
     for (size_t i = 0; i < rlen && i + 2 < sizeof body; i++) {
@@ -156,7 +156,10 @@ void eg_glove_status(const eg_glove_t *g, eg_status_t *out)
         q->driver_state = (uint8_t)d->state;
         q->i2c_errors = d->i2c_errors;
         q->reinit_count = d->reinit_count;
+        q->backoff_count = d->backoff_count;
+        q->health = eg_bno055_health(d);
     }
+    out->clock_source = g->cfg.clock_source;
 }
 
 void eg_glove_identify(const eg_glove_t *g, eg_identify_t *out)
@@ -172,7 +175,9 @@ void eg_glove_identify(const eg_glove_t *g, eg_identify_t *out)
         out->sensor[s].chip_id = g->imu[s].regs.chip_id;
         out->sensor[s].sw_rev = g->imu[s].regs.sw_rev;
         out->sensor[s].placement = g->imu[s].cfg.placement;
+        out->health[s] = eg_bno055_health(&g->imu[s]);
     }
+    out->clock_source = g->cfg.clock_source;
     const char *name = g->cfg.board_name != 0 ? g->cfg.board_name : "";
     uint8_t n = 0;
     while (n < EG_BOARD_NAME_MAX && name[n] != '\0') {
@@ -185,7 +190,7 @@ void eg_glove_identify(const eg_glove_t *g, eg_identify_t *out)
 static void send_identify(eg_glove_t *g, bool as_ack, uint8_t token)
 {
     eg_identify_t id;
-    uint8_t body[EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX];
+    uint8_t body[EG_IDENTIFY_BODY_MIN + EG_BOARD_NAME_MAX + EG_IDENTIFY_EXT_LEN];
     eg_glove_identify(g, &id);
     size_t n = eg_identify_body(&id, body);
     if (as_ack) {

@@ -47,6 +47,7 @@ typedef struct {
     uint16_t first_seq;                    /* seq of the first SAMPLE (tests start near the wrap) */
     uint8_t node_id;                       /* CAN node id 1..127 (SPEC 7.1), 0 if no CAN */
     const char *board_name;                /* up to 32 ASCII characters */
+    uint8_t clock_source;                  /* EG_CLOCK_*, reported in STATUS and IDENTIFY */
     /* Optional observer, called with every SAMPLE produced (sent or dropped). */
     void (*on_sample)(void *ctx, const eg_sample_t *sample);
     void *on_sample_ctx;

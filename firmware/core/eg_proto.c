@@ -35,6 +35,12 @@ size_t eg_status_body(const eg_status_t *m, uint8_t *out)
         eg_put_u16(p + 10, q->reinit_count);
         p += 12;
     }
+    for (unsigned s = 0; s < EG_SENSORS; s++) { /* SPEC 1.1, appended */
+        eg_put_u16(p, m->sensor[s].backoff_count);
+        p[2] = m->sensor[s].health;
+        p += 3;
+    }
+    p[0] = m->clock_source;
     return EG_STATUS_BODY_LEN;
 }
 
@@ -57,7 +63,10 @@ size_t eg_identify_body(const eg_identify_t *m, uint8_t *out)
     for (uint8_t i = 0; i < n; i++) {
         out[16 + i] = (uint8_t)m->board_name[i];
     }
-    return EG_IDENTIFY_BODY_MIN + n;
+    out[16 + n] = m->health[0]; /* SPEC 1.1, appended after the name */
+    out[17 + n] = m->health[1];
+    out[18 + n] = m->clock_source;
+    return EG_IDENTIFY_BODY_MIN + n + EG_IDENTIFY_EXT_LEN;
 }
 
 size_t eg_command_body_len(uint8_t type)

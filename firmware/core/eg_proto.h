@@ -60,7 +60,9 @@
 #define EG_BOARD_NAME_MAX 32u
 
 #define EG_SAMPLE_BODY_LEN 26u
-#define EG_STATUS_BODY_LEN 35u
+#define EG_STATUS_BODY_LEN 42u     /* SPEC 1.1: 35 + backoff_count/health per sensor + clock */
+#define EG_STATUS_BODY_LEN_1_0 35u /* what a 1.0 receiver knows (it ignores the rest) */
+#define EG_IDENTIFY_EXT_LEN 3u     /* SPEC 1.1: after the name, health x2 + clock_source */
 #define EG_IDENTIFY_BODY_MIN 16u
 #define EG_NACK_BODY_LEN 4u
 
@@ -80,7 +82,15 @@ typedef struct {
     uint8_t sys_status, sys_err, st_result, opr_mode, calib_stat, driver_state;
     uint32_t i2c_errors;
     uint16_t reinit_count;
+    uint16_t backoff_count; /* SPEC 1.1 */
+    uint8_t health;         /* SPEC 1.1: EG_BNO055_HEALTH_* */
 } eg_status_sensor_t;
+
+/* SPEC 1.1 clock_source (STATUS, IDENTIFY). */
+#define EG_CLOCK_NOT_REPORTED 0u /* a host build / a board that does not say */
+#define EG_CLOCK_HSE 1u          /* the crystal, through the PLL */
+#define EG_CLOCK_HSI 2u          /* the internal RC oscillator by configuration */
+#define EG_CLOCK_HSI_HSE_FAILED 3u /* on HSI because the crystal did not start */
 
 typedef struct {
     uint32_t uptime_ms;
@@ -88,6 +98,7 @@ typedef struct {
     uint16_t rx_errors;
     uint8_t streaming;
     eg_status_sensor_t sensor[EG_SENSORS];
+    uint8_t clock_source;   /* SPEC 1.1: EG_CLOCK_* */
 } eg_status_t;
 
 typedef struct {
@@ -104,10 +115,12 @@ typedef struct {
     eg_identify_sensor_t sensor[EG_SENSORS];
     uint8_t name_len;                 /* 0..EG_BOARD_NAME_MAX */
     char board_name[EG_BOARD_NAME_MAX];
+    uint8_t health[EG_SENSORS]; /* SPEC 1.1, after the name */
+    uint8_t clock_source;       /* SPEC 1.1 */
 } eg_identify_t;
 
 /* Body writers: return the body length written to `out` (which must have room for
- * EG_SAMPLE_BODY_LEN, EG_STATUS_BODY_LEN, EG_IDENTIFY_BODY_MIN + 32 bytes). */
+ * EG_SAMPLE_BODY_LEN, EG_STATUS_BODY_LEN, EG_IDENTIFY_BODY_MIN + 32 + EG_IDENTIFY_EXT_LEN bytes). */
 size_t eg_sample_body(const eg_sample_t *m, uint8_t *out);
 size_t eg_status_body(const eg_status_t *m, uint8_t *out);
 size_t eg_identify_body(const eg_identify_t *m, uint8_t *out);

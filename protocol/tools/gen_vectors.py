@@ -106,7 +106,9 @@ def status_body(f: dict) -> bytes:
     for s in f["sensors"]:
         b += struct.pack("<6BIH", s["sys_status"], s["sys_err"], s["st_result"], s["opr_mode"],
                          s["calib_stat"], s["driver_state"], s["i2c_errors"], s["reinit_count"])
-    return b
+    for s in f["sensors"]:  # SPEC 1.1, appended
+        b += struct.pack("<HB", s["backoff_count"], s["health"])
+    return b + bytes([f["clock_source"]])
 
 
 def identify_body(f: dict) -> bytes:
@@ -115,7 +117,8 @@ def identify_body(f: dict) -> bytes:
                                              f["node_id"])
     for s in f["sensors"]:
         b += struct.pack("<BHB", s["chip_id"], s["sw_rev"], s["placement"])
-    return b + bytes([len(name)]) + name
+    ext = bytes([s["health"] for s in f["sensors"]] + [f["clock_source"]])  # SPEC 1.1
+    return b + bytes([len(name)]) + name + ext
 
 
 def command_body(name: str, f: dict) -> bytes:
@@ -144,16 +147,17 @@ def offsets_hex(seed: int) -> str:
 
 
 IDENT = {"fw_version": [0, 1, 0], "protocol_version": 1, "rate_hz": 100, "node_id": 0,
-         "sensors": [{"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1},
-                     {"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1}],
-         "board_name": "glove-sim"}
+         "sensors": [{"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1, "health": 0},
+                     {"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1, "health": 0}],
+         "board_name": "glove-sim", "clock_source": 0}
 STATUS = {"uptime_ms": 123456, "frames_dropped": 0, "rx_errors": 2, "streaming": 1,
           "sensors": [{"sys_status": 5, "sys_err": 0, "st_result": 0x0F, "opr_mode": 0x0C,
                        "calib_stat": 0xFF, "driver_state": 5, "i2c_errors": 0,
-                       "reinit_count": 0},
+                       "reinit_count": 0, "backoff_count": 0, "health": 0},
                       {"sys_status": 1, "sys_err": 3, "st_result": 0x0B, "opr_mode": 0x00,
                        "calib_stat": 0x00, "driver_state": 6, "i2c_errors": 70000,
-                       "reinit_count": 3}]}
+                       "reinit_count": 3, "backoff_count": 0, "health": 0}],
+          "clock_source": 0}
 
 
 def device_messages() -> list[dict]:
@@ -186,11 +190,20 @@ def device_messages() -> list[dict]:
         add(name, "sample", T_SAMPLE, f, sample_body(f))
     add("status_typical", "status", T_STATUS, STATUS, status_body(STATUS))
     st0 = json.loads(json.dumps(STATUS))
-    st0.update(uptime_ms=0, rx_errors=0, streaming=0)
+    st0.update(uptime_ms=0, rx_errors=0, streaming=0, clock_source=0)
     for s in st0["sensors"]:
         s.update(sys_status=0, sys_err=0, st_result=0, opr_mode=0, calib_stat=0,
-                 driver_state=1, i2c_errors=0, reinit_count=0)
+                 driver_state=1, i2c_errors=0, reinit_count=0, backoff_count=0, health=0)
     add("status_all_zero", "status", T_STATUS, st0, status_body(st0))
+    # SPEC 1.1 fields set (CAN does not carry them: the shared STATUS/IDENT keep them 0)
+    st11 = json.loads(json.dumps(STATUS))
+    st11["clock_source"] = 3
+    st11["sensors"][1].update(backoff_count=513, health=0x03)
+    add("status_spec_1_1", "status", T_STATUS, st11, status_body(st11))
+    id11 = json.loads(json.dumps(IDENT))
+    id11["sensors"][1]["health"] = 0x01
+    id11["clock_source"] = 2
+    add("identify_spec_1_1", "identify", T_IDENTIFY, id11, identify_body(id11))
     add("identify_glove_sim", "identify", T_IDENTIFY, IDENT, identify_body(IDENT))
     ident2 = dict(IDENT, board_name="", node_id=7, rate_hz=50)
     add("identify_empty_name", "identify", T_IDENTIFY, ident2, identify_body(ident2))

@@ -45,12 +45,13 @@ def sample_init(f: dict) -> str:
 
 def status_init(f: dict) -> str:
     sens = ",".join(
-        "{%d,%d,%d,%d,%d,%d,%du,%d}" % (s["sys_status"], s["sys_err"], s["st_result"],
-                                        s["opr_mode"], s["calib_stat"], s["driver_state"],
-                                        s["i2c_errors"], s["reinit_count"])
+        "{%d,%d,%d,%d,%d,%d,%du,%d,%d,%d}" % (
+            s["sys_status"], s["sys_err"], s["st_result"], s["opr_mode"], s["calib_stat"],
+            s["driver_state"], s["i2c_errors"], s["reinit_count"], s["backoff_count"],
+            s["health"])
         for s in f["sensors"])
     return (f"{{{f['uptime_ms']}u,{f['frames_dropped']}u,{f['rx_errors']},{f['streaming']},"
-            f"{{{sens}}}}}")
+            f"{{{sens}}},{f['clock_source']}}}")
 
 
 def identify_init(f: dict) -> str:
@@ -58,7 +59,8 @@ def identify_init(f: dict) -> str:
                     for s in f["sensors"])
     name = f["board_name"]
     return (f"{{{{{','.join(map(str, f['fw_version']))}}},{f['protocol_version']},"
-            f"{f['rate_hz']},{f['node_id']},{{{sens}}},{len(name)},{c_str(name)}}}")
+            f"{f['rate_hz']},{f['node_id']},{{{sens}}},{len(name)},{c_str(name)},"
+            f"{{{','.join(str(s['health']) for s in f['sensors'])}}},{f['clock_source']}}}")
 
 
 

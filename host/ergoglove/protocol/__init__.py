@@ -23,6 +23,7 @@ from .messages import (
     SENSOR_BOTH,
     Ack,
     BadFrameDetail,
+    ClockSource,
     DriverState,
     ErrorCode,
     Flag,
@@ -35,6 +36,7 @@ from .messages import (
     Sample,
     SampleSensor,
     Sensor,
+    SensorHealth,
     SensorInfo,
     SensorStatus,
     Status,
@@ -50,11 +52,11 @@ from .receiver import Receiver
 
 __all__ = [
     "BODY_LEN", "COBS_IMPL", "DELIMITER", "ENCODED_MAX", "FRAME_MAX", "OFFSETS_LEN",
-    "OFFSET_FIELDS", "QUAT_ONE", "SENSOR_BOTH", "VERSION", "Ack", "BadFrameDetail", "Cmd",
-    "Command", "DecoderCounters", "DriverState", "ErrorCode", "Flag", "FrameDecoder",
-    "Identify", "MalformedError", "Message", "MsgType", "Nack", "Offsets", "Receiver",
-    "Sample", "SampleSensor", "Sensor", "SensorInfo", "SensorStatus", "Status",
+    "OFFSET_FIELDS", "QUAT_ONE", "SENSOR_BOTH", "VERSION", "Ack", "BadFrameDetail", "ClockSource",
+    "Cmd", "Command", "DecoderCounters", "DriverState", "ErrorCode", "Flag", "FrameDecoder",
+    "Identify", "MalformedError", "Message", "MsgType", "Nack", "Offsets", "Receiver", "Sample",
+    "SampleSensor", "Sensor", "SensorHealth", "SensorInfo", "SensorStatus", "Status",
     "cobs_decode", "cobs_encode", "crc16", "encode_frame", "encode_message", "encode_wire",
-    "message_type", "parse_ack", "parse_identify", "parse_nack", "parse_sample",
-    "parse_status", "validate_command", "wire",
+    "message_type", "parse_ack", "parse_identify", "parse_nack", "parse_sample", "parse_status",
+    "validate_command", "wire",
 ]

@@ -63,7 +63,7 @@ class Sensor(enum.IntEnum):
 SENSOR_BOTH = 0xFF
 OFFSETS_LEN = 22
 SAMPLE_BODY_LEN = 26
-STATUS_BODY_LEN = 35
+STATUS_BODY_LEN = 35  # the minimum (SPEC 1.0); 1.1 appends STATUS_EXT
 IDENTIFY_BODY_MIN = 16
 NAME_MAX = 32
 QUAT_ONE = 16384  # 2^14: 1.0 in the BNO055 quaternion registers
@@ -115,6 +115,28 @@ def parse_sample(body: bytes) -> Sample:
 
 _STATUS_HEAD = struct.Struct("<IIHB")
 _SENSOR_STATUS = struct.Struct("<6BIH")
+# SPEC 1.1, appended after the 35 bytes of 1.0: per sensor backoff_count u16 + health u8,
+# then clock_source u8. A 1.0 body decodes with these at 0.
+_STATUS_EXT = struct.Struct("<HBHBB")
+STATUS_BODY_LEN_1_1 = STATUS_BODY_LEN + _STATUS_EXT.size
+
+
+class SensorHealth(enum.IntFlag):
+    """SPEC 1.1 sensor ``health`` bits (STATUS and IDENTIFY)."""
+
+    POWER_CYCLE_NEEDED = 0x01  # reached once, silent for 5 s despite bus recovery
+    PERSISTENT_ERROR = 0x02  # answers but refuses fusion (system error): backing off
+    RESET_FAILED = 0x04  # the last RESET_SENSOR did not reset the chip
+    VERIFY_FAILED = 0x08  # the read-back of the written configuration differed
+
+
+class ClockSource(enum.IntEnum):
+    """SPEC 1.1 ``clock_source`` (STATUS and IDENTIFY)."""
+
+    NOT_REPORTED = 0
+    HSE = 1
+    HSI = 2
+    HSI_HSE_FAILED = 3
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,6 +149,8 @@ class SensorStatus:
     driver_state: int
     i2c_errors: int
     reinit_count: int
+    backoff_count: int = 0  # SPEC 1.1
+    health: int = 0  # SPEC 1.1: SensorHealth bits
 
 
 class DriverState(enum.IntEnum):
@@ -146,6 +170,7 @@ class Status:
     rx_errors: int
     streaming: int
     sensors: tuple[SensorStatus, SensorStatus]
+    clock_source: int = 0  # SPEC 1.1: ClockSource
 
     def body(self) -> bytes:
         b = _STATUS_HEAD.pack(self.uptime_ms, self.frames_dropped, self.rx_errors,
@@ -154,16 +179,21 @@ class Status:
             b += _SENSOR_STATUS.pack(s.sys_status, s.sys_err, s.st_result, s.opr_mode,
                                      s.calib_stat, s.driver_state, s.i2c_errors,
                                      s.reinit_count)
-        return b
+        h, f = self.sensors
+        return b + _STATUS_EXT.pack(h.backoff_count, h.health, f.backoff_count, f.health,
+                                    self.clock_source)
 
 
 def parse_status(body: bytes) -> Status:
     if len(body) < STATUS_BODY_LEN:
         raise MalformedError(f"STATUS body of {len(body)} bytes, needs {STATUS_BODY_LEN}")
     head = _STATUS_HEAD.unpack_from(body, 0)
-    sensors = (SensorStatus(*_SENSOR_STATUS.unpack_from(body, 11)),
-               SensorStatus(*_SENSOR_STATUS.unpack_from(body, 23)))
-    return Status(*head, sensors)
+    hb = hh = fb = fh = clock = 0
+    if len(body) >= STATUS_BODY_LEN_1_1:
+        hb, hh, fb, fh, clock = _STATUS_EXT.unpack_from(body, STATUS_BODY_LEN)
+    sensors = (SensorStatus(*_SENSOR_STATUS.unpack_from(body, 11), hb, hh),
+               SensorStatus(*_SENSOR_STATUS.unpack_from(body, 23), fb, fh))
+    return Status(*head, sensors, clock)
 
 
 # --------------------------------------------------------------------------- IDENTIFY
@@ -177,6 +207,7 @@ class SensorInfo:
     chip_id: int
     sw_rev: int
     placement: int
+    health: int = 0  # SPEC 1.1: SensorHealth bits
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +218,7 @@ class Identify:
     node_id: int
     sensors: tuple[SensorInfo, SensorInfo]
     board_name: str
+    clock_source: int = 0  # SPEC 1.1: ClockSource
 
     def body(self) -> bytes:
         name = self.board_name.encode("ascii")
@@ -196,7 +228,8 @@ class Identify:
                              self.node_id)
         for s in self.sensors:
             b += _SENSOR_INFO.pack(s.chip_id, s.sw_rev, s.placement)
-        return b + bytes((len(name),)) + name
+        ext = bytes((self.sensors[0].health, self.sensors[1].health, self.clock_source))
+        return b + bytes((len(name),)) + name + ext  # SPEC 1.1: ext after the name
 
 
 def parse_identify(body: bytes) -> Identify:
@@ -206,11 +239,13 @@ def parse_identify(body: bytes) -> Identify:
     if n > NAME_MAX or len(body) < IDENTIFY_BODY_MIN + n:
         raise MalformedError(f"IDENTIFY name_len {n} does not fit its body of {len(body)}")
     ma, mi, pa, proto, rate, node = _IDENT_HEAD.unpack_from(body, 0)
-    sensors = (SensorInfo(*_SENSOR_INFO.unpack_from(body, 7)),
-               SensorInfo(*_SENSOR_INFO.unpack_from(body, 11)))
+    ext = body[16 + n : 16 + n + 3]
+    hh, fh, clock = (ext[0], ext[1], ext[2]) if len(ext) == 3 else (0, 0, 0)  # SPEC 1.1
+    sensors = (SensorInfo(*_SENSOR_INFO.unpack_from(body, 7), hh),
+               SensorInfo(*_SENSOR_INFO.unpack_from(body, 11), fh))
     # SPEC says ASCII; a non-ASCII byte must not make the frame undeliverable.
     name = body[16 : 16 + n].decode("ascii", errors="replace")
-    return Identify((ma, mi, pa), proto, rate, node, sensors, name)
+    return Identify((ma, mi, pa), proto, rate, node, sensors, name, clock)
 
 
 # --------------------------------------------------------------------------- offsets
