@@ -122,8 +122,9 @@ extern "C" {
 #define EG_BNO055_CLK_POLLS          10u
 /* After RST_SYS the chip must be booting (not answering with its chip id) by then. */
 #define EG_BNO055_RESET_CHECK_US      2000u
-/* No answer for this long after the chip was reached once: it needs a power cycle. */
-#define EG_BNO055_POWER_CYCLE_AFTER_US 5000000u
+/* No answer for this long after the chip was reached once (three times a boot and its
+ * probe window, T_POR + PROBE_EXTRA): it needs a power cycle, or is unplugged. */
+#define EG_BNO055_POWER_CYCLE_AFTER_US 3000000u
 /* Bytes of a one-byte-per-transfer write done per poll (each ~50 us at 400 kHz). */
 #define EG_BNO055_WRITES_PER_POLL     4u
 /* Consecutive failed transfers that put the sensor into back-off. */

@@ -667,9 +667,9 @@ static void test_wedged_chip_reported_as_needing_power_cycle(void **state)
     fx_up(&f, 1, k_offsets);
     assert_true(sample_for(&f, 0, 50) >= 3u);
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_WEDGED);
-    (void)sample_for(&f, 0, 4000);
+    (void)sample_for(&f, 0, 2000);
     assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED, 0);
-    (void)sample_for(&f, 0, 4000);
+    (void)sample_for(&f, 0, 3000);
     assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_POWER_CYCLE_NEEDED);
     egsim_bno055_set_fault(&f.s[0].sim, EGSIM_FAULT_NONE); /* does not help */
     (void)sample_for(&f, 0, 3000);

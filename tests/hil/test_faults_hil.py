@@ -8,7 +8,7 @@ import time
 import pytest
 from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
 
-from ergoglove.protocol import DriverState, Flag, Offsets, Sensor
+from ergoglove.protocol import DriverState, Flag, Offsets, Sensor, SensorHealth
 
 # After the set-up: sensors up (a BNO055 may take 0.75 s to boot and 1 s more to its first
 # fused output, docs/bno055-model.md), offsets written and read back.
@@ -74,3 +74,49 @@ def test_fault_on_one_sensor(start_glove: StartGlove, kind: str) -> None:
         assert final.reinit_count > h0.reinit_count  # re-initialised: offsets restored
     # recovery re-applied the offsets written before the fault
     assert offsets_after == OFFS
+
+
+def test_wedged_and_persistent_error_are_reported(start_glove: StartGlove) -> None:
+    """The hand chip stops answering until its power is cycled (an unplug and replug
+    cures it); the forearm chip reports a system error at every initialisation for 4 s.
+    STATUS says which: POWER_CYCLE_NEEDED for the hand, PERSISTENT_ERROR with a growing,
+    counted back-off for the forearm (not a re-initialisation every 40 ms), one RESET_SEEN
+    for the forearm's episode, and both recover."""
+    wedge_at, err_for, replug_at = FAULT_AT, 4.0, FAULT_AT + 5.0
+    glove = start_glove(faults=[f"hand:wedged:{wedge_at}", f"forearm:syserr:{FAULT_AT}:{err_for}",
+                                f"hand:unplug:{replug_at}:0.2"])
+    t_start = time.monotonic()
+    dev, rec = open_device(glove.port)
+    try:
+        wait_until(lambda: not dev.stream.is_stale(), FAULT_AT - 0.4, "both sensors valid")
+        n_before = len(rec.samples)
+
+        def hand_health() -> int:
+            return rec.statuses[-1][1].sensors[0].health if rec.statuses else 0
+        wait_until(lambda: hand_health() & SensorHealth.POWER_CYCLE_NEEDED, replug_at - 0.5
+                   - (time.monotonic() - t_start), "POWER_CYCLE_NEEDED in STATUS")
+        during = [st for _, st in rec.statuses]
+
+        def recovered() -> bool:
+            tail = rec.snapshot()[-30:]
+            return (time.monotonic() - t_start > replug_at and len(tail) == 30
+                    and all(s.hand.valid and s.forearm.valid for s in tail))
+        wait_until(recovered, 8, "both sensors to recover")
+        time.sleep(1.1)  # one more STATUS
+        final = dev.get_status()
+        ident = dev.identify()
+    finally:
+        dev.close()
+    samples = rec.snapshot()[n_before:]
+    assert seq_gaps(rec.snapshot()) == []
+    fore = [st.sensors[1] for st in during]
+    assert any(f.health & SensorHealth.PERSISTENT_ERROR for f in fore), fore
+    assert max(f.backoff_count for f in fore) >= 3
+    assert max(f.reinit_count for f in fore) <= 10  # backed off, not hammered
+    assert sum(1 for s in samples if s.forearm.reset_seen) == 1
+    assert any(s.forearm.flags & Flag.FAULT for s in samples)
+    assert any(s.hand.flags & Flag.FAULT for s in samples)
+    # after the replug and the removed cause: running, flags cleared, IDENTIFY agrees
+    assert [s.driver_state for s in final.sensors] == [DriverState.RUNNING] * 2
+    assert [s.health for s in final.sensors] == [0, 0]
+    assert [s.health for s in ident.sensors] == [0, 0]

@@ -124,7 +124,7 @@ STATUS_BODY_LEN_1_1 = STATUS_BODY_LEN + _STATUS_EXT.size
 class SensorHealth(enum.IntFlag):
     """SPEC 1.1 sensor ``health`` bits (STATUS and IDENTIFY)."""
 
-    POWER_CYCLE_NEEDED = 0x01  # reached once, silent for 5 s despite bus recovery
+    POWER_CYCLE_NEEDED = 0x01  # reached once, silent for 3 s despite bus recovery
     PERSISTENT_ERROR = 0x02  # answers but refuses fusion (system error): backing off
     RESET_FAILED = 0x04  # the last RESET_SENSOR did not reset the chip
     VERIFY_FAILED = 0x08  # the read-back of the written configuration differed
