@@ -10,7 +10,8 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
+.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv \
+        bno055-timing
 
 all: glove-sim venv
 
@@ -78,6 +79,13 @@ demo: venv glove-sim
 
 bench: venv glove-sim
 	$(PY) bench/run_all.py --json bench/results.json
+
+# Driver start-up / reset times over the BNO055 model's timing ranges (virtual clock),
+# written into docs/bno055-model.md.
+bno055-timing:
+	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/release -j$(JOBS) --target bno055-timing
+	$(PYTHON) firmware/tools/bno055_timing_doc.py $(BUILD)/release/bno055-timing docs/bno055-model.md 500
 
 clean:
 	rm -rf $(BUILD)

@@ -43,6 +43,12 @@ if(EG_POSIX_SOURCES)
   target_compile_definitions(glove-sim PRIVATE _GNU_SOURCE)
 endif()
 
+# Start-up and reset times of the driver against the model over its timing ranges
+# (virtual clock): `make bno055-timing` writes them into docs/bno055-model.md.
+add_executable(bno055-timing ${CMAKE_CURRENT_SOURCE_DIR}/tools/bno055_timing.c)
+target_link_libraries(bno055-timing PRIVATE egsim eg_core m)
+target_compile_options(bno055-timing PRIVATE ${EG_WARNINGS})
+
 # Test vectors from protocol/vectors/*.json turned into C arrays by a small script, so
 # that the C tests and the Python tests read the very same files.
 set(EG_VECTORS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../protocol/vectors)

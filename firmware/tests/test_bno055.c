@@ -606,6 +606,29 @@ static void test_written_configuration_is_read_back(void **state)
     assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
 }
 
+static void test_startup_within_a_second_of_the_chip_minimum(void **state)
+{
+    /* Over chips drawn from the model's ranges: power-on to the first valid sample with
+     * the offsets in is at most 1 s beyond what the chip itself needs. */
+    for (uint64_t seed = 1; seed <= 40u; seed++) {
+        fx_t f;
+        fx_setup(&f, 0, 1, 20u);
+        egsim_bno055_draw_timing(&f.s[0].sim.cfg, seed);
+        egsim_bno055_power_cycle(&f.s[0].sim);
+        fx_driver(&f, 0, 1, k_offsets, false);
+        const egsim_bno055_config_t *c = &f.s[0].sim.cfg;
+        const uint32_t chip_min = c->t_por_us + c->t_to_op_us + c->fusion_start_us;
+        uint32_t took = 0;
+        while (took < chip_min + 1000000u && sample_for(&f, 0, 10) == 0u) {
+            took += 10000u;
+        }
+        assert_true(took >= chip_min - 10000u);
+        assert_true(took <= chip_min + 1000000u);
+        assert_offsets_in_sim(&f.s[0].sim, k_offsets);
+        assert_int_equal(f.s[0].drv.backoff_count, 0);
+    }
+}
+
 static void test_first_output_late_chip_is_awaited(void **state)
 {
     /* A chip whose fusion starts 1 s after NDOF (beyond Bosch's 600 ms) is waited for:
@@ -1243,6 +1266,7 @@ int main(void)
         cmocka_unit_test(test_op_reset_from_backoff),
         cmocka_unit_test(test_op_reset_goes_through_config),
         cmocka_unit_test(test_written_configuration_is_read_back),
+        cmocka_unit_test(test_startup_within_a_second_of_the_chip_minimum),
         cmocka_unit_test(test_first_output_late_chip_is_awaited),
         cmocka_unit_test(test_verify_needs_fusion_running),
         cmocka_unit_test(test_clk_sel_waits_for_sys_clk_status),
