@@ -37,6 +37,12 @@ void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
     flash_stm32_log(&g_log);
     gc->storage = (eg_storage_t){.ctx = &g_log, .load = flash_log_load, .save = flash_log_save};
     gc->node_id = (uint8_t)EG_STM32_CAN_NODE;
+    /* On HSI (the crystal failed) no bit timing tolerates its +-1 %: no CAN then, and
+     * STATUS / IDENTIFY say why (clock_source). */
+    const uint32_t tolerance = clk->hse_ok ? CAN_TOLERANCE_HSE_PPM : CAN_TOLERANCE_HSI_PPM;
+    if (!can_timing_ok(clk->apb1_hz, CAN_BITRATE, tolerance)) {
+        gc->node_id = 0u;
+    }
     if (gc->node_id != 0u) {
         (void)can_init(clk->apb1_hz, gc->node_id); /* no bus yet: frames are refused */
         gc->can = can_port();

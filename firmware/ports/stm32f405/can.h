@@ -26,8 +26,18 @@ typedef struct {
 
 /* CAN_BTR for `bitrate` from `pclk_hz`: the largest number of time quanta (8..25) that
  * divides the bit exactly with a valid prescaler and segments, sample point as close to
- * 87.5 % as the segment limits allow (CiA 301), SJW 1 tq. False if none fits. */
+ * 87.5 % as the segment limits allow (CiA 301), SJW min(4, TS2) tq. False if none fits. */
 bool can_btr(uint32_t pclk_hz, uint32_t bitrate, uint32_t *btr);
+/* The oscillator tolerance (ppm, each node) that bit timing `btr` survives (ISO 11898-1). */
+uint32_t can_tolerance_ppm(uint32_t btr);
+/* Oscillator tolerances of the clock sources: HSE, a crystal (typ. +-50 ppm, with ageing
+ * and load taken as 100 ppm); HSI, the STM32F405 datasheet's ACC_HSI, +-1 % at 25 C
+ * (-8 %..+4.5 % over temperature): more than any 500 kbit/s timing tolerates. */
+#define CAN_TOLERANCE_HSE_PPM 100u
+#define CAN_TOLERANCE_HSI_PPM 10000u
+/* True if CAN at `bitrate` from `pclk_hz` has a timing that tolerates a clock of
+ * `tolerance_ppm`: without one the glove runs without CAN rather than disturb the bus. */
+bool can_timing_ok(uint32_t pclk_hz, uint32_t bitrate, uint32_t tolerance_ppm);
 /* Filter bank registers, 32-bit identifier-mask mode, for standard data frames with
  * exactly this id. */
 void can_filter_exact(uint16_t id, uint32_t *fr1, uint32_t *fr2);

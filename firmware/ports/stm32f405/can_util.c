@@ -30,10 +30,37 @@ bool can_btr(uint32_t pclk_hz, uint32_t bitrate, uint32_t *btr)
         if (ts2 > 8u || ts1 < 1u) {
             continue;
         }
-        *btr = (0u << 24) /* SJW 1 tq */ | ((ts2 - 1u) << 20) | ((ts1 - 1u) << 16) | (brp - 1u);
+        /* SJW as wide as allowed (<= 4 tq, RM0090 32.9.7; <= phase segment 2, ISO
+         * 11898-1): resynchronisation is what absorbs the oscillators' tolerance. */
+        const uint32_t sjw = ts2 < 4u ? ts2 : 4u;
+        *btr = ((sjw - 1u) << 24) | ((ts2 - 1u) << 20) | ((ts1 - 1u) << 16) | (brp - 1u);
         return true;
     }
     return false;
+}
+
+uint32_t can_tolerance_ppm(uint32_t btr)
+{
+    /* ISO 11898-1 (Bosch AN "The configuration of the CAN bit timing", 1999): a node's
+     * oscillator may deviate by df with
+     *   df <= SJW / (2 * 10 * NBT)                 (resynchronisation every 10 bits)
+     *   df <= min(PS1, PS2) / (2 * (13 * NBT - PS2)) (across 13 bits with a stuff error)
+     * bxCAN's TS1 holds PROP_SEG + PHASE_SEG1; PS1 >= PS2 at our sample points, so the
+     * minimum is PS2 = TS2. In ppm, rounded down. */
+    const uint32_t ts1 = ((btr >> 16) & 0xFu) + 1u;
+    const uint32_t ts2 = ((btr >> 20) & 0x7u) + 1u;
+    const uint32_t sjw = ((btr >> 24) & 0x3u) + 1u;
+    const uint32_t nbt = 1u + ts1 + ts2;
+    const uint32_t ps = ts2 < ts1 ? ts2 : ts1;
+    const uint64_t df1 = (uint64_t)sjw * 1000000u / (2u * 10u * nbt);
+    const uint64_t df2 = (uint64_t)ps * 1000000u / (2u * (13u * nbt - ts2));
+    return (uint32_t)(df1 < df2 ? df1 : df2);
+}
+
+bool can_timing_ok(uint32_t pclk_hz, uint32_t bitrate, uint32_t tolerance_ppm)
+{
+    uint32_t btr;
+    return can_btr(pclk_hz, bitrate, &btr) && can_tolerance_ppm(btr) >= tolerance_ppm;
 }
 
 void can_filter_exact(uint16_t id, uint32_t *fr1, uint32_t *fr2)

@@ -8,25 +8,29 @@
  */
 #include "flash_stm32.h"
 
+#include "eg_port.h"
 #include "stm32f4_regs.h"
+#include "sys.h"
 
 extern const uint8_t __storage_start[];
 extern const uint8_t __storage_size[];
 extern const uint8_t __storage_sector[];
 
-/* A bound on BSY polling: the CPU is stalled while the flash works, so each iteration
- * runs only between operations; 50 M iterations is far beyond the 4 s worst-case
- * erase. */
-#define BSY_SPINS 50000000u
+/* Bounds on BSY, as times (TIM2, sys_now_us, counts through the stall): STM32F405
+ * datasheet table "Flash memory programming", x32 parallelism: a 128 KiB sector erase
+ * 1 s typ. / 2 s max, a word 16 us typ. / 100 us max; twice the maximum. */
+#define ERASE_MAX_US 4000000u
+#define PROGRAM_MAX_US 200u
 
-static bool wait_done(void)
+static bool wait_done(uint32_t max_us)
 {
-    for (uint32_t i = 0; i < BSY_SPINS; i++) {
-        if ((FLASH->SR & FLASH_SR_BSY) == 0u) {
-            return (FLASH->SR & FLASH_SR_ERRORS) == 0u;
+    const uint32_t deadline = sys_now_us() + max_us;
+    while ((FLASH->SR & FLASH_SR_BSY) != 0u) {
+        if (eg_time_reached(sys_now_us(), deadline)) {
+            return false;
         }
     }
-    return false;
+    return (FLASH->SR & FLASH_SR_ERRORS) == 0u;
 }
 
 static bool unlock(void)
@@ -36,7 +40,7 @@ static bool unlock(void)
         FLASH->KEYR = FLASH_KEY2;
     }
     FLASH->SR = FLASH_SR_ERRORS | FLASH_SR_EOP; /* rc_w1: clear old flags */
-    return (FLASH->CR & FLASH_CR_LOCK) == 0u && wait_done();
+    return (FLASH->CR & FLASH_CR_LOCK) == 0u && wait_done(ERASE_MAX_US); /* one may be running */
 }
 
 static void lock_and_flush(void)
@@ -61,7 +65,7 @@ static bool program(void *ctx, uint32_t offset, const uint32_t *words, size_t n)
     for (size_t i = 0; i < n && ok; i++) {
         dst[i] = words[i];
         __asm volatile("dsb" ::: "memory");
-        ok = wait_done();
+        ok = wait_done(PROGRAM_MAX_US);
     }
     lock_and_flush();
     return ok;
@@ -77,7 +81,7 @@ static bool erase(void *ctx)
     const uint32_t snb = (uint32_t)(uintptr_t)__storage_sector;
     FLASH->CR = FLASH_CR_PSIZE_X32 | FLASH_CR_SER | (snb << FLASH_CR_SNB_SHIFT);
     FLASH->CR |= FLASH_CR_STRT;
-    const bool ok = wait_done();
+    const bool ok = wait_done(ERASE_MAX_US);
     lock_and_flush();
     return ok;
 }

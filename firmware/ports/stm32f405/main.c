@@ -29,6 +29,7 @@ int main(void)
     usart_init(clk.apb2_hz, EG_STM32_BAUD);
 
     eg_glove_config_t gc = {0};
+    gc.clock_source = clk.clock_source;
     gc.output = (eg_output_t){.ctx = 0, .write = usart_write};
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         /* Address strap low (0x28); the breakouts carry the 32.768 kHz crystal. */

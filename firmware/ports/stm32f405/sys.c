@@ -3,6 +3,7 @@
  */
 #include "sys.h"
 
+#include "eg_proto.h"
 #include "stm32f4_regs.h"
 
 #ifndef EG_STM32_QEMU_TIM_HZ
@@ -19,7 +20,9 @@ void SysTick_Handler(void) {}
 #ifdef EG_STM32_QEMU
 sys_clocks_t sys_clock_init(void)
 {
-    sys_clocks_t c = {168000000u, 42000000u, 84000000u, EG_STM32_QEMU_TIM_HZ, true};
+    /* QEMU has no RCC model: nothing to report about a clock source. */
+    sys_clocks_t c = {168000000u, 42000000u, 84000000u, EG_STM32_QEMU_TIM_HZ, true,
+                      EG_CLOCK_NOT_REPORTED};
     return c;
 }
 #else
@@ -33,15 +36,24 @@ static bool wait_set(volatile uint32_t *reg, uint32_t mask, uint32_t value, uint
     return false;
 }
 
+/* Back to HSI with every divider at 1 and 0 wait states: what `c` reports. */
+static sys_clocks_t stay_on_hsi(sys_clocks_t c)
+{
+    RCC->CFGR &= ~(3u | 0xFCF0u); /* SW = HSI, HPRE / PPRE1 / PPRE2 = 1 */
+    (void)wait_set(&RCC->CFGR, RCC_CFGR_SWS_MASK, 0u, 200000u);
+    FLASH->ACR = FLASH_ACR_PRFTEN | FLASH_ACR_ICEN | FLASH_ACR_DCEN; /* 0 WS at 16 MHz */
+    RCC->CR &= ~(RCC_CR_PLLON | RCC_CR_HSEON);
+    return c;
+}
+
 sys_clocks_t sys_clock_init(void)
 {
-    sys_clocks_t c = {16000000u, 16000000u, 16000000u, 16000000u, false};
+    sys_clocks_t c = {16000000u, 16000000u, 16000000u, 16000000u, false, EG_CLOCK_HSI_HSE_FAILED};
     RCC->CR |= RCC_CR_HSEON;
     /* HSE start-up is at most a few ms (datasheet t_SU(HSE) 2 ms typ.); the loop runs on
      * HSI at 16 MHz, ~4 cycles per spin: 200000 spins = about 50 ms. */
     if (!wait_set(&RCC->CR, RCC_CR_HSERDY, RCC_CR_HSERDY, 200000u)) {
-        RCC->CR &= ~RCC_CR_HSEON;
-        return c;
+        return stay_on_hsi(c);
     }
     RCC->APB1ENR |= RCC_APB1ENR_PWREN;
     PWR->CR |= PWR_CR_VOS;
@@ -57,20 +69,23 @@ sys_clocks_t sys_clock_init(void)
     RCC->PLLCFGR = m | (n << 6) | (0u << 16) /* P = 2 */ | RCC_PLLCFGR_PLLSRC_HSE | (7u << 24);
     RCC->CR |= RCC_CR_PLLON;
     if (!wait_set(&RCC->CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY, 200000u)) {
-        return c;
+        return stay_on_hsi(c);
     }
-    /* 168 MHz at 2.7-3.6 V needs 5 wait states (RM0090 table 10). */
+    /* Wait states and APB prescalers before the switch (RM0090 3.5.1, 6.3.3): at no
+     * moment may the core outrun the flash or APB1/APB2 exceed 42/84 MHz. Undone by
+     * stay_on_hsi if the switch fails. */
     FLASH->ACR = FLASH_ACR_LATENCY_5WS | FLASH_ACR_PRFTEN | FLASH_ACR_ICEN | FLASH_ACR_DCEN;
     RCC->CFGR = (RCC->CFGR & ~0xFCF0u) | RCC_CFGR_PPRE1_DIV4 | RCC_CFGR_PPRE2_DIV2;
     RCC->CFGR = (RCC->CFGR & ~3u) | RCC_CFGR_SW_PLL;
     if (!wait_set(&RCC->CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLL, 200000u)) {
-        return c;
+        return stay_on_hsi(c);
     }
     c.sysclk_hz = 168000000u;
     c.apb1_hz = 42000000u;
     c.apb2_hz = 84000000u;
     c.tim_hz = 84000000u;
     c.hse_ok = true;
+    c.clock_source = EG_CLOCK_HSE;
     return c;
 }
 #endif

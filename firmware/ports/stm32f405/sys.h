@@ -13,12 +13,16 @@ typedef struct {
     uint32_t apb2_hz;   /* USART1 */
     uint32_t tim_hz;    /* TIM2 kernel clock: 2 x APB1 when APB1 is divided (RM0090 6.2) */
     bool hse_ok;        /* false: the crystal did not start, running from HSI 16 MHz */
+    uint8_t clock_source; /* EG_CLOCK_* (eg_proto.h), for STATUS and IDENTIFY */
 } sys_clocks_t;
 
 /* Board: HSE (EG_STM32_HSE_HZ, default 8 MHz) -> PLL -> 168 MHz, AHB 168, APB1 42,
  * APB2 84 MHz, 5 flash wait states, caches and prefetch on. If the crystal does not start
- * within about 50 ms, it stays on HSI 16 MHz for everything (the glove still works, with
- * the peripherals' dividers computed for 16 MHz).
+ * within about 50 ms (or the PLL does not lock, or the switch does not happen), it stays
+ * on HSI 16 MHz for everything, with AHB/APB prescalers back at 1 and flash at 0 wait
+ * states, so that the clocks reported are the clocks running (the glove still works,
+ * with the peripherals' dividers computed for 16 MHz; CAN is refused, see board_hw.c),
+ * and clock_source says EG_CLOCK_HSI_HSE_FAILED.
  * QEMU (EG_STM32_QEMU): the netduinoplus2 machine has no RCC model and runs its core at
  * 168 MHz, so nothing is configured and 168/42/84 MHz are reported. */
 sys_clocks_t sys_clock_init(void);

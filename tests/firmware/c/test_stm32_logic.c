@@ -40,7 +40,9 @@ static void test_can_btr(void)
     uint32_t btr = 0;
     /* 42 MHz APB1, 500 kbit/s: 84 clocks per bit = 6 x 14 tq, sample point 12/14. */
     CHECK(can_btr(42000000u, 500000u, &btr));
-    CHECK(btr == ((1u << 20) | (10u << 16) | 5u));
+    CHECK(btr == ((1u << 24) | (1u << 20) | (10u << 16) | 5u)); /* SJW 2 = TS2 */
+    /* ISO 11898-1: min(2 / (20 * 14), 2 / (2 * (13 * 14 - 2))) = 0.556 % */
+    CHECK(can_tolerance_ppm(btr) == 5555u);
     static const uint32_t pclks[] = {16000000u, 42000000u, 36000000u, 48000000u};
     static const uint32_t rates[] = {125000u, 250000u, 500000u, 1000000u};
     for (size_t i = 0; i < 4; i++) {
@@ -57,7 +59,11 @@ static void test_can_btr(void)
             CHECK(pclks[i] / (brp * tq) == rates[j] && pclks[i] % (brp * tq) == 0u);
             const uint32_t sp = 1000u * (1u + ts1) / tq; /* per mille */
             CHECK(sp >= 800u && sp <= 900u);
-            CHECK(sjw == 1u && ts2 >= 1u && ts2 <= 8u && ts1 <= 16u);
+            CHECK(sjw == (ts2 < 4u ? ts2 : 4u) && ts2 >= 1u && ts2 <= 8u && ts1 <= 16u);
+            /* a crystal's tolerance is always met; HSI's +-1 % never at these sample points */
+            CHECK(can_tolerance_ppm(btr) >= CAN_TOLERANCE_HSE_PPM);
+            CHECK(can_timing_ok(pclks[i], rates[j], CAN_TOLERANCE_HSE_PPM));
+            CHECK(!can_timing_ok(pclks[i], rates[j], CAN_TOLERANCE_HSI_PPM));
         }
     }
     CHECK(!can_btr(42000000u, 0u, &btr));
