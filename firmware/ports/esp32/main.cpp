@@ -13,7 +13,7 @@
  *  - the core's microsecond clock from esp_timer_get_time() (the ESP32's 64-bit hardware
  *    timer), truncated to the 32 bits the core expects.
  *
- * Not built here (no PlatformIO registry access); see hw/README.md.
+ * Built for real with `pio run -e esp32` (platformio.ini); the board file is not run here.
  */
 #include <Arduino.h>
 #include <Preferences.h>
@@ -33,7 +33,7 @@ extern "C" {
 #ifndef EG_ESP32_BAUD
 #define EG_ESP32_BAUD 921600
 #endif
-#define I2C_HZ 400000
+#define I2C_HZ 400000u
 /* The BNO055 stretches SCL while it prepares data (well under a millisecond in
  * practice, longer right after mode switches): 5 ms bounds a hung bus and leaves room. */
 #define I2C_TIMEOUT_MS 5
@@ -55,7 +55,9 @@ bool g_can_up;
 
 void bus_begin(Bus *b)
 {
-    b->wire->begin(b->sda, b->scl, I2C_HZ);
+    /* Exactly begin(int, int, uint32_t): before Arduino-ESP32 2.0.5 three ints also
+     * matched the slave overload begin(uint8_t, int, int, uint32_t = 0). */
+    b->wire->begin(static_cast<int>(b->sda), static_cast<int>(b->scl), static_cast<uint32_t>(I2C_HZ));
     b->wire->setTimeOut(I2C_TIMEOUT_MS);
 }
 
@@ -82,17 +84,27 @@ int i2c_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
 int i2c_read(void *ctx, uint8_t addr7, uint8_t reg, uint8_t *out, size_t len)
 {
     TwoWire *w = static_cast<Bus *>(ctx)->wire;
+    /* The register pointer with a STOP: Arduino-ESP32 2.0.x defers a non-stop write to
+     * requestFrom, which returns only a count, so NACK and timeout would look alike.
+     * Written with a STOP, endTransmission says which (the BNO055 keeps the pointer). */
     w->beginTransmission(addr7);
     w->write(reg);
-    const int rc = map_wire_error(w->endTransmission(false)); /* repeated START */
+    const int rc = map_wire_error(w->endTransmission(true));
     if (rc != EG_I2C_OK) {
         return rc;
     }
     if (w->requestFrom(addr7, len, true) != len) {
-        return EG_I2C_NACK;
+        /* It ACKed its address a moment ago: not an absent chip, a stretch beyond the
+         * timeout or a disturbed bus. */
+        return EG_I2C_TIMEOUT;
     }
     return w->readBytes(out, len) == len ? EG_I2C_OK : EG_I2C_BUS_ERROR;
 }
+
+/* Open drain with the input buffer on: in Arduino-ESP32 2.0.x OUTPUT_OPEN_DRAIN alone
+ * lacks the INPUT bit (ESP-IDF GPIO_MODE_OUTPUT_OD), and digitalRead then always reads 0;
+ * with INPUT it is GPIO_MODE_INPUT_OUTPUT_OD, which reads the pad. */
+#define EG_PIN_OPEN_DRAIN (OUTPUT_OPEN_DRAIN | INPUT | PULLUP)
 
 /* The I2C bus clear (UM10204 3.1.16): up to nine SCL pulses until SDA is released, then
  * a STOP, with the pins as open-drain GPIOs; then the controller is started again. */
@@ -100,10 +112,12 @@ void i2c_recover(void *ctx)
 {
     Bus *b = static_cast<Bus *>(ctx);
     b->wire->end();
-    pinMode(b->sda, OUTPUT_OPEN_DRAIN);
-    pinMode(b->scl, OUTPUT_OPEN_DRAIN);
+    /* Output latches high before the pins become outputs: no low glitch, no spurious
+     * START or STOP on the bus. */
     digitalWrite(b->sda, HIGH);
     digitalWrite(b->scl, HIGH);
+    pinMode(b->sda, EG_PIN_OPEN_DRAIN);
+    pinMode(b->scl, EG_PIN_OPEN_DRAIN);
     delayMicroseconds(5);
     for (int i = 0; i < 9 && digitalRead(b->sda) == LOW; i++) {
         digitalWrite(b->scl, LOW);
