@@ -11,7 +11,7 @@ JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
 .PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv \
-        bno055-timing
+        bno055-timing glove-sim-esp32
 
 all: glove-sim venv
 
@@ -29,6 +29,12 @@ glove-sim:
 	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
 	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim
 	cp $(BUILD)/release/glove-sim $(BUILD)/glove-sim.tmp && mv -f $(BUILD)/glove-sim.tmp $(BUILD)/glove-sim
+
+# build/glove-sim-esp32: the ESP32 port's main.cpp against the host Arduino-ESP32 API.
+glove-sim-esp32:
+	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim-esp32
+	cp $(BUILD)/release/glove-sim-esp32 $(BUILD)/glove-sim-esp32.tmp && mv -f $(BUILD)/glove-sim-esp32.tmp $(BUILD)/glove-sim-esp32
 
 # build/asan: everything under AddressSanitizer + UndefinedBehaviorSanitizer, with the tests.
 firmware-asan:
@@ -66,7 +72,7 @@ soak: venv glove-sim
 	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log
 
 # ---- Python ------------------------------------------------------------------------------------------
-test-py: venv glove-sim
+test-py: venv glove-sim glove-sim-esp32
 	$(PY) -m pytest -q
 
 lint: venv

@@ -43,6 +43,23 @@ if(EG_POSIX_SOURCES)
   target_compile_definitions(glove-sim PRIVATE _GNU_SOURCE)
 endif()
 
+# glove-sim-esp32: firmware/ports/esp32/main.cpp unchanged, against the host implementation
+# of the Arduino-ESP32 2.0.14 API it uses (ports/esp32/host), backed by the BNO055 model.
+option(EG_ESP32_HOST "Build glove-sim-esp32 (needs a C++ compiler)" ON)
+if(EG_ESP32_HOST)
+  enable_language(CXX)
+  add_executable(glove-sim-esp32 ${CMAKE_CURRENT_SOURCE_DIR}/ports/esp32/main.cpp
+                 ${CMAKE_CURRENT_SOURCE_DIR}/ports/esp32/host/arduino_host.cpp)
+  target_include_directories(glove-sim-esp32 PRIVATE
+                             ${CMAKE_CURRENT_SOURCE_DIR}/ports/esp32/host/include
+                             ${CMAKE_CURRENT_SOURCE_DIR}/ports/esp32)
+  target_link_libraries(glove-sim-esp32 PRIVATE egsim eg_core m util)
+  set_target_properties(glove-sim-esp32 PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+  # CAN node 1 as on the board: every TWAI line of main.cpp runs.
+  target_compile_definitions(glove-sim-esp32 PRIVATE EG_ESP32_CAN_NODE=1 _GNU_SOURCE)
+  target_compile_options(glove-sim-esp32 PRIVATE -Wall -Wextra -Werror)
+endif()
+
 # Start-up and reset times of the driver against the model over its timing ranges
 # (virtual clock): `make bno055-timing` writes them into docs/bno055-model.md.
 add_executable(bno055-timing ${CMAKE_CURRENT_SOURCE_DIR}/tools/bno055_timing.c)

@@ -3,9 +3,12 @@ transport as a host talks to the board.
 
 How the glove is started is pluggable: ``ERGOGLOVE_HIL_LAUNCHER=package.module:factory``
 names a callable ``factory(options: GloveOptions, workdir: Path) -> GloveHandle`` (e.g. a
-QEMU image serving a pty). Without it every test runs twice: against build/glove-sim
+QEMU image serving a pty). Without it every test runs three times: against build/glove-sim
 (built with ``make glove-sim`` if it is missing; a failing build fails the tests, it
-never skips them) and against the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
+never skips them), against build/glove-sim-esp32 (the ESP32 port's main.cpp on the host
+Arduino-ESP32 API, ``make glove-sim-esp32``, built the same way; tests that need an option
+the port has no way to take -- rate, seq0, truth, link drop -- skip saying so) and against
+the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
 built with ``make firmware-stm32``); the QEMU run skips, with the reason, where
 qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it fails.
 
@@ -33,6 +36,7 @@ from ergoglove.cli.sim_glove import SimGlove
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "build" / "glove-sim"
+SIM_ESP32 = ROOT / "build" / "glove-sim-esp32"
 sys.path.insert(0, str(ROOT / "tests" / "hil_qemu"))
 
 
@@ -112,7 +116,32 @@ def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
     return SimHandle(sim, str(link), truth)
 
 
+def esp32_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
+    # main.cpp sets its rate, first seq and link like the board does: no flags for them
+    for name in ("rate", "seq0", "link_drop", "truth"):
+        if getattr(o, name) not in (None, False):
+            pytest.skip(f"glove-sim-esp32 runs main.cpp as on the board: no {name} option")
+    args: list[str] = []
+    for flag, v in (("--t0-us", o.t0_us), ("--seed", o.seed), ("--store", o.store),
+                    ("--timing-seed", o.timing_seed)):
+        if v is not None:
+            args += [flag, str(v)]
+    for f in o.faults:
+        args += ["--fault", f]
+    link = workdir / "glove.pty"
+    sim = SimGlove(args, binary=SIM_ESP32, link=link)
+    return SimHandle(sim, str(link), None, board_name="esp32")
+
+
 Launcher = Callable[[GloveOptions, Path], GloveHandle]
+
+
+def _built(binary: Path, target: str) -> None:
+    if not binary.exists():
+        r = subprocess.run(["make", target], cwd=ROOT, capture_output=True, text=True)
+        if r.returncode != 0 or not binary.exists():
+            pytest.fail(f"`make {target}` failed, HIL tests cannot run:\n{r.stdout}\n"
+                        f"{r.stderr}")
 
 
 def qemu_launcher(o: GloveOptions, workdir: Path) -> GloveHandle:
@@ -123,7 +152,7 @@ def qemu_launcher(o: GloveOptions, workdir: Path) -> GloveHandle:
 
 @pytest.fixture(scope="session",
                 params=["env"] if os.environ.get("ERGOGLOVE_HIL_LAUNCHER")
-                else ["glove-sim", "qemu-stm32f405"])
+                else ["glove-sim", "glove-sim-esp32", "qemu-stm32f405"])
 def launcher(request: pytest.FixtureRequest) -> Launcher:
     """How gloves are started in this session: glove-sim, the QEMU image, or the
     ERGOGLOVE_HIL_LAUNCHER factory."""
@@ -132,12 +161,11 @@ def launcher(request: pytest.FixtureRequest) -> Launcher:
         mod, _, name = spec.partition(":")
         return getattr(importlib.import_module(mod), name)  # type: ignore[no-any-return]
     if request.param == "glove-sim":
-        if not SIM.exists():
-            r = subprocess.run(["make", "glove-sim"], cwd=ROOT, capture_output=True, text=True)
-            if r.returncode != 0 or not SIM.exists():
-                pytest.fail(f"`make glove-sim` failed, HIL tests cannot run:\n{r.stdout}\n"
-                            f"{r.stderr}")
+        _built(SIM, "glove-sim")
         return sim_launcher
+    if request.param == "glove-sim-esp32":
+        _built(SIM_ESP32, "glove-sim-esp32")
+        return esp32_launcher
     import qemu_glove
 
     reason = qemu_glove.missing_tools()

@@ -1,0 +1,726 @@
+/*
+ * arduino_host.cpp -- glove-sim-esp32: firmware/ports/esp32/main.cpp, unchanged, on Linux
+ * against a host implementation of exactly the Arduino-ESP32 2.0.14 API it uses
+ * (include/: Arduino.h, Wire.h, Preferences.h, esp_timer.h, driver/twai.h), backed by
+ * two simulated BNO055s (firmware/sim) and a pty for Serial.
+ *
+ * What the implementation keeps of the real thing, because main.cpp depends on it:
+ *  - GPIO (ESP-IDF gpio_config through __pinMode): a pin reads its pad only with the
+ *    input buffer on (mode has the INPUT bit); OUTPUT_OPEN_DRAIN alone
+ *    (GPIO_MODE_OUTPUT_OD) reads 0. Open drain drives low or releases; the pad of an I2C
+ *    pin is the wired AND of us and the chip (a chip on a hung bus holds SDA low until
+ *    SCL pulses, when egsim_bno055_recover runs).
+ *  - TwoWire: endTransmission(true) performs the write and returns 0 / 2 (ESP_FAIL, any
+ *    NACK) / 5 (ESP_ERR_TIMEOUT) / 4; endTransmission(false) only marks the transfer and
+ *    returns 0; requestFrom performs it and returns the byte count, 0 on any error; the
+ *    timeout (setTimeOut, default 50 ms) bounds a stuck bus.
+ *  - Serial: a TX buffer of setTxBufferSize bytes (at least the 128-byte UART FIFO);
+ *    availableForWrite is its free space.
+ *  - Preferences: NVS keys in files under --store DIR (else in memory).
+ *  - TWAI: installs and runs on a bus with no other node: frames sent are counted, none
+ *    arrive. (CAN through SLCAN is glove-sim's.)
+ * Options: --pty, --link PATH, --die-with-parent, --fault S:KIND:AT[:DUR],
+ * --store DIR, --seed N, --timing-seed N, --stretch-us N, --t0-us N.
+ */
+#include <Arduino.h>
+#include <Preferences.h>
+#include <Wire.h>
+#include <driver/twai.h>
+#include <esp_timer.h>
+
+#include <errno.h>
+#include <fcntl.h>
+#include <pty.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string>
+#include <map>
+#include <vector>
+#include <sys/prctl.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+extern "C" {
+#include "egsim_bno055.h"
+#include "egsim_motion.h"
+}
+
+void setup();
+void loop();
+
+namespace {
+
+/* ---- time ---- */
+struct timespec g_start;
+uint64_t g_t0_us;
+
+uint64_t elapsed_us()
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (uint64_t)(now.tv_sec - g_start.tv_sec) * 1000000u + (uint64_t)((now.tv_nsec - g_start.tv_nsec) / 1000);
+}
+
+uint32_t sim_now(void *) { return (uint32_t)(g_t0_us + elapsed_us()); }
+eg_clock_t g_clock = {nullptr, sim_now};
+
+void sleep_us(uint32_t us)
+{
+    struct timespec ts = {(time_t)(us / 1000000u), (long)(us % 1000000u) * 1000L};
+    while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
+    }
+}
+void sim_stall(void *, uint32_t us) { sleep_us(us); }
+
+/* ---- the two sensors ---- */
+egsim_bno055_t g_sim[2];
+egsim_builtin_motion_t g_motion[2];
+
+/* ---- GPIO ---- */
+struct Pin {
+    uint8_t mode = 0;
+    uint8_t latch = 0;
+};
+Pin g_pin[64]; /* reset state: input, latch 0 (GPIO_OUT resets to 0) */
+
+TwoWire *bus_of_pin(uint8_t pin, bool *is_sda);
+/* What a bus clear did, per controller, reported on stderr when the controller restarts
+ * (tests/hil/test_esp32_port_hil.py reads it). */
+unsigned g_gpio_pulses[2];
+bool g_gpio_sda_high[2];
+bool g_gpio_used[2];
+
+bool pad_level(uint8_t pin)
+{
+    const Pin &p = g_pin[pin];
+    const bool output = (p.mode & 0x02) != 0;
+    bool level = !(output && p.latch == 0); /* released or driven high: pulled up */
+    bool is_sda = false;
+    TwoWire *w = bus_of_pin(pin, &is_sda);
+    if (w != nullptr && is_sda && g_sim[w->num].hung) {
+        level = false; /* the chip holds SDA low */
+    }
+    return level;
+}
+
+/* ---- Serial on a pty ---- */
+int g_fd = -1;
+std::vector<uint8_t> g_tx;
+size_t g_tx_cap = 128;
+std::vector<uint8_t> g_rx;
+
+void pump_serial()
+{
+    if (g_fd < 0) {
+        return;
+    }
+    uint8_t buf[4096];
+    ssize_t n;
+    while ((n = ::read(g_fd, buf, sizeof buf)) > 0) {
+        g_rx.insert(g_rx.end(), buf, buf + n);
+    }
+    while (!g_tx.empty()) {
+        n = ::write(g_fd, g_tx.data(), g_tx.size());
+        if (n <= 0) {
+            if (n < 0 && errno == EIO) {
+                g_tx.clear(); /* no one has the port open: the bytes go nowhere */
+            }
+            break;
+        }
+        g_tx.erase(g_tx.begin(), g_tx.begin() + n);
+    }
+}
+
+/* ---- faults (glove-sim's --fault syntax) ---- */
+struct Fault {
+    unsigned sensor;
+    egsim_fault_t kind;
+    double at, dur;
+    int state;
+};
+std::vector<Fault> g_faults;
+
+void apply_faults()
+{
+    const double t = (double)elapsed_us() / 1e6;
+    for (Fault &f : g_faults) {
+        if (f.state == 0 && t >= f.at) {
+            egsim_bno055_set_fault(&g_sim[f.sensor], f.kind);
+            f.state = 1;
+        }
+        if (f.state == 1 && f.dur >= 0 && t >= f.at + f.dur) {
+            egsim_bno055_set_fault(&g_sim[f.sensor], EGSIM_FAULT_NONE);
+            f.state = 2;
+        }
+    }
+}
+
+void background()
+{
+    apply_faults();
+    pump_serial();
+}
+
+volatile sig_atomic_t g_stop;
+void on_signal(int) { g_stop = 1; }
+
+const char *g_store;
+std::map<std::string, std::vector<uint8_t>> g_nvs;
+
+int map_rc(int rc)
+{
+    switch (rc) {
+    case EG_I2C_OK: return 0;
+    case EG_I2C_NACK: return 2;
+    case EG_I2C_TIMEOUT: return 5;
+    default: return 4;
+    }
+}
+
+} // namespace
+
+/* ---- Arduino core ---- */
+extern "C" {
+void pinMode(uint8_t pin, uint8_t mode)
+{
+    if (pin >= 64) {
+        return;
+    }
+    bool is_sda = false;
+    TwoWire *w = bus_of_pin(pin, &is_sda);
+    /* An I2C pin made an output while its latch is low pulls the line low at once: on SDA
+     * with SCL high that is a START nobody meant (reported, the test looks for it). */
+    if (w != nullptr && (mode & 0x02) != 0 && (g_pin[pin].mode & 0x02) == 0 && g_pin[pin].latch == 0) {
+        fprintf(stderr, "glove-sim-esp32: bus %u glitch: pin %u driven low by pinMode\n",
+                (unsigned)w->num, (unsigned)pin);
+    }
+    g_pin[pin].mode = mode;
+}
+void digitalWrite(uint8_t pin, uint8_t val)
+{
+    if (pin >= 64) {
+        return;
+    }
+    const bool was_low = g_pin[pin].latch == 0 && (g_pin[pin].mode & 0x02) != 0;
+    g_pin[pin].latch = val ? 1 : 0;
+    bool is_sda = false;
+    TwoWire *w = bus_of_pin(pin, &is_sda);
+    /* An SCL pulse (low -> released) while the chip holds SDA: it clocks out its byte
+     * and lets go (UM10204 3.1.16), which the model's recover stands for. */
+    if (w != nullptr && !is_sda && !w->started && was_low && val) {
+        g_gpio_pulses[w->num]++;
+        if (g_sim[w->num].hung) {
+            egsim_bno055_recover(&g_sim[w->num]);
+        }
+    }
+}
+int digitalRead(uint8_t pin)
+{
+    if (pin >= 64 || (g_pin[pin].mode & INPUT) == 0) {
+        return LOW; /* input buffer off: the GPIO_IN bit reads 0 */
+    }
+    const bool high = pad_level(pin);
+    bool is_sda = false;
+    TwoWire *w = bus_of_pin(pin, &is_sda);
+    if (w != nullptr && is_sda && !w->started && high) {
+        g_gpio_sda_high[w->num] = true;
+    }
+    return high ? HIGH : LOW;
+}
+unsigned long micros() { return (unsigned long)(uint32_t)(g_t0_us + elapsed_us()); }
+unsigned long millis() { return (unsigned long)(uint32_t)((g_t0_us + elapsed_us()) / 1000u); }
+void delay(uint32_t ms)
+{
+    sleep_us(ms * 1000u);
+    background();
+}
+void delayMicroseconds(uint32_t us) { sleep_us(us); }
+void vTaskDelay(const TickType_t ticks)
+{
+    sleep_us(ticks * 1000u);
+    background();
+}
+int64_t esp_timer_get_time(void) { return (int64_t)(g_t0_us + elapsed_us()); }
+}
+
+/* ---- Stream / HardwareSerial ---- */
+int Stream::timedRead()
+{
+    const unsigned long t0 = millis();
+    do {
+        int c = read();
+        if (c >= 0) {
+            return c;
+        }
+        background();
+    } while (millis() - t0 < _timeout);
+    return -1;
+}
+size_t Stream::readBytes(char *buffer, size_t length)
+{
+    size_t n = 0;
+    while (n < length) {
+        int c = timedRead();
+        if (c < 0) {
+            break;
+        }
+        buffer[n++] = (char)c;
+    }
+    return n;
+}
+
+HardwareSerial::HardwareSerial(int uart_nr) : _uart_nr(uart_nr) {}
+void HardwareSerial::begin(unsigned long, uint32_t, int8_t, int8_t, bool, unsigned long, uint8_t) {}
+void HardwareSerial::end(bool) {}
+int HardwareSerial::available(void)
+{
+    pump_serial();
+    return (int)g_rx.size();
+}
+int HardwareSerial::availableForWrite(void) { return (int)(g_tx_cap - g_tx.size()); }
+int HardwareSerial::peek(void) { return g_rx.empty() ? -1 : g_rx.front(); }
+int HardwareSerial::read(void)
+{
+    if (g_rx.empty()) {
+        return -1;
+    }
+    int c = g_rx.front();
+    g_rx.erase(g_rx.begin());
+    return c;
+}
+size_t HardwareSerial::read(uint8_t *buffer, size_t size)
+{
+    size_t n = size < g_rx.size() ? size : g_rx.size();
+    memcpy(buffer, g_rx.data(), n);
+    g_rx.erase(g_rx.begin(), g_rx.begin() + (long)n);
+    return n;
+}
+void HardwareSerial::flush(void) { pump_serial(); }
+size_t HardwareSerial::write(uint8_t c) { return write(&c, 1); }
+size_t HardwareSerial::write(const uint8_t *buffer, size_t size)
+{
+    /* 2.0.14 blocks until the buffer takes everything; main.cpp checks first */
+    while (g_tx_cap - g_tx.size() < size && !g_stop) {
+        pump_serial();
+        sleep_us(100);
+    }
+    g_tx.insert(g_tx.end(), buffer, buffer + size);
+    pump_serial();
+    return size;
+}
+size_t HardwareSerial::setRxBufferSize(size_t new_size) { return new_size; }
+size_t HardwareSerial::setTxBufferSize(size_t new_size)
+{
+    g_tx_cap = new_size > 128u ? new_size : 128u; /* the UART FIFO comes on top */
+    return new_size;
+}
+HardwareSerial Serial(0);
+
+/* ---- Wire ---- */
+TwoWire::TwoWire(uint8_t bus_num) : num(bus_num) {}
+TwoWire::~TwoWire() {}
+bool TwoWire::setPins(int sda_, int scl_)
+{
+    sda = sda_;
+    scl = scl_;
+    return true;
+}
+bool TwoWire::begin(int sda_, int scl_, uint32_t)
+{
+    if (sda_ >= 0) {
+        sda = sda_;
+    }
+    if (scl_ >= 0) {
+        scl = scl_;
+    }
+    started = sda >= 0 && scl >= 0;
+    if (g_gpio_used[num]) {
+        fprintf(stderr, "glove-sim-esp32: bus %u clear: %u SCL pulses, SDA read released: %s\n",
+                (unsigned)num, g_gpio_pulses[num], g_gpio_sda_high[num] ? "yes" : "no");
+    }
+    g_gpio_used[num] = false;
+    g_gpio_pulses[num] = 0;
+    g_gpio_sda_high[num] = false;
+    return started;
+}
+bool TwoWire::begin(uint8_t, int, int, uint32_t) { return false; /* no slave mode here */ }
+bool TwoWire::end()
+{
+    started = false;
+    g_gpio_used[num] = true; /* the pins are GPIOs until the next begin */
+    return true;
+}
+void TwoWire::setTimeOut(uint16_t ms)
+{
+    timeOutMillis = ms;
+    g_sim[num].cfg.stuck_timeout_us = (uint32_t)ms * 1000u;
+}
+uint16_t TwoWire::getTimeOut() { return timeOutMillis; }
+bool TwoWire::setClock(uint32_t) { return true; }
+uint32_t TwoWire::getClock() { return 400000u; }
+void TwoWire::beginTransmission(uint16_t address)
+{
+    txAddress = address;
+    txLength = 0;
+    nonStop = false;
+}
+void TwoWire::beginTransmission(uint8_t address) { beginTransmission((uint16_t)address); }
+void TwoWire::beginTransmission(int address) { beginTransmission((uint16_t)address); }
+uint8_t TwoWire::endTransmission(bool sendStop)
+{
+    if (!started) {
+        return 4;
+    }
+    if (!sendStop) {
+        nonStop = true;
+        return 0;
+    }
+    return (uint8_t)map_rc(egsim_bno055_write(&g_sim[num], (uint8_t)txAddress, txBuffer, txLength));
+}
+uint8_t TwoWire::endTransmission(void) { return endTransmission(true); }
+size_t TwoWire::requestFrom(uint8_t address, size_t len, bool)
+{
+    rxIndex = rxLength = 0;
+    if (!started || len > sizeof rxBuffer) {
+        return 0;
+    }
+    /* With a pending non-stop write its first byte is the register; after a plain write,
+     * the chip's pointer is where that write left it (the model reads from `reg`). */
+    uint8_t reg = txLength > 0 ? txBuffer[0] : 0;
+    nonStop = false;
+    if (egsim_bno055_read(&g_sim[num], address, reg, rxBuffer, len) == EG_I2C_OK) {
+        rxLength = len;
+    }
+    return rxLength;
+}
+size_t TwoWire::requestFrom(uint16_t address, size_t size, bool sendStop) { return requestFrom((uint8_t)address, size, sendStop); }
+uint8_t TwoWire::requestFrom(uint16_t address, uint8_t size, bool sendStop) { return (uint8_t)requestFrom((uint8_t)address, (size_t)size, sendStop); }
+uint8_t TwoWire::requestFrom(uint16_t address, uint8_t size, uint8_t sendStop) { return (uint8_t)requestFrom((uint8_t)address, (size_t)size, sendStop != 0); }
+uint8_t TwoWire::requestFrom(uint16_t address, uint8_t size) { return (uint8_t)requestFrom((uint8_t)address, (size_t)size, true); }
+uint8_t TwoWire::requestFrom(uint8_t address, uint8_t size, uint8_t sendStop) { return (uint8_t)requestFrom(address, (size_t)size, sendStop != 0); }
+uint8_t TwoWire::requestFrom(uint8_t address, uint8_t size) { return (uint8_t)requestFrom(address, (size_t)size, true); }
+uint8_t TwoWire::requestFrom(int address, int size, int sendStop) { return (uint8_t)requestFrom((uint8_t)address, (size_t)size, sendStop != 0); }
+uint8_t TwoWire::requestFrom(int address, int size) { return (uint8_t)requestFrom((uint8_t)address, (size_t)size, true); }
+size_t TwoWire::write(uint8_t c)
+{
+    if (txLength >= sizeof txBuffer) {
+        return 0;
+    }
+    txBuffer[txLength++] = c;
+    return 1;
+}
+size_t TwoWire::write(const uint8_t *data, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (!write(data[i])) {
+            return i;
+        }
+    }
+    return n;
+}
+int TwoWire::available(void) { return (int)(rxLength - rxIndex); }
+int TwoWire::read(void) { return rxIndex < rxLength ? rxBuffer[rxIndex++] : -1; }
+int TwoWire::peek(void) { return rxIndex < rxLength ? rxBuffer[rxIndex] : -1; }
+void TwoWire::flush(void) { rxIndex = rxLength = txLength = 0; }
+TwoWire Wire(0);
+TwoWire Wire1(1);
+
+namespace {
+TwoWire *bus_of_pin(uint8_t pin, bool *is_sda)
+{
+    for (TwoWire *w : {&Wire, &Wire1}) {
+        if (w->sda == pin || w->scl == pin) {
+            *is_sda = w->sda == pin;
+            return w;
+        }
+    }
+    return nullptr;
+}
+} // namespace
+
+/* ---- Preferences ---- */
+Preferences::Preferences() : _started(false), _readOnly(false), _name{} {}
+Preferences::~Preferences() {}
+bool Preferences::begin(const char *name, bool readOnly, const char *)
+{
+    if (name == nullptr || strlen(name) > 15) {
+        return false; /* NVS namespaces are at most 15 characters */
+    }
+    snprintf(_name, sizeof _name, "%s", name);
+    _readOnly = readOnly;
+    _started = true;
+    return true;
+}
+void Preferences::end() { _started = false; }
+bool Preferences::clear() { return _started && !_readOnly; }
+bool Preferences::remove(const char *) { return _started && !_readOnly; }
+
+static std::string nvs_path(const char *ns, const char *key)
+{
+    return std::string(g_store) + "/" + ns + "." + key;
+}
+
+size_t Preferences::putBytes(const char *key, const void *value, size_t len)
+{
+    if (!_started || _readOnly || key == nullptr || strlen(key) > 15 || value == nullptr) {
+        return 0;
+    }
+    const uint8_t *v = static_cast<const uint8_t *>(value);
+    if (g_store == nullptr) {
+        g_nvs[std::string(_name) + "." + key] = std::vector<uint8_t>(v, v + len);
+        return len;
+    }
+    const std::string p = nvs_path(_name, key), tmp = p + ".tmp";
+    FILE *f = fopen(tmp.c_str(), "wb");
+    if (f == nullptr) {
+        return 0;
+    }
+    const bool ok = fwrite(v, 1, len, f) == len;
+    if (fclose(f) != 0 || !ok || rename(tmp.c_str(), p.c_str()) != 0) {
+        return 0;
+    }
+    return len;
+}
+size_t Preferences::getBytesLength(const char *key)
+{
+    uint8_t buf[256];
+    return getBytes(key, buf, sizeof buf);
+}
+size_t Preferences::getBytes(const char *key, void *buf, size_t maxLen)
+{
+    if (!_started || key == nullptr) {
+        return 0;
+    }
+    if (g_store == nullptr) {
+        auto it = g_nvs.find(std::string(_name) + "." + key);
+        if (it == g_nvs.end() || it->second.size() > maxLen) {
+            return 0; /* NVS: a blob larger than the buffer is not read */
+        }
+        memcpy(buf, it->second.data(), it->second.size());
+        return it->second.size();
+    }
+    FILE *f = fopen(nvs_path(_name, key).c_str(), "rb");
+    if (f == nullptr) {
+        return 0;
+    }
+    std::vector<uint8_t> data(maxLen + 1);
+    const size_t n = fread(data.data(), 1, maxLen + 1, f);
+    fclose(f);
+    if (n > maxLen) {
+        return 0;
+    }
+    memcpy(buf, data.data(), n);
+    return n;
+}
+
+/* ---- TWAI on a bus with no other node ---- */
+static bool g_twai_installed, g_twai_running;
+static uint32_t g_twai_sent;
+extern "C" {
+esp_err_t twai_driver_install(const twai_general_config_t *g, const twai_timing_config_t *t,
+                              const twai_filter_config_t *f)
+{
+    if (g == nullptr || t == nullptr || f == nullptr) {
+        return ESP_ERR_INVALID_ARG;
+    }
+    if (g_twai_installed) {
+        return ESP_ERR_INVALID_STATE;
+    }
+    g_twai_installed = true;
+    return ESP_OK;
+}
+esp_err_t twai_start(void)
+{
+    if (!g_twai_installed || g_twai_running) {
+        return ESP_ERR_INVALID_STATE;
+    }
+    g_twai_running = true;
+    return ESP_OK;
+}
+esp_err_t twai_transmit(const twai_message_t *m, TickType_t)
+{
+    if (!g_twai_running) {
+        return ESP_ERR_INVALID_STATE;
+    }
+    if (m == nullptr || m->data_length_code > 8) {
+        return ESP_ERR_INVALID_ARG;
+    }
+    g_twai_sent++;
+    return ESP_OK;
+}
+esp_err_t twai_receive(twai_message_t *, TickType_t)
+{
+    return g_twai_running ? ESP_ERR_TIMEOUT : ESP_ERR_INVALID_STATE;
+}
+esp_err_t twai_get_status_info(twai_status_info_t *st)
+{
+    if (!g_twai_installed || st == nullptr) {
+        return ESP_ERR_INVALID_STATE;
+    }
+    *st = twai_status_info_t{};
+    st->state = g_twai_running ? TWAI_STATE_RUNNING : TWAI_STATE_STOPPED;
+    return ESP_OK;
+}
+esp_err_t twai_initiate_recovery(void) { return ESP_ERR_INVALID_STATE; }
+}
+
+/* ---- main ---- */
+static bool parse_fault(const char *arg, Fault *f)
+{
+    char buf[128];
+    snprintf(buf, sizeof buf, "%s", arg);
+    char *save = nullptr;
+    char *s = strtok_r(buf, ":", &save), *k = strtok_r(nullptr, ":", &save);
+    char *at = strtok_r(nullptr, ":", &save), *dur = strtok_r(nullptr, ":", &save);
+    if (s == nullptr || k == nullptr || at == nullptr || strtok_r(nullptr, ":", &save) != nullptr) {
+        return false;
+    }
+    if (strcmp(s, "hand") == 0) {
+        f->sensor = 0;
+    } else if (strcmp(s, "forearm") == 0) {
+        f->sensor = 1;
+    } else {
+        return false;
+    }
+    static const struct { const char *name; egsim_fault_t kind; } kinds[] = {
+        {"nack", EGSIM_FAULT_NACK}, {"stuck", EGSIM_FAULT_STUCK}, {"zeros", EGSIM_FAULT_ZEROS},
+        {"reset", EGSIM_FAULT_RESET}, {"unplug", EGSIM_FAULT_UNPLUG},
+        {"syserr", EGSIM_FAULT_SYS_ERROR}, {"wedged", EGSIM_FAULT_WEDGED},
+    };
+    bool found = false;
+    for (const auto &kd : kinds) {
+        if (strcmp(k, kd.name) == 0) {
+            f->kind = kd.kind;
+            found = true;
+        }
+    }
+    char *end = nullptr;
+    f->at = strtod(at, &end);
+    if (!found || *end != '\0' || f->at < 0) {
+        return false;
+    }
+    f->dur = -1;
+    if (dur != nullptr) {
+        f->dur = strtod(dur, &end);
+        if (*end != '\0' || f->dur < 0) {
+            return false;
+        }
+    }
+    f->state = 0;
+    return true;
+}
+
+static bool parse_u64(const char *s, uint64_t *out)
+{
+    char *end = nullptr;
+    errno = 0;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno != 0 || end == s || *end != '\0' || s[0] == '-') {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+int main(int argc, char **argv)
+{
+    const char *link = nullptr;
+    bool die_with_parent = false, timing = false;
+    uint64_t seed = 1, timing_seed = 0, stretch = 100, t0 = 0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : nullptr;
+        bool ok = true;
+        if (strcmp(a, "--pty") == 0) {
+            continue;
+        } else if (strcmp(a, "--die-with-parent") == 0) {
+            die_with_parent = true;
+            continue;
+        } else if (v == nullptr) {
+            ok = false;
+        } else if (strcmp(a, "--link") == 0) {
+            link = v;
+        } else if (strcmp(a, "--store") == 0) {
+            g_store = v;
+        } else if (strcmp(a, "--fault") == 0) {
+            Fault f;
+            ok = g_faults.size() < 32 && parse_fault(v, &f);
+            if (ok) {
+                g_faults.push_back(f);
+            }
+        } else if (strcmp(a, "--seed") == 0) {
+            ok = parse_u64(v, &seed);
+        } else if (strcmp(a, "--timing-seed") == 0) {
+            ok = parse_u64(v, &timing_seed);
+            timing = true;
+        } else if (strcmp(a, "--stretch-us") == 0) {
+            ok = parse_u64(v, &stretch) && stretch <= 100000u;
+        } else if (strcmp(a, "--t0-us") == 0) {
+            ok = parse_u64(v, &t0);
+        } else {
+            ok = false;
+        }
+        if (!ok) {
+            fprintf(stderr, "glove-sim-esp32: bad or unsupported option %s%s%s\n", a, v ? " " : "", v ? v : "");
+            return 2;
+        }
+        i++;
+    }
+    if (die_with_parent) {
+        prctl(PR_SET_PDEATHSIG, SIGTERM);
+    }
+    clock_gettime(CLOCK_MONOTONIC, &g_start);
+    g_t0_us = t0;
+    for (unsigned s = 0; s < 2; s++) {
+        egsim_bno055_config_t sc;
+        egsim_bno055_config_defaults(&sc);
+        sc.clock = &g_clock;
+        sc.stall = sim_stall;
+        sc.stretch_us = (uint32_t)stretch;
+        sc.seed = seed * 2u + s;
+        if (timing) {
+            egsim_bno055_draw_timing(&sc, timing_seed * 2u + s); /* as glove-sim */
+            fprintf(stderr, "glove-sim-esp32: timing seed %llu, %s: t_por %u us, first fused output %u us, "
+                    "stretch %u..%u us\n", (unsigned long long)timing_seed, s == 0 ? "hand" : "forearm",
+                    sc.t_por_us, sc.fusion_start_us, sc.stretch_us, sc.stretch_max_us);
+        }
+        egsim_builtin_motion_defaults(&g_motion[s], s == 0 ? 1u : 0u); /* as glove-sim */
+        sc.motion = egsim_motion_builtin(&g_motion[s]);
+        egsim_bno055_init(&g_sim[s], &sc);
+    }
+    int slave = -1;
+    char name[128];
+    if (openpty(&g_fd, &slave, name, nullptr, nullptr) != 0) {
+        fprintf(stderr, "glove-sim-esp32: openpty: %s\n", strerror(errno));
+        return 1;
+    }
+    struct termios tio;
+    tcgetattr(slave, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(slave, TCSANOW, &tio);
+    fcntl(g_fd, F_SETFL, fcntl(g_fd, F_GETFL) | O_NONBLOCK);
+    if (link != nullptr) {
+        unlink(link);
+        if (symlink(name, link) != 0) {
+            fprintf(stderr, "glove-sim-esp32: symlink %s: %s\n", link, strerror(errno));
+            return 1;
+        }
+    }
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
+    signal(SIGPIPE, SIG_IGN);
+    printf("glove-sim-esp32: serving the glove protocol on %s\n", name);
+    fflush(stdout);
+    (void)slave; /* kept open, as glove-sim does: output waits in the pty until read */
+    setup();
+    while (!g_stop) {
+        background();
+        loop();
+    }
+    if (link != nullptr) {
+        unlink(link);
+    }
+    return 0;
+}
