@@ -14,8 +14,9 @@ qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it 
 
 Each glove's simulated BNO055s draw their timings (power-on time, first fused output,
 clock stretching) from the datasheet ranges (docs/bno055-model.md) with one seed per
-session: ``ERGOGLOVE_HIL_TIMING_SEED`` (CI sets a fixed one), else a random seed. The seed
-is printed in the session header; rerun a failure with it.
+session: ``ERGOGLOVE_HIL_TIMING_SEED`` if set, else under CI=true the fixed FIXED_SEED, else
+a random seed; and the start-up test also runs with RANDOM_SEED, drawn anew every session
+(CI included). Both are printed in the session header; rerun a failure with them.
 """
 
 from __future__ import annotations
@@ -63,16 +64,22 @@ def _timing_seed() -> int:
         except ValueError:
             raise pytest.UsageError(
                 f"ERGOGLOVE_HIL_TIMING_SEED must be an integer, not {env!r}") from None
+    if os.environ.get("CI") == "true":
+        return FIXED_SEED
     return random.SystemRandom().randrange(1, 2**31)
 
 
+FIXED_SEED = 20190520
 #: the BNO055 timing seed of this session (see the module docstring)
 TIMING_SEED = _timing_seed()
+#: a seed drawn anew every session, also under CI, for the start-up test
+RANDOM_SEED = random.SystemRandom().randrange(1, 2**31)
 
 
 def pytest_report_header() -> str:
     return (f"HIL BNO055 timing seed: {TIMING_SEED} "
-            f"(rerun with ERGOGLOVE_HIL_TIMING_SEED={TIMING_SEED})")
+            f"(rerun with ERGOGLOVE_HIL_TIMING_SEED={TIMING_SEED}); "
+            f"start-up test also with random seed {RANDOM_SEED}")
 
 
 class GloveHandle(Protocol):

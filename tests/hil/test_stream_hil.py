@@ -6,6 +6,8 @@ import cmath
 import math
 import time
 
+import pytest
+from conftest import RANDOM_SEED, TIMING_SEED
 from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
 
 from ergoglove.protocol import QUAT_ONE
@@ -110,3 +112,21 @@ def test_staleness_signal_follows_stop_and_start(start_glove: StartGlove) -> Non
         wait_until(lambda: not rec.stale_events[-1][1], 1.0, "fresh after START")
     finally:
         dev.close()
+
+
+@pytest.mark.parametrize("which", ["session-seed", "random-seed"])
+def test_both_sensors_up_within_the_datasheet_bound(start_glove: StartGlove, which: str) -> None:
+    """From power-on, both BNO055s deliver fused output within the slowest chip the model
+    draws (T_POR 750 ms + 7 ms + first output 1 s) plus the driver's 1 s allowance: with the
+    session's timing seed and with one drawn anew (printed in the header)."""
+    seed = TIMING_SEED if which == "session-seed" else RANDOM_SEED
+    t0 = time.monotonic()
+    glove = start_glove(timing_seed=seed)
+    dev, rec = open_device(glove.port)
+    try:
+        wait_until(lambda: any(s.hand.valid and s.forearm.valid for s in rec.snapshot()),
+                   0.757 + 1.0 + 1.0 + 0.5, f"both sensors valid (timing seed {seed})")
+    finally:
+        dev.close()
+    assert time.monotonic() - t0 < 3.3, seed
+
