@@ -7,6 +7,7 @@ import re
 import time
 from pathlib import Path
 
+import pytest
 from conftest import SIM_ESP32, TIMING_SEED, GloveOptions, _built, esp32_launcher
 from hil_helpers import open_device, wait_until
 
@@ -39,3 +40,49 @@ def test_bus_clear_sees_sda_released(tmp_path: Path) -> None:
     assert all(seen == "no" for _, seen in clears[:-1]), clears
     # the latches go high before the pins become outputs: no low glitch, no false START
     assert "glitch" not in err, err
+
+
+def test_can_through_slcan(tmp_path: Path) -> None:
+    """main.cpp's TWAI code on the host API, the pty a SLCAN adapter on its bus: samples
+    stream over CAN, IDENTIFY and offsets round-trip (command segments in, answer
+    segments out), and a command for node 2 gets no answer. (That the TWAI acceptance
+    filter is what stops it is not shown: the core ignores other nodes' ids as well.)"""
+    import subprocess
+
+    from ergoglove.canbus import CanTransport
+    from ergoglove.device import Device, DeviceTimeoutError
+    from ergoglove.protocol import Offsets
+    from ergoglove.stream import GloveStream
+
+    _built(SIM_ESP32, "glove-sim-esp32")
+    link = tmp_path / "slcan"
+    proc = subprocess.Popen([str(SIM_ESP32), "--pty", "--slcan", "--link", str(link),
+                             "--timing-seed", str(TIMING_SEED)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout is not None
+    try:
+        assert "SLCAN" in proc.stdout.readline()
+        t = CanTransport("slcan", str(link), 500_000, node=1)
+        stream = GloveStream(t, stale_after=0.2).start()
+        dev = Device(stream, timeout=1.0)
+        try:
+            got = stream.wait_for_sample(lambda s: s.hand.valid and s.forearm.valid, 6.0)
+            assert got.hand.valid
+            ident = dev.identify()
+            assert ident.node_id == 1 and ident.board_name == "esp32"
+            offs = Offsets.from_bytes(bytes(range(40, 62)))
+            dev.write_offsets("hand", offs)
+            assert dev.read_offsets("hand") == offs
+        finally:
+            stream.close()
+        assert t.counters.malformed == 0
+        t2 = CanTransport("slcan", str(link), 500_000, node=2)
+        stream2 = GloveStream(t2, stale_after=0.2).start()
+        try:
+            with pytest.raises(DeviceTimeoutError):
+                Device(stream2, timeout=0.5).identify()
+        finally:
+            stream2.close()
+    finally:
+        proc.terminate()
+        proc.wait(5)

@@ -17,10 +17,13 @@
  *  - Serial: a TX buffer of setTxBufferSize bytes (at least the 128-byte UART FIFO);
  *    availableForWrite is its free space.
  *  - Preferences: NVS keys in files under --store DIR (else in memory).
- *  - TWAI: installs and runs on a bus with no other node: frames sent are counted, none
- *    arrive. (CAN through SLCAN is glove-sim's.)
+ *  - TWAI: with --slcan the pty is a SLCAN (Lawicel) adapter on the glove's CAN bus
+ *    instead of Serial (as glove-sim --slcan): frames the host sends that pass the
+ *    acceptance filter (ESP-IDF single-filter semantics: code/mask over ID[31:21],
+ *    RTR[20], mask bit 1 = don't care) queue for twai_receive, up to rx_queue_len;
+ *    twai_transmit sends to the host. Without --slcan it runs on a bus with no other node.
  * Options: --pty, --link PATH, --die-with-parent, --fault S:KIND:AT[:DUR],
- * --store DIR, --seed N, --timing-seed N, --stretch-us N, --t0-us N.
+ * --store DIR, --seed N, --timing-seed N, --stretch-us N, --t0-us N, --slcan.
  */
 #include <Arduino.h>
 #include <Preferences.h>
@@ -105,7 +108,13 @@ bool pad_level(uint8_t pin)
     return level;
 }
 
-/* ---- Serial on a pty ---- */
+/* ---- Serial on a pty (or SLCAN, with --slcan) ---- */
+bool g_slcan, g_slcan_open;
+std::string g_slcan_line;
+std::vector<twai_message_t> g_can_rx;
+size_t g_can_rx_cap = 5;
+uint32_t g_filter_code, g_filter_mask = 0xFFFFFFFFu;
+void slcan_input(const uint8_t *data, size_t n);
 int g_fd = -1;
 std::vector<uint8_t> g_tx;
 size_t g_tx_cap = 128;
@@ -119,7 +128,11 @@ void pump_serial()
     uint8_t buf[4096];
     ssize_t n;
     while ((n = ::read(g_fd, buf, sizeof buf)) > 0) {
-        g_rx.insert(g_rx.end(), buf, buf + n);
+        if (g_slcan) {
+            slcan_input(buf, (size_t)n);
+        } else {
+            g_rx.insert(g_rx.end(), buf, buf + n);
+        }
     }
     while (!g_tx.empty()) {
         n = ::write(g_fd, g_tx.data(), g_tx.size());
@@ -301,6 +314,9 @@ void HardwareSerial::flush(void) { pump_serial(); }
 size_t HardwareSerial::write(uint8_t c) { return write(&c, 1); }
 size_t HardwareSerial::write(const uint8_t *buffer, size_t size)
 {
+    if (g_slcan) {
+        return size; /* the UART goes to no one: the pty is the CAN adapter */
+    }
     /* 2.0.14 blocks until the buffer takes everything; main.cpp checks first */
     while (g_tx_cap - g_tx.size() < size && !g_stop) {
         pump_serial();
@@ -515,9 +531,107 @@ size_t Preferences::getBytes(const char *key, void *buf, size_t maxLen)
     return n;
 }
 
-/* ---- TWAI on a bus with no other node ---- */
+/* ---- TWAI, on the SLCAN adapter or a bus with no other node ---- */
 static bool g_twai_installed, g_twai_running;
 static uint32_t g_twai_sent;
+
+static void host_send(const char *text)
+{
+    g_tx.insert(g_tx.end(), text, text + strlen(text));
+    pump_serial();
+}
+
+namespace {
+bool parse_hex(const char *p, size_t n, unsigned long *out)
+{
+    unsigned long v = 0;
+    for (size_t i = 0; i < n; i++) {
+        const char c = p[i];
+        const int d = (c >= '0' && c <= '9') ? c - '0' : (c >= 'A' && c <= 'F') ? c - 'A' + 10
+                    : (c >= 'a' && c <= 'f') ? c - 'a' + 10 : -1;
+        if (d < 0) {
+            return false;
+        }
+        v = v * 16u + (unsigned long)d;
+    }
+    *out = v;
+    return true;
+}
+
+/* A frame from the host, onto the bus: the controller takes it if its filter passes. */
+void bus_to_twai(uint32_t id, const uint8_t *data, uint8_t dlc)
+{
+    const uint32_t word = (id << 21) | ((dlc > 0 ? data[0] : 0u) << 8) | (dlc > 1 ? data[1] : 0u);
+    if (!g_twai_running || ((word ^ g_filter_code) & ~g_filter_mask & 0xFFE00000u) != 0u) {
+        return; /* filtered out in hardware (we compare ID and RTR only) */
+    }
+    if (g_can_rx.size() >= g_can_rx_cap) {
+        return; /* rx queue full: lost, as the driver's rx_missed_count */
+    }
+    twai_message_t m = {};
+    m.identifier = id;
+    m.data_length_code = dlc;
+    memcpy(m.data, data, dlc);
+    g_can_rx.push_back(m);
+}
+
+void slcan_command(const std::string &l)
+{
+    const size_t n = l.size();
+    if (n == 0) {
+        host_send("\r");
+        return;
+    }
+    switch (l[0]) {
+    case 'S': host_send(!g_slcan_open ? "\r" : "\a"); return;
+    case 'O': case 'L': g_slcan_open = true; host_send("\r"); return;
+    case 'C': g_slcan_open = false; host_send("\r"); return;
+    case 'V': host_send("V1013\r"); return;
+    case 'N': host_send("NEG01\r"); return;
+    case 'F': host_send("F00\r"); return;
+    case 'Z': case 'M': case 'm': case 'X': case 'W': case 'Q': case 's': host_send("\r"); return;
+    case 't': {
+        unsigned long id, dlc, v;
+        if (!g_slcan_open || n < 5 || !parse_hex(&l[1], 3, &id) || !parse_hex(&l[4], 1, &dlc) ||
+            dlc > 8 || n != 5 + 2 * dlc) {
+            break;
+        }
+        uint8_t data[8];
+        for (unsigned long i = 0; i < dlc; i++) {
+            if (!parse_hex(&l[5 + 2 * i], 2, &v)) {
+                host_send("\a");
+                return;
+            }
+            data[i] = (uint8_t)v;
+        }
+        bus_to_twai((uint32_t)id, data, (uint8_t)dlc);
+        host_send("z\r");
+        return;
+    }
+    case 'T': case 'r': case 'R':
+        if (g_slcan_open) {
+            host_send(l[0] == 'T' ? "Z\r" : "z\r"); /* not the glove's: on the bus, ignored */
+            return;
+        }
+        break;
+    default:
+        break;
+    }
+    host_send("\a");
+}
+void slcan_input(const uint8_t *data, size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        const char c = (char)data[i];
+        if (c == '\r') {
+            slcan_command(g_slcan_line);
+            g_slcan_line.clear();
+        } else if (g_slcan_line.size() < 64) {
+            g_slcan_line.push_back(c);
+        }
+    }
+}
+} // namespace
 extern "C" {
 esp_err_t twai_driver_install(const twai_general_config_t *g, const twai_timing_config_t *t,
                               const twai_filter_config_t *f)
@@ -528,6 +642,12 @@ esp_err_t twai_driver_install(const twai_general_config_t *g, const twai_timing_
     if (g_twai_installed) {
         return ESP_ERR_INVALID_STATE;
     }
+    if (g->rx_queue_len == 0) {
+        return ESP_ERR_INVALID_ARG;
+    }
+    g_can_rx_cap = g->rx_queue_len;
+    g_filter_code = f->acceptance_code;
+    g_filter_mask = f->acceptance_mask;
     g_twai_installed = true;
     return ESP_OK;
 }
@@ -548,11 +668,37 @@ esp_err_t twai_transmit(const twai_message_t *m, TickType_t)
         return ESP_ERR_INVALID_ARG;
     }
     g_twai_sent++;
+    if (g_slcan && g_slcan_open) {
+        static const char HEX[] = "0123456789ABCDEF";
+        char line[32];
+        size_t k = 0;
+        line[k++] = 't';
+        line[k++] = HEX[(m->identifier >> 8) & 0x7u];
+        line[k++] = HEX[(m->identifier >> 4) & 0xFu];
+        line[k++] = HEX[m->identifier & 0xFu];
+        line[k++] = HEX[m->data_length_code];
+        for (unsigned i = 0; i < m->data_length_code; i++) {
+            line[k++] = HEX[m->data[i] >> 4];
+            line[k++] = HEX[m->data[i] & 0xFu];
+        }
+        line[k++] = '\r';
+        line[k] = '\0';
+        host_send(line);
+    }
     return ESP_OK;
 }
-esp_err_t twai_receive(twai_message_t *, TickType_t)
+esp_err_t twai_receive(twai_message_t *m, TickType_t)
 {
-    return g_twai_running ? ESP_ERR_TIMEOUT : ESP_ERR_INVALID_STATE;
+    if (!g_twai_running) {
+        return ESP_ERR_INVALID_STATE;
+    }
+    pump_serial();
+    if (g_can_rx.empty() || m == nullptr) {
+        return ESP_ERR_TIMEOUT;
+    }
+    *m = g_can_rx.front();
+    g_can_rx.erase(g_can_rx.begin());
+    return ESP_OK;
 }
 esp_err_t twai_get_status_info(twai_status_info_t *st)
 {
@@ -635,6 +781,9 @@ int main(int argc, char **argv)
         bool ok = true;
         if (strcmp(a, "--pty") == 0) {
             continue;
+        } else if (strcmp(a, "--slcan") == 0) {
+            g_slcan = true;
+            continue;
         } else if (strcmp(a, "--die-with-parent") == 0) {
             die_with_parent = true;
             continue;
@@ -711,7 +860,7 @@ int main(int argc, char **argv)
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     signal(SIGPIPE, SIG_IGN);
-    printf("glove-sim-esp32: serving the glove protocol on %s\n", name);
+    printf("glove-sim-esp32: serving %s on %s\n", g_slcan ? "SLCAN" : "the glove protocol", name);
     fflush(stdout);
     (void)slave; /* kept open, as glove-sim does: output waits in the pty until read */
     setup();
