@@ -11,7 +11,7 @@ JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
 .PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv \
-	mutants
+	mutants bno055-timing glove-sim-esp32
 
 all: glove-sim venv
 
@@ -29,6 +29,12 @@ glove-sim:
 	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
 	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim
 	cp $(BUILD)/release/glove-sim $(BUILD)/glove-sim.tmp && mv -f $(BUILD)/glove-sim.tmp $(BUILD)/glove-sim
+
+# build/glove-sim-esp32: the ESP32 port's main.cpp against the host Arduino-ESP32 API.
+glove-sim-esp32:
+	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/release -j$(JOBS) --target glove-sim-esp32
+	cp $(BUILD)/release/glove-sim-esp32 $(BUILD)/glove-sim-esp32.tmp && mv -f $(BUILD)/glove-sim-esp32.tmp $(BUILD)/glove-sim-esp32
 
 # build/asan: everything under AddressSanitizer + UndefinedBehaviorSanitizer, with the tests.
 firmware-asan:
@@ -81,7 +87,7 @@ mutants: venv
 	$(PY) tests/robustness/mutants.py
 
 # ---- Python ------------------------------------------------------------------------------------------
-test-py: venv glove-sim
+test-py: venv glove-sim glove-sim-esp32
 	$(PY) -m pytest -q
 
 lint: venv
@@ -94,6 +100,13 @@ demo: venv glove-sim
 
 bench: venv glove-sim
 	$(PY) bench/run_all.py --json bench/results.json
+
+# Driver start-up / reset times over the BNO055 model's timing ranges (virtual clock),
+# written into docs/bno055-model.md.
+bno055-timing:
+	cmake -S firmware -B $(BUILD)/release -DCMAKE_BUILD_TYPE=RelWithDebInfo -DEG_TESTS=OFF >/dev/null
+	cmake --build $(BUILD)/release -j$(JOBS) --target bno055-timing
+	$(PYTHON) firmware/tools/bno055_timing_doc.py $(BUILD)/release/bno055-timing docs/bno055-model.md 500
 
 clean:
 	rm -rf $(BUILD)
