@@ -26,6 +26,7 @@ from ergoglove.recording import (
     RecordingError,
     replay,
 )
+from ergoglove.recording.foxglove_channels import FOXGLOVE_TOPICS
 from ergoglove.recording.schema import SchemaError, validate_message
 
 
@@ -35,8 +36,9 @@ def test_mcap_library_reads_channels_schemas_counts(synthetic_recording: Path) -
         summary = r.get_summary()
         assert summary is not None
         topics = {c.topic: c for c in summary.channels.values()}
-        assert set(topics) == set(SCHEMAS)
-        for ch in topics.values():
+        # the exact channels, and Foxglove's standard ones beside them (test_foxglove.py)
+        assert set(SCHEMAS) <= set(topics) <= set(SCHEMAS) | set(FOXGLOVE_TOPICS)
+        for ch in (topics[t] for t in SCHEMAS):
             assert ch.message_encoding == "json"
             schema = summary.schemas[ch.schema_id]
             assert schema.encoding == "jsonschema"

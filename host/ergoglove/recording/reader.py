@@ -241,6 +241,8 @@ class Recording:
                     return
                 if want is not None and ch.topic not in want:
                     continue
+                if ch.message_encoding != "json":
+                    continue  # Foxglove's protobuf channels, for viewers (foxglove_channels)
                 try:
                     data = json.loads(rec.data)
                     if not isinstance(data, dict):

@@ -33,6 +33,7 @@ from ..ergonomics.skeleton import Skeleton
 from ..pipeline import PipelineConfig, Step
 from ..stream.types import GloveSample
 from . import codec
+from .foxglove_channels import SCORES_SCHEMA, FoxgloveView
 from .schema import (
     FORMAT,
     SCHEMA_NAMES,
@@ -105,7 +106,7 @@ class RecordingWriter:
 
     def __init__(self, path: str | Path, session: SessionInfo, *, compression: str = "zstd",
                  chunk_size: int = 256 * 1024, flush_interval: float = 0.5,
-                 fsync: bool = True) -> None:
+                 fsync: bool = True, foxglove: bool = True, robot: Any = None) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}")
         self.path = Path(path)
@@ -132,6 +133,11 @@ class RecordingWriter:
                                data=json.dumps(info, indent=1).encode())
         self._seq = 0
         self.counts: dict[str, int] = dict.fromkeys(SCHEMAS, 0)
+        # Foxglove's standard messages beside the exact channels (foxglove_channels.py);
+        # ``robot``: the robot whose links, box and head screen they show.
+        self.foxglove: FoxgloveView | None = (
+            FoxgloveView(session.calibration, self.log_time_ns, robot=robot)
+            if foxglove else None)
         self.first_t: float | None = None
         self.last_t: float | None = None
         self._dirty = False
@@ -167,19 +173,60 @@ class RecordingWriter:
             self.last_t = t
             self._dirty = True
 
+    def write_foxglove(self, topic: str, t: float, msg: Any) -> None:
+        """A ``foxglove.messages`` value (protobuf, its schema from foxglove-sdk) or, for
+        plain numbers, a dict (JSON)."""
+        if isinstance(msg, Mapping):
+            if topic not in self._channels:
+                with self._lock:
+                    sid = self._w.register_schema("ergoglove.Scores", "jsonschema",
+                                                  json.dumps(SCORES_SCHEMA).encode())
+                    self._channels[topic] = self._w.register_channel(topic, "json", sid)
+                    self.counts[topic] = 0
+            self.write(topic, t, msg)
+            return
+        data = msg.encode()
+        with self._lock:
+            if self._closed:
+                raise ValueError(f"recording {self.path} is closed")
+            ch = self._channels.get(topic)
+            if ch is None:
+                sc = msg.get_schema()
+                sid = self._w.register_schema(sc.name, sc.encoding, bytes(sc.data))
+                ch = self._channels[topic] = self._w.register_channel(topic, "protobuf", sid)
+                self.counts[topic] = 0
+            ns = self.log_time_ns(t)
+            self._seq += 1
+            self._w.add_message(ch, log_time=ns, publish_time=ns, data=data,
+                                sequence=self._seq)
+            self.counts[topic] += 1
+            self._dirty = True
+
+    def _view(self, items: list[tuple[str, float, Any]]) -> None:
+        for topic, t, msg in items:
+            self.write_foxglove(topic, t, msg)
+
     # ------------------------------------------------------------------ channels
     def raw(self, t: float, data: bytes, event: str = "data") -> None:
         self.write(T_RAW, t, codec.raw_json(t, data, event))
+        if self.foxglove is not None:
+            self._view(self.foxglove.raw(t, data, event))
 
     def sample(self, s: GloveSample, t: float | None) -> None:
         self.write(T_SAMPLES, s.host_time if t is None else t, codec.sample_json(s, t))
+        if self.foxglove is not None:
+            self._view(self.foxglove.sample(s, t))
 
     def skeleton(self, sk: Skeleton, source_time: float | None = None) -> None:
         self.write(T_SKELETON, float(sk.timestamp), codec.skeleton_json(sk, source_time))
+        if self.foxglove is not None:
+            self._view(self.foxglove.skeleton(sk, source_time))
 
     def step(self, step: Step) -> None:
         for topic, payload in codec.step_messages(step):
             self.write(topic, step.t, payload)
+        if self.foxglove is not None:
+            self._view(self.foxglove.step(step))
 
     def robot(self, t: float, kind: str, decision_id: int | None, *, command: Any = None,
               result: Any = None, simulated: bool = False) -> None:
@@ -187,6 +234,9 @@ class RecordingWriter:
         ``cancel`` (what replay feeds back to the assistant)."""
         self.write(T_ROBOT, t, codec.robot_json(t, kind, decision_id, command=command,
                                                 result=result, simulated=simulated))
+        if self.foxglove is not None:
+            self._view(self.foxglove.robot(t, kind, decision_id, command=command,
+                                           result=result, simulated=simulated))
 
     # ------------------------------------------------------------------ flushing
     def _sync(self) -> None:
