@@ -269,7 +269,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             "calibration postures", glove_port="glove-sim pty",
             skeleton_source="simulated camera", clock_mono=loop.t, clock_wall=time.time(),
             notes={"demo": {"seed": opts.seed, "person": res.person,
-                            "targets": list(targets)}}))
+                            "targets": list(targets)}}), robot=loop.robot)
         writer.append(w)
         return w
 

@@ -277,3 +277,13 @@ def test_each_decision_is_a_log_message(messages: list[tuple[str, int, Any]]) ->
         assert sum(1 for x in logs if x.startswith(f"decision {d['id']}: {d['cause']}")) == 1
     assert any("sample(s) lost" in x for x in logs)
     assert math.isfinite(len(logs))
+
+
+def test_layout_file_is_the_generated_one_and_names_our_topics() -> None:
+    from ergoglove.recording.foxglove_channels import layout_json
+    doc = Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json"
+    assert doc.read_text() == layout_json(), "regenerate: python -m " \
+        "ergoglove.recording.foxglove_channels docs/foxglove-layout.json"
+    text = json.dumps(json.loads(doc.read_text()))
+    for topic in (T_SCENE_SKELETON, T_SCENE_ROBOT, T_SCREEN, T_LOG, f"{T_SCORES}.grand_score"):
+        assert f'"{topic}' in text

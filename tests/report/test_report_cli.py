@@ -35,7 +35,7 @@ def test_plot_recording_writes_pngs_of_the_stated_size(synthetic_recording: Path
     out = tmp_path / "figs"
     p = rec_cli.run("plot", str(synthetic_recording), "--out", str(out))
     assert p.returncode == 0, p.stderr
-    for name in ("rula_timeline", "action_levels"):
+    for name in ("grand_score", "rula_timeline", "action_levels"):
         f = out / f"{name}.png"
         assert _size(f) == SIZES[name]
         w, h = SIZES[name]
@@ -57,9 +57,9 @@ def test_report_names_figures_and_key_numbers(synthetic_recording: Path,
     assert p.returncode == 0, p.stderr
     page = out.read_text()
     d = load_recording(synthetic_recording)
-    for name in ("rula_timeline", "action_levels"):
+    for name in ("grand_score", "rula_timeline", "action_levels"):
         assert f'id="{name}"' in page and f"{name}.png" in page
-    assert len(re.findall(r'src="data:image/png;base64,', page)) == 2
+    assert len(re.findall(r'src="data:image/png;base64,', page)) == 3
     assert f"{d.duration_s:.1f} s" in page
     assert f"<th>glove samples</th><td class=n>{d.samples}</td>" in page
     assert f"<th>gaps (missing samples)</th><td class=n>{d.gaps}</td>" in page
@@ -73,6 +73,7 @@ def test_report_names_figures_and_key_numbers(synthetic_recording: Path,
         assert level in page
     # the action-level times add up to the session
     assert sum(d.time_per_level().values()) == pytest.approx(d.duration_s, abs=0.3)
+    assert sum(d.time_per_grand_level().values()) == pytest.approx(d.duration_s, abs=0.3)
 
 
 def test_report_of_an_experiment(tmp_path: Path) -> None:

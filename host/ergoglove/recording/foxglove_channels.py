@@ -34,6 +34,7 @@ faults) and ``/scores`` (flat JSON numbers for the plot panel).
 from __future__ import annotations
 
 import io
+import json
 import math
 import queue
 import threading
@@ -524,3 +525,42 @@ class _CardCache:
 
 
 CARDS = _CardCache()
+
+
+def layout_json() -> str:
+    """The Foxglove layout of ``docs/foxglove-layout.json`` (written by
+    ``python -m ergoglove.recording.foxglove_channels``, built with foxglove-sdk's
+    ``foxglove.layouts``): the 3D scene in the robot base, the head-screen card, the
+    score timeline and the log."""
+    import foxglove.layouts as fl
+
+    scene = {t: fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+             for t in (T_SCENE_SKELETON, T_SCENE_WORKPIECE, T_SCENE_ROBOT, T_SCENE_WINDOW)}
+    three = fl.ThreeDeePanel(title="worker, glove, robot and box", config=fl.ThreeDeeConfig(
+        fixed_frame="base", follow_tf="base", topics=dict(scene)))
+    card = fl.ImagePanel(title="Baxter head screen", config=fl.ImageConfig(
+        image_mode=fl.ImageModeConfig(image_topic=T_SCREEN)))
+    series = [fl.PlotSeries(value=f"{T_SCORES}.grand_score", label="RULA grand score",
+                            line_interpolation="step"),
+              fl.PlotSeries(value=f"{T_SCORES}.arm_wrist_score", label="arm/wrist score",
+                            line_interpolation="step"),
+              fl.PlotSeries(value=f"{T_SCORES}.action_level", label="action level",
+                            line_interpolation="step")]
+    plot = fl.PlotPanel(title="RULA over time", config=fl.PlotConfig(
+        paths=series, min_y_value=0, max_y_value=8, show_legend=True))
+    log = fl.LogPanel(title="decisions, robot, faults", config=fl.LogConfig(
+        topic_to_render=T_LOG, show_name=True))
+    right = fl.SplitContainer(direction="column", items=[
+        fl.SplitItem(proportion=1.0, content=card), fl.SplitItem(proportion=1.0, content=plot),
+        fl.SplitItem(proportion=1.0, content=log)])
+    root = fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2.0, content=three), fl.SplitItem(proportion=1.0, content=right)])
+    return json.dumps(json.loads(fl.Layout(content=root).to_json()), indent=1) + "\n"
+
+
+if __name__ == "__main__":
+    import sys
+    from pathlib import Path
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/foxglove-layout.json")
+    out.write_text(layout_json())
+    print(f"wrote {out}")

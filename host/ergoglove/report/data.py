@@ -20,7 +20,15 @@ import numpy.typing as npt
 from ..assistant.causes import PRIORITY, Cause, CauseAngles, CauseThresholds, active_causes
 from ..pipeline import dataclass_from_json
 from ..recording.reader import Recording, RecordingError
-from ..recording.schema import T_ANGLES, T_DECISIONS, T_RAW, T_RULA, T_SAMPLES, T_SKELETON
+from ..recording.schema import (
+    T_ANGLES,
+    T_DECISIONS,
+    T_RAW,
+    T_ROBOT,
+    T_RULA,
+    T_SAMPLES,
+    T_SKELETON,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -55,6 +63,43 @@ class Decisions:
 
 
 @dataclass
+class DecisionRecord:
+    """One decision and what the robot made of it (from /robot/commands)."""
+
+    id: int
+    t: float
+    arm: str
+    cause: str
+    angles: dict[str, float | None]
+    arm_score: int | None
+    response: dict[str, Any]
+    text: str
+    command_t: float | None = None
+    accepted: bool | None = None
+    issues: list[str] = field(default_factory=list)
+    end: str | None = None  # done | cancel
+    end_t: float | None = None
+    simulated: bool = False
+
+    @property
+    def answer_latency_s(self) -> float:
+        """Decision (its frame's data time) to the robot's first answer: the command's
+        result, or (no robot attached) its done/cancel."""
+        first = self.command_t if self.command_t is not None else self.end_t
+        return math.nan if first is None else first - self.t
+
+    @property
+    def completion_s(self) -> float:
+        return math.nan if self.end_t is None else self.end_t - self.t
+
+
+@dataclass
+class Fault:
+    t: float
+    what: str
+
+
+@dataclass
 class RecordingData:
     path: Path
     t: FloatArray  # scored steps
@@ -71,6 +116,13 @@ class RecordingData:
     damage: str | None
     session: Mapping[str, Any]
     threshold: int
+    grand: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))  # RULA final
+    level: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))  # its action level
+    arms: list[str] = field(default_factory=list)  # per step (the scored arm)
+    records: list[DecisionRecord] = field(default_factory=list)
+    faults: list[Fault] = field(default_factory=list)
+    identify: dict[str, Any] | None = None
+    session_end: Mapping[str, Any] | None = None
 
     @property
     def t0(self) -> float:
@@ -96,6 +148,33 @@ class RecordingData:
         lv = action_level_of_score(np.where(self.valid, self.arm_score, 0))
         dt = self.step_durations()
         return {k: float(dt[lv == k].sum()) for k in (1, 2, 3, 4, 0)}
+
+    def time_per_grand_level(self, arm: str | None = None) -> dict[int, float]:
+        """Seconds in each RULA action level of the grand score (0 = not scored)."""
+        lv = np.where(self.valid, self.level, 0) if self.level.size else np.zeros(0, np.int64)
+        dt = self.step_durations()
+        sel = self._arm_mask(arm)
+        return {k: float(dt[(lv == k) & sel].sum()) for k in (1, 2, 3, 4, 0)}
+
+    def _arm_mask(self, arm: str | None) -> npt.NDArray[np.bool_]:
+        if arm is None or len(self.arms) != self.t.size:
+            return np.ones(self.t.shape, bool)
+        return np.array([a == arm for a in self.arms], bool)
+
+    def scored_arms(self) -> list[str]:
+        return sorted(set(self.arms)) if self.arms else []
+
+    def grand_stats(self, arm: str | None = None) -> dict[str, float]:
+        """Time-weighted mean, the most frequent (by time) and the max grand score."""
+        ok = self.valid & (self.grand > 0) & self._arm_mask(arm) if self.grand.size else \
+            np.zeros(0, bool)
+        v = self.grand[ok] if self.grand.size else np.zeros(0, np.int64)
+        if v.size == 0:
+            return {"mean": math.nan, "max": math.nan, "mode": math.nan}
+        dt = self.step_durations()[ok]
+        mean = float(np.average(v, weights=dt)) if dt.sum() > 0 else float(v.mean())
+        per = {int(k): float(dt[v == k].sum()) for k in np.unique(v)}
+        return {"mean": mean, "max": float(v.max()), "mode": float(max(per, key=per.get))}  # type: ignore[arg-type]
 
     def decisions_per_cause(self) -> dict[str, int]:
         out: dict[str, int] = {}
@@ -126,6 +205,12 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
     except (ValueError, TypeError):
         window, threshold = CauseThresholds(), 2
     t, score, valid = array("d"), array("q"), array("b")
+    grand, level = array("q"), array("q")
+    arms: list[str] = []
+    default_arm = str((session.get("calibration") or {}).get("arm", "right"))
+    records: dict[int, DecisionRecord] = {}
+    faults: list[Fault] = []
+    ident = _IdentifyFinder()
     ang = [array("d") for _ in range(6)]
     dec = Decisions()
     counts: dict[str, int] = {}
@@ -146,6 +231,10 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                 t.append(float(tt))  # type: ignore[arg-type]
                 score.append(int(d["arm_score"]))
                 valid.append(bool(d["valid"]))
+                sc = d.get("scores") or {}
+                grand.append(int(sc.get("final") or 0))
+                level.append(int(sc.get("action_level") or 0))
+                arms.append(str(d.get("arm", default_arm)))
             elif m.topic == T_ANGLES:
                 a, w = d["angles"], d["wrist"]
                 dev = w.get("deviation")
@@ -157,9 +246,33 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
             elif m.topic == T_DECISIONS:
                 dec.t.append(float(tt))  # type: ignore[arg-type]
                 dec.cause.append(str(d["cause"]))
+                why = d.get("why") or {}
+                records[int(d["id"])] = DecisionRecord(
+                    id=int(d["id"]), t=float(tt), arm=str(d.get("arm", default_arm)),  # type: ignore[arg-type]
+                    cause=str(d["cause"]), angles=dict(why.get("angles") or {}),
+                    arm_score=why.get("arm_score"), response=dict(d.get("response") or {}),
+                    text=str(why.get("text", "")))
+            elif m.topic == T_ROBOT:
+                _robot_event(records, d, faults)
             elif m.topic == T_SAMPLES:
                 samples += 1
-                gaps += int(d.get("gap", 0)) if samples > 1 else 0
+                g = int(d.get("gap", 0)) if samples > 1 else 0
+                gaps += g
+                if g:
+                    faults.append(Fault(float(tt if tt is not None else d.get("host_time", 0)),
+                                        f"{g} glove sample(s) lost"))
+                for k in ("hand", "forearm"):
+                    sd = d.get(k) or {}
+                    if sd.get("valid") is False:
+                        ident.invalid[k] = ident.invalid.get(k, 0) + 1
+            elif m.topic == T_RAW:
+                ev = d.get("event")
+                if ev == "disconnect":
+                    faults.append(Fault(float(tt), "glove link lost"))  # type: ignore[arg-type]
+                elif ev == "connect" and counts[T_RAW] > 1:
+                    faults.append(Fault(float(tt), "glove link (re)connected"))  # type: ignore[arg-type]
+                elif ev == "data" and ident.identify is None:
+                    ident.feed(d.get("data", ""))
         except (KeyError, TypeError, ValueError) as e:
             raise RecordingError(f"{path}: bad {m.topic} message #{m.sequence}: {e}") from None
     if not t and not counts:
@@ -173,6 +286,14 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
         act = active_causes(ca, window) & (va & (sa >= threshold))[:, None]
         for c in reversed(PRIORITY):  # the first in PRIORITY wins: write it last
             cause = np.where(act[:, int(c) - 1], int(c), cause)
+    faults.extend(_unscored_spans(ta, va))
+    for k, n in ident.invalid.items():
+        faults.append(Fault(float(ta[0]) if ta.size else 0.0,
+                            f"{n} sample(s) with the {k} sensor not valid (not scored)"))
+    if rec.damage:
+        faults.append(Fault(float(last_t) if not math.isnan(last_t) else 0.0,
+                            f"recording damaged: {rec.damage}"))
+    faults.sort(key=lambda f: f.t)
     if math.isnan(first_t):
         first_t = float(ta[0]) if ta.size else 0.0
         last_t = float(ta[-1]) if ta.size else 0.0
@@ -180,7 +301,101 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
         progress(rec.size, rec.size)
     return RecordingData(Path(path), ta, sa, va, cause, dec, counts, samples, gaps,
                          float(first_t), float(last_t), rec.complete, rec.damage, session,
-                         threshold)
+                         threshold, grand=np.frombuffer(grand, dtype=np.int64).copy(),
+                         level=np.frombuffer(level, dtype=np.int64).copy(), arms=arms,
+                         records=sorted(records.values(), key=lambda r: r.id),
+                         faults=faults, identify=ident.as_json(),
+                         session_end=rec.session_end)
+
+
+UNSCORED_REPORT_S = 0.5  # a stretch without a valid score this long is listed as a fault
+
+
+def _unscored_spans(t: FloatArray, valid: npt.NDArray[np.bool_]) -> list[Fault]:
+    out: list[Fault] = []
+    if t.size == 0:
+        return out
+    order = np.argsort(t, kind="stable")
+    ts, vs = t[order], valid[order]
+    start: float | None = None
+    for tt, v in zip(ts.tolist(), vs.tolist(), strict=True):
+        if not v and start is None:
+            start = tt
+        elif v and start is not None:
+            if tt - start >= UNSCORED_REPORT_S:
+                out.append(Fault(start, f"not scored for {tt - start:.1f} s"))
+            start = None
+    if start is not None and ts[-1] - start >= UNSCORED_REPORT_S:
+        out.append(Fault(start, f"not scored for {ts[-1] - start:.1f} s (to the end)"))
+    # a frame that was never valid at all is one long span; gaps between steps count too
+    gaps = np.flatnonzero(np.diff(ts) > 1.0)
+    out.extend(Fault(float(ts[i]), f"no scored step for {ts[i + 1] - ts[i]:.1f} s")
+               for i in gaps)
+    return out
+
+
+def _robot_event(records: dict[int, DecisionRecord], d: Mapping[str, Any],
+                 faults: list[Fault]) -> None:
+    did = d.get("decision_id")
+    r = records.get(int(did)) if isinstance(did, int) else None
+    kind = d.get("kind")
+    t = float(d["t"])
+    if r is None:
+        return
+    r.simulated = r.simulated or bool(d.get("simulated"))
+    if kind == "command":
+        r.command_t = t
+    elif kind == "result":
+        res = d.get("result") or {}
+        if r.command_t is None:
+            r.command_t = t
+        r.accepted = bool(res.get("accepted", True))
+        r.issues = [str(x) for x in (res.get("issues") or res.get("reasons") or [])]
+        if not r.accepted:
+            faults.append(Fault(t, f"robot refused decision {r.id}: " + "; ".join(r.issues)))
+    elif kind in ("done", "cancel"):
+        r.end, r.end_t = str(kind), t
+
+
+class _IdentifyFinder:
+    """The glove's IDENTIFY (firmware, board, sensors), decoded from the first raw bytes
+    with the protocol's own receiver; stops decoding once found."""
+
+    LIMIT = 64 * 1024  # IDENTIFY comes first on a link: do not decode a whole session
+
+    def __init__(self) -> None:
+        from ..protocol import Receiver
+        self._rx = Receiver()
+        self._fed = 0
+        self.identify: Any = None
+        self.invalid: dict[str, int] = {}
+
+    def feed(self, b64: str) -> None:
+        import base64
+        import binascii
+
+        from ..protocol import Identify
+        if self._fed > self.LIMIT:
+            return
+        try:
+            data = base64.b64decode(b64, validate=True)
+        except (binascii.Error, TypeError, ValueError):
+            return
+        self._fed += len(data)
+        for msg in self._rx.feed(data):
+            if isinstance(msg, Identify):
+                self.identify = msg
+                return
+
+    def as_json(self) -> dict[str, Any] | None:
+        i = self.identify
+        if i is None:
+            return None
+        return {"firmware": ".".join(str(v) for v in i.fw_version),
+                "protocol": i.protocol_version, "rate_hz": i.rate_hz, "node_id": i.node_id,
+                "board": i.board_name,
+                "sensors": [{"chip_id": s.chip_id, "sw_rev": s.sw_rev, "placement": s.placement}
+                            for s in i.sensors]}
 
 
 # --------------------------------------------------------------------------- experiment

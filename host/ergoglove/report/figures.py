@@ -17,6 +17,7 @@ from .data import CAUSE_LABELS, MODES, ExperimentData, RecordingData, action_lev
 
 DPI = 100
 SIZES: dict[str, tuple[int, int]] = {  # (width, height) in pixels
+    "grand_score": (1400, 520),
     "rula_timeline": (1400, 600),
     "action_levels": (900, 450),
     "targets": (900, 560),
@@ -54,8 +55,9 @@ def rula_timeline(d: RecordingData, path: Path) -> Path:
     t = d.t - d.t0
     score = np.where(d.valid, d.arm_score, np.nan).astype(float)
     top = max(4.0, float(np.nanmax(score)) + 1.0) if np.any(d.valid) else 4.0
-    for lo, hi, lv in ((0.5, 2.5, 1), (2.5, 4.5, 2), (4.5, 6.5, 3), (6.5, 9.5, 4)):
-        ax.axhspan(lo, hi, color=ACTION_LEVEL_COLOURS[lv], alpha=0.13, lw=0)
+    # RULA defines action levels on the grand score only: the arm/wrist score (table A,
+    # 1-9) is shown on its own scale, with the assistant's threshold as the one mark.
+    ax.axhspan(0.5, d.threshold - 0.5, color=ACTION_LEVEL_COLOURS[1], alpha=0.13, lw=0)
     ax.axhline(d.threshold - 0.5, color="0.35", ls=":", lw=1)
     ax.text(0.0, d.threshold - 0.45, f" assistant threshold: score >= {d.threshold}",
             color="0.35", fontsize=8, va="bottom", transform=ax.get_yaxis_transform())
@@ -76,7 +78,7 @@ def rula_timeline(d: RecordingData, path: Path) -> Path:
     ax.set_ylabel("RULA arm/wrist score (table A)")
     ax.set_yticks(range(0, int(top) + 1))
     ax.tick_params(labelbottom=False)
-    title = f"RULA over time - {d.path.name}"
+    title = f"RULA arm/wrist score (table A, 1-9) over time - {d.path.name}"
     if not d.complete:
         title += " (recording interrupted)"
     ax.set_title(title, fontsize=11)
@@ -94,19 +96,53 @@ def rula_timeline(d: RecordingData, path: Path) -> Path:
     ax_c.set_ylabel("cause", rotation=0, ha="right", va="center", fontsize=9)
     ax_c.set_xlabel("time (s)")
     ax_c.set_xlim(0, max(float(t[-1]) if t.size else 1.0, 1e-3))
-    handles = [Patch(color=ACTION_LEVEL_COLOURS[k], alpha=0.35, label=f"action level "
-                     f"{LEVEL_TEXT[k]}") for k in (1, 2, 3, 4)]
+    handles = [Patch(color=ACTION_LEVEL_COLOURS[1], alpha=0.35,
+                     label=f"below the threshold ({d.threshold})")]
     handles += [Patch(color=CAUSE_COLOURS[c], label=CAUSE_LABELS[c]) for c in present]
     fig.legend(handles=handles, loc="center left", bbox_to_anchor=(0.83, 0.5), fontsize=8,
                frameon=False, title="bands / causes", title_fontsize=9)
     return _save(fig, path)
 
 
+ARM_STYLES = {"right": "-", "left": "--"}
+
+
+def grand_score(d: RecordingData, path: Path) -> Path:
+    """The RULA grand score (table C, 1-7) over time on its action-level bands (1-2, 3-4,
+    5-6, 7: McAtamney & Corlett 1993), one line per scored arm."""
+    fig = _figure("grand_score")
+    ax = fig.add_axes((0.06, 0.12, 0.76, 0.78))
+    for lo, hi, lv in ((0.5, 2.5, 1), (2.5, 4.5, 2), (4.5, 6.5, 3), (6.5, 7.5, 4)):
+        ax.axhspan(lo, hi, color=ACTION_LEVEL_COLOURS[lv], alpha=0.18, lw=0)
+    t = d.t - d.t0
+    arms = d.scored_arms() or [None]
+    for arm in arms:
+        sel = d._arm_mask(arm)
+        ok = d.valid & (d.grand > 0) if d.grand.size == d.t.size else np.zeros(t.shape, bool)
+        g = np.where(ok, d.grand, np.nan).astype(float)
+        if t.size:
+            order = np.argsort(t[sel], kind="stable")
+            ax.step(t[sel][order], g[sel][order], where="post", color="black", lw=1.3,
+                    ls=ARM_STYLES.get(str(arm), "-"), label=f"{arm or ''} arm grand score")
+    ax.set_ylim(0, 7.6)
+    ax.set_yticks(range(1, 8))
+    ax.set_xlim(0, max(float(t.max()) if t.size else 1.0, 1e-3))
+    ax.set_ylabel("RULA grand score (table C)")
+    ax.set_xlabel("time (s)")
+    ax.set_title(f"RULA grand score over time - {d.path.name}", fontsize=11)
+    handles = [Patch(color=ACTION_LEVEL_COLOURS[k], alpha=0.45, label=f"action level "
+                     f"{LEVEL_TEXT[k]}") for k in (1, 2, 3, 4)]
+    lines, _ = ax.get_legend_handles_labels()
+    fig.legend(handles=handles + lines, loc="center left", bbox_to_anchor=(0.83, 0.5),
+               fontsize=8, frameon=False, title="action levels", title_fontsize=9)
+    return _save(fig, path)
+
+
 def action_levels(d: RecordingData, path: Path) -> Path:
-    """Time spent in each action level (and not scored), as horizontal bars."""
+    """Time spent in each action level of the grand score (and not scored)."""
     fig = _figure("action_levels")
     ax = fig.add_axes((0.2, 0.15, 0.72, 0.72))
-    per = d.time_per_level()
+    per = d.time_per_grand_level()
     total = sum(per.values()) or 1.0
     keys = [1, 2, 3, 4, 0]
     vals = [per[k] for k in keys]
@@ -118,7 +154,7 @@ def action_levels(d: RecordingData, path: Path) -> Path:
     ax.set_yticks(y, [f"level {LEVEL_TEXT[k]}" if k else LEVEL_TEXT[k] for k in keys])
     ax.set_xlim(0, max(vals) * 1.3 if max(vals) > 0 else 1.0)
     ax.set_xlabel("time (s)")
-    ax.set_title("Time per RULA action level (arm/wrist score)", fontsize=11)
+    ax.set_title("Time per RULA action level (of the grand score)", fontsize=11)
     return _save(fig, path)
 
 
@@ -157,9 +193,11 @@ def write_figures(data: RecordingData | ExperimentData, out_dir: Path) -> dict[s
     out_dir.mkdir(parents=True, exist_ok=True)
     if isinstance(data, ExperimentData):
         return {"targets": targets(data, out_dir / "targets.png")}
-    return {"rula_timeline": rula_timeline(data, out_dir / "rula_timeline.png"),
+    return {"grand_score": grand_score(data, out_dir / "grand_score.png"),
+            "rula_timeline": rula_timeline(data, out_dir / "rula_timeline.png"),
             "action_levels": action_levels(data, out_dir / "action_levels.png")}
 
 
-__all__ = ["SIZES", "action_level_of_score", "action_levels", "rula_timeline", "targets",
+__all__ = ["SIZES", "action_level_of_score", "action_levels", "grand_score", "rula_timeline",
+           "targets",
            "write_figures"]
