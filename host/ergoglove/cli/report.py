@@ -19,6 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "`ergoglove plot`, embedded.")
     p.add_argument("input", metavar="IN", help="a recording (.mcap) or experiment (.json)")
     p.add_argument("--out", "-o", required=True, metavar="FILE.html", help="the page to write")
+    p.add_argument("--pdf", metavar="FILE.pdf",
+                   help="also print the page to a PDF with headless Chromium")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(run=run)
 
@@ -31,7 +33,16 @@ def run(a: argparse.Namespace) -> int:
         raise CliError(f"--out {out} is a directory; give a file name")
     if not out.parent.is_dir():
         raise CliError(f"--out: directory {out.parent} does not exist")
+    pdf = Path(a.pdf) if a.pdf else None
+    if pdf is not None and (pdf.is_dir() or not pdf.parent.is_dir()):
+        raise CliError(f"--pdf {pdf}: not a file in an existing directory")
     data = load(a.input, a.quiet)
     write_report(data, out)
     print(out)
+    if pdf is not None:
+        from ..report.browser import BrowserError, print_pdf
+        try:
+            print(print_pdf(out, pdf))
+        except BrowserError as e:
+            raise CliError(str(e)) from None
     return 0
