@@ -67,6 +67,12 @@ T_LOG = "/log"
 T_SCORES = "/scores"
 FOXGLOVE_TOPICS = (T_TF, T_SCENE_SKELETON, T_SCENE_WORKPIECE, T_SCENE_ROBOT,
                    T_SCENE_WINDOW, T_SCREEN, T_LOG, T_SCORES)
+# The foxglove.messages type of each topic (None: plain JSON, SCORES_SCHEMA)
+FOXGLOVE_TYPES: dict[str, Any] = {
+    T_TF: fm.FrameTransforms, T_SCENE_SKELETON: fm.SceneUpdate,
+    T_SCENE_WORKPIECE: fm.SceneUpdate, T_SCENE_ROBOT: fm.SceneUpdate,
+    T_SCENE_WINDOW: fm.SceneUpdate, T_SCREEN: fm.CompressedImage, T_LOG: fm.Log,
+    T_SCORES: None}
 
 # URDF link names of baxter_description: the link each joint moves, in chain order.
 LINK_NAMES = ("upper_shoulder", "lower_shoulder", "upper_elbow", "lower_elbow",
