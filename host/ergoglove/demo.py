@@ -60,6 +60,7 @@ class DemoOptions:
     targets: tuple[str, ...] = DEFAULT_TARGETS
     headless: bool = False
     glove_sim: str | None = None
+    foxglove: int | None = None  # serve the session live to Foxglove on this port
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s >= MIN_TARGET_S):
@@ -262,6 +263,14 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
                          skeleton_source="simulated camera")
     writer: list[Any] = []
     loop: Any = None
+    fox: Any = None
+    if opts.foxglove is not None:
+        from .recording.foxglove_live import FoxgloveLive
+        try:
+            fox = FoxgloveLive(None, port=opts.foxglove)
+        except (OSError, ValueError) as e:
+            raise DemoError(str(e)) from None
+        print(f"ergoglove demo: Foxglove live view on {fox.url}", file=out, flush=True)
 
     def sink_factory(pipeline: Any) -> Any:
         w = RecordingWriter(rec_path, SessionInfo(
@@ -271,6 +280,10 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             notes={"demo": {"seed": opts.seed, "person": res.person,
                             "targets": list(targets)}}), robot=loop.robot)
         writer.append(w)
+        if fox is not None:
+            from .recording.foxglove_live import TeeSink
+            fox.attach(pipeline.calibration, robot=loop.robot, to_ns=w.log_time_ns)
+            return TeeSink(w, fox)
         return w
 
     n_events = 0
@@ -411,6 +424,8 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             res.files["recording"] = str(rec_path)
         if link is not None:
             link.close()
+        if fox is not None:
+            fox.close()
     if loop is not None and loop.session is not None and not res.interrupted:
         _judge(res, loop)
     if writer and not res.interrupted:
@@ -490,7 +505,8 @@ def _report(rec_path: Path, out_dir: Path, res: DemoResult, out: IO[str]) -> Non
         data = load_recording(rec_path)
         for name, p in write_figures(data, out_dir).items():
             res.files[name] = str(p)
-        res.files["report"] = str(write_report(data, out_dir / REPORT))
+        slots = [(t.target, t.t_cue, t.t_end) for t in res.targets if math.isfinite(t.t_end)]
+        res.files["report"] = str(write_report(data, out_dir / REPORT, targets=slots))
     except Exception as e:  # the session ran; a failed figure must not hide its summary
         res.failures.append(f"report: {type(e).__name__}: {e}")
 

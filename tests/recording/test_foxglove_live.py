@@ -12,6 +12,7 @@ import statistics
 import struct
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,7 +49,7 @@ class Client:
 
     def __init__(self, url: str) -> None:
         self.ws = connect(url, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-                          max_size=None, open_timeout=10)
+                          max_size=None, open_timeout=10, legacy=True)
         self.channels: dict[int, dict[str, Any]] = {}
         self.subs: dict[int, int] = {}  # subscription id -> channel id
         self.got: list[tuple[str, int, bytes, float]] = []
@@ -146,3 +147,53 @@ def test_live_server_delivers_every_channel_to_a_subscriber_within_100_ms() -> N
         # and nine in ten)
         assert statistics.median(lat) <= LIMIT_S, (topic, statistics.median(lat))
         assert np.mean(np.array(lat) <= LIMIT_S) >= 0.9, (topic, max(lat))
+
+
+def test_monitor_foxglove_flag_serves_the_session(short_recording: Path) -> None:
+    """`ergoglove monitor --foxglove 0` (any free port) prints where it serves, and a
+    client there receives the scored steps of the glove it reads."""
+    import re
+    import subprocess
+
+    import rec_cli
+    p = subprocess.Popen(rec_cli.cmd("monitor", "--port", f"mcap:{short_recording}?speed=1",
+                                     "--foxglove", "0", "--frames", "3", "--interval", "1"),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         env=rec_cli.env())
+    try:
+        assert p.stderr is not None
+        line = p.stderr.readline()
+        m = re.search(r"Foxglove live view on ws://localhost:(\d+)", line)
+        assert m, line
+        client = Client(f"ws://127.0.0.1:{m.group(1)}")
+        try:
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and not any(
+                    tp == "/rula" for tp, *_ in client.got):
+                time.sleep(0.05)
+        finally:
+            client.close()
+        assert p.wait(timeout=30) == 0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    topics = {c["topic"]: c for c in client.channels.values()}
+    rula = [_decode(topics[tp], pl) for tp, _ns, pl, _w in client.got if tp == "/rula"]
+    assert rula and all(r["kind"] == "glove" for r in rula)
+    assert any(tp == "/scores" for tp, *_ in client.got)
+
+
+def test_monitor_foxglove_on_a_taken_port_is_one_line(short_recording: Path) -> None:
+    import socket
+
+    import rec_cli
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        p = rec_cli.run("monitor", "--port", f"mcap:{short_recording}", "--foxglove",
+                        str(port), "--frames", "1")
+    assert p.returncode != 0
+    err = p.stderr.strip().splitlines()
+    assert len(err) == 1 and f"127.0.0.1:{port}" in err[0], p.stderr

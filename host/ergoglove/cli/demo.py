@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="where to write the files (default: the current directory)")
     p.add_argument("--targets", default=",".join(DEFAULT_TARGETS), metavar="LIST",
                    help=f"the box's targets in order (default {','.join(DEFAULT_TARGETS)})")
+    p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None,
+                   metavar="PORT", help="also serve the session live to Foxglove on "
+                   "ws://localhost:PORT (default 8765; loopback only)")
     p.add_argument("--glove-sim", metavar="PATH",
                    help="the simulator executable (default: build/glove-sim)")
     p.set_defaults(run=run)
@@ -47,7 +50,7 @@ def run(a: argparse.Namespace) -> int:
         opts = DemoOptions(duration_s=a.duration, seed=a.seed, out=Path(a.out),
                            targets=tuple(t.strip() for t in a.targets.split(",") if t.strip()),
                            headless=a.headless or not sys.stdout.isatty(),
-                           glove_sim=a.glove_sim)
+                           glove_sim=a.glove_sim, foxglove=a.foxglove)
         live = None
         if not opts.headless:
             from ..monitor.live import live_display

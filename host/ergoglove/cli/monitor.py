@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="seconds between --frames (default 1; the first after it)")
     p.add_argument("--width", type=int, default=None, help="columns for --frames "
                    "(default: the terminal's, else 120)")
+    p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None,
+                   metavar="PORT", help="also serve the session live to Foxglove on "
+                   "ws://localhost:PORT (default 8765; loopback only)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as record does; default 2)")
@@ -97,7 +100,19 @@ def run(a: argparse.Namespace) -> int:
         transport.close()
         raise
     state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton)
-    session = Session(Pipeline(cal, **kwargs), state, robot_done_after=a.robot_done_after)
+    fox = None
+    if a.foxglove is not None:
+        from ..recording.foxglove_live import FoxgloveLive, TeeSink
+        try:
+            fox = FoxgloveLive(cal, port=a.foxglove)
+        except (OSError, ValueError) as e:
+            transport.close()
+            if skeletons is not None:
+                skeletons.close()
+            raise CliError(str(e)) from None
+        print(f"ergoglove monitor: Foxglove live view on {fox.url}", file=sys.stderr)
+    sink: Any = state if fox is None else TeeSink(state, fox)
+    session = Session(Pipeline(cal, **kwargs), sink, robot_done_after=a.robot_done_after)
     state.decoder_counters = lambda: session.decoder.counters
     rec = LiveRecorder(session, transport, skeletons=skeletons)
     failure: list[BaseException] = []
@@ -123,6 +138,8 @@ def run(a: argparse.Namespace) -> int:
         transport.close()
         if skeletons is not None:
             skeletons.close()
+        if fox is not None:
+            fox.close()
     if failure:
         raise CliError(f"reading {a.port} failed: {failure[0]}")
     if state.samples == 0:

@@ -38,16 +38,16 @@ class FoxgloveLive:
     Raises ``OSError`` (one line, for the user) when the port cannot be bound.
     """
 
-    def __init__(self, calibration: PersonCalibration, *, port: int = DEFAULT_PORT,
+    def __init__(self, calibration: PersonCalibration | None, *, port: int = DEFAULT_PORT,
                  host: str = LOOPBACK, robot: Any = None,
                  to_ns: Callable[[float], int] | None = None, name: str = "ergoglove") -> None:
-        from .foxglove_channels import FoxgloveView
-
         if to_ns is None:
             mono, wall = time.monotonic(), time.time()
             to_ns = lambda t: max(0, int(round((wall + (t - mono)) * 1e9)))  # noqa: E731
         self.to_ns = to_ns
-        self.view = FoxgloveView(calibration, to_ns, robot=robot)
+        self.view: Any = None
+        if calibration is not None:
+            self.attach(calibration, robot=robot)
         self.context = foxglove.Context()  # our own: nothing else logs to this server
         self._channels: dict[str, foxglove.Channel] = {}
         self._lock = threading.Lock()
@@ -60,6 +60,16 @@ class FoxgloveLive:
             raise OSError(f"cannot serve Foxglove on {host}:{port}: {e}") from None
         self.host = host
         self.port = int(self.server.port)
+
+    def attach(self, calibration: PersonCalibration, *, robot: Any = None,
+               to_ns: Callable[[float], int] | None = None) -> None:
+        """The person (and robot) to draw, once known: a server started before the
+        calibration serves the exact channels only until then."""
+        from .foxglove_channels import FoxgloveView
+
+        if to_ns is not None:
+            self.to_ns = to_ns
+        self.view = FoxgloveView(calibration, self.to_ns, robot=robot)
 
     @property
     def url(self) -> str:
@@ -99,34 +109,36 @@ class FoxgloveLive:
             ch.log(data, log_time=self.to_ns(t))
             self.sent[topic] += 1
 
-    def _view(self, items: list[tuple[str, float, Any]]) -> None:
-        for topic, t, msg in items:
+    def _view(self, make: Callable[[Any], list[tuple[str, float, Any]]]) -> None:
+        if self.view is None:
+            return
+        for topic, t, msg in make(self.view):
             self.publish(topic, t, msg)
 
     # ------------------------------------------------------------------ the Sink
     def raw(self, t: float, data: bytes, event: str = "data") -> None:
         self.publish(T_RAW, t, codec.raw_json(t, data, event))
-        self._view(self.view.raw(t, data, event))
+        self._view(lambda v: v.raw(t, data, event))
 
     def sample(self, s: GloveSample, t: float | None) -> None:
         self.publish(T_SAMPLES, s.host_time if t is None else t, codec.sample_json(s, t))
-        self._view(self.view.sample(s, t))
+        self._view(lambda v: v.sample(s, t))
 
     def skeleton(self, sk: Skeleton, source_time: float | None = None) -> None:
         self.publish(T_SKELETON, float(sk.timestamp), codec.skeleton_json(sk, source_time))
-        self._view(self.view.skeleton(sk, source_time))
+        self._view(lambda v: v.skeleton(sk, source_time))
 
     def step(self, step: Step) -> None:
         for topic, payload in codec.step_messages(step):
             self.publish(topic, step.t, payload)
-        self._view(self.view.step(step))
+        self._view(lambda v: v.step(step))
 
     def robot(self, t: float, kind: str, decision_id: int | None, *, command: Any = None,
               result: Any = None, simulated: bool = False) -> None:
         self.publish(T_ROBOT, t, codec.robot_json(t, kind, decision_id, command=command,
                                                   result=result, simulated=simulated))
-        self._view(self.view.robot(t, kind, decision_id, command=command, result=result,
-                                   simulated=simulated))
+        self._view(lambda v: v.robot(t, kind, decision_id, command=command, result=result,
+                                     simulated=simulated))
 
     def close(self) -> None:
         with self._lock:
