@@ -208,3 +208,30 @@ def test_report_cli_prints_a_pdf(known_recording: Path, tmp_path: Path) -> None:
     data = pdf.read_bytes()
     assert data.startswith(b"%PDF-") and len(data) > 20_000
     assert f"{pdf}" in p.stdout
+
+
+def test_both_arms_are_reported_each_with_its_grand_score(tmp_path: Path) -> None:
+    """/rula steps of two arms (as a two-arm scorer writes them, with "arm"): the report
+    gives each arm its own grand score and time per action level."""
+    path = tmp_path / "two.mcap"
+    w = RecordingWriter(path, rec_synth.session_info(), foxglove=False)
+    for i in range(400):  # 4 s at 100 Hz per arm: right at grand 5 (level 3), left at 2
+        t = 1000.0 + i * 0.01
+        for arm, grand, level, a in (("right", 5, 3, 4), ("left", 2, 1, 2)):
+            w.write("/rula", t, {"t": t, "kind": "glove", "arm": arm, "valid": True,
+                                 "arm_score": a, "problems": 0, "problem_names": [],
+                                 "scores": {"final": grand, "action_level": level,
+                                            "posture_a": a}, "status": "ok"})
+    w.close()
+    d = load_recording(path)
+    assert d.scored_arms() == ["left", "right"]
+    page = write_report(d, tmp_path / "two.html").read_text()
+    arms = page[page.index('<section id="arms">'):page.index('<section id="targets">')]
+    assert "2 arms scored: left, right." in arms
+    right = re.search(r"<tr><td>right</td><td>(\d)</td><td>[\d.]+</td><td>(\d)</td>"
+                      r"<td>([\d.]+) s</td><td>([\d.]+) s</td><td>([\d.]+) s</td>", arms)
+    left = re.search(r"<tr><td>left</td><td>(\d)</td><td>[\d.]+</td><td>(\d)</td>"
+                     r"<td>([\d.]+) s</td>", arms)
+    assert right and left
+    assert right.group(1) == right.group(2) == "5" and float(right.group(5)) > 3.5
+    assert left.group(1) == left.group(2) == "2" and float(left.group(3)) > 3.5

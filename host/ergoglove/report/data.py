@@ -133,21 +133,31 @@ class RecordingData:
         return max(0.0, self.last_t - self.first_t)
 
     def step_durations(self) -> FloatArray:
+        """How long each step's score holds: until the next step of the same arm."""
         if self.t.size == 0:
             return np.zeros(0)
-        # Glove and skeleton steps interleave in processing order, not quite in time
-        # order: hold each until the next one in time.
-        order = np.argsort(self.t, kind="stable")
-        ts = self.t[order]
-        dt = np.empty_like(ts)
-        dt[order] = np.clip(np.diff(ts, append=ts[-1]), 0.0, MAX_STEP_S)
+        if len(self.arms) != self.t.size or len(set(self.arms)) < 2:
+            return _hold(self.t)
+        dt = np.empty_like(self.t)
+        for arm in set(self.arms):
+            m = self._arm_mask(arm)
+            dt[m] = _hold(self.t[m])
         return dt
 
+    @property
+    def working_arm(self) -> str | None:
+        """The calibrated arm: what the one-arm numbers describe when both were scored."""
+        if len(set(self.arms)) < 2:
+            return None
+        return str((self.session.get("calibration") or {}).get("arm", sorted(self.arms)[0]))
+
     def time_per_level(self) -> dict[int, float]:
-        """Seconds in each action level (0 = not scored)."""
+        """Seconds in each action-level band of the arm/wrist score (0 = not scored), as
+        on the robot's screen (of the working arm when both were scored)."""
         lv = action_level_of_score(np.where(self.valid, self.arm_score, 0))
         dt = self.step_durations()
-        return {k: float(dt[lv == k].sum()) for k in (1, 2, 3, 4, 0)}
+        sel = self._arm_mask(None)
+        return {k: float(dt[(lv == k) & sel].sum()) for k in (1, 2, 3, 4, 0)}
 
     def time_per_grand_level(self, arm: str | None = None) -> dict[int, float]:
         """Seconds in each RULA action level of the grand score (0 = not scored)."""
@@ -157,6 +167,7 @@ class RecordingData:
         return {k: float(dt[(lv == k) & sel].sum()) for k in (1, 2, 3, 4, 0)}
 
     def _arm_mask(self, arm: str | None) -> npt.NDArray[np.bool_]:
+        arm = arm if arm is not None else self.working_arm
         if arm is None or len(self.arms) != self.t.size:
             return np.ones(self.t.shape, bool)
         return np.array([a == arm for a in self.arms], bool)
@@ -183,13 +194,15 @@ class RecordingData:
         return out
 
     def score_stats(self) -> dict[str, float]:
-        v = self.arm_score[self.valid]
+        sel = self._arm_mask(None)
+        ok = self.valid & sel
+        v = self.arm_score[ok]
         if v.size == 0:
             return {"mean": math.nan, "max": math.nan, "valid_fraction": 0.0}
-        dt = self.step_durations()[self.valid]
+        dt = self.step_durations()[ok]
         mean = float(np.average(v, weights=dt)) if dt.sum() > 0 else float(v.mean())
         return {"mean": mean, "max": float(v.max()),
-                "valid_fraction": float(self.valid.mean())}
+                "valid_fraction": float(self.valid[sel].mean())}
 
 
 ProgressFn = Callable[[int, int], None]
@@ -306,6 +319,16 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                          records=sorted(records.values(), key=lambda r: r.id),
                          faults=faults, identify=ident.as_json(),
                          session_end=rec.session_end)
+
+
+def _hold(t: FloatArray) -> FloatArray:
+    # Glove and skeleton steps interleave in processing order, not quite in time
+    # order: hold each until the next one in time.
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    dt = np.empty_like(ts)
+    dt[order] = np.clip(np.diff(ts, append=ts[-1]), 0.0, MAX_STEP_S)
+    return dt
 
 
 UNSCORED_REPORT_S = 0.5  # a stretch without a valid score this long is listed as a fault

@@ -208,7 +208,9 @@ def recording_report(d: RecordingData, figures: dict[str, Path],
                         + [f"{per[k]:.1f} s" for k in (1, 2, 3, 4, 0)])
     parts.append(_section("arms", "Arms scored", (
         f"<p>{len(arms)} arm{'s' if len(arms) != 1 else ''} scored: "
-        f"{html.escape(', '.join(arms) or 'none')}.</p>"
+        f"{html.escape(', '.join(arms) or 'none')}."
+        + (f" The other sections describe the {html.escape(str(d.working_arm))} arm (the "
+           "calibrated one)." if d.working_arm else "") + "</p>"
         + _grid("Grand score per arm", ["arm", "most of the time", "mean", "max"]
                 + [f"level {k}" for k in (1, 2, 3, 4)] + ["not scored"], arm_rows))))
     if targets:
