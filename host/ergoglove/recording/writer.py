@@ -33,7 +33,6 @@ from ..ergonomics.skeleton import Skeleton
 from ..pipeline import PipelineConfig, Step
 from ..stream.types import GloveSample
 from . import codec
-from .foxglove_channels import SCORES_SCHEMA, FoxgloveView
 from .schema import (
     FORMAT,
     SCHEMA_NAMES,
@@ -135,9 +134,12 @@ class RecordingWriter:
         self.counts: dict[str, int] = dict.fromkeys(SCHEMAS, 0)
         # Foxglove's standard messages beside the exact channels (foxglove_channels.py);
         # ``robot``: the robot whose links, box and head screen they show.
-        self.foxglove: FoxgloveView | None = (
-            FoxgloveView(session.calibration, self.log_time_ns, robot=robot)
-            if foxglove else None)
+        # (imported here: the robot layer and foxglove-sdk take ~1 s to import on a loaded
+        # machine, which a command that never records should not pay)
+        self.foxglove: Any = None
+        if foxglove:
+            from .foxglove_channels import FoxgloveView
+            self.foxglove = FoxgloveView(session.calibration, self.log_time_ns, robot=robot)
         self.first_t: float | None = None
         self.last_t: float | None = None
         self._dirty = False
@@ -178,6 +180,7 @@ class RecordingWriter:
         plain numbers, a dict (JSON)."""
         if isinstance(msg, Mapping):
             if topic not in self._channels:
+                from .foxglove_channels import SCORES_SCHEMA
                 with self._lock:
                     sid = self._w.register_schema("ergoglove.Scores", "jsonschema",
                                                   json.dumps(SCORES_SCHEMA).encode())
