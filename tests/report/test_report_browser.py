@@ -235,3 +235,32 @@ def test_both_arms_are_reported_each_with_its_grand_score(tmp_path: Path) -> Non
     assert right and left
     assert right.group(1) == right.group(2) == "5" and float(right.group(5)) > 3.5
     assert left.group(1) == left.group(2) == "2" and float(left.group(3)) > 3.5
+
+
+def test_decision_row_has_the_robots_answer_and_latency(tmp_path: Path) -> None:
+    """A decision, the robot's result (a clamp, then a refusal of the next) as
+    MoveResult's JSON gives them: the rows say what the robot did and when."""
+    path = tmp_path / "dec.mcap"
+    w = RecordingWriter(path, rec_synth.session_info(), foxglove=False)
+    for i, (ok, code, msg) in enumerate(((True, "translation_clamped", "|t| scaled"),
+                                         (False, "stale", "frame 0.4 s old"))):
+        t = 1001.0 + i
+        w.write("/assistant/decisions", t, {
+            "t": t, "id": i + 1, "arm": "right", "cause": "UPPER_ARM_CORONAL", "cause_id": 2,
+            "response": {"translation_m": [-0.1, 0.0, -0.02], "rotation_axis": None,
+                         "rotation_deg": None},
+            "why": {"angles": {"alpha_c": 30.0}, "scores": {}, "arm_score": 3,
+                    "threshold": 2, "persisted_s": 1.0, "active_causes": [], "text": ""}})
+        w.write("/robot/commands", t + 0.012, {
+            "t": t + 0.012, "kind": "result", "decision_id": i + 1, "simulated": False,
+            "command": None, "result": {"accepted": ok, "issues": [
+                {"code": code, "message": msg}]}})
+    w.close()
+    d = load_recording(path)
+    page = write_report(d, tmp_path / "dec.html").read_text()
+    dec = page[page.index('<section id="decisions">'):page.index('<section id="faults">')]
+    assert "<td>accepted, |t| scaled</td><td>12 ms</td>" in dec
+    assert "<td>refused, frame 0.4 s old</td><td>12 ms</td>" in dec
+    assert "<td>move box -100 +0 -20 mm</td>" in dec and "alpha c 30.0" in dec
+    faults = page[page.index('<section id="faults">'):page.index('<section id="settings">')]
+    assert "robot refused decision 2: frame 0.4 s old" in faults

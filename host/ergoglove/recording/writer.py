@@ -60,7 +60,8 @@ def _version(dist: str) -> str:
 
 def versions() -> dict[str, str]:
     return {"ergoglove": _version("ergoglove"), "mcap": _version("mcap"),
-            "numpy": _version("numpy"), "python": platform.python_version()}
+            "foxglove-sdk": _version("foxglove-sdk"), "numpy": _version("numpy"),
+            "python": platform.python_version()}
 
 
 @dataclass

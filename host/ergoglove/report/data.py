@@ -373,7 +373,8 @@ def _robot_event(records: dict[int, DecisionRecord], d: Mapping[str, Any],
         if r.command_t is None:
             r.command_t = t
         r.accepted = bool(res.get("accepted", True))
-        r.issues = [str(x) for x in (res.get("issues") or res.get("reasons") or [])]
+        r.issues = [str(x.get("message", x)) if isinstance(x, Mapping) else str(x)
+                    for x in (res.get("issues") or res.get("reasons") or [])]
         if not r.accepted:
             faults.append(Fault(t, f"robot refused decision {r.id}: " + "; ".join(r.issues)))
     elif kind in ("done", "cancel"):
