@@ -221,7 +221,7 @@ def test_bad_frame_resets_the_transient(calibrated) -> None:  # type: ignore[no-
     out = []
     for f in frames:
         if 0.9 < f.t < 0.92:
-            f = replace(f, problems=f.problems | Problem.WRIST_IMPLAUSIBLE)
+            f = replace(f, problems=f.problems | Problem.BONE_LENGTH)
         d = a.update(f)
         if d:
             out.append(d)

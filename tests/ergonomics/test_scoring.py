@@ -88,7 +88,10 @@ def test_stale_skeleton_is_not_scored(calibrated) -> None:  # type: ignore[no-un
 def test_missing_glove_and_missing_skeleton(calibrated) -> None:  # type: ignore[no-untyped-def]
     cal, glove = calibrated
     f = StreamScorer(cal).push_skeleton(synth.skeleton(timestamp=0.0))
-    assert Problem.NO_GLOVE in f.problems and f.scores.posture_a == 0
+    # Camera-only: the skeleton's steps are scored, the wrist is unknown (not implausible).
+    assert Problem.NO_GLOVE in f.problems and Problem.WRIST_IMPLAUSIBLE not in f.problems
+    assert not f.valid and f.scored and not f.wrist_known
+    assert f.scores.upper_arm >= 1 and f.scores.lower_arm >= 1 and f.scores.wrist == 0
     g = StreamScorer(cal).push_glove(0.0, *glove.reference_sample())
     assert Problem.NO_SKELETON in g.problems
 

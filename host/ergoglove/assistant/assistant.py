@@ -18,6 +18,11 @@ Rules (paper section II.C, working note):
   never hold a cause for the transient: the assistant would leave them there.  With
   ``hysteresis_deg = 0`` the rules are exactly the paper's.  A decision is still only
   issued on a frame whose score is at the threshold.
+- camera alone: causes 1-4 need only the skeleton, so they are acted on whatever the
+  glove does; the wrist causes (5, 6) only on fresh, plausible glove data.  Without it
+  table A is a range (``scoring`` module doc) and its best case is compared with the
+  threshold: the arm has left the window whatever the wrist does.  A glove that drops
+  out clears the wrist causes' timers only; they start again when it is back.
 """
 
 from __future__ import annotations
@@ -32,7 +37,14 @@ import numpy as np
 import numpy.typing as npt
 
 from ..ergonomics.calibration import PersonCalibration
-from ..ergonomics.scoring import BLOCKING, ArmFrame, Problem, RecordingScores, describe
+from ..ergonomics.scoring import (
+    CAMERA_BLOCKING,
+    WRIST_PROBLEMS,
+    ArmFrame,
+    Problem,
+    RecordingScores,
+    describe,
+)
 from ..ergonomics.skeleton import Arm, arm_sign
 from .causes import (
     PRIORITY,
@@ -124,8 +136,10 @@ def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float
                               "wrist_up")})
 
 
-_INPUT_PROBLEMS = BLOCKING | Problem.SAGITTAL_ILL_DEFINED
+_INPUT_PROBLEMS = CAMERA_BLOCKING | Problem.SAGITTAL_ILL_DEFINED
 _INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1 us
+_WRIST_PROBLEMS_INT = int(WRIST_PROBLEMS)
+_NAN = math.nan
 _CAUSES = tuple(Cause)  # enum iteration per frame is slow
 
 
@@ -202,11 +216,15 @@ class Assistant:
             return None
         # Plain floats per frame (numpy on six scalars cost more than the rest together).
         a, w = frame.angles, frame.wrist
+        if int(frame.problems) & _WRIST_PROBLEMS_INT:
+            # NaN is never an active cause: the wrist's timers stop, the camera's go on.
+            wrist_vals = (_NAN, _NAN)
+        else:
+            wrist_vals = (float(w.flexion), float(w.sagittal_up))
         vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
-                float(a["elbow_flexion"]), float(a["forearm_lateral"]), float(w.flexion),
-                float(w.sagittal_up))
+                float(a["elbow_flexion"]), float(a["forearm_lateral"]), *wrist_vals)
         isf = math.isfinite
-        if not all(isf(v) for v in vals):
+        if not (isf(vals[0]) and isf(vals[1]) and isf(vals[2]) and isf(vals[3])):
             self._reset("no decision from NaN angles")
             return None
         active = active_causes_scalar(*vals, c.window)
@@ -333,11 +351,13 @@ def decide_recording(
     s = arm_sign(rec.arm)
     t = rec.t
     a = rec.angles
+    wrist_known = (rec.problems & WRIST_PROBLEMS.value) == 0
     ca = CauseAngles(a.upper_arm_flexion, a.upper_arm_abduction, a.elbow_flexion,
-                     a.forearm_lateral, rec.wrist.flexion, rec.wrist.sagittal_up)
+                     a.forearm_lateral, np.where(wrist_known, rec.wrist.flexion, np.nan),
+                     np.where(wrist_known, rec.wrist.sagittal_up, np.nan))
     finite = np.all(np.isfinite(np.stack([np.asarray(getattr(ca, k), dtype=float) for k in
-                                          ("alpha_s", "alpha_c", "beta_s", "beta_t",
-                                           "wrist_flexion", "wrist_up")])), axis=0)
+                                          ("alpha_s", "alpha_c", "beta_s", "beta_t")])),
+                    axis=0)
     good = ((rec.problems & _INPUT_PROBLEMS.value) == 0) & finite
     active = active_causes(ca, c.window) & good[:, None]
     holding = (active_causes(ca, c.hold_window) & good[:, None]) if c.hysteresis_deg \

@@ -5,8 +5,14 @@ gives the same numbers as the live stream (``align="hold"``, the default).
 
 Validity: a frame is scored only when its inputs are present, fresh and humanly
 plausible; otherwise its scores are 0 (not a RULA score) and ``problems`` says why.
-The arm/wrist part (steps 1-4, table A) needs the arm joints and the glove; the rest of
-the worksheet (neck, trunk, table B, C) needs the head and hips as well.
+Camera-only scoring: every step the skeleton supports (upper arm, lower arm, neck,
+trunk, legs, table B) is scored whatever the glove does.  The wrist steps (3, 4) need
+fresh, plausible glove data; without it they are *unknown* (``wrist_known`` False, the
+steps read 0 = not scored, never "implausible") and tables A and C are given as the
+range over every wrist/twist score: ``posture_a`` .. ``posture_a_max`` (best .. worst
+case), likewise ``wrist_arm``, ``final``, ``action_level``.  With a known wrist the
+``*_max`` fields equal their plain ones.  The neck/trunk part (table B, C) needs the
+head and hips as well.
 """
 
 from __future__ import annotations
@@ -55,13 +61,21 @@ class Problem(enum.IntFlag):
     SAGITTAL_ILL_DEFINED = enum.auto()
 
 
-# Problems that make the arm/wrist score (table A) unusable.
-BLOCKING = (
-    Problem.NO_SKELETON | Problem.NO_GLOVE | Problem.SKELETON_STALE | Problem.GLOVE_STALE
-    | Problem.ARM_JOINTS_MISSING | Problem.MIRRORED | Problem.UPPER_ARM_IMPLAUSIBLE
-    | Problem.ELBOW_IMPLAUSIBLE | Problem.WRIST_IMPLAUSIBLE | Problem.BONE_LENGTH
+# Problems that leave the wrist steps (3, 4) unknown; the camera steps are still scored.
+WRIST_PROBLEMS = Problem.NO_GLOVE | Problem.GLOVE_STALE | Problem.WRIST_IMPLAUSIBLE
+# Problems that stop the camera's steps (1, 2, neck, trunk): nothing is scored.
+CAMERA_BLOCKING = (
+    Problem.NO_SKELETON | Problem.SKELETON_STALE | Problem.ARM_JOINTS_MISSING
+    | Problem.MIRRORED | Problem.UPPER_ARM_IMPLAUSIBLE | Problem.ELBOW_IMPLAUSIBLE
+    | Problem.BONE_LENGTH
 )
+# Problems that make the full arm/wrist score (table A as one number) unusable.
+BLOCKING = CAMERA_BLOCKING | WRIST_PROBLEMS
 DEFAULT_SMOOTHING = OneEuroConfig()
+_GLOVE_ABSENT = (Problem.NO_GLOVE | Problem.GLOVE_STALE).value
+# Table A's best and worst case over the wrist (1-4) and twist (1-2) scores, [upper, lower].
+_TABLE_A_BEST = rula.TABLE_A.reshape(6, 3, 8).min(axis=-1)
+_TABLE_A_WORST = rula.TABLE_A.reshape(6, 3, 8).max(axis=-1)
 
 
 def describe(problems: int) -> tuple[str, ...]:
@@ -140,6 +154,22 @@ class RulaScores:
     lower_arm_out_of_plane: bool
     wrist_deviated: bool
     wrist_twist_near_end: bool
+    # Camera-only scoring (module doc): False when steps 3, 4 are unknown; then the plain
+    # table scores are the best case and these the worst case over the wrist steps.
+    wrist_known: bool = True
+    posture_a_max: int = 0
+    wrist_arm_max: int = 0
+    final_max: int = 0
+    action_level_max: int = 0
+
+    @property
+    def posture_a_range(self) -> tuple[int, int]:
+        """Table A as (best, worst); one value twice when the wrist is known."""
+        return (self.posture_a, self.posture_a_max)
+
+    @property
+    def final_range(self) -> tuple[int, int]:
+        return (self.final, self.final_max)
 
 
 @dataclass(frozen=True)
@@ -166,6 +196,11 @@ class RulaArrays:
     lower_arm_out_of_plane: BoolArray
     wrist_deviated: BoolArray
     wrist_twist_near_end: BoolArray
+    wrist_known: BoolArray
+    posture_a_max: IntArray
+    wrist_arm_max: IntArray
+    final_max: IntArray
+    action_level_max: IntArray
 
     def frame(self, index: int | tuple[int, ...] = ()) -> RulaScores:
         vals = {}
@@ -193,6 +228,8 @@ def score_posture(
     pr = c.plausible
     shape = np.broadcast_shapes(np.shape(angles.upper_arm_flexion), np.shape(wrist.flexion))
     prob = np.broadcast_to(np.asarray(problems, dtype=np.int64), shape).copy()
+    # The wrist's plausibility is judged only on glove data that is there and fresh.
+    glove_in = (prob & _GLOVE_ABSENT) == 0
 
     def bc(x: npt.ArrayLike) -> FloatArray:
         return np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
@@ -210,7 +247,7 @@ def score_posture(
             abd < -pr.upper_arm_adduction_max
         )
         bad_elbow = (elbow < pr.elbow_min) | (elbow > pr.elbow_max)
-        bad_wrist = (
+        bad_wrist = glove_in & (
             (wf < pr.wrist_flexion[0]) | (wf > pr.wrist_flexion[1])
             | (wd < pr.wrist_deviation[0]) | (wd > pr.wrist_deviation[1])
             | (np.abs(wt) > pr.wrist_twist_abs)
@@ -232,7 +269,8 @@ def score_posture(
     nt_ok &= np.isfinite(tt)
     prob |= np.where(nt_ok, 0, Problem.NECK_TRUNK_MISSING.value)
 
-    arm_ok = (prob & BLOCKING.value) == 0
+    arm_ok = (prob & CAMERA_BLOCKING.value) == 0
+    wrist_ok = arm_ok & ((prob & WRIST_PROBLEMS.value) == 0)
     full_ok = arm_ok & nt_ok
 
     def safe(x: FloatArray, ok: BoolArray) -> FloatArray:
@@ -247,14 +285,20 @@ def score_posture(
     )
     lower = rula.lower_arm_score_array(np.where(arm_ok, elbow, 90.0), out_of_plane)
     w_flex, w_dev, w_end = wrist_rula_inputs(
-        WristAngles(safe(wf, arm_ok), safe(wd, arm_ok), safe(wt, arm_ok)), c.wrist
+        WristAngles(safe(wf, wrist_ok), safe(wd, wrist_ok), safe(wt, wrist_ok)), c.wrist
     )
+    w_dev, w_end = wrist_ok & w_dev, wrist_ok & w_end
     wrist_s = rula.wrist_score_array(w_flex, w_dev)
     twist_s = np.where(w_end, 2, 1).astype(np.int64)
     posture_a = rula.table_a_array(upper, lower, wrist_s, twist_s)
+    # Unknown wrist: the range of table A over every wrist and twist score.
+    u_i, l_i = np.minimum(upper, 6) - 1, np.minimum(lower, 3) - 1
+    posture_a_max = np.where(wrist_ok, posture_a, _TABLE_A_WORST[u_i, l_i])
+    posture_a = np.where(wrist_ok, posture_a, _TABLE_A_BEST[u_i, l_i])
     muscle = rula.muscle_use_score(c.muscle_static_or_repeated)
     force = rula.force_load_score(c.load_kg, c.load_static_or_repeated, c.load_shock)
     wrist_arm = posture_a + muscle + force
+    wrist_arm_max = posture_a_max + muscle + force
 
     nf0 = safe(nf, full_ok)
     nf0 = np.where((nf0 < 0) & (nf0 >= -c.neck_extension_band_deg), 0.0, nf0)
@@ -277,6 +321,8 @@ def score_posture(
     ntl = posture_b + muscle + force
     final = rula.table_c_array(wrist_arm, ntl)
     action = rula.action_level_array(final)
+    final_max = rula.table_c_array(wrist_arm_max, ntl)
+    action_max = rula.action_level_array(final_max)
 
     def arm_only(x: IntArray) -> IntArray:
         return np.where(arm_ok, x, 0).astype(np.int64)
@@ -284,11 +330,14 @@ def score_posture(
     def full_only(x: IntArray) -> IntArray:
         return np.where(full_ok, x, 0).astype(np.int64)
 
+    def wrist_only(x: IntArray) -> IntArray:
+        return np.where(wrist_ok, x, 0).astype(np.int64)
+
     scores = RulaArrays(
         upper_arm=arm_only(upper),
         lower_arm=arm_only(lower),
-        wrist=arm_only(wrist_s),
-        wrist_twist=arm_only(twist_s),
+        wrist=wrist_only(wrist_s),
+        wrist_twist=wrist_only(twist_s),
         posture_a=arm_only(posture_a),
         muscle_use=arm_only(np.full(shape, muscle)),
         force_load=arm_only(np.full(shape, force)),
@@ -303,8 +352,13 @@ def score_posture(
         shoulder_raised=np.asarray(raised),
         abducted=np.asarray(abducted),
         lower_arm_out_of_plane=np.asarray(out_of_plane),
-        wrist_deviated=np.asarray(arm_ok & w_dev),
-        wrist_twist_near_end=np.asarray(arm_ok & w_end),
+        wrist_deviated=np.asarray(w_dev),
+        wrist_twist_near_end=np.asarray(w_end),
+        wrist_known=np.asarray(wrist_ok),
+        posture_a_max=arm_only(posture_a_max),
+        wrist_arm_max=arm_only(wrist_arm_max),
+        final_max=full_only(final_max),
+        action_level_max=full_only(action_max),
     )
     return scores, prob
 
@@ -336,8 +390,18 @@ class ArmFrame:
 
     @property
     def valid(self) -> bool:
-        """True when the arm/wrist score (table A) is usable."""
+        """True when the arm/wrist score (table A) is usable as one number (camera and
+        glove both good)."""
         return not (int(self.problems) & _BLOCKING)  # int: IntFlag's & is ~1 us
+
+    @property
+    def scored(self) -> bool:
+        """True when the camera's steps are scored (table A at least as a range)."""
+        return not (int(self.problems) & _CAMERA_BLOCKING)
+
+    @property
+    def wrist_known(self) -> bool:
+        return self.scores.wrist_known
 
     @property
     def arm_score(self) -> int:
@@ -509,6 +573,11 @@ def _nan_angles(shape: tuple[int, ...] = ()) -> SkeletonAngles:
 # --------------------------------------------------------------------------- stream, scalar
 
 _BLOCKING = BLOCKING.value
+_CAMERA_BLOCKING = CAMERA_BLOCKING.value
+_WRIST_PROBLEMS = WRIST_PROBLEMS.value
+_TABLE_A_RANGE = tuple(tuple((int(lo), int(hi)) for lo, hi in zip(b, w, strict=True))
+                       for b, w in zip(_TABLE_A_BEST.tolist(), _TABLE_A_WORST.tolist(),
+                                       strict=True))
 _P_NO_SKELETON = Problem.NO_SKELETON.value
 _P_NO_GLOVE = Problem.NO_GLOVE.value
 _P_SKELETON_STALE = Problem.SKELETON_STALE.value
@@ -599,8 +668,9 @@ def _score_frame(
         prob |= _P_UPPER_ARM_IMPLAUSIBLE
     if elbow < r.elbow_min or elbow > r.elbow_max:
         prob |= _P_ELBOW_IMPLAUSIBLE
-    if (wf < r.wf_lo or wf > r.wf_hi or wd < r.wd_lo or wd > r.wd_hi or abs(wt) > r.wt_abs
-            or not (isf(wf) and isf(wd) and isf(wt))):
+    if not (prob & _GLOVE_ABSENT) and (
+            wf < r.wf_lo or wf > r.wf_hi or wd < r.wd_lo or wd > r.wd_hi
+            or abs(wt) > r.wt_abs or not (isf(wf) and isf(wd) and isf(wt))):
         prob |= _P_WRIST_IMPLAUSIBLE
     if abs(err_u) > r.bone or abs(err_l) > r.bone:
         prob |= _P_BONE_LENGTH
@@ -610,7 +680,7 @@ def _score_frame(
     nt_ok = isf(nf) and isf(ns) and isf(tf) and isf(ts) and isf(tt)
     if not nt_ok:
         prob |= _P_NECK_TRUNK_MISSING
-    if prob & _BLOCKING:
+    if prob & _CAMERA_BLOCKING:
         # Nothing is scored; the array form's "safe" zeros give these same flags.
         return _ZERO_SCORES, prob
 
@@ -619,14 +689,22 @@ def _score_frame(
     out_of_plane = abs(lat) > r.lat
     upper = rula.upper_arm_unchecked(flex, raised, abducted, r.arm_supported)
     lower = rula.lower_arm_unchecked(elbow, out_of_plane)
-    w_flex = 0.0 if abs(wf) <= r.w_neutral else wf  # wrist.wrist_rula_inputs
-    w_dev = abs(wd) > r.w_dev
-    w_end = abs(wt) > r.w_end
-    wrist_s = rula.wrist_unchecked(w_flex, w_dev)
-    twist_s = 2 if w_end else 1
-    posture_a = rula.table_a_unchecked(upper, lower, wrist_s, twist_s)
     muscle, force = r.muscle, r.force
+    if prob & _WRIST_PROBLEMS:
+        # Unknown wrist: table A as its range over the wrist steps (camera-only scoring).
+        wrist_known = w_dev = w_end = False
+        wrist_s = twist_s = 0
+        posture_a, posture_a_max = _TABLE_A_RANGE[(upper if upper < 6 else 6) - 1][lower - 1]
+    else:
+        wrist_known = True
+        w_flex = 0.0 if abs(wf) <= r.w_neutral else wf  # wrist.wrist_rula_inputs
+        w_dev = abs(wd) > r.w_dev
+        w_end = abs(wt) > r.w_end
+        wrist_s = rula.wrist_unchecked(w_flex, w_dev)
+        twist_s = 2 if w_end else 1
+        posture_a = posture_a_max = rula.table_a_unchecked(upper, lower, wrist_s, twist_s)
     wrist_arm = posture_a + muscle + force
+    wrist_arm_max = posture_a_max + muscle + force
     if nt_ok:
         nf0 = 0.0 if -r.neck_band <= nf < 0.0 else nf
         neck_twisted = abs(nt) > r.neck_twist if isf(nt) else r.neck_twist_unmeasured
@@ -638,14 +716,20 @@ def _score_frame(
         ntl = posture_b + muscle + force
         final = rula.table_c_unchecked(wrist_arm, ntl)
         action = rula.action_level_unchecked(final)
+        if wrist_known:
+            final_max, action_max = final, action
+        else:
+            final_max = rula.table_c_unchecked(wrist_arm_max, ntl)
+            action_max = rula.action_level_unchecked(final_max)
     else:
-        neck = trunk = legs = posture_b = ntl = final = action = 0
+        neck = trunk = legs = posture_b = ntl = final = action = final_max = action_max = 0
     return _new_scores(upper, lower, wrist_s, twist_s, posture_a, muscle, force, wrist_arm,
                        neck, trunk, legs, posture_b, ntl, final, action, raised, abducted,
-                       out_of_plane, w_dev, w_end), prob
+                       out_of_plane, w_dev, w_end, wrist_known, posture_a_max, wrist_arm_max,
+                       final_max, action_max), prob
 
 
-_ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5))
+_ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5), False, 0, 0, 0, 0)
 
 
 class StreamScorer:
@@ -839,6 +923,11 @@ class RecordingScores:
     @property
     def valid(self) -> BoolArray:
         return (self.problems & BLOCKING.value) == 0
+
+    @property
+    def scored(self) -> BoolArray:
+        """Frames whose camera steps are scored (table A at least as a range)."""
+        return (self.problems & CAMERA_BLOCKING.value) == 0
 
     def __len__(self) -> int:
         return int(self.t.shape[0])

@@ -57,6 +57,7 @@ RULA_STEPS: tuple[tuple[str, str], ...] = (
     ("final", "final (table C)"),
 )
 ARM_STEPS = {"upper_arm", "lower_arm", "posture_a", "wrist_arm", "final"}
+_RANGE_STEPS = {"posture_a", "wrist_arm", "final"}
 
 # 3x5 block digits for the score card (a terminal has one font size).
 _DIGITS = {
@@ -202,18 +203,30 @@ def _has_skeleton(s: MonitorState) -> bool:
     return bool(s.skeleton_source) or s.skeleton_frames > 0
 
 
+def _camera_only(fr: object) -> bool:
+    """A frame scored from the camera alone (the wrist steps unknown)."""
+    return bool(getattr(fr, "scored", False)) and not getattr(fr, "wrist_known", True)
+
+
 def steps_panel(s: MonitorState) -> Panel:
     fr = s.frame
     t = Table.grid(padding=(0, 1))
     t.add_column(no_wrap=True, overflow="ellipsis")
-    t.add_column(justify="right", width=2, no_wrap=True)
+    t.add_column(justify="right", width=3, no_wrap=True)  # "3-5": a camera-only range
     t.add_column(no_wrap=True, overflow="ellipsis")
-    t.add_column(justify="right", width=2, no_wrap=True)
+    t.add_column(justify="right", width=3, no_wrap=True)  # "3-5": a camera-only range
     no_sk = not _has_skeleton(s)
     cells: list[tuple[Text, Text]] = []
+    unknown_wrist = _camera_only(fr)
     for key, label in RULA_STEPS:
         v = int(getattr(fr.scores, key)) if fr is not None else 0
         cell = Text("–", style="dim") if v <= 0 else Text(str(v), style="bold")
+        if unknown_wrist and fr is not None:
+            # Camera-only: the wrist steps are unknown, tables A/C a best..worst range.
+            if key in ("wrist", "wrist_twist"):
+                cell = Text("?", style="bold yellow")
+            elif key in _RANGE_STEPS and v > 0:
+                cell = Text(f"{v}-{int(getattr(fr.scores, key + '_max'))}", style="bold")
         lab = Text(label, style="dim" if (no_sk and key in ARM_STEPS) else "")
         if key == "posture_a":
             lab.stylize("bold")
@@ -238,6 +251,16 @@ def steps_panel(s: MonitorState) -> Panel:
 def card(s: MonitorState) -> Panel:
     """The arm/wrist score (table A) on the colour of its action level."""
     fr = s.frame
+    if _camera_only(fr):
+        assert fr is not None
+        # Camera-only: table A as best..worst over the unknown wrist, on the worst's colour.
+        lo, hi = fr.scores.posture_a_range
+        lv = level_of(hi)
+        body = Text("\n".join(big(f"{lo}-{hi}")), justify="center", style="bold")
+        body.append(f"\nwrist unknown ({_why_no_score(s, fr)}): best {lo}, worst {hi}",
+                    style="bold")
+        return Panel(body, title="RULA arm/wrist score (camera only)", box=box.HEAVY,
+                     padding=(0, 1), style=f"{LEVEL_FG[lv]} on {LEVEL_COLOURS[lv]}")
     if fr is None or not fr.valid:
         why = _why_no_score(s, fr)
         body = Text("\n".join(big("-")), justify="center")

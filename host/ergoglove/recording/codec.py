@@ -112,7 +112,10 @@ def angles_json(step: Step) -> dict[str, Any]:
 _SCORE_FIELDS = ("upper_arm", "lower_arm", "wrist", "wrist_twist", "posture_a", "muscle_use",
                  "force_load", "wrist_arm", "neck", "trunk", "legs", "posture_b",
                  "neck_trunk_legs", "final", "action_level", "shoulder_raised", "abducted",
-                 "lower_arm_out_of_plane", "wrist_deviated", "wrist_twist_near_end")
+                 "lower_arm_out_of_plane", "wrist_deviated", "wrist_twist_near_end",
+                 # camera-only scoring: the wrist steps unknown, A/C as best..worst
+                 "wrist_known", "posture_a_max", "wrist_arm_max", "final_max",
+                 "action_level_max")
 
 
 def rula_json(step: Step) -> dict[str, Any]:

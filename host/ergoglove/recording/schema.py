@@ -105,7 +105,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "problem_names": {"type": "array", "items": {"type": "string"}},
         "scores": _obj({k: ({"type": "boolean"} if k in (
             "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
-            "wrist_twist_near_end") else _INT) for k in _SCORE_FIELDS}),
+            "wrist_twist_near_end", "wrist_known") else _INT) for k in _SCORE_FIELDS}),
         "status": {"type": "string"},
     }, title="ergoglove.Rula: every worksheet step (0 = not scored) and the assistant state"),
     T_DECISIONS: _obj({
