@@ -256,7 +256,8 @@ def test_arm_angles_and_bone_lengths_match(calibrated) -> None:  # type: ignore[
 
 
 def test_field_orders_and_tables_are_shared() -> None:
-    assert scalar.ARM_ANGLE_FIELDS == ANGLE_NAMES + ("upper_arm_length", "lower_arm_length")
+    assert scalar.ARM_ANGLE_FIELDS == ANGLE_NAMES + (
+        "upper_arm_length", "lower_arm_length", "wrist_from_midline_m", "shoulder_from_midline_m")
     assert np.array_equal(np.array(rula.TABLE_A_ROWS), rula.TABLE_A)
     assert np.array_equal(np.array(rula.TABLE_B_ROWS), rula.TABLE_B)
     assert np.array_equal(np.array(rula.TABLE_C_ROWS), rula.TABLE_C)

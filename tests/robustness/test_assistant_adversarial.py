@@ -33,7 +33,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from robust_tally import LONG, tally
 
-from ergoglove.assistant import AssistantConfig
+from ergoglove.assistant import AssistantConfig, Cause
 from ergoglove.ergonomics.scoring import ScoringConfig
 from ergoglove.ergonomics.skeleton import JOINTS, Skeleton
 from ergoglove.experiment import SessionSpec, StudyConfig, build_session
@@ -154,7 +154,9 @@ def test_bad_input_never_becomes_a_decision(windows: list, which: int) -> None:
             before = [b for b in bad_times if b <= d.t]
             assert not before or d.t - before[-1] >= AC.transient_s - 1e-9, \
                 (d.t, before[-3:], d.why.text())
-            assert d.t - last_glove <= SC.max_glove_age_s + 1e-9, "decision on stale glove"
+            if d.cause in _WRIST_CAUSES:  # causes 1-4 need no glove (issue 12)
+                assert d.t - last_glove <= SC.max_glove_age_s + 1e-9, \
+                    "wrist decision on stale glove"
             assert d.t - last_skel <= SC.max_skeleton_age_s + 1e-9, "decision on stale camera"
             r = d.response
             for v in (r.translation_m, r.rotation_axis):
@@ -191,6 +193,8 @@ def test_the_clean_session_decides_and_every_kind_of_bad_input_is_refused() -> N
 
 
 # --------------------------------------------------------------------------- closed loop
+
+_WRIST_CAUSES = (Cause.WRIST_TRANSVERSAL, Cause.WRIST_SAGITTAL)
 
 @functools.cache
 def _calibration():  # type: ignore[no-untyped-def]
@@ -236,8 +240,11 @@ def test_a_stalled_glove_always_stops_the_robot(stall_after: float, camera: str,
     assert not loop.robot.is_moving()
     # data up to max_glove_age old are fresh by design: a move may start just after the
     # stall (the watchdog then stops it), never later
+    # (camera causes 1-4 go on without the glove, issue 12; the loop's watchdog still
+    # keeps the robot still, checked above)
     late = [r for r in loop.responses
-            if r.t_decision > t_stall + SC.max_glove_age_s + 1e-9 and r.accepted]
+            if r.t_decision > t_stall + SC.max_glove_age_s + 1e-9 and r.accepted
+            and r.decision.cause in _WRIST_CAUSES]
     assert not late, [(r.t_decision, r.outcome) for r in late]
     moved_before = [r for r in loop.responses if r.accepted]
     if moved_before and moved_before[-1].t_done is not None and \

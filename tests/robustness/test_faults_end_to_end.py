@@ -35,6 +35,7 @@ from pathlib import Path
 import pytest
 from robust_tally import tally
 
+from ergoglove.assistant import Cause
 from ergoglove.ergonomics.scoring import Problem, ScoringConfig
 from ergoglove.pipeline import Pipeline, Step
 from ergoglove.recording import Session
@@ -214,17 +215,21 @@ def test_sensor_fault_through_the_pipeline(captures: dict[str, Capture], case: s
     last_s = [x for tt, x in run.samples if tt > t[-1] - 1.0]
     assert len(last_s) > 80 and all(x.hand.valid and x.forearm.valid for x in last_s), \
         f"{case}: not recovered by the end"
-    # no decision from invalid data
+    # no wrist decision from invalid glove data (issue 12: the camera's causes 1-4 need
+    # no glove, so they go on through a glove fault)
     valid_t = [tt for tt, x in run.samples if x.hand.valid and x.forearm.valid]
     t_bad0, t_bad1 = t[bad[0]], t[bad[-1]]
     decisions = [st.decision for st in run.steps if st.decision is not None]
     for d in decisions:
+        if d.cause not in (Cause.WRIST_TRANSVERSAL, Cause.WRIST_SAGITTAL):
+            continue
         behind = [v for v in valid_t if v <= d.t]
         assert behind and d.t - behind[-1] <= MAX_GLOVE_AGE + 1e-6, (case, d.t)
         assert not (t_bad0 + MAX_GLOVE_AGE < d.t <= t_bad1), (case, d.t, t_bad0, t_bad1)
     # frames during the fault are not valid; after recovery they are, and decisions resume
     during = [st for st in run.steps if t_bad0 + MAX_GLOVE_AGE < st.t <= t_bad1]
     assert not any(st.frame.valid for st in during)
+    assert all(st.frame.scored and not st.frame.wrist_known for st in during)  # camera-only
     if kind == "syserr":
         # SYS_STATUS comes with every sample (d92f682; it used to be read with the 1 Hz
         # STATUS, so a chip in system error streamed VALID samples for up to 1 s): the
@@ -253,7 +258,9 @@ def test_link_drop_and_return(captures: dict[str, Capture]) -> None:
     hole = [st for st in run.steps if t_lost + MAX_GLOVE_AGE < st.t < t_back]
     assert len(hole) > 15
     assert all(not st.frame.valid and st.frame.problems & Problem.GLOVE_STALE for st in hole)
-    assert not any(st.decision for st in hole)
+    assert all(st.frame.scored and not st.frame.wrist_known for st in hole)  # camera-only
+    assert not any(st.decision and st.decision.cause in (Cause.WRIST_TRANSVERSAL,
+                                                         Cause.WRIST_SAGITTAL) for st in hole)
     # and the stream resumes: samples, valid frames and decisions after the return
     assert sum(tt > t_back for tt in t) > 100 * (RUN_S - DROP_AT - DROP_FOR - 1.0)
     assert any(st.frame.valid for st in run.steps if st.t > t_back + 0.2)

@@ -23,6 +23,13 @@ Rules (paper section II.C, working note):
   table A is a range (``scoring`` module doc) and its best case is compared with the
   threshold: the arm has left the window whatever the wrist does.  A glove that drops
   out clears the wrist causes' timers only; they start again when it is back.
+- cause 4's trigger (``cause4_rule``): ``"worksheet"`` (default) fires when RULA step 2
+  gives its +1, the wrist across the body's midline or out beyond the shoulder, from
+  joint positions; ``"paper"`` is the paper's proxy, the forearm's transversal angle
+  beyond ``window.forearm_lateral_deg``.  The default follows the score the assistant
+  is meant to lower: the proxy fired on 65-74 % of the frames of a real Azure Kinect
+  recording in which the wrist crossed the midline on about 1 %.  The response is the
+  paper's in both cases (from beta_t).
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -74,9 +82,14 @@ class AssistantConfig:
     # A held cause stays held until back inside the window by this margin (module doc);
     # ~1 cm of joint jitter on a 25-30 cm segment is ~2 deg, so 3 deg covers it.
     hysteresis_deg: float = 3.0
+    # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
+    cause4_rule: Literal["worksheet", "paper"] = "worksheet"
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
+        if self.cause4_rule not in ("worksheet", "paper"):
+            raise ValueError(f"cause4_rule must be 'worksheet' or 'paper', got "
+                             f"{self.cause4_rule!r}")
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -161,6 +174,7 @@ class Assistant:
         self._onsets: dict[Cause, float] = {}
         self._activation_onset: float | None = None
         self._hold = self.config.hold_window
+        self._worksheet4 = self.config.cause4_rule == "worksheet"
         self._executing: Decision | None = None
         self._next_id = 1
         self.status = "idle"
@@ -229,6 +243,10 @@ class Assistant:
             return None
         active = active_causes_scalar(*vals, c.window)
         held = active_causes_scalar(*vals, self._hold) if c.hysteresis_deg else active
+        if self._worksheet4:
+            out = frame.scores.lower_arm_out_of_plane
+            active = (active[0], active[1], active[2], out, active[4], active[5])
+            held = (held[0], held[1], held[2], out, held[4], held[5])
         t = frame.t
         onsets = self._onsets
         for k, cause in enumerate(_CAUSES):
@@ -362,6 +380,10 @@ def decide_recording(
     active = active_causes(ca, c.window) & good[:, None]
     holding = (active_causes(ca, c.hold_window) & good[:, None]) if c.hysteresis_deg \
         else active
+    if c.cause4_rule == "worksheet":
+        out = np.asarray(rec.scores.lower_arm_out_of_plane, dtype=bool) & good
+        active, holding = active.copy(), holding.copy()
+        active[:, 3] = holding[:, 3] = out
     activated = good & (rec.scores.posture_a >= c.threshold)
     order = np.array([int(k) - 1 for k in PRIORITY])
 

@@ -25,6 +25,12 @@ anterior, z up the trunk), with ``u = r_e - r_s`` and ``f = r_h - r_e`` in it an
 - ``shoulder_raise      = atan2(v_z, s v_x)`` for ``v = r_s - r_n``: elevation of the
   shoulder above the neck's horizontal, + raised (shrug); calibration removes its rest value.
 
+Step 2's "+1 working across the midline of the body or out to the side" (the
+worksheet's rule, from joint positions): ``wrist_from_midline_m = s (r_h - m)_x`` and
+``shoulder_from_midline_m = s (r_s - m)_x`` in the body frame, ``m`` the mid-point of
+the shoulders: the wrist is across the midline when the first is < 0, out beyond the
+shoulder when it exceeds the second (metres; no calibration offset).
+
 Neck (relative to the trunk, ``h = head - neck`` in the body frame):
 ``neck_flexion = atan2(h_y, h_z)`` (+ forward, - extension), ``neck_side_bend =
 atan2(h_x, h_z)`` (+ towards the right shoulder), ``neck_twist = atan2(e_y, e_x)`` for
@@ -128,6 +134,9 @@ class SkeletonAngles:
     # segments
     upper_arm_length: FloatArray
     lower_arm_length: FloatArray
+    # step 2's worksheet rule (module doc), metres
+    wrist_from_midline_m: FloatArray
+    shoulder_from_midline_m: FloatArray
     sagittal_defined: npt.NDArray[np.bool_]
 
     def with_offsets_removed(self, offsets: Mapping[str, float]) -> SkeletonAngles:
@@ -145,7 +154,8 @@ class SkeletonAngles:
 ANGLE_NAMES: tuple[str, ...] = tuple(
     f.name
     for f in fields(SkeletonAngles)
-    if f.name not in ("upper_arm_length", "lower_arm_length", "sagittal_defined")
+    if f.name not in ("upper_arm_length", "lower_arm_length", "wrist_from_midline_m",
+                      "shoulder_from_midline_m", "sagittal_defined")
 )
 
 # Values in the calibration posture (upper arm hanging, elbow at 90 deg, no coronal or
@@ -178,6 +188,7 @@ def skeleton_angles(skeleton: Skeleton, arm: Arm) -> SkeletonAngles:
     ears = _in_body(axes, skeleton.joint("right_ear") - skeleton.joint("left_ear"))
     g = _in_body(axes, np.broadcast_to(skeleton.up, r_n.shape))
     hips = _in_body(axes, skeleton.joint("right_hip") - skeleton.joint("left_hip"))
+    mid = 0.5 * (skeleton.joint("right_shoulder") + skeleton.joint("left_shoulder"))
 
     deg = np.degrees
     return SkeletonAngles(
@@ -199,5 +210,7 @@ def skeleton_angles(skeleton: Skeleton, arm: Arm) -> SkeletonAngles:
         trunk_twist=deg(np.arctan2(-hips[..., 1], hips[..., 0])),
         upper_arm_length=a,
         lower_arm_length=b,
+        wrist_from_midline_m=s * _in_body(axes, r_h - mid)[..., 0],
+        shoulder_from_midline_m=s * _in_body(axes, r_s - mid)[..., 0],
         sagittal_defined=np.asarray(sag_ratio >= SAGITTAL_DEFINED_MIN_RATIO),
     )

@@ -291,12 +291,14 @@ def finite_joint(p: Sequence[float], slot: int) -> bool:
     return _isfinite(p[k]) and _isfinite(p[k + 1]) and _isfinite(p[k + 2])
 
 
-# Order of the values arm_angles returns: angles.ANGLE_NAMES, then the two lengths.
+# Order of the values arm_angles returns: angles.ANGLE_NAMES, then the two lengths, then
+# the wrist's and the shoulder's lateral positions (the worksheet's step-2 rule).
 ARM_ANGLE_FIELDS = (
     "alpha_s", "alpha_c", "beta_s", "beta_t", "upper_arm_flexion", "upper_arm_abduction",
     "upper_arm_elevation", "elbow_flexion", "forearm_lateral", "shoulder_raise",
     "neck_flexion", "neck_side_bend", "neck_twist", "trunk_flexion", "trunk_side_bend",
-    "trunk_twist", "upper_arm_length", "lower_arm_length",
+    "trunk_twist", "upper_arm_length", "lower_arm_length", "wrist_from_midline_m",
+    "shoulder_from_midline_m",
 )
 _DOWN: Vec = (0.0, 0.0, -1.0)
 
@@ -318,7 +320,8 @@ def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
     beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
     # Trunk axes (bodyframe.trunk_axes), rows x, y, z.
     z = unit(sub(r_n, r_t))
-    across = sub(joint(p, R_SHOULDER), joint(p, L_SHOULDER))
+    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
+    across = sub(r_rs, r_ls)
     ac = dot(across, z)
     x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
     y = cross(z, x)
@@ -338,6 +341,7 @@ def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
     ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
     g = body(up)
     hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
+    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
     deg = _degrees
     at2 = _atan2
     return [
@@ -355,6 +359,8 @@ def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
         deg(at2(-g[0], g[2])),
         deg(at2(-hips[1], hips[0])),
         a, b,
+        s * dot(x, sub(r_h, mid)),
+        s * dot(x, sub(r_s, mid)),
     ], sag
 
 

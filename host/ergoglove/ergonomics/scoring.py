@@ -108,7 +108,13 @@ class ScoringConfig:
     """
 
     abduction_deg: float = 10.0
-    forearm_lateral_deg: float = 10.0
+    forearm_lateral_deg: float = 10.0  # the paper's proxy (cause 4 option), not step 2
+    # Step 2's +1 (worksheet): the wrist across the body midline, or out beyond the
+    # shoulder, by more than these (m).  The calibration posture (forearm straight ahead)
+    # puts the wrist right in front of the shoulder, so that line is the neutral posture
+    # itself: 5 cm is the paper's 10 deg on a 26 cm forearm, five times joint jitter.
+    midline_margin_m: float = 0.0
+    beyond_shoulder_margin_m: float = 0.05
     shoulder_raise_deg: float = 10.0
     wrist: WristRulaConfig = field(default_factory=WristRulaConfig)
     neck_extension_band_deg: float = 5.0  # within this, "extension" is noise -> neutral
@@ -236,6 +242,7 @@ def score_posture(
 
     flex, abd = bc(angles.upper_arm_flexion), bc(angles.upper_arm_abduction)
     elbow, lat = bc(angles.elbow_flexion), bc(angles.forearm_lateral)
+    w_mid, s_mid = bc(angles.wrist_from_midline_m), bc(angles.shoulder_from_midline_m)
     raise_ = bc(angles.shoulder_raise)
     wf, wd, wt = bc(wrist.flexion), bc(wrist.deviation), bc(wrist.twist)
 
@@ -279,7 +286,8 @@ def score_posture(
     with np.errstate(invalid="ignore"):
         raised = arm_ok & (raise_ > c.shoulder_raise_deg)
         abducted = arm_ok & (abd > c.abduction_deg)
-        out_of_plane = arm_ok & (np.abs(lat) > c.forearm_lateral_deg)
+        out_of_plane = arm_ok & ((w_mid < -c.midline_margin_m)
+                                 | (w_mid > s_mid + c.beyond_shoulder_margin_m))
     upper = rula.upper_arm_score_array(
         safe(flex, arm_ok), raised, abducted, _b(c.arm_supported, shape)
     )
@@ -565,7 +573,8 @@ class ReferenceStreamScorer:
 def _nan_angles(shape: tuple[int, ...] = ()) -> SkeletonAngles:
     nan = np.full(shape, np.nan)
     vals: dict[str, object] = {n: nan for n in ANGLE_NAMES}
-    vals.update(upper_arm_length=nan, lower_arm_length=nan,
+    vals.update(upper_arm_length=nan, lower_arm_length=nan, wrist_from_midline_m=nan,
+                shoulder_from_midline_m=nan,
                 sagittal_defined=np.zeros(shape, dtype=bool))
     return SkeletonAngles(**vals)  # type: ignore[arg-type]
 
@@ -617,7 +626,7 @@ class _FrameRules:
     (muscle, force, legs) scored once, for :func:`_score_frame`."""
 
     __slots__ = (
-        "abd", "arm_supported", "bone", "elbow_max", "elbow_min", "force", "glove_age",
+        "abd", "arm_supported", "beyond", "bone", "midline", "elbow_max", "elbow_min", "force", "glove_age",
         "keepalive", "lat", "legs", "muscle", "neck_band", "neck_side", "neck_twist",
         "neck_twist_unmeasured", "raise_", "skeleton_age", "trunk_band", "trunk_side",
         "trunk_twist", "ua_add", "ua_ext", "wd_hi", "wd_lo", "wf_hi", "wf_lo", "w_dev",
@@ -636,6 +645,7 @@ class _FrameRules:
         self.raise_, self.abd, self.lat = (c.shoulder_raise_deg, c.abduction_deg,
                                            c.forearm_lateral_deg)
         self.arm_supported = bool(c.arm_supported)
+        self.midline, self.beyond = c.midline_margin_m, c.beyond_shoulder_margin_m
         self.w_neutral = c.wrist.neutral_band_deg
         self.w_dev = c.wrist.deviation_deg
         self.w_end = c.wrist.twist_end_of_range_deg
@@ -686,7 +696,8 @@ def _score_frame(
 
     raised = raise_ > r.raise_
     abducted = abd > r.abd
-    out_of_plane = abs(lat) > r.lat
+    w_mid, s_mid = ang[18], ang[19]
+    out_of_plane = w_mid < -r.midline or w_mid > s_mid + r.beyond  # step 2, worksheet
     upper = rula.upper_arm_unchecked(flex, raised, abducted, r.arm_supported)
     lower = rula.lower_arm_unchecked(elbow, out_of_plane)
     muscle, force = r.muscle, r.force
