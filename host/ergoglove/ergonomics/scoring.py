@@ -626,7 +626,8 @@ class _FrameRules:
     (muscle, force, legs) scored once, for :func:`_score_frame`."""
 
     __slots__ = (
-        "abd", "arm_supported", "beyond", "bone", "midline", "elbow_max", "elbow_min", "force", "glove_age",
+        "abd", "arm_supported", "beyond", "bone", "midline", "elbow_max", "elbow_min",
+        "force", "glove_age",
         "keepalive", "lat", "legs", "muscle", "neck_band", "neck_side", "neck_twist",
         "neck_twist_unmeasured", "raise_", "skeleton_age", "trunk_band", "trunk_side",
         "trunk_twist", "ua_add", "ua_ext", "wd_hi", "wd_lo", "wf_hi", "wf_lo", "w_dev",
