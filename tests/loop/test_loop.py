@@ -85,8 +85,14 @@ def test_stopped_glove_stream_robot_holds() -> None:
     loop.sensors.glove.stall(loop.t + 0.8)
     g0 = gripper(loop)
     loop.advance(loop.t + 10.0)
-    assert not any(r.accepted for r in loop.responses)
-    assert np.array_equal(gripper(loop), g0)
+    # Causes 1-4 are the camera's (issue 12) and may still be decided; none from the
+    # wrist, and the loop's glove watchdog stops every move that starts.
+    accepted = [r for r in loop.responses if r.accepted]
+    assert not any(int(r.decision.cause) >= 5 for r in accepted)
+    assert all(r.outcome == "watchdog" for r in accepted)
+    assert not loop.robot.is_moving()
+    if not accepted:
+        assert np.array_equal(gripper(loop), g0)
     t, s, v = loop.frame_arrays()
     assert not np.any(v[t > t[0] + 2.0])  # nothing scored valid without the glove
 
