@@ -199,8 +199,9 @@ def test_azure_kinect_markers(tmp_path: Path, ros: int) -> None:
         a = np.array([j.get(n, [np.nan] * 3) for n in adapters.AZURE_KINECT_JOINTS]) * 1000
         return adapters.from_azure_kinect(a, timestamp=t)
 
-    with pytest.raises(SkeletonSourceError, match="more than one skeleton topic"):
-        open_source(f"rosbag:{path}").open()
+    # The body-tracking topic is found by itself: /tf is not a skeleton unless asked for.
+    with open_source(f"rosbag:{path}") as src:
+        assert src.topic == "/body_tracking_data"  # type: ignore[attr-defined]
     with open_source(f"rosbag:{path}?topic=/body_tracking_data&body=3") as src:
         got = list(src)
         assert [float(g.timestamp) for g in got] == pytest.approx(times)

@@ -47,7 +47,8 @@ class SourceStats:
     (whatever the policy then did). dropped: good frames lost because the queue was
     full (live sources). out_of_order: frames whose time did not increase. incomplete:
     partial skeletons given up on (bags). ignored: well-formed input that is not ours
-    (other users/bodies, unrelated TF frames).
+    (other users/bodies, unrelated TF frames). no_body: well-formed messages with no
+    person in them (a body tracker with nobody in view).
     """
 
     frames: int = 0
@@ -57,6 +58,7 @@ class SourceStats:
     out_of_order: int = 0
     incomplete: int = 0
     ignored: int = 0
+    no_body: int = 0
     last_error: str = ""
 
     def as_dict(self) -> dict[str, int | str]:

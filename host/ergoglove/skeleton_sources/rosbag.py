@@ -12,6 +12,13 @@ Two publishers are understood:
 
 With several people in view, ``user=`` / ``body=`` picks one; left out, each frame takes
 the lowest id that has a skeleton then (the usual single-worker case needs no setting).
+
+Without ``topic=`` the body-tracking topic is found by itself: a MarkerArray topic if
+there is exactly one; TF topics only when there is none (``/tf_static`` never: static
+transforms are not a tracker).  Messages with nobody in them are counted
+(``stats.no_body``).  A damaged chunk (a compressed block that does not decompress) is
+one error naming the file and the message; with ``on_error=skip`` it is counted as bad
+and reading goes on with the next chunk (ROS 1 bags; a ROS 2 bag ends there).
 """
 
 from __future__ import annotations
@@ -40,6 +47,23 @@ _MAX_PENDING_STAMPS = 16
 
 def _stamp(header: Any) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def _after_damaged_chunk(conns: list[Any], last_t: int) -> int | None:
+    """The first message time (ns) of ours after the chunk that holds the first message
+    after ``last_t``, from a ROS 1 bag's index; None when there is none (or no index)."""
+    entries = []
+    for c in conns:
+        owner = getattr(c, "owner", None)
+        idx = getattr(owner, "indexes", None)
+        if not isinstance(idx, dict) or c.id not in idx:
+            return None
+        entries.extend(idx[c.id])
+    entries.sort()
+    bad = next((e.chunk_pos for e in entries if e.time > last_t), None)
+    if bad is None:
+        return None
+    return next((e.time for e in entries if e.time > last_t and e.chunk_pos != bad), None)
 
 
 def _child_joint(child: str) -> tuple[str, int] | None:
@@ -94,7 +118,10 @@ class RosbagSource(SkeletonSource):
         supported = TF_TYPES | MARKER_TYPES
         conns = reader.connections
         if self.topic is None:
-            topics = sorted({c.topic for c in conns if c.msgtype in supported})
+            markers = sorted({c.topic for c in conns if c.msgtype in MARKER_TYPES})
+            tfs = sorted({c.topic for c in conns if c.msgtype in TF_TYPES
+                          and not c.topic.rstrip("/").endswith("tf_static")})
+            topics = markers or tfs
             if len(topics) != 1:
                 have = ", ".join(f"{c.topic} ({c.msgtype})" for c in conns) or "none"
                 self._close()
@@ -137,11 +164,34 @@ class RosbagSource(SkeletonSource):
             raise err
         self._count("bad", str(err))
 
+    def _raw(self, conns: list[Any]) -> Iterator[tuple[int, Any, int, bytes]]:
+        """(message number, connection, time, bytes); a damaged chunk is one error, and
+        with ``on_error=skip`` reading resumes after it."""
+        reader = self._reader
+        n, last_t, start = 0, -1, None
+        while True:
+            try:
+                for conn, t_ns, data in reader.messages(connections=conns, start=start):
+                    n += 1
+                    last_t = t_ns
+                    yield n, conn, t_ns, data
+                return
+            except Exception as e:  # noqa: BLE001 - rosbags raises OSError, zlib/lz4 errors
+                if isinstance(e, SkeletonSourceError):
+                    raise
+                self._bad(SkeletonFormatError(
+                    f"{self.path}:{self.topic}:message {n + 1}: damaged bag data "
+                    f"({type(e).__name__}: {e})"))
+                nxt = _after_damaged_chunk(conns, last_t)
+                if nxt is None or (start is not None and nxt <= start):
+                    return
+                start = nxt
+
     def _messages(self, conns: list[Any]) -> Iterator[tuple[Any, int, str]]:
         from rosbags.highlevel import AnyReaderError
 
         reader = self._reader
-        for n, (conn, t_ns, data) in enumerate(reader.messages(connections=conns), 1):
+        for n, conn, t_ns, data in self._raw(conns):
             where = f"{self.path}:{self.topic}:message {n}"
             try:
                 msg = reader.deserialize(data, conn.msgtype)
@@ -220,6 +270,7 @@ class RosbagSource(SkeletonSource):
                 a[joint] = (p.x, p.y, p.z)
                 stamp = _stamp(m.header) if stamp is None else stamp
             if not bodies:
+                self._count("no_body")
                 continue
             body = min(bodies)
             self.stats.ignored += len(bodies) - 1
