@@ -105,3 +105,19 @@ def test_damaged_chunk_is_one_line_and_skip_reads_on(tmp_path: Path) -> None:
     assert 0 < len(got) < len(times)
     assert float(got[-1].timestamp) == pytest.approx(times[-1])
     assert len([g for g in got if float(g.timestamp) > float(got[0].timestamp) + 1.0]) > 0
+
+
+def test_record_with_a_source_that_gives_no_frame_fails(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from ergoglove.cli import main
+
+    path = tmp_path / "azure.bag"
+    _azure_bag(path, n=6)
+    out = tmp_path / "run.mcap"
+    # body=7 is nobody in this bag: the recording would have no skeleton at all.
+    rc = main(["record", "--port", "loop://", "--out", str(out), "--duration", "0.3",
+               "--skeleton", f"rosbag:{path}?body=7", "-q"])
+    err = capsys.readouterr().err
+    assert rc != 0, err
+    line = next(ln for ln in err.splitlines() if "gave no frame" in ln)
+    assert f"rosbag:{path}?body=7" in line and "ignored" in line
+    assert out.exists()  # what was recorded is kept

@@ -52,6 +52,17 @@ def nominal_calibration(arm: str):  # type: ignore[no-untyped-def]
                              forearm_mounting=(1.0, 0.0, 0.0, 0.0), source="nominal")
 
 
+def no_frame_reason(source: object) -> str:
+    """Why a skeleton source gave no frame, from its counters (one phrase)."""
+    st = getattr(source, "stats", None)
+    if st is None:
+        return "nothing read"
+    parts = [f"{k.replace('_', ' ')} {v}" for k, v in st.as_dict().items()
+             if isinstance(v, int) and v and k != "frames"]
+    why = ", ".join(parts) or "no message of a person on its input"
+    return why + (f"; last error: {st.last_error}" if st.last_error else "")
+
+
 def _open_skeleton_source(spec: str):  # type: ignore[no-untyped-def]
     try:
         from ..skeleton_sources import SkeletonSourceError, open_source
@@ -138,4 +149,9 @@ def run(a: argparse.Namespace) -> int:
               file=sys.stderr)
     if c.samples == 0:
         print(f"ergoglove record: warning: no glove samples from {a.port}", file=sys.stderr)
+    if skeletons is not None and c.skeletons == 0:
+        # A wrong topic or body gives a recording without any skeleton: say so, fail.
+        print(f"ergoglove record: error: the skeleton source {a.skeleton} gave no frame "
+              f"({no_frame_reason(skeletons)}); {out} has no skeleton", file=sys.stderr)
+        return 1
     return 0
