@@ -8,6 +8,8 @@ derivative itself low-passed at ``d_cutoff``; ``alpha = 1 / (1 + 1 / (2 pi fc dt
 
 from __future__ import annotations
 
+import math
+import statistics
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
@@ -115,9 +117,10 @@ def enforce_bone_lengths(
     the forearm IMU reconstructs a lost hand.  The report tells how far off the camera
     was, for the plausibility check.
     """
-    a = float(lengths["upper_arm"])
-    b = float(lengths["lower_arm"])
-    if not (a > 0 and b > 0):
+    # Scalars, or one length per frame (learnt online: SegmentLengthLearner).
+    a = np.asarray(lengths["upper_arm"], dtype=np.float64)[..., None]
+    b = np.asarray(lengths["lower_arm"], dtype=np.float64)[..., None]
+    if not (np.all(a > 0) and np.all(b > 0)):
         raise ValueError(f"segment lengths must be positive, got a={a}, b={b}")
     p = skeleton.positions.copy()
     i_s, i_e, i_w = (JOINT_INDEX[f"{arm}_{j}"] for j in ("shoulder", "elbow", "wrist"))
@@ -129,5 +132,45 @@ def enforce_bone_lengths(
         elbow = p[..., i_s, :] + a * up / nu
         p[..., i_w, :] = elbow + b * fo / nf
     p[..., i_e, :] = elbow
-    report = BoneLengthReport(upper_arm=nu[..., 0] / a - 1.0, lower_arm=nf[..., 0] / b - 1.0)
+    report = BoneLengthReport(upper_arm=(nu / a - 1.0)[..., 0],
+                              lower_arm=(nf / b - 1.0)[..., 0])
     return replace(skeleton, positions=p), report
+
+
+class SegmentLengthLearner:
+    """The person's own upper- and lower-arm lengths, learnt online and robustly: the
+    median of the last ``window`` finite measurements of each segment.
+
+    Used instead of a calibration's lengths when there is no calibration (adult averages
+    refused 8-11 % of the frames of a real Azure Kinect recording as implausible): the
+    median ignores a minority of bad frames (a joint that jumps for a few frames) and
+    follows the tracker's own bias.  ``update`` is called once per skeleton frame, in
+    order; both stream scorers and ``score_recording`` use this one class.
+    """
+
+    def __init__(self, a0: float, b0: float, window: int = 150) -> None:
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
+        self._ua: list[float] = []
+        self._lo: list[float] = []
+        self.window = window
+        self.a, self.b = float(a0), float(b0)
+
+    @staticmethod
+    def _push(buf: list[float], v: float, window: int) -> float | None:
+        if not math.isfinite(v) or v <= 0.0:
+            return None
+        buf.append(v)
+        if len(buf) > window:
+            del buf[0]
+        return statistics.median(buf)
+
+    def update(self, upper: float, lower: float) -> tuple[float, float]:
+        """Feed one frame's measured lengths (m; NaN when not seen); returns (a, b)."""
+        m = self._push(self._ua, upper, self.window)
+        if m is not None:
+            self.a = m
+        m = self._push(self._lo, lower, self.window)
+        if m is not None:
+            self.b = m
+        return self.a, self.b

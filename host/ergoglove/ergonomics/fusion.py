@@ -41,6 +41,8 @@ def latest_index(t_source: npt.ArrayLike, t_out: npt.ArrayLike) -> tuple[IntArra
     if ts.size and np.any(np.diff(ts) <= 0):
         raise ValueError("source timestamps must increase strictly")
     idx = np.searchsorted(ts, to, side="right") - 1
+    if not ts.size:  # no sample at all (a skeleton-only recording): none for any instant
+        return idx.astype(np.int64), np.full(to.shape, np.inf)
     age = np.where(idx >= 0, to - ts[np.maximum(idx, 0)], np.inf)
     return idx.astype(np.int64), age
 

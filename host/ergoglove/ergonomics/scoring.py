@@ -32,9 +32,15 @@ from . import quat
 from . import scalar as sc
 from .angles import ANGLE_NAMES, SkeletonAngles, skeleton_angles
 from .calibration import PersonCalibration
-from .filters import OneEuroConfig, OneEuroFilter, enforce_bone_lengths, one_euro_series
+from .filters import (
+    OneEuroConfig,
+    OneEuroFilter,
+    SegmentLengthLearner,
+    enforce_bone_lengths,
+    one_euro_series,
+)
 from .fusion import HeadingAlignment, forearm_directions, latest_index, reconstruct_wrist
-from .skeleton import Arm, Skeleton
+from .skeleton import JOINT_INDEX, Arm, Skeleton
 from .wrist import WristAngles, WristRulaConfig, wrist_rula_inputs
 
 FloatArray = npt.NDArray[np.float64]
@@ -130,6 +136,11 @@ class ScoringConfig:
     load_kg: float = 0.9
     load_static_or_repeated: bool = False
     load_shock: bool = False
+    # Segment lengths for the bone-length check: "auto" learns the person's own online
+    # (filters.SegmentLengthLearner) when the calibration is nominal (adult averages),
+    # "always" / "never" force it.
+    learn_segment_lengths: Literal["auto", "always", "never"] = "auto"
+    segment_length_window: int = 150  # frames (5 s at 30 Hz) of the learner's median
     max_skeleton_age_s: float = 0.15  # ~4 frames at 30 Hz
     max_glove_age_s: float = 0.05  # 5 samples at 100 Hz
     forearm_keepalive_s: float = 1.0
@@ -477,6 +488,8 @@ class ReferenceStreamScorer:
         self._wrist_seen_t: float | None = None
         self._glove: tuple[float, FloatArray, FloatArray] | None = None
         self._alignment: HeadingAlignment | None = None
+        self._learner = _learner(calibration, self.config)
+        self._lengths = calibration.segment_lengths
         self.latest: ArmFrame | None = None
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
@@ -485,6 +498,12 @@ class ReferenceStreamScorer:
         if self._filter is not None:
             skeleton = replace(skeleton, positions=self._filter(t, skeleton.positions))
         self._skeleton, self._skeleton_t = skeleton, t
+        if self._learner is not None:
+            sh, el, wr = (skeleton.joint(f"{self.arm}_{j}") for j in ("shoulder", "elbow",
+                                                                       "wrist"))
+            a, b = self._learner.update(float(np.linalg.norm(el - sh)),
+                                        float(np.linalg.norm(wr - el)))
+            self._lengths = {"upper_arm": a, "lower_arm": b}
         if self._alignment is None:
             self._alignment = HeadingAlignment(camera_up=skeleton.up)
         wrist_seen = bool(np.all(np.isfinite(skeleton.joint(f"{self.arm}_wrist"))))
@@ -530,9 +549,9 @@ class ReferenceStreamScorer:
                 and t - self._glove[0] <= c.max_glove_age_s
             ):
                 sk = reconstruct_wrist(sk, self.arm, self._wrist_model, self._glove[2], rot,
-                                       cal.lower_arm_length, np.array(True))
+                                       self._lengths["lower_arm"], np.array(True))
                 wrist_from_imu = True
-            sk, report = enforce_bone_lengths(sk, self.arm, cal.segment_lengths)
+            sk, report = enforce_bone_lengths(sk, self.arm, self._lengths)
             err_u = float(report.upper_arm)
             err_l = 0.0 if wrist_from_imu else float(report.lower_arm)
         if self._glove is None:
@@ -568,6 +587,16 @@ class ReferenceStreamScorer:
         )
         self.latest = frame
         return frame
+
+
+def _learner(calibration: PersonCalibration, c: ScoringConfig) -> SegmentLengthLearner | None:
+    mode = c.learn_segment_lengths
+    if mode not in ("auto", "always", "never"):
+        raise ValueError(f"learn_segment_lengths must be auto, always or never, got {mode!r}")
+    if mode == "never" or (mode == "auto" and calibration.source != "nominal"):
+        return None
+    return SegmentLengthLearner(calibration.upper_arm_length, calibration.lower_arm_length,
+                                c.segment_length_window)
 
 
 def _nan_angles(shape: tuple[int, ...] = ()) -> SkeletonAngles:
@@ -783,6 +812,8 @@ class StreamScorer:
         self._offsets = tuple((fields_.index(k), float(v))
                               for k, v in calibration.angle_offsets.items())
         self._filter = sc.ScalarOneEuro(smoothing) if smoothing is not None else None
+        self._learner = _learner(calibration, self.config)
+        self._sh = sc.R_SHOULDER if self._s > 0 else sc.L_SHOULDER
         self._idx = sc.stream_joint_indices(self.arm)
         # Latest skeleton: filtered stream joints, up, flags; arm angles cached lazily.
         self._skeleton_t: float | None = None
@@ -809,6 +840,11 @@ class StreamScorer:
             x = self._filter(t, x)
         self._skeleton_t = t
         self._joints = x
+        if self._learner is not None:
+            e = sc.joint(x, sc.ELBOW)
+            self._a, self._b = self._learner.update(
+                sc.norm(sc.sub(e, sc.joint(x, self._sh))),
+                sc.norm(sc.sub(sc.joint(x, sc.WRIST), e)))
         up = skeleton.up.tolist()
         self._up = (up[0], up[1], up[2])
         self._mirrored = bool(skeleton.mirrored)
@@ -1007,7 +1043,21 @@ def score_recording(
     prob |= np.where(have_g & (age_g > c.max_glove_age_s), Problem.GLOVE_STALE.value, 0)
     if skeleton.mirrored:
         prob |= Problem.MIRRORED.value
+    if not tg.size:  # skeleton only: identity quaternions, masked by NO_GLOVE below
+        qh = qf = np.array([[1.0, 0.0, 0.0, 0.0]])
     qh_o, qf_o = qh[np.maximum(i_g, 0)], qf[np.maximum(i_g, 0)]
+    # Segment lengths per skeleton frame (learnt in order, as the stream does), per instant.
+    learner = _learner(calibration, c)
+    n_sk = ts.shape[0]
+    a_sk = np.full(n_sk, float(calibration.upper_arm_length))
+    b_sk = np.full(n_sk, float(calibration.lower_arm_length))
+    if learner is not None and n_sk:
+        js, je, jw = (JOINT_INDEX[f"{arm}_{j}"] for j in ("shoulder", "elbow", "wrist"))
+        m_u = np.linalg.norm(pos[:, je] - pos[:, js], axis=-1).tolist()
+        m_l = np.linalg.norm(pos[:, jw] - pos[:, je], axis=-1).tolist()
+        for k in range(n_sk):
+            a_sk[k], b_sk[k] = learner.update(m_u[k], m_l[k])
+    a_o, b_o = a_sk[np.maximum(i_s, 0)], b_sk[np.maximum(i_s, 0)]
 
     # Forearm keep-alive: heading learnt from every frame where both see the forearm.
     wrist_ok = np.all(np.isfinite(sk.joint(f"{arm}_wrist")), axis=-1)
@@ -1026,10 +1076,9 @@ def score_recording(
                                  model.forearm_distal_world(qf_o[both]))
         rot = align_.rotation
         if rot is not None:
-            sk = reconstruct_wrist(sk, arm, model, qf_o, rot, calibration.lower_arm_length,
-                                   alive)
+            sk = reconstruct_wrist(sk, arm, model, qf_o, rot, b_o[:, None], alive)
             from_imu = alive
-    sk, report = enforce_bone_lengths(sk, arm, calibration.segment_lengths)
+    sk, report = enforce_bone_lengths(sk, arm, {"upper_arm": a_o, "lower_arm": b_o})
     err_l = np.where(from_imu, 0.0, report.lower_arm)
 
     ang = skeleton_angles(sk, arm).with_offsets_removed(calibration.angle_offsets)
