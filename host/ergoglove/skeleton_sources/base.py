@@ -8,11 +8,13 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from types import TracebackType
 from typing import Literal, Self, get_args
 
-from ..ergonomics.skeleton import MirroredSkeletonError, Skeleton
+import numpy as np
+
+from ..ergonomics.skeleton import JOINT_INDEX, MirroredSkeletonError, Skeleton
 from ..ergonomics.sources import check_handedness
 from .errors import SkeletonSourceError
 
@@ -36,6 +38,10 @@ def check_policy(policy: str) -> HandednessPolicy:
             f"handedness policy must be one of {', '.join(HANDEDNESS_POLICIES)}, "
             f"got {policy!r}")
     return policy  # type: ignore[return-value]
+
+
+def _fmt(v: np.ndarray) -> str:
+    return ",".join(f"{x:.3f}" for x in v)
 
 
 @dataclass
@@ -76,6 +82,11 @@ class SkeletonSource(ABC):
 
     #: True for live feeds (iteration does not end by itself).
     live: bool = False
+    #: World up when the spec gives no ``up=``: None keeps the adapter's (its format's
+    #: own, or a level camera), "standing" estimates it (see :meth:`set_world_up`).
+    default_up: str | None = None
+    #: Seconds of frames the standing-body estimate of up is made over.
+    UP_ESTIMATE_S = 3.0
 
     def __init__(self, spec: str, *, handedness: HandednessPolicy = "raise") -> None:
         self.spec = spec
@@ -85,6 +96,65 @@ class SkeletonSource(ABC):
         self._opened = False
         self._closed = False
         self._ended = False
+        self._up: np.ndarray | None = None  # fixed world up (?up=x,y,z)
+        self._up_sum: np.ndarray | None = None  # standing estimate: sum of leg directions
+        self._up_t0: float | None = None
+        self._up_frozen = False
+        #: Where the frames' world up comes from, in words (shown by the tools).
+        self.up_status = "up from the source"
+        self.set_world_up(self.default_up)
+
+    def set_world_up(self, up: str | None) -> None:
+        """``"x,y,z"``: every frame's world up (the camera's pitch, e.g. from its IMU);
+        ``"standing"``: estimated from the standing body over the first
+        ``UP_ESTIMATE_S`` seconds - the mean direction from the mid-ankles to the
+        mid-hips, the legs of a person standing being vertical - then kept; None: the
+        source's own."""
+        self._up, self._up_sum, self._up_t0, self._up_frozen = None, None, None, False
+        if up is None or up == "source":
+            self.up_status = "up from the source"
+            return
+        if up == "standing":
+            self._up_sum = np.zeros(3)
+            self.up_status = "up: estimating from the standing body"
+            return
+        try:
+            v = np.array([float(x) for x in up.split(",")], dtype=np.float64)
+        except ValueError:
+            v = np.zeros(0)
+        n = float(np.linalg.norm(v)) if v.shape == (3,) and np.all(np.isfinite(v)) else 0.0
+        if n == 0.0:
+            raise SkeletonSourceError(
+                f"{self.spec}: up: expected x,y,z (a non-zero vector) or 'standing', got {up!r}")
+        self._up = v / n
+        self.up_status = f"up given: {_fmt(self._up)}"
+
+    def _apply_up(self, sk: Skeleton) -> Skeleton:
+        if self._up is not None:
+            return replace(sk, up=self._up)
+        if self._up_sum is None:
+            return sk
+        if not self._up_frozen:
+            t = float(sk.timestamp)
+            if self._up_t0 is None:
+                self._up_t0 = t
+            p = sk.positions
+            legs = (0.5 * (p[JOINT_INDEX["left_hip"]] + p[JOINT_INDEX["right_hip"]])
+                    - 0.5 * (p[JOINT_INDEX["left_ankle"]] + p[JOINT_INDEX["right_ankle"]]))
+            n = float(np.linalg.norm(legs))
+            if np.isfinite(n) and n > 0.3:  # both legs seen, at least 30 cm of them
+                self._up_sum = self._up_sum + legs / n
+            if t - self._up_t0 >= self.UP_ESTIMATE_S and np.linalg.norm(self._up_sum) > 0:
+                self._up_frozen = True
+                self.up_status = (f"up estimated from the standing body over the first "
+                                  f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._est())}")
+        est = self._est()
+        return sk if est is None else replace(sk, up=est)
+
+    def _est(self) -> np.ndarray | None:
+        assert self._up_sum is not None
+        n = float(np.linalg.norm(self._up_sum))
+        return None if n == 0.0 else self._up_sum / n
 
     # ---- to implement ---------------------------------------------------------------
 
@@ -141,6 +211,7 @@ class SkeletonSource(ABC):
                 continue
             sk = self._apply_handedness(*got)
             if sk is not None:
+                sk = self._apply_up(sk)
                 with self._lock:
                     self.stats.frames += 1
                 return sk

@@ -150,8 +150,11 @@ def open_source(spec: str, *, handedness: str | None = None) -> SkeletonSource:
             f"{spec}: unknown skeleton source {scheme!r}; use one of {', '.join(schemes())}")
     opts = Options(spec, values)
     policy = check_policy(opts.text("handedness", handedness or "raise") or "raise")
+    up = opts.text("up")  # every source: world up x,y,z, or "standing" to estimate it
     source = factory(target, opts, policy)
     opts.done()
+    if up is not None:
+        source.set_world_up(up)
     return source
 
 

@@ -82,6 +82,10 @@ class RosbagSource(SkeletonSource):
     when the bag holds exactly one topic of a supported type.
     """
 
+    # Neither bag format carries gravity with the joints (a camera pitched 12-15 deg down
+    # read as trunk flexion): estimated from the standing body unless ?up= gives it.
+    default_up = "standing"
+
     def __init__(self, path: str | Path, *, topic: str | None = None,
                  user: int | None = None, body: int | None = None,
                  labels: Literal["tracker", "camera"] = "tracker",
