@@ -1,0 +1,136 @@
+"""Both arms in every frame, and the working arm (issue 12, point 3).
+
+:class:`BothArmsScorer` runs one :class:`~.scoring.StreamScorer` per arm on the same
+skeleton frames.  The glove feeds the arm that wears it (the calibration's); the other
+arm is scored from the camera alone (its wrist steps unknown, its segment lengths learnt
+online: :class:`~.filters.SegmentLengthLearner`).
+
+The working arm (``arm="auto"``): the arm that wears the glove while its data is fresh;
+without it, the more active arm over the last ``window_s`` seconds - the path length of
+each wrist in the camera frame - switching only when the other arm's path is longer by
+``switch_ratio`` (a person using both arms equally would otherwise flip every frame).
+``arm="left"``/``"right"`` fixes it; either way both arms are scored.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy.typing as npt
+
+from .calibration import PersonCalibration
+from .scoring import ArmFrame, ScoringConfig, StreamScorer
+from .skeleton import JOINT_INDEX, Arm, Skeleton
+
+ArmChoice = Literal["left", "right", "both", "auto"]
+_ARM_ANGLES = ("alpha_s", "alpha_c", "beta_s", "beta_t", "upper_arm_flexion",
+               "upper_arm_abduction", "upper_arm_elevation", "elbow_flexion",
+               "forearm_lateral", "shoulder_raise")
+
+
+@dataclass(frozen=True)
+class BothArmsFrame:
+    """Both arms at one instant, and which one is the working arm (and why)."""
+
+    t: float
+    right: ArmFrame
+    left: ArmFrame
+    working_arm: Arm
+    working_reason: str  # "glove", "more active", "fixed"
+
+    @property
+    def working(self) -> ArmFrame:
+        return self.right if self.working_arm == "right" else self.left
+
+
+def other_arm_calibration(calibration: PersonCalibration) -> PersonCalibration:
+    """The calibration for the arm without the glove: same person, the body's offsets
+    (neck, trunk) kept, the arm's dropped, nominal segment lengths (learnt online)."""
+    other: Arm = "left" if calibration.arm == "right" else "right"
+    body = {k: v for k, v in calibration.angle_offsets.items() if k not in _ARM_ANGLES}
+    return replace(calibration, arm=other, angle_offsets=body, source="nominal")
+
+
+class BothArmsScorer:
+    """Scores both arms from one skeleton stream and the glove on one of them."""
+
+    def __init__(self, calibration: PersonCalibration, config: ScoringConfig | None = None,
+                 *, arm: ArmChoice = "auto", window_s: float = 3.0,
+                 switch_ratio: float = 1.2) -> None:
+        if arm not in ("left", "right", "both", "auto"):
+            raise ValueError(f"arm must be left, right, both or auto, got {arm!r}")
+        if not (window_s > 0 and switch_ratio >= 1.0):
+            raise ValueError("window_s must be > 0 and switch_ratio >= 1")
+        self.choice = arm
+        self.glove_arm: Arm = calibration.arm
+        other = other_arm_calibration(calibration)
+        self._scorers = {calibration.arm: StreamScorer(calibration, config),
+                         other.arm: StreamScorer(other, config)}
+        self.config = self._scorers[calibration.arm].config
+        self.window_s, self.switch_ratio = float(window_s), float(switch_ratio)
+        self._paths: dict[str, deque[tuple[float, float]]] = {"left": deque(), "right": deque()}
+        self._sums = {"left": 0.0, "right": 0.0}
+        self._last_wrist: dict[str, tuple[float, float, float] | None] = {"left": None,
+                                                                          "right": None}
+        self._active: Arm = calibration.arm
+        self.latest: BothArmsFrame | None = None
+
+    def activity(self, arm: Arm) -> float:
+        """Path length (m) of the arm's wrist over the last ``window_s`` seconds."""
+        return self._sums[arm]
+
+    def _track(self, sk: Skeleton, t: float) -> None:
+        p = sk.positions
+        for arm in ("left", "right"):
+            w = p[JOINT_INDEX[f"{arm}_wrist"]]
+            wt = (float(w[0]), float(w[1]), float(w[2]))
+            last = self._last_wrist[arm]
+            if all(math.isfinite(v) for v in wt):
+                if last is not None:
+                    step = math.dist(wt, last)
+                    self._paths[arm].append((t, step))
+                    self._sums[arm] += step
+                self._last_wrist[arm] = wt
+            q = self._paths[arm]
+            while q and q[0][0] <= t - self.window_s:
+                self._sums[arm] -= q.popleft()[1]
+
+    def _working(self, t: float) -> tuple[Arm, str]:
+        if self.choice in ("left", "right"):
+            return self.choice, "fixed"  # type: ignore[return-value]
+        g = self._scorers[self.glove_arm]
+        lat = g.latest
+        if lat is not None and lat.glove_time is not None and \
+                t - lat.glove_time <= self.config.max_glove_age_s:
+            self._active = self.glove_arm
+            return self.glove_arm, "glove"
+        cur: Arm = self._active
+        oth: Arm = "left" if cur == "right" else "right"
+        if self._sums[oth] > self.switch_ratio * max(self._sums[cur], 1e-6):
+            self._active = oth
+        return self._active, "more active"
+
+    def _frame(self, t: float, right: ArmFrame, left: ArmFrame) -> BothArmsFrame:
+        arm, why = self._working(t)
+        f = BothArmsFrame(t, right, left, arm, why)
+        self.latest = f
+        return f
+
+    def push_skeleton(self, skeleton: Skeleton) -> BothArmsFrame:
+        t = float(skeleton.timestamp)
+        r = self._scorers["right"].push_skeleton(skeleton)
+        lf = self._scorers["left"].push_skeleton(skeleton)
+        self._track(skeleton, t)
+        return self._frame(t, r, lf)
+
+    def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
+                   ) -> BothArmsFrame:
+        g = self._scorers[self.glove_arm].push_glove(t, q_hand, q_forearm)
+        # The other arm, at the glove's instant (its camera data ages as usual).
+        o_arm: Arm = "left" if self.glove_arm == "right" else "right"
+        o = self._scorers[o_arm]._compose(float(t))  # its camera data, aged to this instant
+        right, left = (g, o) if self.glove_arm == "right" else (o, g)
+        return self._frame(float(t), right, left)
