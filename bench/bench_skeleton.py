@@ -78,7 +78,6 @@ def _write_bag(path: Path, frames: int) -> None:
 
 
 def _marker(T: Any, hdr: Any, j: int, pose: Any) -> Any:
-    import numpy as np
 
     zero_t = T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0)
     return T["visualization_msgs/msg/Marker"](

@@ -167,3 +167,23 @@ def test_handedness_evidence_without_cues_is_inconclusive() -> None:
     sk = sources.replace(sk, camera=None)
     assert np.isnan(sources.handedness_evidence(sk))
     assert sources.check_handedness(sk).mirrored is None
+
+
+def test_handedness_scalar_agrees() -> None:
+    """The single-frame (plain float) handedness vote equals the vectorised one, on
+    random skeletons with joints lost, mirrored ones, and sideways cues."""
+    from ergoglove.ergonomics import sources as srcs
+
+    rng = np.random.default_rng(12)
+    from ergoglove.ergonomics.skeleton import JOINTS as _J
+    from ergoglove.ergonomics.skeleton import Skeleton as _S
+
+    n = 400
+    pos = rng.normal(size=(n, len(_J), 3))
+    pos[rng.random(size=(n, len(_J))) < 0.15] = np.nan
+    batch = _S(pos, timestamp=np.arange(n, dtype=float), camera=np.array([0.0, 2.0, 1.0]))
+    want = srcs.handedness_evidence(batch)
+    for i in range(n):
+        one = _S(pos[i], timestamp=float(i), camera=np.array([0.0, 2.0, 1.0]))
+        got = float(srcs.handedness_evidence(one))
+        assert (np.isnan(got) and np.isnan(want[i])) or got == pytest.approx(want[i]), i

@@ -144,6 +144,8 @@ def handedness_evidence(skeleton: Skeleton) -> FloatArray:
     out of the person's front.  Cues for "front": the person faces the camera (trackers
     assume it), the nose is in front of the ears, the toes are in front of the ankles.
     """
+    if not skeleton.batch_shape:
+        return np.asarray(_evidence_one(skeleton))  # one frame: plain floats, ~10x faster
     y = trunk_axes(skeleton)[..., 1, :]
     votes: list[tuple[FloatArray, float]] = []
 
@@ -170,6 +172,48 @@ def handedness_evidence(skeleton: Skeleton) -> FloatArray:
         den = den + np.where(ok, w, 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, num / den, np.nan)
+
+
+_J = {name: 3 * i for i, name in enumerate(JOINTS)}
+
+
+def _evidence_one(skeleton: Skeleton) -> float:
+    """:func:`handedness_evidence` of one frame on plain floats (the stream path reads
+    every frame through it); the same formulas in the same order, and
+    ``test_handedness_scalar_agrees`` holds them together."""
+    from . import scalar as sc
+
+    p = skeleton.positions.ravel().tolist()
+
+    def j(name: str) -> tuple[float, float, float]:
+        k = _J[name]
+        return (p[k], p[k + 1], p[k + 2])
+
+    z = sc.unit(sc.sub(j("neck"), j("torso")))
+    across = sc.sub(j("right_shoulder"), j("left_shoulder"))
+    ac = sc.dot(across, z)
+    x = sc.unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
+    y = sc.cross(z, x)
+    num = den = 0.0
+
+    def vote(d: tuple[float, float, float], w: float) -> None:
+        nonlocal num, den
+        c = sc.div(sc.dot(y, d), sc.norm(d))
+        if c != c:
+            return
+        num += w * (0.0 if abs(c) <= 0.2 else (1.0 if c > 0 else -1.0))
+        den += w
+
+    if skeleton.camera is not None:
+        cam = skeleton.camera.tolist()
+        t = j("torso")
+        vote((cam[0] - t[0], cam[1] - t[1], cam[2] - t[2]), 1.0)
+    le, re, no = j("left_ear"), j("right_ear"), j("nose")
+    vote((no[0] - 0.5 * (le[0] + re[0]), no[1] - 0.5 * (le[1] + re[1]),
+          no[2] - 0.5 * (le[2] + re[2])), 1.0)
+    vote(sc.sub(j("left_toe"), j("left_ankle")), 0.5)
+    vote(sc.sub(j("right_toe"), j("right_ankle")), 0.5)
+    return num / den if den > 0 else float("nan")
 
 
 def check_handedness(skeleton: Skeleton, policy: HandednessPolicy = "raise") -> Skeleton:
