@@ -39,7 +39,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -83,7 +82,7 @@ class AssistantConfig:
     # ~1 cm of joint jitter on a 25-30 cm segment is ~2 deg, so 3 deg covers it.
     hysteresis_deg: float = 3.0
     # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
-    cause4_rule: Literal["worksheet", "paper"] = "worksheet"
+    cause4_rule: str = "worksheet"  # "worksheet" | "paper" (module doc)
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin

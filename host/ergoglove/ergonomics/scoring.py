@@ -139,7 +139,7 @@ class ScoringConfig:
     # Segment lengths for the bone-length check: "auto" learns the person's own online
     # (filters.SegmentLengthLearner) when the calibration is nominal (adult averages),
     # "always" / "never" force it.
-    learn_segment_lengths: Literal["auto", "always", "never"] = "auto"
+    learn_segment_lengths: str = "auto"  # "auto" | "always" | "never"
     segment_length_window: int = 150  # frames (5 s at 30 Hz) of the learner's median
     max_skeleton_age_s: float = 0.15  # ~4 frames at 30 Hz
     max_glove_age_s: float = 0.05  # 5 samples at 100 Hz
