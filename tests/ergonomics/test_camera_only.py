@@ -213,3 +213,27 @@ def test_monitor_and_recording_show_the_unknown_wrist(calibrated) -> None:  # ty
     js = rula_json(_Step())  # type: ignore[arg-type]
     assert js["scores"]["wrist_known"] is False
     assert (js["scores"]["posture_a"], js["scores"]["posture_a_max"]) == (lo, hi)
+
+
+def test_recording_and_report_flag_camera_only_steps(calibrated, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from ergoglove.pipeline import Pipeline, PipelineConfig
+    from ergoglove.recording import RecordingWriter, Session, SessionInfo
+    from ergoglove.report import load_recording
+    from ergoglove.report.html import key_numbers
+
+    cal, glove = calibrated
+    path = tmp_path / "camera_only.mcap"
+    info = SessionInfo(cal, PipelineConfig(), calibration_source="synthetic",
+                       glove_port="none", skeleton_source="synthetic",
+                       clock_mono=0.0, clock_wall=1.7e9)
+    w = RecordingWriter(path, info)
+    session = Session(Pipeline.from_config(cal, info.config), w)
+    for e in _skeleton_only(synth.worker_events(glove, "right", _pose, 2.0)):
+        session.skeleton(e[2])
+    w.close()
+    d = load_recording(path)
+    assert d.t.size == 60 and not d.valid.any() and d.camera_only.all()
+    lo, hi = _range(3, 2)
+    c = d.camera_only_stats()
+    assert c["fraction"] == 1.0 and (c["best_mean"], c["worst_mean"]) == (lo, hi)
+    assert "table A best" in key_numbers(d)["camera-only steps (wrist unknown)"]

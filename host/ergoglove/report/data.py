@@ -71,6 +71,10 @@ class RecordingData:
     damage: str | None
     session: Mapping[str, Any]
     threshold: int
+    # Camera-only steps (issue 12): scored from the skeleton with the wrist unknown, table
+    # A as best (arm_score) .. worst (arm_score_max).
+    camera_only: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    arm_score_max: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def t0(self) -> float:
@@ -112,6 +116,15 @@ class RecordingData:
         return {"mean": mean, "max": float(v.max()),
                 "valid_fraction": float(self.valid.mean())}
 
+    def camera_only_stats(self) -> dict[str, float]:
+        """The fraction of steps scored from the camera alone, and the mean of table A's
+        best and worst case over them (NaN when there are none)."""
+        c = self.camera_only
+        if c.size == 0 or not c.any():
+            return {"fraction": 0.0, "best_mean": math.nan, "worst_mean": math.nan}
+        return {"fraction": float(c.mean()), "best_mean": float(self.arm_score[c].mean()),
+                "worst_mean": float(self.arm_score_max[c].mean())}
+
 
 ProgressFn = Callable[[int, int], None]
 
@@ -126,6 +139,7 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
     except (ValueError, TypeError):
         window, threshold = CauseThresholds(), 2
     t, score, valid = array("d"), array("q"), array("b")
+    cam_only, score_max = array("b"), array("q")
     ang = [array("d") for _ in range(6)]
     dec = Decisions()
     counts: dict[str, int] = {}
@@ -146,6 +160,10 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                 t.append(float(tt))  # type: ignore[arg-type]
                 score.append(int(d["arm_score"]))
                 valid.append(bool(d["valid"]))
+                s = d.get("scores") or {}
+                known = bool(s.get("wrist_known", True))
+                cam_only.append(not d["valid"] and not known and int(d["arm_score"]) > 0)
+                score_max.append(int(s.get("posture_a_max", d["arm_score"])))
             elif m.topic == T_ANGLES:
                 a, w = d["angles"], d["wrist"]
                 dev = w.get("deviation")
@@ -180,7 +198,8 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
         progress(rec.size, rec.size)
     return RecordingData(Path(path), ta, sa, va, cause, dec, counts, samples, gaps,
                          float(first_t), float(last_t), rec.complete, rec.damage, session,
-                         threshold)
+                         threshold, np.frombuffer(cam_only, dtype=np.int8).astype(bool),
+                         np.frombuffer(score_max, dtype=np.int64).copy())
 
 
 # --------------------------------------------------------------------------- experiment

@@ -69,7 +69,16 @@ def key_numbers(d: RecordingData) -> dict[str, str]:
         "mean arm/wrist score": _fmt(st["mean"]),
         "max arm/wrist score": _fmt(st["max"], "", 0),
         "decisions": str(len(d.decisions.t)),
+        "camera-only steps (wrist unknown)": _camera_only(d),
     }
+
+
+def _camera_only(d: RecordingData) -> str:
+    c = d.camera_only_stats()
+    if not c["fraction"]:
+        return "none"
+    return (f"{_fmt(100 * c['fraction'], ' %', 1)}, table A best {_fmt(c['best_mean'])} .. "
+            f"worst {_fmt(c['worst_mean'])} (mean)")
 
 
 def recording_report(d: RecordingData, figures: dict[str, Path]) -> str:
