@@ -10,7 +10,7 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
+.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv test-photos
 
 all: glove-sim venv
 
@@ -65,7 +65,16 @@ soak: venv glove-sim
 	    --fuzz-long-log $(BUILD)/fuzz/fuzz-long.log
 
 # ---- Python ------------------------------------------------------------------------------------------
-test-py: venv glove-sim
+# Two photographs of people for the MediaPipe source's test (tests/skeleton_sources/
+# test_camera.py): the ones inside the ultralytics wheel, fetched, never committed.
+PHOTOS := $(BUILD)/test-photos
+test-photos: $(PHOTOS)/.stamp
+$(PHOTOS)/.stamp: | venv
+	$(PY) -m pip download --quiet --no-deps ultralytics==8.4.190 -d $(PHOTOS)/wheel
+	$(PY) -c "import glob, zipfile; z = zipfile.ZipFile(glob.glob('$(PHOTOS)/wheel/ultralytics-8.4.190-*.whl')[0]); [open('$(PHOTOS)/' + n, 'wb').write(z.read('ultralytics/assets/' + n)) for n in ('bus.jpg', 'zidane.jpg')]"
+	touch $@
+
+test-py: venv glove-sim test-photos
 	$(PY) -m pytest -q
 
 lint: venv

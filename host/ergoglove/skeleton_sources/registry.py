@@ -205,6 +205,19 @@ def _udp(target: str, o: Options, handedness: str) -> SkeletonSource:
                      handedness=handedness, spec=o.spec)  # type: ignore[arg-type]
 
 
+def _mediapipe(target: str, o: Options, handedness: str) -> SkeletonSource:
+    from .camera import MediapipeSource
+
+    if not target:
+        raise SkeletonSourceError("mediapipe: needs a camera index, a video or a folder "
+                                  "(mediapipe:0, mediapipe:clip.mp4, mediapipe:images/)")
+    return MediapipeSource(target, min_detection=o.number("min_detection", 0.5),
+                           min_visibility=o.number("min_visibility", 0.5),
+                           fps=o.number("fps", 30.0), handedness=handedness,  # type: ignore[arg-type]
+                           spec=o.spec)
+
+
 register_backend("file", _file)
+register_backend("mediapipe", _mediapipe)
 register_backend("rosbag", _rosbag)
 register_backend("udp", _udp)
