@@ -18,6 +18,18 @@ Rules (paper section II.C, working note):
   never hold a cause for the transient: the assistant would leave them there.  With
   ``hysteresis_deg = 0`` the rules are exactly the paper's.  A decision is still only
   issued on a frame whose score is at the threshold.
+- camera alone: causes 1-4 need only the skeleton, so they are acted on whatever the
+  glove does; the wrist causes (5, 6) only on fresh, plausible glove data.  Without it
+  table A is a range (``scoring`` module doc) and its best case is compared with the
+  threshold: the arm has left the window whatever the wrist does.  A glove that drops
+  out clears the wrist causes' timers only; they start again when it is back.
+- cause 4's trigger (``cause4_rule``): ``"worksheet"`` (default) fires when RULA step 2
+  gives its +1, the wrist across the body's midline or out beyond the shoulder, from
+  joint positions; ``"paper"`` is the paper's proxy, the forearm's transversal angle
+  beyond ``window.forearm_lateral_deg``.  The default follows the score the assistant
+  is meant to lower: the proxy fired on 65-74 % of the frames of a real Azure Kinect
+  recording in which the wrist crossed the midline on about 1 %.  The response is the
+  paper's in both cases (from beta_t).
 """
 
 from __future__ import annotations
@@ -32,7 +44,14 @@ import numpy as np
 import numpy.typing as npt
 
 from ..ergonomics.calibration import PersonCalibration
-from ..ergonomics.scoring import BLOCKING, ArmFrame, Problem, RecordingScores, describe
+from ..ergonomics.scoring import (
+    CAMERA_BLOCKING,
+    WRIST_PROBLEMS,
+    ArmFrame,
+    Problem,
+    RecordingScores,
+    describe,
+)
 from ..ergonomics.skeleton import Arm, arm_sign
 from .causes import (
     PRIORITY,
@@ -62,9 +81,14 @@ class AssistantConfig:
     # A held cause stays held until back inside the window by this margin (module doc);
     # ~1 cm of joint jitter on a 25-30 cm segment is ~2 deg, so 3 deg covers it.
     hysteresis_deg: float = 3.0
+    # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
+    cause4_rule: str = "worksheet"  # "worksheet" | "paper" (module doc)
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
+        if self.cause4_rule not in ("worksheet", "paper"):
+            raise ValueError(f"cause4_rule must be 'worksheet' or 'paper', got "
+                             f"{self.cause4_rule!r}")
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -124,8 +148,10 @@ def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float
                               "wrist_up")})
 
 
-_INPUT_PROBLEMS = BLOCKING | Problem.SAGITTAL_ILL_DEFINED
+_INPUT_PROBLEMS = CAMERA_BLOCKING | Problem.SAGITTAL_ILL_DEFINED
 _INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1 us
+_WRIST_PROBLEMS_INT = int(WRIST_PROBLEMS)
+_NAN = math.nan
 _CAUSES = tuple(Cause)  # enum iteration per frame is slow
 
 
@@ -147,6 +173,7 @@ class Assistant:
         self._onsets: dict[Cause, float] = {}
         self._activation_onset: float | None = None
         self._hold = self.config.hold_window
+        self._worksheet4 = self.config.cause4_rule == "worksheet"
         self._executing: Decision | None = None
         self._next_id = 1
         self.status = "idle"
@@ -202,15 +229,23 @@ class Assistant:
             return None
         # Plain floats per frame (numpy on six scalars cost more than the rest together).
         a, w = frame.angles, frame.wrist
+        if int(frame.problems) & _WRIST_PROBLEMS_INT:
+            # NaN is never an active cause: the wrist's timers stop, the camera's go on.
+            wrist_vals = (_NAN, _NAN)
+        else:
+            wrist_vals = (float(w.flexion), float(w.sagittal_up))
         vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
-                float(a["elbow_flexion"]), float(a["forearm_lateral"]), float(w.flexion),
-                float(w.sagittal_up))
+                float(a["elbow_flexion"]), float(a["forearm_lateral"]), *wrist_vals)
         isf = math.isfinite
-        if not all(isf(v) for v in vals):
+        if not (isf(vals[0]) and isf(vals[1]) and isf(vals[2]) and isf(vals[3])):
             self._reset("no decision from NaN angles")
             return None
         active = active_causes_scalar(*vals, c.window)
         held = active_causes_scalar(*vals, self._hold) if c.hysteresis_deg else active
+        if self._worksheet4:
+            out = frame.scores.lower_arm_out_of_plane
+            active = (active[0], active[1], active[2], out, active[4], active[5])
+            held = (held[0], held[1], held[2], out, held[4], held[5])
         t = frame.t
         onsets = self._onsets
         for k, cause in enumerate(_CAUSES):
@@ -333,15 +368,21 @@ def decide_recording(
     s = arm_sign(rec.arm)
     t = rec.t
     a = rec.angles
+    wrist_known = (rec.problems & WRIST_PROBLEMS.value) == 0
     ca = CauseAngles(a.upper_arm_flexion, a.upper_arm_abduction, a.elbow_flexion,
-                     a.forearm_lateral, rec.wrist.flexion, rec.wrist.sagittal_up)
+                     a.forearm_lateral, np.where(wrist_known, rec.wrist.flexion, np.nan),
+                     np.where(wrist_known, rec.wrist.sagittal_up, np.nan))
     finite = np.all(np.isfinite(np.stack([np.asarray(getattr(ca, k), dtype=float) for k in
-                                          ("alpha_s", "alpha_c", "beta_s", "beta_t",
-                                           "wrist_flexion", "wrist_up")])), axis=0)
+                                          ("alpha_s", "alpha_c", "beta_s", "beta_t")])),
+                    axis=0)
     good = ((rec.problems & _INPUT_PROBLEMS.value) == 0) & finite
     active = active_causes(ca, c.window) & good[:, None]
     holding = (active_causes(ca, c.hold_window) & good[:, None]) if c.hysteresis_deg \
         else active
+    if c.cause4_rule == "worksheet":
+        out = np.asarray(rec.scores.lower_arm_out_of_plane, dtype=bool) & good
+        active, holding = active.copy(), holding.copy()
+        active[:, 3] = holding[:, 3] = out
     activated = good & (rec.scores.posture_a >= c.threshold)
     order = np.array([int(k) - 1 for k in PRIORITY])
 

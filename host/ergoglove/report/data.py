@@ -123,6 +123,10 @@ class RecordingData:
     faults: list[Fault] = field(default_factory=list)
     identify: dict[str, Any] | None = None
     session_end: Mapping[str, Any] | None = None
+    # Camera-only steps (issue 12): scored from the skeleton with the wrist unknown, table
+    # A as best (arm_score) .. worst (arm_score_max).
+    camera_only: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    arm_score_max: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def t0(self) -> float:
@@ -204,6 +208,15 @@ class RecordingData:
         return {"mean": mean, "max": float(v.max()),
                 "valid_fraction": float(self.valid[sel].mean())}
 
+    def camera_only_stats(self) -> dict[str, float]:
+        """The fraction of steps scored from the camera alone, and the mean of table A's
+        best and worst case over them (NaN when there are none)."""
+        c = self.camera_only
+        if c.size == 0 or not c.any():
+            return {"fraction": 0.0, "best_mean": math.nan, "worst_mean": math.nan}
+        return {"fraction": float(c.mean()), "best_mean": float(self.arm_score[c].mean()),
+                "worst_mean": float(self.arm_score_max[c].mean())}
+
 
 ProgressFn = Callable[[int, int], None]
 
@@ -224,6 +237,7 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
     records: dict[int, DecisionRecord] = {}
     faults: list[Fault] = []
     ident = _IdentifyFinder()
+    cam_only, score_max = array("b"), array("q")
     ang = [array("d") for _ in range(6)]
     dec = Decisions()
     counts: dict[str, int] = {}
@@ -248,6 +262,9 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                 grand.append(int(sc.get("final") or 0))
                 level.append(int(sc.get("action_level") or 0))
                 arms.append(str(d.get("arm", default_arm)))
+                known = bool(sc.get("wrist_known", True))
+                cam_only.append(not d["valid"] and not known and int(d["arm_score"]) > 0)
+                score_max.append(int(sc.get("posture_a_max", d["arm_score"])))
             elif m.topic == T_ANGLES:
                 a, w = d["angles"], d["wrist"]
                 dev = w.get("deviation")
@@ -318,7 +335,9 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                          level=np.frombuffer(level, dtype=np.int64).copy(), arms=arms,
                          records=sorted(records.values(), key=lambda r: r.id),
                          faults=faults, identify=ident.as_json(),
-                         session_end=rec.session_end)
+                         session_end=rec.session_end,
+                         camera_only=np.frombuffer(cam_only, dtype=np.int8).astype(bool),
+                         arm_score_max=np.frombuffer(score_max, dtype=np.int64).copy())
 
 
 def _hold(t: FloatArray) -> FloatArray:
