@@ -240,8 +240,8 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
              live: Any = None) -> DemoResult:
     """Run the demo; ``live``: a context factory ``live(view)`` for the live monitor (None:
     headless progress lines on ``out``)."""
-    from .cli.sim_glove import find_sim_binary
     from .recording import RecordingWriter, SessionInfo
+    from .sim.glove_sim import find_sim_binary
     from .sim.sensors import UdpGloveLink
 
     out_dir = opts.out

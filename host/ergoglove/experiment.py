@@ -9,13 +9,9 @@ calibration at the start of every trial. Result: the RULA arm/wrist score (table
 target and mode, averaged over participants and trials, beside the responses by cause,
 the time to reach the ergonomic window and the response latency.
 
-The study layout (``StudyLayout``) is our reading of the paper's Figure 9, which gives it
-only as a photograph: the targets are on the worker-facing side of the box, odd ones on
-its lower half, even ones on its upper half, in three pairs across its width; the worker
-points the tool (a welding gun: axis along the hand) into that face. A vertical face is
-what the paper's wrist response needs (turning the box about the vertical straightens a
-wrist bent in the welding grip); see docs/experiment.md for why the box's top and bottom
-faces (``robot.workpiece.study_box``) were not used.
+The study's world - layout, participants, the session's worker, sensors and robot - is
+``sim/study.py`` (beside the worker model); this module adds the closed loop, runs the
+sessions and scores them.
 
 Each session (participant x mode x trial) is independent and seeded from
 ``(seed, participant, mode, trial)``, so sessions run in parallel processes and the whole
@@ -28,7 +24,7 @@ import math
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -37,13 +33,17 @@ import numpy.typing as npt
 from .assistant import AssistantConfig
 from .assistant.causes import Cause
 from .loop import ClosedLoop, LoopConfig
-from .robot.baxter_robot import DEFAULT_HOLD_POSE, BaxterConfig, BaxterRobot
-from .robot.interface import body_to_base
-from .robot.workpiece import Workpiece
-from .sim.anthropometry import Person, Sex, Tool, person
-from .sim.sensors import Camera, CameraConfig, GloveConfig, GloveSim, SensorSuite
+from .sim.study import (
+    MODES,
+    TARGETS,
+    SessionSpec,
+    StudyConfig,
+    StudyLayout,
+    build_scene,
+    participants,
+    session_specs,
+)
 from .sim.truth import true_score
-from .sim.worker import MotionConfig, Worker, placement
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -62,98 +62,6 @@ __all__ = [
     "run_session",
     "run_study",
 ]
-
-MODES: tuple[str, ...] = ("human_only", "robot_assisted")
-TARGETS: tuple[str, ...] = ("1", "2", "3", "4", "5", "6")
-
-
-@dataclass(frozen=True)
-class StudyLayout:
-    """Where things are, in Baxter's base frame (m). The worker faces the robot across
-    the box: body y (anterior) = base -x."""
-
-    floor_z: float = -0.93  # Baxter's base frame sits ~0.93 m above the floor
-    hold_xyz: tuple[float, float, float] = (0.70, 0.15, 0.07)  # gripper, as DEFAULT_HOLD_POSE
-    box_size: tuple[float, float, float] = (0.30, 0.40, 0.30)  # depth (x), width (y), height
-    target_dz: float = 0.11  # rows at the face centre -/+ this: odd low, even high
-    target_dy: float = 0.06  # pairs at -dy (worker's left), 0, +dy
-    reach_m: float = 0.54  # floor mark: shoulder this far from the face (comfortable reach
-    # of the average participant: forearm + grip + tool)
-
-    def hold_pose(self) -> FloatArray:
-        t = DEFAULT_HOLD_POSE.copy()
-        t[:3, 3] = self.hold_xyz
-        return t
-
-    def workpiece(self) -> Workpiece:
-        """The box rigid in the gripper: edges along the base axes at the hold pose, its
-        robot-side face at the gripper, targets on its worker-side face."""
-        hold = self.hold_pose()
-        sx, _sy, _sz = self.box_size
-        centre = hold[:3, 3] + np.array([sx / 2.0, 0.0, 0.0])
-        t_base_box = np.eye(4)
-        t_base_box[:3, 3] = centre
-        t_gripper_box = np.linalg.inv(hold) @ t_base_box
-        targets: dict[str, tuple[npt.ArrayLike, npt.ArrayLike]] = {}
-        for k, y in enumerate((-self.target_dy, 0.0, self.target_dy)):
-            targets[str(2 * k + 1)] = ((sx / 2.0, y, -self.target_dz), (1.0, 0.0, 0.0))
-            targets[str(2 * k + 2)] = ((sx / 2.0, y, self.target_dz), (1.0, 0.0, 0.0))
-        return Workpiece.from_box_frame(self.box_size, t_gripper_box, targets)
-
-    def shoulder_base(self, p: Person) -> FloatArray:
-        """The working shoulder of a participant standing on the mark."""
-        face_x = self.hold_xyz[0] + self.box_size[0]
-        return np.array([face_x + self.reach_m, self.hold_xyz[1],
-                         self.floor_z + p.shoulder_height_m])
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    participants: int = 5
-    trials: int = 3
-    seed: int = 0
-    hold_s: float = 20.0
-    height_range_m: tuple[float, float] = (1.68, 1.90)
-    handedness: str = "right"
-    settle_s: float = 2.0  # robot and worker quiet this long -> the response is complete
-    max_adjust_s: float = 40.0  # the hold starts after this at the latest
-    targets: tuple[str, ...] = TARGETS
-    modes: tuple[str, ...] = MODES
-    layout: StudyLayout = field(default_factory=StudyLayout)
-    tool: Tool = field(default_factory=Tool)
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    glove: GloveConfig = field(default_factory=GloveConfig)
-    score_at: str = "camera"
-    window_hold_s: float = 1.0  # "in the window" = below the threshold this long
-
-    def __post_init__(self) -> None:
-        if not (1 <= self.participants <= 100):
-            raise ValueError(f"participants must be 1..100, got {self.participants}")
-        if not (1 <= self.trials <= 50):
-            raise ValueError(f"trials must be 1..50, got {self.trials}")
-        if not (0.5 <= self.hold_s <= 600.0):
-            raise ValueError(f"hold must be 0.5..600 s, got {self.hold_s}")
-        if self.seed < 0:
-            raise ValueError("seed must be >= 0")
-        lo, hi = self.height_range_m
-        if not (1.40 <= lo <= hi <= 2.10):
-            raise ValueError("height range must be within 1.40..2.10 m")
-        if not set(self.modes) <= set(MODES) or not self.modes:
-            raise ValueError(f"modes must be among {MODES}")
-        if not set(self.targets) <= set(TARGETS) or not self.targets:
-            raise ValueError(f"targets must be among {TARGETS}")
-
-
-@dataclass(frozen=True)
-class SessionSpec:
-    index: int
-    participant: int
-    mode: str
-    trial: int
-    height_m: float
-    sex: Sex
-
 
 @dataclass
 class TargetResult:
@@ -178,26 +86,6 @@ class SessionResult:
     targets: list[TargetResult]
     calibration_attempts: int
     sim_time_s: float
-
-
-def participants(cfg: StudyConfig) -> list[tuple[float, Sex]]:
-    """Heights spread evenly over the range (so their mean is its middle); sex drawn
-    from the seed (the paper does not report it)."""
-    lo, hi = cfg.height_range_m
-    n = cfg.participants
-    heights = [0.5 * (lo + hi)] if n == 1 else list(np.linspace(lo, hi, n))
-    rng = np.random.default_rng([cfg.seed, 7919])
-    sexes: list[Sex] = ["female" if rng.random() < 0.5 else "male" for _ in range(n)]
-    return [(round(float(h), 4), s) for h, s in zip(heights, sexes, strict=True)]
-
-
-def session_specs(cfg: StudyConfig) -> list[SessionSpec]:
-    out: list[SessionSpec] = []
-    for p, (h, sex) in enumerate(participants(cfg)):
-        for mode in cfg.modes:
-            for trial in range(cfg.trials):
-                out.append(SessionSpec(len(out), p, mode, trial, h, sex))
-    return out
 
 
 def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDArray[np.bool_],
@@ -225,28 +113,11 @@ def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDAr
 
 
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
-    lay = cfg.layout
-    who = person(spec.height_m, spec.sex, cfg.handedness,  # type: ignore[arg-type]
-                 name=f"p{spec.participant + 1:02d}", tool=cfg.tool)
-    shoulder = lay.shoulder_base(who)
-    yaw = math.pi / 2.0
-    t_wb = placement(yaw, shoulder)
-    # The robot's human-to-robot transform: the floor mark and this person's shoulder.
-    robot = BaxterRobot(BaxterConfig(T_base_body=body_to_base(yaw, shoulder),
-                                     hold_pose=lay.hold_pose(), workpiece=lay.workpiece()))
-    mode_i = MODES.index(spec.mode)
-    rng_session = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 1])
-    rng_person = np.random.default_rng([cfg.seed, spec.participant, 2])
-    worker = Worker(who, t_wb, np.random.default_rng([cfg.seed, spec.participant, mode_i,
-                                                      spec.trial, 3]), motion=cfg.motion)
-    camera = Camera(who, t_wb, lay.floor_z, rng_session, cfg.camera)
-    glove = GloveSim(who, t_wb, rng_person, cfg.glove)  # mounting: one per person
-    glove.rng = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 4])
+    scene = build_scene(spec, cfg)
     assistant = AssistantConfig(tool_length_m=cfg.tool.length_m)
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
                           score_at=cfg.score_at)  # type: ignore[arg-type]
-    return ClosedLoop(robot, SensorSuite(worker, camera, glove), loop_cfg,
-                      person_id=who.name)
+    return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 
 
 @dataclass

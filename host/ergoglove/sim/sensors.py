@@ -428,8 +428,8 @@ class UdpGloveLink:
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def __post_init__(self) -> None:
-        from ..cli.sim_glove import SimGlove
         from ..transport.serial import SerialTransport
+        from .glove_sim import SimGlove
 
         self.sim = SimGlove(["--motion-udp", "0", *self.extra_args], binary=self.binary)
         self._chunks: list[tuple[float, bytes]] = []

@@ -38,11 +38,11 @@ class SimSkeletonSource(SkeletonSource):
         self._q: collections.deque[Skeleton] = collections.deque()
 
     def _open(self) -> None:
-        from ..experiment import TARGETS, SessionSpec, StudyConfig, build_session
+        from .study import TARGETS, SessionSpec, StudyConfig, build_scene
 
         cfg = StudyConfig(participants=1, trials=1, seed=self.seed)
-        self._loop = build_session(SessionSpec(0, 0, "human_only", 0, self.height_m,
-                                               self.sex), cfg)  # type: ignore[arg-type]
+        self._scene = build_scene(SessionSpec(0, 0, "human_only", 0, self.height_m,
+                                              self.sex), cfg)  # type: ignore[arg-type]
         self._targets = TARGETS
         self._t = 0.0
         self._next_target = 0.0
@@ -53,14 +53,15 @@ class SimSkeletonSource(SkeletonSource):
         self._q.clear()
 
     def _simulate(self) -> None:
-        lp = self._loop
+        sc = self._scene
         if self._t >= self._next_target:
-            lp.set_target(self._targets[self._k % len(self._targets)])
+            # The robot holds the box still here: the worker just goes from target to target.
+            sc.show_target(self._t, self._targets[self._k % len(self._targets)])
             self._k += 1
             self._next_target += self.period_s
         t1 = self._t + BLOCK_S
-        skeletons, _, _, _ = lp.sensors.block(self._t, t1)
-        lp.worker.fold(t1)
+        skeletons, _, _, _ = sc.sensors.block(self._t, t1)
+        sc.worker.fold(t1)
         self._t = t1
         self._q.extend(skeletons)
 
