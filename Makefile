@@ -10,7 +10,7 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
+.PHONY: all demo experiment-docs test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
 
 all: glove-sim venv
 
@@ -75,6 +75,12 @@ test: test-c fuzz test-py lint
 
 demo: venv glove-sim
 	$(PY) -m ergoglove.cli demo --headless --out demo-out
+
+# The study's figures in docs/experiment.md, written by the runs that measure them.
+experiment-docs: venv
+	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --docs docs/experiment.md
+	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --hysteresis 0 --docs docs/experiment.md
+	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --task full --docs docs/experiment.md
 
 bench: venv glove-sim
 	$(PY) bench/run_all.py --json bench/results.json

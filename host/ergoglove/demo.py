@@ -36,7 +36,9 @@ import numpy as np
 
 from .monitor.state import CAUSE_TEXT, MonitorState, describe_response
 
-DEFAULT_TARGETS: tuple[str, ...] = ("1", "3", "4")
+# Targets of the full task set (sim/study.py): into a recess (cause 1), out to the side
+# (2 and 4), low (3), across the body (4): the default demo answers four causes.
+DEFAULT_TARGETS: tuple[str, ...] = ("pocket", "side", "low", "across")
 # Seed 3 draws a participant whose calibration passes at the first attempt, which keeps
 # the default demo short; other seeds may repeat a posture (shown as it happens).
 DEFAULT_SEED = 3
@@ -68,7 +70,8 @@ class DemoOptions:
             raise DemoError("--duration must be at most 3600 s")
         if self.seed < 0:
             raise DemoError("--seed must be >= 0")
-        from .experiment import TARGETS
+        from .sim.study import full_tasks
+        TARGETS = full_tasks().names  # noqa: N806
         bad = [t for t in self.targets if t not in TARGETS]
         if bad or not self.targets:
             raise DemoError(f"--targets: {','.join(bad) or 'none given'}: the box's targets "
@@ -160,9 +163,10 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
     """The study's session (robot-assisted), paced to the wall clock on the live glove."""
     from .experiment import SessionSpec, StudyConfig, build_session
     from .loop import ClosedLoop
+    from .sim.study import full_tasks
 
     height, sex = _person_of(opts.seed)
-    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed)
+    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks())
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
     lc = dataclasses.replace(sim.config, realtime=True)
@@ -243,6 +247,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
     from .recording import RecordingWriter, SessionInfo
     from .sim.glove_sim import find_sim_binary
     from .sim.sensors import UdpGloveLink
+    from .sim.study import full_tasks
 
     out_dir = opts.out
     if out_dir.exists() and not out_dir.is_dir():
@@ -349,7 +354,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             note(f"target {name}: cue")
             n_resp = len(loop.responses)
             i0 = len(loop.frames.t)
-            loop.set_target(name)
+            loop.set_target(name, tool_normal=full_tasks().task(name).tool)
             t_reach = max(loop.t, loop.worker.moving_until())
             t_end = ts.t_cue + slot_s
             # A response still under way at the end of the slot gets time to finish and

@@ -24,14 +24,14 @@ import math
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .assistant import AssistantConfig
-from .assistant.causes import Cause
+from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
 from .loop import ClosedLoop, LoopConfig
 from .sim.study import (
     MODES,
@@ -78,6 +78,14 @@ class TargetResult:
     latencies_s: list[float]
     tool_angle_deg: float
     reach_error_m: float
+    # Causes the worker's posture at the hold's start holds (true angles, the paper's
+    # window): what the target provokes, whether or not a robot answers it.
+    provoked: list[int] = field(default_factory=list)
+    all_latencies_s: list[float] = field(default_factory=list)  # one per cause, NaN: refused
+    would_fire: list[int] = field(default_factory=list)  # human-only: causes not answered
+    # Per accepted response: (cause, brought the score back into the window before any
+    # other response was needed, first frame outside the window -> back in it (s)).
+    outcomes: list[tuple[int, bool, float]] = field(default_factory=list)
 
 
 @dataclass
@@ -114,9 +122,10 @@ def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDAr
 
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
     scene = build_scene(spec, cfg)
-    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m)
+    hyst = {} if cfg.hysteresis_deg is None else {"hysteresis_deg": cfg.hysteresis_deg}
+    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m, **hyst)
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
-                          score_at=cfg.score_at)  # type: ignore[arg-type]
+                          score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
     return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 
 
@@ -135,7 +144,8 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     for name in cfg.targets:
         t_cue = loop.t
         n_resp0 = len(loop.responses)
-        loop.set_target(name)
+        n_would0 = len(loop.would_fire)
+        loop.set_target(name, tool_normal=cfg.tasks.task(name).tool)
         t_arrive = max(t_cue, loop.worker.moving_until())  # end of the initial reach
         quiet = _Quiet(n=len(loop.responses))
 
@@ -144,7 +154,9 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             if not assisted:
                 return settled
             a = lp.assistant
-            calm = settled and not lp.robot.is_moving() and a is not None and a.executing is None
+            if a is None:  # scoring disabled (the benchmark's baseline): nothing to wait for
+                return settled
+            calm = settled and not lp.robot.is_moving() and a.executing is None
             if not calm or len(lp.responses) != q.n:
                 q.since = lp.t if calm else None
                 q.n = len(lp.responses)
@@ -169,6 +181,19 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
         mean = float(np.mean(hs[hv])) if np.any(hv) else math.nan
         resp = loop.responses[n_resp0:]
         reach = loop.worker.last_reach
+        ts0 = true_score(loop.worker.geometry, q_start, loop.config.scoring)
+        held = active_causes_scalar(ts0.upper_arm_flexion, ts0.upper_arm_abduction,
+                                    ts0.elbow_flexion, ts0.forearm_lateral,
+                                    ts0.wrist_flexion, ts0.wrist_deviation, CauseThresholds())
+        outcomes: list[tuple[int, bool, float]] = []
+        acc = [r for r in resp if r.accepted]
+        for k, r in enumerate(acc):
+            t_from = r.t_done if r.t_done is not None else r.t_decision
+            t_next = acc[k + 1].t_decision if k + 1 < len(acc) else t_end
+            dt = _time_to_window(t_arr, s_arr, v_arr, t_from, threshold, cfg.window_hold_s)
+            back = math.isfinite(dt) and t_from + dt < t_next
+            outcomes.append((int(r.decision.cause), back,
+                             t_from + dt - r.onset_t if back else math.nan))
         results.append(TargetResult(
             target=name,
             mean_score=mean,
@@ -183,8 +208,12 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             causes=[int(r.decision.cause) for r in resp],
             refused=sum(1 for r in resp if not r.accepted),
             latencies_s=[r.latency_s for r in resp if r.accepted],
+            all_latencies_s=[r.latency_s if r.accepted else math.nan for r in resp],
             tool_angle_deg=reach.tool_angle_deg if reach else math.nan,
             reach_error_m=reach.distance_m if reach else math.nan,
+            provoked=[i + 1 for i, h in enumerate(held) if h],
+            would_fire=[int(d.cause) for d in loop.would_fire[n_would0:]],
+            outcomes=outcomes,
         ))
     attempts = len(loop.stage_results)
     return SessionResult(spec, results, attempts, loop.t)
@@ -244,12 +273,41 @@ class StudyResult:
                    for v in tr.latencies_s if math.isfinite(v)]
             refused = sum(tr.refused for s in self.sessions if s.spec.mode == mode
                           for tr in s.targets)
+            per_cause: dict[str, Any] = {}
+            for c in Cause:
+                ci = int(c)
+                visits = [(tr.target, tr) for s in self.sessions if s.spec.mode == mode
+                          for tr in s.targets]
+                outs = [o for _, tr in visits for o in tr.outcomes if o[0] == ci]
+                lat_c = [v for s in self.sessions if s.spec.mode == mode for tr in s.targets
+                         for r_c, v in zip(tr.causes, tr.all_latencies_s, strict=True)
+                         if r_c == ci and math.isfinite(v)]
+                times = [o[2] for o in outs if o[1]]
+                per_cause[str(ci)] = {
+                    "name": c.name.lower(),
+                    "provoked": sum(1 for _, tr in visits if ci in tr.provoked),
+                    "provoked_at": sorted({t for t, tr in visits if ci in tr.provoked},
+                                          key=cfg.targets.index),
+                    "fired": causes.count(ci),
+                    "would_fire": sum(tr.would_fire.count(ci) for _, tr in visits),
+                    "would_fire_at": sorted({t for t, tr in visits if ci in tr.would_fire},
+                                            key=cfg.targets.index),
+                    "restored": sum(1 for o in outs if o[1]),
+                    "restored_fraction": _r(sum(1 for o in outs if o[1]) / len(outs))
+                    if outs else None,
+                    "time_to_window_s": {"median": _r(_median(times)),
+                                         "p95": _r(_p95(times))},
+                    "latency_s": {"median": _r(_median(lat_c)), "p95": _r(_p95(lat_c)),
+                                  "n": len(lat_c)},
+                }
             responses[mode] = {
+                "per_cause": per_cause,
                 "total": len(causes),
                 "refused": refused,
                 "by_cause": {str(int(c)): causes.count(int(c)) for c in Cause},
                 "cause_names": {str(int(c)): c.name.lower() for c in Cause},
                 "latency_s": {"mean": _r(_mean(lat)), "median": _r(_median(lat)),
+                              "p95": _r(_p95(lat)),
                               "max": _r(max(lat) if lat else math.nan), "n": len(lat)},
             }
         out["details"] = details
@@ -278,6 +336,10 @@ def _sd(v: Sequence[float]) -> float:
 
 def _median(v: Sequence[float]) -> float:
     return float(np.median(v)) if len(v) else math.nan
+
+
+def _p95(v: Sequence[float]) -> float:
+    return float(np.percentile(v, 95)) if len(v) else math.nan
 
 
 def _frac(v: Sequence[float]) -> float:
@@ -324,6 +386,107 @@ def run_study(cfg: StudyConfig, *, jobs: int | None = None,
     return StudyResult(cfg, [r for r in results if r is not None])
 
 
+# --------------------------------------------------------------------------- goals
+
+
+def goals(summary: Mapping[str, Any]) -> list[tuple[str, str, bool]]:
+    """The issue's goals for this run's task set and settings: (goal, measured, met)."""
+    cfg = summary["config"]
+    tasks = cfg["tasks"]["name"]
+    hyst = cfg.get("hysteresis_deg")
+    out: list[tuple[str, str, bool]] = []
+    ho, ra = summary.get("human_only"), summary.get("robot_assisted")
+    if tasks == "paper" and ho is not None:
+        odd = {k: v for k, v in ho.items() if k in ("1", "3", "5")}
+        lo = min((v for v in odd.values() if v is not None), default=math.nan)
+        out.append(("human-only >= 2.5 at the odd targets",
+                    ", ".join(f"{k}: {v:.2f}" for k, v in odd.items() if v is not None),
+                    lo >= 2.5))
+    if ra is not None:
+        bound = 1.2 if tasks != "paper" or hyst == 0 else 1.1
+        hi = max((v for v in ra.values() if v is not None), default=math.nan)
+        worst = max(ra, key=lambda k: ra[k] if ra[k] is not None else -1)
+        out.append((f"assisted <= {bound} at every target", f"max {hi:.2f} (target {worst})",
+                    hi <= bound))
+    if tasks != "paper":
+        pc_h = summary["responses"].get("human_only", {}).get("per_cause", {})
+        if pc_h:
+            missing = [k for k, v in pc_h.items() if not v["would_fire"]]
+            out.append(("every cause fires in human-only",
+                        "all six" if not missing else f"never: {', '.join(missing)}",
+                        not missing))
+        pc_a = summary["responses"].get("robot_assisted", {}).get("per_cause", {})
+        if pc_a:
+            fr = {k: v["restored_fraction"] for k, v in pc_a.items() if v["fired"]}
+            ok = all(f is not None and f >= 0.9 for f in fr.values()) and len(fr) == 6
+            out.append(("each response restores the window in >= 90 % of its firings",
+                        ", ".join(f"{k}: {'-' if f is None else f'{f * 100:.0f}%'}"
+                                  for k, f in sorted(fr.items())), ok))
+    return out
+
+
+def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
+    """The run's table, per-cause report and goals as markdown, for docs/experiment.md."""
+    s = result.summary()
+    cfg = result.config
+    modes = [m for m in MODES if m in cfg.modes]
+    lines = [f"Measured by `{command}` ({s['sessions']} sessions, {s['simulated_s']:.0f} s "
+             f"simulated in {wall_s:.0f} s wall, {s['simulated_s'] / wall_s:.0f}x real time).",
+             "", "| target | " + " | ".join(m.replace("_", "-") for m in modes) + " |",
+             "|---|" + "---|" * len(modes)]
+    for n in cfg.targets:
+        side = cfg.tasks.task(n).side
+        vals = [s[m][n] for m in modes]
+        lines.append(f"| {n} ({side}) | " + " | ".join(
+            "-" if v is None else f"{v:.2f}" for v in vals) + " |")
+    lines += ["", "| cause | provoked at (true angles) | would fire, human-only | fired, "
+              "assisted | restored | to window (median) | latency median / p95 |",
+              "|---|---|---|---|---|---|---|"]
+    pc_h = s["responses"].get("human_only", {}).get("per_cause", {})
+    pc_a = s["responses"].get("robot_assisted", {}).get("per_cause", {})
+    for c in Cause:
+        k = str(int(c))
+        h, a = pc_h.get(k), pc_a.get(k)
+        at = ", ".join(h["provoked_at"]) if h else "-"
+        wf = f"{h['would_fire']} ({', '.join(h['would_fire_at']) or '-'})" if h else "-"
+        if a:
+            rf = "-" if a["restored_fraction"] is None else \
+                f"{a['restored']} ({a['restored_fraction'] * 100:.0f} %)"
+            tw = a["time_to_window_s"]["median"]
+            la = a["latency_s"]
+            lat = "-" if la["median"] is None else f"{la['median']:.3f} / {la['p95']:.3f} s"
+            fired, tws = str(a["fired"]), "-" if tw is None else f"{tw:.1f} s"
+        else:
+            rf = fired = tws = lat = "-"
+        lines.append(f"| {k} {c.name.lower().replace('_', ' ')} | {at or '-'} | {wf} | "
+                     f"{fired} | {rf} | {tws} | {lat} |")
+    lines += ["", "Goals:", ""]
+    for goal, measured, met in goals(s):
+        lines.append(f"- {'met' if met else '**not met**'}: {goal} ({measured})")
+    return "\n".join(lines) + "\n"
+
+
+def write_docs(path: str | os.PathLike[str], marker: str, block: str) -> None:
+    """Replace the text between ``<!-- marker:begin -->`` and ``<!-- marker:end -->``
+    in ``path`` (ValueError if the markers are not there once each, in order)."""
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    i, j = text.find(begin), text.find(end)
+    if i < 0 or j < i or text.count(begin) != 1 or text.count(end) != 1:
+        raise ValueError(f"{os.fspath(path)}: needs one {begin} ... {end} pair")
+    new = text[: i + len(begin)] + "\n" + block + text[j:]
+    tmp = f"{os.fspath(path)}.tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(new)
+    os.replace(tmp, path)
+
+
+def docs_marker(cfg: StudyConfig) -> str:
+    h = "default" if cfg.hysteresis_deg is None else f"h{cfg.hysteresis_deg:g}"
+    return f"experiment:{cfg.tasks.name}:{h}"
+
+
 # --------------------------------------------------------------------------- output
 
 
@@ -331,12 +494,12 @@ def format_table(result: StudyResult) -> str:
     cfg = result.config
     cols = [m for m in MODES if m in cfg.modes]
     means = {m: result.mean_scores(m) for m in cols}
-    head = "target  " + "  ".join(f"{m:>15}" for m in cols)
+    head = "target" + " " * 17 + "  ".join(f"{m:>15}" for m in cols)
     lines = ["RULA arm/wrist score (table A) per target, mean over participants and trials",
              head, "-" * len(head)]
     for name in cfg.targets:
-        side = "lower" if int(name) % 2 else "upper"
-        row = f"{name:>2} {side:<5}" + "".join(f"  {means[m][name]:>15.2f}" for m in cols)
+        side = cfg.tasks.task(name).side
+        row = f"{name:>6} {side:<15}" + "".join(f"  {means[m][name]:>15.2f}" for m in cols)
         lines.append(row)
     s = result.summary()
     for m in cols:
@@ -345,6 +508,18 @@ def format_table(result: StudyResult) -> str:
         lat = r["latency_s"]
         lines.append(f"{m}: {r['total']} responses ({by or 'none'}), {r['refused']} refused"
                      + (f", latency mean {lat['mean']:.3f} s" if lat["mean"] is not None else ""))
+        lines.append("  cause                      provoked at  fired  restored  "
+                     "to window (med)  latency med/p95 (s)")
+        for k, pc in r["per_cause"].items():
+            if not (pc["provoked"] or pc["fired"]):
+                continue
+            at = ",".join(pc["provoked_at"]) or "-"
+            frac_c = "-" if pc["restored_fraction"] is None else \
+                f"{pc['restored_fraction'] * 100:.0f}%"
+            tw, lc = pc["time_to_window_s"]["median"], pc["latency_s"]
+            lat_txt = "-" if lc["median"] is None else f"{lc['median']:.3f}/{lc['p95']:.3f}"
+            lines.append(f"  {k} {pc['name']:<24} {at:<12} {pc['fired']:>5}  {frac_c:>8}  "
+                         f"{'-' if tw is None else f'{tw:.1f}':>15}  {lat_txt}")
         ttw = [s["details"][m][n]["time_to_window_s"] for n in cfg.targets]
         frac = [s["details"][m][n]["reached_window_fraction"] for n in cfg.targets]
         lines.append("  time to window (s): " + "  ".join(
@@ -372,7 +547,7 @@ def plot(result: StudyResult, path: str | os.PathLike[str]) -> None:
         sds = [s["details"][m][n]["sd"] or 0.0 for n in cfg.targets]
         ax.bar(x + (k - 0.5) * width, means, width, yerr=sds, capsize=3,
                color=colours[m], label=labels[m])
-    ax.set_xticks(x, [f"{n}\n({'lower' if int(n) % 2 else 'upper'})" for n in cfg.targets])
+    ax.set_xticks(x, [f"{n}\n({cfg.tasks.task(n).side})" for n in cfg.targets])
     ax.set_xlabel("target")
     ax.set_ylabel("RULA arm/wrist score (table A)")
     ax.set_ylim(0, max(4.0, ax.get_ylim()[1]))

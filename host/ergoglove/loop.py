@@ -52,6 +52,7 @@ from .ergonomics.skeleton import Skeleton
 from .robot.baxter_robot import BaxterRobot
 from .robot.interface import MoveResult, MoveState
 from .sim.arm import NEUTRAL
+from .sim.reach import ToolNormal
 from .sim.sensors import GloveReading, SensorSuite, UdpGloveLink
 from .sim.worker import HANGING
 
@@ -61,7 +62,11 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["ClosedLoop", "LoopConfig", "ResponseRecord"]
+__all__ = ["FIRST_MOTION_RAD", "ClosedLoop", "LoopConfig", "ResponseRecord"]
+
+# A joint that moved this far has moved (0.1 mrad: far below a response's motion, above
+# the IK's settling jitter of a holding arm).
+FIRST_MOTION_RAD = 1e-4
 
 
 @dataclass(frozen=True)
@@ -79,6 +84,11 @@ class LoopConfig:
     calibration_hold_s: float = 3.0
     calibration_attempts: int = 4
     realtime: bool = False
+    # The simulated glove through the bytes: SAMPLE frames -> recording.Session
+    # (Receiver, SampleTracker) -> Pipeline (GloveClock fits the unknown offset and the
+    # drift), scored by the one Pipeline of live, demo and replay. False: the old
+    # in-process decoder with the clock known exactly (kept for comparison).
+    wire: bool = True
 
     def __post_init__(self) -> None:
         if not (0.001 <= self.dt_s <= 0.05):
@@ -104,14 +114,15 @@ class ResponseRecord:
     rotation_body: FloatArray
     planned_duration_s: float
     transient_s: float
-    t_first_motion: float | None = None
+    t_first_motion: float | None = None  # robot time a joint first moved (see loop doc)
     t_done: float | None = None
     outcome: str = "pending"  # done | stopped | refused | watchdog | pending
 
     @property
     def latency_s(self) -> float:
-        """First non-ergonomic frame to the robot's first motion, minus the transient
-        filter (the time the assistant must wait by design)."""
+        """Data time of the first frame outside the window to the robot's first joint
+        motion (its own trajectory), minus the transient filter (the time the assistant
+        must wait by design). Everything on the loop's one clock (the robot's)."""
         if self.t_first_motion is None:
             return math.nan
         return self.t_first_motion - self.onset_t - self.transient_s
@@ -147,6 +158,7 @@ class ClosedLoop:
         self.assistant: Assistant | None = None
         self.frames = _Frames()
         self.responses: list[ResponseRecord] = []
+        self.would_fire: list[Decision] = []  # human-only: decisions not sent to the robot
         self.stage_results: list[StageResult] = []
         self.events: list[tuple[float, str]] = []
         self.target: str | None = None
@@ -167,10 +179,13 @@ class ClosedLoop:
         self._pre_clock: Any = None
         self._last_glove_t = -math.inf
         self._finished: list[tuple[int, bool]] = []
+        self._awaiting_motion: ResponseRecord | None = None
+        self._q_at_command: FloatArray | None = None
         self._in_step = False
-        if glove_link is not None:
-            if not cfg.realtime:
-                raise ValueError("a live glove link needs realtime=True")
+        self._in_flight: list[tuple[float, bytes]] = []  # simulated bytes not yet arrived
+        if glove_link is not None and not cfg.realtime:
+            raise ValueError("a live glove link needs realtime=True")
+        if glove_link is not None or cfg.wire:
             from .pipeline import GloveClock
             from .recording.session import GloveDecoder
 
@@ -189,10 +204,34 @@ class ClosedLoop:
             if robot.is_moving():
                 robot.step(min(self.config.dt_s, te - robot.now()))
                 self._target_dirty = True
+                self._first_motion()
                 self._check_robot()
             else:
                 robot.step(te - robot.now())
             self.ticks += 1
+
+    def _joints(self) -> FloatArray | None:
+        """The holding arm's measured joint angles (rad), where the robot exposes them
+        (``baxter_interface.Limb``: the simulated Baxter's own trajectory)."""
+        limb = getattr(self.robot, "limb", None)
+        return None if limb is None else np.asarray(limb.q, dtype=float)
+
+    def _first_motion(self) -> None:
+        """Stamp the pending response's first motion: the robot time of the first control
+        step after which a joint of the holding arm has moved by more than
+        ``FIRST_MOTION_RAD`` from where it was when the command was sent - motion at the
+        robot, not the command's stamp."""
+        rec = self._awaiting_motion
+        if rec is None:
+            return
+        q = self._joints()
+        if q is None or self._q_at_command is None:
+            rec.t_first_motion = self.t  # a robot without joint feedback: the step itself
+        elif float(np.max(np.abs(q - self._q_at_command))) > FIRST_MOTION_RAD:
+            rec.t_first_motion = self.t
+        else:
+            return
+        self._awaiting_motion = None
 
     def _check_robot(self) -> None:
         a = self.assistant
@@ -228,11 +267,12 @@ class ClosedLoop:
         tg = self.robot.workpiece_pose().targets_base[name]
         return tg.point, tg.normal
 
-    def set_target(self, name: str) -> None:
-        """Show the worker a new target (they reach for it after their reaction delay)."""
+    def set_target(self, name: str, *, tool_normal: ToolNormal | None = None) -> None:
+        """Show the worker a new target (they reach for it after their reaction delay);
+        ``tool_normal``: what the task asks of the tool's angle (see ``Worker.reach``)."""
         p, n = self.target_world(name)
         self.target = name
-        self.worker.reach(self.t, name, p, n)
+        self.worker.reach(self.t, name, p, n, tool_normal=tool_normal)
         self._target_dirty = False
 
     def _observe(self, t: float) -> None:
@@ -282,7 +322,7 @@ class ClosedLoop:
     def start_scoring(self, calibration: PersonCalibration) -> None:
         cfg = self.config
         self.calibration = calibration
-        if cfg.score and self.link is not None:
+        if cfg.score and (self.link is not None or cfg.wire):
             from .pipeline import Pipeline
             from .recording.session import Session
 
@@ -318,6 +358,9 @@ class ClosedLoop:
     def _block(self, t0: float, t1: float) -> None:
         if self.config.realtime:
             self._pace(t0)
+        if self.link is None and self.config.wire:
+            self._block_wire(t0, t1)
+            return
         if self.link is None:
             skeletons, readings, times, q = self.sensors.block(t0, t1)
         else:
@@ -336,6 +379,28 @@ class ClosedLoop:
                 self._on_glove(item)
             else:
                 assert isinstance(item, Skeleton)
+                self._on_skeleton(item)
+            self._watchdog()
+        self._step_robot_to(t1)
+        self._watchdog()
+        self.worker.fold(t1)
+
+    def _block_wire(self, t0: float, t1: float) -> None:
+        """Simulated glove over the wire: every SAMPLE frame's bytes are handed to the
+        session at their arrival time (bytes still in flight at ``t1`` wait for the next
+        block), the camera frames at their own time - all in time order."""
+        skeletons, chunks, _times, _q = self.sensors.block_raw(t0, t1)
+        pending = self._in_flight + chunks
+        due = [c for c in pending if c[0] < t1]
+        self._in_flight = [c for c in pending if c[0] >= t1]
+        events: list[tuple[float, int, Any]] = [(float(s.timestamp), 1, s) for s in skeletons]
+        events += [(ta, 0, data) for ta, data in due]
+        events.sort(key=lambda e: (e[0], e[1]))
+        for te, kind, item in events:
+            self._step_robot_to(te)
+            if kind == 0:
+                self._feed_bytes(te, item)
+            else:
                 self._on_skeleton(item)
             self._watchdog()
         self._step_robot_to(t1)
@@ -397,27 +462,42 @@ class ClosedLoop:
         for tm, data in self.link.drain():
             ts = tm - self._wall0
             self._step_robot_to(ts)
-            if self.session is not None:
-                for step in self.session.raw(ts, data):
-                    if step.kind == "glove":
-                        self._last_glove_t = step.t
-                self._flush_finished()
-            else:
-                assert self._pre is not None
-                from .stream.types import GloveSample
-
-                for item in self._pre.feed(data, ts):
-                    if not isinstance(item, GloveSample):
-                        continue
-                    if self.tap is not None:
-                        self.tap.sample(item, None)
-                    if item.hand.valid and item.forearm.valid:
-                        t = self._pre_clock(item.t_us * 1e-6, ts)
-                        self._last_glove_t = t
-                        self._on_glove(GloveReading(t, np.asarray(item.hand.quat, float),
-                                                    np.asarray(item.forearm.quat, float),
-                                                    item.seq))
+            self._feed_bytes(ts, data)
             self._watchdog()
+
+    def _feed_bytes(self, ts: float, data: bytes) -> None:
+        """Glove bytes received at loop time ``ts``: into the session once scoring has
+        started, else (calibration) decoded and timed the same way."""
+        if self.session is not None:
+            for step in self.session.raw(ts, data):
+                if step.kind == "glove":
+                    self._last_glove_t = step.t
+            self._flush_finished()
+            return
+        assert self._pre is not None
+        from .stream.types import GloveSample
+
+        for item in self._pre.feed(data, ts):
+            if not isinstance(item, GloveSample):
+                continue
+            if self.tap is not None:
+                self.tap.sample(item, None)
+            if item.hand.valid and item.forearm.valid:
+                t = self._pre_clock(item.t_us * 1e-6, ts)
+                self._last_glove_t = t
+                self._on_glove(GloveReading(t, np.asarray(item.hand.quat, float),
+                                            np.asarray(item.forearm.quat, float), item.seq))
+
+    @property
+    def decoder_counters(self) -> dict[str, int]:
+        """The glove decoder's counters (frames, CRC errors, bytes dropped...): the
+        session's once scoring started, plus the calibration's."""
+        out: dict[str, int] = {}
+        for dec in (self._pre, None if self.session is None else self.session.decoder):
+            if dec is not None:
+                for k, v in dec.counters.items():
+                    out[k] = out.get(k, 0) + v
+        return out
 
     # ------------------------------------------------------------------ inputs
 
@@ -472,7 +552,13 @@ class ClosedLoop:
         if a is None:
             return
         if step.decision is not None:
-            self._command(step.decision)
+            if self.config.assisted:
+                self._command(step.decision)
+            else:
+                # Human-only: the robot holds the box still; what the assistant would
+                # have asked is kept (the causes the task provokes), then dropped.
+                self.would_fire.append(step.decision)
+                self._finish(step.decision.id, cancel=True)
 
     def _record_frame(self, frame: ArmFrame) -> None:
         f = self.frames
@@ -506,6 +592,7 @@ class ClosedLoop:
             rot = np.asarray(r.rotation_axis, float) * math.radians(r.rotation_deg)
             if self.target is not None:
                 pivot = self.robot.workpiece_pose().targets_body[self.target].point
+        q_cmd = self._joints()
         res: MoveResult = self.robot.move_workpiece(t, rot, pivot_body=pivot, stamp=d.t)
         if self.session is not None:
             self.session.robot_command(self.t, d.id, command={
@@ -526,12 +613,14 @@ class ClosedLoop:
             self._finish(d.id, cancel=True)
             self.events.append((self.t, f"refused decision {d.id}: {'; '.join(res.reasons)}"))
             return
-        rec.t_first_motion = self.t  # the move starts with the next control step
         self._target_dirty = True
         if not self.robot.is_moving():
-            rec.t_done = self.t
+            rec.t_first_motion = rec.t_done = self.t  # nothing to move: done at once
             rec.outcome = "done"
             self._finish(d.id, cancel=False)
+        else:
+            self._awaiting_motion = rec
+            self._q_at_command = q_cmd
 
     def _watchdog(self) -> None:
         if not self.robot.is_moving() or self._calib_sink is not None:

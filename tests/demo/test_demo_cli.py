@@ -41,7 +41,7 @@ def test_demo_runs_and_says_so(demo_run: tuple[subprocess.CompletedProcess[str],
     assert "decision 1: cause" in p.stdout  # the assistant acted, said as it happened
     s = json.loads((out / "ergoglove-demo-summary.json").read_text())
     assert s["ok"] and s["samples"] > 1000 and s["decoder_errors"] == 0 and s["gaps"] == 0
-    assert [t["target"] for t in s["targets"]] == ["1", "3"]
+    assert [t["target"] for t in s["targets"]] == ["pocket", "side"]
     assert sum(s["decisions_by_cause"].values()) >= 1
     for name in ("recording", "rula_timeline", "action_levels", "report", "summary"):
         assert Path(s["files"][name]).is_file()

@@ -57,7 +57,9 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 @pytest.mark.parametrize("args", [["--participants", "0"], ["--trials", "-1"],
-                                  ["--hold", "0"], ["--seed", "-2"], ["--jobs", "0"]])
+                                  ["--hold", "0"], ["--seed", "-2"], ["--jobs", "0"],
+                                  ["--task", "nothing"], ["--hysteresis", "-1"],
+                                  ["--docs", "/nonexistent.md"], ["--docs", "README.md"]])
 def test_cli_rejects_bad_arguments(args: list[str]) -> None:
     r = _cli("experiment", *args)
     assert r.returncode != 0
@@ -66,10 +68,17 @@ def test_cli_rejects_bad_arguments(args: list[str]) -> None:
 
 
 def test_cli_small_run(tmp_path: Path) -> None:
-    out, js = tmp_path / "out", tmp_path / "r.json"
+    out, js, doc = tmp_path / "out", tmp_path / "r.json", tmp_path / "doc.md"
+    doc.write_text("before\n<!-- experiment:paper:default:begin -->\nOLD-CONTENT\n"
+                   "<!-- experiment:paper:default:end -->\nafter\n")
     r = _cli("experiment", "--participants", "1", "--trials", "1", "--hold", "1",
-             "--out", str(out), "--json", str(js), "--jobs", "1")
+             "--out", str(out), "--json", str(js), "--jobs", "1", "--docs", str(doc))
     assert r.returncode == 0, r.stderr
+    text = doc.read_text()
+    assert text.startswith("before\n") and text.endswith("after\n") and "OLD-CONTENT" not in text
+    block = text.split("begin -->")[1].split("<!--")[0]
+    assert "--participants 1 --trials 1" in block and "| 1 (lower) |" in block
+    assert "human-only >= 2.5 at the odd targets" in block and "Goals:" in r.stdout + block
     assert "robot_assisted" in r.stdout and "[1/2]" in r.stderr  # plain progress lines
     d = json.loads(js.read_text())
     assert set(d["human_only"]) == {"1", "2", "3", "4", "5", "6"}

@@ -71,7 +71,8 @@ def test_human_only_never_moves_the_robot() -> None:
     g0 = gripper(loop)
     loop.set_target("1")
     loop.advance(loop.t + 8.0)
-    assert loop.assistant is None and not loop.responses
+    # The assistant watches (what it would ask is kept), the robot is never told.
+    assert not loop.responses and loop.would_fire
     assert np.array_equal(gripper(loop), g0)
     t, s, v = loop.frame_arrays()
     assert np.mean(s[(t > loop.t - 4) & v]) >= 2

@@ -98,7 +98,7 @@ def test_camera_rate_noise_and_dropouts() -> None:
 def test_glove_frames_decode_back_within_quantisation() -> None:
     w = make_worker()
     g = GloveSim(w.person, w.T_world_body, np.random.default_rng(2), GloveConfig(noise_deg=0.0))
-    rx = GloveReceiver(g.boot_offset_s)
+    rx = GloveReceiver(g.boot_offset_s, g.drift)
     times = g.sample_times(0.0, 3.0)
     assert times.shape == (300,)
     q = w.postures(times) + np.random.default_rng(3).normal(0, 0.3, (300, 7))
@@ -124,7 +124,7 @@ def test_glove_stall_and_noise() -> None:
     g.stall(1.0, 2.0)
     times = g.sample_times(0.0, 3.0)
     assert times.shape == (200,) and not np.any((times >= 1.0) & (times < 2.0))
-    rx = GloveReceiver(g.boot_offset_s)
+    rx = GloveReceiver(g.boot_offset_s, g.drift)
     _, _, _, _, rf, rh = segment_frames(w.geometry, np.broadcast_to(NEUTRAL, (200, 7)))
     got = rx.feed(g.encode(times, rf, rh))
     qh, _ = g.orientations(rf, rh)

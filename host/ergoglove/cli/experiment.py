@@ -25,6 +25,16 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="(default 0)")
     p.add_argument("--hold", type=float, default=20.0, metavar="S",
                    help="seconds on each target after the response (default 20)")
+    p.add_argument("--task", default="paper", metavar="SET",
+                   help="the targets: paper (the paper's six, default), reach (beside, "
+                        "across, below, into the box), full (the six and one target per "
+                        "cause) or a .json task file (see docs/experiment.md)")
+    p.add_argument("--hysteresis", type=float, default=None, metavar="DEG",
+                   help="the assistant's hysteresis (default: its own, 3 deg; 0: the "
+                        "paper's rules to the letter)")
+    p.add_argument("--docs", default=None, metavar="FILE",
+                   help="write the results and goals into FILE between its "
+                        "<!-- experiment:TASK:H:begin/end --> markers (docs/experiment.md)")
     p.add_argument("--out", default="experiment-out", metavar="DIR",
                    help="directory for the plot (default ./experiment-out)")
     p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
@@ -43,6 +53,10 @@ def _validate(a: argparse.Namespace) -> None:
         raise CliError(f"--seed must be >= 0, got {a.seed}")
     if not 0.5 <= a.hold <= 600:
         raise CliError(f"--hold must be 0.5..600 s, got {a.hold}")
+    if a.hysteresis is not None and not 0 <= a.hysteresis <= 20:
+        raise CliError(f"--hysteresis must be 0..20 deg, got {a.hysteresis}")
+    if a.docs is not None and not Path(a.docs).is_file():
+        raise CliError(f"--docs {a.docs}: no such file")
     if a.jobs is not None and a.jobs < 1:
         raise CliError(f"--jobs must be >= 1, got {a.jobs}")
     out = Path(a.out)
@@ -92,11 +106,25 @@ class _Progress:
 
 def run(a: argparse.Namespace) -> int:
     _validate(a)
-    from ..experiment import StudyConfig, format_table, plot, run_study, session_specs
+    from ..experiment import (
+        StudyConfig,
+        docs_block,
+        docs_marker,
+        format_table,
+        goals,
+        plot,
+        run_study,
+        session_specs,
+        write_docs,
+    )
+    from ..sim.study import task_set
 
     try:
         cfg = StudyConfig(participants=a.participants, trials=a.trials, seed=a.seed,
-                          hold_s=a.hold)
+                          hold_s=a.hold, tasks=task_set(a.task),
+                          hysteresis_deg=a.hysteresis)
+        if a.docs is not None:  # before the run: a wrong file must not cost a study
+            write_docs(a.docs, docs_marker(cfg), _probe(a.docs, docs_marker(cfg)))
     except ValueError as e:
         raise CliError(str(e)) from e
     out = Path(a.out)
@@ -118,7 +146,30 @@ def run(a: argparse.Namespace) -> int:
     print(f"{n} sessions, {sim:.0f} s simulated in {wall:.1f} s wall "
           f"({sim / wall if wall else 0:.0f}x real time, {a.jobs or os.cpu_count()} jobs)",
           file=sys.stderr)
+    for goal, measured, met in goals(summary):
+        print(f"goal {'met' if met else 'NOT met'}: {goal} ({measured})")
     if a.json:
         Path(a.json).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
         print(f"json: {a.json}")
+    if a.docs:
+        words = ["ergoglove experiment"]
+        if a.task != "paper":
+            words.append(f"--task {a.task}")
+        if a.hysteresis is not None:
+            words.append(f"--hysteresis {a.hysteresis:g}")
+        if (a.participants, a.trials, a.seed, a.hold) != (5, 3, 0, 20.0):
+            words.append(f"--participants {a.participants} --trials {a.trials} "
+                         f"--seed {a.seed} --hold {a.hold:g}")
+        write_docs(a.docs, docs_marker(cfg), docs_block(result, " ".join(words), wall))
+        print(f"docs: {a.docs} ({docs_marker(cfg)})")
     return 0
+
+
+def _probe(path: str, marker: str) -> str:
+    """The block now between the markers (so the early check rewrites it unchanged)."""
+    text = Path(path).read_text(encoding="utf-8")
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    i, j = text.find(begin), text.find(end)
+    if i < 0 or j < i:
+        raise ValueError(f"{path}: needs one {begin} ... {end} pair")
+    return text[i + len(begin):j].removeprefix("\n")

@@ -227,12 +227,25 @@ class GloveConfig:
     noise_deg: float = 0.3  # per axis, white
     mounting_max_deg: float = 180.0  # how the IMUs sit on hand and forearm: anything
     calib_stat: int = 0xFF  # fully calibrated (sys, gyr, acc, mag all 3)
+    # The glove's microsecond clock runs off its MCU's crystal: a tolerance of a few tens
+    # of ppm (STM32F405's HSE crystal, ESP32's 40 MHz crystal: +-10..+-50 ppm), drawn
+    # per glove within +-drift_ppm, so the host must fit offset *and* rate.
+    drift_ppm: float = 40.0
+    # Sample -> host arrival: USB full-speed CDC polls every 1 ms and the host's serial
+    # stack adds a little (measured by bench_latency: about 1-3 ms), uniform in
+    # [link_min_s, link_max_s].
+    link_min_s: float = 0.001
+    link_max_s: float = 0.004
 
     def __post_init__(self) -> None:
         if not (1.0 <= self.rate_hz <= 1000.0):
             raise ValueError("glove rate must be 1..1000 Hz")
         if self.noise_deg < 0 or not (0 <= self.mounting_max_deg <= 180):
             raise ValueError("noise must be >= 0 and mounting 0..180 deg")
+        if not (0.0 <= self.drift_ppm <= 500.0):
+            raise ValueError("drift_ppm must be 0..500")
+        if not (0.0 <= self.link_min_s <= self.link_max_s <= 0.1):
+            raise ValueError("need 0 <= link_min_s <= link_max_s <= 0.1 s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -262,8 +275,12 @@ class GloveSim:
         # The glove's own clock started some time before the loop's (it was plugged in).
         self.boot_offset_s = (float(rng.uniform(1.0, 60.0)) if boot_offset_s is None
                               else float(boot_offset_s))
+        # The device clock's rate error (its crystal), drawn after the mounting so a
+        # seed's mounting stays what it was.
+        self.drift = float(rng.uniform(-c.drift_ppm, c.drift_ppm)) * 1e-6
         self.period_s = 1.0 / c.rate_hz
         self.seq = 0
+        self.corrupt_every = 0  # >0: flip a byte in every n-th frame (tests)
         self._stalls: list[tuple[float, float]] = []
         self.samples_made = 0
         _ = person  # the glove fits anyone; kept for symmetry with Camera
@@ -288,11 +305,26 @@ class GloveSim:
         qh = quat.qmul(quat.qmul(self.q_imu_body, quat.from_matrix(r_hand)), self.mount_hand)
         return qh, qf
 
+    def device_us(self, times: FloatArray) -> npt.NDArray[np.int64]:
+        """The glove's own clock at loop times ``times``: its boot offset, its crystal's
+        rate error, wrapped at 2^32 us as the SAMPLE field is."""
+        dev = (times + self.boot_offset_s) * (1.0 + self.drift)
+        return np.round(dev * 1e6).astype(np.int64) & 0xFFFFFFFF
+
+    def frames(self, times: FloatArray, r_forearm: FloatArray, r_hand: FloatArray
+               ) -> list[bytes]:
+        """One SAMPLE frame's wire bytes per instant (see :meth:`encode`)."""
+        return self._encode(times, r_forearm, r_hand)
+
     def encode(self, times: FloatArray, r_forearm: FloatArray, r_hand: FloatArray) -> bytes:
         """Wire bytes of the SAMPLE frames at ``times`` (noise and quantisation applied)."""
+        return b"".join(self._encode(times, r_forearm, r_hand))
+
+    def _encode(self, times: FloatArray, r_forearm: FloatArray, r_hand: FloatArray
+                ) -> list[bytes]:
         n = times.shape[0]
         if n == 0:
-            return b""
+            return []
         qh, qf = self.orientations(r_forearm, r_hand)
         sd = math.radians(self.config.noise_deg)
         if sd > 0:
@@ -301,17 +333,27 @@ class GloveSim:
             qf = quat.qmul(_small_rotation(nz[1]), qf)
         ih = _quantise(qh)
         iff = _quantise(qf)
-        t_us = np.round((times + self.boot_offset_s) * 1e6).astype(np.int64) & 0xFFFFFFFF
-        out = bytearray()
+        t_us = self.device_us(times)
+        out: list[bytes] = []
         cs, fl = self.config.calib_stat, int(Flag.VALID)
         for i in range(n):
             msg = Sample(self.seq & 0xFFFF, int(t_us[i]),
                          (SampleSensor(tuple(int(v) for v in ih[i]), cs, fl),  # type: ignore[arg-type]
                           SampleSensor(tuple(int(v) for v in iff[i]), cs, fl)))  # type: ignore[arg-type]
-            out += encode_message(msg)
+            frame = encode_message(msg)
+            if self.corrupt_every and self.seq % self.corrupt_every == 0:
+                b = bytearray(frame)
+                b[len(b) // 2] ^= 0x40  # a flipped bit on the line: the CRC must catch it
+                frame = bytes(b)
+            out.append(frame)
             self.seq += 1
         self.samples_made += n
-        return bytes(out)
+        return out
+
+    def arrivals(self, times: FloatArray) -> FloatArray:
+        """When each sample reaches the host (loop clock): after the link's delay."""
+        c = self.config
+        return times + self.rng.uniform(c.link_min_s, c.link_max_s, times.shape[0])
 
 
 def _small_rotation(v: FloatArray) -> FloatArray:
@@ -332,12 +374,14 @@ class GloveReceiver:
 
     Decoding is ``protocol.Receiver``'s; samples whose sensors are not both VALID are
     dropped (the scorer must not see them). The device clock is unwrapped past 2^32 us
-    and mapped to the loop clock by the boot offset (a real host fits it, as
-    ``stream.ClockEstimator`` does; in simulation it is known exactly)."""
+    and mapped to the loop clock by the boot offset and the drift, known exactly: the
+    old in-process path (``LoopConfig(wire=False)``). The default wire path fits them
+    from the arrival times instead, as a real host does (``pipeline.GloveClock``)."""
 
-    def __init__(self, boot_offset_s: float) -> None:
+    def __init__(self, boot_offset_s: float, drift: float = 0.0) -> None:
         self.receiver = Receiver()
         self.boot_offset_s = boot_offset_s
+        self.drift = drift
         self._wraps = 0
         self._last_us: int | None = None
         self.invalid = 0
@@ -356,7 +400,7 @@ class GloveReceiver:
             if not (h.flags & Flag.VALID and f.flags & Flag.VALID):
                 self.invalid += 1
                 continue
-            t = (msg.t_us + (self._wraps << 32)) * 1e-6 - self.boot_offset_s
+            t = (msg.t_us + (self._wraps << 32)) * 1e-6 / (1.0 + self.drift) - self.boot_offset_s
             qh = np.asarray(h.quat, dtype=float) / QUAT_ONE
             qf = np.asarray(f.quat, dtype=float) / QUAT_ONE
             out.append(GloveReading(t, qh / np.linalg.norm(qh), qf / np.linalg.norm(qf),
@@ -381,7 +425,7 @@ class SensorSuite:
         self.worker = worker
         self.camera = camera
         self.glove = glove
-        self.receiver = GloveReceiver(glove.boot_offset_s)
+        self.receiver = GloveReceiver(glove.boot_offset_s, glove.drift)
         self.bytes_sent = 0
 
     def block(self, t0: float, t1: float) -> tuple[list[Skeleton], list[GloveReading],
@@ -401,6 +445,28 @@ class SensorSuite:
         self.bytes_sent += len(wire_bytes)
         readings = self.receiver.feed(wire_bytes)
         return skeletons, readings, times, q
+
+    def block_raw(self, t0: float, t1: float
+                  ) -> tuple[list[Skeleton], list[tuple[float, bytes]], FloatArray, FloatArray]:
+        """As :meth:`block`, but the glove as a real host receives it: each SAMPLE
+        frame's bytes with its arrival time on the loop clock (after the link's delay;
+        arrivals past ``t1`` belong to the block too - the caller orders by time). The
+        device times inside are the glove's own clock (unknown offset, drifting); the
+        host must decode and fit them (``recording.Session`` -> ``Pipeline``)."""
+        ct = self.camera.frame_times(t0, t1)
+        gt = self.glove.sample_times(t0, t1)
+        times = np.union1d(ct, gt)
+        if times.size == 0:
+            return [], [], times, np.zeros((0, 7))
+        q = self.worker.postures(times)
+        elbow, wrist, _tip, _ru, r_fa, r_hand = segment_frames(self.worker.geometry, q)
+        ic = np.searchsorted(times, ct)
+        ig = np.searchsorted(times, gt)
+        skeletons = self.camera.capture(ct, elbow[ic], wrist[ic])
+        frames = self.glove.frames(gt, r_fa[ig], r_hand[ig])
+        arrive = self.glove.arrivals(gt)
+        self.bytes_sent += sum(len(f) for f in frames)
+        return skeletons, list(zip(arrive.tolist(), frames, strict=True)), times, q
 
 
 # --------------------------------------------------------------------------- live glove

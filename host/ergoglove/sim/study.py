@@ -18,8 +18,12 @@ faces (``robot.workpiece.study_box``) were not used.
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -36,17 +40,182 @@ FloatArray = npt.NDArray[np.float64]
 __all__ = [
     "MODES",
     "TARGETS",
+    "TASK_SETS",
     "Scene",
+    "Task",
+    "TaskSet",
     "SessionSpec",
     "StudyConfig",
     "StudyLayout",
     "build_scene",
+    "full_tasks",
+    "load_tasks",
+    "paper_tasks",
+    "reach_tasks",
+    "task_set",
     "participants",
     "session_specs",
 ]
 
 MODES: tuple[str, ...] = ("human_only", "robot_assisted")
 TARGETS: tuple[str, ...] = ("1", "2", "3", "4", "5", "6")
+
+
+ToolHold = Literal["soft", "exact"]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One target on the box: a point and the outward normal of the face it is on, in
+    the box frame (m, from the box's centre; x towards the worker, y to the worker's
+    right, z up, edges along Baxter's base axes at the hold pose).
+
+    ``tool``: how square the tool must sit on the face. "soft" (a welding gun: a few
+    degrees of work angle are tolerated rather than break the wrist) or "exact" (a drill
+    or a screwdriver: the bit must go in along the normal, so the wrist takes what the
+    arm cannot)."""
+
+    name: str
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    tool: ToolHold = "soft"
+    side: str = ""  # a short description for tables ("lower", "out to the side", ...)
+
+    def __post_init__(self) -> None:
+        if not self.name or len(self.name) > 16 or not self.name.replace("-", "").isalnum():
+            raise ValueError(f"task name {self.name!r}: 1..16 letters, digits or '-'")
+        if len(self.point) != 3 or len(self.normal) != 3:
+            raise ValueError(f"task {self.name}: point and normal need 3 values")
+        vals = [*self.point, *self.normal]
+        if not all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
+            raise ValueError(f"task {self.name}: point and normal must be finite numbers")
+        if not all(abs(v) <= 1.0 for v in self.point):
+            raise ValueError(f"task {self.name}: the point must be within 1 m of the box centre")
+        if math.hypot(*self.normal) < 1e-6:
+            raise ValueError(f"task {self.name}: the normal must not be zero")
+        if self.tool not in ("soft", "exact"):
+            raise ValueError(f"task {self.name}: tool must be soft or exact, not {self.tool!r}")
+
+
+@dataclass(frozen=True)
+class TaskSet:
+    """The box and the targets the worker reaches in turn (in this order)."""
+
+    name: str
+    box_size: tuple[float, float, float]
+    tasks: tuple[Task, ...]
+
+    def __post_init__(self) -> None:
+        if not self.tasks:
+            raise ValueError(f"task set {self.name}: no tasks")
+        names = [t.name for t in self.tasks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"task set {self.name}: task names must be unique")
+        if len(self.box_size) != 3 or not all(0.05 <= v <= 1.0 for v in self.box_size):
+            raise ValueError(f"task set {self.name}: box sides must be 0.05..1.0 m")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.tasks)
+
+    def task(self, name: str) -> Task:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+
+def _face_normal(turn_deg: float = 0.0, tilt_deg: float = 0.0) -> tuple[float, float, float]:
+    """The worker-side face's normal (+x) turned about the vertical by ``turn_deg``
+    (positive: towards the worker's right) and tilted up by ``tilt_deg``."""
+    t, u = math.radians(turn_deg), math.radians(tilt_deg)
+    return (math.cos(u) * math.cos(t), math.cos(u) * math.sin(t), math.sin(u))
+
+
+def _paper_tasks(sx: float, dy: float, dz: float) -> tuple[Task, ...]:
+    out: list[Task] = []
+    for k, y in enumerate((-dy, 0.0, dy)):
+        out.append(Task(str(2 * k + 1), (sx / 2.0, y, -dz), side="lower"))
+        out.append(Task(str(2 * k + 2), (sx / 2.0, y, dz), side="upper"))
+    return tuple(out)
+
+
+def paper_tasks() -> TaskSet:
+    """The paper's six targets (Figure 9): odd ones low, even ones high, on the face."""
+    return TaskSet("paper", (0.30, 0.40, 0.30), _paper_tasks(0.30, 0.06, 0.11))
+
+
+# The other sets use a wider box (0.80 m: a car door panel rather than a crate) so that a
+# target can sit beside the shoulder or across the body. Where each target sits was
+# chosen from the worker model's own least-discomfort reaches (sim/reach.py) over the
+# study's heights (1.68..1.90 m): see docs/experiment.md for the angles they lead to.
+_WIDE = (0.30, 0.80, 0.30)
+_REACH_TASKS = (
+    # Beside the working shoulder: the arm goes out to the side (abduction, cause 2).
+    Task("side", (0.15, 0.30, 0.0), side="out to the side"),
+    # Across the body: the forearm crosses the midline (the worksheet's +1; cause 4).
+    Task("across", (0.15, -0.30, 0.11), side="across the body"),
+    # Low and close: the forearm drops, the elbow opens below 60 deg (cause 3).
+    Task("low", (0.15, 0.0, -0.13), side="low"),
+    # A recess 10 cm into the face: the upper arm reaches forward past 20 deg (cause 1).
+    Task("pocket", (0.05, 0.0, -0.05), side="recess"),
+)
+_WRIST_TASKS = (
+    # A face turned 20 deg to the worker's left, drilled square: the wrist flexes in
+    # the grip to keep the bit on the normal (cause 5).
+    Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-20.0), tool="exact",
+         side="turned face"),
+    # A chamfer tilted 30 deg up, drilled square: the wrist deviates (cause 6).
+    Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=30.0), tool="exact",
+         side="tilted face"),
+)
+
+
+def reach_tasks() -> TaskSet:
+    """Targets beside, across, below and into the box: the arm's causes (1-4)."""
+    return TaskSet("reach", _WIDE, _REACH_TASKS)
+
+
+def full_tasks() -> TaskSet:
+    """The paper's six on the wide box, then every cause's own target."""
+    return TaskSet("full", _WIDE, (*_paper_tasks(0.30, 0.06, 0.11), *_REACH_TASKS,
+                                   *_WRIST_TASKS))
+
+
+TASK_SETS: dict[str, Callable[[], TaskSet]] = {
+    "paper": paper_tasks, "reach": reach_tasks, "full": full_tasks}
+
+
+def load_tasks(path: str | os.PathLike[str]) -> TaskSet:
+    """A task file (JSON): ``{"name": ..., "box_size": [x, y, z], "tasks": [{"name": ...,
+    "point": [x, y, z], "normal": [x, y, z], "tool": "soft"|"exact", "side": ...}]}``.
+    Any mistake is one ValueError line naming the file."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            d = json.load(f)
+        if not isinstance(d, dict) or not isinstance(d.get("tasks"), list):
+            raise ValueError("needs an object with a list 'tasks'")
+        known = {"name", "point", "normal", "tool", "side"}
+        tasks = []
+        for i, t in enumerate(d["tasks"]):
+            if not isinstance(t, dict) or set(t) - known or "name" not in t or "point" not in t:
+                raise ValueError(f"task {i + 1}: needs name and point (and only {sorted(known)})")
+            tasks.append(Task(str(t["name"]), tuple(t["point"]),
+                              tuple(t.get("normal", (1.0, 0.0, 0.0))),
+                              t.get("tool", "soft"), str(t.get("side", ""))))
+        return TaskSet(str(d.get("name", os.path.basename(os.fspath(path)))),
+                       tuple(d.get("box_size", _WIDE)), tuple(tasks))
+    except (OSError, ValueError, TypeError) as e:
+        raise ValueError(f"task file {os.fspath(path)}: {e}") from None
+
+
+def task_set(spec: str) -> TaskSet:
+    """``paper``, ``reach``, ``full`` or the path of a task file."""
+    if spec in TASK_SETS:
+        return TASK_SETS[spec]()
+    if spec.endswith(".json") or os.path.sep in spec:
+        return load_tasks(spec)
+    raise ValueError(f"task {spec!r}: one of {', '.join(TASK_SETS)} or a .json task file")
 
 
 @dataclass(frozen=True)
@@ -56,9 +225,7 @@ class StudyLayout:
 
     floor_z: float = -0.93  # Baxter's base frame sits ~0.93 m above the floor
     hold_xyz: tuple[float, float, float] = (0.70, 0.15, 0.07)  # gripper, as DEFAULT_HOLD_POSE
-    box_size: tuple[float, float, float] = (0.30, 0.40, 0.30)  # depth (x), width (y), height
-    target_dz: float = 0.11  # rows at the face centre -/+ this: odd low, even high
-    target_dy: float = 0.06  # pairs at -dy (worker's left), 0, +dy
+    box_depth_m: float = 0.30  # every task set's box: the floor mark is from its face
     reach_m: float = 0.54  # floor mark: shoulder this far from the face (comfortable reach
     # of the average participant: forearm + grip + tool)
 
@@ -67,24 +234,25 @@ class StudyLayout:
         t[:3, 3] = self.hold_xyz
         return t
 
-    def workpiece(self) -> Workpiece:
+    def workpiece(self, tasks: TaskSet | None = None) -> Workpiece:
         """The box rigid in the gripper: edges along the base axes at the hold pose, its
-        robot-side face at the gripper, targets on its worker-side face."""
+        robot-side face at the gripper, the targets of ``tasks`` (default: the paper's)."""
+        ts = tasks if tasks is not None else paper_tasks()
         hold = self.hold_pose()
-        sx, _sy, _sz = self.box_size
+        sx = ts.box_size[0]
+        if abs(sx - self.box_depth_m) > 1e-9:
+            raise ValueError(f"task set {ts.name}: the box must be {self.box_depth_m} m deep "
+                             "(the floor mark is measured from its face)")
         centre = hold[:3, 3] + np.array([sx / 2.0, 0.0, 0.0])
         t_base_box = np.eye(4)
         t_base_box[:3, 3] = centre
         t_gripper_box = np.linalg.inv(hold) @ t_base_box
-        targets: dict[str, tuple[npt.ArrayLike, npt.ArrayLike]] = {}
-        for k, y in enumerate((-self.target_dy, 0.0, self.target_dy)):
-            targets[str(2 * k + 1)] = ((sx / 2.0, y, -self.target_dz), (1.0, 0.0, 0.0))
-            targets[str(2 * k + 2)] = ((sx / 2.0, y, self.target_dz), (1.0, 0.0, 0.0))
-        return Workpiece.from_box_frame(self.box_size, t_gripper_box, targets)
+        targets = {t.name: (t.point, t.normal) for t in ts.tasks}
+        return Workpiece.from_box_frame(ts.box_size, t_gripper_box, targets)
 
     def shoulder_base(self, p: Person) -> FloatArray:
         """The working shoulder of a participant standing on the mark."""
-        face_x = self.hold_xyz[0] + self.box_size[0]
+        face_x = self.hold_xyz[0] + self.box_depth_m
         return np.array([face_x + self.reach_m, self.hold_xyz[1],
                          self.floor_z + p.shoulder_height_m])
 
@@ -99,7 +267,7 @@ class StudyConfig:
     handedness: str = "right"
     settle_s: float = 2.0  # robot and worker quiet this long -> the response is complete
     max_adjust_s: float = 40.0  # the hold starts after this at the latest
-    targets: tuple[str, ...] = TARGETS
+    targets: tuple[str, ...] = ()  # () = every target of the task set, in its order
     modes: tuple[str, ...] = MODES
     layout: StudyLayout = field(default_factory=StudyLayout)
     tool: Tool = field(default_factory=Tool)
@@ -108,6 +276,9 @@ class StudyConfig:
     glove: GloveConfig = field(default_factory=GloveConfig)
     score_at: str = "camera"
     window_hold_s: float = 1.0  # "in the window" = below the threshold this long
+    tasks: TaskSet = field(default_factory=paper_tasks)
+    hysteresis_deg: float | None = None  # the assistant's (None: its default)
+    score: bool = True  # False: sensors, wire and robot only (the benchmark's baseline)
 
     def __post_init__(self) -> None:
         if not (1 <= self.participants <= 100):
@@ -123,8 +294,10 @@ class StudyConfig:
             raise ValueError("height range must be within 1.40..2.10 m")
         if not set(self.modes) <= set(MODES) or not self.modes:
             raise ValueError(f"modes must be among {MODES}")
-        if not set(self.targets) <= set(TARGETS) or not self.targets:
-            raise ValueError(f"targets must be among {TARGETS}")
+        if not self.targets:
+            object.__setattr__(self, "targets", self.tasks.names)
+        if not set(self.targets) <= set(self.tasks.names):
+            raise ValueError(f"targets must be among {', '.join(self.tasks.names)}")
 
 
 @dataclass(frozen=True)
@@ -165,6 +338,7 @@ class Scene:
     person: Person
     robot: BaxterRobot
     sensors: SensorSuite
+    tasks: TaskSet = field(default_factory=paper_tasks)
 
     @property
     def worker(self) -> Worker:
@@ -178,7 +352,7 @@ class Scene:
     def show_target(self, t: float, name: str) -> None:
         """Show the worker a target at time ``t`` (they reach after their reaction delay)."""
         p, n = self.target_world(name)
-        self.worker.reach(t, name, p, n)
+        self.worker.reach(t, name, p, n, tool_normal=self.tasks.task(name).tool)
 
 
 def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
@@ -191,7 +365,8 @@ def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
     t_wb = placement(yaw, shoulder)
     # The robot's human-to-robot transform: the floor mark and this person's shoulder.
     robot = BaxterRobot(BaxterConfig(T_base_body=body_to_base(yaw, shoulder),
-                                     hold_pose=lay.hold_pose(), workpiece=lay.workpiece()))
+                                     hold_pose=lay.hold_pose(),
+                                     workpiece=lay.workpiece(cfg.tasks)))
     mode_i = MODES.index(spec.mode)
     rng_session = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 1])
     rng_person = np.random.default_rng([cfg.seed, spec.participant, 2])
@@ -200,4 +375,4 @@ def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
     camera = Camera(who, t_wb, lay.floor_z, rng_session, cfg.camera)
     glove = GloveSim(who, t_wb, rng_person, cfg.glove)  # mounting: one per person
     glove.rng = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 4])
-    return Scene(who, robot, SensorSuite(worker, camera, glove))
+    return Scene(who, robot, SensorSuite(worker, camera, glove), cfg.tasks)

@@ -113,6 +113,7 @@ class _Task:
     name: str
     point_world: FloatArray
     normal_world: FloatArray
+    tool_normal: ToolNormal | None = None  # None: the worker's own habit
 
 
 @dataclass
@@ -135,6 +136,7 @@ class Worker:
         p = self.person
         self.geometry = ArmGeometry(p.arm, p.upper_arm_m, p.forearm_m, p.wrist_to_tip_m)
         self.solver = ReachSolver(self.geometry, self.weights, tool_normal=self.tool_normal)
+        self._solvers: dict[str, ReachSolver] = {self.tool_normal: self.solver}
         self._base = NEUTRAL.copy()  # sum of folded (finished) submovements
         self._subs: list[_Sub] = []
         self._goal = NEUTRAL.copy()
@@ -173,10 +175,13 @@ class Worker:
         return self._goal.copy()
 
     def reach(self, t: float, name: str, point_world: npt.ArrayLike,
-              normal_world: npt.ArrayLike) -> ReachResult:
-        """A new target is shown at ``t``: plan the reach (starts after the reaction delay)."""
+              normal_world: npt.ArrayLike, *, tool_normal: ToolNormal | None = None
+              ) -> ReachResult:
+        """A new target is shown at ``t``: plan the reach (starts after the reaction delay).
+        ``tool_normal``: what the task asks of the tool's angle (a drill must go in square:
+        "exact"); None keeps the worker's own habit (``self.tool_normal``)."""
         self._task = _Task(name, np.asarray(point_world, float).copy(),
-                           np.asarray(normal_world, float).copy())
+                           np.asarray(normal_world, float).copy(), tool_normal)
         self.still = False
         return self._plan(t, fresh=True)
 
@@ -213,7 +218,13 @@ class Worker:
     def _plan(self, t: float, *, fresh: bool) -> ReachResult:
         p_b, n_b = self._target_body()
         seeds = (self._goal, NEUTRAL) if fresh else (self._goal,)
-        res = self.solver.solve(p_b, n_b, seeds=seeds)
+        assert self._task is not None
+        mode = self._task.tool_normal or self.tool_normal
+        solver = self._solvers.get(mode)
+        if solver is None:
+            solver = self._solvers[mode] = ReachSolver(self.geometry, self.weights,
+                                                       tool_normal=mode)
+        res = solver.solve(p_b, n_b, seeds=seeds)
         self.last_reach = res
         self._planned = (p_b, n_b)
         self._last_plan_t = t

@@ -1,0 +1,48 @@
+"""The study's glove goes through the bytes: SAMPLE frames -> Session (Receiver,
+SampleTracker) -> Pipeline, with the glove's own drifting clock at an unknown offset."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ergoglove.experiment import SessionSpec, StudyConfig, build_session
+from ergoglove.pipeline import Pipeline
+
+CFG = StudyConfig(participants=1, trials=1, hold_s=2.0, seed=5)
+
+
+def _loop(mode: str = "robot_assisted"):  # noqa: ANN202
+    return build_session(SessionSpec(0, 0, mode, 0, 1.79, "female"), CFG)  # type: ignore[arg-type]
+
+
+def test_a_corrupted_byte_is_counted_by_the_decoder_and_scoring_goes_on() -> None:
+    loop = _loop()
+    loop.sensors.glove.corrupt_every = 25
+    loop.calibrate()
+    loop.set_target("1")
+    loop.advance(loop.t + 4.0)
+    c = loop.decoder_counters
+    made = loop.sensors.glove.samples_made
+    assert c["crc_errors"] >= made // 25 - 2  # every flipped frame caught, none passed
+    assert c["frames"] <= made - c["crc_errors"] + 2
+    assert isinstance(loop.pipeline, Pipeline)  # the one pipeline of live/demo/replay
+    t, s, v = loop.frame_arrays()
+    assert v[t > loop.t - 2].mean() > 0.9  # the others still scored
+
+
+def test_clean_stream_no_errors_and_the_clock_is_fitted() -> None:
+    loop = _loop()
+    glove = loop.sensors.glove
+    assert glove.drift != 0.0 and glove.boot_offset_s > 1.0  # nothing known to the host
+    loop.calibrate()
+    steps: list = []
+    loop.on_step = steps.append
+    loop.set_target("2")
+    loop.advance(loop.t + 3.0)
+    assert loop.decoder_counters["crc_errors"] == 0
+    gt = np.array([st.t for st in steps if st.kind == "glove"])
+    assert gt.size > 250
+    # The mapped sample times land on the glove's 100 Hz grid of the loop clock within the
+    # link's delay (1..4 ms), although the device clock is offset by seconds and drifts.
+    err = gt - np.round(gt * 100.0) / 100.0
+    assert np.all(err > -0.001) and np.all(err < 0.006), (err.min(), err.max())
