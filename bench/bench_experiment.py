@@ -2,14 +2,16 @@
 
 Figures (each against a baseline measured in the same run):
 - study speed: simulated seconds per wall second for the whole study (default: the
-  paper's 5 participants x 3 trials x 2 modes, 20 s holds, all cores), against real time
-  (1.0, what a live session runs at);
+  paper's 5 participants x 3 trials x 2 modes, 20 s holds, all cores, the glove over the
+  wire), against the same study with scoring disabled (worker, sensors, wire bytes and
+  robot only: what the ergonomics engine and the assistant cost); the goal is >= 60x;
 - loop speed: one robot-assisted session, simulated s per wall s with scoring and the
   assistant on, against the same session with scoring disabled (sensors, codec, worker
   and robot only): the cost of the ergonomics engine in the loop;
-- response latency (simulated time): from the first non-ergonomic frame to the robot's
-  first motion, minus the assistant's transient filter (1 s, by design), mean over the
-  study's responses, against the camera frame interval measured in the same run;
+- response latency (simulated time, the robot's clock): from the data time of the first
+  frame outside the window to the first joint motion of Baxter's holding arm, minus the
+  assistant's transient filter (1 s, by design), median and p95 over the study's
+  responses, against the camera frame interval measured in the same run;
 - decision compute time (wall): handling the camera frame that triggers a response
   (scoring, assistant, move planning on the simulated Baxter), against the camera frame
   interval (the budget a live loop must stay under).
@@ -21,6 +23,7 @@ Figures (each against a baseline measured in the same run):
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -37,7 +40,7 @@ from ergoglove.experiment import (  # noqa: E402
     run_session,
     run_study,
 )
-from ergoglove.loop import ClosedLoop, LoopConfig  # noqa: E402
+from ergoglove.loop import ClosedLoop  # noqa: E402
 
 
 def one_session(cfg: StudyConfig, score: bool) -> tuple[float, float]:
@@ -47,8 +50,7 @@ def one_session(cfg: StudyConfig, score: bool) -> tuple[float, float]:
     if score:
         r = run_session(spec, cfg)
         return r.sim_time_s, time.perf_counter() - t0
-    loop = build_session(spec, cfg)
-    loop.config = LoopConfig(score=False)
+    loop = build_session(spec, dataclasses.replace(cfg, score=False))
     loop.calibrate()
     for name in cfg.targets:
         loop.set_target(name)
@@ -57,11 +59,15 @@ def one_session(cfg: StudyConfig, score: bool) -> tuple[float, float]:
 
 
 class _Timed(ClosedLoop):
-    """Times the handling of each camera frame; keeps those that issued a decision."""
+    """Times the handling of each camera frame; keeps those that issued a decision (and
+    the frames' times, for the camera interval)."""
 
     decision_wall: list[float]
 
+    cam_t: list[float]
+
     def _on_skeleton(self, sk: Skeleton) -> None:
+        self.cam_t.append(float(sk.timestamp))
         n = len(self.responses)
         t0 = time.perf_counter()
         super()._on_skeleton(sk)
@@ -75,12 +81,12 @@ def decision_compute(cfg: StudyConfig) -> tuple[float, float]:
     loop = build_session(spec, cfg)
     timed = _Timed(loop.robot, loop.sensors, loop.config, person_id="bench")
     timed.decision_wall = []
+    timed.cam_t = []
     timed.calibrate()
     for name in cfg.targets:
         timed.set_target(name)
         timed.advance(timed.t + 8.0)
-    t, _, _ = timed.frame_arrays()
-    return float(np.mean(timed.decision_wall)), float(np.median(np.diff(t)))
+    return float(np.mean(timed.decision_wall)), float(np.median(np.diff(timed.cam_t)))
 
 
 def main() -> int:
@@ -101,7 +107,12 @@ def main() -> int:
     sim = float(s["simulated_s"])
     print(f"study: {s['sessions']} sessions, {sim:.0f} s simulated in {wall:.1f} s wall",
           file=sys.stderr)
-    lat = [v for sess in study.sessions for tr in sess.targets for v in tr.latencies_s]
+    t0 = time.perf_counter()
+    bare = run_study(dataclasses.replace(cfg, score=False), jobs=a.jobs)
+    wall_bare = time.perf_counter() - t0
+    sim_bare = float(bare.summary()["simulated_s"])
+    lat = [v for sess in study.sessions for tr in sess.targets for v in tr.latencies_s
+           if np.isfinite(v)]
 
     sim_on, wall_on = one_session(cfg, score=True)
     sim_off, wall_off = one_session(cfg, score=False)
@@ -109,13 +120,15 @@ def main() -> int:
 
     figures = [
         Figure("experiment: whole study, simulated s per wall s", sim / wall, "x real time",
-               "real time (a live session)", 1.0, "higher", cmd),
+               "the same study with scoring disabled", sim_bare / wall_bare, "higher", cmd),
         Figure("experiment: one assisted session with scoring, simulated s per wall s",
                sim_on / wall_on, "x real time", "the same session with scoring disabled",
                sim_off / wall_off, "higher", cmd),
-        Figure("experiment: response latency (first non-ergonomic frame to robot motion, "
-               "minus the 1 s transient)", float(np.mean(lat)), "s",
-               "camera frame interval", frame_dt, "lower", cmd),
+        Figure("experiment: response latency median (first frame outside the window to "
+               "the robot's first joint motion, minus the 1 s transient)",
+               float(np.median(lat)), "s", "camera frame interval", frame_dt, "lower", cmd),
+        Figure("experiment: response latency p95 (as above)", float(np.percentile(lat, 95)),
+               "s", "camera frame interval", frame_dt, "lower", cmd),
         Figure("experiment: compute per decision frame (score, assistant, move planning)",
                dec_wall * 1e3, "ms", "camera frame interval", frame_dt * 1e3, "lower", cmd),
     ]

@@ -3,8 +3,10 @@
 ``anthropometry`` (a person from stature, tool and load), ``arm`` (the working arm's
 kinematics), ``reach`` (the least-discomfort posture for a target), ``worker`` (reaction
 delay, minimum-jerk movement, following, sway), ``sensors`` (the skeleton camera and the
-glove through the real codec; the live glove-sim link), ``truth`` (ground-truth RULA).
-Nothing below ``ergoglove.loop`` / ``ergoglove.experiment`` imports this package.
+glove through the real codec; the live glove-sim link), ``truth`` (ground-truth RULA),
+``study`` (the study's layout, task sets and each session's world), ``glove_sim`` (the
+glove-sim launcher). This package imports nothing above it (loop, experiment, demo,
+cli): ``tests/experiment/test_layering.py``.
 """
 
 from .anthropometry import Person, Tool, person
