@@ -28,6 +28,13 @@ def test_a_corrupted_byte_is_counted_by_the_decoder_and_scoring_goes_on() -> Non
     assert isinstance(loop.pipeline, Pipeline)  # the one pipeline of live/demo/replay
     t, s, v = loop.frame_arrays()
     assert v[t > loop.t - 2].mean() > 0.9  # the others still scored
+    # Latency at the robot: first motion is when a joint of the holding arm moved, after
+    # a control step that follows the command - never the command's own instant.
+    moved = [r for r in loop.responses if r.accepted and r.t_first_motion is not None]
+    assert moved, "target 1 provokes a response within 4 s"
+    for r in moved:
+        assert r.t_decision + 1e-4 < r.t_first_motion < r.t_decision + 0.2
+        assert r.latency_s == r.t_first_motion - r.onset_t - r.transient_s
 
 
 def test_clean_stream_no_errors_and_the_clock_is_fitted() -> None:
