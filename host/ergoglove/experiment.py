@@ -509,16 +509,19 @@ def format_table(result: StudyResult) -> str:
         lines.append(f"{m}: {r['total']} responses ({by or 'none'}), {r['refused']} refused"
                      + (f", latency mean {lat['mean']:.3f} s" if lat["mean"] is not None else ""))
         lines.append("  cause                      provoked at  fired  restored  "
-                     "to window (med)  latency med/p95 (s)")
+                     "to window (med)  latency med/p95 (s)"
+                     + ("   (human-only: fired = would fire, not sent)"
+                        if m == "human_only" else ""))
         for k, pc in r["per_cause"].items():
-            if not (pc["provoked"] or pc["fired"]):
+            if not (pc["provoked"] or pc["fired"] or pc["would_fire"]):
                 continue
             at = ",".join(pc["provoked_at"]) or "-"
             frac_c = "-" if pc["restored_fraction"] is None else \
                 f"{pc['restored_fraction'] * 100:.0f}%"
             tw, lc = pc["time_to_window_s"]["median"], pc["latency_s"]
             lat_txt = "-" if lc["median"] is None else f"{lc['median']:.3f}/{lc['p95']:.3f}"
-            lines.append(f"  {k} {pc['name']:<24} {at:<12} {pc['fired']:>5}  {frac_c:>8}  "
+            fired = pc["fired"] if m != "human_only" else pc["would_fire"]
+            lines.append(f"  {k} {pc['name']:<24} {at:<12} {fired:>5}  {frac_c:>8}  "
                          f"{'-' if tw is None else f'{tw:.1f}':>15}  {lat_txt}")
         ttw = [s["details"][m][n]["time_to_window_s"] for n in cfg.targets]
         frac = [s["details"][m][n]["reached_window_fraction"] for n in cfg.targets]
