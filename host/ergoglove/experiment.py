@@ -9,13 +9,9 @@ calibration at the start of every trial. Result: the RULA arm/wrist score (table
 target and mode, averaged over participants and trials, beside the responses by cause,
 the time to reach the ergonomic window and the response latency.
 
-The study layout (``StudyLayout``) is our reading of the paper's Figure 9, which gives it
-only as a photograph: the targets are on the worker-facing side of the box, odd ones on
-its lower half, even ones on its upper half, in three pairs across its width; the worker
-points the tool (a welding gun: axis along the hand) into that face. A vertical face is
-what the paper's wrist response needs (turning the box about the vertical straightens a
-wrist bent in the welding grip); see docs/experiment.md for why the box's top and bottom
-faces (``robot.workpiece.study_box``) were not used.
+The study's world - layout, participants, the session's worker, sensors and robot - is
+``sim/study.py`` (beside the worker model); this module adds the closed loop, runs the
+sessions and scores them.
 
 Each session (participant x mode x trial) is independent and seeded from
 ``(seed, participant, mode, trial)``, so sessions run in parallel processes and the whole
@@ -35,15 +31,19 @@ import numpy as np
 import numpy.typing as npt
 
 from .assistant import AssistantConfig
-from .assistant.causes import Cause
+from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
 from .loop import ClosedLoop, LoopConfig
-from .robot.baxter_robot import DEFAULT_HOLD_POSE, BaxterConfig, BaxterRobot
-from .robot.interface import body_to_base
-from .robot.workpiece import Workpiece
-from .sim.anthropometry import Person, Sex, Tool, person
-from .sim.sensors import Camera, CameraConfig, GloveConfig, GloveSim, SensorSuite
+from .sim.study import (
+    MODES,
+    TARGETS,
+    SessionSpec,
+    StudyConfig,
+    StudyLayout,
+    build_scene,
+    participants,
+    session_specs,
+)
 from .sim.truth import true_score
-from .sim.worker import MotionConfig, Worker, placement
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -63,98 +63,6 @@ __all__ = [
     "run_study",
 ]
 
-MODES: tuple[str, ...] = ("human_only", "robot_assisted")
-TARGETS: tuple[str, ...] = ("1", "2", "3", "4", "5", "6")
-
-
-@dataclass(frozen=True)
-class StudyLayout:
-    """Where things are, in Baxter's base frame (m). The worker faces the robot across
-    the box: body y (anterior) = base -x."""
-
-    floor_z: float = -0.93  # Baxter's base frame sits ~0.93 m above the floor
-    hold_xyz: tuple[float, float, float] = (0.70, 0.15, 0.07)  # gripper, as DEFAULT_HOLD_POSE
-    box_size: tuple[float, float, float] = (0.30, 0.40, 0.30)  # depth (x), width (y), height
-    target_dz: float = 0.11  # rows at the face centre -/+ this: odd low, even high
-    target_dy: float = 0.06  # pairs at -dy (worker's left), 0, +dy
-    reach_m: float = 0.54  # floor mark: shoulder this far from the face (comfortable reach
-    # of the average participant: forearm + grip + tool)
-
-    def hold_pose(self) -> FloatArray:
-        t = DEFAULT_HOLD_POSE.copy()
-        t[:3, 3] = self.hold_xyz
-        return t
-
-    def workpiece(self) -> Workpiece:
-        """The box rigid in the gripper: edges along the base axes at the hold pose, its
-        robot-side face at the gripper, targets on its worker-side face."""
-        hold = self.hold_pose()
-        sx, _sy, _sz = self.box_size
-        centre = hold[:3, 3] + np.array([sx / 2.0, 0.0, 0.0])
-        t_base_box = np.eye(4)
-        t_base_box[:3, 3] = centre
-        t_gripper_box = np.linalg.inv(hold) @ t_base_box
-        targets: dict[str, tuple[npt.ArrayLike, npt.ArrayLike]] = {}
-        for k, y in enumerate((-self.target_dy, 0.0, self.target_dy)):
-            targets[str(2 * k + 1)] = ((sx / 2.0, y, -self.target_dz), (1.0, 0.0, 0.0))
-            targets[str(2 * k + 2)] = ((sx / 2.0, y, self.target_dz), (1.0, 0.0, 0.0))
-        return Workpiece.from_box_frame(self.box_size, t_gripper_box, targets)
-
-    def shoulder_base(self, p: Person) -> FloatArray:
-        """The working shoulder of a participant standing on the mark."""
-        face_x = self.hold_xyz[0] + self.box_size[0]
-        return np.array([face_x + self.reach_m, self.hold_xyz[1],
-                         self.floor_z + p.shoulder_height_m])
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    participants: int = 5
-    trials: int = 3
-    seed: int = 0
-    hold_s: float = 20.0
-    height_range_m: tuple[float, float] = (1.68, 1.90)
-    handedness: str = "right"
-    settle_s: float = 2.0  # robot and worker quiet this long -> the response is complete
-    max_adjust_s: float = 40.0  # the hold starts after this at the latest
-    targets: tuple[str, ...] = TARGETS
-    modes: tuple[str, ...] = MODES
-    layout: StudyLayout = field(default_factory=StudyLayout)
-    tool: Tool = field(default_factory=Tool)
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    glove: GloveConfig = field(default_factory=GloveConfig)
-    score_at: str = "camera"
-    window_hold_s: float = 1.0  # "in the window" = below the threshold this long
-
-    def __post_init__(self) -> None:
-        if not (1 <= self.participants <= 100):
-            raise ValueError(f"participants must be 1..100, got {self.participants}")
-        if not (1 <= self.trials <= 50):
-            raise ValueError(f"trials must be 1..50, got {self.trials}")
-        if not (0.5 <= self.hold_s <= 600.0):
-            raise ValueError(f"hold must be 0.5..600 s, got {self.hold_s}")
-        if self.seed < 0:
-            raise ValueError("seed must be >= 0")
-        lo, hi = self.height_range_m
-        if not (1.40 <= lo <= hi <= 2.10):
-            raise ValueError("height range must be within 1.40..2.10 m")
-        if not set(self.modes) <= set(MODES) or not self.modes:
-            raise ValueError(f"modes must be among {MODES}")
-        if not set(self.targets) <= set(TARGETS) or not self.targets:
-            raise ValueError(f"targets must be among {TARGETS}")
-
-
-@dataclass(frozen=True)
-class SessionSpec:
-    index: int
-    participant: int
-    mode: str
-    trial: int
-    height_m: float
-    sex: Sex
-
-
 @dataclass
 class TargetResult:
     target: str
@@ -170,6 +78,14 @@ class TargetResult:
     latencies_s: list[float]
     tool_angle_deg: float
     reach_error_m: float
+    # Causes the worker's posture at the hold's start holds (true angles, the paper's
+    # window): what the target provokes, whether or not a robot answers it.
+    provoked: list[int] = field(default_factory=list)
+    all_latencies_s: list[float] = field(default_factory=list)  # one per cause, NaN: refused
+    would_fire: list[int] = field(default_factory=list)  # human-only: causes not answered
+    # Per accepted response: (cause, brought the score back into the window before any
+    # other response was needed, first frame outside the window -> back in it (s)).
+    outcomes: list[tuple[int, bool, float]] = field(default_factory=list)
 
 
 @dataclass
@@ -178,26 +94,6 @@ class SessionResult:
     targets: list[TargetResult]
     calibration_attempts: int
     sim_time_s: float
-
-
-def participants(cfg: StudyConfig) -> list[tuple[float, Sex]]:
-    """Heights spread evenly over the range (so their mean is its middle); sex drawn
-    from the seed (the paper does not report it)."""
-    lo, hi = cfg.height_range_m
-    n = cfg.participants
-    heights = [0.5 * (lo + hi)] if n == 1 else list(np.linspace(lo, hi, n))
-    rng = np.random.default_rng([cfg.seed, 7919])
-    sexes: list[Sex] = ["female" if rng.random() < 0.5 else "male" for _ in range(n)]
-    return [(round(float(h), 4), s) for h, s in zip(heights, sexes, strict=True)]
-
-
-def session_specs(cfg: StudyConfig) -> list[SessionSpec]:
-    out: list[SessionSpec] = []
-    for p, (h, sex) in enumerate(participants(cfg)):
-        for mode in cfg.modes:
-            for trial in range(cfg.trials):
-                out.append(SessionSpec(len(out), p, mode, trial, h, sex))
-    return out
 
 
 def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDArray[np.bool_],
@@ -225,28 +121,12 @@ def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDAr
 
 
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
-    lay = cfg.layout
-    who = person(spec.height_m, spec.sex, cfg.handedness,  # type: ignore[arg-type]
-                 name=f"p{spec.participant + 1:02d}", tool=cfg.tool)
-    shoulder = lay.shoulder_base(who)
-    yaw = math.pi / 2.0
-    t_wb = placement(yaw, shoulder)
-    # The robot's human-to-robot transform: the floor mark and this person's shoulder.
-    robot = BaxterRobot(BaxterConfig(T_base_body=body_to_base(yaw, shoulder),
-                                     hold_pose=lay.hold_pose(), workpiece=lay.workpiece()))
-    mode_i = MODES.index(spec.mode)
-    rng_session = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 1])
-    rng_person = np.random.default_rng([cfg.seed, spec.participant, 2])
-    worker = Worker(who, t_wb, np.random.default_rng([cfg.seed, spec.participant, mode_i,
-                                                      spec.trial, 3]), motion=cfg.motion)
-    camera = Camera(who, t_wb, lay.floor_z, rng_session, cfg.camera)
-    glove = GloveSim(who, t_wb, rng_person, cfg.glove)  # mounting: one per person
-    glove.rng = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 4])
-    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m)
+    scene = build_scene(spec, cfg)
+    hyst = {} if cfg.hysteresis_deg is None else {"hysteresis_deg": cfg.hysteresis_deg}
+    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m, **hyst)
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
-                          score_at=cfg.score_at)  # type: ignore[arg-type]
-    return ClosedLoop(robot, SensorSuite(worker, camera, glove), loop_cfg,
-                      person_id=who.name)
+                          score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
+    return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 
 
 @dataclass
@@ -264,7 +144,8 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     for name in cfg.targets:
         t_cue = loop.t
         n_resp0 = len(loop.responses)
-        loop.set_target(name)
+        n_would0 = len(loop.would_fire)
+        loop.set_target(name, tool_normal=cfg.tasks.task(name).tool)
         t_arrive = max(t_cue, loop.worker.moving_until())  # end of the initial reach
         quiet = _Quiet(n=len(loop.responses))
 
@@ -273,7 +154,9 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             if not assisted:
                 return settled
             a = lp.assistant
-            calm = settled and not lp.robot.is_moving() and a is not None and a.executing is None
+            if a is None:  # scoring disabled (the benchmark's baseline): nothing to wait for
+                return settled
+            calm = settled and not lp.robot.is_moving() and a.executing is None
             if not calm or len(lp.responses) != q.n:
                 q.since = lp.t if calm else None
                 q.n = len(lp.responses)
@@ -298,6 +181,19 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
         mean = float(np.mean(hs[hv])) if np.any(hv) else math.nan
         resp = loop.responses[n_resp0:]
         reach = loop.worker.last_reach
+        ts0 = true_score(loop.worker.geometry, q_start, loop.config.scoring)
+        held = active_causes_scalar(ts0.upper_arm_flexion, ts0.upper_arm_abduction,
+                                    ts0.elbow_flexion, ts0.forearm_lateral,
+                                    ts0.wrist_flexion, ts0.wrist_deviation, CauseThresholds())
+        outcomes: list[tuple[int, bool, float]] = []
+        acc = [r for r in resp if r.accepted]
+        for k, r in enumerate(acc):
+            t_from = r.t_done if r.t_done is not None else r.t_decision
+            t_next = acc[k + 1].t_decision if k + 1 < len(acc) else t_end
+            dt = _time_to_window(t_arr, s_arr, v_arr, t_from, threshold, cfg.window_hold_s)
+            back = math.isfinite(dt) and t_from + dt < t_next
+            outcomes.append((int(r.decision.cause), back,
+                             t_from + dt - r.onset_t if back else math.nan))
         results.append(TargetResult(
             target=name,
             mean_score=mean,
@@ -312,8 +208,12 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             causes=[int(r.decision.cause) for r in resp],
             refused=sum(1 for r in resp if not r.accepted),
             latencies_s=[r.latency_s for r in resp if r.accepted],
+            all_latencies_s=[r.latency_s if r.accepted else math.nan for r in resp],
             tool_angle_deg=reach.tool_angle_deg if reach else math.nan,
             reach_error_m=reach.distance_m if reach else math.nan,
+            provoked=[i + 1 for i, h in enumerate(held) if h],
+            would_fire=[int(d.cause) for d in loop.would_fire[n_would0:]],
+            outcomes=outcomes,
         ))
     attempts = len(loop.stage_results)
     return SessionResult(spec, results, attempts, loop.t)
@@ -373,12 +273,41 @@ class StudyResult:
                    for v in tr.latencies_s if math.isfinite(v)]
             refused = sum(tr.refused for s in self.sessions if s.spec.mode == mode
                           for tr in s.targets)
+            per_cause: dict[str, Any] = {}
+            for c in Cause:
+                ci = int(c)
+                visits = [(tr.target, tr) for s in self.sessions if s.spec.mode == mode
+                          for tr in s.targets]
+                outs = [o for _, tr in visits for o in tr.outcomes if o[0] == ci]
+                lat_c = [v for s in self.sessions if s.spec.mode == mode for tr in s.targets
+                         for r_c, v in zip(tr.causes, tr.all_latencies_s, strict=True)
+                         if r_c == ci and math.isfinite(v)]
+                times = [o[2] for o in outs if o[1]]
+                per_cause[str(ci)] = {
+                    "name": c.name.lower(),
+                    "provoked": sum(1 for _, tr in visits if ci in tr.provoked),
+                    "provoked_at": sorted({t for t, tr in visits if ci in tr.provoked},
+                                          key=cfg.targets.index),
+                    "fired": causes.count(ci),
+                    "would_fire": sum(tr.would_fire.count(ci) for _, tr in visits),
+                    "would_fire_at": sorted({t for t, tr in visits if ci in tr.would_fire},
+                                            key=cfg.targets.index),
+                    "restored": sum(1 for o in outs if o[1]),
+                    "restored_fraction": _r(sum(1 for o in outs if o[1]) / len(outs))
+                    if outs else None,
+                    "time_to_window_s": {"median": _r(_median(times)),
+                                         "p95": _r(_p95(times))},
+                    "latency_s": {"median": _r(_median(lat_c)), "p95": _r(_p95(lat_c)),
+                                  "n": len(lat_c)},
+                }
             responses[mode] = {
+                "per_cause": per_cause,
                 "total": len(causes),
                 "refused": refused,
                 "by_cause": {str(int(c)): causes.count(int(c)) for c in Cause},
                 "cause_names": {str(int(c)): c.name.lower() for c in Cause},
                 "latency_s": {"mean": _r(_mean(lat)), "median": _r(_median(lat)),
+                              "p95": _r(_p95(lat)),
                               "max": _r(max(lat) if lat else math.nan), "n": len(lat)},
             }
         out["details"] = details
@@ -407,6 +336,10 @@ def _sd(v: Sequence[float]) -> float:
 
 def _median(v: Sequence[float]) -> float:
     return float(np.median(v)) if len(v) else math.nan
+
+
+def _p95(v: Sequence[float]) -> float:
+    return float(np.percentile(v, 95)) if len(v) else math.nan
 
 
 def _frac(v: Sequence[float]) -> float:
@@ -453,6 +386,107 @@ def run_study(cfg: StudyConfig, *, jobs: int | None = None,
     return StudyResult(cfg, [r for r in results if r is not None])
 
 
+# --------------------------------------------------------------------------- goals
+
+
+def goals(summary: Mapping[str, Any]) -> list[tuple[str, str, bool]]:
+    """The issue's goals for this run's task set and settings: (goal, measured, met)."""
+    cfg = summary["config"]
+    tasks = cfg["tasks"]["name"]
+    hyst = cfg.get("hysteresis_deg")
+    out: list[tuple[str, str, bool]] = []
+    ho, ra = summary.get("human_only"), summary.get("robot_assisted")
+    if tasks == "paper" and ho is not None:
+        odd = {k: v for k, v in ho.items() if k in ("1", "3", "5")}
+        lo = min((v for v in odd.values() if v is not None), default=math.nan)
+        out.append(("human-only >= 2.5 at the odd targets",
+                    ", ".join(f"{k}: {v:.2f}" for k, v in odd.items() if v is not None),
+                    lo >= 2.5))
+    if ra is not None:
+        bound = 1.2 if tasks != "paper" or hyst == 0 else 1.1
+        hi = max((v for v in ra.values() if v is not None), default=math.nan)
+        worst = max(ra, key=lambda k: ra[k] if ra[k] is not None else -1)
+        out.append((f"assisted <= {bound} at every target", f"max {hi:.2f} (target {worst})",
+                    hi <= bound))
+    if tasks != "paper":
+        pc_h = summary["responses"].get("human_only", {}).get("per_cause", {})
+        if pc_h:
+            missing = [k for k, v in pc_h.items() if not v["would_fire"]]
+            out.append(("every cause fires in human-only",
+                        "all six" if not missing else f"never: {', '.join(missing)}",
+                        not missing))
+        pc_a = summary["responses"].get("robot_assisted", {}).get("per_cause", {})
+        if pc_a:
+            fr = {k: v["restored_fraction"] for k, v in pc_a.items() if v["fired"]}
+            ok = all(f is not None and f >= 0.9 for f in fr.values()) and len(fr) == 6
+            out.append(("each response restores the window in >= 90 % of its firings",
+                        ", ".join(f"{k}: {'-' if f is None else f'{f * 100:.0f}%'}"
+                                  for k, f in sorted(fr.items())), ok))
+    return out
+
+
+def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
+    """The run's table, per-cause report and goals as markdown, for docs/experiment.md."""
+    s = result.summary()
+    cfg = result.config
+    modes = [m for m in MODES if m in cfg.modes]
+    lines = [f"Measured by `{command}` ({s['sessions']} sessions, {s['simulated_s']:.0f} s "
+             f"simulated in {wall_s:.0f} s wall, {s['simulated_s'] / wall_s:.0f}x real time).",
+             "", "| target | " + " | ".join(m.replace("_", "-") for m in modes) + " |",
+             "|---|" + "---|" * len(modes)]
+    for n in cfg.targets:
+        side = cfg.tasks.task(n).side
+        vals = [s[m][n] for m in modes]
+        lines.append(f"| {n} ({side}) | " + " | ".join(
+            "-" if v is None else f"{v:.2f}" for v in vals) + " |")
+    lines += ["", "| cause | provoked at (true angles) | would fire, human-only | fired, "
+              "assisted | restored | to window (median) | latency median / p95 |",
+              "|---|---|---|---|---|---|---|"]
+    pc_h = s["responses"].get("human_only", {}).get("per_cause", {})
+    pc_a = s["responses"].get("robot_assisted", {}).get("per_cause", {})
+    for c in Cause:
+        k = str(int(c))
+        h, a = pc_h.get(k), pc_a.get(k)
+        at = ", ".join(h["provoked_at"]) if h else "-"
+        wf = f"{h['would_fire']} ({', '.join(h['would_fire_at']) or '-'})" if h else "-"
+        if a:
+            rf = "-" if a["restored_fraction"] is None else \
+                f"{a['restored']} ({a['restored_fraction'] * 100:.0f} %)"
+            tw = a["time_to_window_s"]["median"]
+            la = a["latency_s"]
+            lat = "-" if la["median"] is None else f"{la['median']:.3f} / {la['p95']:.3f} s"
+            fired, tws = str(a["fired"]), "-" if tw is None else f"{tw:.1f} s"
+        else:
+            rf = fired = tws = lat = "-"
+        lines.append(f"| {k} {c.name.lower().replace('_', ' ')} | {at or '-'} | {wf} | "
+                     f"{fired} | {rf} | {tws} | {lat} |")
+    lines += ["", "Goals:", ""]
+    for goal, measured, met in goals(s):
+        lines.append(f"- {'met' if met else '**not met**'}: {goal} ({measured})")
+    return "\n".join(lines) + "\n"
+
+
+def write_docs(path: str | os.PathLike[str], marker: str, block: str) -> None:
+    """Replace the text between ``<!-- marker:begin -->`` and ``<!-- marker:end -->``
+    in ``path`` (ValueError if the markers are not there once each, in order)."""
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    i, j = text.find(begin), text.find(end)
+    if i < 0 or j < i or text.count(begin) != 1 or text.count(end) != 1:
+        raise ValueError(f"{os.fspath(path)}: needs one {begin} ... {end} pair")
+    new = text[: i + len(begin)] + "\n" + block + text[j:]
+    tmp = f"{os.fspath(path)}.tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(new)
+    os.replace(tmp, path)
+
+
+def docs_marker(cfg: StudyConfig) -> str:
+    h = "default" if cfg.hysteresis_deg is None else f"h{cfg.hysteresis_deg:g}"
+    return f"experiment:{cfg.tasks.name}:{h}"
+
+
 # --------------------------------------------------------------------------- output
 
 
@@ -460,12 +494,12 @@ def format_table(result: StudyResult) -> str:
     cfg = result.config
     cols = [m for m in MODES if m in cfg.modes]
     means = {m: result.mean_scores(m) for m in cols}
-    head = "target  " + "  ".join(f"{m:>15}" for m in cols)
+    head = "target" + " " * 17 + "  ".join(f"{m:>15}" for m in cols)
     lines = ["RULA arm/wrist score (table A) per target, mean over participants and trials",
              head, "-" * len(head)]
     for name in cfg.targets:
-        side = "lower" if int(name) % 2 else "upper"
-        row = f"{name:>2} {side:<5}" + "".join(f"  {means[m][name]:>15.2f}" for m in cols)
+        side = cfg.tasks.task(name).side
+        row = f"{name:>6} {side:<15}" + "".join(f"  {means[m][name]:>15.2f}" for m in cols)
         lines.append(row)
     s = result.summary()
     for m in cols:
@@ -474,6 +508,21 @@ def format_table(result: StudyResult) -> str:
         lat = r["latency_s"]
         lines.append(f"{m}: {r['total']} responses ({by or 'none'}), {r['refused']} refused"
                      + (f", latency mean {lat['mean']:.3f} s" if lat["mean"] is not None else ""))
+        lines.append("  cause                      provoked at  fired  restored  "
+                     "to window (med)  latency med/p95 (s)"
+                     + ("   (human-only: fired = would fire, not sent)"
+                        if m == "human_only" else ""))
+        for k, pc in r["per_cause"].items():
+            if not (pc["provoked"] or pc["fired"] or pc["would_fire"]):
+                continue
+            at = ",".join(pc["provoked_at"]) or "-"
+            frac_c = "-" if pc["restored_fraction"] is None else \
+                f"{pc['restored_fraction'] * 100:.0f}%"
+            tw, lc = pc["time_to_window_s"]["median"], pc["latency_s"]
+            lat_txt = "-" if lc["median"] is None else f"{lc['median']:.3f}/{lc['p95']:.3f}"
+            fired = pc["fired"] if m != "human_only" else pc["would_fire"]
+            lines.append(f"  {k} {pc['name']:<24} {at:<12} {fired:>5}  {frac_c:>8}  "
+                         f"{'-' if tw is None else f'{tw:.1f}':>15}  {lat_txt}")
         ttw = [s["details"][m][n]["time_to_window_s"] for n in cfg.targets]
         frac = [s["details"][m][n]["reached_window_fraction"] for n in cfg.targets]
         lines.append("  time to window (s): " + "  ".join(
@@ -501,7 +550,7 @@ def plot(result: StudyResult, path: str | os.PathLike[str]) -> None:
         sds = [s["details"][m][n]["sd"] or 0.0 for n in cfg.targets]
         ax.bar(x + (k - 0.5) * width, means, width, yerr=sds, capsize=3,
                color=colours[m], label=labels[m])
-    ax.set_xticks(x, [f"{n}\n({'lower' if int(n) % 2 else 'upper'})" for n in cfg.targets])
+    ax.set_xticks(x, [f"{n}\n({cfg.tasks.task(n).side})" for n in cfg.targets])
     ax.set_xlabel("target")
     ax.set_ylabel("RULA arm/wrist score (table A)")
     ax.set_ylim(0, max(4.0, ax.get_ylim()[1]))
