@@ -32,6 +32,7 @@ import numpy.typing as npt
 
 from .assistant import AssistantConfig
 from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
+from .ergonomics.scoring import ScoringConfig
 from .loop import ClosedLoop, LoopConfig
 from .sim.study import (
     MODES,
@@ -123,8 +124,14 @@ def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDAr
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
     scene = build_scene(spec, cfg)
     hyst = {} if cfg.hysteresis_deg is None else {"hysteresis_deg": cfg.hysteresis_deg}
-    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m, **hyst)
+    # The paper's rules for step 2's +1 and cause 4's trigger: the simulated worker's
+    # comfort model and the ground truth (sim.truth) are written in the paper's angles, so
+    # the worksheet's positional rule would score an edge the worker cannot see (with it,
+    # the worker settles 5-6 cm beyond the shoulder at the ``side`` target and the score
+    # stays at 2: docs/experiment.md).
+    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m, cause4_rule="paper", **hyst)
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
+                          scoring=ScoringConfig(step2_rule="paper"),
                           score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
     return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 

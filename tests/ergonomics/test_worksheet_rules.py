@@ -74,3 +74,17 @@ def test_cause4_trigger_setting(calibrated) -> None:  # type: ignore[no-untyped-
     assert across and across[0].cause is Cause.LOWER_ARM_TRANSVERSAL
     with pytest.raises(ValueError, match="cause4_rule"):
         AssistantConfig(cause4_rule="both")  # type: ignore[arg-type]
+
+
+def test_paper_step2_rule_is_the_transversal_proxy(calibrated) -> None:  # type: ignore[no-untyped-def]
+    # The option the simulated study uses (its worker and ground truth speak the paper's
+    # angles): the +1 follows |beta_t| > 10 deg, whatever the wrist's position.
+    cal, glove = calibrated
+    paper = ScoringConfig(step2_rule="paper")
+    f = _last(cal, glove, {"elbow": 90.0, "yaw": -25.0}, paper)  # wrist on its own side
+    assert f.angles["forearm_lateral"] < -10.0
+    assert f.scores.lower_arm_out_of_plane and f.scores.lower_arm == 2
+    g = _last(cal, glove, {"elbow": 90.0, "yaw": 30.0}, paper)  # beyond the shoulder, 30 deg
+    assert g.scores.lower_arm_out_of_plane
+    h = _last(cal, glove, {"elbow": 90.0, "yaw": 5.0}, paper)
+    assert abs(h.angles["forearm_lateral"]) < 10.0 and not h.scores.lower_arm_out_of_plane

@@ -121,6 +121,11 @@ class ScoringConfig:
     # itself: 5 cm is the paper's 10 deg on a 26 cm forearm, five times joint jitter.
     midline_margin_m: float = 0.0
     beyond_shoulder_margin_m: float = 0.05
+    # "worksheet" (default, above) or "paper": the paper's proxy for step 2's +1, the
+    # forearm's transversal angle beyond forearm_lateral_deg.  The simulated study uses
+    # "paper": its worker's comfort model and ground truth are written in the paper's
+    # angles (docs/experiment.md).
+    step2_rule: str = "worksheet"
     shoulder_raise_deg: float = 10.0
     wrist: WristRulaConfig = field(default_factory=WristRulaConfig)
     neck_extension_band_deg: float = 5.0  # within this, "extension" is noise -> neutral
@@ -297,8 +302,11 @@ def score_posture(
     with np.errstate(invalid="ignore"):
         raised = arm_ok & (raise_ > c.shoulder_raise_deg)
         abducted = arm_ok & (abd > c.abduction_deg)
-        out_of_plane = arm_ok & ((w_mid < -c.midline_margin_m)
-                                 | (w_mid > s_mid + c.beyond_shoulder_margin_m))
+        if c.step2_rule == "paper":
+            out_of_plane = arm_ok & (np.abs(lat) > c.forearm_lateral_deg)
+        else:
+            out_of_plane = arm_ok & ((w_mid < -c.midline_margin_m)
+                                     | (w_mid > s_mid + c.beyond_shoulder_margin_m))
     upper = rula.upper_arm_score_array(
         safe(flex, arm_ok), raised, abducted, _b(c.arm_supported, shape)
     )
@@ -656,6 +664,7 @@ class _FrameRules:
 
     __slots__ = (
         "abd", "arm_supported", "beyond", "bone", "midline", "elbow_max", "elbow_min",
+        "paper_step2",
         "force", "glove_age",
         "keepalive", "lat", "legs", "muscle", "neck_band", "neck_side", "neck_twist",
         "neck_twist_unmeasured", "raise_", "skeleton_age", "trunk_band", "trunk_side",
@@ -676,6 +685,7 @@ class _FrameRules:
                                            c.forearm_lateral_deg)
         self.arm_supported = bool(c.arm_supported)
         self.midline, self.beyond = c.midline_margin_m, c.beyond_shoulder_margin_m
+        self.paper_step2 = c.step2_rule == "paper"
         self.w_neutral = c.wrist.neutral_band_deg
         self.w_dev = c.wrist.deviation_deg
         self.w_end = c.wrist.twist_end_of_range_deg
@@ -727,7 +737,10 @@ def _score_frame(
     raised = raise_ > r.raise_
     abducted = abd > r.abd
     w_mid, s_mid = ang[18], ang[19]
-    out_of_plane = w_mid < -r.midline or w_mid > s_mid + r.beyond  # step 2, worksheet
+    if r.paper_step2:
+        out_of_plane = abs(lat) > r.lat  # step 2, the paper's proxy
+    else:
+        out_of_plane = w_mid < -r.midline or w_mid > s_mid + r.beyond  # step 2, worksheet
     upper = rula.upper_arm_unchecked(flex, raised, abducted, r.arm_supported)
     lower = rula.lower_arm_unchecked(elbow, out_of_plane)
     muscle, force = r.muscle, r.force
