@@ -1,0 +1,189 @@
+"""The fleet's key space and payloads (docs/fleet.md is the specification).
+
+Every message is one JSON object, an *envelope* around a payload:
+
+    {"format": "ergoglove-fleet", "v": 1, "site": S, "station": N, "worker": W,
+     "boot": B, "channel": C, "seq": K, "wall": T, "msg": {...}}
+
+published under ``ergoglove/<site>/<station>/<channel>``. ``msg`` is the MCAP channel's
+message exactly as a recording holds it (``recording/schema.py``) for the recorded
+channels, or the fleet's own ``status``/``fault`` schema below. ``boot`` names one run of
+the station (random, new at every start); ``seq`` counts that boot's messages *per
+channel* from 0, so a receiver sees a gap, a duplicate and a restart without trusting
+the network. Everything from the wire is untrusted: :func:`decode` checks the envelope,
+that its site/station/channel are the key's, and the payload against its schema, and
+raises :class:`PayloadError` (one line) otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..recording import schema as rs
+
+FORMAT = "ergoglove-fleet"
+VERSION = 1
+ROOT = "ergoglove"
+MAX_PAYLOAD = 256 * 1024  # a history reply is chunked below this; anything larger is refused
+
+# channel name in the key space -> the recording's channel whose schema the payload is
+RECORDED = {
+    "samples": rs.T_SAMPLES,
+    "skeleton": rs.T_SKELETON,
+    "angles": rs.T_ANGLES,
+    "rula": rs.T_RULA,
+    "decisions": rs.T_DECISIONS,
+    "robot": rs.T_ROBOT,
+}
+
+FAULT_KINDS = ("glove_silent", "sensor_fault", "decoder_errors", "skeleton_error",
+               "session_ended")
+
+_NUM = {"type": "number"}
+_INT = {"type": "integer"}
+_STR = {"type": "string"}
+
+STATUS_SCHEMA = rs._obj({
+    "t": _NUM, "uptime_s": _NUM, "samples": _INT, "skeletons": _INT, "steps": _INT,
+    "decisions": _INT, "glove_gaps": _INT, "decoder_errors": _INT,
+    "faults": {"type": "array", "items": {"type": "string", "enum": list(FAULT_KINDS)}},
+    "action_level": _INT, "assistant": _STR, "ended": _STR,
+}, title="ergoglove.fleet.Status: the station's state, twice a second")
+
+FAULT_SCHEMA = rs._obj({
+    "t": _NUM, "kind": {"type": "string", "enum": list(FAULT_KINDS)},
+    "active": {"type": "boolean"}, "detail": _STR,
+}, title="ergoglove.fleet.Fault: a fault raised (active) or cleared")
+
+SCHEMAS: dict[str, dict[str, Any]] = {c: rs.SCHEMAS[t] for c, t in RECORDED.items()}
+SCHEMAS["status"] = STATUS_SCHEMA
+SCHEMAS["fault"] = FAULT_SCHEMA
+CHANNELS = tuple(SCHEMAS)
+
+# Queries a station answers, under ergoglove/<site>/<station>/query/<what>. Not "@":
+# Zenoh wildcards do not match chunks starting with "@", and the fleet asks with "*".
+QUERIES = ("identity", "settings", "calibration", "history", "ledger")
+
+_ENVELOPE_KEYS = {"format", "v", "site", "station", "worker", "boot", "channel", "seq",
+                  "wall", "msg"}
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+class PayloadError(ValueError):
+    """A message on the key space that is not what the specification allows."""
+
+
+def check_name(kind: str, name: str) -> str:
+    """A site/station/worker name usable as one key chunk (no wildcards, no '/')."""
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ValueError(f"{kind} name {name!r}: use 1-64 letters, digits, '_', '.', '-' "
+                         "(starting with a letter or digit)")
+    return name
+
+
+def station_prefix(site: str, station: str) -> str:
+    return f"{ROOT}/{site}/{station}"
+
+
+def key(site: str, station: str, channel: str) -> str:
+    return f"{station_prefix(site, station)}/{channel}"
+
+
+def query_key(site: str, station: str, what: str) -> str:
+    return f"{station_prefix(site, station)}/query/{what}"
+
+
+def alive_key(site: str, station: str) -> str:
+    """The station's Zenoh liveliness token: gone the moment its session or link is."""
+    return f"{station_prefix(site, station)}/alive"
+
+
+def parse_key(k: str) -> tuple[str, str, str]:
+    """(site, station, channel) of a data key; PayloadError if it is not one."""
+    parts = str(k).split("/")
+    if len(parts) != 4 or parts[0] != ROOT or parts[3] not in SCHEMAS:
+        raise PayloadError(f"key {str(k)[:80]!r} is not {ROOT}/<site>/<station>/<channel>")
+    return parts[1], parts[2], parts[3]
+
+
+@dataclass(frozen=True)
+class Envelope:
+    site: str
+    station: str
+    worker: str
+    boot: str
+    channel: str
+    seq: int
+    wall: float
+    msg: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"format": FORMAT, "v": VERSION, "site": self.site, "station": self.station,
+                "worker": self.worker, "boot": self.boot, "channel": self.channel,
+                "seq": self.seq, "wall": self.wall, "msg": self.msg}
+
+    def encode(self) -> bytes:
+        return json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False).encode()
+
+
+def _reject_constant(c: str) -> Any:
+    raise PayloadError(f"{c} is not JSON")
+
+
+def decode(key_expr: str | None, payload: bytes) -> Envelope:
+    """One message from the wire, checked; ``key_expr`` None: the envelope's own key
+    (a history reply carries many messages of one station)."""
+    if len(payload) > MAX_PAYLOAD:
+        raise PayloadError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
+    try:
+        d = json.loads(payload, parse_constant=_reject_constant)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise PayloadError(f"not JSON: {e}") from None
+    if not isinstance(d, Mapping):
+        raise PayloadError("not a JSON object")
+    if d.get("format") != FORMAT:
+        raise PayloadError(f"format {str(d.get('format'))[:40]!r} is not {FORMAT!r}")
+    if d.get("v") != VERSION:
+        raise PayloadError(f"version {str(d.get('v'))[:20]!r} is not {VERSION}")
+    missing = _ENVELOPE_KEYS - set(d)
+    if missing:
+        raise PayloadError(f"envelope lacks {sorted(missing)}")
+    extra = set(d) - _ENVELOPE_KEYS
+    if extra:
+        raise PayloadError(f"envelope has unknown keys {sorted(extra)[:5]}")
+    for k in ("site", "station", "worker", "boot", "channel"):
+        if k == "worker" and d[k] == "":
+            continue  # a station that was not told who works at it
+        if not isinstance(d[k], str) or not _NAME.match(d[k]):
+            raise PayloadError(f"envelope {k} {str(d[k])[:40]!r} is not a name")
+    seq, wall = d["seq"], d["wall"]
+    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2**63:
+        raise PayloadError(f"seq {str(seq)[:30]!r} is not a count")
+    if (isinstance(wall, bool) or not isinstance(wall, int | float)
+            or not math.isfinite(wall)):
+        raise PayloadError(f"wall {str(wall)[:30]!r} is not a time")
+    channel = d["channel"]
+    if channel not in SCHEMAS:
+        raise PayloadError(f"unknown channel {channel!r}")
+    if key_expr is not None:
+        site, station, kch = parse_key(key_expr)
+        # Whoever may write a key may write only that station's messages there.
+        if (site, station, kch) != (d["site"], d["station"], channel):
+            raise PayloadError(f"envelope {d['site']}/{d['station']}/{channel} published "
+                               f"under another station's key {key_expr}")
+    try:
+        rs.validate(d["msg"], SCHEMAS[channel], channel)
+    except rs.SchemaError as e:
+        raise PayloadError(str(e)) from None
+    return Envelope(d["site"], d["station"], d["worker"], d["boot"], channel, seq,
+                    float(wall), d["msg"])
+
+
+__all__ = ["CHANNELS", "FORMAT", "QUERIES", "RECORDED", "ROOT", "SCHEMAS", "VERSION",
+           "Envelope", "PayloadError", "alive_key", "check_name", "decode", "key",
+           "parse_key", "query_key", "station_prefix"]

@@ -1,0 +1,88 @@
+"""The fleet recording: one MCAP file, every station's messages as they were counted
+(envelopes, channel ``/fleet/<station>/<channel>``) and the fleet's totals once a second
+(``/fleet/totals``). Schemas: the envelope of docs/fleet.md around the recording's own
+channel schema, so Foxglove and ``mcap`` read it as they read a session recording.
+A file that exists is never overwritten (unless ``overwrite``)."""
+
+from __future__ import annotations
+
+import json
+import threading
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+from . import protocol as p
+
+T_TOTALS = "/fleet/totals"
+PROFILE = ""
+
+
+def envelope_schema(channel: str) -> dict[str, Any]:
+    s = {"type": "string"}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": f"ergoglove.fleet.Envelope[{channel}]", "type": "object",
+            "properties": {"format": {"const": p.FORMAT}, "v": {"const": p.VERSION},
+                           "site": s, "station": s, "worker": s, "boot": s,
+                           "channel": {"const": channel}, "seq": {"type": "integer"},
+                           "wall": {"type": "number"}, "msg": p.SCHEMAS[channel]},
+            "required": sorted(["format", "v", "site", "station", "worker", "boot",
+                                "channel", "seq", "wall", "msg"])}
+
+
+class FleetRecorder:
+    """``message(env)`` per counted message, ``totals(snapshot)`` once a second."""
+
+    def __init__(self, path: str | Path, site: str, *, overwrite: bool = False) -> None:
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"{self.path} exists; not overwriting it")
+        self._f = self.path.open("wb")
+        self._w = Writer(self._f, compression=CompressionType.ZSTD)
+        self._w.start(profile=PROFILE, library="ergoglove fleet")
+        self._w.add_metadata("ergoglove-fleet", {"format": p.FORMAT, "version":
+                                                 str(p.VERSION), "site": site})
+        self._schemas = {c: self._w.register_schema(f"ergoglove.fleet.{c}", "jsonschema",
+                                                    json.dumps(envelope_schema(c)).encode())
+                         for c in p.CHANNELS}
+        self._totals_schema = self._w.register_schema(
+            "ergoglove.fleet.Totals", "jsonschema", json.dumps(
+                {"type": "object", "title": "ergoglove.fleet.Totals"}).encode())
+        self._channels: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self.messages = 0
+        self._closed = False
+
+    def _channel(self, topic: str, schema: int) -> int:
+        ch = self._channels.get(topic)
+        if ch is None:
+            ch = self._channels[topic] = self._w.register_channel(topic, "json", schema)
+        return ch
+
+    def _write(self, topic: str, schema: int, wall: float, data: bytes) -> None:
+        ns = int(wall * 1e9)
+        with self._lock:
+            if self._closed:
+                return
+            self._w.add_message(self._channel(topic, schema), ns, data, ns)
+            self.messages += 1
+
+    def message(self, env: p.Envelope) -> None:
+        self._write(f"/fleet/{env.station}/{env.channel}", self._schemas[env.channel],
+                    env.wall, env.encode())
+
+    def totals(self, snapshot: dict[str, Any]) -> None:
+        self._write(T_TOTALS, self._totals_schema, float(snapshot["wall"]),
+                    json.dumps(snapshot).encode())
+
+    def close(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self._w.finish()
+            self._f.close()
+
+
+__all__ = ["T_TOTALS", "FleetRecorder", "envelope_schema"]
