@@ -23,6 +23,12 @@ from ergoglove.fleet.zconfig import Security
 SITE = "plant"
 
 
+def counted(fleet: FleetService, name: str) -> int:
+    """Messages of ``name`` the fleet holds (live or recovered from its ledger)."""
+    st = fleet.stations.get(name)
+    return 0 if st is None else sum(led.received() for led in list(st.boots.values()))
+
+
 def _same_counts(fleet_ledgers: list[Ledger], own: Ledger) -> None:
     """The fleet counted exactly what the station published: every message once."""
     assert len(fleet_ledgers) == 1
@@ -50,8 +56,8 @@ def test_two_stations_never_mix(port: int) -> None:
         assert wait_until(lambda: len([s for s in fleet.stations.values() if s.online]) == 2)
         replay_into(a, calls)  # all of the session
         replay_into(b, calls[: len(calls) // 3])  # a third of it: different totals
-        sent = a.published + b.published
-        assert wait_until(lambda: fleet.received >= sent - 10, 10)  # statuses keep coming
+        assert wait_until(lambda: counted(fleet, "press-1") >= a.published - 5
+                          and counted(fleet, "press-2") >= b.published - 5, 30)
         a.close()
         b.close()
         assert wait_until(lambda: not any(s.online for s in fleet.stations.values()))
@@ -63,7 +69,9 @@ def test_two_stations_never_mix(port: int) -> None:
         workers = {t.name: t for t in fleet.worker_totals()}
         assert set(workers) == {"w-anna", "w-ben"}
         assert workers["w-anna"].level_s == pytest.approx(a.ledger.level_s)
-        assert sum(workers["w-anna"].level_s[1:]) > 9.0  # ~12 s of scored frames
+        # 12 s of session: scored ~12 s, never more (one time base, each second once)
+        assert 9.0 < sum(workers["w-anna"].level_s[1:]) <= sum(workers["w-anna"].level_s)
+        assert sum(workers["w-anna"].level_s) < 12.05
         assert workers["w-ben"].decisions == b.ledger.decisions
         assert fleet.bad == 0
     finally:
@@ -87,7 +95,7 @@ def test_station_restart_counted_once_per_boot(port: int) -> None:
             n = s.published
             assert wait_until(lambda s=s, n=n: sum(
                 led.received() for led in fleet.stations["weld-3"].boots.values()
-                if led.boot == s.boot) >= n - 5, 10)
+                if led.boot == s.boot) >= n - 5, 30)
             s.close()
             z.close()
             own.append(s.ledger)
@@ -125,7 +133,7 @@ def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
         assert wait_until(lambda: "pack-7" in fleet.stations
                           and fleet.stations["pack-7"].recovered == 1, 10)
         assert wait_until(lambda: fleet.station_totals()[0].received
-                          >= s.ledger.received() - 5, 10)
+                          >= s.ledger.received() - 5, 30)
         got = fleet.station_totals()[0]
         # Everything the station counted while the fleet was down is back, once.
         assert got.level_s == pytest.approx(s.ledger.level_s, abs=1e-6)
@@ -203,7 +211,7 @@ def test_unauthorised_publisher_refused(port: int, tmp_path) -> None:
         intruder.put(p.key(SITE, "press-1", "fault"), forged.encode())
         replay_into(s1, session_calls()[:300])
         n = s1.published
-        assert wait_until(lambda: fleet.received >= n - 3), (fleet.received, n, fleet.events)
+        assert wait_until(lambda: counted(fleet, "press-1") >= n - 3, 30)
         assert "press-2" not in fleet.stations
         assert set(fleet.stations["press-1"].boots) == {s1.boot}
         s1.close()

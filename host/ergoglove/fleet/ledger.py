@@ -4,10 +4,11 @@ faults, per shift and over a rolling window, from the station's messages.
 Counting is order-independent and idempotent, so the live stream, a history reply and a
 station's own ledger can be merged without counting anything twice: every message is
 identified by (boot, channel, seq) and kept in a :class:`RangeSet`; a duplicate is
-refused. The time between two scored frames ``n-1`` and ``n`` (consecutive on the
-``rula`` channel) is attributed to the action level of frame ``n-1``, once, when the
-second of the two is known - whichever arrives first. An interval longer than
-``MAX_INTERVAL_S`` (a pause, a lost stretch) is not exposure: it is counted as a gap.
+refused. The time between two consecutive scored frames of one kind is attributed to
+the action level of the earlier one (:class:`Track`); a frame that arrives late splits
+the interval it falls in, so the totals do not depend on the arrival order. An interval
+longer than ``MAX_INTERVAL_S`` (a pause, a lost stretch) is not exposure: it is counted
+as a pause.
 Action level 0 is "not scored" (no skeleton yet, invalid frame).
 """
 
@@ -15,7 +16,7 @@ from __future__ import annotations
 
 import bisect
 import calendar
-import collections
+import math
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ from .protocol import Envelope
 
 LEVELS = 5  # 0 = not scored, then RULA action levels 1..4
 MAX_INTERVAL_S = 1.0  # glove frames come at 100 Hz: a longer interval is a gap
-RECENT_FRAMES = 4096  # scored frames remembered to pair with a late neighbour
+RECENT_FRAMES = 2048  # scored frames per kind remembered to place a late one (~20 s)
 BUCKET_S = 10.0  # rolling-window resolution
 
 
@@ -101,31 +102,111 @@ def _zeros() -> list[float]:
     return [0.0] * LEVELS
 
 
+class Track:
+    """The scored frames of one kind (glove steps, skeleton steps: within a kind the
+    pipeline's times strictly increase) as a piecewise-constant action level over
+    time. Frames are placed by their time, so a late frame splits the interval it
+    falls in: the integral is the same whatever order the frames arrive in."""
+
+    def __init__(self, shifts: Shifts) -> None:
+        self.shifts = shifts
+        self.t: list[float] = []
+        self.lv: list[int] = []
+        self.wall: list[float] = []
+        self.floor = -math.inf  # frames at or before this were forgotten: not placeable
+        self.level_s = _zeros()
+        self.by_shift: dict[str, list[float]] = {}
+        self.buckets: dict[int, list[float]] = {}
+        self.pauses = 0  # intervals too long to be exposure
+        self.late = 0  # frames older than what is remembered
+
+    def _apply(self, i: int, sign: float) -> None:
+        """Add (sign 1) or take back (-1) the interval from frame i to frame i+1."""
+        dt = self.t[i + 1] - self.t[i]
+        if not 0.0 < dt <= MAX_INTERVAL_S:
+            self.pauses += int(sign)
+            return
+        lvl, wall = self.lv[i], self.wall[i + 1]
+        self.level_s[lvl] += sign * dt
+        self.by_shift.setdefault(self.shifts.label(wall), _zeros())[lvl] += sign * dt
+        self.buckets.setdefault(int(wall // BUCKET_S), _zeros())[lvl] += sign * dt
+
+    def add(self, t: float, level: int, wall: float) -> None:
+        if not math.isfinite(t) or t <= self.floor:
+            self.late += 1
+            return
+        i = bisect.bisect_left(self.t, t)
+        if i < len(self.t) and self.t[i] == t:
+            self.late += 1  # two frames of one kind at one time: not from a pipeline
+            return
+        if 0 < i < len(self.t):
+            self._apply(i - 1, -1.0)  # the interval the new frame splits
+        self.t.insert(i, t)
+        self.lv.insert(i, level)
+        self.wall.insert(i, wall)
+        if i > 0:
+            self._apply(i - 1, 1.0)
+        if i + 1 < len(self.t):
+            self._apply(i, 1.0)
+        if len(self.t) > RECENT_FRAMES:
+            drop = len(self.t) - RECENT_FRAMES // 2
+            self.floor = self.t[drop - 1]
+            del self.t[:drop], self.lv[:drop], self.wall[:drop]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"t": self.t, "lv": self.lv, "wall": self.wall,
+                "floor": None if self.floor == -math.inf else self.floor,
+                "level_s": self.level_s, "by_shift": self.by_shift,
+                "buckets": {str(k): v for k, v in self.buckets.items()},
+                "pauses": self.pauses, "late": self.late}
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, Any], shifts: Shifts) -> Track:
+        tr = cls(shifts)
+        tr.t = [float(x) for x in d["t"]]
+        tr.lv = [min(max(int(x), 0), LEVELS - 1) for x in d["lv"]]
+        tr.wall = [float(x) for x in d["wall"]]
+        if not len(tr.t) == len(tr.lv) == len(tr.wall) or tr.t != sorted(tr.t):
+            raise ValueError("track: t, lv, wall must be equally long, t increasing")
+        tr.floor = -math.inf if d["floor"] is None else float(d["floor"])
+        tr.level_s = _levels(d["level_s"])
+        tr.by_shift = {str(k): _levels(v) for k, v in d["by_shift"].items()}
+        tr.buckets = {int(k): _levels(v) for k, v in d["buckets"].items()}
+        tr.pauses, tr.late = int(d["pauses"]), int(d["late"])
+        return tr
+
+
+def _levels(v: Any) -> list[float]:
+    out = [float(x) for x in v]
+    if len(out) != LEVELS or not all(math.isfinite(x) for x in out):
+        raise ValueError(f"expected {LEVELS} finite numbers")
+    return out
+
+
 @dataclass
 class Ledger:
-    """One station boot's counts. Feed every decoded :class:`Envelope` to :meth:`add`."""
+    """One station boot's counts. Feed every decoded :class:`Envelope` to :meth:`add`.
+
+    Exposure is integrated per step kind; the time base is the glove's steps (100 Hz)
+    when the station has any, else the skeleton's - never both, which would count
+    the same seconds twice."""
 
     site: str
     station: str
     boot: str
     worker: str = ""
     shifts: Shifts = field(default_factory=Shifts)
-    level_s: list[float] = field(default_factory=_zeros)
-    by_shift: dict[str, list[float]] = field(default_factory=dict)
-    buckets: dict[int, list[float]] = field(default_factory=dict)  # wall // BUCKET_S
+    tracks: dict[str, Track] = field(default_factory=dict)
     decisions: int = 0
     decisions_by_cause: dict[str, int] = field(default_factory=dict)
     decisions_by_shift: dict[str, int] = field(default_factory=dict)
     faults: int = 0  # faults raised
     faults_by_kind: dict[str, int] = field(default_factory=dict)
     active_faults: set[str] = field(default_factory=set)
-    pauses: int = 0  # scored-frame intervals too long to be exposure
     duplicates: int = 0
     last_wall: float = 0.0
     last_status: dict[str, Any] = field(default_factory=dict)
     seen: dict[str, RangeSet] = field(default_factory=dict)
-    _recent: collections.OrderedDict[int, tuple[float, int, float]] = field(
-        default_factory=collections.OrderedDict, repr=False)
 
     # ------------------------------------------------------------------ input
     def add(self, env: Envelope) -> bool:
@@ -140,7 +221,10 @@ class Ledger:
         m = env.msg
         if env.channel == "rula":
             level = int(m["scores"].get("action_level", 0)) if m.get("valid") else 0
-            self._frame(env.seq, float(m["t"]), min(max(level, 0), LEVELS - 1), env.wall)
+            tr = self.tracks.get(m["kind"])
+            if tr is None:
+                tr = self.tracks[m["kind"]] = Track(self.shifts)
+            tr.add(float(m["t"]), min(max(level, 0), LEVELS - 1), env.wall)
         elif env.channel == "decisions":
             self.decisions += 1
             c = str(m.get("cause", ""))
@@ -159,28 +243,29 @@ class Ledger:
             self.last_status = dict(m)
         return True
 
-    def _frame(self, seq: int, t: float, level: int, wall: float) -> None:
-        r = self._recent
-        prev = r.get(seq - 1)
-        if prev is not None:
-            self._interval(prev[0], t, prev[1], wall)
-        nxt = r.get(seq + 1)
-        if nxt is not None:
-            self._interval(t, nxt[0], level, nxt[2])
-        r[seq] = (t, level, wall)
-        while len(r) > RECENT_FRAMES:
-            r.popitem(last=False)
-
-    def _interval(self, t0: float, t1: float, level: int, wall: float) -> None:
-        dt = t1 - t0
-        if not 0.0 < dt <= MAX_INTERVAL_S:
-            self.pauses += 1
-            return
-        self.level_s[level] += dt
-        self.by_shift.setdefault(self.shifts.label(wall), _zeros())[level] += dt
-        self.buckets.setdefault(int(wall // BUCKET_S), _zeros())[level] += dt
-
     # ------------------------------------------------------------------ reading
+    @property
+    def base(self) -> Track | None:
+        g = self.tracks.get("glove")
+        if g is not None and sum(g.level_s) > 0:
+            return g
+        return self.tracks.get("skeleton", g)
+
+    @property
+    def level_s(self) -> list[float]:
+        b = self.base
+        return list(b.level_s) if b is not None else _zeros()
+
+    @property
+    def by_shift(self) -> dict[str, list[float]]:
+        b = self.base
+        return {k: list(v) for k, v in b.by_shift.items()} if b is not None else {}
+
+    @property
+    def pauses(self) -> int:
+        b = self.base
+        return b.pauses if b is not None else 0
+
     def gaps(self) -> int:
         """Messages of this boot that never arrived (over all channels)."""
         return sum(r.missing() for r in self.seen.values())
@@ -192,42 +277,39 @@ class Ledger:
         """Seconds per level over the last ``window_s`` (wall clock) before ``now``."""
         lo = int((now - window_s) // BUCKET_S)
         out = _zeros()
-        for b, v in self.buckets.items():
-            if b >= lo:
+        b = self.base
+        for k, v in (b.buckets.items() if b is not None else ()):
+            if k >= lo:
                 for i in range(LEVELS):
                     out[i] += v[i]
         return out
 
     def prune(self, now: float, keep_s: float) -> None:
         lo = int((now - keep_s) // BUCKET_S)
-        for b in [b for b in self.buckets if b < lo]:
-            del self.buckets[b]
+        for tr in self.tracks.values():
+            for k in [k for k in tr.buckets if k < lo]:
+                del tr.buckets[k]
 
     # ------------------------------------------------------------------ snapshot
     def to_json(self) -> dict[str, Any]:
         return {
             "site": self.site, "station": self.station, "boot": self.boot,
-            "worker": self.worker, "level_s": self.level_s, "by_shift": self.by_shift,
-            "buckets": {str(k): v for k, v in self.buckets.items()},
+            "worker": self.worker, "tracks": {k: v.to_json() for k, v in self.tracks.items()},
             "decisions": self.decisions, "decisions_by_cause": self.decisions_by_cause,
             "decisions_by_shift": self.decisions_by_shift, "faults": self.faults,
             "faults_by_kind": self.faults_by_kind, "active_faults": sorted(self.active_faults),
-            "pauses": self.pauses, "last_wall": self.last_wall,
+            "last_wall": self.last_wall,
             "seen": {c: r.to_json() for c, r in self.seen.items()},
-            "recent": [[s, *v] for s, v in self._recent.items()],
         }
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any], shifts: Shifts | None = None) -> Ledger:
         """A station's ledger as it answered ``query/ledger``; ValueError if malformed."""
         try:
-            led = cls(str(d["site"]), str(d["station"]), str(d["boot"]), str(d["worker"]),
-                      shifts or Shifts())
-            led.level_s = [float(x) for x in d["level_s"]][:LEVELS]
-            if len(led.level_s) != LEVELS:
-                raise ValueError("level_s needs 5 values")
-            led.by_shift = {str(k): [float(x) for x in v] for k, v in d["by_shift"].items()}
-            led.buckets = {int(k): [float(x) for x in v] for k, v in d["buckets"].items()}
+            sh = shifts or Shifts()
+            led = cls(str(d["site"]), str(d["station"]), str(d["boot"]), str(d["worker"]), sh)
+            led.tracks = {str(k): Track.from_json(v, sh) for k, v in d["tracks"].items()
+                          if k in ("glove", "skeleton")}
             led.decisions = int(d["decisions"])
             led.decisions_by_cause = {str(k): int(v)
                                       for k, v in d["decisions_by_cause"].items()}
@@ -236,11 +318,8 @@ class Ledger:
             led.faults = int(d["faults"])
             led.faults_by_kind = {str(k): int(v) for k, v in d["faults_by_kind"].items()}
             led.active_faults = {str(x) for x in d["active_faults"]}
-            led.pauses = int(d["pauses"])
             led.last_wall = float(d["last_wall"])
             led.seen = {str(c): RangeSet(r) for c, r in d["seen"].items()}
-            for s, t, lvl, w in d["recent"]:
-                led._recent[int(s)] = (float(t), int(lvl), float(w))
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ValueError(f"ledger: {e}") from None
         return led
@@ -250,5 +329,5 @@ def add_levels(a: list[float], b: list[float]) -> list[float]:
     return [x + y for x, y in zip(a, b, strict=True)]
 
 
-__all__ = ["BUCKET_S", "LEVELS", "MAX_INTERVAL_S", "Ledger", "RangeSet", "Shifts",
+__all__ = ["BUCKET_S", "LEVELS", "MAX_INTERVAL_S", "Ledger", "RangeSet", "Shifts", "Track",
            "add_levels"]

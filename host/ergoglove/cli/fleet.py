@@ -1,0 +1,144 @@
+"""``ergoglove fleet --site SITE [--listen ENDPOINT] [--record FILE]``: watch every
+station of a site (docs/fleet.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from typing import Any
+
+from ._common import CliError
+from .station import DEFAULT_ENDPOINT, add_security_args, open_zenoh, security_from_args
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = sub.add_parser(
+        "fleet", help="watch every station of a site: exposure, decisions, faults",
+        description="Subscribe to ergoglove/SITE/** over Zenoh and keep, per station and "
+        "per worker, the time at each RULA action level, decisions and faults, over a "
+        "rolling window and per shift; stations that leave, return or restart are "
+        "handled, and on start the stations' own ledgers give back what was counted "
+        "before. Not a terminal (or --frames N): print N views as text and exit.")
+    p.add_argument("--site", default="plant", help="the site (default plant)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help=f"where stations connect (default {DEFAULT_ENDPOINT}; repeatable)")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", default=[],
+                   help="a Zenoh router to join instead of listening")
+    p.add_argument("--window", type=float, default=600.0, metavar="S",
+                   help="rolling window (default 600 s)")
+    p.add_argument("--shifts", default="6,14,22", metavar="H,H,...",
+                   help="hours at which shifts start (default 6,14,22)")
+    p.add_argument("--utc-offset", type=float, default=0.0, metavar="H",
+                   help="the plant's offset from UTC for the shift hours (default 0)")
+    p.add_argument("--silent-after", type=float, default=1.0, metavar="S",
+                   help="a station that sends nothing for S s is shown silent (default 1)")
+    p.add_argument("--record", metavar="FILE.mcap", help="write the fleet recording")
+    p.add_argument("--overwrite", action="store_true", help="replace --record if it exists")
+    p.add_argument("--frames", type=int, default=None, metavar="N",
+                   help="print N views, one per --interval, then exit")
+    p.add_argument("--interval", type=float, default=1.0, metavar="S")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="stop after S s")
+    p.add_argument("--json", action="store_true",
+                   help="at the end, print the totals as JSON on stdout")
+    add_security_args(p, fleet=True)
+    p.set_defaults(run=run)
+
+
+def _shifts(text: str) -> tuple[int, ...]:
+    try:
+        hours = tuple(sorted({int(h) for h in text.split(",") if h.strip()}))
+    except ValueError:
+        raise CliError(f"--shifts {text!r}: give hours like 6,14,22") from None
+    if not hours or not all(0 <= h < 24 for h in hours):
+        raise CliError(f"--shifts {text!r}: hours 0..23")
+    return hours
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..fleet.ledger import Shifts
+    from ..fleet.protocol import check_name
+    from ..fleet.recording import FleetRecorder
+    from ..fleet.service import FleetService
+
+    try:
+        check_name("site", a.site)
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    for name in ("window", "interval", "silent_after"):
+        if not getattr(a, name) > 0:
+            raise CliError(f"--{name.replace('_', '-')} must be > 0")
+    if a.duration is not None and not a.duration > 0:
+        raise CliError("--duration must be > 0")
+    if a.frames is not None and a.frames < 1:
+        raise CliError("--frames must be >= 1")
+    shifts = Shifts(_shifts(a.shifts), a.utc_offset)
+    frames = a.frames
+    if frames is None and a.duration is None and not sys.stdout.isatty():
+        frames = 1
+    security = security_from_args(a, a.site)
+    recorder = None
+    if a.record:
+        try:
+            recorder = FleetRecorder(a.record, a.site, overwrite=a.overwrite)
+        except (OSError, FileExistsError) as e:
+            raise CliError(f"--record: {e}") from None
+    listen = [] if a.connect and not a.listen else (a.listen or [DEFAULT_ENDPOINT])
+    try:
+        z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site)
+    except CliError:
+        if recorder is not None:
+            recorder.close()
+        raise
+    fleet = FleetService(z, a.site, window_s=a.window, shifts=shifts,
+                         silent_after_s=a.silent_after, recorder=recorder)
+    try:
+        fleet.recover_all()
+        _show(fleet, recorder, frames, a.interval, a.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        snap = fleet.snapshot()
+        fleet.close()
+        if recorder is not None:
+            recorder.totals(snap)
+            recorder.close()
+        z.close()
+    if a.json:
+        print(json.dumps(snap, indent=1))
+    return 0
+
+
+def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,
+          duration: float | None) -> None:
+    from rich.console import Console
+    from rich.live import Live
+
+    from ..fleet.view import render
+    start = time.monotonic()
+
+    def tick() -> bool:
+        if recorder is not None:
+            recorder.totals(fleet.snapshot())
+        return duration is None or time.monotonic() - start < duration
+
+    if frames is not None or not sys.stdout.isatty():
+        console = Console(width=None if sys.stdout.isatty() else 140)
+        n = 0
+        while frames is None or n < frames:
+            time.sleep(interval)
+            alive = tick()
+            console.print(render(fleet.snapshot()))
+            n += 1
+            if not alive:
+                break
+        return
+    with Live(render(fleet.snapshot()), refresh_per_second=4, screen=True) as live:
+        while True:
+            time.sleep(interval)
+            alive = tick()
+            live.update(render(fleet.snapshot()))
+            if not alive:
+                return
