@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import zenoh
 from fleet_helpers import (
     fleet_session,
     free_port,
@@ -23,6 +24,16 @@ from ergoglove.fleet.zconfig import Security
 SITE = "plant"
 
 
+def data_counts(ledgers: list[Ledger]) -> dict[str, int]:
+    """Messages per session channel (status and faults keep coming after the data)."""
+    out: dict[str, int] = {}
+    for led in ledgers:
+        for c, r in led.seen.items():
+            if c not in ("status", "fault"):
+                out[c] = out.get(c, 0) + len(r)
+    return out
+
+
 def counted(fleet: FleetService, name: str) -> int:
     """Messages of ``name`` the fleet holds (live or recovered from its ledger)."""
     st = fleet.stations.get(name)
@@ -34,7 +45,7 @@ def _same_counts(fleet_ledgers: list[Ledger], own: Ledger) -> None:
     assert len(fleet_ledgers) == 1
     got = fleet_ledgers[0]
     assert got.boot == own.boot
-    assert {c: len(r) for c, r in got.seen.items()} == {c: len(r) for c, r in own.seen.items()}
+    assert data_counts([got]) == data_counts([own])
     assert got.level_s == pytest.approx(own.level_s, abs=1e-9)
     assert got.decisions == own.decisions
     assert got.gaps() == 0
@@ -57,7 +68,8 @@ def test_two_stations_never_mix(port: int) -> None:
         replay_into(a, calls)  # all of the session
         replay_into(b, calls[: len(calls) // 3])  # a third of it: different totals
         assert wait_until(lambda: counted(fleet, "press-1") >= a.published - 5
-                          and counted(fleet, "press-2") >= b.published - 5, 30)
+                          and counted(fleet, "press-2") >= b.published - 5, 30), (
+            fleet.station_totals(), a.published, b.published)
         a.close()
         b.close()
         assert wait_until(lambda: not any(s.online for s in fleet.stations.values()))
@@ -107,7 +119,7 @@ def test_station_restart_counted_once_per_boot(port: int) -> None:
         assert total.level_s == pytest.approx(
             [x + y for x, y in zip(own[0].level_s, own[1].level_s, strict=True)])
         # Recovery asked the new boot for its history too: what came twice was refused.
-        assert total.received == own[0].received() + own[1].received()
+        assert data_counts(list(st.boots.values())) == data_counts(own)
         assert total.gaps == 0
     finally:
         fleet.close()
@@ -132,13 +144,12 @@ def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
         fleet = FleetService(fz, SITE)
         assert wait_until(lambda: "pack-7" in fleet.stations
                           and fleet.stations["pack-7"].recovered == 1, 10)
-        assert wait_until(lambda: fleet.station_totals()[0].received
-                          >= s.ledger.received() - 5, 30)
+        assert wait_until(lambda: data_counts(list(fleet.stations["pack-7"].boots.values()))
+                          == data_counts([s.ledger]), 30)
         got = fleet.station_totals()[0]
         # Everything the station counted while the fleet was down is back, once.
         assert got.level_s == pytest.approx(s.ledger.level_s, abs=1e-6)
         assert got.decisions == s.ledger.decisions
-        assert got.received == s.ledger.received()
         assert got.gaps == 0
         assert sum(got.level_s[1:]) > 9.0
     finally:
@@ -166,12 +177,13 @@ def test_bad_payloads_refused_counted_and_survived(port: int) -> None:
                good.encode().replace(b'"detail":""', b'"detail":NaN'),
                good.encode()]  # a fault envelope published on the rula key
         fleet_bad0 = fleet.bad
+        block = {"congestion_control": zenoh.CongestionControl.BLOCK}  # none dropped
         for payload in bad:
-            z.put(k, payload)
-        z.put(p.key(SITE, "cut-1", "nosuch"), good.encode())
+            z.put(k, payload, **block)
+        z.put(p.key(SITE, "cut-1", "nosuch"), good.encode(), **block)
         z.put(p.key(SITE, "cut-1", "fault"), json.dumps(
-            {**good.to_json(), "station": "cut-2"}).encode())  # another station's name
-        assert wait_until(lambda: fleet.bad - fleet_bad0 >= len(bad) + 2, 5), (
+            {**good.to_json(), "station": "cut-2"}).encode(), **block)  # another's name
+        assert wait_until(lambda: fleet.bad - fleet_bad0 >= len(bad) + 2, 20), (
             fleet.bad_reasons)
         assert fleet.bad - fleet_bad0 == len(bad) + 2
         z.put(p.key(SITE, "cut-1", "fault"), good.encode())

@@ -97,8 +97,14 @@ class StationPublisher:
         self._history: collections.deque[tuple[float, str, bytes]] = collections.deque()
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._pubs = {c: zsession.declare_publisher(p.key(site, station, c))
-                      for c in p.CHANNELS}
+        import zenoh
+
+        # BLOCK, not Zenoh's default DROP for puts: a full queue to a slow fleet waits
+        # rather than losing what the counts are made of (the session thread is not the
+        # glove's reader: the transport buffers meanwhile).
+        self._pubs = {c: zsession.declare_publisher(
+            p.key(site, station, c), congestion_control=zenoh.CongestionControl.BLOCK)
+            for c in p.CHANNELS}
         self._queryables = [
             zsession.declare_queryable(p.query_key(site, station, w), self._answer(w))
             for w in p.QUERIES]
