@@ -1,0 +1,319 @@
+"""Many stations into one fleet service: Zenoh vs plain UDP JSON, in the same run.
+
+    python bench/bench_fleet.py [--stations 1,10,50,200] [--seconds 5] [--json FILE]
+                                [--no-doc]
+
+Each simulated station publishes what a real station publishes for a real session (the
+synthetic session of tests/recording: 100 Hz glove samples, 30 Hz skeleton frames, the
+angles and RULA of every scored frame, decisions, robot events), paced at the session's
+own rate, each message in the fleet envelope (docs/fleet.md) with its own station name,
+boot and sequence numbers. The receiving side does the same work in both cases: decode
+and check every envelope (``fleet.protocol.decode``) and count it in the station's
+ledger. Zenoh: stations are publishers on up to 10 Zenoh peer sessions connected over
+tcp/127.0.0.1 to the fleet service's session (``FleetService``, the real one). Baseline:
+the same bytes as UDP datagrams on 127.0.0.1 (the transport of the existing skeleton
+feed), one socket per sending session, into one receiving socket.
+
+Measured, on one clock (both ends are in this process, ``time.time``): throughput
+(messages counted per second), p99 latency from a message's publish to the moment the
+fleet has counted it, messages lost (sent but never counted after a 2 s drain), CPU
+seconds of the whole process per station-second, and the resident memory it grew by.
+Publishing and receiving share this process's 2 cores and Python's GIL: when the
+publishers cannot keep the pace, the achieved rate is what is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT / "host"))
+sys.path.insert(0, str(ROOT / "tests" / "recording"))
+
+import rec_synth  # noqa: E402
+
+from common import Figure, report  # noqa: E402
+from ergoglove.fleet import protocol as p  # noqa: E402
+from ergoglove.fleet.ledger import Ledger  # noqa: E402
+from ergoglove.pipeline import Pipeline  # noqa: E402
+from ergoglove.recording import Session, codec  # noqa: E402
+
+SITE = "bench"
+MAX_SESSIONS = 10
+CMD = "python bench/bench_fleet.py"
+
+
+# --------------------------------------------------------------------------- data
+class _Timeline:
+    """(session-time offset, channel, msg JSON bytes) of one real session, in order."""
+
+    def __init__(self, seconds: float) -> None:
+        self.items: list[tuple[float, str, bytes]] = []
+        info = rec_synth.session_info()
+        session = Session(Pipeline.from_config(info.calibration, info.config), self,
+                          robot_done_after=0.7)
+        self._t0 = 1000.0
+        self._now = self._t0
+        session.connect(999.9)
+        for kind, t, x in rec_synth.events(seconds, t0=self._t0):
+            self._now = t
+            if kind == "raw":
+                session.raw(t, x)
+            else:
+                session.skeleton(x)
+
+    def _add(self, channel: str, msg: dict[str, Any]) -> None:
+        self.items.append((self._now - self._t0, channel,
+                           json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()))
+
+    # the Session sink
+    def raw(self, t: float, data: bytes, event: str = "data") -> None:
+        pass
+
+    def sample(self, s: Any, t: float | None) -> None:
+        self._add("samples", codec.sample_json(s, t))
+
+    def skeleton(self, sk: Any, source_time: float | None = None) -> None:
+        self._add("skeleton", codec.skeleton_json(sk, source_time))
+
+    def step(self, step: Any) -> None:
+        for topic, msg in codec.step_messages(step):
+            self._add({v: k for k, v in p.RECORDED.items()}[topic], msg)
+
+    def robot(self, t: float, kind: str, decision_id: int | None, **kw: Any) -> None:
+        self._add("robot", codec.robot_json(t, kind, decision_id, **kw))
+
+
+def _envelope(station: str, boot: str, channel: str, seq: int, wall: float,
+              msg: bytes) -> bytes:
+    # The bytes Envelope.encode() would give (keys in its order), built without
+    # re-encoding the payload for every station.
+    return (b'{"format":"ergoglove-fleet","v":1,"site":"' + SITE.encode()
+            + b'","station":"' + station.encode() + b'","worker":"w-' + station.encode()
+            + b'","boot":"' + boot.encode() + b'","channel":"' + channel.encode()
+            + b'","seq":' + str(seq).encode() + b',"wall":' + repr(wall).encode()
+            + b',"msg":' + msg + b"}")
+
+
+def _publish(timeline: _Timeline, n: int, seconds: float,
+             send: Callable[[int, str, str, bytes], None]) -> tuple[int, float]:
+    """Pace every station through the timeline; returns (messages sent, elapsed)."""
+    names = [f"st{i:03d}" for i in range(n)]
+    seqs = [dict.fromkeys(p.CHANNELS, 0) for _ in range(n)]
+    items = [it for it in timeline.items if it[0] <= seconds]
+    start = time.time()
+    sent = 0
+    i = 0
+    while i < len(items):
+        due = start + items[i][0]
+        delay = due - time.time()
+        if delay > 0:
+            time.sleep(delay)
+        now = time.time()
+        j = i
+        while j < len(items) and start + items[j][0] <= now:  # everything due now
+            _, channel, msg = items[j]
+            for k in range(n):
+                seq = seqs[k][channel]
+                seqs[k][channel] = seq + 1
+                send(k, names[k], channel, _envelope(names[k], "b" + names[k], channel, seq,
+                                                     time.time(), msg))
+                sent += 1
+            j += 1
+        i = j
+    return sent, time.time() - start
+
+
+def replace_block_in(path: Path, begin: str, end: str, body: str) -> None:
+    """Put ``body`` between the markers of ``path`` (the text around them untouched)."""
+    text = path.read_text()
+    if begin not in text or end not in text:
+        raise SystemExit(f"{path}: markers {begin} / {end} missing")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    path.write_text(f"{head}{begin}\n{body}\n{end}{tail}")
+
+
+def _rss_kib() -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return 0
+
+
+def _cpu() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
+class _Result:
+    def __init__(self, sent: int, counted: int, elapsed: float, lat: list[float],
+                 cpu: float, rss_kib: int, n: int, seconds: float) -> None:
+        self.sent, self.counted, self.elapsed = sent, counted, elapsed
+        self.lost = sent - counted
+        lat = sorted(lat)
+        self.p50_ms = 1e3 * statistics.median(lat) if lat else float("nan")
+        self.p99_ms = 1e3 * lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else float(
+            "nan")
+        self.throughput = counted / elapsed if elapsed > 0 else 0.0
+        self.cpu_per_station = cpu / (n * seconds)
+        self.rss_mib = rss_kib / 1024
+
+
+def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
+    import zenoh
+
+    from ergoglove.fleet.service import FleetService
+    from ergoglove.fleet.zconfig import make_config
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ep = f"tcp/127.0.0.1:{port}"
+    fz = zenoh.open(make_config(listen=[ep]))
+    fleet = FleetService(fz, SITE, recover=False)
+    lat: list[float] = []
+    fleet.on_update = lambda env: lat.append(time.time() - env.wall)
+    sessions = [zenoh.open(make_config(connect=[ep])) for _ in range(min(n, MAX_SESSIONS))]
+    block = zenoh.CongestionControl.BLOCK
+    pubs = [{c: sessions[k % len(sessions)].declare_publisher(
+        p.key(SITE, f"st{k:03d}", c), congestion_control=block) for c in p.CHANNELS}
+        for k in range(n)]
+    time.sleep(1.0)  # links and subscriptions in place
+    rss0, cpu0 = _rss_kib(), _cpu()
+    sent, elapsed = _publish(timeline, n, seconds,
+                             lambda k, name, ch, data: pubs[k][ch].put(data))
+    deadline = time.time() + 2.0
+    while fleet.received < sent and time.time() < deadline:
+        time.sleep(0.01)
+    cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
+    counted = fleet.received
+    fleet.close()
+    for z in [*sessions, fz]:
+        z.close()
+    return _Result(sent, counted, elapsed, lat, cpu, rss, n, seconds)
+
+
+def run_udp(timeline: _Timeline, n: int, seconds: float) -> _Result:
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.1)
+    addr = rx.getsockname()
+    ledgers: dict[tuple[str, str], Ledger] = {}
+    lat: list[float] = []
+    counted = [0]
+    stop = threading.Event()
+    lock = threading.Lock()
+
+    def receive() -> None:
+        while not stop.is_set():
+            try:
+                data = rx.recv(65536)
+            except TimeoutError:
+                continue
+            try:
+                env = p.decode(None, data)
+            except p.PayloadError:
+                continue
+            with lock:  # what the fleet service does per message: a lock, a ledger
+                led = ledgers.get((env.station, env.boot))
+                if led is None:
+                    led = ledgers[(env.station, env.boot)] = Ledger(SITE, env.station,
+                                                                    env.boot, env.worker)
+                if led.add(env):
+                    counted[0] += 1
+                    lat.append(time.time() - env.wall)
+
+    th = threading.Thread(target=receive, daemon=True)
+    th.start()
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+             for _ in range(min(n, MAX_SESSIONS))]
+    rss0, cpu0 = _rss_kib(), _cpu()
+    sent, elapsed = _publish(timeline, n, seconds,
+                             lambda k, name, ch, data: socks[k % len(socks)].sendto(data,
+                                                                                    addr))
+    deadline = time.time() + 2.0
+    while counted[0] < sent and time.time() < deadline:
+        time.sleep(0.01)
+    cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
+    stop.set()
+    th.join()
+    rx.close()
+    for s in socks:
+        s.close()
+    return _Result(sent, counted[0], elapsed, lat, cpu, rss, n, seconds)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--stations", default="1,10,50,200")
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--no-doc", action="store_true", help="do not rewrite docs/fleet.md")
+    a = ap.parse_args()
+    ns = [int(x) for x in a.stations.split(",")]
+    if not ns or min(ns) < 1 or not a.seconds > 0:
+        raise SystemExit("--stations: positive counts; --seconds > 0")
+    timeline = _Timeline(a.seconds + 0.5)
+    per_station = sum(1 for t, _, _ in timeline.items if t <= a.seconds) / a.seconds
+    rows = []
+    figures = []
+    cmd = f"{CMD} --stations {a.stations} --seconds {a.seconds:g}"
+    for n in ns:
+        z = run_zenoh(timeline, n, a.seconds)
+        u = run_udp(timeline, n, a.seconds)
+        rows.append((n, z, u))
+        print(f"N={n}: zenoh {z.throughput:,.0f} msg/s p99 {z.p99_ms:.2f} ms lost {z.lost} "
+              f"cpu/station {z.cpu_per_station:.4f}; udp {u.throughput:,.0f} msg/s p99 "
+              f"{u.p99_ms:.2f} ms lost {u.lost} cpu/station {u.cpu_per_station:.4f}",
+              flush=True)
+        figures += [
+            Figure(f"fleet p99 publish->count latency, {n} stations", z.p99_ms, "ms",
+                   "UDP JSON", u.p99_ms, "lower", cmd),
+            Figure(f"fleet messages counted per second, {n} stations", z.throughput,
+                   "msg/s", "UDP JSON", u.throughput, "higher", cmd),
+            Figure(f"fleet CPU per station-second, {n} stations", z.cpu_per_station,
+                   "CPU s", "UDP JSON", u.cpu_per_station, "lower", cmd),
+        ]
+    report(figures, a.json)
+    slope = ""
+    if len(rows) >= 2:
+        (n0, z0, u0), (n1, z1, u1) = rows[0], rows[-1]
+        slope = (f"Cost per station from N={n0} to N={n1}: Zenoh "
+                 f"{z0.cpu_per_station * 1e3:.2f} -> {z1.cpu_per_station * 1e3:.2f} ms CPU "
+                 f"per station-second, UDP JSON {u0.cpu_per_station * 1e3:.2f} -> "
+                 f"{u1.cpu_per_station * 1e3:.2f}.")
+    lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+             f"{os.cpu_count()} cores, other work on the machine: unknown). One station "
+             f"sends {per_station:,.0f} messages/s.", "",
+             "| N | transport | sent | lost | counted/s | p50 ms | p99 ms | CPU s per "
+             "station-s | RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|"]
+    for n, z, u in rows:
+        for name, r in (("Zenoh", z), ("UDP JSON", u)):
+            lines.append(f"| {n} | {name} | {r.sent} | {r.lost} | {r.throughput:,.0f} | "
+                         f"{r.p50_ms:.2f} | {r.p99_ms:.2f} | {r.cpu_per_station:.4f} | "
+                         f"{r.rss_mib:.1f} |")
+    if slope:
+        lines += ["", slope]
+    if not a.no_doc:
+        replace_block_in(ROOT / "docs" / "fleet.md", "<!-- fleet-bench:begin -->",
+                         "<!-- fleet-bench:end -->", "\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
