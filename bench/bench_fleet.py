@@ -8,11 +8,15 @@ synthetic session of tests/recording: 100 Hz glove samples, 30 Hz skeleton frame
 angles and RULA of every scored frame, decisions, robot events), paced at the session's
 own rate, each message in the fleet envelope (docs/fleet.md) with its own station name,
 boot and sequence numbers. The receiving side does the same work in both cases: decode
-and check every envelope (``fleet.protocol.decode``) and count it in the station's
-ledger. Zenoh: stations are publishers on up to 10 Zenoh peer sessions connected over
-tcp/127.0.0.1 to the fleet service's session (``FleetService``, the real one). Baseline:
-the same bytes as UDP datagrams on 127.0.0.1 (the transport of the existing skeleton
-feed), one socket per sending session, into one receiving socket.
+and check every envelope of the channels the fleet counts (``fleet.service.COUNTED``:
+RULA, decisions, robot, fault, status) and count it in the station's ledger. Zenoh:
+stations publish every channel on up to 10 Zenoh peer sessions connected over
+tcp/127.0.0.1 to the fleet service's session (``FleetService``, the real one); Zenoh
+sends a key only where it is subscribed, so the samples, skeleton frames and angles cost
+the station a put and never cross the link. Baseline: the same envelope bytes as UDP
+datagrams on 127.0.0.1 (the transport of the existing skeleton feed), one socket per
+sending session, into one receiving socket; its stations send only the counted
+channels (a feed built for the fleet would not send what nobody reads).
 
 Measured, on one clock (both ends are in this process, ``time.time``): throughput
 (messages counted per second), p99 latency from a message's publish to the moment the
@@ -46,6 +50,7 @@ import rec_synth  # noqa: E402
 from common import Figure, report  # noqa: E402
 from ergoglove.fleet import protocol as p  # noqa: E402
 from ergoglove.fleet.ledger import Ledger  # noqa: E402
+from ergoglove.fleet.service import COUNTED  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.recording import Session, codec  # noqa: E402
 
@@ -107,11 +112,14 @@ def _envelope(station: str, boot: str, channel: str, seq: int, wall: float,
 
 
 def _publish(timeline: _Timeline, n: int, seconds: float,
-             send: Callable[[int, str, str, bytes], None]) -> tuple[int, float]:
-    """Pace every station through the timeline; returns (messages sent, elapsed)."""
+             send: Callable[[int, str, str, bytes], None],
+             only: tuple[str, ...] | None = None) -> tuple[int, float]:
+    """Pace every station through the timeline; returns (counted messages sent,
+    elapsed). ``only``: the channels sent at all (default every one)."""
     names = [f"st{i:03d}" for i in range(n)]
     seqs = [dict.fromkeys(p.CHANNELS, 0) for _ in range(n)]
-    items = [it for it in timeline.items if it[0] <= seconds]
+    items = [it for it in timeline.items if it[0] <= seconds
+             and (only is None or it[1] in only)]
     start = time.time()
     sent = 0
     i = 0
@@ -129,7 +137,7 @@ def _publish(timeline: _Timeline, n: int, seconds: float,
                 seqs[k][channel] = seq + 1
                 send(k, names[k], channel, _envelope(names[k], "b" + names[k], channel, seq,
                                                      time.time(), msg))
-                sent += 1
+                sent += channel in COUNTED
             j += 1
         i = j
     return sent, time.time() - start
@@ -244,7 +252,8 @@ def run_udp(timeline: _Timeline, n: int, seconds: float) -> _Result:
     rss0, cpu0 = _rss_kib(), _cpu()
     sent, elapsed = _publish(timeline, n, seconds,
                              lambda k, name, ch, data: socks[k % len(socks)].sendto(data,
-                                                                                    addr))
+                                                                                    addr),
+                             only=COUNTED)
     deadline = time.time() + 2.0
     while counted[0] < sent and time.time() < deadline:
         time.sleep(0.01)
@@ -269,6 +278,8 @@ def main() -> int:
         raise SystemExit("--stations: positive counts; --seconds > 0")
     timeline = _Timeline(a.seconds + 0.5)
     per_station = sum(1 for t, _, _ in timeline.items if t <= a.seconds) / a.seconds
+    counted = sum(1 for t, c, _ in timeline.items if t <= a.seconds and c in COUNTED
+                  ) / a.seconds
     rows = []
     figures = []
     cmd = f"{CMD} --stations {a.stations} --seconds {a.seconds:g}"
@@ -298,7 +309,8 @@ def main() -> int:
                  f"{u1.cpu_per_station * 1e3:.2f}.")
     lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"{os.cpu_count()} cores, other work on the machine: unknown). One station "
-             f"sends {per_station:,.0f} messages/s.", "",
+             f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
+             "counted channels (the \"sent\" and \"lost\" columns).", "",
              "| N | transport | sent | lost | counted/s | p50 ms | p99 ms | CPU s per "
              "station-s | RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|"]
     for n, z, u in rows:

@@ -25,19 +25,22 @@ SITE = "plant"
 
 
 def data_counts(ledgers: list[Ledger]) -> dict[str, int]:
-    """Messages per session channel (status and faults keep coming after the data)."""
+    """Messages per counted session channel (status and faults keep coming after the
+    data; samples, skeleton and angles are not subscribed to by default)."""
     out: dict[str, int] = {}
     for led in ledgers:
         for c, r in led.seen.items():
-            if c not in ("status", "fault"):
+            if c in ("rula", "decisions", "robot"):
                 out[c] = out.get(c, 0) + len(r)
     return out
 
 
-def counted(fleet: FleetService, name: str) -> int:
-    """Messages of ``name`` the fleet holds (live or recovered from its ledger)."""
+def caught_up(fleet: FleetService, name: str, own: Ledger) -> bool:
+    """The fleet holds (live or recovered) every counted message ``name`` sent."""
     st = fleet.stations.get(name)
-    return 0 if st is None else sum(led.received() for led in list(st.boots.values()))
+    leds = [] if st is None else [led for led in list(st.boots.values())
+                                  if led.boot == own.boot]
+    return data_counts(leds) == data_counts([own])
 
 
 def _same_counts(fleet_ledgers: list[Ledger], own: Ledger) -> None:
@@ -67,8 +70,8 @@ def test_two_stations_never_mix(port: int) -> None:
         assert wait_until(lambda: len([s for s in fleet.stations.values() if s.online]) == 2)
         replay_into(a, calls)  # all of the session
         replay_into(b, calls[: len(calls) // 3])  # a third of it: different totals
-        assert wait_until(lambda: counted(fleet, "press-1") >= a.published - 5
-                          and counted(fleet, "press-2") >= b.published - 5, 30), (
+        assert wait_until(lambda: caught_up(fleet, "press-1", a.ledger)
+                          and caught_up(fleet, "press-2", b.ledger), 30), (
             fleet.station_totals(), a.published, b.published)
         a.close()
         b.close()
@@ -104,10 +107,7 @@ def test_station_restart_counted_once_per_boot(port: int) -> None:
             assert wait_until(lambda: "weld-3" in fleet.stations
                               and fleet.stations["weld-3"].online)
             replay_into(s, calls)
-            n = s.published
-            assert wait_until(lambda s=s, n=n: sum(
-                led.received() for led in fleet.stations["weld-3"].boots.values()
-                if led.boot == s.boot) >= n - 5, 30)
+            assert wait_until(lambda s=s: caught_up(fleet, "weld-3", s.ledger), 30)
             s.close()
             z.close()
             own.append(s.ledger)
@@ -136,7 +136,7 @@ def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
         assert wait_until(lambda: "pack-7" in fleet.stations and fleet.stations["pack-7"]
                           .online)
         replay_into(s, calls[: len(calls) // 2])
-        assert wait_until(lambda: fleet.received > 1000)
+        assert wait_until(lambda: fleet.received > 500)
         fleet.close()
         fz.close()  # the fleet service goes down; the station keeps working
         replay_into(s, calls[len(calls) // 2:])
@@ -180,12 +180,11 @@ def test_bad_payloads_refused_counted_and_survived(port: int) -> None:
         block = {"congestion_control": zenoh.CongestionControl.BLOCK}  # none dropped
         for payload in bad:
             z.put(k, payload, **block)
-        z.put(p.key(SITE, "cut-1", "nosuch"), good.encode(), **block)
         z.put(p.key(SITE, "cut-1", "fault"), json.dumps(
             {**good.to_json(), "station": "cut-2"}).encode(), **block)  # another's name
-        assert wait_until(lambda: fleet.bad - fleet_bad0 >= len(bad) + 2, 20), (
+        assert wait_until(lambda: fleet.bad - fleet_bad0 >= len(bad) + 1, 20), (
             fleet.bad_reasons)
-        assert fleet.bad - fleet_bad0 == len(bad) + 2
+        assert fleet.bad - fleet_bad0 == len(bad) + 1
         z.put(p.key(SITE, "cut-1", "fault"), good.encode())
         assert wait_until(lambda: "b00" in fleet.stations["cut-1"].boots)
         assert fleet.stations["cut-1"].boots["b00"].faults == 1
@@ -222,8 +221,7 @@ def test_unauthorised_publisher_refused(port: int, tmp_path) -> None:
         z1.put(p.key(SITE, "press-2", "fault"), forged.encode())
         intruder.put(p.key(SITE, "press-1", "fault"), forged.encode())
         replay_into(s1, session_calls()[:300])
-        n = s1.published
-        assert wait_until(lambda: counted(fleet, "press-1") >= n - 3, 30)
+        assert wait_until(lambda: caught_up(fleet, "press-1", s1.ledger), 30)
         assert "press-2" not in fleet.stations
         assert set(fleet.stations["press-1"].boots) == {s1.boot}
         s1.close()

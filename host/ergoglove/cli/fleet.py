@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--silent-after", type=float, default=1.0, metavar="S",
                    help="a station that sends nothing for S s is shown silent (default 1)")
     p.add_argument("--record", metavar="FILE.mcap", help="write the fleet recording")
+    p.add_argument("--all-channels", action="store_true",
+                   help="also subscribe to (and record) the samples, skeleton frames and "
+                        "angles (default: only what the counts are made of)")
     p.add_argument("--overwrite", action="store_true", help="replace --record if it exists")
     p.add_argument("--frames", type=int, default=None, metavar="N",
                    help="print N views, one per --interval, then exit")
@@ -92,8 +95,11 @@ def run(a: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.close()
         raise
+    from ..fleet.protocol import CHANNELS
+    from ..fleet.service import COUNTED
     fleet = FleetService(z, a.site, window_s=a.window, shifts=shifts,
-                         silent_after_s=a.silent_after, recorder=recorder)
+                         silent_after_s=a.silent_after, recorder=recorder,
+                         channels=CHANNELS if a.all_channels else COUNTED)
     try:
         fleet.recover_all()
         _show(fleet, recorder, frames, a.interval, a.duration)

@@ -30,6 +30,10 @@ from . import protocol as p
 from .ledger import LEVELS, Ledger, Shifts, add_levels
 
 RECOVER_TIMEOUT_S = 2.0
+# What the counts are made of. The 100 Hz samples, skeleton frames and angles are for
+# whoever wants them (a live view, a recording with --all-channels): Zenoh does not
+# send a key nobody subscribes to, so by default they never leave the station.
+COUNTED = ("rula", "decisions", "robot", "fault", "status")
 
 
 @dataclass
@@ -81,6 +85,7 @@ class FleetService:
     def __init__(self, zsession: Any, site: str, *, window_s: float = 600.0,
                  shifts: Shifts | None = None, silent_after_s: float = 1.0,
                  recover: bool = True, recorder: Any = None,
+                 channels: tuple[str, ...] = COUNTED,
                  wall: Callable[[], float] = time.time,
                  mono: Callable[[], float] = time.monotonic) -> None:
         self.z = zsession
@@ -101,7 +106,14 @@ class FleetService:
         self.on_update: Callable[[p.Envelope], None] | None = None  # after each message
         self._lock = threading.RLock()
         self._stop = threading.Event()
-        self._sub = zsession.declare_subscriber(f"{p.ROOT}/{site}/*/*", self._on_sample)
+        unknown = set(channels) - set(p.CHANNELS)
+        if unknown:
+            raise ValueError(f"unknown channels {sorted(unknown)}")
+        self.channels = tuple(channels)
+        # One subscriber per channel: a key of no channel is not subscribed to, so it
+        # never reaches the service.
+        self._subs = [zsession.declare_subscriber(f"{p.ROOT}/{site}/*/{c}", self._on_sample)
+                      for c in self.channels]
         self._live = zsession.liveliness().declare_subscriber(
             f"{p.ROOT}/{site}/*/alive", self._on_alive, history=True)
         self._thread = threading.Thread(target=self._watch, name="fleet-watch", daemon=True)
@@ -371,7 +383,7 @@ class FleetService:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=1.0)
-        for s in (self._sub, self._live):
+        for s in (*self._subs, self._live):
             with contextlib.suppress(Exception):  # the session may be closed already
                 s.undeclare()
 
