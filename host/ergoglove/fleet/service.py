@@ -248,7 +248,7 @@ class FleetService:
 
     def _history(self, name: str) -> list[p.Envelope]:
         envs = []
-        for chunk in self._get(name, "history"):
+        for chunk in self._get(name, "history", "channels=" + ",".join(self.channels)):
             try:
                 items = json.loads(chunk)
                 if not isinstance(items, list):
@@ -262,6 +262,8 @@ class FleetService:
                 except p.PayloadError as e:
                     self._refuse(f"history of {name}: {e}")
                     continue
+                if env.channel not in self.channels:
+                    continue  # not asked for (a station may answer with more)
                 if env.station != name:
                     self._refuse(f"history of {name} holds {env.station}'s messages")
                     continue

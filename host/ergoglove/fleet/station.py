@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import json
+import math
 import threading
 import time
 import uuid
@@ -93,6 +94,7 @@ class StationPublisher:
         self._last_sample: float | None = None
         self._sensor_fault = ""
         self._decoder_errors = 0
+        self._decoder_errors_at = -math.inf
         self._seq: dict[str, int] = collections.defaultdict(int)
         self._history: collections.deque[tuple[float, str, bytes]] = collections.deque()
         self._lock = threading.Lock()
@@ -193,8 +195,11 @@ class StationPublisher:
         c = dict(self.counters()) if self.counters is not None else {}
         errs = sum(int(c.get(k, 0)) for k in ("crc_errors", "truncated", "oversize",
                                               "bad_version", "unknown_type", "malformed"))
-        self._fault("decoder_errors", errs > self._decoder_errors,
-                    f"{errs} decoder errors" if errs > self._decoder_errors else "")
+        if errs > self._decoder_errors:
+            self._decoder_errors_at = now
+        # Raised on a new error, held for a second after the last one (no flapping).
+        recent = now - self._decoder_errors_at < 1.0
+        self._fault("decoder_errors", recent, f"{errs} decoder errors" if recent else "")
         self._decoder_errors = errs
         sk = self.skeleton_error() if self.skeleton_error is not None else ""
         self._fault("skeleton_error", bool(sk), sk or "")

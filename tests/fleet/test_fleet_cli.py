@@ -1,0 +1,69 @@
+"""``ergoglove station`` / ``ergoglove fleet``: one-line errors, and a fleet run that
+prints its totals and writes a readable fleet recording."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import threading
+from pathlib import Path
+
+from fleet_helpers import endpoint, free_port, replay_into, session_calls, station_session
+
+from ergoglove.cli import main
+from ergoglove.fleet.station import StationPublisher
+
+
+def _run(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+def test_station_refuses_bad_names_and_half_credentials() -> None:
+    rc, _, err = _run(["station", "--name", "a/*", "--port", "loop://"])
+    assert rc == 1 and "station name 'a/*'" in err and err.count("\n") == 1
+    rc, _, err = _run(["station", "--name", "s1", "--port", "loop://", "--user", "s1"])
+    assert rc == 1 and "--user needs --password-file" in err
+
+
+def test_fleet_never_overwrites_a_recording(tmp_path: Path) -> None:
+    f = tmp_path / "fleet.mcap"
+    f.write_bytes(b"keep")
+    rc, _, err = _run(["fleet", "--record", str(f), "--listen",
+                       endpoint(free_port()), "--frames", "1"])
+    assert rc == 1 and "exists" in err
+    assert f.read_bytes() == b"keep"
+
+
+def test_fleet_run_prints_totals_and_records(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    calls = session_calls()[:1200]  # ~3.8 s of session (computed before the clock runs)
+    port = free_port()
+    out = tmp_path / "fleet.mcap"
+    result: list[tuple[int, str, str]] = []
+    th = threading.Thread(target=lambda: result.append(_run(
+        ["fleet", "--site", "plant", "--listen", endpoint(port), "--duration", "4",
+         "--interval", "1", "--record", str(out), "--json"])))
+    th.start()
+    z = station_session(port)
+    try:
+        s = StationPublisher(z, "plant", "bench-4", worker="w-fay")
+        replay_into(s, calls)  # live, or recovered from the station's ledger
+        th.join(15)
+        s.close()
+    finally:
+        z.close()
+    rc, stdout, _ = result[0]
+    assert rc == 0
+    snap = json.loads(stdout[stdout.rindex("\n{") :])
+    (row,) = snap["stations"]
+    assert row["name"] == "bench-4" and row["worker"] == "w-fay"
+    assert sum(row["level_s"]) > 3.5, (snap["bad_reasons"], [e[1] for e in snap["events"]])
+    with out.open("rb") as f:
+        topics = {ch.topic for _, ch, _ in make_reader(f).iter_messages()}
+    assert {"/fleet/totals", "/fleet/bench-4/rula", "/fleet/bench-4/status"} <= topics
+    assert "/fleet/bench-4/samples" not in topics  # not subscribed by default
