@@ -69,6 +69,8 @@ INVALID: dict[tuple[str, ...], tuple[list[str], str]] = {
     ("demo",): (["--headless", "--targets", "9"], "--targets: 9: the box's targets are"),
     ("monitor",): (["--port", "loop://", "--once", "--interval", "-1"],
                    "--interval must be > 0"),
+    ("station",): (["--name", "a/*", "--port", "loop://"], "station name 'a/*'"),
+    ("fleet",): (["--window", "0"], "--window must be > 0"),
 }
 
 
