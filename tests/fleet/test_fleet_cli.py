@@ -67,3 +67,7 @@ def test_fleet_run_prints_totals_and_records(tmp_path: Path) -> None:
         topics = {ch.topic for _, ch, _ in make_reader(f).iter_messages()}
     assert {"/fleet/totals", "/fleet/bench-4/rula", "/fleet/bench-4/status"} <= topics
     assert "/fleet/bench-4/samples" not in topics  # not subscribed by default
+    rc, md, _ = _run(["fleet", "--summarize", str(out)])
+    assert rc == 0 and "| bench-4 (w-fay) |" in md and "| w-fay |" in md
+    rc, _, err = _run(["fleet", "--summarize", str(tmp_path / "none.mcap")])
+    assert rc == 1 and "cannot open" in err

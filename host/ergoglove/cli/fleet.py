@@ -44,6 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--interval", type=float, default=1.0, metavar="S")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S s")
+    p.add_argument("--summarize", metavar="FILE.mcap",
+                   help="print a plant summary (Markdown) of a fleet recording and exit")
     p.add_argument("--json", action="store_true",
                    help="at the end, print the totals as JSON on stdout")
     add_security_args(p, fleet=True)
@@ -66,6 +68,13 @@ def run(a: argparse.Namespace) -> int:
     from ..fleet.recording import FleetRecorder
     from ..fleet.service import FleetService
 
+    if a.summarize:
+        from ..fleet.summary import SummaryError, last_totals, markdown
+        try:
+            print(markdown(last_totals(a.summarize)), end="")
+        except SummaryError as e:
+            raise CliError(str(e)) from None
+        return 0
     try:
         check_name("site", a.site)
     except ValueError as e:
