@@ -148,3 +148,24 @@ def test_capture_is_a_sink() -> None:
     assert c.calls == [("step", ("x",), {})]
     with pytest.raises(AttributeError):
         c.other  # noqa: B018
+
+
+def test_killed_fleet_recording_still_summarises(tmp_path) -> None:
+    from ergoglove.fleet.recording import FleetRecorder
+    from ergoglove.fleet.summary import SummaryError, last_totals
+
+    f = tmp_path / "fleet.mcap"
+    rec = FleetRecorder(f, "plant")
+    snap = {"site": "plant", "wall": 1.0, "shift": "x", "stations": [], "workers": [],
+            "received": 7, "bad": 0}
+    rec.totals(snap)
+    rec.totals({**snap, "received": 8})
+    size = f.stat().st_size  # never closed: as a killed service leaves it
+    assert last_totals(f)["received"] == 8
+    with f.open("r+b") as fh:  # a torn write at the end
+        fh.seek(size)
+        fh.write(b"\x05garbage")
+    assert last_totals(f)["received"] == 8
+    (tmp_path / "x.mcap").write_bytes(b"not mcap")
+    with pytest.raises(SummaryError):
+        last_totals(tmp_path / "x.mcap")

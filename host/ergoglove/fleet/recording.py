@@ -2,7 +2,8 @@
 (envelopes, channel ``/fleet/<station>/<channel>``) and the fleet's totals once a second
 (``/fleet/totals``). Schemas: the envelope of docs/fleet.md around the recording's own
 channel schema, so Foxglove and ``mcap`` read it as they read a session recording.
-A file that exists is never overwritten (unless ``overwrite``)."""
+A file that exists is never overwritten (unless ``overwrite``); the file is flushed with
+every totals message, so a killed service leaves it readable up to its last second."""
 
 from __future__ import annotations
 
@@ -73,8 +74,14 @@ class FleetRecorder:
                     env.wall, env.encode())
 
     def totals(self, snapshot: dict[str, Any]) -> None:
+        """The totals, then the chunk closed and flushed: a service killed after this
+        leaves a file readable up to here (``fleet --summarize`` reads it)."""
         self._write(T_TOTALS, self._totals_schema, float(snapshot["wall"]),
                     json.dumps(snapshot).encode())
+        with self._lock:
+            if not self._closed:
+                self._w.flush()
+                self._f.flush()
 
     def close(self) -> None:
         with self._lock:

@@ -16,19 +16,26 @@ class SummaryError(ValueError):
 
 
 def last_totals(path: str | Path) -> dict[str, Any]:
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    """The last totals in the file, read record by record so that a file whose writer
+    was killed (no summary, a torn last chunk) gives what it has."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
 
     last: bytes | None = None
+    topics: dict[int, str] = {}
     try:
         with Path(path).open("rb") as f:
-            for _, _ch, msg in make_reader(f).iter_messages(topics=[T_TOTALS]):
-                last = msg.data
+            try:
+                for rec in StreamReader(f).records:
+                    if isinstance(rec, Channel):
+                        topics[rec.id] = rec.topic
+                    elif isinstance(rec, Message) and topics.get(rec.channel_id) == T_TOTALS:
+                        last = rec.data
+            except Exception as e:  # a torn end: keep what came before it
+                if last is None:
+                    raise SummaryError(f"{path}: not a readable MCAP file ({e})") from None
     except OSError as e:
         raise SummaryError(f"{path}: cannot open ({e.strerror or e})") from None
-    except (McapError, ValueError, EOFError) as e:
-        if last is None:
-            raise SummaryError(f"{path}: not a readable MCAP file ({e})") from None
     if last is None:
         raise SummaryError(f"{path}: no {T_TOTALS} messages (not a fleet recording?)")
     try:
