@@ -20,7 +20,8 @@ channels (a feed built for the fleet would not send what nobody reads).
 
 Measured, on one clock (both ends are in this process, ``time.time``): throughput
 (messages counted per second), p99 latency from a message's publish to the moment the
-fleet has counted it, messages lost (sent but never counted after a 2 s drain), CPU
+fleet has counted it, messages not counted 2 s after the last publish (lost, or still
+queued behind a receiver that cannot keep up: both fail "no message lost"), CPU
 seconds of the whole process per station-second, and the resident memory it grew by.
 Publishing and receiving share this process's 2 cores and Python's GIL: when the
 publishers cannot keep the pace, the achieved rate is what is reported.
@@ -310,9 +311,9 @@ def main() -> int:
     lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
              f"{os.cpu_count()} cores, other work on the machine: unknown). One station "
              f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
-             "counted channels (the \"sent\" and \"lost\" columns).", "",
-             "| N | transport | sent | lost | counted/s | p50 ms | p99 ms | CPU s per "
-             "station-s | RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|"]
+             "counted channels (the \"sent\" and \"not counted\" columns).", "",
+             "| N | transport | sent | not counted 2 s after | counted/s | p50 ms | p99 ms "
+             "| CPU s per station-s | RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|"]
     for n, z, u in rows:
         for name, r in (("Zenoh", z), ("UDP JSON", u)):
             lines.append(f"| {n} | {name} | {r.sent} | {r.lost} | {r.throughput:,.0f} | "
