@@ -49,8 +49,7 @@ from .ergonomics.calibration import CalibrationProcedure, PersonCalibration, Sta
 from .ergonomics.filters import OneEuroConfig
 from .ergonomics.scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
 from .ergonomics.skeleton import Skeleton
-from .robot.baxter_robot import BaxterRobot
-from .robot.interface import MoveResult, MoveState
+from .robot.interface import MoveResult, MoveState, RobotInterface
 from .sim.arm import NEUTRAL
 from .sim.sensors import GloveReading, SensorSuite, UdpGloveLink
 from .sim.worker import HANGING
@@ -129,7 +128,7 @@ class ClosedLoop:
     """The loop for one worker and one robot. Call :meth:`calibrate` first, then
     :meth:`set_target` and :meth:`advance` / :meth:`run_until`."""
 
-    def __init__(self, robot: BaxterRobot, sensors: SensorSuite,
+    def __init__(self, robot: RobotInterface, sensors: SensorSuite,
                  config: LoopConfig | None = None, *, person_id: str = "p01",
                  glove_link: UdpGloveLink | None = None,
                  sink_factory: Callable[[Pipeline], Sink | None] | None = None,
@@ -481,9 +480,11 @@ class ClosedLoop:
         f.valid.append(frame.valid)
         f.problems.append(int(frame.problems))
         if self.config.show_score:
-            self.robot.display_score(frame.arm_score if frame.valid else None)
+            thr = self.assistant.config.threshold if self.assistant is not None else 2
+            self.robot.display_score(frame.arm_score if frame.valid else None, threshold=thr)
         if frame.valid:
             self._last_valid_t = frame.t
+            self.robot.keepalive(frame.t)  # feeds the robot's own data watchdog
 
     def _handle(self, frame: ArmFrame) -> None:
         now = self.t

@@ -100,6 +100,7 @@ def test_speed_is_bounded_during_a_move(robot: BaxterRobot) -> None:
 def test_new_command_preempts_and_starts_from_where_the_box_is(robot: BaxterRobot) -> None:
     robot.move_workpiece([0.0, 0.0, -0.1], stamp=robot.now())
     for _ in range(30):
+        robot.keepalive(robot.now())
         robot.step(0.01)
     mid = robot.workpiece_pose()
     res = robot.move_workpiece([0.05, 0.0, 0.0], stamp=robot.now())

@@ -19,7 +19,7 @@ def test_png_is_1024_by_600(tmp_path: Path) -> None:
     assert img.shape[:2] == (600, 1024)
 
 
-@pytest.mark.parametrize(("score", "level"), [(1, 1), (2, 1), (3, 2), (4, 2), (5, 3), (6, 3),
+@pytest.mark.parametrize(("score", "level"), [(1, 1), (2, 2), (3, 2), (4, 2), (5, 3), (6, 3),
                                               (7, 4), (9, 4)])
 def test_score_bands(score: int, level: int) -> None:
     assert action_level_for_score(score) == level
@@ -43,3 +43,42 @@ def test_explicit_level_and_no_data() -> None:
     assert grey not in {colour_rgb(k) for k in range(1, 5)}
     with pytest.raises(ValueError):
         render_score_card(0)
+
+
+def test_card_agrees_with_the_assistants_threshold() -> None:
+    # The assistant acts at its threshold (default 2): the card must not say green there.
+    at = render_score_card(2)
+    assert tuple(int(c) for c in at[10, 10]) != colour_rgb(1)
+    assert tuple(int(c) for c in render_score_card(1)[10, 10]) == colour_rgb(1)
+    # a higher trigger: below it green, at it not green
+    assert action_level_for_score(3, threshold=4) == 1
+    assert action_level_for_score(4, threshold=4) == 2
+    assert tuple(int(c) for c in render_score_card(3, threshold=4)[10, 10]) == colour_rgb(1)
+
+
+@pytest.mark.parametrize("bad", [0, 10, 13, -1])
+def test_out_of_range_scores_are_refused(bad: int) -> None:
+    with pytest.raises(ValueError):
+        render_score_card(bad)
+    with pytest.raises(ValueError):
+        action_level_for_score(bad)
+
+
+@pytest.mark.parametrize("bad", [True, 2.0, "3", None])
+def test_non_int_scores_are_refused(bad: object) -> None:
+    with pytest.raises(TypeError):
+        action_level_for_score(bad)  # type: ignore[arg-type]
+
+
+def test_robot_refuses_impossible_scores_before_showing_them() -> None:
+    from ergoglove.robot import BaxterRobot
+
+    robot = BaxterRobot()
+    robot.display_score(3)
+    shown = robot.screen_image()
+    for bad in (10, 0, True, "5"):
+        with pytest.raises((TypeError, ValueError)):
+            robot.display_score(bad)  # type: ignore[arg-type]
+    assert robot.screen_image() is shown  # the refused score changed nothing
+    robot.display_score(np.int64(2), threshold=3)
+    assert tuple(int(c) for c in robot.screen_image()[10, 10]) == colour_rgb(1)

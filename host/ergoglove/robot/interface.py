@@ -14,12 +14,21 @@ that move (reported as ``preempted``). The command carries ``stamp``, the time (
 robot's clock, ``now()``) of the sensor data it was computed from, so stale data can be
 refused. A refused command makes the robot hold: it stops any move in progress.
 
+Time. ``now()`` is the robot's clock and ``step(dt)`` is the only way the loop lets time
+pass for the robot: a simulation integrates ``dt``; a real robot runs its control loop for
+``dt`` of its own time. Every implementation has a data watchdog: while a move runs, if
+neither a command nor ``keepalive(stamp)`` has brought data newer than
+``safety.watchdog_s`` (robot clock), the move is stopped and a ``watchdog`` fault is
+reported in ``faults``. Faults of the robot itself (disabled, e-stop, lost link) are
+reported there too, as ``robot_fault``.
+
 A real robot is added by subclassing ``RobotInterface``; nothing above needs to change.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -28,7 +37,7 @@ from enum import StrEnum
 import numpy as np
 import numpy.typing as npt
 
-from .safety import IssueCode, SafetyConfig, SafetyIssue, SafetyVerdict
+from .safety import IssueCode, SafetyConfig, SafetyIssue, SafetyVerdict, is_real_number
 from .transforms import FloatArray, invert, is_rotation_matrix, make_transform, rot_z
 from .workpiece import Target
 
@@ -39,8 +48,18 @@ __all__ = [
     "RobotInterface",
     "WorkpiecePose",
     "body_to_base",
+    "check_dt",
     "check_rigid_transform",
 ]
+
+
+def check_dt(dt: object) -> float:
+    """A control step: a real, finite, positive number of seconds (else ValueError)."""
+    if isinstance(dt, numbers.Real) and is_real_number(dt):
+        v = float(dt)
+        if math.isfinite(v) and v > 0.0:
+            return v
+    raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
 
 
 def body_to_base(yaw_rad: float, origin_base: npt.ArrayLike) -> FloatArray:
@@ -131,6 +150,8 @@ class RobotInterface(ABC):
         self._T_base_body = check_rigid_transform(T_base_body, "T_base_body")
         self._T_body_base = invert(self._T_base_body)
         self.safety = safety
+        self._fresh_stamp = -math.inf  # newest data time seen (command or keepalive)
+        self._faults: list[SafetyIssue] = []
 
     # ---- frames -----------------------------------------------------------------------------
 
@@ -149,11 +170,44 @@ class RobotInterface(ABC):
         t = self._T_body_base
         return t[:3, :3] @ np.asarray(p_base, dtype=float) + t[:3, 3]
 
+    # ---- watchdog and faults ----------------------------------------------------------------
+
+    def keepalive(self, stamp: float) -> None:
+        """The pipeline has data of time ``stamp`` (robot clock): the watchdog is fed.
+        Older stamps than one already seen change nothing; bad ones raise ValueError."""
+        if not is_real_number(stamp) or not math.isfinite(float(stamp)):
+            raise ValueError(f"stamp must be a finite real number, got {stamp!r}")
+        if float(stamp) > self.now() + self.safety.max_future_s:
+            raise ValueError(f"stamp {float(stamp):.3f} s is ahead of the robot clock")
+        self._fresh_stamp = max(self._fresh_stamp, float(stamp))
+
+    @property
+    def data_age_s(self) -> float:
+        """Age of the newest command/keepalive data on the robot clock (inf: none yet)."""
+        return self.now() - self._fresh_stamp
+
+    @property
+    def faults(self) -> tuple[SafetyIssue, ...]:
+        """Every move stopped by the watchdog or by the robot, oldest first."""
+        return tuple(self._faults)
+
+    def _watchdog_expired(self) -> bool:
+        return self.is_moving() and self.data_age_s > self.safety.watchdog_s
+
+    def _fault(self, code: IssueCode, message: str) -> None:
+        """Stop the move in progress and report why (stamped on the robot clock)."""
+        self._faults.append(SafetyIssue(code, f"t={self.now():.3f} s: {message}"))
+        self.stop()
+
     # ---- the interface --------------------------------------------------------------------
 
     @abstractmethod
     def now(self) -> float:
         """The robot's clock (s); command stamps must be on this clock."""
+
+    @abstractmethod
+    def step(self, dt: float) -> None:
+        """Let ``dt`` s of robot time pass (validated before anything changes)."""
 
     @abstractmethod
     def move_workpiece(
@@ -196,5 +250,8 @@ class RobotInterface(ABC):
         Not a latch: later commands are judged as usual."""
 
     @abstractmethod
-    def display_score(self, score: int | None, label: str | None = None) -> None:
-        """Show the current RULA arm/wrist score on the robot's screen (None: no data)."""
+    def display_score(self, score: int | None, label: str | None = None, *,
+                      threshold: int = 2) -> None:
+        """Show the current RULA arm/wrist score on the robot's screen (None: no data);
+        ``threshold`` is the assistant's trigger score, so the card's colour agrees with
+        when the robot acts. Out-of-range scores raise ValueError."""

@@ -12,14 +12,28 @@ A move command is judged in two stages:
    ``clamp_translation_to_box`` and plans the path, truncating it where it would leave the
    workspace or the arm's reach, and times it so that no point of the workpiece moves
    faster than ``max_linear_speed_mps`` nor turns faster than ``max_angular_speed_radps``,
-   and no joint faster than ``joint_speed_ratio`` of its URDF limit.
+   and no joint faster than ``joint_speed_ratio`` of its URDF limit, and no arm link
+   faster than ``max_link_speed_mps``. Speeds are measured on the path the arm really
+   takes (joint-space interpolation between waypoints, sampled), not on chords. The
+   largest displacement of *any* workpiece point over the whole move is bounded by
+   ``max_translation_m`` (``bound_point_displacement``), so a far pivot cannot swing
+   points further than a pure translation could.
+
+Speeds above the collaborative 0.25 m/s (ISO 10218-1, 5.6.4 reduced speed) are refused by
+``SafetyConfig`` unless ``fenced_cell=True`` declares that nobody shares the cell; that
+override is logged at WARNING every time a config with it is made.
+
+Numbers must be real numbers (Python or numpy ints/floats); strings, bools and objects are
+refused (``not_numeric``) rather than converted.
 
 Refused means the robot holds: it does not move at all for that command.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import numbers
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -29,19 +43,34 @@ import numpy.typing as npt
 from .transforms import FloatArray, is_rotation_matrix, matrix_from_rotvec, rotvec_from_matrix
 
 __all__ = [
+    "COLLABORATIVE_SPEED_MPS",
+    "FENCED_CELL_MAX_SPEED_MPS",
     "IssueCode",
     "SafetyConfig",
     "SafetyIssue",
     "SafetyVerdict",
+    "as_real_vector",
+    "bound_point_displacement",
     "check_command",
+    "is_real_number",
     "clamp_translation_to_box",
     "rotation_as_rotvec",
 ]
 
 
+_log = logging.getLogger(__name__)
+
+# ISO 10218-1:2011 5.6.4: reduced speed for collaborative operation, TCP <= 250 mm/s. We
+# apply it to every workpiece point and every arm link, not only the TCP.
+COLLABORATIVE_SPEED_MPS = 0.25
+# Even a fenced cell does not get more than this (Baxter's own arms rarely exceed it).
+FENCED_CELL_MAX_SPEED_MPS = 1.0
+
+
 class IssueCode(StrEnum):
     # refusals (the robot holds)
     BAD_SHAPE = "bad_shape"
+    NOT_NUMERIC = "not_numeric"
     NON_FINITE = "non_finite"
     NOT_A_ROTATION = "not_a_rotation"
     STALE = "stale"
@@ -55,12 +84,17 @@ class IssueCode(StrEnum):
     ROTATION_CLAMPED = "rotation_clamped"
     WORKSPACE_CLAMPED = "workspace_clamped"
     PATH_TRUNCATED = "path_truncated"
+    DISPLACEMENT_CLAMPED = "displacement_clamped"
     # information
     PREEMPTED = "preempted"
+    # faults that stop a move in progress (reported through ``RobotInterface.faults``)
+    WATCHDOG = "watchdog"
+    ROBOT_FAULT = "robot_fault"
 
 
 REFUSALS = frozenset({
-    IssueCode.BAD_SHAPE, IssueCode.NON_FINITE, IssueCode.NOT_A_ROTATION, IssueCode.STALE,
+    IssueCode.BAD_SHAPE, IssueCode.NOT_NUMERIC, IssueCode.NON_FINITE,
+    IssueCode.NOT_A_ROTATION, IssueCode.STALE,
     IssueCode.FUTURE_STAMP, IssueCode.IMPLAUSIBLE_TRANSLATION, IssueCode.IMPLAUSIBLE_ROTATION,
     IssueCode.OUTSIDE_WORKSPACE, IssueCode.UNREACHABLE,
 })
@@ -87,6 +121,7 @@ class SafetyConfig:
     implausible_translation_m: float = 1.0  # refuse, don't clamp: no posture fix is 1 m
     implausible_rotation_rad: float = math.radians(120.0)  # beyond any wrist angle
     max_linear_speed_mps: float = 0.10  # any point of the workpiece
+    max_link_speed_mps: float = COLLABORATIVE_SPEED_MPS  # every joint frame of the arm
     max_angular_speed_radps: float = math.radians(20.0)
     joint_speed_ratio: float = 0.3  # of the URDF velocity limits (baxter_interface default)
     max_data_age_s: float = 0.5  # the data a command came from; older -> refused
@@ -96,21 +131,43 @@ class SafetyConfig:
     path_step_m: float = 0.005  # waypoint spacing of the planned straight-line path
     path_step_rad: float = 0.02
     max_joint_jump_rad: float = 0.2  # between waypoints; more means an IK branch flip
+    # No fresh decision or sensor data for this long while moving -> controlled stop.
+    watchdog_s: float = 0.25
+    # True declares a fenced cell (nobody within reach): only then may speeds exceed the
+    # collaborative 0.25 m/s, up to FENCED_CELL_MAX_SPEED_MPS.
+    fenced_cell: bool = False
 
     def __post_init__(self) -> None:
         positive = (
             "max_translation_m", "max_rotation_rad", "implausible_translation_m",
-            "implausible_rotation_rad", "max_linear_speed_mps", "max_angular_speed_radps",
-            "max_data_age_s", "path_step_m", "path_step_rad", "max_joint_jump_rad",
+            "implausible_rotation_rad", "max_linear_speed_mps", "max_link_speed_mps",
+            "max_angular_speed_radps", "max_data_age_s", "path_step_m", "path_step_rad",
+            "max_joint_jump_rad", "watchdog_s", "joint_speed_ratio", "max_future_s",
         )
         for name in positive:
             v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
+            if not is_real_number(v):
+                raise ValueError(f"{name} must be a real number, got {v!r}")
+            if not (math.isfinite(v) and (v > 0.0 or (name == "max_future_s" and v == 0.0))):
                 raise ValueError(f"{name} must be positive and finite, got {v}")
-        if not (0.0 < self.joint_speed_ratio <= 1.0):
+        if not isinstance(self.fenced_cell, bool):
+            raise ValueError(f"fenced_cell must be True or False, got {self.fenced_cell!r}")
+        if self.joint_speed_ratio > 1.0:
             raise ValueError("joint_speed_ratio must be in (0, 1]")
-        if not (math.isfinite(self.max_future_s) and self.max_future_s >= 0.0):
-            raise ValueError("max_future_s must be >= 0")
+        fast = {n: getattr(self, n) for n in ("max_linear_speed_mps", "max_link_speed_mps")
+                if getattr(self, n) > COLLABORATIVE_SPEED_MPS}
+        limit = FENCED_CELL_MAX_SPEED_MPS if self.fenced_cell else COLLABORATIVE_SPEED_MPS
+        for name, v in fast.items():
+            if v > limit:
+                raise ValueError(
+                    f"{name} = {v} m/s exceeds {limit} m/s"
+                    + ("" if self.fenced_cell else
+                       " (ISO 10218-1 collaborative speed; set fenced_cell=True only if "
+                       "nobody can enter the robot's reach)"))
+        if fast:
+            _log.warning("FENCED CELL: collaborative speed limit %.2f m/s lifted (%s); "
+                         "nobody may be within the robot's reach", COLLABORATIVE_SPEED_MPS,
+                         ", ".join(f"{n}={v}" for n, v in fast.items()))
         if self.max_translation_m > self.implausible_translation_m:
             raise ValueError("max_translation_m must not exceed implausible_translation_m")
         if self.max_rotation_rad > self.implausible_rotation_rad:
@@ -158,7 +215,9 @@ def rotation_as_rotvec(rotation: npt.ArrayLike | None) -> tuple[FloatArray | Non
     """Axis-angle (3,) or 3x3 -> axis-angle; (None, reason) if unusable."""
     if rotation is None:
         return np.zeros(3), ""
-    r = np.asarray(rotation, dtype=float)
+    r, why = as_real_array(rotation, "rotation")
+    if r is None:
+        return None, why
     if not np.all(np.isfinite(r)):
         return None, "rotation contains NaN or inf"
     if r.shape == (3,):
@@ -168,6 +227,33 @@ def rotation_as_rotvec(rotation: npt.ArrayLike | None) -> tuple[FloatArray | Non
             return None, "3x3 rotation is not orthonormal with det +1"
         return rotvec_from_matrix(r), ""
     return None, f"rotation must be an axis-angle 3-vector or 3x3, got shape {r.shape}"
+
+
+def is_real_number(x: object) -> bool:
+    """A Python or numpy int/float (np.float32 included); not a bool, string or array."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+
+
+def as_real_array(v: object, name: str) -> tuple[FloatArray | None, str]:
+    """``v`` as a float array if it is made of real numbers only, else (None, reason).
+    ``np.asarray(["0.1", ...], dtype=float)`` would parse strings: we refuse them."""
+    try:
+        a = np.asarray(v)
+    except (TypeError, ValueError):
+        return None, f"{name} is not numeric"
+    if a.dtype.kind not in "iuf":
+        return None, f"{name} is not numeric (dtype {a.dtype})"
+    return a.astype(float), ""
+
+
+def as_real_vector(v: object, name: str) -> FloatArray:
+    """A finite real 3-vector, or ValueError naming ``name``."""
+    a, why = as_real_array(v, name)
+    if a is None:
+        raise ValueError(why)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+    return a
 
 
 def check_command(
@@ -186,34 +272,34 @@ def check_command(
         issues.append(SafetyIssue(code, msg))
         return SafetyVerdict(False, zero, zero, None, tuple(issues), age)
 
-    try:
-        t = np.asarray(translation_body, dtype=float)
-    except (TypeError, ValueError):
-        return refuse(IssueCode.BAD_SHAPE, "translation is not numeric")
+    t_arr, why = as_real_array(translation_body, "translation")
+    if t_arr is None:
+        return refuse(IssueCode.NOT_NUMERIC, why)
+    t = t_arr
     if t.shape != (3,):
         return refuse(IssueCode.BAD_SHAPE, f"translation must be a 3-vector, got {t.shape}")
     if not np.all(np.isfinite(t)):
         return refuse(IssueCode.NON_FINITE, f"translation contains NaN or inf: {t}")
-    try:
-        rv, why = rotation_as_rotvec(rotation_body)
-    except (TypeError, ValueError):
-        rv, why = None, "rotation is not numeric"
+    rv, why = rotation_as_rotvec(rotation_body)
     if rv is None:
-        code = IssueCode.NON_FINITE if "NaN" in why else (
-            IssueCode.NOT_A_ROTATION if "orthonormal" in why else IssueCode.BAD_SHAPE)
+        code = IssueCode.NOT_NUMERIC if "numeric" in why else (
+            IssueCode.NON_FINITE if "NaN" in why else (
+            IssueCode.NOT_A_ROTATION if "orthonormal" in why else IssueCode.BAD_SHAPE))
         return refuse(code, why)
     pivot: FloatArray | None = None
     if pivot_body is not None:
-        try:
-            pivot = np.asarray(pivot_body, dtype=float)
-        except (TypeError, ValueError):
-            return refuse(IssueCode.BAD_SHAPE, "pivot is not numeric")
+        pivot, why = as_real_array(pivot_body, "pivot")
+        if pivot is None:
+            return refuse(IssueCode.NOT_NUMERIC, why)
         if pivot.shape != (3,):
             return refuse(IssueCode.BAD_SHAPE, f"pivot must be a 3-vector, got {pivot.shape}")
         if not np.all(np.isfinite(pivot)):
             return refuse(IssueCode.NON_FINITE, f"pivot contains NaN or inf: {pivot}")
-    if not (isinstance(stamp, int | float) and math.isfinite(stamp)):
+    if not is_real_number(stamp):
+        return refuse(IssueCode.NOT_NUMERIC, f"stamp is not a real number: {stamp!r}")
+    if not math.isfinite(stamp):
         return refuse(IssueCode.NON_FINITE, f"stamp is not a finite number: {stamp!r}")
+    stamp = float(stamp)
     if not math.isfinite(now):
         return refuse(IssueCode.NON_FINITE, f"robot clock is not finite: {now!r}")
     age = float(now - stamp)
@@ -273,6 +359,40 @@ def clamp_translation_to_box(
             notes.append(f"base {axis} {out[k]:+.3f} -> {new:+.3f} m")
             out[k] = new
     return out, ("; ".join(notes) if notes else "")
+
+
+def max_point_displacement(
+    points: FloatArray, translation: FloatArray, rotvec: FloatArray, pivot: FloatArray,
+    samples: int = 33,
+) -> float:
+    """Largest distance any of ``points`` gets from its start along the planned screw path
+    (rotation about ``pivot`` and translation growing together, s in [0, 1])."""
+    worst = 0.0
+    for s in np.linspace(0.0, 1.0, samples)[1:]:
+        moved = apply_rigid_motion(points, rotvec * s, pivot, translation * s)
+        worst = max(worst, float(np.max(np.linalg.norm(moved - points, axis=1))))
+    return worst
+
+
+def bound_point_displacement(
+    points: FloatArray, translation: FloatArray, rotvec: FloatArray, pivot: FloatArray,
+    max_displacement: float,
+) -> tuple[float, float]:
+    """(factor f in (0, 1], displacement before) such that scaling translation and rotation
+    by f keeps every point within ``max_displacement`` of its start along the whole path.
+    A rotation about a far pivot moves points by ~angle x lever arm; this catches that."""
+    before = max_point_displacement(points, translation, rotvec, pivot)
+    if before <= max_displacement:
+        return 1.0, before
+    lo, hi = 0.0, 1.0  # lo always satisfies the bound
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if max_point_displacement(points, translation * mid, rotvec * mid, pivot) \
+                <= max_displacement:
+            lo = mid
+        else:
+            hi = mid
+    return lo, before
 
 
 def apply_rigid_motion(

@@ -5,7 +5,10 @@ Baxter's screen without saying which colour means what; we colour by RULA action
 (McAtamney & Corlett 1993): 1 green, 2 yellow, 3 orange, 4 red. The arm/wrist score is
 put in action-level bands the way the grand score is (1-2, 3-4, 5-6, 7+) unless the
 caller passes the level; that banding is ours (RULA defines action levels on the grand
-score only). It is repeated here rather than imported so that the robot layer stays at
+score only). The card also agrees with the assistant: a score at or above its trigger
+``threshold`` (default 2, the assistant's default) is never green "acceptable" (at least
+level 2), and a score below it is green. The arm/wrist (table A) score is 1..9; anything
+else is refused. It is repeated here rather than imported so that the robot layer stays at
 the bottom of the stack.
 
 Rendering uses matplotlib's Agg canvas directly (no pyplot, no global state), so it is
@@ -24,6 +27,8 @@ from matplotlib.image import imsave
 
 __all__ = [
     "ACTION_LEVEL_COLOURS",
+    "DEFAULT_TRIGGER_SCORE",
+    "MAX_ARM_SCORE",
     "NO_DATA_COLOUR",
     "SCREEN_HEIGHT",
     "SCREEN_WIDTH",
@@ -51,13 +56,29 @@ _LEVEL_TEXT = {
 }
 
 
-def action_level_for_score(score: int) -> int:
-    """Action-level band of a score: 1-2 -> 1, 3-4 -> 2, 5-6 -> 3, 7+ -> 4."""
-    if isinstance(score, bool) or not isinstance(score, int | np.integer):
-        raise TypeError(f"score must be an int, got {score!r}")
-    if score < 1:
-        raise ValueError(f"RULA scores start at 1, got {score}")
-    return 1 if score <= 2 else 2 if score <= 4 else 3 if score <= 6 else 4
+MAX_ARM_SCORE = 9  # RULA table A (upper arm x lower arm x wrist x wrist twist) tops at 9
+DEFAULT_TRIGGER_SCORE = 2  # the assistant's default threshold (AssistantConfig.threshold)
+
+
+def check_score(score: object, name: str = "score") -> int:
+    """A RULA arm/wrist score: an int 1..9 (numpy ints accepted, bools refused)."""
+    if isinstance(score, bool | np.bool_) or not isinstance(score, int | np.integer):
+        raise TypeError(f"{name} must be an int, got {score!r}")
+    if not 1 <= int(score) <= MAX_ARM_SCORE:
+        raise ValueError(f"{name} must be 1..{MAX_ARM_SCORE} (RULA table A), got {score}")
+    return int(score)
+
+
+def action_level_for_score(score: int, threshold: int = DEFAULT_TRIGGER_SCORE) -> int:
+    """Action-level band of a score: 1-2 -> 1, 3-4 -> 2, 5-6 -> 3, 7+ -> 4, except that a
+    score at or above the assistant's ``threshold`` is at least level 2 and one below it
+    is level 1 (the card must not say "acceptable" while the robot is acting)."""
+    score = check_score(score)
+    threshold = check_score(threshold, "threshold")
+    if score < threshold:
+        return 1
+    band = 1 if score <= 2 else 2 if score <= 4 else 3 if score <= 6 else 4
+    return max(2, band)
 
 
 def render_score_card(
@@ -66,13 +87,17 @@ def render_score_card(
     action_level: int | None = None,
     label: str = "RULA arm/wrist score",
     detail: str | None = None,
+    threshold: int = DEFAULT_TRIGGER_SCORE,
 ) -> npt.NDArray[np.uint8]:
     """The card as an RGB image, shape (600, 1024, 3), uint8. ``score=None`` draws a grey
     "no data" card (the score must never be shown from missing data)."""
+    threshold = check_score(threshold, "threshold")
     if score is None:
         colour, fg, big, level_text = NO_DATA_COLOUR, "white", "\u2013", "no data"
     else:
-        level = action_level_for_score(score) if action_level is None else int(action_level)
+        score = check_score(score)
+        level = (action_level_for_score(score, threshold) if action_level is None
+                 else int(action_level))
         if level not in ACTION_LEVEL_COLOURS:
             raise ValueError(f"action level must be 1..4, got {action_level}")
         colour, fg = ACTION_LEVEL_COLOURS[level], _TEXT_ON[level]
@@ -100,9 +125,11 @@ def write_score_card_png(
     action_level: int | None = None,
     label: str = "RULA arm/wrist score",
     detail: str | None = None,
+    threshold: int = DEFAULT_TRIGGER_SCORE,
 ) -> None:
     """Render the card (as ``render_score_card``) and write it as a 1024x600 PNG."""
-    img = render_score_card(score, action_level=action_level, label=label, detail=detail)
+    img = render_score_card(score, action_level=action_level, label=label, detail=detail,
+                            threshold=threshold)
     imsave(os.fspath(path), img, format="png")
 
 

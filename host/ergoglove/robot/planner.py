@@ -1,0 +1,209 @@
+"""The workpiece-move planner: any arm with FK/IK can use it (simulated or real Baxter).
+
+``plan_workpiece_move`` turns one bounded command (base frame: translation, rotation about
+a pivot) into a joint trajectory, in this order:
+
+1. the translation is shortened per axis so the goal stays in the workspace
+   (``workspace_clamped``; refused ``outside_workspace`` if a rotation takes it out);
+2. translation and rotation are scaled down together until no workpiece point gets
+   further than ``max_translation_m`` from its start anywhere along the path
+   (``displacement_clamped``): a rotation about a far pivot is bounded like a translation;
+3. the straight screw path is cut into waypoints ``path_step_m`` / ``path_step_rad``
+   apart, each solved by IK seeded from the previous one, each checked for reachability,
+   joint jumps and the workspace; the path is cut at the first failure
+   (``path_truncated``; refused when nothing is left);
+4. each segment is timed on the path the arm really follows between waypoints (joints
+   interpolated linearly, sampled ``SUBSAMPLES`` times per segment through the exact FK,
+   timed by the fastest sub-interval), by its slowest constraint: workpiece point speed,
+   workpiece angular speed, arm link speed (every joint frame origin and the gripper),
+   joint speed ratio.
+
+``JointTrajectory.sample`` interpolates in time and never extrapolates: before the start it
+is the start, after the end it is the end.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .baxter_kinematics import ArmKinematics
+from .safety import (
+    IssueCode,
+    SafetyConfig,
+    SafetyIssue,
+    apply_rigid_motion,
+    bound_point_displacement,
+    clamp_translation_to_box,
+)
+from .transforms import FloatArray, make_transform, matrix_from_rotvec, rotvec_from_matrix
+from .workpiece import Workpiece
+
+__all__ = ["SUBSAMPLES", "TIMING_SLACK", "JointTrajectory", "PlannedMove",
+           "plan_workpiece_move"]
+
+SUBSAMPLES = 4  # samples of the true (joint-interpolated) path per waypoint segment
+# Segments are timed this much slower than the binding bound, so a limb's own per-step
+# velocity bound never becomes the one that binds and sampling errors stay inside.
+TIMING_SLACK = 1.02
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Waypoints ``q`` (n+1, 7) at ``times`` (n+1,), s from the start, times[0] = 0."""
+
+    times: FloatArray
+    q: FloatArray
+
+    def __post_init__(self) -> None:
+        if self.times.ndim != 1 or self.q.shape != (len(self.times), 7) or len(self.times) < 2:
+            raise ValueError("a trajectory needs >= 2 waypoints of 7 joints")
+        if self.times[0] != 0.0 or np.any(np.diff(self.times) <= 0.0):
+            raise ValueError("trajectory times must start at 0 and increase")
+        if not (np.all(np.isfinite(self.times)) and np.all(np.isfinite(self.q))):
+            raise ValueError("trajectory must be finite")
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, t: float) -> FloatArray:
+        """Joint target at ``t`` s, clamped to [0, duration]: no extrapolation."""
+        if not math.isfinite(t):
+            raise ValueError(f"trajectory time must be finite, got {t}")
+        if t <= 0.0:
+            return self.q[0].copy()
+        if t >= self.times[-1]:
+            return self.q[-1].copy()
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        k = min(max(k, 0), len(self.times) - 2)
+        t0, t1 = self.times[k], self.times[k + 1]
+        s = min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+        return self.q[k] + s * (self.q[k + 1] - self.q[k])
+
+
+@dataclass
+class PlannedMove:
+    """What the planner made of a command (base frame). ``trajectory`` None: no motion
+    (refused when ``refused``, else there was nothing to do)."""
+
+    refused: bool
+    issues: list[SafetyIssue] = field(default_factory=list)
+    trajectory: JointTrajectory | None = None
+    translation_base: FloatArray = field(default_factory=lambda: np.zeros(3))
+    rotvec_base: FloatArray = field(default_factory=lambda: np.zeros(3))
+    fraction: float = 0.0
+
+
+def _rotation_angle(r0: FloatArray, r1: FloatArray) -> float:
+    return float(np.linalg.norm(rotvec_from_matrix(r1 @ r0.T)))
+
+
+def _segment_time(
+    kin: ArmKinematics, workpiece: Workpiece, q0: FloatArray, q1: FloatArray,
+    cfg: SafetyConfig,
+) -> float:
+    """Time for q0 -> q1 (joint-linear) so that no bound is exceeded on the true path.
+
+    The Cartesian speed is not uniform along a joint-linear segment (a few % with IK
+    tolerances of 1e-4 m on 5 mm waypoints), so the segment is timed by its fastest
+    sub-interval, not by its average."""
+    lin = link = ang = 0.0
+    prev: tuple[FloatArray, FloatArray, FloatArray] | None = None
+    for j in range(SUBSAMPLES + 1):
+        frames = kin.joint_frames(q0 + (j / SUBSAMPLES) * (q1 - q0))
+        tg = frames[-1]
+        cur = (workpiece.points(tg), np.array([f[:3, 3] for f in frames]), tg[:3, :3])
+        if prev is not None:
+            lin = max(lin, float(np.max(np.linalg.norm(cur[0] - prev[0], axis=1))))
+            link = max(link, float(np.max(np.linalg.norm(cur[1] - prev[1], axis=1))))
+            ang = max(ang, _rotation_angle(prev[2], cur[2]))
+        prev = cur
+    vmax = kin.velocity_limits * cfg.joint_speed_ratio
+    return max(SUBSAMPLES * lin / cfg.max_linear_speed_mps,
+               SUBSAMPLES * link / cfg.max_link_speed_mps,
+               SUBSAMPLES * ang / cfg.max_angular_speed_radps,
+               float(np.max(np.abs(q1 - q0) / vmax)))
+
+
+def plan_workpiece_move(
+    kin: ArmKinematics,
+    q_start: FloatArray,
+    workpiece: Workpiece,
+    cfg: SafetyConfig,
+    translation_base: FloatArray,
+    rotvec_base: FloatArray,
+    pivot_base: FloatArray,
+    *,
+    ik_tol_position: float = 1e-4,
+    ik_tol_orientation: float = 1e-3,
+) -> PlannedMove:
+    """Plan one move of the held workpiece (see the module doc). Never raises for a
+    command that is merely impossible: that is a refused ``PlannedMove``."""
+    out = PlannedMove(refused=False)
+    t0 = kin.fk(q_start)
+    pts0 = workpiece.points(t0)
+    lo, hi = cfg.workspace_lo, cfg.workspace_hi
+    rotated = apply_rigid_motion(pts0, rotvec_base, pivot_base, np.zeros(3))
+    t_base, why = clamp_translation_to_box(rotated, translation_base, lo, hi)
+    if t_base is None:
+        out.refused = True
+        out.issues.append(SafetyIssue(IssueCode.OUTSIDE_WORKSPACE, why))
+        return out
+    if why:
+        out.issues.append(SafetyIssue(IssueCode.WORKSPACE_CLAMPED, why))
+    rv_base = np.asarray(rotvec_base, dtype=float)
+    f, before = bound_point_displacement(pts0, t_base, rv_base, pivot_base,
+                                         cfg.max_translation_m)
+    if f < 1.0:
+        t_base, rv_base = t_base * f, rv_base * f
+        out.issues.append(SafetyIssue(
+            IssueCode.DISPLACEMENT_CLAMPED,
+            f"a workpiece point would move {before:.3f} m > {cfg.max_translation_m:.3f} m "
+            f"(far pivot?); move scaled to {f:.0%}"))
+
+    dist, angle = float(np.linalg.norm(t_base)), float(np.linalg.norm(rv_base))
+    if dist < 1e-12 and angle < 1e-12:
+        out.fraction = 1.0  # nothing to do is not a failure
+        return out
+    n = max(1, math.ceil(dist / cfg.path_step_m), math.ceil(angle / cfg.path_step_rad))
+    q_prev = np.asarray(q_start, dtype=float).copy()
+    qs, times = [q_prev], [0.0]
+    reason, code = "", IssueCode.UNREACHABLE
+    done = 0
+    for k in range(1, n + 1):
+        s = k / n
+        r = matrix_from_rotvec(rv_base * s)
+        target = make_transform(r, pivot_base + t_base * s - r @ pivot_base) @ t0
+        pts = workpiece.points(target)
+        if np.any(pts < lo - 1e-9) or np.any(pts > hi + 1e-9):
+            reason, code = "the workpiece would leave the workspace", IssueCode.OUTSIDE_WORKSPACE
+            break
+        sol = kin.ik(target, seed=q_prev, tol_position=ik_tol_position,
+                     tol_orientation=ik_tol_orientation, max_iterations=50, max_restarts=0)
+        if not sol.success:
+            reason = f"IK failed at waypoint {k}/{n}: {sol.reason}"
+            break
+        jump = float(np.max(np.abs(sol.q - q_prev)))
+        if jump > cfg.max_joint_jump_rad:
+            reason = (f"joint jump {jump:.3f} rad > {cfg.max_joint_jump_rad:.3f} rad at "
+                      f"waypoint {k}/{n} (near a singularity or a joint limit)")
+            break
+        seg_t = _segment_time(kin, workpiece, q_prev, sol.q, cfg)
+        times.append(times[-1] + TIMING_SLACK * max(seg_t, 1e-6))
+        qs.append(sol.q)
+        q_prev, done = sol.q, k
+    if done == 0:
+        out.refused = True
+        out.issues.append(SafetyIssue(code, reason))
+        return out
+    out.fraction = done / n
+    if out.fraction < 1.0:
+        out.issues.append(SafetyIssue(IssueCode.PATH_TRUNCATED,
+                                      f"stopped at {out.fraction:.0%} of the move: {reason}"))
+    out.translation_base = t_base * out.fraction
+    out.rotvec_base = rv_base * out.fraction
+    out.trajectory = JointTrajectory(np.array(times), np.array(qs))
+    return out
