@@ -101,31 +101,37 @@ def _rotation_angle(r0: FloatArray, r1: FloatArray) -> float:
     return float(np.linalg.norm(rotvec_from_matrix(r1 @ r0.T)))
 
 
+_Sample = tuple[FloatArray, FloatArray, FloatArray]  # points, link origins, gripper rotation
+
+
+def _sample(kin: ArmKinematics, workpiece: Workpiece, q: FloatArray) -> _Sample:
+    frames = kin.joint_frames(q)  # exact FK
+    tg = frames[-1]
+    return workpiece.points(tg), np.array([f[:3, 3] for f in frames]), tg[:3, :3]
+
+
 def _segment_time(
     kin: ArmKinematics, workpiece: Workpiece, q0: FloatArray, q1: FloatArray,
-    cfg: SafetyConfig,
-) -> float:
+    cfg: SafetyConfig, start: _Sample,
+) -> tuple[float, _Sample]:
     """Time for q0 -> q1 (joint-linear) so that no bound is exceeded on the true path.
 
     The Cartesian speed is not uniform along a joint-linear segment (a few % with IK
     tolerances of 1e-4 m on 5 mm waypoints), so the segment is timed by its fastest
     sub-interval, not by its average."""
     lin = link = ang = 0.0
-    prev: tuple[FloatArray, FloatArray, FloatArray] | None = None
-    for j in range(SUBSAMPLES + 1):
-        frames = kin.joint_frames(q0 + (j / SUBSAMPLES) * (q1 - q0))
-        tg = frames[-1]
-        cur = (workpiece.points(tg), np.array([f[:3, 3] for f in frames]), tg[:3, :3])
-        if prev is not None:
-            lin = max(lin, float(np.max(np.linalg.norm(cur[0] - prev[0], axis=1))))
-            link = max(link, float(np.max(np.linalg.norm(cur[1] - prev[1], axis=1))))
-            ang = max(ang, _rotation_angle(prev[2], cur[2]))
+    prev = start
+    for j in range(1, SUBSAMPLES + 1):
+        cur = _sample(kin, workpiece, q0 + (j / SUBSAMPLES) * (q1 - q0))
+        lin = max(lin, float(np.max(np.linalg.norm(cur[0] - prev[0], axis=1))))
+        link = max(link, float(np.max(np.linalg.norm(cur[1] - prev[1], axis=1))))
+        ang = max(ang, _rotation_angle(prev[2], cur[2]))
         prev = cur
     vmax = kin.velocity_limits * cfg.joint_speed_ratio
     return max(SUBSAMPLES * lin / cfg.max_linear_speed_mps,
                SUBSAMPLES * link / cfg.max_link_speed_mps,
                SUBSAMPLES * ang / cfg.max_angular_speed_radps,
-               float(np.max(np.abs(q1 - q0) / vmax)))
+               float(np.max(np.abs(q1 - q0) / vmax))), prev
 
 
 def plan_workpiece_move(
@@ -173,6 +179,7 @@ def plan_workpiece_move(
     qs, times = [q_prev], [0.0]
     reason, code = "", IssueCode.UNREACHABLE
     done = 0
+    start = _sample(kin, workpiece, q_prev)
     for k in range(1, n + 1):
         s = k / n
         r = matrix_from_rotvec(rv_base * s)
@@ -191,7 +198,7 @@ def plan_workpiece_move(
             reason = (f"joint jump {jump:.3f} rad > {cfg.max_joint_jump_rad:.3f} rad at "
                       f"waypoint {k}/{n} (near a singularity or a joint limit)")
             break
-        seg_t = _segment_time(kin, workpiece, q_prev, sol.q, cfg)
+        seg_t, start = _segment_time(kin, workpiece, q_prev, sol.q, cfg, start)
         times.append(times[-1] + TIMING_SLACK * max(seg_t, 1e-6))
         qs.append(sol.q)
         q_prev, done = sol.q, k

@@ -46,6 +46,11 @@ class Workpiece:
             raise ValueError("size must be three positive lengths")
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "targets", MappingProxyType(dict(self.targets)))
+        # The followed points in the gripper frame, once: the planner evaluates them at
+        # every sub-sample of every waypoint segment.
+        local = self.points(np.eye(4), _cached=False)
+        local.setflags(write=False)
+        object.__setattr__(self, "_local_points", local)
 
     @classmethod
     def from_box_frame(
@@ -81,8 +86,11 @@ class Workpiece:
     def targets_in(self, T_frame_gripper: FloatArray) -> dict[str, Target]:
         return {n: t.transformed(T_frame_gripper) for n, t in self.targets.items()}
 
-    def points(self, T_frame_gripper: FloatArray) -> FloatArray:
+    def points(self, T_frame_gripper: FloatArray, *, _cached: bool = True) -> FloatArray:
         """Every point the safety checks follow: corners, targets and the gripper origin."""
+        if _cached:
+            t = np.asarray(T_frame_gripper, dtype=float)
+            return self._local_points @ t[:3, :3].T + t[:3, 3]  # type: ignore[attr-defined]
         extra = [t.point for t in self.targets_in(T_frame_gripper).values()]
         extra.append(T_frame_gripper[:3, 3])
         return np.vstack([self.corners(T_frame_gripper), np.array(extra)])
