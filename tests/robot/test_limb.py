@@ -28,9 +28,10 @@ def test_each_step_respects_every_joint_velocity_limit(
 ) -> None:
     limb = Limb("left")
     target = JOINT_LOWER + np.array(u) * (JOINT_UPPER - JOINT_LOWER)
-    limb.set_joint_positions(limb.kinematics.as_dict(target), speed_ratio=ratio)
     bound = ratio * JOINT_VELOCITY_LIMITS * dt * (1 + 1e-12) + 1e-15
     for _ in range(50):
+        # re-sent every step, as on the robot (the joint controller's dead-man)
+        limb.set_joint_positions(limb.kinematics.as_dict(target), speed_ratio=ratio)
         before = limb.q
         limb.step(dt)
         assert np.all(np.abs(limb.q - before) <= bound)
@@ -67,9 +68,14 @@ def test_timeout_is_reported_and_the_arm_holds() -> None:
 def test_endpoint_pose_is_fk_and_quaternion_is_unit() -> None:
     limb = Limb("left")
     pose = limb.endpoint_pose()
-    np.testing.assert_allclose(pose.transform, limb.kinematics.fk(NEUTRAL_POSE))
-    np.testing.assert_allclose(pose.position, pose.transform[:3, 3])
-    assert np.linalg.norm(pose.orientation) == pytest.approx(1.0)
+    t = limb.kinematics.fk(NEUTRAL_POSE)
+    np.testing.assert_allclose(pose.transform, t)
+    np.testing.assert_allclose(limb.endpoint_transform(), t)
+    # baxter_interface's containers: pose['position'].x, pose['orientation'].w
+    assert set(pose) == {"position", "orientation"}
+    assert (pose["position"].x, pose["position"].y, pose["position"].z) == tuple(t[:3, 3])
+    assert pose["orientation"]._fields == ("x", "y", "z", "w")
+    assert np.linalg.norm(pose["orientation"]) == pytest.approx(1.0)
 
 
 def test_bad_commands_raise() -> None:
@@ -81,7 +87,7 @@ def test_bad_commands_raise() -> None:
     with pytest.raises(ValueError):
         limb.set_joint_positions({"left_s0": float("nan")})
     with pytest.raises(ValueError):
-        limb.set_joint_position_speed(1.5)
+        limb.set_joint_position_speed(float("nan"))
     with pytest.raises(ValueError):
         limb.step(0.0)
 
@@ -100,8 +106,8 @@ def test_stop_holds_at_once() -> None:
 
 def test_idle_arm_does_not_move() -> None:
     baxter = Baxter()
-    baxter.left.set_joint_positions({"left_s0": 0.8})
     for _ in range(100):
+        baxter.left.set_joint_positions({"left_s0": 0.8})
         baxter.step(0.01)
     np.testing.assert_array_equal(baxter.right.q, NEUTRAL_POSE)
     assert baxter.left.joint_angle("left_s0") > 0.4

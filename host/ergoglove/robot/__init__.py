@@ -5,6 +5,8 @@ assistant drives it through ``RobotInterface``. See docs/robot.md.
 """
 
 from .baxter_kinematics import (
+    ELECTRIC_GRIPPER_OFFSET_Z,
+    GRIPPER_OFFSET_Z,
     JOINT_LOWER,
     JOINT_SUFFIXES,
     JOINT_UPPER,
@@ -24,14 +26,25 @@ from .interface import (
     body_to_base,
 )
 from .limb import (
+    DEFAULT_COMMAND_TIMEOUT_S,
     DEFAULT_SPEED_RATIO,
     JOINT_ANGLE_TOLERANCE,
     Baxter,
     EndpointPose,
     JointMoveResult,
     Limb,
+    Point,
+    Quaternion,
 )
-from .safety import IssueCode, SafetyConfig, SafetyIssue, SafetyVerdict, check_command
+from .planner import JointTrajectory, PlannedMove, plan_workpiece_move
+from .safety import (
+    COLLABORATIVE_SPEED_MPS,
+    IssueCode,
+    SafetyConfig,
+    SafetyIssue,
+    SafetyVerdict,
+    check_command,
+)
 from .screen import (
     ACTION_LEVEL_COLOURS,
     SCREEN_HEIGHT,
@@ -44,6 +57,10 @@ from .workpiece import Target, Workpiece, study_box
 
 __all__ = [
     "ACTION_LEVEL_COLOURS",
+    "COLLABORATIVE_SPEED_MPS",
+    "DEFAULT_COMMAND_TIMEOUT_S",
+    "ELECTRIC_GRIPPER_OFFSET_Z",
+    "GRIPPER_OFFSET_Z",
     "DEFAULT_HOLD_POSE",
     "DEFAULT_SPEED_RATIO",
     "DEFAULT_T_BASE_BODY",
@@ -63,9 +80,13 @@ __all__ = [
     "IKResult",
     "IssueCode",
     "JointMoveResult",
+    "JointTrajectory",
     "Limb",
     "MoveResult",
     "MoveState",
+    "PlannedMove",
+    "Point",
+    "Quaternion",
     "RobotInterface",
     "SafetyConfig",
     "SafetyIssue",
@@ -77,6 +98,7 @@ __all__ = [
     "action_level_for_score",
     "body_to_base",
     "check_command",
+    "plan_workpiece_move",
     "render_score_card",
     "study_box",
     "write_score_card_png",

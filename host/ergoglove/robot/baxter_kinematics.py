@@ -46,6 +46,7 @@ from .transforms import FloatArray, make_transform, rotation_from_rpy, rotvec_fr
 
 __all__ = [
     "ARM_JOINT_ORIGINS",
+    "ELECTRIC_GRIPPER_OFFSET_Z",
     "GRIPPER_OFFSET_Z",
     "HAND_OFFSET_Z",
     "JOINT_LOWER",
@@ -99,7 +100,10 @@ ARM_JOINT_ORIGINS: tuple[JointOrigin, ...] = (
     JointOrigin((0.115975, 0.0, 0.0), (_HALF_PI, 0.0, _HALF_PI)),  # w2
 )
 HAND_OFFSET_Z = 0.11355  # w2 -> <side>_hand
-GRIPPER_OFFSET_Z = 0.025  # <side>_hand -> <side>_gripper
+GRIPPER_OFFSET_Z = 0.025  # <side>_hand -> <side>_gripper (the gripper base, no fingers)
+# A Baxter with Rethink's electric gripper reports its endpoint 0.133 m beyond the gripper
+# base (rethink_ee_description); pass this as ``tool_offset_z`` for such an arm.
+ELECTRIC_GRIPPER_OFFSET_Z = GRIPPER_OFFSET_Z + 0.133
 
 
 def mount_origin(side: Side) -> JointOrigin:
@@ -142,7 +146,15 @@ class ArmKinematics:
     # A gripper target farther than this from the s0 origin cannot be reached by any q.
     _REACH_MARGIN = 0.01
 
-    def __init__(self, side: Side) -> None:
+    def __init__(self, side: Side, tool_offset_z: float = GRIPPER_OFFSET_Z) -> None:
+        """``tool_offset_z``: <side>_hand -> endpoint along the hand's z (m); default the
+        URDF's gripper base (0.025), ``ELECTRIC_GRIPPER_OFFSET_Z`` for the electric one."""
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', not {side!r}")
+        if isinstance(tool_offset_z, bool) or not isinstance(tool_offset_z, int | float) \
+                or not (math.isfinite(tool_offset_z) and 0.0 <= tool_offset_z <= 0.5):
+            raise ValueError(f"tool_offset_z must be 0..0.5 m, got {tool_offset_z!r}")
+        self.tool_offset_z = float(tool_offset_z)
         self.side: Side = side
         self.joint_names: tuple[str, ...] = tuple(f"{side}_{j}" for j in JOINT_SUFFIXES)
         self.lower = JOINT_LOWER
@@ -150,11 +162,13 @@ class ArmKinematics:
         self.velocity_limits = JOINT_VELOCITY_LIMITS
         self.T_base_mount = mount_origin(side).transform()
         self._origins = [o.transform() for o in ARM_JOINT_ORIGINS]
-        self._T_w2_gripper = make_transform(np.eye(3), (0.0, 0.0, HAND_OFFSET_Z + GRIPPER_OFFSET_Z))
+        self._T_w2_gripper = make_transform(np.eye(3),
+                                            (0.0, 0.0, HAND_OFFSET_Z + self.tool_offset_z))
         s0 = self.T_base_mount @ self._origins[0]
         self.s0_origin: FloatArray = s0[:3, 3].copy()
         links = [np.linalg.norm(o.xyz) for o in ARM_JOINT_ORIGINS[1:]]
-        self.max_reach = float(sum(links) + HAND_OFFSET_Z + GRIPPER_OFFSET_Z + self._REACH_MARGIN)
+        self.max_reach = float(sum(links) + HAND_OFFSET_Z + self.tool_offset_z
+                               + self._REACH_MARGIN)
 
     # ---- forward kinematics -------------------------------------------------------------
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from .baxter_kinematics import NEUTRAL_POSE, ArmKinematics, Side
+from .baxter_kinematics import GRIPPER_OFFSET_Z, NEUTRAL_POSE, ArmKinematics, Side
 from .interface import (
     DEFAULT_T_BASE_BODY,
     MoveResult,
@@ -64,6 +64,9 @@ class BaxterConfig:
     settle_tolerance_rad: float = 1e-4  # a move is done when every joint is this close
     ik_tol_position: float = 1e-4  # m, per waypoint
     ik_tol_orientation: float = 1e-3  # rad, per waypoint
+    # <side>_hand -> endpoint (m): the URDF's gripper base by default; a real arm with
+    # Rethink's electric gripper: ELECTRIC_GRIPPER_OFFSET_Z (the hold pose is of this frame)
+    tool_offset_z: float = GRIPPER_OFFSET_Z
 
 
 # (score, label, threshold) shown on the head screen
@@ -86,21 +89,21 @@ class BaxterRobot(RobotInterface):
         hold = check_rigid_transform(cfg.hold_pose, "hold_pose")
         if cfg.holding_arm not in ("left", "right"):
             raise ValueError(f"holding_arm must be 'left' or 'right', not {cfg.holding_arm!r}")
-        sol = ArmKinematics(cfg.holding_arm).ik(
+        sol = ArmKinematics(cfg.holding_arm, cfg.tool_offset_z).ik(
             hold, seed=NEUTRAL_POSE, tol_position=1e-6, tol_orientation=1e-6)
         if not sol.success:
             raise ValueError(f"hold pose unreachable for the {cfg.holding_arm} arm: {sol.reason}")
         # The setup places the holding arm at the hold pose before the session starts;
         # the idle arm is at neutral.
         if cfg.holding_arm == "left":
-            self.baxter = Baxter(left_initial=sol.q)
+            self.baxter = Baxter(left_initial=sol.q, tool_offset_z=cfg.tool_offset_z)
         else:
-            self.baxter = Baxter(right_initial=sol.q)
+            self.baxter = Baxter(right_initial=sol.q, tool_offset_z=cfg.tool_offset_z)
         self.holding_side: Side = cfg.holding_arm
         self.limb: Limb = self.baxter.limb(cfg.holding_arm)
         self.idle_limb: Limb = self.baxter.limb("right" if cfg.holding_arm == "left" else "left")
         self.workpiece: Workpiece = cfg.workpiece if cfg.workpiece is not None else study_box(hold)
-        pts = self.workpiece.points(self.limb.endpoint_pose().transform)
+        pts = self.workpiece.points(self.limb.endpoint_transform())
         lo, hi = self.safety.workspace_lo, self.safety.workspace_hi
         if np.any(pts < lo) or np.any(pts > hi):
             raise ValueError("the workpiece at the hold pose is not inside the workspace")
@@ -155,7 +158,7 @@ class BaxterRobot(RobotInterface):
             self._state = MoveState.STOPPED
 
     def workpiece_pose(self) -> WorkpiecePose:
-        t_bg = self.limb.endpoint_pose().transform
+        t_bg = self.limb.endpoint_transform()
         t_body_g = self._T_body_base @ t_bg
         return WorkpiecePose(
             stamp=self.now(),
@@ -203,7 +206,7 @@ class BaxterRobot(RobotInterface):
         if self._state == MoveState.MOVING:
             issues.append(SafetyIssue(IssueCode.PREEMPTED, "replaced the move in progress"))
 
-        t0 = self.limb.endpoint_pose().transform
+        t0 = self.limb.endpoint_transform()
         rb = self._T_base_body[:3, :3]
         if verdict.pivot_body is None:
             pivot_base = self.workpiece.box_pose(t0)[:3, 3]
