@@ -65,6 +65,11 @@ class HoldingArmRobot(RobotInterface):
     def _halt(self) -> None:
         """Make the arm hold where it is, from the next control step."""
 
+    def not_ready(self) -> str | None:
+        """Why the robot cannot move now (disabled, e-stop, no link, no joint data), or
+        None. A command while not ready is refused (``robot_not_ready``)."""
+        return None
+
     def _check_in_workspace(self) -> None:
         pts = self.workpiece.points(self.kinematics.fk(self.measured_q()))
         lo, hi = self.safety.workspace_lo, self.safety.workspace_hi
@@ -157,6 +162,10 @@ class HoldingArmRobot(RobotInterface):
         if not verdict.accepted:
             return self._refuse(verdict, list(verdict.issues), req_t, req_r, now)
         issues = list(verdict.issues)
+        why_not = self.not_ready()
+        if why_not is not None:
+            issues.append(SafetyIssue(IssueCode.ROBOT_NOT_READY, why_not))
+            return self._refuse(verdict, issues, req_t, req_r, now)
         if self._state == MoveState.MOVING:
             issues.append(SafetyIssue(IssueCode.PREEMPTED, "replaced the move in progress"))
 

@@ -79,6 +79,7 @@ class IssueCode(StrEnum):
     IMPLAUSIBLE_ROTATION = "implausible_rotation"
     OUTSIDE_WORKSPACE = "outside_workspace"
     UNREACHABLE = "unreachable"
+    ROBOT_NOT_READY = "robot_not_ready"  # disabled, e-stop, link or joint data lost
     # clamps (the robot moves less than asked)
     TRANSLATION_CLAMPED = "translation_clamped"
     ROTATION_CLAMPED = "rotation_clamped"
@@ -96,7 +97,7 @@ REFUSALS = frozenset({
     IssueCode.BAD_SHAPE, IssueCode.NOT_NUMERIC, IssueCode.NON_FINITE,
     IssueCode.NOT_A_ROTATION, IssueCode.STALE,
     IssueCode.FUTURE_STAMP, IssueCode.IMPLAUSIBLE_TRANSLATION, IssueCode.IMPLAUSIBLE_ROTATION,
-    IssueCode.OUTSIDE_WORKSPACE, IssueCode.UNREACHABLE,
+    IssueCode.OUTSIDE_WORKSPACE, IssueCode.UNREACHABLE, IssueCode.ROBOT_NOT_READY,
 })
 
 

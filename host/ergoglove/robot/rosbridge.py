@@ -1,0 +1,311 @@
+"""``RosbridgeBaxter``: a real Baxter behind ``RobotInterface``, over rosbridge (roslibpy).
+
+Baxter's own software is ROS 1 (Python 2); the host needs no ROS install: ``rosbridge_server``
+runs on the robot (or its ROS master) and speaks JSON over a WebSocket (rosbridge v2
+protocol); roslibpy is the client. Topics, as baxter_interface uses them
+(RethinkRobotics/baxter_interface: limb.py, robot_enable.py):
+
+- ``/robot/joint_states`` (sensor_msgs/JointState, ~100 Hz): the measured joint angles; its
+  header stamps are the robot's clock (``now()`` is the newest stamp plus the local time
+  since it arrived, so the whole pipeline runs on the robot's time);
+- ``/robot/state`` (baxter_core_msgs/AssemblyState): enabled, stopped, error, e-stop;
+- ``/robot/set_super_enable`` (std_msgs/Bool): enable / disable, as ``RobotEnable`` does;
+- ``/robot/limb/<side>/joint_command`` (baxter_core_msgs/JointCommand, POSITION_MODE = 1):
+  streamed at ``command_rate_hz`` (100) while a move runs, each command the planned
+  trajectory at that instant, so the arm never has more than one control period of motion
+  in hand. The robot holds when no command comes for its command timeout (0.2 s): that is
+  the hardware dead-man if this process hangs;
+- ``/robot/limb/<side>/set_speed_ratio`` (std_msgs/Float64): set once to the safety
+  config's ``joint_speed_ratio`` so the robot's own limiter agrees with the plan;
+- ``/robot/xdisplay`` (sensor_msgs/Image, bgr8 1024x600): the head-screen card, sent when it
+  changes.
+
+IK and planning run on the host with the exact FK (``HoldingArmRobot``). Faults stop the
+move at the next control tick (10 ms) and are reported in ``faults``: the link dropped,
+the robot disabled or e-stopped, ``/robot/joint_states`` silent for
+``joint_state_timeout_s``; while any holds, commands are refused (``robot_not_ready``).
+A fault never resumes a move by itself.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+from urllib.parse import urlparse
+
+import numpy as np
+import numpy.typing as npt
+
+from .arm_robot import HoldingArmRobot
+from .baxter_kinematics import ArmKinematics
+from .baxter_robot import BaxterConfig
+from .interface import check_dt
+from .safety import IssueCode, SafetyIssue
+from .screen import DEFAULT_TRIGGER_SCORE
+from .transforms import FloatArray
+from .workpiece import study_box
+
+__all__ = ["POSITION_MODE", "RosbridgeBaxter", "RosbridgeConfig", "parse_rosbridge_url"]
+
+POSITION_MODE = 1  # baxter_core_msgs/JointCommand
+
+
+def parse_rosbridge_url(url: str) -> tuple[str, int]:
+    """``rosbridge://HOST:PORT`` (or ``ws://``) -> (host, port); port 9090 by default."""
+    u = urlparse(url)
+    if u.scheme not in ("rosbridge", "ws") or not u.hostname:
+        raise ValueError(f"not a rosbridge URL (rosbridge://HOST:9090): {url!r}")
+    try:
+        port = u.port if u.port is not None else 9090
+    except ValueError as e:
+        raise ValueError(f"bad port in {url!r}") from e
+    return u.hostname, port
+
+
+@dataclass(frozen=True)
+class RosbridgeConfig:
+    """Link settings. The robot-side settings (frames, safety, arm, workpiece, tool offset)
+    are a ``BaxterConfig``; its ``hold_pose`` is not used: the arm is where it is."""
+
+    connect_timeout_s: float = 5.0
+    command_rate_hz: float = 100.0
+    joint_state_timeout_s: float = 0.05  # Baxter publishes at 100 Hz: 5 periods missed
+    enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
+    settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
+
+
+class RosbridgeBaxter(HoldingArmRobot):
+    """A Baxter reached through rosbridge at ``url`` (``rosbridge://HOST:9090``)."""
+
+    def __init__(self, url: str, config: BaxterConfig | None = None,
+                 link: RosbridgeConfig | None = None) -> None:
+        import roslibpy  # here, so the simulated robot never needs it
+
+        self._roslibpy = roslibpy
+        cfg = config if config is not None else BaxterConfig()
+        self.config = cfg
+        self.link = link if link is not None else RosbridgeConfig()
+        if cfg.holding_arm not in ("left", "right"):
+            raise ValueError(f"holding_arm must be 'left' or 'right', not {cfg.holding_arm!r}")
+        host, port = parse_rosbridge_url(url)
+        self.url = url
+        self.side = cfg.holding_arm
+        kin = ArmKinematics(cfg.holding_arm, cfg.tool_offset_z)
+        self._lock = threading.Lock()
+        self._q: FloatArray | None = None
+        self._stamp = -math.inf  # newest joint_states stamp (robot clock)
+        self._arrival = -math.inf  # time.monotonic() when it arrived
+        self._assembly: dict[str, Any] | None = None
+        self._link_up = False
+        self._shown: tuple[object, ...] | None = None
+        self._last_tick: float | None = None
+        self._unready: str | None = None
+
+        self.ros = roslibpy.Ros(host=host, port=port)
+        self.ros.on("close", self._on_close)
+        self.ros.on("ready", self._on_ready)
+        try:
+            self.ros.run(timeout=self.link.connect_timeout_s)
+        except Exception as e:  # roslibpy raises its own timeout type
+            raise ConnectionError(f"no rosbridge at {url}: {e}") from e
+        self._link_up = True
+        T = roslibpy.Topic
+        self._joint_states = T(self.ros, "/robot/joint_states", "sensor_msgs/JointState",
+                               queue_length=1)
+        self._state_topic = T(self.ros, "/robot/state", "baxter_core_msgs/AssemblyState",
+                              queue_length=1)
+        ns = f"/robot/limb/{self.side}/"
+        self._cmd = T(self.ros, ns + "joint_command", "baxter_core_msgs/JointCommand",
+                      queue_size=1)
+        self._speed = T(self.ros, ns + "set_speed_ratio", "std_msgs/Float64", latch=True)
+        self._enable = T(self.ros, "/robot/set_super_enable", "std_msgs/Bool")
+        self._xdisplay = T(self.ros, "/robot/xdisplay", "sensor_msgs/Image", latch=True)
+        for topic in (self._cmd, self._speed, self._enable, self._xdisplay):
+            topic.advertise()
+        self._joint_states.subscribe(self._on_joint_states)
+        self._state_topic.subscribe(self._on_state)
+        deadline = time.monotonic() + self.link.connect_timeout_s
+        while self._q is None or self._assembly is None:
+            if time.monotonic() > deadline:
+                self.close()
+                missing = "/robot/joint_states" if self._q is None else "/robot/state"
+                raise ConnectionError(f"{url}: nothing on {missing} within "
+                                      f"{self.link.connect_timeout_s:.1f} s")
+            time.sleep(0.005)
+        q0 = self.measured_q()
+        workpiece = cfg.workpiece if cfg.workpiece is not None else study_box(kin.fk(q0))
+        super().__init__(cfg.T_base_body, cfg.safety, kin, workpiece,
+                         (cfg.ik_tol_position, cfg.ik_tol_orientation))
+        self._check_in_workspace()
+        self._speed.publish(roslibpy.Message({"data": float(cfg.safety.joint_speed_ratio)}))
+
+    # ---- callbacks (roslibpy's reactor thread) ----------------------------------------------
+
+    def _on_ready(self, *_: object) -> None:
+        self._link_up = True
+
+    def _on_close(self, *_: object) -> None:
+        self._link_up = False
+
+    def _on_joint_states(self, msg: dict[str, Any]) -> None:
+        try:
+            names = list(msg["name"])
+            pos = [float(p) for p in msg["position"]]
+            st = msg["header"]["stamp"]
+            stamp = float(st.get("secs", 0)) + float(st.get("nsecs", 0)) * 1e-9
+            idx = {n: i for i, n in enumerate(names)}
+            q = np.array([pos[idx[f"{self.side}_{j}"]]
+                          for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")])
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+            return  # joint_states also carries messages without our arm (head, grippers)
+        if not (np.all(np.isfinite(q)) and math.isfinite(stamp)):
+            return
+        with self._lock:
+            if stamp < self._stamp:
+                return  # out of order: the clock never runs backwards
+            self._q, self._stamp, self._arrival = q, stamp, time.monotonic()
+
+    def _on_state(self, msg: dict[str, Any]) -> None:
+        with self._lock:
+            self._assembly = dict(msg)
+
+    # ---- clock ------------------------------------------------------------------------------
+
+    def now(self) -> float:
+        """Robot time: the newest joint_states stamp plus the local time since it came."""
+        with self._lock:
+            return self._stamp + (time.monotonic() - self._arrival)
+
+    def joint_state_age_s(self) -> float:
+        with self._lock:
+            return time.monotonic() - self._arrival
+
+    def measured_q(self) -> FloatArray:
+        with self._lock:
+            if self._q is None:
+                raise RuntimeError("no joint_states yet")
+            return self._q.copy()
+
+    # ---- readiness and faults -----------------------------------------------------------------
+
+    def not_ready(self) -> str | None:
+        if not self._link_up or not self.ros.is_connected:
+            return f"rosbridge connection to {self.url} lost"
+        if self.joint_state_age_s() > self.link.joint_state_timeout_s:
+            return (f"/robot/joint_states silent for more than "
+                    f"{self.link.joint_state_timeout_s * 1e3:.0f} ms")
+        with self._lock:
+            a = dict(self._assembly or {})
+        if a.get("estop_button", 0) == 1 or a.get("estop_source", 0) not in (0, None):
+            return "e-stop pressed"
+        if a.get("stopped", False):
+            return "robot stopped (e-stop or fault); reset and enable it"
+        if a.get("error", False):
+            return "robot reports an error"
+        if not a.get("enabled", False):
+            return "robot disabled"
+        return None
+
+    def _check_faults(self) -> None:
+        why = self.not_ready()
+        if why is not None and why != self._unready:
+            if self.is_moving():
+                self._fault(IssueCode.ROBOT_FAULT, f"{why}: move stopped")
+            else:
+                self._faults.append(
+                    SafetyIssue(IssueCode.ROBOT_FAULT, f"t={self.now():.3f} s: {why}"))
+        self._unready = why
+
+    # ---- control ------------------------------------------------------------------------------
+
+    def step(self, dt: float) -> None:
+        """Run the control loop for ``dt`` s: a joint command every control period while a
+        move runs; faults checked every period."""
+        dt = check_dt(dt)
+        period = 1.0 / self.link.command_rate_hz
+        end = time.monotonic() + dt
+        while True:
+            self._tick()
+            left = end - time.monotonic()
+            if left <= 0.0:
+                break
+            time.sleep(min(period, left))
+
+    def _tick(self) -> None:
+        self._check_faults()
+        t = self.now()
+        elapsed = 0.0 if self._last_tick is None else max(0.0, t - self._last_tick)
+        self._last_tick = t
+        q_des = self._trajectory_target(elapsed) if elapsed > 0.0 else None
+        if q_des is not None and self.is_moving():
+            self._send(q_des)
+        self._settle(self.link.settle_tolerance_rad)
+
+    def _send(self, q: FloatArray) -> None:
+        names = [f"{self.side}_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
+        self._cmd.publish(self._roslibpy.Message({
+            "mode": POSITION_MODE, "command": [float(v) for v in q], "names": names}))
+
+    def _halt(self) -> None:
+        # Command where the arm is: it stops there instead of finishing the last command.
+        if self.not_ready() is None and self._q is not None:
+            self._send(self.measured_q())
+
+    def enable(self, status: bool = True) -> None:
+        """Enable (or disable) the robot through /robot/set_super_enable, waiting until
+        /robot/state says so (RobotEnable's protocol). TimeoutError if it does not."""
+        if not isinstance(status, bool):
+            raise ValueError("status must be True or False")
+        timeout = self.link.enable_timeout_s if status else 2.5 * self.link.enable_timeout_s
+        deadline = time.monotonic() + timeout
+        while True:
+            with self._lock:
+                enabled = bool((self._assembly or {}).get("enabled", False))
+            if enabled == status:
+                self._unready = self.not_ready()
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"failed to {'en' if status else 'dis'}able the robot")
+            self._enable.publish(self._roslibpy.Message({"data": status}))
+            time.sleep(0.05)
+
+    def disable(self) -> None:
+        self.stop()
+        self.enable(False)
+
+    # ---- head screen --------------------------------------------------------------------------
+
+    def display_score(self, score: int | None, label: str | None = None, *,
+                      threshold: int = DEFAULT_TRIGGER_SCORE) -> None:
+        super().display_score(score, label, threshold=threshold)
+        if self._score != self._shown:
+            self._shown = self._score
+            self.publish_image(self.screen_image())
+
+    def publish_image(self, rgb: npt.NDArray[np.uint8]) -> None:
+        """Send an RGB image to /robot/xdisplay (as bgr8, what Baxter's examples send)."""
+        if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+            raise ValueError("image must be HxWx3 uint8 RGB")
+        h, w = rgb.shape[:2]
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        st = self.now()
+        secs = int(math.floor(st))
+        self._xdisplay.publish(self._roslibpy.Message({
+            "header": {"seq": 0, "stamp": {"secs": secs, "nsecs": int((st - secs) * 1e9)},
+                       "frame_id": ""},
+            "height": h, "width": w, "encoding": "bgr8", "is_bigendian": 0, "step": w * 3,
+            "data": base64.b64encode(bgr.tobytes()).decode("ascii")}))
+
+    def close(self) -> None:
+        """Stop, and leave the link (the reactor thread stays: roslibpy cannot restart it)."""
+        try:
+            if getattr(self, "_traj", None) is not None:
+                self.stop()
+            if self.ros.is_connected:
+                self.ros.close()
+        finally:
+            self._link_up = False
