@@ -213,3 +213,93 @@ class RosbridgeSimServer:
             values, ok = {}, False
         await conn.send(json.dumps({"op": "service_response", "service": m["service"],
                                     "values": values, "result": ok, "id": m.get("id")}))
+
+
+# ---- the server in its own process ------------------------------------------------------------
+# The robot is another machine: in a separate process the test server does not compete with
+# the client for the GIL, so the client's timing is what it would be against a real robot.
+
+
+def _child(conn: Any, left_q: list[float]) -> None:
+    server = RosbridgeSimServer(np.asarray(left_q)).start()
+    conn.send(server.port)
+    while True:
+        op, arg = conn.recv()
+        if op == "close":
+            server.close()
+            conn.send(None)
+            return
+        if op == "reset":
+            with server._lock:
+                server.baxter = Baxter(left_initial=np.asarray(left_q))
+                server.enabled, server.stopped, server.estop_button = True, False, 0
+                server.publish_joint_states = True
+                server.images.clear()
+                server.commands = 0
+                server.history.clear()
+            conn.send(None)
+        elif op == "call":
+            getattr(server, arg)()
+            conn.send(None)
+        elif op == "snapshot":
+            with server._lock:
+                snap = {
+                    "robot_time": server.robot_time(), "enabled": server.enabled,
+                    "commands": server.commands,
+                    "left_speed_ratio": server.baxter.left.speed_ratio,
+                    "images": list(server.images),
+                    "history": [(t, q.copy(), r.copy()) for t, q, r in server.history],
+                }
+            conn.send(snap)
+
+
+class RosbridgeSimProcess:
+    """``RosbridgeSimServer`` in a child process, driven over a pipe."""
+
+    def __init__(self, left_q: np.ndarray) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")  # the parent runs roslibpy's reactor thread
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_child, args=(child, [float(v) for v in left_q]),
+                                 daemon=True)
+        self._proc.start()
+        if not self._conn.poll(60.0):
+            raise RuntimeError("rosbridge sim server process did not start")
+        self.port = int(self._conn.recv())
+
+    @property
+    def url(self) -> str:
+        return f"rosbridge://127.0.0.1:{self.port}"
+
+    def _ask(self, op: str, arg: Any = None) -> Any:
+        self._conn.send((op, arg))
+        if not self._conn.poll(10.0):
+            raise RuntimeError(f"rosbridge sim server did not answer {op}")
+        return self._conn.recv()
+
+    def reset(self) -> None:
+        self._ask("reset")
+
+    def disable(self) -> None:
+        self._ask("call", "disable")
+
+    def estop(self) -> None:
+        self._ask("call", "estop")
+
+    def silence_joint_states(self) -> None:
+        self._ask("call", "silence_joint_states")
+
+    def drop_connections(self) -> None:
+        self._ask("call", "drop_connections")
+
+    def snapshot(self) -> dict[str, Any]:
+        return self._ask("snapshot")  # type: ignore[no-any-return]
+
+    def close(self) -> None:
+        try:
+            self._ask("close")
+        finally:
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.kill()

@@ -13,24 +13,35 @@ import pytest
 pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
 pytest.importorskip("websockets", reason="websockets is a test dependency")
 
-from rosbridge_sim_server import ROBOT_EPOCH, RosbridgeSimServer  # noqa: E402
+from rosbridge_sim_server import (  # noqa: E402
+    ROBOT_EPOCH,
+    RosbridgeSimProcess,
+    RosbridgeSimServer,
+)
 
 from ergoglove.robot import BaxterRobot, IssueCode, MoveState  # noqa: E402
 from ergoglove.robot.rosbridge import RosbridgeBaxter, parse_rosbridge_url  # noqa: E402
+from ergoglove.robot.safety import COLLABORATIVE_SPEED_MPS  # noqa: E402
 from ergoglove.robot.screen import colour_rgb  # noqa: E402
 
 HOLD_Q = BaxterRobot().limb.q  # the simulated arm starts holding the box at the hold pose
 
 
-@pytest.fixture
-def server() -> Iterator[RosbridgeSimServer]:
-    s = RosbridgeSimServer(left_q=HOLD_Q).start()
+@pytest.fixture(scope="module")
+def robot_process() -> Iterator[RosbridgeSimProcess]:
+    s = RosbridgeSimProcess(HOLD_Q)
     yield s
     s.close()
 
 
 @pytest.fixture
-def robot(server: RosbridgeSimServer) -> Iterator[RosbridgeBaxter]:
+def server(robot_process: RosbridgeSimProcess) -> RosbridgeSimProcess:
+    robot_process.reset()  # a fresh robot for every test: enabled, at the hold pose
+    return robot_process
+
+
+@pytest.fixture
+def robot(server: RosbridgeSimProcess) -> Iterator[RosbridgeBaxter]:
     r = RosbridgeBaxter(server.url)
     yield r
     r.close()
@@ -66,16 +77,16 @@ def test_no_server_is_a_clear_error() -> None:
 
 
 def test_robot_time_and_joint_angles_come_from_the_robot(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
-    assert abs(robot.now() - server.robot_time()) < 0.1
+    assert abs(robot.now() - server.snapshot()["robot_time"]) < 0.1
     assert robot.now() > ROBOT_EPOCH
     np.testing.assert_allclose(robot.measured_q(), HOLD_Q, atol=1e-9)
     assert robot.not_ready() is None
 
 
 def test_a_move_streams_joint_commands_and_moves_the_box(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
     before = robot.workpiece_pose().T_body_box[:3, 3]
     res = robot.move_workpiece([0.0, 0.0, -0.05], stamp=robot.now())
@@ -85,28 +96,31 @@ def test_a_move_streams_joint_commands_and_moves_the_box(
     d = robot.workpiece_pose().T_body_box[:3, 3] - before
     np.testing.assert_allclose(d, [0.0, 0.0, -0.05], atol=0.01)
     # streamed at ~100 Hz for the planned duration (not one far target)
-    assert server.commands >= 0.5 * 100 * res.planned_duration_s
-    assert server.baxter.left.speed_ratio == robot.safety.joint_speed_ratio
+    snap = server.snapshot()
+    assert snap["commands"] >= 0.5 * 100 * res.planned_duration_s
+    # the robot's own limiter was set to this move's peak pace, never above the config
+    assert 0.0 < snap["left_speed_ratio"] <= robot.safety.joint_speed_ratio
 
 
 def test_head_screen_card_goes_to_xdisplay(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
     robot.display_score(1)
     robot.display_score(1)  # unchanged: not sent again
     deadline = time.monotonic() + 5.0
-    while not server.images and time.monotonic() < deadline:
+    while not server.snapshot()["images"] and time.monotonic() < deadline:
         time.sleep(0.01)
     time.sleep(0.1)
-    assert len(server.images) == 1
-    img = server.images[0]
+    images = server.snapshot()["images"]
+    assert len(images) == 1
+    img = images[0]
     assert (img["width"], img["height"], img["encoding"]) == (1024, 600, "bgr8")
     px = np.frombuffer(img["bytes"], np.uint8).reshape(600, 1024, 3)[10, 10]
     assert tuple(int(c) for c in px[::-1]) == colour_rgb(1)
 
 
 def test_enable_through_the_robots_topic(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
     server.disable()
     run(robot, 0.3, feed=False)
@@ -114,14 +128,14 @@ def test_enable_through_the_robots_topic(
     res = robot.move_workpiece([0.0, 0.0, -0.02], stamp=robot.now())
     assert not res.accepted and res.has(IssueCode.ROBOT_NOT_READY)
     robot.enable()
-    assert server.enabled
+    assert server.snapshot()["enabled"]
     run(robot, 0.1, feed=False)
     assert robot.move_workpiece([0.0, 0.0, -0.02], stamp=robot.now()).accepted
 
 
-def _arm_still_after(server: RosbridgeSimServer, t: float) -> float:
+def _arm_still_after(server: RosbridgeSimProcess, t: float) -> float:
     """Largest joint change between simulator ticks after monotonic time ``t``."""
-    hist = [(tm, q) for tm, q, _ in list(server.history) if tm >= t]
+    hist = [(tm, q) for tm, q, _ in server.snapshot()["history"] if tm >= t]
     steps = [float(np.max(np.abs(b[1] - a[1])))
              for a, b in zip(hist, hist[1:], strict=False)]
     return max(steps, default=0.0)
@@ -130,7 +144,7 @@ def _arm_still_after(server: RosbridgeSimServer, t: float) -> float:
 @pytest.mark.parametrize("fault", ["disable", "estop", "silence_joint_states",
                                    "drop_connections"])
 def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter, fault: str,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter, fault: str,
 ) -> None:
     assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
     run(robot, 0.4)
@@ -155,10 +169,71 @@ def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
 
 
 def test_the_watchdog_stops_a_move_when_the_pipeline_goes_silent(
-    server: RosbridgeSimServer, robot: RosbridgeBaxter,
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
     assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
     t0 = time.monotonic()
     run(robot, 1.0, until=lambda: not robot.is_moving(), feed=False)
     assert time.monotonic() - t0 <= robot.safety.watchdog_s + 0.1
     assert [f.code for f in robot.faults] == [IssueCode.WATCHDOG]
+
+
+def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
+    robot_process: RosbridgeSimProcess,
+) -> None:
+    """The property of test_safety_property.py, for the rosbridge robot: measured on the
+    simulated arm behind rosbridge (what the robot did), not on the adapter's plan.
+
+    The arm's motion carries the link's delivery jitter (two commands landing in one servo
+    tick), which only the robot's own joint limiter bounds (set per move to the plan's peak pace): on
+    the arm's path the workspace and the per-command displacement bound hold, and no point
+    or link exceeds the collaborative 0.25 m/s over any 100 ms (single 10 ms samples can:
+    see docs/robot.md, "Open")."""
+    from hypothesis import HealthCheck, Phase, given, settings
+    from hypothesis import strategies as st
+
+    vec = st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3)
+    rot = st.one_of(st.none(), st.lists(st.floats(-0.7, 0.7), min_size=3, max_size=3))
+    pivot = st.one_of(st.none(), st.lists(st.floats(-2.5, 2.5), min_size=3, max_size=3))
+    cmd = st.tuples(vec, rot, pivot, st.floats(0.05, 0.6))
+
+    # real time: no shrinking (each example takes seconds); the failing case is printed
+    @settings(max_examples=3, deadline=None, derandomize=True, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck))
+    @given(st.lists(cmd, min_size=1, max_size=3))
+    def check(cmds: list) -> None:
+        robot_process.reset()
+        robot = RosbridgeBaxter(robot_process.url)
+        try:
+            starts = []
+            for t, r, p, seconds in cmds:
+                starts.append((time.monotonic(), len(robot_process.snapshot()["history"])))
+                robot.move_workpiece(t, r, pivot_body=p, stamp=robot.now())
+                run(robot, seconds)
+            robot.stop()
+            run(robot, 0.05)
+            hist = robot_process.snapshot()["history"]
+        finally:
+            robot.close()
+        cfg, kin, wp = robot.safety, robot.kinematics, robot.workpiece
+        frames = [kin.joint_frames(q) for _, q, _ in hist]
+        pts = [wp.points(f[-1]) for f in frames]
+        links = [np.array([f[:3, 3] for f in fr]) for fr in frames]
+        vp = vl = 0.0
+        w = 10  # 100 ms of simulator ticks
+        for i in range(1, len(hist)):
+            j = max(0, i - w)
+            dt = hist[i][0] - hist[j][0]
+            vp = max(vp, float(np.max(np.linalg.norm(pts[i] - pts[j], axis=1))) / dt)
+            vl = max(vl, float(np.max(np.linalg.norm(links[i] - links[j], axis=1))) / dt)
+            assert np.all(pts[i] >= cfg.workspace_lo - 1e-3)
+            assert np.all(pts[i] <= cfg.workspace_hi + 1e-3)
+        bounds = [k for _, k in starts] + [len(hist)]
+        for a, b in zip(bounds, bounds[1:], strict=False):
+            if b > a:
+                d = max(float(np.max(np.linalg.norm(pts[i] - pts[a], axis=1)))
+                        for i in range(a, b))
+                assert d <= cfg.max_translation_m + 2e-3
+        assert vp <= COLLABORATIVE_SPEED_MPS and vl <= COLLABORATIVE_SPEED_MPS, (vp, vl)
+
+    check()

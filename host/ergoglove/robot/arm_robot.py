@@ -65,6 +65,9 @@ class HoldingArmRobot(RobotInterface):
     def _halt(self) -> None:
         """Make the arm hold where it is, from the next control step."""
 
+    def _on_new_trajectory(self, traj: JointTrajectory) -> None:
+        """A move starts (a hook for robots that configure their controller per move)."""
+
     def not_ready(self) -> str | None:
         """Why the robot cannot move now (disabled, e-stop, no link, no joint data), or
         None. A command while not ready is refused (``robot_not_ready``)."""
@@ -189,6 +192,7 @@ class HoldingArmRobot(RobotInterface):
         self._fresh_stamp = max(self._fresh_stamp, float(stamp))
         if plan.trajectory is not None:
             self._traj = _Running(plan.trajectory)
+            self._on_new_trajectory(plan.trajectory)
             self._state = MoveState.MOVING
             goal = self.kinematics.fk(plan.trajectory.q[-1])
             duration = plan.trajectory.duration

@@ -69,6 +69,11 @@ class JointTrajectory:
     def duration(self) -> float:
         return float(self.times[-1])
 
+    def peak_speed_ratio(self, velocity_limits: FloatArray) -> float:
+        """The fastest any joint goes on this trajectory, as a fraction of its limit."""
+        rates = np.abs(np.diff(self.q, axis=0)) / np.diff(self.times)[:, None]
+        return float(np.max(rates / velocity_limits))
+
     def sample(self, t: float) -> FloatArray:
         """Joint target at ``t`` s, clamped to [0, duration]: no extrapolation."""
         if not math.isfinite(t):

@@ -15,8 +15,9 @@ protocol); roslibpy is the client. Topics, as baxter_interface uses them
   trajectory at that instant, so the arm never has more than one control period of motion
   in hand. The robot holds when no command comes for its command timeout (0.2 s): that is
   the hardware dead-man if this process hangs;
-- ``/robot/limb/<side>/set_speed_ratio`` (std_msgs/Float64): set once to the safety
-  config's ``joint_speed_ratio`` so the robot's own limiter agrees with the plan;
+- ``/robot/limb/<side>/set_speed_ratio`` (std_msgs/Float64): at each move, the move's peak
+  joint pace (at most ``joint_speed_ratio``), so the robot's own limiter keeps the arm at
+  the planned pace even when commands arrive bunched;
 - ``/robot/xdisplay`` (sensor_msgs/Image, bgr8 1024x600): the head-screen card, sent when it
   changes.
 
@@ -44,6 +45,7 @@ from .arm_robot import HoldingArmRobot
 from .baxter_kinematics import ArmKinematics
 from .baxter_robot import BaxterConfig
 from .interface import check_dt
+from .planner import TIMING_SLACK, JointTrajectory
 from .safety import IssueCode, SafetyIssue
 from .screen import DEFAULT_TRIGGER_SCORE
 from .transforms import FloatArray
@@ -73,7 +75,8 @@ class RosbridgeConfig:
 
     connect_timeout_s: float = 5.0
     command_rate_hz: float = 100.0
-    joint_state_timeout_s: float = 0.05  # Baxter publishes at 100 Hz: 5 periods missed
+    # Baxter publishes at 100 Hz: 8 periods missed is silence; + one tick stays < 100 ms
+    joint_state_timeout_s: float = 0.08
     enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
     settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
 
@@ -98,11 +101,13 @@ class RosbridgeBaxter(HoldingArmRobot):
         self._lock = threading.Lock()
         self._q: FloatArray | None = None
         self._stamp = -math.inf  # newest joint_states stamp (robot clock)
+        self._now = -math.inf  # the last robot time handed out
         self._arrival = -math.inf  # time.monotonic() when it arrived
         self._assembly: dict[str, Any] | None = None
         self._link_up = False
         self._shown: tuple[object, ...] | None = None
         self._last_tick: float | None = None
+        self._last_tick_mono: float | None = None
         self._unready: str | None = None
 
         self.ros = roslibpy.Ros(host=host, port=port)
@@ -176,9 +181,12 @@ class RosbridgeBaxter(HoldingArmRobot):
     # ---- clock ------------------------------------------------------------------------------
 
     def now(self) -> float:
-        """Robot time: the newest joint_states stamp plus the local time since it came."""
+        """Robot time: the newest joint_states stamp plus the local time since it came;
+        never runs backwards (a message with less delivery delay than the one before
+        would otherwise step it back)."""
         with self._lock:
-            return self._stamp + (time.monotonic() - self._arrival)
+            self._now = max(self._now, self._stamp + (time.monotonic() - self._arrival))
+            return self._now
 
     def joint_state_age_s(self) -> float:
         with self._lock:
@@ -210,8 +218,17 @@ class RosbridgeBaxter(HoldingArmRobot):
             return "robot disabled"
         return None
 
-    def _check_faults(self) -> None:
+    def _check_faults(self, stalled: bool = False) -> None:
         why = self.not_ready()
+        if stalled and why is not None and why.startswith("/robot/joint_states"):
+            # This process was busy (planning, a GC pause): the reactor thread has not had
+            # the GIL to deliver what the robot sent meanwhile. Give it a moment before
+            # calling the topic silent.
+            deadline = time.monotonic() + 0.03
+            while why is not None and why.startswith("/robot/joint_states") \
+                    and time.monotonic() < deadline:
+                time.sleep(0.002)
+                why = self.not_ready()
         if why is not None and why != self._unready:
             if self.is_moving():
                 self._fault(IssueCode.ROBOT_FAULT, f"{why}: move stopped")
@@ -236,9 +253,16 @@ class RosbridgeBaxter(HoldingArmRobot):
             time.sleep(min(period, left))
 
     def _tick(self) -> None:
-        self._check_faults()
+        period = 1.0 / self.link.command_rate_hz
+        mono = time.monotonic()
+        stalled = self._last_tick_mono is not None and mono - self._last_tick_mono > 2 * period
+        self._last_tick_mono = mono
+        self._check_faults(stalled)
         t = self.now()
-        elapsed = 0.0 if self._last_tick is None else max(0.0, t - self._last_tick)
+        # The trajectory advances by at most one control period per command: after a
+        # stall of this process the arm resumes at the planned pace instead of racing
+        # to where the plan would be by now (the robot's own limiter is only joint-wise).
+        elapsed = 0.0 if self._last_tick is None else min(max(0.0, t - self._last_tick), period)
         self._last_tick = t
         q_des = self._trajectory_target(elapsed) if elapsed > 0.0 else None
         if q_des is not None and self.is_moving():
@@ -246,14 +270,26 @@ class RosbridgeBaxter(HoldingArmRobot):
         self._settle(self.link.settle_tolerance_rad)
 
     def _send(self, q: FloatArray) -> None:
+        """One JointCommand on the planned trajectory."""
+        self._publish_command(q)
+
+    def _publish_command(self, q: FloatArray) -> None:
         names = [f"{self.side}_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")]
         self._cmd.publish(self._roslibpy.Message({
             "mode": POSITION_MODE, "command": [float(v) for v in q], "names": names}))
 
+    def _on_new_trajectory(self, traj: JointTrajectory) -> None:
+        # The robot's own joint limiter set to this move's peak pace (plus the planner's
+        # slack): when commands arrive bunched after a delay on the link, the arm cannot
+        # race to catch up faster than the plan allows anywhere on it.
+        ratio = min(self.safety.joint_speed_ratio,
+                    TIMING_SLACK * traj.peak_speed_ratio(self.kinematics.velocity_limits))
+        self._speed.publish(self._roslibpy.Message({"data": float(ratio)}))
+
     def _halt(self) -> None:
         # Command where the arm is: it stops there instead of finishing the last command.
         if self.not_ready() is None and self._q is not None:
-            self._send(self.measured_q())
+            self._publish_command(self.measured_q())
 
     def enable(self, status: bool = True) -> None:
         """Enable (or disable) the robot through /robot/set_super_enable, waiting until
