@@ -185,8 +185,8 @@ def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
     simulated arm behind rosbridge (what the robot did), not on the adapter's plan.
 
     The arm's motion carries the link's delivery jitter (two commands landing in one servo
-    tick), which only the robot's own joint limiter bounds (set per move to the plan's peak pace): on
-    the arm's path the workspace and the per-command displacement bound hold, and no point
+    tick), which only the robot's own joint limiter bounds (set per move to the plan's
+    peak pace): on the arm's path the workspace and the per-command displacement bound hold, and no point
     or link exceeds the collaborative 0.25 m/s over any 100 ms (single 10 ms samples can:
     see docs/robot.md, "Open")."""
     from hypothesis import HealthCheck, Phase, given, settings
@@ -237,3 +237,17 @@ def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
         assert vp <= COLLABORATIVE_SPEED_MPS and vl <= COLLABORATIVE_SPEED_MPS, (vp, vl)
 
     check()
+
+
+def test_make_robot_from_the_command_line_spec(server: RosbridgeSimProcess) -> None:
+    from ergoglove.robot.factory import make_robot
+
+    assert isinstance(make_robot("baxter-sim"), BaxterRobot)
+    real = make_robot(server.url)
+    try:
+        assert isinstance(real, RosbridgeBaxter) and real.not_ready() is None
+    finally:
+        real.close()  # type: ignore[attr-defined]
+    for bad in ("baxter", "rosbridge://", "http://host:9090", ""):
+        with pytest.raises(ValueError, match="robot|rosbridge"):
+            make_robot(bad)

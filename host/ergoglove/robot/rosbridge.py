@@ -75,8 +75,9 @@ class RosbridgeConfig:
 
     connect_timeout_s: float = 5.0
     command_rate_hz: float = 100.0
-    # Baxter publishes at 100 Hz: 8 periods missed is silence; + one tick stays < 100 ms
-    joint_state_timeout_s: float = 0.08
+    # Baxter publishes at 100 Hz: 6 periods missed is silence; with the 30 ms stall grace
+    # and one control tick a silent topic stops the move within 100 ms
+    joint_state_timeout_s: float = 0.06
     enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
     settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
 
