@@ -186,9 +186,9 @@ def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
 
     The arm's motion carries the link's delivery jitter (two commands landing in one servo
     tick), which only the robot's own joint limiter bounds (set per move to the plan's
-    peak pace): on the arm's path the workspace and the per-command displacement bound hold, and no point
-    or link exceeds the collaborative 0.25 m/s over any 100 ms (single 10 ms samples can:
-    see docs/robot.md, "Open")."""
+    peak pace): on the arm's path the workspace and the per-command displacement bound
+    hold, and no point or link exceeds the collaborative 0.25 m/s over any 100 ms
+    (single 10 ms samples can: see docs/robot.md, "Open")."""
     from hypothesis import HealthCheck, Phase, given, settings
     from hypothesis import strategies as st
 
