@@ -189,18 +189,18 @@ def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
     peak pace): on the arm's path the workspace and the per-command displacement bound
     hold, and no point or link exceeds the collaborative 0.25 m/s over any 100 ms
     (single 10 ms samples can: see docs/robot.md, "Open")."""
-    from hypothesis import HealthCheck, Phase, given, settings
-    from hypothesis import strategies as st
+    # Seeded random sequences rather than hypothesis: each example takes seconds of real
+    # time, and the WebSocket client draws from the random module, which hypothesis flags.
+    rng = np.random.default_rng(17)
 
-    vec = st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3)
-    rot = st.one_of(st.none(), st.lists(st.floats(-0.7, 0.7), min_size=3, max_size=3))
-    pivot = st.one_of(st.none(), st.lists(st.floats(-2.5, 2.5), min_size=3, max_size=3))
-    cmd = st.tuples(vec, rot, pivot, st.floats(0.05, 0.6))
+    def sequence() -> list:
+        out = []
+        for _ in range(int(rng.integers(1, 4))):
+            r = None if rng.random() < 0.4 else list(rng.uniform(-0.7, 0.7, 3))
+            p = None if rng.random() < 0.5 else list(rng.uniform(-2.5, 2.5, 3))
+            out.append((list(rng.uniform(-0.3, 0.3, 3)), r, p, float(rng.uniform(0.05, 0.6))))
+        return out
 
-    # real time: no shrinking (each example takes seconds); the failing case is printed
-    @settings(max_examples=3, deadline=None, derandomize=True, phases=[Phase.generate],
-              suppress_health_check=list(HealthCheck))
-    @given(st.lists(cmd, min_size=1, max_size=3))
     def check(cmds: list) -> None:
         robot_process.reset()
         robot = RosbridgeBaxter(robot_process.url)
@@ -236,7 +236,12 @@ def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(
                 assert d <= cfg.max_translation_m + 2e-3
         assert vp <= COLLABORATIVE_SPEED_MPS and vl <= COLLABORATIVE_SPEED_MPS, (vp, vl)
 
-    check()
+    for _ in range(3):
+        cmds = sequence()
+        try:
+            check(cmds)
+        except AssertionError as e:
+            raise AssertionError(f"{e} for the command sequence {cmds}") from e
 
 
 def test_make_robot_from_the_command_line_spec(server: RosbridgeSimProcess) -> None:
