@@ -3,6 +3,7 @@ replay, and backend selection by URL."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import threading
@@ -243,3 +244,71 @@ def test_backend_registry_picks_by_scheme() -> None:
     assert made == ["fakecan:can0"]
     assert isinstance(create_transport("socket://localhost:1"), SerialTransport)
     assert isinstance(create_transport("/dev/ttyACM0"), SerialTransport)
+
+
+def _device_with_a_backlog(path: str, master: int, stop: threading.Event,
+                           stale_after_open_s: float = 0.3) -> None:
+    """A device that streamed unread: old bytes ('S') as fast as the pty takes them -
+    blocked on a full queue until the host opens the port - for a while after the host
+    opened it (a USB device's or glove-sim's transmit buffer emptying), then live bytes
+    ('L') at a glove's rate (64 B per 20 ms)."""
+    from ergoglove.transport.serial import lock_holder
+    os.set_blocking(master, False)
+    opened_at = None
+    while not stop.is_set():
+        if opened_at is None and lock_holder(path) == os.getpid():
+            opened_at = time.monotonic()
+        if opened_at is None or time.monotonic() - opened_at < stale_after_open_s:
+            try:
+                os.write(master, b"S" * 1024)
+            except BlockingIOError:
+                time.sleep(0.001)
+        else:
+            with contextlib.suppress(BlockingIOError):  # a full queue drops, as a UART
+                os.write(master, b"L" * 64)
+            time.sleep(0.02)
+
+
+def test_stale_input_is_discarded_on_open(tmp_path: Path) -> None:
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    path = os.ttyname(slave)
+    stop = threading.Event()
+    dev = threading.Thread(target=_device_with_a_backlog, args=(path, master, stop),
+                           daemon=True)
+    dev.start()
+    time.sleep(0.3)  # the pty's queue fills
+    t = SerialTransport(path)
+    try:
+        t.open()
+        got = b""
+        deadline = time.monotonic() + 3
+        while got.count(b"L") < 640 and time.monotonic() < deadline:
+            got += t.read(0.05)
+        assert t.stale_bytes > 4096  # the backlog existed and was dropped
+        # at most the last window's worth of old bytes is kept, never the backlog
+        assert got.count(b"S") < t.stale_burst_bytes + 1024, (got.count(b"S"), t.stale_bytes)
+        assert got.count(b"L") >= 640
+    finally:
+        stop.set()
+        dev.join(timeout=2)
+        t.close()
+        os.close(master)
+        os.close(slave)
+
+
+def test_a_second_reader_of_a_device_is_refused_with_the_holder(tmp_path: Path) -> None:
+    from ergoglove.transport import PortInUseError
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    first = SerialTransport(path)
+    first.open()
+    try:
+        second = SerialTransport(path)
+        with pytest.raises(PortInUseError, match=f"in use by PID {os.getpid()}"):
+            second.open()
+    finally:
+        first.close()
+        os.close(master)
+        os.close(slave)
+    # once the first has closed it, the port is free again

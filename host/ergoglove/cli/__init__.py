@@ -15,7 +15,11 @@ SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "
 
 
 def build_parser() -> Parser:
+    from .. import __version__
+    from ..protocol.framing import VERSION as PROTOCOL_VERSION
     p = Parser(prog="ergoglove", description="Host tools for the ergoglove IMU glove.")
+    p.add_argument("--version", action="version",
+                   version=f"ergoglove {__version__} (wire protocol {PROTOCOL_VERSION})")
     sub = p.add_subparsers(title="commands", metavar="COMMAND", parser_class=Parser)
     for name in SUBCOMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)

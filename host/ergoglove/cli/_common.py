@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
+
+if TYPE_CHECKING:
+    from ..config import Config
 
 
 class CliError(Exception):
@@ -19,7 +22,55 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def add_config_args(p: argparse.ArgumentParser) -> None:
+    """--config and --set: every command that uses settings loads them through
+    :func:`settings`, so what ``ergoglove config`` shows is what the command uses."""
+    g = p.add_argument_group("settings (docs/config.md)")
+    g.add_argument("--config", "-c", metavar="PATH",
+                   help="configuration file (default: $ERGOGLOVE_CONFIG, else the per-user "
+                        "file); then ERGOGLOVE_<SECTION>_<KEY> variables, then --set")
+    g.add_argument("--set", metavar="KEY=VALUE", action="append", default=[],
+                   help="override one setting, e.g. --set assistant.threshold=3 (VALUE in "
+                        "TOML syntax; repeatable)")
+
+
+def set_overrides(items: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise CliError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def settings(a: argparse.Namespace) -> Config:
+    """The settings in effect for this command: defaults < file (--config, else
+    $ERGOGLOVE_CONFIG, else the per-user file) < ERGOGLOVE_* variables < --set. Loaded
+    once per command; a broken configuration is one line."""
+    cached = getattr(a, "_settings", None)
+    if cached is not None:
+        return cached  # type: ignore[no-any-return]
+    from ..config import ConfigError, load
+    try:
+        cfg = load(getattr(a, "config", None), overrides=set_overrides(getattr(a, "set", [])))
+    except ConfigError as e:
+        raise CliError(str(e)) from None
+    a._settings = cfg
+    return cfg
+
+
+def settings_record(cfg: Config) -> dict[str, object]:
+    """The settings as written into recordings and reports: the file, every value that
+    is not a default and where it came from (the full set is the defaults plus these)."""
+    from ..config import all_keys
+    changed = {k: cfg.get(k) for k in all_keys() if cfg.source_of(k) != "default"}
+    return {"file": str(cfg.file) if cfg.file else None, "values": changed,
+            "sources": {k: cfg.source_of(k) for k in changed}}
+
+
 def add_port_args(p: argparse.ArgumentParser, can: bool = True) -> None:
+    add_config_args(p)
     p.add_argument("--port", "-p", default=None,
                    help="serial port or URL: /dev/ttyACM0, socket://host:port, loop://, "
                         "rfc2217://host:port, replay:FILE, can://IFACE/CHANNEL?node=N, "
@@ -39,7 +90,11 @@ def add_port_args(p: argparse.ArgumentParser, can: bool = True) -> None:
 
 
 def resolve_port(a: argparse.Namespace) -> None:
-    """Turn --can/--node/--bitrate into a can:// URL in ``a.port``; require a port."""
+    """Turn --can/--node/--bitrate into a can:// URL in ``a.port``; require a port. Every
+    command with settings loads them here, first: a broken configuration stops each
+    command the same way, whether it would have needed the broken key or not."""
+    if hasattr(a, "set"):
+        settings(a)
     if not hasattr(a, "port"):
         return
     can_spec = getattr(a, "can", None)
@@ -57,20 +112,15 @@ def resolve_port(a: argparse.Namespace) -> None:
             url += f"&bitrate={a.bitrate}"
         a.port = url
     if a.port is None:
-        a.port = _configured_port(getattr(a, "config", None))
+        a.port = _configured_port(settings(a))
     if a.port is None:
         raise CliError("a glove port is needed: --port PORT" +
                        (" or --can INTERFACE:CHANNEL" if hasattr(a, "can") else ""))
 
 
-def _configured_port(path: object) -> str | None:
+def _configured_port(cfg: Config) -> str | None:
     """The glove port from the configuration ([glove] port, else [can] if it names an
-    interface), or None. A broken configuration is the user's to fix: say so."""
-    from ..config import ConfigError, load
-    try:
-        cfg = load(path if isinstance(path, str) else None)
-    except ConfigError as e:
-        raise CliError(str(e)) from None
+    interface), or None."""
     if cfg.glove.port:
         return cfg.glove.port
     return cfg.can_url()
@@ -78,3 +128,51 @@ def _configured_port(path: object) -> str | None:
 
 def eprint(msg: str) -> None:
     print(msg, file=sys.stderr)
+
+
+def pipeline_kwargs(cfg: Config) -> dict[str, object]:
+    """The Pipeline's scoring and assistant settings from the configuration."""
+    return {"scoring": cfg.scoring_config(), "assistant": cfg.assistant_config()}
+
+
+def settings_line(pipeline_config: object, arm: str) -> str:
+    """The settings that decide what the assistant does, in one line (the monitor shows
+    it; a test reads it)."""
+    c: Any = pipeline_config
+    sm = c.smoothing
+    smooth = ("off" if sm is None else
+              f"One Euro {sm.min_cutoff_hz:g} Hz, beta {sm.beta:g}")
+    return (f"threshold {c.assistant.threshold:g}, hysteresis "
+            f"{c.assistant.hysteresis_deg:g} deg, arm {arm}, smoothing {smooth}")
+
+
+def add_force_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--force", "-f", action="store_true",
+                   help="overwrite output files that exist (default: refuse)")
+
+
+def refuse_overwrite(paths: object, force: bool, what: str = "--out") -> None:
+    """An existing output is never replaced unless asked: one line naming it."""
+    from pathlib import Path
+    items = [paths] if isinstance(paths, str | Path) else list(paths)  # type: ignore[call-overload]
+    existing = [str(p) for p in items if Path(p).is_file()]
+    if existing and not force:
+        names = ", ".join(existing[:3]) + (" ..." if len(existing) > 3 else "")
+        raise CliError(f"{what}: {names} exists; give --force to overwrite it")
+
+
+def no_data(port: str, waited: str = "") -> CliError:
+    """The error for a command that received no glove sample: why, and a hint when the
+    port's scheme does not fit the file it names."""
+    msg = f"no samples from {port}" + (f" {waited}" if waited else "")
+    scheme, sep, rest = port.partition(":")
+    path = rest.split("?", 1)[0].removeprefix("//")
+    if sep and scheme == "replay" and path.endswith(".mcap"):
+        msg += f" (replay: plays raw wire bytes; for an MCAP recording use mcap:{path})"
+    elif sep and scheme == "mcap" and not path.endswith(".mcap"):
+        msg += f" (mcap: reads MCAP recordings; for raw wire bytes use replay:{path})"
+    elif sep and scheme == "canlog":
+        msg += " (is ?node= the glove's CAN node id?)"
+    elif "://" not in port and not sep:
+        msg += " (is the glove powered and streaming? `ergoglove identify` asks it)"
+    return CliError(msg)

@@ -30,6 +30,7 @@ from ..calibrate import (
     Steadiness,
 )
 from ._common import CliError, add_port_args
+from ._common import settings as load_settings
 
 # The procedure needs this much data in a window; a shorter hold can never be accepted.
 _MIN_HOLD_MARGIN_S = 0.25
@@ -55,7 +56,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="directory for the calibration and offsets files (created if "
                         "missing; default: the configuration's person.calibration_file, "
                         "else the current directory)")
-    p.add_argument("--config", "-c", metavar="PATH", help="configuration file to read")
     p.add_argument("--countdown", type=float, default=3.0, metavar="S",
                    help="seconds to get into each posture (default 3)")
     p.add_argument("--hold", type=float, default=3.0, metavar="S",
@@ -399,7 +399,6 @@ def _open_source(spec: str) -> Any:
 
 
 def run(a: argparse.Namespace) -> int:
-    from .. import config as cfgmod
     from ..calibrate import (
         LiveInputs,
         WallClock,
@@ -412,7 +411,7 @@ def run(a: argparse.Namespace) -> int:
     from ..ergonomics.calibration import CalibrationProcedure, calibration_path
 
     _validate(a)
-    cfg = cfgmod.load(a.config)  # ConfigError is a ValueError: one line
+    cfg = load_settings(a)
     arm = a.arm or cfg.person.arm
     try:
         calibration_path(".", a.person, arm)

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 
 
 def register(subparsers: Any) -> None:
@@ -31,6 +31,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--jobs", type=int, default=None,
                    help="parallel processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
@@ -48,6 +49,7 @@ def _validate(a: argparse.Namespace) -> None:
     out = Path(a.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
+    refuse_overwrite([out / "figure9.png"] + ([a.json] if a.json else []), a.force)
     if a.json is not None:
         parent = Path(a.json).resolve().parent
         if not parent.is_dir():

@@ -1,5 +1,6 @@
 """``ergoglove monitor --port PORT | --can IFACE:CH [--node N] [--skeleton SPEC]
-[--calibration FILE] [--config FILE]``: the live terminal view of a glove session."""
+[--calibration FILE] [--config FILE] [--set KEY=VALUE]``: the live terminal view of a glove
+session."""
 
 from __future__ import annotations
 
@@ -9,7 +10,14 @@ import threading
 import time
 from typing import Any
 
-from ._common import CliError, add_port_args
+from ._common import (
+    CliError,
+    add_port_args,
+    no_data,
+    pipeline_kwargs,
+    settings,
+    settings_line,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -29,7 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--calibration", metavar="FILE",
                    help="the person's calibration file (default: nominal values, said "
                         "on screen)")
-    p.add_argument("--config", metavar="FILE", help="settings file (docs/config.md)")
     p.add_argument("--arm", choices=("right", "left"), default=None,
                    help="working arm without a calibration (default: config, else right)")
     p.add_argument("--frames", type=int, default=None, metavar="N",
@@ -44,14 +51,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as record does; default 2)")
     p.set_defaults(run=run)
-
-
-def _settings(a: argparse.Namespace) -> Any:
-    from .. import config as cfgmod
-    try:
-        return cfgmod.load(a.config) if a.config else None
-    except (cfgmod.ConfigError, OSError) as e:
-        raise CliError(str(e)) from None
 
 
 def run(a: argparse.Namespace) -> int:
@@ -72,9 +71,9 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("--interval must be > 0")
     if not a.robot_done_after >= 0:
         raise CliError("--robot-done-after must be >= 0")
-    conf = _settings(a)
-    cal_file = a.calibration or (conf.person.calibration_file if conf is not None else "")
-    arm = a.arm or (conf.person.arm if conf is not None else "right")
+    conf = settings(a)
+    cal_file = a.calibration or conf.person.calibration_file
+    arm = a.arm or conf.person.arm
     if cal_file:
         try:
             cal = PersonCalibration.load(cal_file)
@@ -84,11 +83,9 @@ def run(a: argparse.Namespace) -> int:
     else:
         cal, cal_text = nominal_calibration(arm), None
     skeleton = a.skeleton
-    if skeleton is None and conf is not None and conf.source_of("skeleton.source") != "default":
+    if skeleton is None and conf.source_of("skeleton.source") != "default":
         skeleton = conf.skeleton.source
-    kwargs: dict[str, Any] = {}
-    if conf is not None:
-        kwargs = {"scoring": conf.scoring_config(), "assistant": conf.assistant_config()}
+    pipeline = Pipeline(cal, **pipeline_kwargs(conf))  # type: ignore[arg-type]
     transport = create_transport(a.port, baudrate=a.baudrate)
     transport.open()
     try:
@@ -96,8 +93,9 @@ def run(a: argparse.Namespace) -> int:
     except CliError:
         transport.close()
         raise
-    state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton)
-    session = Session(Pipeline(cal, **kwargs), state, robot_done_after=a.robot_done_after)
+    state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton,
+                         settings=settings_line(pipeline.config, cal.arm))
+    session = Session(pipeline, state, robot_done_after=a.robot_done_after)
     state.decoder_counters = lambda: session.decoder.counters
     rec = LiveRecorder(session, transport, skeletons=skeletons)
     failure: list[BaseException] = []
@@ -112,11 +110,14 @@ def run(a: argparse.Namespace) -> int:
 
     th = threading.Thread(target=work, name="monitor-session", daemon=True)
     th.start()
+    interrupted = False
     try:
         if once is not None:
             _print_frames(state, once, a.interval, a.width, th)
         else:
-            _live(state, th)
+            interrupted = _live(state, th)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         rec.stop("monitor closed")
         th.join(timeout=2.0)
@@ -125,11 +126,17 @@ def run(a: argparse.Namespace) -> int:
             skeletons.close()
     if failure:
         raise CliError(f"reading {a.port} failed: {failure[0]}")
-    if state.samples == 0:
-        print(f"ergoglove monitor: warning: no glove samples from {a.port}", file=sys.stderr)
     if not cal_text:
         print("ergoglove monitor: scored with nominal calibration values (no --calibration)",
               file=sys.stderr)
+    s = state.snapshot()
+    print(f"ergoglove monitor: {s.samples} samples, gaps {s.gaps}, CRC errors "
+          f"{s.crc_errors}, dropped bytes {s.decoder.get('dropped_bytes', 0)}, "
+          f"{s.steps} scores, {s.decisions} decisions", file=sys.stderr)
+    if interrupted:
+        return 130
+    if state.samples == 0:
+        raise no_data(a.port)
     return 0
 
 
@@ -150,7 +157,8 @@ def _print_frames(state: Any, n: int, interval: float, width: int | None,
             break
 
 
-def _live(state: Any, worker: threading.Thread) -> None:
+def _live(state: Any, worker: threading.Thread) -> bool:
+    """Until the input ends; True if Ctrl-C ended it."""
     from ..monitor.live import LiveDisplay
     try:
         with LiveDisplay(state.snapshot):
@@ -158,6 +166,7 @@ def _live(state: Any, worker: threading.Thread) -> None:
                 time.sleep(0.1)
             time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
     except KeyboardInterrupt:
-        pass
+        return True
+    return False
 
 

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -22,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--out", "-o", required=True, metavar="DIR",
                    help="directory for the PNG files (created if missing)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
@@ -46,6 +47,10 @@ def run(a: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
     data = load(a.input, a.quiet)
+    from ..report import ExperimentData
+    names = (("targets",) if isinstance(data, ExperimentData)
+             else ("rula_timeline", "action_levels"))
+    refuse_overwrite([out / f"{n}.png" for n in names], a.force)
     figs = write_figures(data, out)
     for name, path in figs.items():
         w, h = SIZES[name]

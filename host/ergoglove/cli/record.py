@@ -11,7 +11,16 @@ import time
 from pathlib import Path
 from types import FrameType
 
-from ._common import CliError, add_port_args
+from ._common import (
+    CliError,
+    add_force_arg,
+    add_port_args,
+    no_data,
+    pipeline_kwargs,
+    refuse_overwrite,
+    settings,
+    settings_record,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -24,14 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "crash it is readable up to the last second).")
     add_port_args(p)
     p.add_argument("--out", "-o", required=True, metavar="FILE.mcap", help="file to write")
+    add_force_arg(p)
     p.add_argument("--skeleton", metavar="SOURCE",
                    help="skeleton source: file:frames.jsonl, udp://HOST:PORT, rosbag:..., "
                         "sim (default: none; scores need one)")
     p.add_argument("--calibration", metavar="FILE",
-                   help="the person's calibration file (default: nominal values, "
-                        "not a calibration)")
-    p.add_argument("--arm", choices=("right", "left"), default="right",
-                   help="working arm when no calibration is given (default right)")
+                   help="the person's calibration file (default: person.calibration_file "
+                        "of the settings, else nominal values, not a calibration)")
+    p.add_argument("--arm", choices=("right", "left"), default=None,
+                   help="working arm when no calibration is given (default: person.arm "
+                        "of the settings, right)")
     p.add_argument("--duration", "-d", type=float, help="seconds to record (default: "
                    "until Ctrl-C or the end of the input)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
@@ -79,30 +90,37 @@ def run(a: argparse.Namespace) -> int:
         raise CliError(f"--out {out} is a directory; give a file name")
     if not out.parent.is_dir():
         raise CliError(f"--out: directory {out.parent} does not exist")
-    if a.calibration:
+    refuse_overwrite(out, a.force)
+    cfg = settings(a)
+    cal_file = a.calibration or cfg.person.calibration_file
+    if cal_file:
         try:
-            cal = PersonCalibration.load(a.calibration)
+            cal = PersonCalibration.load(cal_file)
         except CalibrationFileError as e:
             raise CliError(str(e)) from None
-        cal_source = str(a.calibration)
+        cal_source = str(cal_file)
     else:
-        cal = nominal_calibration(a.arm)
+        cal = nominal_calibration(a.arm or cfg.person.arm)
         cal_source = "nominal (no --calibration)"
+    skeleton = a.skeleton
+    if skeleton is None and cfg.source_of("skeleton.source") != "default":
+        skeleton = cfg.skeleton.source
     # Open the inputs before creating the file: a wrong port leaves no empty recording.
     transport = create_transport(a.port, baudrate=a.baudrate)
     transport.open()
     try:
-        skeletons = _open_skeleton_source(a.skeleton) if a.skeleton else None
+        skeletons = _open_skeleton_source(skeleton) if skeleton else None
     except CliError:
         transport.close()
         raise
-    if not a.calibration and not a.quiet:
+    if not cal_file and not a.quiet:
         print("ergoglove record: no --calibration: scoring with nominal values",
               file=sys.stderr)
-    pipeline = Pipeline(cal)
+    pipeline = Pipeline(cal, **pipeline_kwargs(cfg))  # type: ignore[arg-type]
     info = SessionInfo(cal, pipeline.config, calibration_source=cal_source,
-                       glove_port=a.port, skeleton_source=a.skeleton,
-                       notes={"robot_done_after": a.robot_done_after})
+                       glove_port=a.port, skeleton_source=skeleton,
+                       notes={"robot_done_after": a.robot_done_after,
+                              "settings": settings_record(cfg)})
     writer = RecordingWriter(out, info, compression=a.compression)
     session = Session(pipeline, writer, robot_done_after=a.robot_done_after)
     rec = LiveRecorder(session, transport, skeletons=skeletons, duration=a.duration)
@@ -133,9 +151,14 @@ def run(a: argparse.Namespace) -> int:
           f"{c.samples} samples, {c.skeletons} skeleton frames, {c.steps} scores, "
           f"{c.decisions} decisions; channels: {counts}; stopped: {stats.reason}",
           file=sys.stderr)
+    d = session.decoder.counters
+    print(f"link: gaps {c.gaps}, CRC errors {d.get('crc_errors', 0)}, dropped bytes "
+          f"{d.get('dropped_bytes', 0)}", file=sys.stderr)
     if stats.skeleton_error:
         print(f"ergoglove record: warning: skeleton source failed: {stats.skeleton_error}",
               file=sys.stderr)
+    if stats.reason == "SIGINT":
+        return 130  # after the summary, as a shell expects of Ctrl-C
     if c.samples == 0:
-        print(f"ergoglove record: warning: no glove samples from {a.port}", file=sys.stderr)
+        raise no_data(a.port, f"(the file {out} holds no glove data)")
     return 0

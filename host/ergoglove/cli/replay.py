@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 
 
 def _register_mcap_transport() -> None:
@@ -43,6 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="score with this calibration instead of the recorded one "
                         "(implies --no-check: the numbers change)")
     p.add_argument("--out", metavar="FILE.mcap", help="write the replayed session here")
+    add_force_arg(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress, only errors")
     p.set_defaults(run=run)
 
@@ -58,6 +59,8 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("--speed must be >= 0")
     if a.out and Path(a.out).resolve() == Path(a.recording).resolve():
         raise CliError("--out must not be the recording being replayed")
+    if a.out:
+        refuse_overwrite(a.out, a.force)
     cal = None
     if a.calibration:
         try:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 from .plot import load
 
 
@@ -20,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("input", metavar="IN", help="a recording (.mcap) or experiment (.json)")
     p.add_argument("--out", "-o", required=True, metavar="FILE.html", help="the page to write")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
@@ -31,6 +32,7 @@ def run(a: argparse.Namespace) -> int:
         raise CliError(f"--out {out} is a directory; give a file name")
     if not out.parent.is_dir():
         raise CliError(f"--out: directory {out.parent} does not exist")
+    refuse_overwrite(out, a.force)
     data = load(a.input, a.quiet)
     write_report(data, out)
     print(out)

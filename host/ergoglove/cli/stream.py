@@ -10,7 +10,7 @@ import time
 
 from ..stream import GloveSample, GloveStream
 from ..transport import create_transport
-from ._common import CliError, add_port_args
+from ._common import CliError, add_port_args, no_data
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -48,6 +48,7 @@ def run(a: argparse.Namespace) -> int:
     t0 = time.monotonic()
     n = 0
     gaps = 0
+    interrupted = False
     try:
         for s in it:
             if n:
@@ -59,10 +60,10 @@ def run(a: argparse.Namespace) -> int:
                 break
     except TimeoutError:
         if n == 0:
-            raise CliError(f"no samples from {a.port} within {a.timeout:g} s") from None
+            raise no_data(a.port, f"within {a.timeout:g} s") from None
         print(f"ergoglove: samples stopped for {a.timeout:g} s", file=sys.stderr)
     except KeyboardInterrupt:
-        pass
+        interrupted = True  # the summary still counts what arrived
     finally:
         elapsed = time.monotonic() - t0
         stream.close()
@@ -70,4 +71,8 @@ def run(a: argparse.Namespace) -> int:
     print(f"received {n} samples in {elapsed:.2f} s, gaps {gaps}, "
           f"CRC errors {c.crc_errors}, rate hand {stream.rate(0):.1f} Hz forearm "
           f"{stream.rate(1):.1f} Hz; decoder {c.as_dict()}", file=sys.stderr)
+    if interrupted:
+        return 130
+    if n == 0:
+        raise no_data(a.port)
     return 0

@@ -88,6 +88,7 @@ class MonitorState:
     source: str = ""
     calibration: str | None = None
     skeleton_source: str | None = None
+    settings: str = ""  # the assistant's settings in effect (threshold, hysteresis, ...)
     phase: str = ""  # what the session is doing (the demo: calibration stage, target)
     note: str = ""  # a line of context (the demo: the last calibration result)
     started: float = field(default_factory=time.monotonic)

@@ -118,6 +118,8 @@ def header(s: MonitorState) -> Panel:
           if s.skeleton_source else Text("skeleton: none - RULA arm steps need a skeleton "
                                          "(--skeleton SOURCE)", style="bold yellow"))
     t.add_row(cal, sk)
+    if s.settings:
+        t.add_row(Text.assemble(("settings ", "dim"), (s.settings, "")), Text(""))
     if s.phase or s.ended:
         phase = Text(s.phase, style="bold cyan")
         if s.ended:

@@ -86,6 +86,7 @@ StepCallback = Callable[[Step], None]
 class SessionCounters:
     raw_chunks: int = 0
     samples: int = 0
+    gaps: int = 0  # samples missing between received ones (sequence numbers)
     skeletons: int = 0
     steps: int = 0
     decisions: int = 0
@@ -137,6 +138,8 @@ class Session:
                     self.pipeline.device_restarted()
                     continue
                 self.counters.samples += 1
+                if self.counters.samples > 1:  # the first sample has nothing to miss
+                    self.counters.gaps += getattr(item, "gap", 0)
                 tp, step = self.pipeline.push_sample(item)
                 if self.sink is not None:
                     self.sink.sample(item, tp)

@@ -13,7 +13,7 @@ from typing import Any
 
 from .base import NotConnectedError, PlaybackTransport, Transport, TransportError
 from .replay import ReplayTransport
-from .serial import DEFAULT_BAUDRATE, SerialTransport
+from .serial import DEFAULT_BAUDRATE, PortInUseError, SerialTransport
 
 TransportFactory = Callable[..., Transport]
 _BACKENDS: dict[str, TransportFactory] = {}
@@ -49,7 +49,7 @@ def open_transport(url: str, **kwargs: Any) -> Transport:
     return t
 
 
-__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "PlaybackTransport", "ReplayTransport",
-           "SerialTransport",
+__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "PlaybackTransport", "PortInUseError",
+           "ReplayTransport", "SerialTransport",
            "Transport", "TransportError", "create_transport", "open_transport",
            "register_backend"]

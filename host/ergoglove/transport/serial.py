@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import errno
+import os
 import threading
 import time
 from typing import Any
@@ -20,6 +22,40 @@ import serial  # pyserial
 from .base import NotConnectedError, Transport, TransportError
 
 DEFAULT_BAUDRATE = 921600
+
+
+class PortInUseError(TransportError):
+    """Another process holds the port's exclusive lock: two readers would each get part
+    of the stream (gaps and CRC errors in both), so the second one is refused."""
+
+
+def lock_holder(path: str) -> int | None:
+    """The PID holding a flock on ``path`` (Linux /proc/locks), or None if the OS cannot
+    tell. pyserial's ``exclusive=True`` takes exactly such a lock."""
+    try:
+        st = os.stat(path)
+        with open("/proc/locks") as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return None
+    dev = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    for line in lines:
+        parts = line.split()
+        # "1: FLOCK  ADVISORY  WRITE 1234 00:19:6 0 EOF" (blocked waiters carry "->")
+        if "->" in parts or len(parts) < 6 or parts[1] != "FLOCK":
+            continue
+        if parts[5] == dev and parts[4].isdigit():
+            return int(parts[4])
+    return None
+
+
+def _describe_pid(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            cmd = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
+    except OSError:
+        return f"PID {pid}"
+    return f"PID {pid} ({cmd[:80]})" if cmd else f"PID {pid}"
 
 
 class _Event:
@@ -37,11 +73,22 @@ class SerialTransport(Transport):
     ``backoff_initial`` doubling to ``backoff_max`` seconds). ``max_buffer``: bytes kept
     for a reader that falls behind; beyond it new bytes are discarded and counted in
     :attr:`overflow_bytes` (the decoder then sees a gap, never unbounded memory).
+
+    A device path (not a ``scheme://`` URL) is opened exclusively (a second reader gets
+    :class:`PortInUseError` naming the holder's PID), and on every (re)open the bytes
+    buffered while nobody read are discarded, counted in :attr:`stale_bytes`: a glove that
+    streamed unread for a while must not be taken for live data stamped with the wrong
+    times. The OS buffer is flushed, and so is what the device then sends in a burst (a
+    USB device's or glove-sim's own transmit buffer): while more than
+    ``stale_burst_bytes`` arrive per ``stale_window_s`` - a glove at 100 Hz sends ~70 B
+    in 20 ms - the input is old (at most ``stale_max_s`` is spent on it).
     """
 
     def __init__(self, url: str, baudrate: int = DEFAULT_BAUDRATE, *, reconnect: bool = True,
                  backoff_initial: float = 0.02, backoff_max: float = 1.0,
                  max_buffer: int = 8 << 20, poll_interval: float = 0.05,
+                 discard_stale: bool = True, stale_burst_bytes: int = 512,
+                 stale_window_s: float = 0.02, stale_max_s: float = 1.0,
                  **serial_kwargs: Any) -> None:
         super().__init__()
         self.url = url
@@ -51,6 +98,10 @@ class SerialTransport(Transport):
         self.backoff_max = backoff_max
         self.max_buffer = max_buffer
         self.poll_interval = poll_interval
+        self.discard_stale = discard_stale
+        self.stale_burst_bytes = stale_burst_bytes
+        self.stale_window_s = stale_window_s
+        self.stale_max_s = stale_max_s
         self._serial_kwargs = serial_kwargs
         self._port: serial.SerialBase | None = None
         self._items: collections.deque[bytes | _Event] = collections.deque()
@@ -61,6 +112,7 @@ class SerialTransport(Transport):
         self._thread: threading.Thread | None = None
         self._open = False
         self.overflow_bytes = 0
+        self.stale_bytes = 0
         self.disconnects = 0
         self.last_error: BaseException | None = None
 
@@ -70,6 +122,8 @@ class SerialTransport(Transport):
             return
         try:
             port = self._open_port()
+        except PortInUseError:
+            raise
         except (serial.SerialException, OSError, ValueError) as e:
             raise TransportError(f"cannot open {self.url}: {e}") from e
         self._port = port
@@ -145,10 +199,42 @@ class SerialTransport(Transport):
                 raise NotConnectedError(f"write to {self.url} failed: {e}") from e
 
     # ------------------------------------------------------------------ internals
+    @property
+    def is_device(self) -> bool:
+        return "://" not in self.url
+
     def _open_port(self) -> serial.SerialBase:
-        return serial.serial_for_url(self.url, baudrate=self.baudrate,
-                                     timeout=self.poll_interval, write_timeout=2.0,
-                                     **self._serial_kwargs)
+        kwargs = dict(self._serial_kwargs)
+        if self.is_device:
+            kwargs.setdefault("exclusive", True)
+        try:
+            port = serial.serial_for_url(self.url, baudrate=self.baudrate,
+                                         timeout=self.poll_interval, write_timeout=2.0,
+                                         **kwargs)
+        except serial.SerialException as e:
+            if kwargs.get("exclusive") and e.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+                pid = lock_holder(self.url)
+                who = _describe_pid(pid) if pid is not None else "another process"
+                raise PortInUseError(f"{self.url} is in use by {who}") from None
+            raise
+        if self.is_device and self.discard_stale:
+            # a port that cannot say what it holds is read as it is
+            with contextlib.suppress(serial.SerialException, OSError):
+                self._discard_stale(port)
+        return port
+
+    def _discard_stale(self, port: serial.SerialBase) -> None:
+        deadline = time.monotonic() + self.stale_max_s
+        waiting = port.in_waiting
+        while True:
+            port.reset_input_buffer()
+            self.stale_bytes += waiting
+            if time.monotonic() >= deadline:
+                return
+            time.sleep(self.stale_window_s)
+            waiting = port.in_waiting
+            if waiting < self.stale_burst_bytes:
+                return  # the rate of a live stream: keep these bytes
 
     def _close_port(self) -> None:
         with self._wlock:
@@ -174,7 +260,7 @@ class SerialTransport(Transport):
             if port is None:
                 try:
                     port = self._open_port()
-                except (serial.SerialException, OSError, ValueError) as e:
+                except (serial.SerialException, OSError, ValueError, TransportError) as e:
                     self.last_error = e
                     self._closing.wait(backoff)
                     backoff = min(backoff * 2, self.backoff_max)

@@ -1,0 +1,113 @@
+"""One configuration, loaded the same way by every command: a setting given as an
+ERGOGLOVE_* variable (or in $ERGOGLOVE_CONFIG, or with --set) is the one the command uses,
+and it is written into the recording and shown by the monitor. The real CLI against
+glove-sim."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from ergoglove.cli.sim_glove import SimGlove
+from ergoglove.recording.reader import Recording
+
+CLI = [sys.executable, "-m", "ergoglove.cli"]
+
+
+@pytest.fixture(scope="module")
+def glove(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SimGlove]:
+    g = SimGlove(link=tmp_path_factory.mktemp("glove") / "glove")
+    yield g
+    g.stop()
+
+
+def _env(tmp_path: Path, **extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOGLOVE_")}
+    env["XDG_CONFIG_HOME"] = str(tmp_path / "xdg")  # no per-user file of the machine's
+    env.update(extra)
+    return env
+
+
+def _run(args: list[str], env: dict[str, str], timeout: float = 60
+         ) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(CLI + args, env=env, capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+
+
+def test_config_summary_shows_the_variable(tmp_path: Path) -> None:
+    r = _run(["config", "--summary"], _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7"))
+    assert r.returncode == 0, r.stderr
+    assert "threshold = 7" in r.stdout and "ERGOGLOVE_ASSISTANT_THRESHOLD" in r.stdout
+
+
+def test_record_uses_and_writes_the_variable(glove: SimGlove, tmp_path: Path) -> None:
+    out = tmp_path / "r.mcap"
+    r = _run(["record", "-p", glove.port, "-o", str(out), "-d", "1", "-q"],
+             _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7",
+                  ERGOGLOVE_ASSISTANT_HYSTERESIS_DEG="1.5"))
+    assert r.returncode == 0, r.stderr
+    s = Recording(out).session
+    assert s is not None
+    assert s["config"]["assistant"]["threshold"] == 7
+    assert s["config"]["assistant"]["hysteresis_deg"] == 1.5
+    rec = s["notes"]["settings"]
+    assert rec["values"]["assistant.threshold"] == 7
+    assert rec["sources"]["assistant.threshold"] == "env ERGOGLOVE_ASSISTANT_THRESHOLD"
+
+
+def test_record_takes_port_and_arm_from_the_per_user_file(glove: SimGlove,
+                                                          tmp_path: Path) -> None:
+    user = tmp_path / "xdg" / "ergoglove"
+    user.mkdir(parents=True)
+    (user / "config.toml").write_text(f'[glove]\nport = "{glove.port}"\n'
+                                      '[person]\narm = "left"\n[assistant]\nthreshold = 4\n')
+    out = tmp_path / "r.mcap"
+    # --set beats the variable, which beats the file
+    r = _run(["record", "-o", str(out), "-d", "1", "-q", "--set", "assistant.threshold=5"],
+             _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="6"))
+    assert r.returncode == 0, r.stderr
+    s = Recording(out).session
+    assert s is not None
+    assert s["config"]["assistant"]["threshold"] == 5
+    assert s["calibration"]["arm"] == "left"
+    assert s["notes"]["settings"]["file"] == str(user / "config.toml")
+    assert s["notes"]["settings"]["sources"]["assistant.threshold"] == "cli"
+
+
+def test_monitor_uses_and_shows_the_variable(glove: SimGlove, tmp_path: Path) -> None:
+    cfg = tmp_path / "lab.toml"
+    cfg.write_text('[person]\narm = "left"\n')
+    r = _run(["monitor", "-p", glove.port, "--frames", "1", "--interval", "0.5",
+              "--width", "100"],
+             _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7", ERGOGLOVE_CONFIG=str(cfg)))
+    assert r.returncode == 0, r.stderr
+    assert "threshold 7," in r.stdout and "arm left" in r.stdout
+
+
+def test_stream_and_identify_take_the_port_from_the_variable(glove: SimGlove,
+                                                             tmp_path: Path) -> None:
+    env = _env(tmp_path, ERGOGLOVE_GLOVE_PORT=glove.port)
+    r = _run(["stream", "-n", "20", "-q"], env)
+    assert r.returncode == 0, r.stderr
+    assert "received 20 samples" in r.stderr
+    r = _run(["identify"], env)
+    assert r.returncode == 0, r.stderr
+    assert "glove-sim" in r.stdout
+
+
+def test_a_bad_variable_is_one_line_for_every_command(glove: SimGlove, tmp_path: Path) -> None:
+    env = _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="99")
+    for args in (["config"], ["stream", "-p", glove.port, "-n", "1"],
+                 ["monitor", "-p", glove.port, "--frames", "1"],
+                 ["record", "-p", glove.port, "-o", str(tmp_path / "x.mcap"), "-d", "1"],
+                 ["calibrate", "-p", glove.port, "--person", "p", "--skeleton", "sim"]):
+        r = _run(args, env)
+        assert r.returncode == 1, (args, r.stderr)
+        assert "ERGOGLOVE_ASSISTANT_THRESHOLD" in r.stderr, (args, r.stderr)
+        assert r.stderr.strip().count("\n") == 0, (args, r.stderr)
+    assert not (tmp_path / "x.mcap").exists()
