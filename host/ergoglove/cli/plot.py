@@ -34,9 +34,13 @@ def load(path: str, quiet: bool):  # type: ignore[no-untyped-def]
     try:
         size = Path(path).stat().st_size if Path(path).is_file() else 1
         with Progress(f"read {Path(path).name}", size, enabled=not quiet) as bar:
-            return load_input(path, progress=bar.update)
+            data = load_input(path, progress=bar.update)
     except (RecordingError, ReportInputError) as e:
         raise CliError(str(e)) from None
+    damage = getattr(data, "damage", None)
+    if damage:  # the figures cover what was read: say what was not
+        print(f"ergoglove: warning: {path}: {damage}", file=sys.stderr)
+    return data
 
 
 def run(a: argparse.Namespace) -> int:

@@ -1,12 +1,15 @@
 """Reading recordings: typed messages per channel in file order, with recovery.
 
-The file is read sequentially (a stream of MCAP records), never through its summary, so
-a file without footer or summary - a recording killed mid-session - reads the same as a
-complete one up to its last whole chunk. Reading stops at the first damage (a truncated
-or corrupt record, a chunk whose CRC does not match, a message that is not JSON); what
-came before is delivered, and :attr:`Recording.damage` says where and why. A file that
-is not an MCAP file at all raises :class:`RecordingError`, the one exception of this
-module, whose text is meant for the user.
+The file is read sequentially (a stream of MCAP records), so a file without footer or
+summary - a recording killed mid-session - reads the same as a complete one up to its
+last whole chunk. At damage (a truncated or corrupt record, a chunk whose CRC does not
+match, a message that is not JSON) the reader looks for the file's own chunk index (the
+MCAP summary, found through the footer) and goes on from the next chunk the index
+names; without an index, reading stops there. What was read is delivered in order,
+:attr:`Recording.skipped` lists each skip (where, why, which messages) and
+:attr:`Recording.damage` sums them up for the user. A file that is not an MCAP file at
+all raises :class:`RecordingError`, the one exception of this module, whose text is
+meant for the user.
 
 Memory stays bounded by one chunk: nothing is kept from message to message.
 """
@@ -16,14 +19,15 @@ from __future__ import annotations
 import io
 import json
 import os
+import struct
 import zlib
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Generator, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 from mcap.exceptions import EndOfFile
-from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Metadata, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, Footer, Header, Metadata, Schema
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -128,6 +132,7 @@ class Recording:
         self.library = ""
         self.complete = False
         self.damage: str | None = None
+        self.skipped: list[str] = []  # each part of the file that could not be read
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.position = 0  # bytes read so far by the current pass (for progress bars)
@@ -135,63 +140,125 @@ class Recording:
 
     # ------------------------------------------------------------------ low level
     def _records(self) -> Iterator[Any]:
-        """Every record in order, chunks opened; stops (setting ``damage``) at damage."""
+        """Every record in order, chunks opened. At damage, goes on from the next chunk
+        of the file's chunk index (noting the skip), or stops there (setting
+        ``damage``)."""
         self.complete = False
         self.damage = None
+        self.skipped = []
         try:
             f = open(self.path, "rb")  # noqa: SIM115 - closed in finally
         except OSError as e:
             raise RecordingError(f"{self.path}: cannot open ({e.strerror or e})") from None
-        raw = _StrictFile(f, self.size)
-        started = False
+        index: list[tuple[int, int]] | None = None
+        summary_records: list[Any] = []
+        offset = 0
         try:
-            reader = StreamReader(raw, emit_chunks=True,  # type: ignore[arg-type]
-                                  record_size_limit=max(self.size, 1))
-            records = reader.records
+            while True:
+                why, at = yield from self._read_from(f, offset)
+                if why is None:
+                    return
+                if index is None:
+                    index, summary_records = self._chunk_index(f)
+                nxt = next((start for start, _ in index if start > at), None)
+                if nxt is None:
+                    self.skipped.append(f"{why}; read up to there")
+                    self._sum_up()
+                    return
+                self.skipped.append(f"{why}; skipped bytes {at}-{nxt} (the chunk index "
+                                    "gives the next chunk)")
+                yield from summary_records  # channels a skipped chunk would have defined
+                offset = nxt
+        finally:
+            f.close()
+
+    def _sum_up(self) -> None:
+        self.damage = "; ".join(self.skipped) if self.skipped else None
+
+    def _read_from(self, f: IO[bytes], offset: int
+                   ) -> Generator[Any, None, tuple[str | None, int]]:
+        """Records from ``offset`` (0: the file's start, with its magic) until the footer
+        (returns (None, end)) or damage (returns (why, start of the damaged record))."""
+        f.seek(offset)
+        raw = _StrictFile(f, self.size)
+        raw.pos = offset
+        started = offset > 0
+        reader = StreamReader(raw, skip_magic=offset > 0,  # type: ignore[arg-type]
+                              emit_chunks=True, record_size_limit=max(self.size, 1))
+        records = reader.records
+        while True:
+            at = raw.pos
+            try:
+                rec = next(records)
+            except StopIteration:
+                self._sum_up()
+                return None, raw.pos
+            except EndOfFile:
+                if not started:
+                    raise RecordingError(f"{self.path}: not an MCAP file (too short)"
+                                         ) from None
+                return (f"ends at byte {self.size} without the MCAP footer (the recording "
+                        "was interrupted)", at)
+            except Exception as e:  # a corrupt record: any parser error
+                if not started:
+                    raise RecordingError(f"{self.path}: not an MCAP file ({e})") from None
+                return f"damaged near byte {raw.pos}: {type(e).__name__}: {e}", at
+            self.position = raw.pos
+            if not started:
+                if not isinstance(rec, Header):
+                    raise RecordingError(f"{self.path}: not an MCAP file (no header)")
+                started = True
+            if isinstance(rec, Chunk):
+                try:
+                    inner = breakup_chunk(Chunk(
+                        compression="", data=_decompress(rec),
+                        message_start_time=rec.message_start_time,
+                        message_end_time=rec.message_end_time, uncompressed_crc=0,
+                        uncompressed_size=rec.uncompressed_size))
+                except Exception as e:
+                    return (f"damaged chunk at bytes {at}-{raw.pos}: "
+                            f"{type(e).__name__}: {e}", at)
+                yield from inner
+            else:
+                yield rec
+            if isinstance(rec, Footer):
+                self.complete = not self.skipped
+                self._sum_up()
+                return None, raw.pos
+
+    def _chunk_index(self, f: IO[bytes]) -> tuple[list[tuple[int, int]], list[Any]]:
+        """The (start, length) of every chunk and the Schema/Channel records, from the
+        summary the footer points to; empty when the file has none (a recording cut
+        short) or it is damaged too."""
+        footer_at = self.size - 8 - 29  # footer record (opcode, length, 20 bytes), magic
+        if footer_at <= 8:
+            return [], []
+        try:
+            f.seek(footer_at)
+            tail = f.read(29 + 8)
+            if tail[0] != 0x02 or tail[-8:] != b"\x89MCAP0\r\n":
+                return [], []
+            length, summary_start = struct.unpack_from("<QQ", tail, 1)
+            if length != 20 or not 8 < summary_start < footer_at:
+                return [], []
+            f.seek(summary_start)
+            data = f.read(footer_at - summary_start)
+            index: list[tuple[int, int]] = []
+            keep: list[Any] = []
+            records = StreamReader(io.BytesIO(data), skip_magic=True,
+                                   record_size_limit=len(data) + 1).records
             while True:
                 try:
                     rec = next(records)
-                except StopIteration:
+                except (StopIteration, EndOfFile):  # the summary ends where the footer is
                     break
-                except EndOfFile:
-                    if not started:
-                        raise RecordingError(f"{self.path}: not an MCAP file (too short)"
-                                             ) from None
-                    self.damage = (f"ends at byte {self.size} without the MCAP footer "
-                                   "(the recording was interrupted); read up to there")
-                    return
-                except Exception as e:  # a corrupt record: any parser error
-                    if not started:
-                        raise RecordingError(f"{self.path}: not an MCAP file ({e})"
-                                             ) from None
-                    self.damage = f"damaged near byte {raw.pos}: {type(e).__name__}: {e}"
-                    return
-                self.position = raw.pos
-                if not started:
-                    if not isinstance(rec, Header):
-                        raise RecordingError(f"{self.path}: not an MCAP file (no header)")
-                    started = True
-                if isinstance(rec, Chunk):
-                    try:
-                        inner = breakup_chunk(Chunk(
-                            compression="", data=_decompress(rec),
-                            message_start_time=rec.message_start_time,
-                            message_end_time=rec.message_end_time, uncompressed_crc=0,
-                            uncompressed_size=rec.uncompressed_size))
-                    except Exception as e:
-                        self.damage = (f"damaged chunk ending near byte {raw.pos}: "
-                                       f"{type(e).__name__}: {e}")
-                        return
-                    yield from inner
-                else:
-                    yield rec
-                if isinstance(rec, Footer):
-                    self.complete = True
-                    return
-                if isinstance(rec, DataEnd):
-                    continue
-        finally:
-            f.close()
+                if isinstance(rec, ChunkIndex):
+                    index.append((rec.chunk_start_offset, rec.chunk_length))
+                elif isinstance(rec, Schema | Channel):
+                    keep.append(rec)
+        except Exception:  # a damaged summary: no index
+            return [], []
+        return sorted(index), keep
 
     def _read_head(self) -> None:
         """Header and the metadata written before the first chunk (/session)."""
@@ -229,15 +296,22 @@ class Recording:
                 # The writer numbers every message 1, 2, ... across channels: a jump means
                 # records were lost (a chunk whose header a crash zero-filled parses as an
                 # empty chunk), so the readable prefix ends here.
-                if rec.sequence != next_seq:
-                    self.damage = (f"messages #{next_seq} to #{rec.sequence - 1} are missing "
-                                   "(a damaged chunk)" if rec.sequence > next_seq else
-                                   f"message #{rec.sequence} out of order")
+                if rec.sequence < next_seq:
+                    self.skipped.append(f"message #{rec.sequence} out of order")
+                    self._sum_up()
                     return
-                next_seq += 1
+                if rec.sequence > next_seq:
+                    # A skipped chunk (or one whose header a crash zero-filled, which
+                    # parses as an empty chunk): say which messages are missing, go on.
+                    n = rec.sequence - next_seq
+                    self.skipped.append(f"messages #{next_seq} to #{rec.sequence - 1} "
+                                        f"({n}) are missing (a damaged chunk)")
+                    self._sum_up()
+                next_seq = rec.sequence + 1
                 ch = self.channels.get(rec.channel_id)
                 if ch is None:
-                    self.damage = f"message on unknown channel {rec.channel_id}"
+                    self.skipped.append(f"message on unknown channel {rec.channel_id}")
+                    self._sum_up()
                     return
                 if want is not None and ch.topic not in want:
                     continue
@@ -248,7 +322,8 @@ class Recording:
                     if self.validate:
                         validate_message(ch.topic, data)
                 except (ValueError, SchemaError) as e:
-                    self.damage = f"bad message #{rec.sequence} on {ch.topic}: {e}"
+                    self.skipped.append(f"bad message #{rec.sequence} on {ch.topic}: {e}")
+                    self._sum_up()
                     return
                 yield Message(ch.topic, rec.log_time, rec.sequence, data)
             elif isinstance(rec, Channel):
