@@ -5,6 +5,7 @@ glove-sim."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -58,6 +59,18 @@ def test_record_uses_and_writes_the_variable(glove: SimGlove, tmp_path: Path) ->
     rec = s["notes"]["settings"]
     assert rec["values"]["assistant.threshold"] == 7
     assert rec["sources"]["assistant.threshold"] == "env ERGOGLOVE_ASSISTANT_THRESHOLD"
+    # ergoglove info: the settings, the glove's identity, the channels
+    r = _run(["info", str(out), "--json"], _env(tmp_path))
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["assistant"]["threshold"] == 7
+    assert info["settings"]["sources"]["assistant.threshold"].startswith("env ")
+    assert info["glove"]["board"] == "glove-sim" and info["glove"]["protocol"] == 1
+    counts = Recording(out).scan().counts
+    assert info["channels"] == counts and info["link"]["samples"] == counts["/glove/samples"]
+    assert 0.8 < info["duration_s"] < 1.3 and info["skipped"] == []
+    r = _run(["info", str(out)], _env(tmp_path))
+    assert "threshold 7" in r.stdout and "glove-sim firmware" in r.stdout
 
 
 def test_record_takes_port_and_arm_from_the_per_user_file(glove: SimGlove,

@@ -65,6 +65,8 @@ def test_consumers_say_what_was_skipped(short_recording: Path, tmp_path: Path) -
     _damage_middle_chunk(short_recording, bad)
     for args in (["replay", str(bad), "-q"],
                  ["plot", str(bad), "-o", str(tmp_path / "png"), "-q"],
-                 ["report", str(bad), "-o", str(tmp_path / "r.html"), "-q"]):
+                 ["report", str(bad), "-o", str(tmp_path / "r.html"), "-q"],
+                 ["info", str(bad)]):
         r = subprocess.run(CLI + args, capture_output=True, text=True, timeout=120)
-        assert "damaged chunk" in r.stderr and "skipped" in r.stderr, (args, r.stderr)
+        said = r.stdout if args[0] == "info" else r.stderr
+        assert "damaged chunk" in said and "skipped" in said, (args, said)

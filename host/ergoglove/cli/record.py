@@ -5,11 +5,13 @@ RULA scores, decisions) to an MCAP file."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 import time
 from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from ._common import (
     CliError,
@@ -74,6 +76,16 @@ def _open_skeleton_source(spec: str):  # type: ignore[no-untyped-def]
         raise CliError(str(e)) from None
 
 
+def _ask_identity(transport: Any) -> None:
+    """Ask the glove who it is: its IDENTIFY answer lands in the recorded bytes, so the
+    file names the board and firmware that made it (``ergoglove info``). A playback or a
+    link that cannot send is recorded without it."""
+    from ..protocol.commands import Command
+    from ..transport import TransportError
+    with contextlib.suppress(TransportError, OSError):
+        transport.write(Command.identify(1).wire())
+
+
 def run(a: argparse.Namespace) -> int:
     from ..ergonomics.calibration import CalibrationFileError, PersonCalibration
     from ..pipeline import Pipeline
@@ -108,6 +120,7 @@ def run(a: argparse.Namespace) -> int:
     # Open the inputs before creating the file: a wrong port leaves no empty recording.
     transport = create_transport(a.port, baudrate=a.baudrate)
     transport.open()
+    _ask_identity(transport)
     try:
         skeletons = _open_skeleton_source(skeleton) if skeleton else None
     except CliError:
