@@ -61,6 +61,7 @@ INVALID: dict[tuple[str, ...], tuple[list[str], str]] = {
     ("record",): (["--port", "loop://", "--out", "/nonexistent/dir/x.mcap"],
                   "--out: directory /nonexistent/dir does not exist"),
     ("replay",): (["/nonexistent.mcap"], "/nonexistent.mcap: cannot open"),
+    ("info",): (["/nonexistent.mcap"], "/nonexistent.mcap: cannot open"),
     ("plot",): (["/nonexistent.mcap", "--out", "plots"], "/nonexistent.mcap: cannot open"),
     ("report",): (["/nonexistent.mcap", "--out", "r.html"], "/nonexistent.mcap: cannot open"),
     ("experiment",): (["--participants", "0"], "--participants must be 1..100"),
