@@ -33,8 +33,14 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         "they all match, 1 when any differs. A recording cut short by a crash replays up "
         "to where it ends.")
     p.add_argument("recording", metavar="FILE.mcap", help="the recording")
-    p.add_argument("--speed", type=float, default=0.0,
-                   help="0: as fast as possible (default); 1: real time; 2: twice as fast")
+    p.add_argument("--speed", type=float, default=None,
+                   help="0: as fast as possible (the default when checking); 1: real time "
+                        "(the default with --to); 2: twice as fast")
+    p.add_argument("--to", metavar="PORT|udp://HOST:PORT", action="append", default=[],
+                   help="play the recording back to a live consumer instead of checking "
+                        "it, at recorded speed: a port or URL (a pty, socket://...) gets "
+                        "the glove's recorded bytes, udp://HOST:PORT the skeleton frames "
+                        "as the UDP feed (docs/skeleton-format.md); repeatable")
     p.add_argument("--json", action="store_true",
                    help="print every RULA step and decision as JSON lines on stdout")
     p.add_argument("--no-check", dest="check", action="store_false",
@@ -55,8 +61,12 @@ def run(a: argparse.Namespace) -> int:
     from ..recording.replay import replay_json_lines
     from ..report.progress import Progress
 
+    if a.speed is None:
+        a.speed = 1.0 if a.to else 0.0
     if not a.speed >= 0:
         raise CliError("--speed must be >= 0")
+    if a.to:
+        return play_to(a.recording, a.to, a.speed, a.quiet)
     if a.out and Path(a.out).resolve() == Path(a.recording).resolve():
         raise CliError("--out must not be the recording being replayed")
     if a.out:
@@ -118,3 +128,74 @@ def run(a: argparse.Namespace) -> int:
     if a.out:
         print(f"wrote {a.out}", file=err)
     return 0
+
+
+def play_to(path: str, targets: list[str], speed: float, quiet: bool) -> int:
+    """Send a recording's glove bytes (to ports) and skeleton frames (to udp://) at the
+    recorded pace: a consumer sees what it would have seen live."""
+    import socket
+    import time
+    from urllib.parse import urlsplit
+
+    from ..recording import RecordingError, codec
+    from ..recording.reader import Recording
+    from ..recording.schema import T_RAW, T_SKELETON
+    from ..skeleton_sources.frames import encode_json_frame
+    from ..transport import create_transport
+
+    ports: list = []  # type: ignore[type-arg]
+    udps: list[tuple[socket.socket, tuple[str, int]]] = []
+    try:
+        for target in targets:
+            if target.startswith("udp://"):
+                u = urlsplit(target)
+                if not u.hostname or not u.port:
+                    raise CliError(f"--to {target}: expected udp://HOST:PORT")
+                udps.append((socket.socket(socket.AF_INET, socket.SOCK_DGRAM),
+                             (u.hostname, u.port)))
+            else:
+                t = create_transport(target)
+                t.open()
+                ports.append(t)
+        rec = Recording(path)
+        rec.require_session()
+        sent = {"glove bytes": 0, "skeleton frames": 0}
+        t_first: float | None = None
+        start = time.monotonic()
+        try:
+            for m in rec.messages([T_RAW, T_SKELETON]):
+                t = m.t
+                if t_first is None:
+                    t_first = t
+                if speed > 0:
+                    delay = start + (t - t_first) / speed - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                if m.topic == T_RAW and ports and m.data.get("event", "data") == "data":
+                    data = codec.raw_bytes(m.data)
+                    for p in ports:
+                        p.write(data)
+                    sent["glove bytes"] += len(data)
+                elif m.topic == T_SKELETON and udps:
+                    text = encode_json_frame(codec.skeleton_from_json(m.data)).encode()
+                    for sock, addr in udps:
+                        sock.sendto(text, addr)
+                    sent["skeleton frames"] += 1
+            interrupted = False
+        except KeyboardInterrupt:
+            interrupted = True
+    except RecordingError as e:
+        raise CliError(str(e)) from None
+    finally:
+        for p in ports:
+            p.close()
+        for sock, _ in udps:
+            sock.close()
+    wall = time.monotonic() - start
+    if rec.damage:
+        print(f"ergoglove replay: warning: {path}: {rec.damage}", file=sys.stderr)
+    if not quiet or interrupted:
+        what = ", ".join(f"{k} {v}" for k, v in sent.items())
+        print(f"played {path} to {', '.join(targets)} in {wall:.2f} s (speed {speed:g}): "
+              f"{what}" + ("; interrupted" if interrupted else ""), file=sys.stderr)
+    return 130 if interrupted else 0
