@@ -46,7 +46,7 @@ COMMANDS = sorted(k for k in LEAVES if k)
 # One wrong value per command that passes argparse, so the command's own checks must
 # catch it; and the start of the one line it must print.
 INVALID: dict[tuple[str, ...], tuple[list[str], str]] = {
-    ("sim-glove",): (["--pty", "--binary", "/nonexistent/glove-sim"],
+    ("sim-glove",): (["--pty", "--glove-sim", "/nonexistent/glove-sim"],
                      "glove simulator /nonexistent/glove-sim not found"),
     ("stream",): (["--port", "loop://", "--count", "-1"], "--count must be >= 0"),
     ("identify",): (["--port", "/nonexistent/tty"], "cannot open /nonexistent/tty"),

@@ -176,3 +176,15 @@ def no_data(port: str, waited: str = "") -> CliError:
     elif "://" not in port and not sep:
         msg += " (is the glove powered and streaming? `ergoglove identify` asks it)"
     return CliError(msg)
+
+
+class Renamed(argparse.Action):
+    """An option with an old spelling kept as a deprecated alias: both work, the old one
+    says what to use instead (one name per concept across the commands)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        if option_string is not None and option_string != self.option_strings[0]:
+            eprint(f"{parser.prog}: warning: {option_string} is deprecated, use "
+                   f"{self.option_strings[0]}")
+        setattr(namespace, self.dest, values)

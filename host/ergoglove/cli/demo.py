@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, Renamed
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -35,8 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="where to write the files (default: the current directory)")
     p.add_argument("--targets", default=",".join(DEFAULT_TARGETS), metavar="LIST",
                    help=f"the box's targets in order (default {','.join(DEFAULT_TARGETS)})")
-    p.add_argument("--glove-sim", metavar="PATH",
-                   help="the simulator executable (default: build/glove-sim)")
+    p.add_argument("--glove-sim", "--binary", dest="glove_sim", metavar="PATH",
+                   action=Renamed, help="the simulator executable (default: build/glove-sim)")
     p.set_defaults(run=run)
 
 

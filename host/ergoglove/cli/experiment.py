@@ -27,7 +27,12 @@ def register(subparsers: Any) -> None:
                    help="seconds on each target after the response (default 20)")
     p.add_argument("--out", default="experiment-out", metavar="DIR",
                    help="directory for the plot (default ./experiment-out)")
-    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
+    p.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
+                   help="print the results as one JSON object on stdout (the table then "
+                        "goes to stderr), as --json does in every command; --json FILE "
+                        "(deprecated: use --summary-out FILE) writes them to FILE")
+    p.add_argument("--summary-out", default=None, metavar="FILE",
+                   help="also write the results as JSON to FILE")
     p.add_argument("--jobs", type=int, default=None,
                    help="parallel processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -36,6 +41,10 @@ def register(subparsers: Any) -> None:
 
 
 def _validate(a: argparse.Namespace) -> None:
+    if a.json not in (None, "-"):
+        print("ergoglove experiment: warning: --json FILE is deprecated, use "
+              "--summary-out FILE (--json alone prints JSON on stdout)", file=sys.stderr)
+        a.summary_out, a.json = a.summary_out or a.json, None
     if not 1 <= a.participants <= 100:
         raise CliError(f"--participants must be 1..100, got {a.participants}")
     if not 1 <= a.trials <= 50:
@@ -49,13 +58,14 @@ def _validate(a: argparse.Namespace) -> None:
     out = Path(a.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
-    refuse_overwrite([out / "figure9.png"] + ([a.json] if a.json else []), a.force)
-    if a.json is not None:
-        parent = Path(a.json).resolve().parent
+    refuse_overwrite([out / "figure9.png"] + ([a.summary_out] if a.summary_out else []),
+                     a.force)
+    if a.summary_out is not None:
+        parent = Path(a.summary_out).resolve().parent
         if not parent.is_dir():
-            raise CliError(f"--json: directory {parent} does not exist")
-        if Path(a.json).is_dir():
-            raise CliError(f"--json {a.json} is a directory")
+            raise CliError(f"--summary-out: directory {parent} does not exist")
+        if Path(a.summary_out).is_dir():
+            raise CliError(f"--summary-out {a.summary_out} is a directory")
 
 
 class _Progress:
@@ -112,15 +122,18 @@ def run(a: argparse.Namespace) -> int:
         progress.close()
     wall = time.perf_counter() - t0
     summary = result.summary()
-    print(format_table(result))
+    human = sys.stderr if a.json else sys.stdout  # --json: stdout is the JSON alone
+    print(format_table(result), file=human)
     png = out / "figure9.png"
     plot(result, png)
     sim = summary["simulated_s"] or 0.0
-    print(f"plot: {png}")
+    print(f"plot: {png}", file=human)
     print(f"{n} sessions, {sim:.0f} s simulated in {wall:.1f} s wall "
           f"({sim / wall if wall else 0:.0f}x real time, {a.jobs or os.cpu_count()} jobs)",
           file=sys.stderr)
+    if a.summary_out:
+        Path(a.summary_out).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        print(f"json: {a.summary_out}", file=human)
     if a.json:
-        Path(a.json).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
-        print(f"json: {a.json}")
+        print(json.dumps(summary, sort_keys=True))
     return 0

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
 
-from ._common import CliError
+from ._common import CliError, Renamed
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 
@@ -110,7 +110,7 @@ class SimGlove:
 
 PASSTHROUGH = ["--rate", "--seq0", "--t0-us", "--seed", "--noise", "--motion-hand",
                "--motion-forearm", "--link-drop", "--truth", "--store", "--duration",
-               "--board", "--node-id"]
+               "--board"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -120,7 +120,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        "until Ctrl-C; without, speak the protocol on stdin/stdout.")
     p.add_argument("--pty", action="store_true", help="serve on a new pseudo-terminal")
     p.add_argument("--link", help="keep a symlink at this path to the pty")
-    p.add_argument("--binary", help="the simulator executable (default: build/glove-sim)")
+    p.add_argument("--glove-sim", "--binary", dest="binary", metavar="PATH", action=Renamed,
+                   help="the simulator executable (default: build/glove-sim; --binary is "
+                        "the deprecated spelling)")
+    p.add_argument("--node", "--node-id", dest="node_id", metavar="N", action=Renamed,
+                   help="CAN node id 1..127 (glove-sim's --node-id; default: no CAN, 1 "
+                        "with --slcan)")
+    p.add_argument("--slcan", action="store_true",
+                   help="serve as a SLCAN (Lawicel) USB-CAN adapter with the glove behind "
+                        "it: read it with --can slcan:PORT --node N")
+    p.add_argument("--gloves", metavar="N", help="with --slcan: N gloves on the bus")
     for opt in PASSTHROUGH:
         p.add_argument(opt, metavar=opt.lstrip("-").upper().replace("-", "_"),
                        help="passed to glove-sim (see glove-sim --help)")
@@ -137,6 +146,12 @@ def run(a: argparse.Namespace) -> int:
             args += [opt, v]
     for f in a.fault:
         args += ["--fault", f]
+    if a.node_id is not None:
+        args += ["--node-id", a.node_id]
+    if a.slcan:
+        args.append("--slcan")
+    if a.gloves is not None:
+        args += ["--gloves", a.gloves]
     binary = find_sim_binary(a.binary)
     if not a.pty:
         if a.link:

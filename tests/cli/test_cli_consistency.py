@@ -1,0 +1,59 @@
+"""A CLI that behaves like its neighbours: one name per concept (old spellings kept as
+deprecated aliases), --json is machine-readable stdout, the README's examples run."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from ergoglove.cli.sim_glove import find_sim_binary
+
+CLI = [sys.executable, "-m", "ergoglove.cli"]
+
+
+def _start_sim(args: list[str]) -> tuple[subprocess.Popen[str], str]:
+    p = subprocess.Popen(CLI + ["sim-glove", "--pty", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    assert p.stdout is not None
+    port = p.stdout.readline().strip()
+    assert port, p.stderr.read() if p.stderr else ""
+    return p, port
+
+
+def _stop(p: subprocess.Popen[str]) -> str:
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=20)
+    return err
+
+
+def test_sim_glove_slcan_as_the_readme_shows_with_the_node_spelled_as_stream_does() -> None:
+    p, port = _start_sim(["--slcan", "--node", "3"])
+    try:
+        r = subprocess.run(CLI + ["stream", "--can", f"slcan:{port}", "--node", "3", "-n",
+                                  "5", "-q"], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert "received 5 samples" in r.stderr
+    finally:
+        _stop(p)
+
+
+def test_old_spellings_work_and_say_the_new_one() -> None:
+    p, port = _start_sim(["--binary", str(find_sim_binary()), "--node-id", "2"])
+    err = _stop(p)
+    assert port.startswith("/dev/")
+    assert "--binary is deprecated, use --glove-sim" in err
+    assert "--node-id is deprecated, use --node" in err
+
+
+def test_experiment_json_is_stdout_alone(tmp_path: Path) -> None:
+    r = subprocess.run(CLI + ["experiment", "--participants", "1", "--trials", "1",
+                              "--hold", "1", "--jobs", "1", "--quiet", "--json",
+                              "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)  # nothing else on stdout
+    assert "human_only" in summary and "robot_assisted" in summary
+    assert "plot:" in r.stderr
