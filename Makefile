@@ -15,10 +15,10 @@ FUZZ_SECONDS ?= 10
 all: glove-sim venv
 
 # ---- Python environment ------------------------------------------------------------------------
-$(VENV)/.stamp: pyproject.toml
+$(VENV)/.stamp: pyproject.toml host/constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c host/constraints.txt -e '.[dev]'
 	touch $@
 venv: $(VENV)/.stamp
 

@@ -33,6 +33,28 @@ BOARDS: dict[str, tuple[str, Path]] = {
     "esp32": ("pio", ROOT / ".pio" / "build" / "esp32" / "firmware.bin"),
 }
 TOOLS = ("st-flash", "dfu-util", "pio", "esptool")
+
+
+def image_candidates(board: str, env: dict[str, str] | None = None) -> list[Path]:
+    """Where ``flash`` looks for a board's image when --image is not given, in order
+    (docs/host.md): $ERGOGLOVE_FIRMWARE_DIR/<board>/, the per-user
+    $XDG_DATA_HOME/ergoglove/firmware/<board>/ (~/.local/share/...), then the build
+    directory of the source tree this package runs from, if it is one."""
+    env = dict(os.environ) if env is None else env
+    name = BOARDS[board][1].name
+    out = []
+    if env.get("ERGOGLOVE_FIRMWARE_DIR"):
+        out.append(Path(env["ERGOGLOVE_FIRMWARE_DIR"]).expanduser() / board / name)
+    data = env.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    out.append(Path(data) / "ergoglove" / "firmware" / board / name)
+    if (ROOT / "firmware").is_dir():  # a source tree, not an installed wheel
+        out.append(BOARDS[board][1])
+    return out
+
+
+def default_image(board: str) -> Path:
+    found = [p for p in image_candidates(board) if p.is_file()]
+    return found[0] if found else image_candidates(board)[0]
 STM32_FLASH_BASE = "0x08000000"
 ESP32_APP_OFFSET = "0x10000"
 
@@ -112,14 +134,17 @@ def run(a: argparse.Namespace) -> int:
         raise CliError(f"{tool} flashes the stm32f405, not {a.board}")
     if tool == "esptool" and a.board != "esp32":
         raise CliError(f"esptool flashes the esp32, not {a.board}")
-    image = a.image or image
+    image = a.image or (image if tool == "pio" else default_image(a.board))
     exe = a.tool_path or default_exe(tool)
     cmd = tool_command(tool, exe, a.board, image, a.port, a.baudrate)
     if tool != "pio" and not image.exists():
+        where = (str(image) if a.image else
+                 " or ".join(str(p) for p in image_candidates(a.board)))
         if a.dry_run:
-            eprint(f"flash: warning: no image at {image} yet (build it first, or give --image)")
+            eprint(f"flash: warning: no image at {where} yet (build it first, or give "
+                   "--image)")
         else:
-            raise CliError(f"no image at {image} (build it first, or give --image)")
+            raise CliError(f"no image at {where} (build it first, or give --image)")
     if a.dry_run:
         print(shlex.join(cmd))
         return 0

@@ -20,21 +20,27 @@ from types import TracebackType
 from ._common import CliError, Renamed
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
+PACKAGED = Path(__file__).resolve().parents[1] / "_bin" / "glove-sim"  # built into the wheel
 
 
 def find_sim_binary(explicit: str | None = None) -> Path:
-    """``explicit``, $ERGOGLOVE_GLOVE_SIM, the repo's build/glove-sim, or glove-sim on PATH."""
+    """``explicit``, $ERGOGLOVE_GLOVE_SIM, the source tree's build/glove-sim, the one the
+    wheel carries (ergoglove/_bin/glove-sim), or glove-sim on PATH."""
     if explicit:  # asked for by name: never silently run another simulator instead
         if Path(explicit).is_file() and os.access(explicit, os.X_OK):
             return Path(explicit)
         raise CliError(f"glove simulator {explicit} not found or not executable")
     candidates = [os.environ.get("ERGOGLOVE_GLOVE_SIM"),
-                  str(REPO_ROOT / "build" / "glove-sim"), shutil.which("glove-sim")]
+                  str(REPO_ROOT / "build" / "glove-sim"), str(PACKAGED), shutil.which("glove-sim")]
     for c in candidates:
         if c and Path(c).is_file() and os.access(c, os.X_OK):
             return Path(c)
-    raise CliError("glove simulator not found: run `make glove-sim` (or set "
-                   "ERGOGLOVE_GLOVE_SIM)")
+    if (REPO_ROOT / "firmware").is_dir():
+        raise CliError("glove simulator not found: run `make glove-sim` (or set "
+                       "ERGOGLOVE_GLOVE_SIM)")
+    raise CliError(f"glove simulator not found: {PACKAGED} is missing - reinstall "
+                   "ergoglove from its wheel or source (pip builds it), or set "
+                   "ERGOGLOVE_GLOVE_SIM")
 
 
 class SimGlove:

@@ -1,0 +1,65 @@
+"""The package as a user installs it: the wheel carries a built glove-sim, and the CLI
+installed from it (no source tree beside it) finds and runs it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_wheel_carries_glove_sim_and_the_installed_cli_runs_it(tmp_path: Path) -> None:
+    # --no-build-isolation: scikit-build-core comes from the dev extras, so this builds
+    # offline; cmake is the system's.
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
+                        "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(ROOT)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (wheel,) = (tmp_path / "dist").glob("ergoglove-*.whl")
+    with zipfile.ZipFile(wheel) as z:
+        names = z.namelist()
+        assert "ergoglove/_bin/glove-sim" in names
+        assert "ergoglove/cli/__init__.py" in names
+        meta = z.read(next(n for n in names if n.endswith("METADATA"))).decode()
+    # compatible ranges, not pins, for the user's environment
+    requires = [ln for ln in meta.splitlines() if ln.startswith("Requires-Dist:")]
+    assert requires and not any("==" in ln.split(";")[0] for ln in requires), requires
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q",
+                        "--target", str(site), str(wheel)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    # from another directory, the installed copy first on the path, no ERGOGLOVE_GLOVE_SIM
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOGLOVE_")}
+    env["PYTHONPATH"] = str(site)
+    code = ("import ergoglove.cli.sim_glove as s; g = s.SimGlove(); "
+            "print(s.find_sim_binary()); print(g.port); g.stop()")
+    r = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    binary, port = r.stdout.split()
+    assert binary == str(site / "ergoglove" / "_bin" / "glove-sim")
+    assert port.startswith("/dev/")
+
+
+def test_flash_finds_images_in_the_documented_places(tmp_path: Path) -> None:
+    from ergoglove.cli.flash import image_candidates
+    env = {"ERGOGLOVE_FIRMWARE_DIR": str(tmp_path / "fw"),
+           "XDG_DATA_HOME": str(tmp_path / "data")}
+    c = image_candidates("stm32f405", env)
+    assert c[:2] == [tmp_path / "fw" / "stm32f405" / "ergoglove.bin",
+                     tmp_path / "data" / "ergoglove" / "firmware" / "stm32f405" /
+                     "ergoglove.bin"]
+    img = tmp_path / "data" / "ergoglove" / "firmware" / "stm32f405" / "ergoglove.bin"
+    img.parent.mkdir(parents=True)
+    img.write_bytes(b"\0" * 16)
+    r = subprocess.run([sys.executable, "-m", "ergoglove.cli", "flash", "--board",
+                        "stm32f405", "--port", "/dev/null", "--dry-run"],
+                       env={**os.environ, "XDG_DATA_HOME": str(tmp_path / "data")},
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert str(img) in r.stdout
