@@ -47,6 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="seconds between --frames (default 1; the first after it)")
     p.add_argument("--width", type=int, default=None, help="columns for --frames "
                    "(default: the terminal's, else 120)")
+    p.add_argument("--height", type=int, default=None, help="rows for --frames (below "
+                   "40, or below 88 columns: the compact layout; default: no limit)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as record does; default 2)")
@@ -94,7 +96,8 @@ def run(a: argparse.Namespace) -> int:
         transport.close()
         raise
     state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton,
-                         settings=settings_line(pipeline.config, cal.arm))
+                         settings=settings_line(pipeline.config, cal.arm),
+                         threshold=pipeline.config.assistant.threshold)
     session = Session(pipeline, state, robot_done_after=a.robot_done_after)
     state.decoder_counters = lambda: session.decoder.counters
     rec = LiveRecorder(session, transport, skeletons=skeletons)
@@ -113,7 +116,7 @@ def run(a: argparse.Namespace) -> int:
     interrupted = False
     try:
         if once is not None:
-            _print_frames(state, once, a.interval, a.width, th)
+            _print_frames(state, once, a.interval, a.width, th, a.height)
         else:
             interrupted = _live(state, th)
     except KeyboardInterrupt:
@@ -141,7 +144,7 @@ def run(a: argparse.Namespace) -> int:
 
 
 def _print_frames(state: Any, n: int, interval: float, width: int | None,
-                  worker: threading.Thread) -> None:
+                  worker: threading.Thread, height: int | None = None) -> None:
     from rich.console import Console
 
     from ..monitor.view import render
@@ -152,19 +155,20 @@ def _print_frames(state: Any, n: int, interval: float, width: int | None,
             time.sleep(0.02)
         if i:
             console.rule(style="dim")
-        console.print(render(state.snapshot(), console.width))
+        console.print(render(state.snapshot(), console.width, height))
         if not worker.is_alive():
             break
 
 
 def _live(state: Any, worker: threading.Thread) -> bool:
     """Until the input ends; True if Ctrl-C ended it."""
-    from ..monitor.live import LiveDisplay
+    from ..monitor.live import Keys, LiveDisplay
     try:
-        with LiveDisplay(state.snapshot):
-            while worker.is_alive():
+        with LiveDisplay(state.snapshot) as display, Keys(state, display) as keys:
+            while worker.is_alive() and not keys.quit.is_set():
                 time.sleep(0.1)
-            time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
+            if not keys.quit.is_set():
+                time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
     except KeyboardInterrupt:
         return True
     return False

@@ -52,19 +52,18 @@ class SensorView:
     times: collections.deque[float] = field(
         default_factory=lambda: collections.deque(maxlen=400))
 
-    def rate(self) -> float:
-        """Valid readings per second over the last second of data (sample times)."""
-        if len(self.times) < 2:
+    def rate(self, now: float | None = None, since: float | None = None) -> float:
+        """Valid readings per second over the second of data before ``now`` (the
+        newest sample's time, whichever sensor it was valid for): a sensor that stops
+        being valid falls to 0 within the window instead of keeping its last rate, and
+        samples read in a burst do not inflate it (the window's length is the
+        divisor, or the time since ``since``, the first sample, when shorter)."""
+        if not self.times:
             return 0.0
-        last = self.times[-1]
-        n = 0
-        first = last
-        for t in reversed(self.times):
-            if last - t > RATE_WINDOW_S:
-                break
-            n += 1
-            first = t
-        return (n - 1) / (last - first) if last > first else 0.0
+        end = self.times[-1] if now is None else now
+        n = sum(1 for t in self.times if end - RATE_WINDOW_S < t <= end)
+        span = RATE_WINDOW_S if since is None else min(RATE_WINDOW_S, end - since)
+        return n / span if span > 0 else 0.0
 
 
 @dataclass
@@ -89,6 +88,10 @@ class MonitorState:
     calibration: str | None = None
     skeleton_source: str | None = None
     settings: str = ""  # the assistant's settings in effect (threshold, hysteresis, ...)
+    threshold: int | None = None  # the assistant acts from this arm score
+    paused: bool = False  # the display is frozen (the data goes on)
+    first_sample_time: float | None = None  # host time of the first sample
+    last_sample_time: float | None = None  # host time of the newest sample
     phase: str = ""  # what the session is doing (the demo: calibration stage, target)
     note: str = ""  # a line of context (the demo: the last calibration result)
     started: float = field(default_factory=time.monotonic)
@@ -131,6 +134,9 @@ class MonitorState:
             self.gaps += s.gap
             self.gap_events += 1 if s.gap else 0
             self.last_sample_wall = now
+            if self.first_sample_time is None:
+                self.first_sample_time = s.host_time
+            self.last_sample_time = s.host_time
             for name, r in zip(SENSORS, s.sensors, strict=True):
                 v = self.sensors[name]
                 v.valid, v.fault, v.configuring = r.valid, r.fault, r.configuring
@@ -178,6 +184,13 @@ class MonitorState:
             elif kind == "cancel":
                 r.state = "cancelled"
             r.t = t
+
+    def reset_counters(self) -> None:
+        """Samples, gaps, decisions counted from now (the key 'r' of the monitor)."""
+        with self._lock:
+            self.samples = self.gaps = self.gap_events = self.steps = self.decisions = 0
+            self.decisions_by_cause = {}
+            self.events.append("counters reset")
 
     def event(self, text: str) -> None:
         """A line of the session's story (calibration results, decisions)."""

@@ -12,6 +12,7 @@ import math
 from collections.abc import Mapping
 
 from rich import box
+from rich.align import Align
 from rich.console import Group, RenderableType
 from rich.panel import Panel
 from rich.table import Table
@@ -80,7 +81,9 @@ def big(text: str) -> list[str]:
         glyph = _DIGITS.get(ch, _DIGITS["-"])
         for i in range(5):
             rows[i] += glyph[i] + " "
-    return [r.rstrip() for r in rows]
+    # Only the separator goes: a glyph keeps its own trailing blanks ("█  ", the "2"'s
+    # lower-left stroke), so that every row of a digit is as wide as the others.
+    return [r[:-1] for r in rows]
 
 
 def _deg(v: float | None, width: int = 7) -> str:
@@ -133,11 +136,13 @@ def glove_panel(s: MonitorState) -> Panel:
     # to an ellipsis long before the panel is full.
     age = s.glove_age()
     silent = age is None or age > STALE_AFTER_S
+    # Each quaternion value is 6 characters ("+0.123") and a space: its letter sits
+    # over its digits.
     head = Text(f"{'sensor':<8}{'rate':>9}  {'state':<8}{'sys':<5}{'gyr':<5}{'acc':<5}"
-                f"{'mag':<5}{'quaternion  w      x      y      z'}", style="bold dim")
+                f"{'mag':<5}" + " ".join(f"{c:^6}" for c in "wxyz"), style="bold dim")
     rows: list[RenderableType] = [head]
     for name, v in s.sensors.items():
-        rows.append(_sensor_line(name, v, silent))
+        rows.append(_sensor_line(name, v, silent, s.last_sample_time, s.first_sample_time))
     crc = s.crc_errors
     other = s.decoder_errors - crc
     rows.append(Text.assemble(
@@ -154,12 +159,15 @@ def glove_panel(s: MonitorState) -> Panel:
     return Panel(Group(*rows), title="glove (BNO055 x2)", box=box.ROUNDED)
 
 
-def _sensor_line(name: str, v: SensorView, silent: bool) -> Text:
-    rate = 0.0 if silent else v.rate()
+def _sensor_line(name: str, v: SensorView, silent: bool, now: float | None = None,
+                 since: float | None = None) -> Text:
+    rate = 0.0 if silent else v.rate(now, since)
     t = Text(f"{name:<8}")
     t.append(f"{rate:6.1f} Hz", style="red" if silent or rate < 50 else "")
     t.append("  ")
-    if v.fault:
+    if silent and (v.valid or v.quat is not None):
+        t.append(f"{'no link':<8}", style="bold red")  # a link drop: nothing is "ok"
+    elif v.fault:
         t.append(f"{'FAULT':<8}", style="bold red")
     elif v.configuring:
         t.append(f"{'booting':<8}", style="yellow")
@@ -242,16 +250,30 @@ def card(s: MonitorState) -> Panel:
     fr = s.frame
     if fr is None or not fr.valid:
         why = _why_no_score(s, fr)
-        body = Text("\n".join(big("-")), justify="center")
-        body.append(f"\nno score\n{why}", style="bold")
+        body = Group(Align.center(Text("\n".join(big("-")))),
+                     Text(f"no score\n{why}", justify="center", style="bold"))
         return Panel(body, title="RULA arm/wrist score", style=f"white on {NO_SCORE_COLOUR}",
                      box=box.HEAVY, padding=(0, 1))
     score = fr.arm_score
     lv = level_of(score)
-    body = Text("\n".join(big(str(score))), justify="center", style="bold")
-    body.append(f"\naction level {lv} ({LEVEL_NAME[lv]})\n{LEVEL_TEXT[lv]}", style="bold")
+    # Align centres the digits as one block (a justified Text centres each row alone,
+    # which moves the "2"'s lower-left stroke to the middle).
+    body = Group(Align.center(Text("\n".join(big(str(score))), style="bold")),
+                 Text(f"action level {lv} ({LEVEL_NAME[lv]})\n{_card_words(s, score, lv)}",
+                      justify="center", style="bold"))
     return Panel(body, title="RULA arm/wrist score", box=box.HEAVY, padding=(0, 1),
                  style=f"{LEVEL_FG[lv]} on {LEVEL_COLOURS[lv]}")
+
+
+def _card_words(s: MonitorState, score: int, lv: int) -> str:
+    """The card's words agree with what the assistant does: the action level's text
+    only when the assistant does not act on this score."""
+    t = s.threshold
+    if t is None:
+        return LEVEL_TEXT[lv]
+    if score >= t:
+        return f"at/above threshold {t}\nthe assistant acts"
+    return f"below threshold {t}\nno action needed"
 
 
 def _why_no_score(s: MonitorState, fr: ArmFrame | None) -> str:
@@ -291,8 +313,76 @@ def assistant_panel(s: MonitorState) -> Panel:
     return Panel(Group(*rows), title="assistant & robot", box=box.ROUNDED)
 
 
-def render(s: MonitorState, width: int = 120) -> RenderableType:
-    """The whole screen for a terminal ``width`` columns wide (narrow: one column)."""
+HINTS = "q quit   p pause   r reset counters   m mark an event"
+COMPACT_BELOW = (88, 40)  # columns, rows: smaller terminals get the compact layout
+
+
+def hints(s: MonitorState) -> Text:
+    t = Text(HINTS, style="dim", no_wrap=True, overflow="ellipsis")
+    if s.paused:
+        t.append("   PAUSED (the data goes on)", style="bold yellow")
+    return t
+
+
+def _line(*parts: tuple[str, str]) -> Text:
+    return Text.assemble(*parts, no_wrap=True, overflow="ellipsis")
+
+
+def compact(s: MonitorState) -> RenderableType:
+    """Everything that matters in 80x24: a 2-line header, the glove, the card beside the
+    wrist angles, the RULA steps and the assistant, the key hints."""
+    age = s.clock() - s.started
+    cal = s.calibration or "NOMINAL values (no --calibration)"
+    head = Group(
+        _line(("source ", "dim"), (s.source or "?", "bold"), (f"  {age:.1f} s", "dim"),
+              (f"  {s.phase}" if s.phase else "", "cyan"),
+              (f"  input ended: {s.ended}" if s.ended else "", "bold magenta")),
+        _line(("calibration ", "dim"), (cal, "" if s.calibration else "bold yellow"),
+              ("  skeleton ", "dim"), (s.skeleton_source or "none (--skeleton)",
+                                       "" if s.skeleton_source else "bold yellow")),
+        _line(("settings ", "dim"), (s.settings or "-", "")))
+    fr = s.frame
+    w = fr.wrist if fr is not None else None
+    wrist = " ".join(f"{lab} {_deg(float(getattr(w, a)) if w is not None else None, 6)}"
+                     for lab, a in (("flex", "flexion"), ("dev", "deviation"),
+                                    ("twist", "twist")))
+
+    def sc(key: str) -> str:
+        v = int(getattr(fr.scores, key)) if fr is not None else 0
+        return str(v) if v > 0 else "-"
+    rula_a = (f"A: upper {sc('upper_arm')} lower {sc('lower_arm')} wrist {sc('wrist')} "
+              f"twist {sc('wrist_twist')} = {sc('posture_a')}")
+    rula_b = (f"B: neck {sc('neck')} trunk {sc('trunk')} legs {sc('legs')} = "
+              f"{sc('posture_b')}   final {sc('final')}")
+    r = s.robot_view
+    rows: list[RenderableType] = [
+        _line(("wrist ", "dim"), (wrist, "")),
+        _line(("RULA ", "dim"), (rula_a, "")), _line(("     ", ""), (rula_b, "")),
+        _line(("assistant ", "dim"), (s.status or "-", "")),
+    ]
+    if r.cause is not None:
+        rows.append(_line(("cause ", "dim"), (f"{int(r.cause)} {CAUSE_TEXT[r.cause]}", "bold")))
+        rows.append(_line(("robot ", "dim"), (f"#{r.decision_id} {r.state}", ""),
+                          (f" {r.response}", "dim")))
+    else:
+        rows.append(_line(("cause ", "dim"), ("none yet", "dim")))
+    rows.append(_line(("decisions ", "dim"), (f"{s.decisions}", "bold"),
+                      (f"  {s.events[-1]}" if s.events else "", "dim")))
+    bottom = Table.grid(expand=True, padding=(0, 1))
+    bottom.add_column(width=26)
+    bottom.add_column(ratio=1)
+    bottom.add_row(card(s), Panel(Group(*rows), title="RULA & assistant", box=box.ROUNDED))
+    return Group(Panel(head, box=box.ROUNDED, padding=(0, 1),
+                       title="[bold]ergoglove monitor[/]"),
+                 glove_panel(s), bottom, hints(s))
+
+
+def render(s: MonitorState, width: int = 120, height: int | None = None) -> RenderableType:
+    """The whole screen for a terminal ``width`` x ``height`` (None: no limit): below 88
+    columns or 40 rows the compact layout (80x24 holds it all), from 110 columns the
+    wide one, between them one column."""
+    if width < COMPACT_BELOW[0] or (height is not None and height < COMPACT_BELOW[1]):
+        return compact(s)
     if width >= 110:
         top = Table.grid(expand=True, padding=(0, 1))
         top.add_column(ratio=1)
@@ -303,9 +393,10 @@ def render(s: MonitorState, width: int = 120) -> RenderableType:
         mid.add_column(width=40)
         mid.add_column(ratio=1)
         mid.add_row(angles_panel(s), steps_panel(s), assistant_panel(s))
-        return Group(header(s), top, mid)
+        return Group(header(s), top, mid, hints(s))
     return Group(header(s), card(s), glove_panel(s), angles_panel(s), steps_panel(s),
                  assistant_panel(s))
 
 
-__all__ = ["LEVEL_COLOURS", "LEVEL_NAME", "big", "card", "level_of", "render"]
+__all__ = ["HINTS", "LEVEL_COLOURS", "LEVEL_NAME", "big", "card", "compact", "level_of",
+           "render"]
