@@ -12,9 +12,11 @@ from typing import Any
 
 from ._common import (
     CliError,
+    add_force_arg,
     add_port_args,
     no_data,
     pipeline_kwargs,
+    refuse_overwrite,
     settings,
     settings_line,
 )
@@ -47,6 +49,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="seconds between --frames (default 1; the first after it)")
     p.add_argument("--width", type=int, default=None, help="columns for --frames "
                    "(default: the terminal's, else 120)")
+    p.add_argument("--svg", metavar="FILE.svg",
+                   help="with --frames: also save the last frame as an SVG screen capture "
+                        "(rich's export; the README's capture is made so)")
+    add_force_arg(p)
     p.add_argument("--height", type=int, default=None, help="rows for --frames (below "
                    "40, or below 88 columns: the compact layout; default: no limit)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
@@ -71,6 +77,10 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("--frames must be >= 1")
     if not a.interval > 0:
         raise CliError("--interval must be > 0")
+    if a.svg is not None:
+        if once is None:
+            raise CliError("--svg needs --frames N (a capture of the last frame)")
+        refuse_overwrite(a.svg, a.force, "--svg")
     if not a.robot_done_after >= 0:
         raise CliError("--robot-done-after must be >= 0")
     conf = settings(a)
@@ -116,7 +126,7 @@ def run(a: argparse.Namespace) -> int:
     interrupted = False
     try:
         if once is not None:
-            _print_frames(state, once, a.interval, a.width, th, a.height)
+            _print_frames(state, once, a.interval, a.width, th, a.height, a.svg)
         else:
             interrupted = _live(state, th)
     except KeyboardInterrupt:
@@ -144,12 +154,16 @@ def run(a: argparse.Namespace) -> int:
 
 
 def _print_frames(state: Any, n: int, interval: float, width: int | None,
-                  worker: threading.Thread, height: int | None = None) -> None:
+                  worker: threading.Thread, height: int | None = None,
+                  svg: str | None = None) -> None:
     from rich.console import Console
 
     from ..monitor.view import render
-    console = Console(width=width or (None if sys.stdout.isatty() else 120))
+    console = Console(width=width or (None if sys.stdout.isatty() else 120),
+                      record=svg is not None)
     for i in range(n):
+        if svg is not None:
+            console.export_text(clear=True)  # the capture holds the last frame alone
         deadline = time.monotonic() + interval
         while time.monotonic() < deadline and worker.is_alive():
             time.sleep(0.02)
@@ -158,6 +172,8 @@ def _print_frames(state: Any, n: int, interval: float, width: int | None,
         console.print(render(state.snapshot(), console.width, height))
         if not worker.is_alive():
             break
+    if svg is not None:
+        console.save_svg(svg, title="ergoglove monitor")
 
 
 def _live(state: Any, worker: threading.Thread) -> bool:

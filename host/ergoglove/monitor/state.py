@@ -61,9 +61,9 @@ class SensorView:
         if not self.times:
             return 0.0
         end = self.times[-1] if now is None else now
-        n = sum(1 for t in self.times if end - RATE_WINDOW_S < t <= end)
+        n = sum(1 for t in self.times if end - RATE_WINDOW_S - 1e-6 <= t <= end)
         span = RATE_WINDOW_S if since is None else min(RATE_WINDOW_S, end - since)
-        return n / span if span > 0 else 0.0
+        return max(n - 1, 0) / span if span > 0 else 0.0  # n readings, n - 1 intervals
 
 
 @dataclass
