@@ -237,3 +237,22 @@ def test_mistakes_are_one_line_before_anything_happens(tmp_path: Path, args: lis
     assert p.stdout == ""
     assert time.monotonic() - t0 < 10
     assert not list(tmp_path.glob("*.json"))
+
+
+def test_skeleton_sim_is_a_simulated_person_who_follows_the_instructions(tmp_path: Path
+                                                                         ) -> None:
+    """`calibrate --skeleton sim`: no glove, no camera, no person needed - a glove-sim
+    driven by a simulated person who takes each announced posture."""
+    r = subprocess.run(cli("calibrate", "--skeleton", "sim", "--person", "newuser",
+                           "--headless", "--no-bno", "--countdown", "2", "--hold", "2.5"),
+                       capture_output=True, text=True, env=env(tmp_path), cwd=tmp_path,
+                       timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    assert "played by a simulated person" in r.stdout
+    saved = tmp_path / "newuser-right.json"
+    assert saved.is_file() and "accepted" in r.stdout
+    assert not list(tmp_path.glob("offsets-*.bin"))  # the simulator's flash stays its own
+    r = subprocess.run(cli("calibrate", "--skeleton", "sim", "--port", "/dev/null",
+                           "--person", "x"), capture_output=True, text=True,
+                       env=env(tmp_path), cwd=tmp_path, timeout=60)
+    assert r.returncode == 1 and "leave out --port" in r.stderr

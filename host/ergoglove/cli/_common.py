@@ -111,8 +111,10 @@ def resolve_port(a: argparse.Namespace) -> None:
         if a.bitrate:
             url += f"&bitrate={a.bitrate}"
         a.port = url
-    if a.port is None:
+    if a.port is None and not getattr(a, "port_optional", lambda _a: False)(a):
         a.port = _configured_port(settings(a))
+    if a.port is None and getattr(a, "port_optional", lambda _a: False)(a):
+        return  # the command brings its own (calibrate --skeleton sim: a glove-sim)
     if a.port is None:
         raise CliError("a glove port is needed: --port PORT" +
                        (" or --can INTERFACE:CHANNEL" if hasattr(a, "can") else ""))

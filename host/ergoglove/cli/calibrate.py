@@ -11,6 +11,7 @@ import argparse
 import math
 import os
 import sys
+import time
 from pathlib import Path
 from typing import IO, Any
 
@@ -47,7 +48,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_port_args(p)
     p.add_argument("--skeleton", metavar="SPEC",
                    help="skeleton source: udp://HOST:PORT, file:frames.jsonl?speed=1, "
-                        "rosbag:... (default: skeleton.source if the configuration sets it)")
+                        "rosbag:... (default: skeleton.source if the configuration sets "
+                        "it); sim: try the procedure with a simulated person who follows "
+                        "the instructions, on a glove-sim started for it (no --port)")
+    p.add_argument("--seed", type=int, default=3,
+                   help="with --skeleton sim: draws the simulated person (default 3)")
     p.add_argument("--person", required=True, metavar="NAME",
                    help="the person's id (letters, digits, _ . -); names the file")
     p.add_argument("--arm", choices=("right", "left"),
@@ -70,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="wait this long for the first skeleton frame (default 5)")
     p.add_argument("--headless", action="store_true",
                    help="plain text lines (also when stdout is not a terminal)")
-    p.set_defaults(run=run)
+    p.set_defaults(run=run, port_optional=lambda a: a.skeleton == "sim")
 
 
 # --------------------------------------------------------------------------- plain UI
@@ -399,16 +404,7 @@ def _open_source(spec: str) -> Any:
 
 
 def run(a: argparse.Namespace) -> int:
-    from ..calibrate import (
-        LiveInputs,
-        WallClock,
-        offsets_filename,
-        run_bno_calibration,
-        run_posture_calibration,
-        store_offsets,
-    )
-    from ..device import Device, DeviceTimeoutError
-    from ..ergonomics.calibration import CalibrationProcedure, calibration_path
+    from ..ergonomics.calibration import calibration_path
 
     _validate(a)
     cfg = load_settings(a)
@@ -424,6 +420,92 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("give --skeleton SPEC (the camera's feed), or set skeleton.source "
                        "in the configuration")
     spec = a.skeleton or cfg.skeleton.source
+    if spec == "sim":
+        if a.port is not None:
+            raise CliError("--skeleton sim plays the person on its own glove-sim: leave "
+                           "out --port (or give the camera's feed as --skeleton SPEC)")
+        with _SimulatedPerson(a.seed, arm) as person:
+            a.port = person.glove.port
+            return _calibrate(a, arm, person.skeleton_spec, procedure_ui=person.follow,
+                              offsets_dir=offsets_dir, target=target,
+                              who=f"a simulated person (seed {a.seed})")
+    return _calibrate(a, arm, spec, offsets_dir=offsets_dir, target=target)
+
+
+class _SimulatedPerson:
+    """glove-sim driven by a simulated person (``ergoglove.calibrate_sim``) who takes each
+    posture the calibration announces, and a UDP skeleton feed from the same person."""
+
+    def __init__(self, seed: int, arm: str) -> None:
+        self.seed, self.arm = seed, arm
+
+    def __enter__(self) -> _SimulatedPerson:
+        import os
+        import select
+
+        from ..calibrate_sim import LiveSender, SimPerson, free_udp_port
+        from .sim_glove import SimGlove
+
+        if self.arm not in ("right", "left"):
+            raise CliError(f"--arm must be right or left, not {self.arm}")
+        import tempfile
+        # the simulated glove's own flash: not the user's output directory
+        self._store = tempfile.TemporaryDirectory(prefix="ergoglove-sim-store-")
+        self.glove = SimGlove(["--motion-udp", "0", "--store", self._store.name])
+        try:
+            # glove-sim's second line names its motion port
+            assert self.glove.proc.stdout is not None
+            fd, line = self.glove.proc.stdout.fileno(), b""
+            deadline = time.monotonic() + 5.0
+            while not line.endswith(b"\n"):
+                ready, _, _ = select.select([fd], [], [], max(deadline - time.monotonic(), 0))
+                if not ready:
+                    raise CliError("glove-sim printed no motion port (--motion-udp)")
+                line += os.read(fd, 1)
+            motion_port = int(line.split()[-1])
+            sk_port = free_udp_port()
+            self.skeleton_spec = f"udp://127.0.0.1:{sk_port}"
+            self.sender = LiveSender(SimPerson(self.seed, arm=self.arm),
+                                     ("127.0.0.1", sk_port), motion_port).start()
+        except BaseException:
+            self.glove.stop()
+            self._store.cleanup()
+            raise
+        return self
+
+    def follow(self, ui: CalibrationUI) -> CalibrationUI:
+        sender = self.sender
+
+        class Following:
+            """The UI, and the person hears each posture it announces."""
+
+            def __getattr__(self, name: str) -> Any:
+                return getattr(ui, name)
+
+            def posture(self, posture: Posture, *args: Any, **kw: Any) -> None:
+                ui.posture(posture, *args, **kw)
+                sender.stage = posture.stage
+        return Following()  # type: ignore[return-value]
+
+    def __exit__(self, *exc: object) -> None:
+        self.sender.stop()
+        self.glove.stop()
+        self._store.cleanup()
+
+
+def _calibrate(a: argparse.Namespace, arm: str, spec: str, *, offsets_dir: Path,
+               target: Path, procedure_ui: Any = None, who: str | None = None) -> int:
+    from ..calibrate import (
+        LiveInputs,
+        WallClock,
+        offsets_filename,
+        run_bno_calibration,
+        run_posture_calibration,
+        store_offsets,
+    )
+    from ..device import Device, DeviceTimeoutError
+    from ..ergonomics.calibration import CalibrationProcedure
+
     procedure = CalibrationProcedure(a.person, arm)  # type: ignore[arg-type]
     settings = PostureSettings(countdown_s=a.countdown, hold_s=a.hold, attempts=a.attempts,
                                frame_timeout_s=a.skeleton_timeout)
@@ -444,9 +526,11 @@ def run(a: argparse.Namespace) -> int:
             raise CliError(f"the glove on {a.port} sends no samples")
         headless = a.headless or not sys.stdout.isatty()
         ui = PlainUI() if headless else RichUI()
+        if procedure_ui is not None:
+            ui = procedure_ui(ui)
         clock = WallClock()
         ui.message(f"glove {ident.board_name} on {a.port}; skeleton {spec}; person "
-                   f"{a.person}, {arm} arm")
+                   f"{a.person}, {arm} arm" + (f"; played by {who}" if who else ""))
         if a.no_bno:
             ui.message("BNO055 calibration skipped (--no-bno)")
         else:
