@@ -48,12 +48,19 @@ def test_old_spellings_work_and_say_the_new_one() -> None:
     assert "--node-id is deprecated, use --node" in err
 
 
-def test_experiment_json_is_stdout_alone(tmp_path: Path) -> None:
+def test_experiment_json_is_stdout_alone_and_figure_9_is_plots(tmp_path: Path) -> None:
+    js = tmp_path / "summary.json"
     r = subprocess.run(CLI + ["experiment", "--participants", "1", "--trials", "1",
                               "--hold", "1", "--jobs", "1", "--quiet", "--json",
-                              "--out", str(tmp_path)],
+                              "--summary-out", str(js), "--out", str(tmp_path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)  # nothing else on stdout
     assert "human_only" in summary and "robot_assisted" in summary
     assert "plot:" in r.stderr
+    # one Figure 9: `plot` of the same summary draws the very same image
+    r = subprocess.run(CLI + ["plot", str(js), "-o", str(tmp_path / "p"), "-q"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "p" / "targets.png").read_bytes() == \
+        (tmp_path / "figure9.png").read_bytes()

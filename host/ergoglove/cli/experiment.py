@@ -104,7 +104,7 @@ class _Progress:
 
 def run(a: argparse.Namespace) -> int:
     _validate(a)
-    from ..experiment import StudyConfig, format_table, plot, run_study, session_specs
+    from ..experiment import StudyConfig, format_table, run_study, session_specs
 
     try:
         cfg = StudyConfig(participants=a.participants, trials=a.trials, seed=a.seed,
@@ -125,7 +125,10 @@ def run(a: argparse.Namespace) -> int:
     human = sys.stderr if a.json else sys.stdout  # --json: stdout is the JSON alone
     print(format_table(result), file=human)
     png = out / "figure9.png"
-    plot(result, png)
+    # One Figure 9: the very drawing `ergoglove plot` makes of this summary (targets.png)
+    from ..report.data import load_experiment
+    from ..report.figures import targets
+    targets(load_experiment(png.with_suffix(".json"), doc=summary), png)
     sim = summary["simulated_s"] or 0.0
     print(f"plot: {png}", file=human)
     print(f"{n} sessions, {sim:.0f} s simulated in {wall:.1f} s wall "
