@@ -64,3 +64,18 @@ def test_experiment_json_is_stdout_alone_and_figure_9_is_plots(tmp_path: Path) -
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "p" / "targets.png").read_bytes() == \
         (tmp_path / "figure9.png").read_bytes()
+
+
+def test_offsets_help_keeps_its_table_and_outputs_are_not_overwritten(tmp_path: Path
+                                                                      ) -> None:
+    r = subprocess.run(CLI + ["offsets", "--help"], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0
+    lines = r.stdout.splitlines()
+    assert any(ln.startswith("read  --port P") for ln in lines)
+    assert any(ln.startswith("save  --port P") for ln in lines)
+    keep = tmp_path / "offsets.json"
+    keep.write_text("{}")
+    r = subprocess.run(CLI + ["offsets", "read", "--port", "loop://", "--out", str(keep)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "--force" in r.stderr and keep.read_text() == "{}"

@@ -12,18 +12,20 @@ import json
 
 from ..device import Device, load_offsets_file, parse_sensor, save_offsets_file
 from ..protocol import Offsets, Sensor
-from ._common import CliError, add_port_args
+from ._common import CliError, add_force_arg, add_port_args, refuse_overwrite
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("offsets", help="read, write or save calibration offsets",
-                       description=__doc__)
+                       description=__doc__,  # its lines are a table: keep them
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     osub = p.add_subparsers(title="actions", metavar="ACTION", required=True,
                             parser_class=type(p))
     r = osub.add_parser("read", help="read the sensors' offsets (optionally to a file)")
     add_port_args(r)
     r.add_argument("--sensor", choices=["hand", "forearm", "both"], default="both")
     r.add_argument("--out", "-o", help="write them to this JSON file")
+    add_force_arg(r)
     r.set_defaults(run=run_read)
     w = osub.add_parser("write", help="write offsets from a JSON file into the sensors")
     add_port_args(w)
@@ -34,6 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_port_args(s)
     s.add_argument("--sensor", choices=["hand", "forearm", "both"], default="both")
     s.add_argument("--out", "-o", help="also write what was stored to this JSON file")
+    add_force_arg(s)
     s.set_defaults(run=run_save)
 
 
@@ -47,6 +50,8 @@ def _show(offs: dict[Sensor, Offsets]) -> None:
 
 
 def run_read(a: argparse.Namespace) -> int:
+    if a.out:
+        refuse_overwrite(a.out, a.force)  # before asking the glove anything
     with Device.open(a.port, timeout=a.timeout, baudrate=a.baudrate) as dev:
         offs = {s: dev.read_offsets(s) for s in _sensors(a.sensor)}
         ident = dev.stream.identify
@@ -71,6 +76,8 @@ def run_write(a: argparse.Namespace) -> int:
 
 
 def run_save(a: argparse.Namespace) -> int:
+    if a.out:
+        refuse_overwrite(a.out, a.force)
     with Device.open(a.port, timeout=a.timeout, baudrate=a.baudrate) as dev:
         stored = dev.save_offsets(None if a.sensor == "both" else a.sensor)
         ident = dev.stream.identify
