@@ -10,7 +10,7 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
+.PHONY: all demo test test-c test-py test-package lint fuzz fuzz-long soak glove-sim firmware-asan bench clean venv
 
 all: glove-sim venv
 
@@ -67,6 +67,10 @@ soak: venv glove-sim
 # ---- Python ------------------------------------------------------------------------------------------
 test-py: venv glove-sim
 	$(PY) -m pytest -q
+
+# Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
+test-package: venv glove-sim
+	ERGOGLOVE_PACKAGE_TEST=1 $(PY) -m pytest -q tests/host/test_wheel.py
 
 lint: venv
 	$(VENV)/bin/ruff check host tests bench protocol/tools

@@ -1,5 +1,9 @@
 """The package as a user installs it: the wheel carries a built glove-sim, and the CLI
-installed from it (no source tree beside it) finds and runs it."""
+installed from it (no source tree beside it) finds and runs it.
+
+Building the wheel takes ~12 s: in ``make test`` the build configuration is checked
+(backend, what CMake installs where, ranges not pins); ``make test-package``
+(ERGOGLOVE_PACKAGE_TEST=1) builds and installs the wheel and runs glove-sim from it."""
 
 from __future__ import annotations
 
@@ -10,9 +14,32 @@ import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+FULL = bool(os.environ.get("ERGOGLOVE_PACKAGE_TEST"))
+
+
+def test_the_build_puts_glove_sim_in_the_package_and_gives_ranges() -> None:
+    import tomllib
+    pp = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert pp["build-system"]["build-backend"] == "scikit_build_core.build"
+    skb = pp["tool"]["scikit-build"]
+    assert skb["cmake"]["source-dir"] == "host" and skb["wheel"]["packages"] == ["host/ergoglove"]
+    cmake = (ROOT / "host" / "CMakeLists.txt").read_text()
+    assert "install(TARGETS glove-sim RUNTIME DESTINATION ergoglove/_bin)" in cmake
+    from ergoglove.cli.sim_glove import PACKAGED
+    assert PACKAGED.parts[-3:] == ("ergoglove", "_bin", "glove-sim")
+    deps = pp["project"]["dependencies"] + pp["project"]["optional-dependencies"]["dev"]
+    assert deps and not any("==" in d for d in deps), deps
+    pinned = {ln.split("==")[0].lower() for ln in
+              (ROOT / "host" / "constraints.txt").read_text().splitlines()
+              if "==" in ln and not ln.startswith("#")}
+    names = {d.split(">")[0].split("<")[0].split("=")[0].split("[")[0].strip().lower()
+             for d in deps}
+    assert names <= pinned, names - pinned  # CI's exact version of every dependency
 
 
 def test_wheel_carries_glove_sim_and_the_installed_cli_runs_it(tmp_path: Path) -> None:
+    if not FULL:
+        return  # the ~12 s form: make test-package (the configuration is checked above)
     # --no-build-isolation: scikit-build-core comes from the dev extras, so this builds
     # offline; cmake is the system's.
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
