@@ -10,16 +10,16 @@ BUILD := build
 JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
-.PHONY: all demo experiment-docs test test-c test-py lint fuzz fuzz-long soak glove-sim firmware-asan \
-	bench clean venv mutants bno055-timing glove-sim-esp32 test-photos
+.PHONY: all demo experiment-docs test test-c test-py test-package lint fuzz fuzz-long soak \
+	glove-sim firmware-asan bench clean venv mutants bno055-timing glove-sim-esp32 test-photos
 
 all: glove-sim venv
 
 # ---- Python environment ------------------------------------------------------------------------
-$(VENV)/.stamp: pyproject.toml
+$(VENV)/.stamp: pyproject.toml host/constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c host/constraints.txt -e '.[dev]'
 	touch $@
 venv: $(VENV)/.stamp
 
@@ -98,6 +98,10 @@ $(PHOTOS)/.stamp: | venv
 
 test-py: venv glove-sim glove-sim-esp32 test-photos
 	$(PY) -m pytest -q
+
+# Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
+test-package: venv glove-sim
+	ERGOGLOVE_PACKAGE_TEST=1 $(PY) -m pytest -q tests/host/test_wheel.py
 
 lint: venv
 	$(VENV)/bin/ruff check host tests bench protocol/tools

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, Renamed
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -38,8 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None,
                    metavar="PORT", help="also serve the session live to Foxglove on "
                    "ws://localhost:PORT (default 8765; loopback only)")
-    p.add_argument("--glove-sim", metavar="PATH",
-                   help="the simulator executable (default: build/glove-sim)")
+    p.add_argument("--glove-sim", "--binary", dest="glove_sim", metavar="PATH",
+                   action=Renamed, help="the simulator executable (default: build/glove-sim)")
     p.set_defaults(run=run)
 
 

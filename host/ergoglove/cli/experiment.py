@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 
 
 def register(subparsers: Any) -> None:
@@ -37,14 +37,24 @@ def register(subparsers: Any) -> None:
                         "<!-- experiment:TASK:H:begin/end --> markers (docs/experiment.md)")
     p.add_argument("--out", default="experiment-out", metavar="DIR",
                    help="directory for the plot (default ./experiment-out)")
-    p.add_argument("--json", default=None, metavar="FILE", help="write the results as JSON")
+    p.add_argument("--json", nargs="?", const="-", default=None, metavar="FILE",
+                   help="print the results as one JSON object on stdout (the table then "
+                        "goes to stderr), as --json does in every command; --json FILE "
+                        "(deprecated: use --summary-out FILE) writes them to FILE")
+    p.add_argument("--summary-out", default=None, metavar="FILE",
+                   help="also write the results as JSON to FILE")
     p.add_argument("--jobs", type=int, default=None,
                    help="parallel processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
 def _validate(a: argparse.Namespace) -> None:
+    if a.json not in (None, "-"):
+        print("ergoglove experiment: warning: --json FILE is deprecated, use "
+              "--summary-out FILE (--json alone prints JSON on stdout)", file=sys.stderr)
+        a.summary_out, a.json = a.summary_out or a.json, None
     if not 1 <= a.participants <= 100:
         raise CliError(f"--participants must be 1..100, got {a.participants}")
     if not 1 <= a.trials <= 50:
@@ -62,12 +72,14 @@ def _validate(a: argparse.Namespace) -> None:
     out = Path(a.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
-    if a.json is not None:
-        parent = Path(a.json).resolve().parent
+    refuse_overwrite([out / "figure9.png"] + ([a.summary_out] if a.summary_out else []),
+                     a.force)
+    if a.summary_out is not None:
+        parent = Path(a.summary_out).resolve().parent
         if not parent.is_dir():
-            raise CliError(f"--json: directory {parent} does not exist")
-        if Path(a.json).is_dir():
-            raise CliError(f"--json {a.json} is a directory")
+            raise CliError(f"--summary-out: directory {parent} does not exist")
+        if Path(a.summary_out).is_dir():
+            raise CliError(f"--summary-out {a.summary_out} is a directory")
 
 
 class _Progress:
@@ -112,7 +124,6 @@ def run(a: argparse.Namespace) -> int:
         docs_marker,
         format_table,
         goals,
-        plot,
         run_study,
         session_specs,
         write_docs,
@@ -138,19 +149,23 @@ def run(a: argparse.Namespace) -> int:
         progress.close()
     wall = time.perf_counter() - t0
     summary = result.summary()
-    print(format_table(result))
+    human = sys.stderr if a.json else sys.stdout  # --json: stdout is the JSON alone
+    print(format_table(result), file=human)
     png = out / "figure9.png"
-    plot(result, png)
+    # One Figure 9: the very drawing `ergoglove plot` makes of this summary (targets.png)
+    from ..report.data import load_experiment
+    from ..report.figures import targets
+    targets(load_experiment(png.with_suffix(".json"), doc=summary), png)
     sim = summary["simulated_s"] or 0.0
-    print(f"plot: {png}")
+    print(f"plot: {png}", file=human)
     print(f"{n} sessions, {sim:.0f} s simulated in {wall:.1f} s wall "
           f"({sim / wall if wall else 0:.0f}x real time, {a.jobs or os.cpu_count()} jobs)",
           file=sys.stderr)
     for goal, measured, met in goals(summary):
-        print(f"goal {'met' if met else 'NOT met'}: {goal} ({measured})")
-    if a.json:
-        Path(a.json).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
-        print(f"json: {a.json}")
+        print(f"goal {'met' if met else 'NOT met'}: {goal} ({measured})", file=human)
+    if a.summary_out:
+        Path(a.summary_out).write_text(json.dumps(summary, indent=1, sort_keys=True) + "\n")
+        print(f"json: {a.summary_out}", file=human)
     if a.docs:
         words = ["ergoglove experiment"]
         if a.task != "paper":
@@ -161,7 +176,9 @@ def run(a: argparse.Namespace) -> int:
             words.append(f"--participants {a.participants} --trials {a.trials} "
                          f"--seed {a.seed} --hold {a.hold:g}")
         write_docs(a.docs, docs_marker(cfg), docs_block(result, " ".join(words), wall))
-        print(f"docs: {a.docs} ({docs_marker(cfg)})")
+        print(f"docs: {a.docs} ({docs_marker(cfg)})", file=human)
+    if a.json:
+        print(json.dumps(summary, sort_keys=True))
     return 0
 
 

@@ -1,5 +1,6 @@
 """``ergoglove monitor --port PORT | --can IFACE:CH [--node N] [--skeleton SPEC]
-[--calibration FILE] [--config FILE]``: the live terminal view of a glove session."""
+[--calibration FILE] [--config FILE] [--set KEY=VALUE]``: the live terminal view of a glove
+session."""
 
 from __future__ import annotations
 
@@ -9,7 +10,16 @@ import threading
 import time
 from typing import Any
 
-from ._common import CliError, add_port_args
+from ._common import (
+    CliError,
+    add_force_arg,
+    add_port_args,
+    no_data,
+    pipeline_kwargs,
+    refuse_overwrite,
+    settings,
+    settings_line,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -29,7 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--calibration", metavar="FILE",
                    help="the person's calibration file (default: nominal values, said "
                         "on screen)")
-    p.add_argument("--config", metavar="FILE", help="settings file (docs/config.md)")
     p.add_argument("--arm", choices=("right", "left"), default=None,
                    help="working arm without a calibration (default: config, else right)")
     p.add_argument("--frames", type=int, default=None, metavar="N",
@@ -43,18 +52,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None,
                    metavar="PORT", help="also serve the session live to Foxglove on "
                    "ws://localhost:PORT (default 8765; loopback only)")
+    p.add_argument("--svg", metavar="FILE.svg",
+                   help="with --frames: also save the last frame as an SVG screen capture "
+                        "(rich's export; the README's capture is made so)")
+    add_force_arg(p)
+    p.add_argument("--height", type=int, default=None, help="rows for --frames (below "
+                   "40, or below 88 columns: the compact layout; default: no limit)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as record does; default 2)")
     p.set_defaults(run=run)
-
-
-def _settings(a: argparse.Namespace) -> Any:
-    from .. import config as cfgmod
-    try:
-        return cfgmod.load(a.config) if a.config else None
-    except (cfgmod.ConfigError, OSError) as e:
-        raise CliError(str(e)) from None
 
 
 def run(a: argparse.Namespace) -> int:
@@ -73,11 +80,15 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("--frames must be >= 1")
     if not a.interval > 0:
         raise CliError("--interval must be > 0")
+    if a.svg is not None:
+        if once is None:
+            raise CliError("--svg needs --frames N (a capture of the last frame)")
+        refuse_overwrite(a.svg, a.force, "--svg")
     if not a.robot_done_after >= 0:
         raise CliError("--robot-done-after must be >= 0")
-    conf = _settings(a)
-    cal_file = a.calibration or (conf.person.calibration_file if conf is not None else "")
-    arm = a.arm or (conf.person.arm if conf is not None else "right")
+    conf = settings(a)
+    cal_file = a.calibration or conf.person.calibration_file
+    arm = a.arm or conf.person.arm
     if cal_file:
         try:
             cal = PersonCalibration.load(cal_file)
@@ -87,11 +98,9 @@ def run(a: argparse.Namespace) -> int:
     else:
         cal, cal_text = nominal_calibration(arm), None
     skeleton = a.skeleton
-    if skeleton is None and conf is not None and conf.source_of("skeleton.source") != "default":
+    if skeleton is None and conf.source_of("skeleton.source") != "default":
         skeleton = conf.skeleton.source
-    kwargs: dict[str, Any] = {}
-    if conf is not None:
-        kwargs = {"scoring": conf.scoring_config(), "assistant": conf.assistant_config()}
+    pipeline = Pipeline(cal, **pipeline_kwargs(conf))  # type: ignore[arg-type]
     transport = create_transport(a.port, baudrate=a.baudrate)
     transport.open()
     try:
@@ -99,7 +108,9 @@ def run(a: argparse.Namespace) -> int:
     except CliError:
         transport.close()
         raise
-    state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton)
+    state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton,
+                         settings=settings_line(pipeline.config, cal.arm),
+                         threshold=pipeline.config.assistant.threshold)
     fox = None
     if a.foxglove is not None:
         from ..recording.foxglove_live import FoxgloveLive, TeeSink
@@ -112,7 +123,7 @@ def run(a: argparse.Namespace) -> int:
             raise CliError(str(e)) from None
         print(f"ergoglove monitor: Foxglove live view on {fox.url}", file=sys.stderr)
     sink: Any = state if fox is None else TeeSink(state, fox)
-    session = Session(Pipeline(cal, **kwargs), sink, robot_done_after=a.robot_done_after)
+    session = Session(pipeline, sink, robot_done_after=a.robot_done_after)
     state.decoder_counters = lambda: session.decoder.counters
     rec = LiveRecorder(session, transport, skeletons=skeletons)
     failure: list[BaseException] = []
@@ -127,11 +138,14 @@ def run(a: argparse.Namespace) -> int:
 
     th = threading.Thread(target=work, name="monitor-session", daemon=True)
     th.start()
+    interrupted = False
     try:
         if once is not None:
-            _print_frames(state, once, a.interval, a.width, th)
+            _print_frames(state, once, a.interval, a.width, th, a.height, a.svg)
         else:
-            _live(state, th)
+            interrupted = _live(state, th)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         rec.stop("monitor closed")
         th.join(timeout=2.0)
@@ -142,39 +156,54 @@ def run(a: argparse.Namespace) -> int:
             fox.close()
     if failure:
         raise CliError(f"reading {a.port} failed: {failure[0]}")
-    if state.samples == 0:
-        print(f"ergoglove monitor: warning: no glove samples from {a.port}", file=sys.stderr)
     if not cal_text:
         print("ergoglove monitor: scored with nominal calibration values (no --calibration)",
               file=sys.stderr)
+    s = state.snapshot()
+    print(f"ergoglove monitor: {s.samples} samples, gaps {s.gaps}, CRC errors "
+          f"{s.crc_errors}, dropped bytes {s.decoder.get('dropped_bytes', 0)}, "
+          f"{s.steps} scores, {s.decisions} decisions", file=sys.stderr)
+    if interrupted:
+        return 130
+    if state.samples == 0:
+        raise no_data(a.port)
     return 0
 
 
 def _print_frames(state: Any, n: int, interval: float, width: int | None,
-                  worker: threading.Thread) -> None:
+                  worker: threading.Thread, height: int | None = None,
+                  svg: str | None = None) -> None:
     from rich.console import Console
 
     from ..monitor.view import render
-    console = Console(width=width or (None if sys.stdout.isatty() else 120))
+    console = Console(width=width or (None if sys.stdout.isatty() else 120),
+                      record=svg is not None)
     for i in range(n):
+        if svg is not None:
+            console.export_text(clear=True)  # the capture holds the last frame alone
         deadline = time.monotonic() + interval
         while time.monotonic() < deadline and worker.is_alive():
             time.sleep(0.02)
         if i:
             console.rule(style="dim")
-        console.print(render(state.snapshot(), console.width))
+        console.print(render(state.snapshot(), console.width, height))
         if not worker.is_alive():
             break
+    if svg is not None:
+        console.save_svg(svg, title="ergoglove monitor")
 
 
-def _live(state: Any, worker: threading.Thread) -> None:
-    from ..monitor.live import LiveDisplay
+def _live(state: Any, worker: threading.Thread) -> bool:
+    """Until the input ends; True if Ctrl-C ended it."""
+    from ..monitor.live import Keys, LiveDisplay
     try:
-        with LiveDisplay(state.snapshot):
-            while worker.is_alive():
+        with LiveDisplay(state.snapshot) as display, Keys(state, display) as keys:
+            while worker.is_alive() and not keys.quit.is_set():
                 time.sleep(0.1)
-            time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
+            if not keys.quit.is_set():
+                time.sleep(1.0)  # the last screen (e.g. the end of a replayed input) stays
     except KeyboardInterrupt:
-        pass
+        return True
+    return False
 
 

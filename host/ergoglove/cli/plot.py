@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -22,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--out", "-o", required=True, metavar="DIR",
                    help="directory for the PNG files (created if missing)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
@@ -33,9 +34,13 @@ def load(path: str, quiet: bool):  # type: ignore[no-untyped-def]
     try:
         size = Path(path).stat().st_size if Path(path).is_file() else 1
         with Progress(f"read {Path(path).name}", size, enabled=not quiet) as bar:
-            return load_input(path, progress=bar.update)
+            data = load_input(path, progress=bar.update)
     except (RecordingError, ReportInputError) as e:
         raise CliError(str(e)) from None
+    damage = getattr(data, "damage", None)
+    if damage:  # the figures cover what was read: say what was not
+        print(f"ergoglove: warning: {path}: {damage}", file=sys.stderr)
+    return data
 
 
 def run(a: argparse.Namespace) -> int:
@@ -46,6 +51,10 @@ def run(a: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
     data = load(a.input, a.quiet)
+    from ..report import ExperimentData
+    names = (("targets",) if isinstance(data, ExperimentData)
+             else ("rula_timeline", "action_levels"))
+    refuse_overwrite([out / f"{n}.png" for n in names], a.force)
     figs = write_figures(data, out)
     for name, path in figs.items():
         w, h = SIZES[name]

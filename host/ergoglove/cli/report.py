@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import CliError
+from ._common import CliError, add_force_arg, refuse_overwrite
 from .plot import load
 
 
@@ -22,6 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--pdf", metavar="FILE.pdf",
                    help="also print the page to a PDF with headless Chromium")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    add_force_arg(p)
     p.set_defaults(run=run)
 
 
@@ -36,6 +37,7 @@ def run(a: argparse.Namespace) -> int:
     pdf = Path(a.pdf) if a.pdf else None
     if pdf is not None and (pdf.is_dir() or not pdf.parent.is_dir()):
         raise CliError(f"--pdf {pdf}: not a file in an existing directory")
+    refuse_overwrite(out, a.force)
     data = load(a.input, a.quiet)
     write_report(data, out)
     print(out)
