@@ -113,9 +113,9 @@ demo: venv glove-sim
 
 # The study's figures in docs/experiment.md, written by the runs that measure them.
 experiment-docs: venv
-	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --docs docs/experiment.md
-	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --hysteresis 0 --docs docs/experiment.md
-	$(PY) -m ergoglove.cli experiment --quiet --out experiment-out --task full --docs docs/experiment.md
+	$(PY) -m ergoglove.cli experiment --quiet --force --out experiment-out --docs docs/experiment.md
+	$(PY) -m ergoglove.cli experiment --quiet --force --out experiment-out --hysteresis 0 --docs docs/experiment.md
+	$(PY) -m ergoglove.cli experiment --quiet --force --out experiment-out --task full --docs docs/experiment.md
 
 bench: venv glove-sim
 	$(PY) bench/run_all.py --json bench/results.json
