@@ -11,7 +11,7 @@ from ._common import CliError, Parser, resolve_port
 
 SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
                "record", "replay", "plot", "report", "experiment", "calibrate", "demo",
-               "monitor"]
+               "monitor", "conformance"]
 
 
 def build_parser() -> Parser:

@@ -1,0 +1,32 @@
+"""The conformance kit (``ergoglove conformance``) against glove-sim and the QEMU image:
+every check of protocol/SPEC.md passes, except those listed in KNOWN_FAILING."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from hil_helpers import StartGlove
+
+from ergoglove.cli import main
+
+#: Failures the kit finds in today's firmware, owned by another issue. RESET_SEEN for a
+#: commanded RESET_SENSOR is issue 13's (eg_bno055.c); remove the entry when it lands.
+KNOWN_FAILING = {"RESET_SEEN in exactly one SAMPLE after a commanded reset"}
+
+
+def test_conformance_kit_passes(start_glove: StartGlove, tmp_path: Path,
+                                capsys: pytest.CaptureFixture[str]) -> None:
+    store = tmp_path / "store"
+    store.mkdir()
+    glove = start_glove(store=store)
+    rc = main(["conformance", "--port", glove.port])
+    out = capsys.readouterr().out
+    rows = [ln for ln in out.splitlines() if ln.startswith("§")]
+    failed = {re.split(r"\s{2,}", ln[7:])[0].strip() for ln in rows if "  FAIL  " in ln}
+    assert len(rows) >= 60, out  # every command and edge case, not a handful
+    assert all(re.match(r"§[0-9]", ln) for ln in rows), out  # each cites its section
+    assert failed <= KNOWN_FAILING, out
+    assert rc == (1 if failed else 0), out
+    assert re.search(r"^\d+ passed, \d+ failed, 0 skipped$", out, re.M), out
