@@ -485,6 +485,10 @@ static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
 
 /* ---- sampling ---------------------------------------------------------------------------------- */
 
+/* Flags say what the driver does now (SPEC 3.1, "FAULT and CONFIGURING"): FAULT while it
+ * backs off, its last transfer failed, or it probes a chip that failed; CONFIGURING while
+ * it (re)initialises otherwise (the chip answered, or it boots after POR/RESET_SENSOR).
+ * Never both, so a recovery shows as it happens, not only at the first valid read. */
 static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t *out)
 {
     eg_bno055_t *d = &g->imu[s];
@@ -494,17 +498,13 @@ static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t
         if (eg_bno055_read_sample(d, t, out->quat, &calib)) {
             out->calib_stat = calib;
             out->flags |= EG_FLAG_VALID;
-            g->faulted[s] = false;
         } else {
             out->quat[0] = out->quat[1] = out->quat[2] = out->quat[3] = 0;
-            if (d->consecutive_errors > 0) {
-                g->faulted[s] = true;
-            }
         }
     }
-    if (d->state == EG_BNO055_BACKOFF) {
-        g->faulted[s] = true;
-    }
+    /* a probe after a failure stays FAULT until the chip answers again */
+    g->faulted[s] = d->state == EG_BNO055_BACKOFF || d->consecutive_errors > 0 ||
+                    (g->faulted[s] && d->state == EG_BNO055_PROBE);
     if (eg_bno055_take_reset_seen(d)) {
         g->reset_pending[s] = true;
     }

@@ -80,7 +80,7 @@ typedef struct {
     uint16_t seq;
     uint32_t frames_dropped;               /* frames refused by either link */
     uint16_t rx_errors;
-    bool faulted[EG_SENSORS];              /* latched until the next valid read */
+    bool faulted[EG_SENSORS];              /* FAULT flag (SPEC 3.1), kept while re-probing */
     bool reset_pending[EG_SENSORS];        /* RESET_SEEN to report in the next SAMPLE */
     eg_pending_t pending[EG_SENSORS];
     uint32_t samples_produced;

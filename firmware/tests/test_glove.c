@@ -722,6 +722,50 @@ static void test_fault_flags_and_reset_seen(void **st)
     assert_int_equal(R.glove.imu[0].reinit_count, 1);
 }
 
+/* SPEC 3.1: through a recovery the flags follow the driver: FAULT while it fails or backs
+ * off, then CONFIGURING (not FAULT) while it re-initialises, then VALID; never both. */
+static void check_flags_through_recovery(egsim_fault_t fault)
+{
+    boot(0, 0);
+    run_for(1000000);
+    size_t from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[0], fault);
+    run_for(1000000);
+    egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_NONE);
+    size_t cleared = R.n_frames;
+    run_for(4000000);
+    eg_sample_t s;
+    bool fault_seen = false, valid_again = false, configuring_seen = false;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &s);
+        uint8_t f = s.sensor[0].flags;
+        assert_false((f & EG_FLAG_FAULT) && (f & EG_FLAG_CONFIGURING));
+        fault_seen |= (f & EG_FLAG_FAULT) != 0;
+        if (i >= cleared && !valid_again) {
+            valid_again = (f & EG_FLAG_VALID) != 0;
+            configuring_seen |= (f & EG_FLAG_CONFIGURING) != 0;
+        }
+    }
+    assert_true(fault_seen);
+    assert_true(valid_again);
+    assert_true(configuring_seen); /* between the fault and the first valid read */
+}
+
+static void test_flags_through_recovery_nack(void **st)
+{
+    (void)st;
+    check_flags_through_recovery(EGSIM_FAULT_NACK);
+}
+
+static void test_flags_through_recovery_stuck(void **st)
+{
+    (void)st;
+    check_flags_through_recovery(EGSIM_FAULT_STUCK);
+}
+
 static void test_full_output_drops_whole_frames_and_counts_them(void **st)
 {
     (void)st;
@@ -782,6 +826,8 @@ int main(void)
         cmocka_unit_test(test_fault_unplug),
         cmocka_unit_test(test_system_error_invalidates_the_next_sample),
         cmocka_unit_test(test_fault_flags_and_reset_seen),
+        cmocka_unit_test(test_flags_through_recovery_nack),
+        cmocka_unit_test(test_flags_through_recovery_stuck),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
