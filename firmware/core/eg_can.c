@@ -115,6 +115,26 @@ static eg_can_rx_result_t nack_with(eg_nack_t *nack, uint8_t token, uint8_t comm
     return EG_CAN_RX_NACK;
 }
 
+/* NACK a WRITE_OFFSETS sequence: forget it, and ignore its remaining segments. */
+static eg_can_rx_result_t seq_nack(eg_can_rx_t *st, eg_nack_t *nack, uint8_t token,
+                                   uint8_t error, uint8_t detail)
+{
+    st->active = false;
+    st->answered_valid = true;
+    st->answered_token = token;
+    return nack_with(nack, token, EG_C_WRITE_OFFSETS, error, detail);
+}
+
+bool eg_can_take_abandoned(eg_can_rx_t *st, eg_nack_t *nack)
+{
+    if (!st->abandoned_valid) {
+        return false;
+    }
+    *nack = st->abandoned;
+    st->abandoned_valid = false;
+    return true;
+}
+
 eg_can_rx_result_t eg_can_parse_command(eg_can_rx_t *st, uint8_t node, uint16_t id,
                                         const uint8_t *data, uint8_t dlc, eg_command_t *cmd,
                                         eg_nack_t *nack)
@@ -141,29 +161,39 @@ eg_can_rx_result_t eg_can_parse_command(eg_can_rx_t *st, uint8_t node, uint16_t 
         }
         return EG_CAN_RX_COMMAND;
     }
-    /* WRITE_OFFSETS: six segments, in order. */
+    /* WRITE_OFFSETS: six segments, in order; one answer per sequence (SPEC 7.4). */
     if (dlc < 4) {
-        st->active = false;
-        return nack_with(nack, token, type, EG_E_BAD_LENGTH, 8);
+        return seq_nack(st, nack, token, EG_E_BAD_LENGTH, 8);
     }
     const uint8_t sensor = data[2];
     const uint8_t seg = data[3];
     const uint8_t want = seg == EG_CAN_WRITE_OFFSETS_SEGMENTS - 1u ? 6u : 8u;
-    if (sensor >= EG_SENSORS) {
-        st->active = false;
-        return nack_with(nack, token, type, EG_E_BAD_VALUE, 1);
+    const bool continues = st->active && seg > 0 && seg == st->next_segment &&
+                           token == st->token && sensor == st->sensor;
+    if (seg > 0 && !continues && st->answered_valid && token == st->answered_token) {
+        return EG_CAN_RX_IGNORED; /* the rest of a sequence already answered */
     }
-    if (seg >= EG_CAN_WRITE_OFFSETS_SEGMENTS ||
-        (seg > 0 && (!st->active || seg != st->next_segment || token != st->token ||
-                     sensor != st->sensor))) {
+    if (st->active && !continues && token != st->token) {
+        /* another command cuts this sequence short: it is owed its one answer */
+        st->abandoned = (eg_nack_t){st->token, type, EG_E_BAD_VALUE, 3};
+        st->abandoned_valid = true;
+        st->answered_valid = true;
+        st->answered_token = st->token;
         st->active = false;
-        return nack_with(nack, token, type, EG_E_BAD_VALUE, 3);
+    }
+    if (sensor >= EG_SENSORS) {
+        return seq_nack(st, nack, token, EG_E_BAD_VALUE, 1);
+    }
+    if (seg >= EG_CAN_WRITE_OFFSETS_SEGMENTS || (seg > 0 && !continues)) {
+        return seq_nack(st, nack, token, EG_E_BAD_VALUE, 3);
     }
     if (dlc != want) {
-        st->active = false;
-        return nack_with(nack, token, type, EG_E_BAD_LENGTH, want);
+        return seq_nack(st, nack, token, EG_E_BAD_LENGTH, want);
     }
     if (seg == 0) {
+        if (st->answered_valid && token == st->answered_token) {
+            st->answered_valid = false; /* the token is reused by a new command */
+        }
         st->active = true;
         st->token = token;
         st->sensor = sensor;

@@ -40,11 +40,17 @@ unsigned eg_can_send_nack(const eg_can_t *can, uint8_t node, const eg_nack_t *na
 unsigned eg_can_send_offsets(const eg_can_t *can, uint8_t node, uint8_t token, uint8_t command,
                              uint8_t sensor, const uint8_t offsets[EG_OFFSETS_LEN]);
 
-/* Reassembly of a segmented WRITE_OFFSETS. */
+/* Reassembly of a segmented WRITE_OFFSETS (SPEC 7.4, "Segmented commands"). `answered`
+ * remembers the token of a sequence already NACKed, whose later segments are ignored;
+ * `abandoned` holds the NACK owed to a sequence another command cut short. */
 typedef struct {
     bool active;
     uint8_t token, sensor, next_segment;
     uint8_t offsets[EG_OFFSETS_LEN];
+    bool answered_valid;
+    uint8_t answered_token;
+    bool abandoned_valid;
+    eg_nack_t abandoned;
 } eg_can_rx_t;
 
 typedef enum {
@@ -53,6 +59,10 @@ typedef enum {
     EG_CAN_RX_COMMAND,     /* `cmd` holds a complete, validated command */
     EG_CAN_RX_NACK,        /* `nack` holds the answer */
 } eg_can_rx_result_t;
+
+/* The NACK owed to a WRITE_OFFSETS sequence that the last parsed frame abandoned (send it
+ * before acting on that frame's result); false if none. */
+bool eg_can_take_abandoned(eg_can_rx_t *st, eg_nack_t *nack);
 
 eg_can_rx_result_t eg_can_parse_command(eg_can_rx_t *st, uint8_t node, uint16_t id,
                                         const uint8_t *data, uint8_t dlc, eg_command_t *cmd,

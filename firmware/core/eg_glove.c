@@ -351,7 +351,13 @@ void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dl
     if (!has_can(g)) {
         return;
     }
-    switch (eg_can_parse_command(&g->can_rx, g->cfg.node_id, id, data, dlc, &cmd, &nack)) {
+    eg_can_rx_result_t r = eg_can_parse_command(&g->can_rx, g->cfg.node_id, id, data, dlc, &cmd,
+                                                &nack);
+    eg_nack_t owed;
+    if (eg_can_take_abandoned(&g->can_rx, &owed)) { /* a cut-short WRITE_OFFSETS first */
+        reply_nack(g, true, owed.token, owed.command, owed.error, owed.detail);
+    }
+    switch (r) {
     case EG_CAN_RX_COMMAND:
         handle_command(g, &cmd, now_us(g), true);
         break;

@@ -275,6 +275,83 @@ static void test_invalid_can_commands_get_their_nack(void **st)
     }
 }
 
+/* ---- segmented WRITE_OFFSETS edge cases (SPEC 7.4): one answer per sequence ---------- */
+
+static void send_segment(uint8_t token, uint8_t sensor, uint8_t seg)
+{
+    uint8_t d[8] = {EG_C_WRITE_OFFSETS, token, sensor, seg, 1, 2, 3, 4};
+    eg_glove_can_rx(&glove, (uint16_t)(0x080 + egv_can_node), d, seg == 5 ? 6 : 8);
+}
+
+/* Answers (ACK/NACK RESPONSE frames) carrying `token` since `from`; the last in *last. */
+static int answers_for(uint8_t token, size_t from, const egv_can_frame_t **last)
+{
+    int n = 0;
+    for (size_t k = from; k < n_sent; k++) {
+        if (sent[k].id == 0x100 + egv_can_node && sent[k].data[1] == token) {
+            n++;
+            *last = &sent[k];
+        }
+    }
+    return n;
+}
+
+static void test_segmented_write_offsets_edge_cases(void **st)
+{
+    (void)st;
+    const egv_can_frame_t *r = NULL;
+    boot_glove();
+    run(1000000);
+    /* an invalid sensor: one NACK BAD_VALUE detail 1, not one per segment */
+    size_t from = n_sent;
+    for (uint8_t seg = 0; seg < 6; seg++) {
+        send_segment(40, 2, seg);
+    }
+    run(300000);
+    assert_int_equal(answers_for(40, from, &r), 1);
+    assert_int_equal(r->data[0], EG_T_NACK);
+    assert_int_equal(r->data[3], EG_E_BAD_VALUE);
+    assert_int_equal(r->data[4], 1);
+    /* a token change mid-sequence: the abandoned command gets its NACK (detail 3), the
+     * new one runs and is ACKed */
+    from = n_sent;
+    send_segment(41, 0, 0);
+    send_segment(41, 0, 1);
+    for (uint8_t seg = 0; seg < 6; seg++) {
+        send_segment(42, 0, seg);
+    }
+    run(300000);
+    assert_int_equal(answers_for(41, from, &r), 1);
+    assert_int_equal(r->data[0], EG_T_NACK);
+    assert_int_equal(r->data[4], 3);
+    assert_int_equal(answers_for(42, from, &r), 1);
+    assert_int_equal(r->data[0], EG_T_ACK);
+    send_segment(41, 0, 2); /* a late segment of the abandoned one: already answered */
+    run(100000);
+    assert_int_equal(answers_for(41, from, &r), 1);
+    /* a repeated segment 0 of the same token restarts it: still one answer, an ACK */
+    from = n_sent;
+    send_segment(43, 1, 0);
+    send_segment(43, 1, 1);
+    for (uint8_t seg = 0; seg < 6; seg++) {
+        send_segment(43, 1, seg);
+    }
+    run(300000);
+    assert_int_equal(answers_for(43, from, &r), 1);
+    assert_int_equal(r->data[0], EG_T_ACK);
+    /* a segment out of order: one NACK, the rest of that sequence ignored */
+    from = n_sent;
+    send_segment(44, 0, 0);
+    send_segment(44, 0, 2);
+    send_segment(44, 0, 3);
+    send_segment(44, 0, 4);
+    send_segment(44, 0, 5);
+    run(300000);
+    assert_int_equal(answers_for(44, from, &r), 1);
+    assert_int_equal(r->data[0], EG_T_NACK);
+    assert_int_equal(r->data[4], 3);
+}
+
 static void test_identify_over_can_carries_the_board_name(void **st)
 {
     (void)st;
@@ -307,6 +384,7 @@ int main(void)
         cmocka_unit_test(test_glove_streams_three_frames_per_sample_and_pairs_by_seq8),
         cmocka_unit_test(test_glove_answers_can_commands_on_can),
         cmocka_unit_test(test_invalid_can_commands_get_their_nack),
+        cmocka_unit_test(test_segmented_write_offsets_edge_cases),
         cmocka_unit_test(test_identify_over_can_carries_the_board_name),
         cmocka_unit_test(test_refused_can_frames_are_counted),
     };
