@@ -59,6 +59,9 @@ static eg_rx_event_t end_of_run(eg_rx_t *rx)
         return reject(rx, &rx->counters.oversize, n, EG_RX_OVERSIZE);
     }
     long d = eg_cobs_decode(rx->buf, kept, rx->buf, sizeof rx->buf);
+    if (d > (long)EG_FRAME_MAX) { /* 258 encoded bytes can decode to 257 (SPEC 1.3 rule 2) */
+        return reject(rx, &rx->counters.oversize, n, EG_RX_OVERSIZE);
+    }
     if (d < 4) {
         return reject(rx, &rx->counters.truncated, n, EG_RX_TRUNCATED);
     }

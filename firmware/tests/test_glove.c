@@ -401,7 +401,9 @@ static void test_every_malformed_command_gets_its_nack(void **st)
         }
         uint8_t wire[EG_WIRE_MAX];
         size_t n = eg_frame_encode(1, EG_T_NACK, f->data + 2, f->len - 4, wire, sizeof wire);
-        if (n != v->response_len || memcmp(wire, v->response, n) != 0) {
+        /* the vector holds what the device sends: the lone 0x00 (SPEC 1.3), then the NACK */
+        if (n + 1 != v->response_len || v->response[0] != 0 ||
+            memcmp(wire, v->response + 1, n) != 0) {
             fail_msg("%s: NACK %02x %02x %02x %02x differs from the vector", v->name,
                      f->data[2], f->data[3], f->data[4], f->data[5]);
         }

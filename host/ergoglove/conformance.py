@@ -88,6 +88,17 @@ def wire(f: bytes) -> bytes:
     return cobs_encode(f) + b"\x00"
 
 
+def run_257() -> bytes:
+    """258 encoded bytes (code 0xFE, 253 bytes, code 0x04, 3 bytes) that decode to a
+    257-byte frame with a valid CRC: one byte over section 1's 256."""
+    body = bytes((i % 250) + 1 for i in range(251))
+    for extra in range(1, 256):
+        f = frame(0x7F, body + bytes([0, extra]))
+        if f.count(0) == 1:
+            return cobs_encode(f)
+    raise AssertionError("unreachable: some CRC has no zero byte")
+
+
 @dataclass
 class Frame:
     version: int
@@ -150,6 +161,9 @@ class Link:
             self.errors["oversize"] += 1
             return
         f = cobs_decode(run)
+        if f is not None and len(f) > 256:  # rule 2: 258 encoded bytes can decode to 257
+            self.errors["oversize"] += 1
+            return
         if f is None or len(f) < 4:
             self.errors["truncated"] += 1
             return
@@ -513,6 +527,8 @@ class Conformance:
                          b"\x09\x01\x81" + b"\x00", 0, (0, 0, E_BAD_FRAME, 2))
         self.expect_nack("1.3/4", "run of 300 bytes: BAD_FRAME, detail 3",
                          b"\x55" * 300 + b"\x00", 0, (0, 0, E_BAD_FRAME, 3))
+        self.expect_nack("1.3/4", "258-byte run decoding to 257 bytes: BAD_FRAME, detail 3",
+                         run_257() + b"\x00", 0, (0, 0, E_BAD_FRAME, 3))
         i = self.link.mark()
         self.link.send(b"\x00\x00\x00")
         time.sleep(0.3)
@@ -521,8 +537,8 @@ class Conformance:
         _, a = self.command(C_GET_STATUS)
         after = struct.unpack_from("<H", a.first.body, 10)[0] if a.first and len(
             a.first.body) >= 12 else None
-        self.check("3.2", "rx_errors counts the 4 bad frames", before is not None
-                   and after is not None and (after - before) % 65536 == 4,
+        self.check("3.2", "rx_errors counts the 5 bad frames", before is not None
+                   and after is not None and (after - before) % 65536 == 5,
                    f"{before} -> {after}")
 
     def answer_checks(self) -> None:

@@ -247,7 +247,9 @@ def invalid_commands() -> list[dict]:
 
     def add(name: str, wire_bytes: bytes, response: bytes, why: str) -> None:
         v.append({"name": name, "description": why, "wire": wire_bytes.hex(),
-                  "response_frame": response.hex(), "response_wire": wire(response).hex()})
+                  # what the device sends: the lone 0x00 of SPEC 1.3, then the NACK
+                  "response_frame": response.hex(),
+                  "response_wire": (b"\x00" + wire(response)).hex()})
 
     def cmd(ftype: int, body: bytes, version: int = VERSION) -> bytes:
         return wire(frame(ftype, body, version))
@@ -291,7 +293,22 @@ def invalid_commands() -> list[dict]:
         "a COBS code byte promising more than the frame holds")
     add("oversize", bytes([0x11] * 300) + b"\x00", nack(0, 0, E_BAD_FRAME, 3),
         "300 bytes without a delimiter")
+    add("run_258_decodes_to_257", frame_257_encoded() + b"\x00", nack(0, 0, E_BAD_FRAME, 3),
+        "a 258-byte run that decodes to 257 bytes, one over EG_FRAME_MAX (SPEC 1.3 rule 2)")
     return v
+
+
+def frame_257_encoded() -> bytes:
+    """A 258-byte COBS run that decodes to a 257-byte frame with a valid CRC: code 0xFE,
+    253 bytes, (the implied zero), code 0x04, 3 bytes. Only its size is wrong."""
+    rng = random.Random(257)
+    while True:
+        head = bytes([VERSION, 0x7F]) + bytes(rng.randint(1, 255) for _ in range(251))
+        fr = frame(0x7F, head[2:] + b"\x00" + bytes([rng.randint(1, 255)]))
+        if len(fr) == 257 and fr.count(0) == 1 and fr[253] == 0:
+            enc = cobs_encode(fr)
+            assert len(enc) == 258 and cobs_decode(enc) == fr
+            return enc
 
 
 class RefDecoder:
@@ -340,6 +357,8 @@ class RefDecoder:
         if n > ENCODED_MAX:
             return self._drop("oversize", n)
         fr = cobs_decode(run)
+        if fr is not None and len(fr) > FRAME_MAX:
+            return self._drop("oversize", n)  # a 258-byte run can decode to 257 bytes
         if fr is None or len(fr) < 4:
             return self._drop("truncated", n)
         if crc16(fr[:-2]) != struct.unpack("<H", fr[-2:])[0]:
@@ -405,6 +424,8 @@ def streams() -> list[dict]:
         "a frame of the maximum 256 bytes (unknown type 0x7F): it fits, then is skipped")
     add("one_over_max", wire(frame(0x7F, bytes([0x33] * 254))) + w1,
         "a 258-byte frame: its encoding exceeds 258 bytes, so it is oversize")
+    add("run_258_decodes_to_257", frame_257_encoded() + b"\x00" + w1,
+        "a 258-byte run decoding to 257 bytes (CRC valid): oversize, one over the limit")
     add("unsynchronised_start", w1[7:] + w2, "joined mid-frame: bytes up to the first delimiter "
         "are dropped without an error count", synchronised=False)
     add("unsynchronised_clean", b"\x00" + w1, "a receiver that joined just before a delimiter",
@@ -532,6 +553,9 @@ def can_vectors() -> dict:
                 if w < 0:
                     w, x, y, z = -w, -x, -y, -z
                 x, y, z = (max(-32768, min(32767, v)) for v in (x, y, z))
+                if not s["flags"] & 1:  # SPEC 7.2: VALID clear, all four are 0
+                    rec.append([0, 0, 0, 0])
+                    continue
                 rec.append([round(max(0, 16384**2 - x * x - y * y - z * z) ** 0.5), x, y, z])
             d["decoded_quats"] = rec
     invalid = [

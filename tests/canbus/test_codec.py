@@ -65,11 +65,9 @@ def test_samples_equal_the_serial_message_with_w_restored(vec: dict) -> None:
     for k in (0, 1):
         s, c = ser.sensors[k], msg.sensors[k]
         assert c.flags == s.flags
+        assert list(c.quat) == vec["decoded_quats"][k]  # all four 0 when VALID is clear
         if s.flags & 1:
-            assert list(c.quat) == vec["decoded_quats"][k]
             assert c.calib_stat == s.calib_stat
-        else:
-            assert c.quat == (0, 0, 0, 0)
 
 
 def test_w_is_restored_within_the_bound_of_spec_7_2() -> None:

@@ -181,7 +181,7 @@ def test_invalid_commands_device_answer(v: dict[str, Any]) -> None:
     else:
         dec = cobs_decode(raw)
         assert fd.counters.errors == 1
-        if dec is not None and len(dec) >= 4 and crc16(dec[:-2]) == int.from_bytes(dec[-2:],
+        if dec is not None and 4 <= len(dec) <= 256 and crc16(dec[:-2]) == int.from_bytes(dec[-2:],
                                                                                   "little"):
             answer = validate_command(dec[0], dec[1], dec[2:-2])
         else:

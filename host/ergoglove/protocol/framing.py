@@ -209,6 +209,9 @@ class FrameDecoder:
                     self._drop_oversize(n)
                     continue
                 fr = decode(run)
+                if fr is not None and len(fr) > FRAME_MAX:  # rule 2: 258 can decode to 257
+                    self._drop_oversize(n)
+                    continue
                 if fr is None or len(fr) < 4:  # rule 3
                     counters.truncated += 1
                     counters.dropped_bytes += n
