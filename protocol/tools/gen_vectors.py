@@ -342,6 +342,20 @@ class RefDecoder:
             else:
                 self._end()
 
+    @staticmethod
+    def _identify_fits(b: bytes) -> bool:
+        return len(b) >= 16 and b[15] <= 32 and len(b) >= 16 + b[15]
+
+    @classmethod
+    def _ack_fits(cls, cmd: int, r: bytes) -> bool:
+        """SPEC 3.4: the result of IDENTIFY, GET_STATUS, READ/SAVE_OFFSETS must fit."""
+        def offs(both_ok: bool) -> bool:
+            if r and r[0] == 0xFF:
+                return both_ok and len(r) >= 45
+            return len(r) >= 23 and r[0] in (0, 1)
+        return {0x81: lambda: cls._identify_fits(r), 0x8A: lambda: len(r) >= 35,
+                0x86: lambda: offs(False), 0x88: lambda: offs(True)}.get(cmd, lambda: True)()
+
     def _drop(self, counter: str, n: int, framing: bool = True) -> None:
         self.c[counter] += 1
         self.c["dropped_bytes"] += n
@@ -370,7 +384,8 @@ class RefDecoder:
         if ftype not in self.KNOWN_MIN:
             return self._drop("unknown_type", n, framing=False)
         if len(body) < self.KNOWN_MIN[ftype] or (
-                ftype == T_IDENTIFY and (body[15] > 32 or len(body) < 16 + body[15])):
+                ftype == T_IDENTIFY and not self._identify_fits(body)) or (
+                ftype == T_ACK and not self._ack_fits(body[1], body[2:])):
             return self._drop("malformed", n, framing=False)
         self.c["frames"] += 1
         self.delivered.append(fr.hex())
@@ -424,6 +439,13 @@ def streams() -> list[dict]:
         "a frame of the maximum 256 bytes (unknown type 0x7F): it fits, then is skipped")
     add("one_over_max", wire(frame(0x7F, bytes([0x33] * 254))) + w1,
         "a 258-byte frame: its encoding exceeds 258 bytes, so it is oversize")
+    add("misfit_acks", wire(frame(T_ACK, b"\x05\x81" + identify_body(IDENT)[:10]))
+        + wire(frame(T_ACK, b"\x06\x8a" + status_body(STATUS)[:20]))
+        + wire(frame(T_ACK, b"\x07\x86\x00" + bytes(range(1, 12))))
+        + wire(frame(T_ACK, b"\x08\x88\xff" + bytes(range(1, 23))))
+        + wire(frame(T_ACK, b"\x09\x82\x01\x02")) + w2,
+        "ACKs whose result does not fit IDENTIFY, GET_STATUS, READ_OFFSETS, SAVE_OFFSETS are "
+        "malformed (SPEC 3.4); a START ACK with 2 extra bytes is delivered")
     add("run_258_decodes_to_257", frame_257_encoded() + b"\x00" + w1,
         "a 258-byte run decoding to 257 bytes (CRC valid): oversize, one over the limit")
     add("unsynchronised_start", w1[7:] + w2, "joined mid-frame: bytes up to the first delimiter "

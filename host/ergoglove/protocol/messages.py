@@ -319,10 +319,29 @@ class Nack:
         return bytes((self.token, self.command, self.error, self.detail))
 
 
+def _offsets_result_fits(r: bytes) -> bool:
+    if r and r[0] == SENSOR_BOTH:
+        return len(r) >= 1 + 2 * OFFSETS_LEN
+    return len(r) >= 1 + OFFSETS_LEN and r[0] in (Sensor.HAND, Sensor.FOREARM)
+
+
 def parse_ack(body: bytes) -> Ack:
+    """SPEC 3.4 and 1.3 rule 7: an ACK whose result does not fit its command (an IDENTIFY
+    or STATUS body, sensor + offsets) contradicts its own lengths: malformed, not
+    delivered. Results of other (or future) commands are not checked."""
     if len(body) < 2:
         raise MalformedError(f"ACK body of {len(body)} bytes, needs 2")
-    return Ack(body[0], body[1], bytes(body[2:]))
+    cmd, r = body[1], bytes(body[2:])
+    if cmd == 0x81:  # IDENTIFY
+        parse_identify(r)
+    elif cmd == 0x8A and len(r) < STATUS_BODY_LEN:  # GET_STATUS
+        raise MalformedError(f"GET_STATUS ACK result of {len(r)} bytes, needs "
+                             f"{STATUS_BODY_LEN}")
+    elif cmd == 0x86 and not (_offsets_result_fits(r) and r[0] != SENSOR_BOTH):
+        raise MalformedError(f"READ_OFFSETS ACK result {r[:2].hex()}.. of {len(r)} bytes")
+    elif cmd == 0x88 and not _offsets_result_fits(r):
+        raise MalformedError(f"SAVE_OFFSETS ACK result {r[:2].hex()}.. of {len(r)} bytes")
+    return Ack(body[0], cmd, r)
 
 
 def parse_nack(body: bytes) -> Nack:
