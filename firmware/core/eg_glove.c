@@ -144,6 +144,7 @@ void eg_glove_status(const eg_glove_t *g, eg_status_t *out)
     out->uptime_ms = g->uptime_ms;
     out->frames_dropped = g->frames_dropped;
     out->rx_errors = g->rx_errors;
+    out->nacks_suppressed = g->nacks_suppressed;
     out->streaming = g->streaming ? 1u : 0u;
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         const eg_bno055_t *d = &g->imu[s];
@@ -369,6 +370,27 @@ void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dl
     }
 }
 
+/* A frame that failed framing. Its NACK is rate-limited (SPEC 3.5, "Samples first"): two
+ * garbage bytes would otherwise cost eleven of output and starve the SAMPLEs. A generic
+ * cell rate algorithm: `tat` runs ahead of now by at most (BURST - 1) periods. */
+static void bad_frame(eg_glove_t *g, uint8_t detail)
+{
+    g->rx_errors++;
+    const uint32_t every =
+        g->cfg.bad_frame_nack_every_us ? g->cfg.bad_frame_nack_every_us : EG_BAD_FRAME_NACK_EVERY_US;
+    const uint32_t now = now_us(g);
+    uint32_t ahead = g->bad_frame_nack_tat_us - now;
+    if (ahead > EG_BAD_FRAME_NACK_BURST * every) { /* due in the past (or never set) */
+        ahead = 0;
+    }
+    if (ahead > (EG_BAD_FRAME_NACK_BURST - 1u) * every) {
+        g->nacks_suppressed++; /* wraps, like rx_errors */
+        return;
+    }
+    g->bad_frame_nack_tat_us = now + ahead + every;
+    send_nack(g, 0, 0, EG_E_BAD_FRAME, detail);
+}
+
 void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
 {
     for (size_t i = 0; i < len; i++) {
@@ -377,16 +399,13 @@ void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
             handle_frame(g, g->rx.frame, g->rx.frame_len);
             break;
         case EG_RX_CRC_ERROR:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_CRC);
+            bad_frame(g, EG_BAD_FRAME_CRC);
             break;
         case EG_RX_TRUNCATED:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_TRUNCATED);
+            bad_frame(g, EG_BAD_FRAME_TRUNCATED);
             break;
         case EG_RX_OVERSIZE:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_OVERSIZE);
+            bad_frame(g, EG_BAD_FRAME_OVERSIZE);
             break;
         case EG_RX_BAD_VERSION: {
             const uint8_t *f = g->rx.frame;

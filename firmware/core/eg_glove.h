@@ -47,6 +47,9 @@ typedef struct {
     uint16_t first_seq;                    /* seq of the first SAMPLE (tests start near the wrap) */
     uint8_t node_id;                       /* CAN node id 1..127 (SPEC 7.1), 0 if no CAN */
     const char *board_name;                /* up to 32 ASCII characters */
+    /* BAD_FRAME NACKs (SPEC 3.5): at most one per this many us after a burst of
+     * EG_BAD_FRAME_NACK_BURST; 0 means EG_BAD_FRAME_NACK_EVERY_US (1 turns the limit off). */
+    uint32_t bad_frame_nack_every_us;
     /* Optional observer, called with every SAMPLE produced (sent or dropped). */
     void (*on_sample)(void *ctx, const eg_sample_t *sample);
     void *on_sample_ctx;
@@ -64,6 +67,9 @@ typedef struct {
     uint8_t result[EG_OFFSETS_LEN];
 } eg_pending_t;
 
+#define EG_BAD_FRAME_NACK_BURST 4u
+#define EG_BAD_FRAME_NACK_EVERY_US 100000u /* 10 a second: 110 B/s, 1 % of 115 200 baud */
+
 typedef struct {
     eg_glove_config_t cfg;
     eg_bno055_t imu[EG_SENSORS];
@@ -80,6 +86,8 @@ typedef struct {
     uint16_t seq;
     uint32_t frames_dropped;               /* frames refused by either link */
     uint16_t rx_errors;
+    uint32_t bad_frame_nack_tat_us;        /* when the next BAD_FRAME NACK is due (GCRA) */
+    uint16_t nacks_suppressed;             /* BAD_FRAME NACKs not sent (SPEC 3.2) */
     bool faulted[EG_SENSORS];              /* FAULT flag (SPEC 3.1), kept while re-probing */
     bool reset_pending[EG_SENSORS];        /* RESET_SEEN to report in the next SAMPLE */
     eg_pending_t pending[EG_SENSORS];

@@ -35,6 +35,7 @@ size_t eg_status_body(const eg_status_t *m, uint8_t *out)
         eg_put_u16(p + 10, q->reinit_count);
         p += 12;
     }
+    eg_put_u16(out + 35, m->nacks_suppressed);
     return EG_STATUS_BODY_LEN;
 }
 

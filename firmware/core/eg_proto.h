@@ -60,7 +60,7 @@
 #define EG_BOARD_NAME_MAX 32u
 
 #define EG_SAMPLE_BODY_LEN 26u
-#define EG_STATUS_BODY_LEN 35u
+#define EG_STATUS_BODY_LEN 37u
 #define EG_IDENTIFY_BODY_MIN 16u
 #define EG_NACK_BODY_LEN 4u
 
@@ -88,6 +88,7 @@ typedef struct {
     uint16_t rx_errors;
     uint8_t streaming;
     eg_status_sensor_t sensor[EG_SENSORS];
+    uint16_t nacks_suppressed; /* since 1.4, the last field (SPEC 3.2) */
 } eg_status_t;
 
 typedef struct {

@@ -768,6 +768,103 @@ static void test_flags_through_recovery_stuck(void **st)
     check_flags_through_recovery(EGSIM_FAULT_STUCK);
 }
 
+/* ---- samples first: a 115 200-baud UART with an attacker at line rate (SPEC 3.5) -------- */
+
+#define UART_FIFO 512u                /* TX buffer of the model UART, bytes */
+#define UART_BYTES_PER_S 11520u       /* 115 200 baud, 8N1: 10 bits a byte */
+typedef struct {
+    uint64_t written, sent;           /* bytes queued / gone out on the wire, since boot */
+    uint64_t credit;                  /* wire time not yet used, byte * 1e6 */
+    struct { uint64_t end; uint32_t at_us; } pending[256]; /* SAMPLEs not yet fully sent */
+    size_t n_pending;
+    uint32_t samples_sent, samples_refused, worst_latency_us;
+} uart_t;
+static uart_t U;
+
+static bool uart_out(void *ctx, const uint8_t *d, size_t n)
+{
+    (void)ctx;
+    if (U.written - U.sent + n > UART_FIFO) {
+        if (d[0] != 0x00) { /* SAMPLE and STATUS: the frames led by no 0x00 (SPEC 1.3) */
+            U.samples_refused++;
+        }
+        return false;
+    }
+    U.written += n;
+    if (d[0] != 0x00 && U.n_pending < 256) { /* SAMPLE and STATUS: led by no 0x00 */
+        U.pending[U.n_pending].end = U.written;
+        U.pending[U.n_pending].at_us = R.t;
+        U.n_pending++;
+    }
+    return true;
+}
+
+static void uart_tick(uint32_t us)
+{
+    U.credit += (uint64_t)us * UART_BYTES_PER_S;
+    while (U.credit >= 1000000u && U.sent < U.written) {
+        U.sent++;
+        U.credit -= 1000000u;
+    }
+    if (U.sent == U.written && U.credit > 1000000u) {
+        U.credit = 1000000u; /* an idle line banks no time */
+    }
+    size_t k = 0;
+    for (size_t i = 0; i < U.n_pending; i++) {
+        if (U.pending[i].end <= U.sent) {
+            uint32_t lat = R.t - U.pending[i].at_us;
+            U.worst_latency_us = lat > U.worst_latency_us ? lat : U.worst_latency_us;
+            U.samples_sent++;
+        } else {
+            U.pending[k++] = U.pending[i];
+        }
+    }
+    U.n_pending = k;
+}
+
+/* 3 s of "01 00" (a truncated frame every 2 bytes) at line rate; the UART's results. */
+static uart_t attack(uint32_t nack_every_us)
+{
+    boot(0, 0);
+    run_for(1500000); /* both sensors valid */
+    memset(&U, 0, sizeof U);
+    R.glove.cfg.output = (eg_output_t){.ctx = &R, .write = uart_out};
+    R.glove.cfg.bad_frame_nack_every_us = nack_every_us;
+    uint64_t in_credit = 0;
+    uint8_t next = 0x01;
+    for (uint32_t t = 0; t < 3000000; t += 100) {
+        in_credit += 100u * UART_BYTES_PER_S;
+        while (in_credit >= 1000000u) {
+            eg_glove_rx(&R.glove, &next, 1);
+            next = next ? 0x00 : 0x01;
+            in_credit -= 1000000u;
+        }
+        R.t += 100;
+        eg_glove_poll(&R.glove);
+        uart_tick(100);
+    }
+    return U;
+}
+
+static void test_line_rate_garbage_does_not_delay_samples(void **st)
+{
+    (void)st;
+    uart_t off = attack(1); /* the limit off: one NACK per bad frame, as before 1.4 */
+    uart_t on = attack(0);  /* the default limit */
+    eg_status_t stt;
+    eg_glove_status(&R.glove, &stt);
+    printf("115200 baud, line-rate garbage, 3 s, SAMPLE+STATUS frames: without the NACK "
+           "limit %u sent, %u refused, worst latency %u us; with it %u sent, %u refused, worst "
+           "%u us, %u NACKs suppressed\n", off.samples_sent, off.samples_refused,
+           off.worst_latency_us, on.samples_sent, on.samples_refused, on.worst_latency_us,
+           stt.nacks_suppressed);
+    assert_true(off.samples_refused > 0 || off.worst_latency_us > 20000);
+    assert_int_equal(on.samples_refused, 0);
+    assert_true(on.worst_latency_us <= 20000);
+    assert_true(on.samples_sent >= 300); /* 100 Hz SAMPLEs + 1 Hz STATUS for 3 s */
+    assert_true(stt.nacks_suppressed > 10000);
+}
+
 static void test_full_output_drops_whole_frames_and_counts_them(void **st)
 {
     (void)st;
@@ -830,6 +927,7 @@ int main(void)
         cmocka_unit_test(test_fault_flags_and_reset_seen),
         cmocka_unit_test(test_flags_through_recovery_nack),
         cmocka_unit_test(test_flags_through_recovery_stuck),
+        cmocka_unit_test(test_line_rate_garbage_does_not_delay_samples),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -302,7 +302,7 @@ class Conformance:
         for step in (self.stream_checks, self.identify_checks, self.status_checks,
                      self.stop_start_checks, self.rate_checks, self.placement_checks,
                      self.offsets_checks, self.reset_checks, self.validation_checks,
-                     self.framing_checks, self.answer_checks):
+                     self.framing_checks, self.rate_limit_checks, self.answer_checks):
             try:
                 step()
             except Exception as e:  # a check that crashes is a failed check, not a crash
@@ -369,10 +369,10 @@ class Conformance:
         ivs = [b - a for a, b in zip(ts, ts[1:], strict=False)]
         self.check("3.2", "STATUS about once a second", len(st) >= 2
                    and all(0.5 <= x <= 1.5 for x in ivs), f"{len(st)} in 2.2 s, {ivs}")
-        self.check("3.2", "STATUS body is at least 35 bytes", bool(st)
-                   and all(len(f.body) >= 35 for f in st))
+        self.check("3.2", "STATUS body is at least 37 bytes (1.4)", bool(st)
+                   and all(len(f.body) >= 37 for f in st))
         res = self.expect_ack("3.4/4", "GET_STATUS is ACKed with a STATUS body", C_GET_STATUS,
-                              result_len=35)
+                              result_len=37)
         if res is not None:
             self.check("3.2", "STATUS streaming is 1 while streaming", res[10] == 1,
                        f"{res[10]}")
@@ -540,6 +540,26 @@ class Conformance:
         self.check("3.2", "rx_errors counts the 5 bad frames", before is not None
                    and after is not None and (after - before) % 65536 == 5,
                    f"{before} -> {after}")
+
+    def rate_limit_checks(self) -> None:
+        """Section 3.5 "Samples first": BAD_FRAME NACKs are rate-limited (a burst of 4,
+        then at most 10 a second) and STATUS counts the suppressed ones (section 3.2)."""
+        time.sleep(0.5)  # let the limiter's burst refill after the framing checks
+        _, a = self.command(C_GET_STATUS)
+        r0 = a.first.body[2:] if a.first and a.first.type == T_ACK else b""
+        i = self.link.mark()
+        self.link.send(b"\x01\x00" * 200)  # 200 truncated frames at once
+        time.sleep(0.3)
+        n = len([f for f in self.link.since(i, T_NACK) if f.body[:3] == b"\x00\x00\x01"])
+        self.check("3.5", "200 bad frames at once: at most 4 + 10/s BAD_FRAME NACKs",
+                   1 <= n <= 8, f"{n} NACKs")
+        _, a = self.command(C_GET_STATUS)
+        r1 = a.first.body[2:] if a.first and a.first.type == T_ACK else b""
+        ok = len(r0) >= 37 and len(r1) >= 37
+        d = (struct.unpack_from("<H", r1, 35)[0] - struct.unpack_from("<H", r0, 35)[0]) \
+            % 65536 if ok else None
+        self.check("3.2", "STATUS nacks_suppressed counts the NACKs not sent",
+                   ok and d == 200 - n, f"+{d}, want {200 - n}")
 
     def answer_checks(self) -> None:
         many = [(w, len(a.frames)) for w, a in self.answers if len(a.frames) > 1]

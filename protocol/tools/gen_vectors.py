@@ -106,6 +106,8 @@ def status_body(f: dict) -> bytes:
     for s in f["sensors"]:
         b += struct.pack("<6BIH", s["sys_status"], s["sys_err"], s["st_result"], s["opr_mode"],
                          s["calib_stat"], s["driver_state"], s["i2c_errors"], s["reinit_count"])
+    if "nacks_suppressed" in f:  # since 1.4
+        b += struct.pack("<H", f["nacks_suppressed"])
     return b
 
 
@@ -148,6 +150,7 @@ IDENT = {"fw_version": [0, 1, 0], "protocol_version": 1, "rate_hz": 100, "node_i
                      {"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1}],
          "board_name": "glove-sim"}
 STATUS = {"uptime_ms": 123456, "frames_dropped": 0, "rx_errors": 2, "streaming": 1,
+          "nacks_suppressed": 7,
           "sensors": [{"sys_status": 5, "sys_err": 0, "st_result": 0x0F, "opr_mode": 0x0C,
                        "calib_stat": 0xFF, "driver_state": 5, "i2c_errors": 0,
                        "reinit_count": 0},
@@ -186,7 +189,7 @@ def device_messages() -> list[dict]:
         add(name, "sample", T_SAMPLE, f, sample_body(f))
     add("status_typical", "status", T_STATUS, STATUS, status_body(STATUS))
     st0 = json.loads(json.dumps(STATUS))
-    st0.update(uptime_ms=0, rx_errors=0, streaming=0)
+    st0.update(uptime_ms=0, rx_errors=0, streaming=0, nacks_suppressed=0)
     for s in st0["sensors"]:
         s.update(sys_status=0, sys_err=0, st_result=0, opr_mode=0, calib_stat=0,
                  driver_state=1, i2c_errors=0, reinit_count=0)

@@ -50,7 +50,7 @@ def status_init(f: dict) -> str:
                                         s["i2c_errors"], s["reinit_count"])
         for s in f["sensors"])
     return (f"{{{f['uptime_ms']}u,{f['frames_dropped']}u,{f['rx_errors']},{f['streaming']},"
-            f"{{{sens}}}}}")
+            f"{{{sens}}},{f.get('nacks_suppressed', 0)}}}")
 
 
 def identify_init(f: dict) -> str:

@@ -132,6 +132,8 @@ def test_malformed_commands_get_their_nacks(start_glove: StartGlove) -> None:
     try:
         assert dev.stream.wait_synchronised(2)
         for v in vectors:
+            if v["response_frame"].startswith("01050000"):
+                time.sleep(0.1)  # BAD_FRAME NACKs are rate-limited to 10/s (SPEC 3.5)
             with cv:
                 answers.clear()
             # a lone delimiter first: every vector starts from a clean receiver state

@@ -54,7 +54,9 @@ sensor_info = st.builds(SensorInfo, u8, u16, u8)
 names = st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=32)
 identifies = st.builds(Identify, st.tuples(u8, u8, u8), u8, u16, u8,
                        st.tuples(sensor_info, sensor_info), names)
-acks = st.builds(Ack, u8, u8, st.binary(max_size=250))
+# results of IDENTIFY, READ_OFFSETS, SAVE_OFFSETS, GET_STATUS must fit (SPEC 3.4): vectors
+acks = st.builds(Ack, u8, u8.filter(lambda c: c not in (0x81, 0x86, 0x88, 0x8A)),
+                 st.binary(max_size=250))
 nacks = st.builds(Nack, u8, u8, u8, u8)
 messages = st.one_of(samples, statuses, identifies, acks, nacks)
 

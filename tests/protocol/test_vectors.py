@@ -83,7 +83,8 @@ def from_fields(kind: str, f: dict[str, Any]) -> Any:
             SampleSensor(tuple(s["quat"]), s["calib_stat"], s["flags"]) for s in f["sensors"]))
     if kind == "status":
         return Status(f["uptime_ms"], f["frames_dropped"], f["rx_errors"], f["streaming"],
-                      tuple(SensorStatus(**s) for s in f["sensors"]))  # type: ignore[arg-type]
+                      tuple(SensorStatus(**s) for s in f["sensors"]),  # type: ignore[arg-type]
+                      f.get("nacks_suppressed"))  # type: ignore[arg-type]
     if kind == "identify":
         return Identify(tuple(f["fw_version"]), f["protocol_version"],  # type: ignore[arg-type]
                         f["rate_hz"], f["node_id"],

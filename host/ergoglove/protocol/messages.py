@@ -169,6 +169,8 @@ class Status:
     rx_errors: int
     streaming: int
     sensors: tuple[SensorStatus, SensorStatus]
+    #: BAD_FRAME NACKs the device rate-limited away (SPEC 1.4); None from a 1.3 device
+    nacks_suppressed: int | None = None
 
     def body(self) -> bytes:
         b = _STATUS_HEAD.pack(self.uptime_ms, self.frames_dropped, self.rx_errors,
@@ -177,6 +179,8 @@ class Status:
             b += _SENSOR_STATUS.pack(s.sys_status, s.sys_err, s.st_result, s.opr_mode,
                                      s.calib_stat, s.driver_state, s.i2c_errors,
                                      s.reinit_count)
+        if self.nacks_suppressed is not None:
+            b += struct.pack("<H", self.nacks_suppressed)
         return b
 
 
@@ -186,7 +190,8 @@ def parse_status(body: bytes) -> Status:
     head = _STATUS_HEAD.unpack_from(body, 0)
     sensors = (SensorStatus(*_SENSOR_STATUS.unpack_from(body, 11)),
                SensorStatus(*_SENSOR_STATUS.unpack_from(body, 23)))
-    return Status(*head, sensors)
+    suppressed = struct.unpack_from("<H", body, 35)[0] if len(body) >= 37 else None
+    return Status(*head, sensors, suppressed)
 
 
 # --------------------------------------------------------------------------- IDENTIFY
