@@ -52,7 +52,8 @@ def table(n: int, norm_lsb: int, seed: int) -> str:
     exact, off = measure(n, 0, seed), measure(n, norm_lsb, seed + 1)
     lines = [f"Measured by `protocol/tools/can_w_bound.py` over {n} random rotations each:",
              "", f"| rotation up to | max \\|Δw\\|, unit raw | max angle error, unit raw | "
-             f"max \\|Δw\\|, raw norm ±{norm_lsb} LSB | max angle error, raw norm ±{norm_lsb} LSB |",
+             f"max \\|Δw\\|, raw norm ±{norm_lsb} LSB | "
+             f"max angle error, raw norm ±{norm_lsb} LSB |",
              "|---|---|---|---|---|"]
     lo = 0
     for b in BINS:
