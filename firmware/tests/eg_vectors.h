@@ -69,4 +69,10 @@ typedef struct {
     const char *name;
     egv_can_frame_t frame, response;
 } egv_can_invalid_t;
+
+typedef struct { /* SPEC 7.4: frames sent, and every RESPONSE frame answered, in order */
+    const char *name;
+    const egv_can_frame_t *frames; size_t n_frames;
+    const egv_can_frame_t *responses; size_t n_responses;
+} egv_can_segmented_t;
 #endif

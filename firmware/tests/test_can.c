@@ -352,6 +352,40 @@ static void test_segmented_write_offsets_edge_cases(void **st)
     assert_int_equal(r->data[4], 3);
 }
 
+static void test_segmented_sequences_match_vectors(void **st)
+{
+    (void)st;
+    assert_true(egv_can_segmented_count >= 4);
+    for (size_t i = 0; i < egv_can_segmented_count; i++) {
+        const egv_can_segmented_t *v = &egv_can_segmented[i];
+        boot_glove();
+        run(1000000);
+        size_t from = n_sent;
+        for (size_t k = 0; k < v->n_frames; k++) {
+            eg_glove_can_rx(&glove, v->frames[k].id, v->frames[k].data, v->frames[k].dlc);
+        }
+        run(300000);
+        size_t got = 0;
+        for (size_t k = from; k < n_sent; k++) {
+            if (sent[k].id != v->responses[0].id) {
+                continue;
+            }
+            if (got >= v->n_responses) {
+                fail_msg("%s: more than %zu answers", v->name, v->n_responses);
+            }
+            const egv_can_frame_t *w = &v->responses[got];
+            if (sent[k].dlc != w->dlc || memcmp(sent[k].data, w->data, w->dlc) != 0) {
+                fail_msg("%s: answer %zu differs (%02x %02x %02x)", v->name, got, sent[k].data[0],
+                         sent[k].data[1], sent[k].data[2]);
+            }
+            got++;
+        }
+        if (got != v->n_responses) {
+            fail_msg("%s: %zu answers, want %zu", v->name, got, v->n_responses);
+        }
+    }
+}
+
 static void test_identify_over_can_carries_the_board_name(void **st)
 {
     (void)st;
@@ -385,6 +419,7 @@ int main(void)
         cmocka_unit_test(test_glove_answers_can_commands_on_can),
         cmocka_unit_test(test_invalid_can_commands_get_their_nack),
         cmocka_unit_test(test_segmented_write_offsets_edge_cases),
+        cmocka_unit_test(test_segmented_sequences_match_vectors),
         cmocka_unit_test(test_identify_over_can_carries_the_board_name),
         cmocka_unit_test(test_refused_can_frames_are_counted),
     };

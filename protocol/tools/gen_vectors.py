@@ -599,8 +599,30 @@ def can_vectors() -> dict:
          "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 0, 0, E_BAD_LENGTH, 2]))},
     ]
     del msgs
+
+    def seg(token: int, sensor: int, k: int) -> dict:
+        return can_frame(F_COMMAND, node, bytes([0x87, token, sensor, k, 1, 2, 3, 4])[
+            : 6 if k == 5 else 8])
+
+    def resp(*b: int) -> dict:
+        return can_frame(F_RESPONSE, node, bytes(b))
+    # SPEC 7.4 "Segmented commands": the frames sent and every RESPONSE the glove answers
+    segmented = [
+        {"name": "invalid_sensor_one_nack", "frames": [seg(40, 2, k) for k in range(6)],
+         "responses": [resp(T_NACK, 40, 0x87, E_BAD_VALUE, 1)]},
+        {"name": "token_change_mid_sequence",
+         "frames": [seg(41, 0, 0), seg(41, 0, 1)] + [seg(42, 0, k) for k in range(6)]
+         + [seg(41, 0, 2)],
+         "responses": [resp(T_NACK, 41, 0x87, E_BAD_VALUE, 3), resp(T_ACK, 42, 0x87)]},
+        {"name": "repeated_segment_0_restarts",
+         "frames": [seg(43, 1, 0), seg(43, 1, 1)] + [seg(43, 1, k) for k in range(6)],
+         "responses": [resp(T_ACK, 43, 0x87)]},
+        {"name": "out_of_order_then_ignored",
+         "frames": [seg(44, 0, 0)] + [seg(44, 0, k) for k in range(2, 6)],
+         "responses": [resp(T_NACK, 44, 0x87, E_BAD_VALUE, 3)]},
+    ]
     return {"node": node, "device_to_host": dev, "host_to_device": host,
-            "invalid_commands": invalid}
+            "invalid_commands": invalid, "segmented_sequences": segmented}
 
 
 def cobs_vectors() -> list[dict]:
