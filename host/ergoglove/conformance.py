@@ -123,7 +123,10 @@ class Link:
     def open(self) -> None:
         import serial  # pyserial: TCSANOW, so the glove's post-reset bytes are not flushed
 
-        self._ser = serial.serial_for_url(self.port, baudrate=self.baudrate, timeout=0.02)
+        try:
+            self._ser = serial.serial_for_url(self.port, baudrate=self.baudrate, timeout=0.02)
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise OSError(f"cannot open {self.port}: {e}") from None
         self._thread = threading.Thread(target=self._run, daemon=True, name="conformance")
         self._thread.start()
 

@@ -50,6 +50,7 @@ INVALID: dict[tuple[str, ...], tuple[list[str], str]] = {
                      "glove simulator /nonexistent/glove-sim not found"),
     ("stream",): (["--port", "loop://", "--count", "-1"], "--count must be >= 0"),
     ("identify",): (["--port", "/nonexistent/tty"], "cannot open /nonexistent/tty"),
+    ("conformance",): (["--port", "/nonexistent/tty"], "cannot open /nonexistent/tty"),
     ("offsets", "read"): (["--port", "/nonexistent/tty"], "cannot open /nonexistent/tty"),
     ("offsets", "write"): (["--port", "loop://", "/nonexistent.json"],
                            "cannot read /nonexistent.json"),
