@@ -394,7 +394,6 @@ class Conformance:
         res = self.expect_ack("3.2", "GET_STATUS while stopped", C_GET_STATUS, result_len=35)
         if res is not None:
             self.check("3.2", "STATUS streaming is 0 while stopped", res[10] == 0)
-        st = self.link.since(i, T_STATUS)
         before = self.samples(0)
         last = before[-1][0] if before else None
         i = self.link.mark()
@@ -405,7 +404,6 @@ class Conformance:
         self.check("3.1", "seq does not advance while stopped", bool(s) and last is not None
                    and s[0][0] == (last + 1) % 65536,
                    f"last {last}, next {s[0][0] if s else None}")
-        del st
 
     def rate_checks(self) -> None:
         if self.expect_ack("4", "SET_RATE 50 is ACKed", C_SET_RATE, struct.pack("<H", 50)) \
@@ -580,10 +578,11 @@ class Conformance:
 
 def format_table(results: Sequence[Result]) -> str:
     w = max(len(r.name) for r in results)
-    lines = [f"{'SPEC':<6} {'check':<{w}}  result  detail"]
+    sw = max(len(r.section) for r in results) + 1
+    lines = [f"{'SPEC':<{sw}}  {'check':<{w}}  result  detail"]
     for r in results:
         mark = "SKIP" if r.ok is None else ("pass" if r.ok else "FAIL")
-        lines.append(f"§{r.section:<5} {r.name:<{w}}  {mark:<6}  {r.detail}")
+        lines.append(f"§{r.section:<{sw - 1}}  {r.name:<{w}}  {mark:<6}  {r.detail}")
     n_fail = sum(1 for r in results if r.ok is False)
     n_pass = sum(1 for r in results if r.ok)
     lines.append(f"{n_pass} passed, {n_fail} failed, {len(results) - n_pass - n_fail} skipped")

@@ -24,7 +24,7 @@ def test_conformance_kit_passes(start_glove: StartGlove, tmp_path: Path,
     rc = main(["conformance", "--port", glove.port])
     out = capsys.readouterr().out
     rows = [ln for ln in out.splitlines() if ln.startswith("§")]
-    failed = {re.split(r"\s{2,}", ln[7:])[0].strip() for ln in rows if "  FAIL  " in ln}
+    failed = {re.split(r"\s{2,}", ln)[1] for ln in rows if "  FAIL  " in ln}
     assert len(rows) >= 60, out  # every command and edge case, not a handful
     assert all(re.match(r"§[0-9]", ln) for ln in rows), out  # each cites its section
     assert failed <= KNOWN_FAILING, out
