@@ -144,6 +144,7 @@ void eg_glove_status(const eg_glove_t *g, eg_status_t *out)
     out->uptime_ms = g->uptime_ms;
     out->frames_dropped = g->frames_dropped;
     out->rx_errors = g->rx_errors;
+    out->nacks_suppressed = g->nacks_suppressed;
     out->streaming = g->streaming ? 1u : 0u;
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         const eg_bno055_t *d = &g->imu[s];
@@ -356,7 +357,13 @@ void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dl
     if (!has_can(g)) {
         return;
     }
-    switch (eg_can_parse_command(&g->can_rx, g->cfg.node_id, id, data, dlc, &cmd, &nack)) {
+    eg_can_rx_result_t r = eg_can_parse_command(&g->can_rx, g->cfg.node_id, id, data, dlc, &cmd,
+                                                &nack);
+    eg_nack_t owed;
+    if (eg_can_take_abandoned(&g->can_rx, &owed)) { /* a cut-short WRITE_OFFSETS first */
+        reply_nack(g, true, owed.token, owed.command, owed.error, owed.detail);
+    }
+    switch (r) {
     case EG_CAN_RX_COMMAND:
         handle_command(g, &cmd, now_us(g), true);
         break;
@@ -368,6 +375,27 @@ void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dl
     }
 }
 
+/* A frame that failed framing. Its NACK is rate-limited (SPEC 3.5, "Samples first"): two
+ * garbage bytes would otherwise cost eleven of output and starve the SAMPLEs. A generic
+ * cell rate algorithm: `tat` runs ahead of now by at most (BURST - 1) periods. */
+static void bad_frame(eg_glove_t *g, uint8_t detail)
+{
+    g->rx_errors++;
+    const uint32_t every =
+        g->cfg.bad_frame_nack_every_us ? g->cfg.bad_frame_nack_every_us : EG_BAD_FRAME_NACK_EVERY_US;
+    const uint32_t now = now_us(g);
+    uint32_t ahead = g->bad_frame_nack_tat_us - now;
+    if (ahead > EG_BAD_FRAME_NACK_BURST * every) { /* due in the past (or never set) */
+        ahead = 0;
+    }
+    if (ahead > (EG_BAD_FRAME_NACK_BURST - 1u) * every) {
+        g->nacks_suppressed++; /* wraps, like rx_errors */
+        return;
+    }
+    g->bad_frame_nack_tat_us = now + ahead + every;
+    send_nack(g, 0, 0, EG_E_BAD_FRAME, detail);
+}
+
 void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
 {
     for (size_t i = 0; i < len; i++) {
@@ -376,16 +404,13 @@ void eg_glove_rx(eg_glove_t *g, const uint8_t *data, size_t len)
             handle_frame(g, g->rx.frame, g->rx.frame_len);
             break;
         case EG_RX_CRC_ERROR:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_CRC);
+            bad_frame(g, EG_BAD_FRAME_CRC);
             break;
         case EG_RX_TRUNCATED:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_TRUNCATED);
+            bad_frame(g, EG_BAD_FRAME_TRUNCATED);
             break;
         case EG_RX_OVERSIZE:
-            g->rx_errors++;
-            send_nack(g, 0, 0, EG_E_BAD_FRAME, EG_BAD_FRAME_OVERSIZE);
+            bad_frame(g, EG_BAD_FRAME_OVERSIZE);
             break;
         case EG_RX_BAD_VERSION: {
             const uint8_t *f = g->rx.frame;
@@ -493,6 +518,10 @@ static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
 
 /* ---- sampling ---------------------------------------------------------------------------------- */
 
+/* Flags say what the driver does now (SPEC 3.1, "FAULT and CONFIGURING"): FAULT while it
+ * backs off, its last transfer failed, or it probes a chip that failed; CONFIGURING while
+ * it (re)initialises otherwise (the chip answered, or it boots after POR/RESET_SENSOR).
+ * Never both, so a recovery shows as it happens, not only at the first valid read. */
 static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t *out)
 {
     eg_bno055_t *d = &g->imu[s];
@@ -502,17 +531,13 @@ static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t
         if (eg_bno055_read_sample(d, t, out->quat, &calib)) {
             out->calib_stat = calib;
             out->flags |= EG_FLAG_VALID;
-            g->faulted[s] = false;
         } else {
             out->quat[0] = out->quat[1] = out->quat[2] = out->quat[3] = 0;
-            if (d->consecutive_errors > 0) {
-                g->faulted[s] = true;
-            }
         }
     }
-    if (d->state == EG_BNO055_BACKOFF) {
-        g->faulted[s] = true;
-    }
+    /* a probe after a failure stays FAULT until the chip answers again */
+    g->faulted[s] = d->state == EG_BNO055_BACKOFF || d->consecutive_errors > 0 ||
+                    (g->faulted[s] && d->state == EG_BNO055_PROBE);
     if (eg_bno055_take_reset_seen(d)) {
         g->reset_pending[s] = true;
     }

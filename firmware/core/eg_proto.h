@@ -60,9 +60,10 @@
 #define EG_BOARD_NAME_MAX 32u
 
 #define EG_SAMPLE_BODY_LEN 26u
-#define EG_STATUS_BODY_LEN 42u     /* SPEC 1.1: 35 + backoff_count/health per sensor + clock */
+#define EG_STATUS_BODY_LEN 44u     /* SPEC 1.4: 35 + backoff_count/health per sensor + clock
+                                     * (1.1) + nacks_suppressed (1.4) */
 #define EG_STATUS_BODY_LEN_1_0 35u /* what a 1.0 receiver knows (it ignores the rest) */
-#define EG_IDENTIFY_EXT_LEN 3u     /* SPEC 1.1: after the name, health x2 + clock_source */
+#define EG_IDENTIFY_EXT_LEN 3u     /* SPEC 1.4: after the name, health x2 + clock_source */
 #define EG_IDENTIFY_BODY_MIN 16u
 #define EG_NACK_BODY_LEN 4u
 
@@ -82,11 +83,11 @@ typedef struct {
     uint8_t sys_status, sys_err, st_result, opr_mode, calib_stat, driver_state;
     uint32_t i2c_errors;
     uint16_t reinit_count;
-    uint16_t backoff_count; /* SPEC 1.1 */
-    uint8_t health;         /* SPEC 1.1: EG_BNO055_HEALTH_* */
+    uint16_t backoff_count; /* SPEC 1.4 */
+    uint8_t health;         /* SPEC 1.4: EG_BNO055_HEALTH_* */
 } eg_status_sensor_t;
 
-/* SPEC 1.1 clock_source (STATUS, IDENTIFY). */
+/* SPEC 1.4 clock_source (STATUS, IDENTIFY). */
 #define EG_CLOCK_NOT_REPORTED 0u /* a host build / a board that does not say */
 #define EG_CLOCK_HSE 1u          /* the crystal, through the PLL */
 #define EG_CLOCK_HSI 2u          /* the internal RC oscillator by configuration */
@@ -98,7 +99,8 @@ typedef struct {
     uint16_t rx_errors;
     uint8_t streaming;
     eg_status_sensor_t sensor[EG_SENSORS];
-    uint8_t clock_source;   /* SPEC 1.1: EG_CLOCK_* */
+    uint8_t clock_source;   /* SPEC 1.4: EG_CLOCK_* */
+    uint16_t nacks_suppressed; /* SPEC 1.4, the last field (SPEC 3.2) */
 } eg_status_t;
 
 typedef struct {
@@ -115,8 +117,8 @@ typedef struct {
     eg_identify_sensor_t sensor[EG_SENSORS];
     uint8_t name_len;                 /* 0..EG_BOARD_NAME_MAX */
     char board_name[EG_BOARD_NAME_MAX];
-    uint8_t health[EG_SENSORS]; /* SPEC 1.1, after the name */
-    uint8_t clock_source;       /* SPEC 1.1 */
+    uint8_t health[EG_SENSORS]; /* SPEC 1.4, after the name */
+    uint8_t clock_source;       /* SPEC 1.4 */
 } eg_identify_t;
 
 /* Body writers: return the body length written to `out` (which must have room for

@@ -402,7 +402,9 @@ static void test_every_malformed_command_gets_its_nack(void **st)
         }
         uint8_t wire[EG_WIRE_MAX];
         size_t n = eg_frame_encode(1, EG_T_NACK, f->data + 2, f->len - 4, wire, sizeof wire);
-        if (n != v->response_len || memcmp(wire, v->response, n) != 0) {
+        /* the vector holds what the device sends: the lone 0x00 (SPEC 1.3), then the NACK */
+        if (n + 1 != v->response_len || v->response[0] != 0 ||
+            memcmp(wire, v->response + 1, n) != 0) {
             fail_msg("%s: NACK %02x %02x %02x %02x differs from the vector", v->name,
                      f->data[2], f->data[3], f->data[4], f->data[5]);
         }
@@ -752,6 +754,147 @@ static void test_fault_flags_and_reset_seen(void **st)
     assert_int_equal(R.glove.imu[0].reinit_count, 1);
 }
 
+/* SPEC 3.1: through a recovery the flags follow the driver: FAULT while it fails or backs
+ * off, then CONFIGURING (not FAULT) while it re-initialises, then VALID; never both. */
+static void check_flags_through_recovery(egsim_fault_t fault)
+{
+    boot(0, 0);
+    run_for(1000000);
+    size_t from = R.n_frames;
+    egsim_bno055_set_fault(&R.sim[0], fault);
+    run_for(1000000);
+    egsim_bno055_set_fault(&R.sim[0], EGSIM_FAULT_NONE);
+    size_t cleared = R.n_frames;
+    run_for(4000000);
+    eg_sample_t s;
+    bool fault_seen = false, valid_again = false, configuring_seen = false;
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] != EG_T_SAMPLE) {
+            continue;
+        }
+        sample_at(&R.frames[i], &s);
+        uint8_t f = s.sensor[0].flags;
+        assert_false((f & EG_FLAG_FAULT) && (f & EG_FLAG_CONFIGURING));
+        fault_seen |= (f & EG_FLAG_FAULT) != 0;
+        if (i >= cleared && !valid_again) {
+            valid_again = (f & EG_FLAG_VALID) != 0;
+            configuring_seen |= (f & EG_FLAG_CONFIGURING) != 0;
+        }
+    }
+    assert_true(fault_seen);
+    assert_true(valid_again);
+    assert_true(configuring_seen); /* between the fault and the first valid read */
+}
+
+static void test_flags_through_recovery_nack(void **st)
+{
+    (void)st;
+    check_flags_through_recovery(EGSIM_FAULT_NACK);
+}
+
+static void test_flags_through_recovery_stuck(void **st)
+{
+    (void)st;
+    check_flags_through_recovery(EGSIM_FAULT_STUCK);
+}
+
+/* ---- samples first: a 115 200-baud UART with an attacker at line rate (SPEC 3.5) -------- */
+
+#define UART_FIFO 512u                /* TX buffer of the model UART, bytes */
+#define UART_BYTES_PER_S 11520u       /* 115 200 baud, 8N1: 10 bits a byte */
+typedef struct {
+    uint64_t written, sent;           /* bytes queued / gone out on the wire, since boot */
+    uint64_t credit;                  /* wire time not yet used, byte * 1e6 */
+    struct { uint64_t end; uint32_t at_us; } pending[256]; /* SAMPLEs not yet fully sent */
+    size_t n_pending;
+    uint32_t samples_sent, samples_refused, worst_latency_us;
+} uart_t;
+static uart_t U;
+
+static bool uart_out(void *ctx, const uint8_t *d, size_t n)
+{
+    (void)ctx;
+    if (U.written - U.sent + n > UART_FIFO) {
+        if (d[0] != 0x00) { /* SAMPLE and STATUS: the frames led by no 0x00 (SPEC 1.3) */
+            U.samples_refused++;
+        }
+        return false;
+    }
+    U.written += n;
+    if (d[0] != 0x00 && U.n_pending < 256) { /* SAMPLE and STATUS: led by no 0x00 */
+        U.pending[U.n_pending].end = U.written;
+        U.pending[U.n_pending].at_us = R.t;
+        U.n_pending++;
+    }
+    return true;
+}
+
+static void uart_tick(uint32_t us)
+{
+    U.credit += (uint64_t)us * UART_BYTES_PER_S;
+    while (U.credit >= 1000000u && U.sent < U.written) {
+        U.sent++;
+        U.credit -= 1000000u;
+    }
+    if (U.sent == U.written && U.credit > 1000000u) {
+        U.credit = 1000000u; /* an idle line banks no time */
+    }
+    size_t k = 0;
+    for (size_t i = 0; i < U.n_pending; i++) {
+        if (U.pending[i].end <= U.sent) {
+            uint32_t lat = R.t - U.pending[i].at_us;
+            U.worst_latency_us = lat > U.worst_latency_us ? lat : U.worst_latency_us;
+            U.samples_sent++;
+        } else {
+            U.pending[k++] = U.pending[i];
+        }
+    }
+    U.n_pending = k;
+}
+
+/* 3 s of "01 00" (a truncated frame every 2 bytes) at line rate; the UART's results. */
+static uart_t attack(uint32_t nack_every_us)
+{
+    boot(0, 0);
+    run_for(1500000); /* both sensors valid */
+    memset(&U, 0, sizeof U);
+    R.glove.cfg.output = (eg_output_t){.ctx = &R, .write = uart_out};
+    R.glove.cfg.bad_frame_nack_every_us = nack_every_us;
+    uint64_t in_credit = 0;
+    uint8_t next = 0x01;
+    for (uint32_t t = 0; t < 3000000; t += 100) {
+        in_credit += 100u * UART_BYTES_PER_S;
+        while (in_credit >= 1000000u) {
+            eg_glove_rx(&R.glove, &next, 1);
+            next = next ? 0x00 : 0x01;
+            in_credit -= 1000000u;
+        }
+        R.t += 100;
+        eg_glove_poll(&R.glove);
+        uart_tick(100);
+    }
+    return U;
+}
+
+static void test_line_rate_garbage_does_not_delay_samples(void **st)
+{
+    (void)st;
+    uart_t off = attack(1); /* the limit off: one NACK per bad frame, as before 1.4 */
+    uart_t on = attack(0);  /* the default limit */
+    eg_status_t stt;
+    eg_glove_status(&R.glove, &stt);
+    printf("115200 baud, line-rate garbage, 3 s, SAMPLE+STATUS frames: without the NACK "
+           "limit %u sent, %u refused, worst latency %u us; with it %u sent, %u refused, worst "
+           "%u us, %u NACKs suppressed\n", off.samples_sent, off.samples_refused,
+           off.worst_latency_us, on.samples_sent, on.samples_refused, on.worst_latency_us,
+           stt.nacks_suppressed);
+    assert_true(off.samples_refused > 0 || off.worst_latency_us > 20000);
+    assert_int_equal(on.samples_refused, 0);
+    assert_true(on.worst_latency_us <= 20000);
+    assert_true(on.samples_sent >= 300); /* 100 Hz SAMPLEs + 1 Hz STATUS for 3 s */
+    assert_true(stt.nacks_suppressed > 10000);
+}
+
 static void test_full_output_drops_whole_frames_and_counts_them(void **st)
 {
     (void)st;
@@ -813,6 +956,9 @@ int main(void)
         cmocka_unit_test(test_fault_unplug),
         cmocka_unit_test(test_system_error_invalidates_the_next_sample),
         cmocka_unit_test(test_fault_flags_and_reset_seen),
+        cmocka_unit_test(test_flags_through_recovery_nack),
+        cmocka_unit_test(test_flags_through_recovery_stuck),
+        cmocka_unit_test(test_line_rate_garbage_does_not_delay_samples),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

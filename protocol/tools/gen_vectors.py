@@ -106,9 +106,12 @@ def status_body(f: dict) -> bytes:
     for s in f["sensors"]:
         b += struct.pack("<6BIH", s["sys_status"], s["sys_err"], s["st_result"], s["opr_mode"],
                          s["calib_stat"], s["driver_state"], s["i2c_errors"], s["reinit_count"])
-    for s in f["sensors"]:  # SPEC 1.1, appended
+    for s in f["sensors"]:  # SPEC 1.4, appended
         b += struct.pack("<HB", s["backoff_count"], s["health"])
-    return b + bytes([f["clock_source"]])
+    b += bytes([f["clock_source"]])
+    if "nacks_suppressed" in f:  # since 1.4, after the 1.1 fields
+        b += struct.pack("<H", f["nacks_suppressed"])
+    return b
 
 
 def identify_body(f: dict) -> bytes:
@@ -117,7 +120,7 @@ def identify_body(f: dict) -> bytes:
                                              f["node_id"])
     for s in f["sensors"]:
         b += struct.pack("<BHB", s["chip_id"], s["sw_rev"], s["placement"])
-    ext = bytes([s["health"] for s in f["sensors"]] + [f["clock_source"]])  # SPEC 1.1
+    ext = bytes([s["health"] for s in f["sensors"]] + [f["clock_source"]])  # SPEC 1.4
     return b + bytes([len(name)]) + name + ext
 
 
@@ -151,6 +154,7 @@ IDENT = {"fw_version": [0, 1, 0], "protocol_version": 1, "rate_hz": 100, "node_i
                      {"chip_id": 0xA0, "sw_rev": 0x0311, "placement": 1, "health": 0}],
          "board_name": "glove-sim", "clock_source": 0}
 STATUS = {"uptime_ms": 123456, "frames_dropped": 0, "rx_errors": 2, "streaming": 1,
+          "nacks_suppressed": 7,
           "sensors": [{"sys_status": 5, "sys_err": 0, "st_result": 0x0F, "opr_mode": 0x0C,
                        "calib_stat": 0xFF, "driver_state": 5, "i2c_errors": 0,
                        "reinit_count": 0, "backoff_count": 0, "health": 0},
@@ -190,12 +194,12 @@ def device_messages() -> list[dict]:
         add(name, "sample", T_SAMPLE, f, sample_body(f))
     add("status_typical", "status", T_STATUS, STATUS, status_body(STATUS))
     st0 = json.loads(json.dumps(STATUS))
-    st0.update(uptime_ms=0, rx_errors=0, streaming=0, clock_source=0)
+    st0.update(uptime_ms=0, rx_errors=0, streaming=0, clock_source=0, nacks_suppressed=0)
     for s in st0["sensors"]:
         s.update(sys_status=0, sys_err=0, st_result=0, opr_mode=0, calib_stat=0,
                  driver_state=1, i2c_errors=0, reinit_count=0, backoff_count=0, health=0)
     add("status_all_zero", "status", T_STATUS, st0, status_body(st0))
-    # SPEC 1.1 fields set (CAN does not carry them: the shared STATUS/IDENT keep them 0)
+    # SPEC 1.4 fields set (CAN does not carry them: the shared STATUS/IDENT keep them 0)
     st11 = json.loads(json.dumps(STATUS))
     st11["clock_source"] = 3
     st11["sensors"][1].update(backoff_count=513, health=0x03)
@@ -260,7 +264,9 @@ def invalid_commands() -> list[dict]:
 
     def add(name: str, wire_bytes: bytes, response: bytes, why: str) -> None:
         v.append({"name": name, "description": why, "wire": wire_bytes.hex(),
-                  "response_frame": response.hex(), "response_wire": wire(response).hex()})
+                  # what the device sends: the lone 0x00 of SPEC 1.3, then the NACK
+                  "response_frame": response.hex(),
+                  "response_wire": (b"\x00" + wire(response)).hex()})
 
     def cmd(ftype: int, body: bytes, version: int = VERSION) -> bytes:
         return wire(frame(ftype, body, version))
@@ -304,7 +310,22 @@ def invalid_commands() -> list[dict]:
         "a COBS code byte promising more than the frame holds")
     add("oversize", bytes([0x11] * 300) + b"\x00", nack(0, 0, E_BAD_FRAME, 3),
         "300 bytes without a delimiter")
+    add("run_258_decodes_to_257", frame_257_encoded() + b"\x00", nack(0, 0, E_BAD_FRAME, 3),
+        "a 258-byte run that decodes to 257 bytes, one over EG_FRAME_MAX (SPEC 1.3 rule 2)")
     return v
+
+
+def frame_257_encoded() -> bytes:
+    """A 258-byte COBS run that decodes to a 257-byte frame with a valid CRC: code 0xFE,
+    253 bytes, (the implied zero), code 0x04, 3 bytes. Only its size is wrong."""
+    rng = random.Random(257)
+    while True:
+        head = bytes([VERSION, 0x7F]) + bytes(rng.randint(1, 255) for _ in range(251))
+        fr = frame(0x7F, head[2:] + b"\x00" + bytes([rng.randint(1, 255)]))
+        if len(fr) == 257 and fr.count(0) == 1 and fr[253] == 0:
+            enc = cobs_encode(fr)
+            assert len(enc) == 258 and cobs_decode(enc) == fr
+            return enc
 
 
 class RefDecoder:
@@ -338,6 +359,20 @@ class RefDecoder:
             else:
                 self._end()
 
+    @staticmethod
+    def _identify_fits(b: bytes) -> bool:
+        return len(b) >= 16 and b[15] <= 32 and len(b) >= 16 + b[15]
+
+    @classmethod
+    def _ack_fits(cls, cmd: int, r: bytes) -> bool:
+        """SPEC 3.4: the result of IDENTIFY, GET_STATUS, READ/SAVE_OFFSETS must fit."""
+        def offs(both_ok: bool) -> bool:
+            if r and r[0] == 0xFF:
+                return both_ok and len(r) >= 45
+            return len(r) >= 23 and r[0] in (0, 1)
+        return {0x81: lambda: cls._identify_fits(r), 0x8A: lambda: len(r) >= 35,
+                0x86: lambda: offs(False), 0x88: lambda: offs(True)}.get(cmd, lambda: True)()
+
     def _drop(self, counter: str, n: int, framing: bool = True) -> None:
         self.c[counter] += 1
         self.c["dropped_bytes"] += n
@@ -353,6 +388,8 @@ class RefDecoder:
         if n > ENCODED_MAX:
             return self._drop("oversize", n)
         fr = cobs_decode(run)
+        if fr is not None and len(fr) > FRAME_MAX:
+            return self._drop("oversize", n)  # a 258-byte run can decode to 257 bytes
         if fr is None or len(fr) < 4:
             return self._drop("truncated", n)
         if crc16(fr[:-2]) != struct.unpack("<H", fr[-2:])[0]:
@@ -364,7 +401,8 @@ class RefDecoder:
         if ftype not in self.KNOWN_MIN:
             return self._drop("unknown_type", n, framing=False)
         if len(body) < self.KNOWN_MIN[ftype] or (
-                ftype == T_IDENTIFY and (body[15] > 32 or len(body) < 16 + body[15])):
+                ftype == T_IDENTIFY and not self._identify_fits(body)) or (
+                ftype == T_ACK and not self._ack_fits(body[1], body[2:])):
             return self._drop("malformed", n, framing=False)
         self.c["frames"] += 1
         self.delivered.append(fr.hex())
@@ -418,6 +456,15 @@ def streams() -> list[dict]:
         "a frame of the maximum 256 bytes (unknown type 0x7F): it fits, then is skipped")
     add("one_over_max", wire(frame(0x7F, bytes([0x33] * 254))) + w1,
         "a 258-byte frame: its encoding exceeds 258 bytes, so it is oversize")
+    add("misfit_acks", wire(frame(T_ACK, b"\x05\x81" + identify_body(IDENT)[:10]))
+        + wire(frame(T_ACK, b"\x06\x8a" + status_body(STATUS)[:20]))
+        + wire(frame(T_ACK, b"\x07\x86\x00" + bytes(range(1, 12))))
+        + wire(frame(T_ACK, b"\x08\x88\xff" + bytes(range(1, 23))))
+        + wire(frame(T_ACK, b"\x09\x82\x01\x02")) + w2,
+        "ACKs whose result does not fit IDENTIFY, GET_STATUS, READ_OFFSETS, SAVE_OFFSETS are "
+        "malformed (SPEC 3.4); a START ACK with 2 extra bytes is delivered")
+    add("run_258_decodes_to_257", frame_257_encoded() + b"\x00" + w1,
+        "a 258-byte run decoding to 257 bytes (CRC valid): oversize, one over the limit")
     add("unsynchronised_start", w1[7:] + w2, "joined mid-frame: bytes up to the first delimiter "
         "are dropped without an error count", synchronised=False)
     add("unsynchronised_clean", b"\x00" + w1, "a receiver that joined just before a delimiter",
@@ -545,6 +592,9 @@ def can_vectors() -> dict:
                 if w < 0:
                     w, x, y, z = -w, -x, -y, -z
                 x, y, z = (max(-32768, min(32767, v)) for v in (x, y, z))
+                if not s["flags"] & 1:  # SPEC 7.2: VALID clear, all four are 0
+                    rec.append([0, 0, 0, 0])
+                    continue
                 rec.append([round(max(0, 16384**2 - x * x - y * y - z * z) ** 0.5), x, y, z])
             d["decoded_quats"] = rec
     invalid = [
@@ -563,8 +613,30 @@ def can_vectors() -> dict:
          "response": can_frame(F_RESPONSE, node, bytes([T_NACK, 0, 0, E_BAD_LENGTH, 2]))},
     ]
     del msgs
+
+    def seg(token: int, sensor: int, k: int) -> dict:
+        return can_frame(F_COMMAND, node, bytes([0x87, token, sensor, k, 1, 2, 3, 4])[
+            : 6 if k == 5 else 8])
+
+    def resp(*b: int) -> dict:
+        return can_frame(F_RESPONSE, node, bytes(b))
+    # SPEC 7.4 "Segmented commands": the frames sent and every RESPONSE the glove answers
+    segmented = [
+        {"name": "invalid_sensor_one_nack", "frames": [seg(40, 2, k) for k in range(6)],
+         "responses": [resp(T_NACK, 40, 0x87, E_BAD_VALUE, 1)]},
+        {"name": "token_change_mid_sequence",
+         "frames": [seg(41, 0, 0), seg(41, 0, 1)] + [seg(42, 0, k) for k in range(6)]
+         + [seg(41, 0, 2)],
+         "responses": [resp(T_NACK, 41, 0x87, E_BAD_VALUE, 3), resp(T_ACK, 42, 0x87)]},
+        {"name": "repeated_segment_0_restarts",
+         "frames": [seg(43, 1, 0), seg(43, 1, 1)] + [seg(43, 1, k) for k in range(6)],
+         "responses": [resp(T_ACK, 43, 0x87)]},
+        {"name": "out_of_order_then_ignored",
+         "frames": [seg(44, 0, 0)] + [seg(44, 0, k) for k in range(2, 6)],
+         "responses": [resp(T_NACK, 44, 0x87, E_BAD_VALUE, 3)]},
+    ]
     return {"node": node, "device_to_host": dev, "host_to_device": host,
-            "invalid_commands": invalid}
+            "invalid_commands": invalid, "segmented_sequences": segmented}
 
 
 def cobs_vectors() -> list[dict]:

@@ -1,5 +1,5 @@
-"""SPEC 1.1 fields appended to STATUS and IDENTIFY: a 1.0 body still decodes (the new
-fields read 0), a 1.1 body carries them, and a 1.0 receiver's view (the first bytes) is
+"""SPEC 1.4 fields appended to STATUS and IDENTIFY: a 1.0 body still decodes (the new
+fields read 0), a 1.4 body carries them, and a 1.0 receiver's view (the first bytes) is
 unchanged."""
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ def _vector(name: str) -> dict:
 
 def test_status_1_1_fields_decode() -> None:
     st = parse_status(bytes.fromhex(_vector("status_spec_1_1")["body"]))
-    assert len(bytes.fromhex(_vector("status_spec_1_1")["body"])) == 42
+    assert len(bytes.fromhex(_vector("status_spec_1_1")["body"])) == 44  # with nacks_suppressed
     assert st.sensors[1].backoff_count == 513
     assert st.sensors[1].health == SensorHealth.POWER_CYCLE_NEEDED | SensorHealth.PERSISTENT_ERROR
     assert st.clock_source == ClockSource.HSI_HSE_FAILED
@@ -30,7 +30,10 @@ def test_status_1_0_body_still_decodes() -> None:
     new, old = parse_status(body), parse_status(body[:35])
     assert old.sensors[1].i2c_errors == new.sensors[1].i2c_errors == 70000
     assert old.sensors[1].backoff_count == 0 and old.sensors[1].health == 0
-    assert old.clock_source == 0
+    assert old.clock_source == 0 and old.nacks_suppressed is None
+    mid = parse_status(body[:42])  # health fields, no nacks_suppressed
+    assert mid.clock_source == new.clock_source and mid.nacks_suppressed is None
+    assert new.nacks_suppressed is not None
 
 
 def test_identify_1_1_fields_after_the_name() -> None:

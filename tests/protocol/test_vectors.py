@@ -84,7 +84,7 @@ def from_fields(kind: str, f: dict[str, Any]) -> Any:
     if kind == "status":
         return Status(f["uptime_ms"], f["frames_dropped"], f["rx_errors"], f["streaming"],
                       tuple(SensorStatus(**s) for s in f["sensors"]),  # type: ignore[arg-type]
-                      f["clock_source"])
+                      f["clock_source"], f.get("nacks_suppressed"))  # type: ignore[arg-type]
     if kind == "identify":
         return Identify(tuple(f["fw_version"]), f["protocol_version"],  # type: ignore[arg-type]
                         f["rate_hz"], f["node_id"],
@@ -182,7 +182,7 @@ def test_invalid_commands_device_answer(v: dict[str, Any]) -> None:
     else:
         dec = cobs_decode(raw)
         assert fd.counters.errors == 1
-        if dec is not None and len(dec) >= 4 and crc16(dec[:-2]) == int.from_bytes(dec[-2:],
+        if dec is not None and 4 <= len(dec) <= 256 and crc16(dec[:-2]) == int.from_bytes(dec[-2:],
                                                                                   "little"):
             answer = validate_command(dec[0], dec[1], dec[2:-2])
         else:

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, add_port_args
+from ._common import CliError, add_port_args, settings
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -110,7 +110,6 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--skeleton", metavar="SPEC", help="skeleton source: sim, "
                    "file:frames.jsonl, udp://HOST:PORT, rosbag:...")
     p.add_argument("--calibration", metavar="FILE", help="the person's calibration file")
-    p.add_argument("--config", metavar="FILE", help="settings file (docs/config.md)")
     p.add_argument("--arm", choices=("right", "left"), default=None)
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
@@ -132,7 +131,6 @@ def run(a: argparse.Namespace) -> int:
     from ..recording import Session
     from ..recording.recorder import LiveRecorder
     from ..transport import create_transport
-    from .monitor import _settings
     from .record import _open_skeleton_source, nominal_calibration
     from .sim_glove import SimGlove
 
@@ -150,7 +148,7 @@ def run(a: argparse.Namespace) -> int:
     if not a.robot_done_after >= 0:
         raise CliError("--robot-done-after must be >= 0")
     security = security_from_args(a)
-    conf = _settings(a)
+    conf = settings(a)  # the one configuration every command loads (docs/config.md)
     cal_file = a.calibration or (conf.person.calibration_file if conf is not None else "")
     arm = a.arm or (conf.person.arm if conf is not None else "right")
     if cal_file:

@@ -26,7 +26,7 @@ DELIMITER = b"\x00"
 
 
 def crc16(data: bytes | bytearray | memoryview, init: int = 0xFFFF) -> int:
-    """CRC-16/IBM-3740 (CCITT-FALSE) of ``data`` (SPEC 1.1)."""
+    """CRC-16/IBM-3740 (CCITT-FALSE) of ``data`` (SPEC 1.4)."""
     return binascii.crc_hqx(data, init)
 
 
@@ -209,6 +209,9 @@ class FrameDecoder:
                     self._drop_oversize(n)
                     continue
                 fr = decode(run)
+                if fr is not None and len(fr) > FRAME_MAX:  # rule 2: 258 can decode to 257
+                    self._drop_oversize(n)
+                    continue
                 if fr is None or len(fr) < 4:  # rule 3
                     counters.truncated += 1
                     counters.dropped_bytes += n

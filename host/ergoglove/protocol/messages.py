@@ -138,14 +138,15 @@ def parse_sample(body: bytes) -> Sample:
 
 _STATUS_HEAD = struct.Struct("<IIHB")
 _SENSOR_STATUS = struct.Struct("<6BIH")
-# SPEC 1.1, appended after the 35 bytes of 1.0: per sensor backoff_count u16 + health u8,
+# SPEC 1.4, appended after the 35 bytes of 1.0: per sensor backoff_count u16 + health u8,
 # then clock_source u8. A 1.0 body decodes with these at 0.
 _STATUS_EXT = struct.Struct("<HBHBB")
 STATUS_BODY_LEN_1_1 = STATUS_BODY_LEN + _STATUS_EXT.size
+STATUS_BODY_LEN_1_4 = STATUS_BODY_LEN_1_1 + 2  # + nacks_suppressed (u16)
 
 
 class SensorHealth(enum.IntFlag):
-    """SPEC 1.1 sensor ``health`` bits (STATUS and IDENTIFY)."""
+    """SPEC 1.4 sensor ``health`` bits (STATUS and IDENTIFY)."""
 
     POWER_CYCLE_NEEDED = 0x01  # reached once, silent for 3 s despite bus recovery
     PERSISTENT_ERROR = 0x02  # answers but refuses fusion (system error): backing off
@@ -154,7 +155,7 @@ class SensorHealth(enum.IntFlag):
 
 
 class ClockSource(enum.IntEnum):
-    """SPEC 1.1 ``clock_source`` (STATUS and IDENTIFY)."""
+    """SPEC 1.4 ``clock_source`` (STATUS and IDENTIFY)."""
 
     NOT_REPORTED = 0
     HSE = 1
@@ -172,8 +173,8 @@ class SensorStatus:
     driver_state: int
     i2c_errors: int
     reinit_count: int
-    backoff_count: int = 0  # SPEC 1.1
-    health: int = 0  # SPEC 1.1: SensorHealth bits
+    backoff_count: int = 0  # SPEC 1.4
+    health: int = 0  # SPEC 1.4: SensorHealth bits
 
 
 class DriverState(enum.IntEnum):
@@ -193,7 +194,9 @@ class Status:
     rx_errors: int
     streaming: int
     sensors: tuple[SensorStatus, SensorStatus]
-    clock_source: int = 0  # SPEC 1.1: ClockSource
+    clock_source: int = 0  # SPEC 1.4: ClockSource
+    #: BAD_FRAME NACKs the device rate-limited away (SPEC 1.4); None before 1.4
+    nacks_suppressed: int | None = None
 
     def body(self) -> bytes:
         b = _STATUS_HEAD.pack(self.uptime_ms, self.frames_dropped, self.rx_errors,
@@ -203,8 +206,11 @@ class Status:
                                      s.calib_stat, s.driver_state, s.i2c_errors,
                                      s.reinit_count)
         h, f = self.sensors
-        return b + _STATUS_EXT.pack(h.backoff_count, h.health, f.backoff_count, f.health,
-                                    self.clock_source)
+        b += _STATUS_EXT.pack(h.backoff_count, h.health, f.backoff_count, f.health,
+                              self.clock_source)
+        if self.nacks_suppressed is not None:
+            b += struct.pack("<H", self.nacks_suppressed)
+        return b
 
 
 def parse_status(body: bytes) -> Status:
@@ -216,7 +222,9 @@ def parse_status(body: bytes) -> Status:
         hb, hh, fb, fh, clock = _STATUS_EXT.unpack_from(body, STATUS_BODY_LEN)
     sensors = (SensorStatus(*_SENSOR_STATUS.unpack_from(body, 11), hb, hh),
                SensorStatus(*_SENSOR_STATUS.unpack_from(body, 23), fb, fh))
-    return Status(*head, sensors, clock)
+    suppressed = (struct.unpack_from("<H", body, STATUS_BODY_LEN_1_1)[0]
+                  if len(body) >= STATUS_BODY_LEN_1_4 else None)
+    return Status(*head, sensors, clock, suppressed)
 
 
 # --------------------------------------------------------------------------- IDENTIFY
@@ -230,7 +238,7 @@ class SensorInfo:
     chip_id: int
     sw_rev: int
     placement: int
-    health: int = 0  # SPEC 1.1: SensorHealth bits
+    health: int = 0  # SPEC 1.4: SensorHealth bits
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,7 +249,7 @@ class Identify:
     node_id: int
     sensors: tuple[SensorInfo, SensorInfo]
     board_name: str
-    clock_source: int = 0  # SPEC 1.1: ClockSource
+    clock_source: int = 0  # SPEC 1.4: ClockSource
 
     def body(self) -> bytes:
         name = self.board_name.encode("ascii")
@@ -252,7 +260,7 @@ class Identify:
         for s in self.sensors:
             b += _SENSOR_INFO.pack(s.chip_id, s.sw_rev, s.placement)
         ext = bytes((self.sensors[0].health, self.sensors[1].health, self.clock_source))
-        return b + bytes((len(name),)) + name + ext  # SPEC 1.1: ext after the name
+        return b + bytes((len(name),)) + name + ext  # SPEC 1.4: ext after the name
 
 
 def parse_identify(body: bytes) -> Identify:
@@ -263,7 +271,7 @@ def parse_identify(body: bytes) -> Identify:
         raise MalformedError(f"IDENTIFY name_len {n} does not fit its body of {len(body)}")
     ma, mi, pa, proto, rate, node = _IDENT_HEAD.unpack_from(body, 0)
     ext = body[16 + n : 16 + n + 3]
-    hh, fh, clock = (ext[0], ext[1], ext[2]) if len(ext) == 3 else (0, 0, 0)  # SPEC 1.1
+    hh, fh, clock = (ext[0], ext[1], ext[2]) if len(ext) == 3 else (0, 0, 0)  # SPEC 1.4
     sensors = (SensorInfo(*_SENSOR_INFO.unpack_from(body, 7), hh),
                SensorInfo(*_SENSOR_INFO.unpack_from(body, 11), fh))
     # SPEC says ASCII; a non-ASCII byte must not make the frame undeliverable.
@@ -354,10 +362,29 @@ class Nack:
         return bytes((self.token, self.command, self.error, self.detail))
 
 
+def _offsets_result_fits(r: bytes) -> bool:
+    if r and r[0] == SENSOR_BOTH:
+        return len(r) >= 1 + 2 * OFFSETS_LEN
+    return len(r) >= 1 + OFFSETS_LEN and r[0] in (Sensor.HAND, Sensor.FOREARM)
+
+
 def parse_ack(body: bytes) -> Ack:
+    """SPEC 3.4 and 1.3 rule 7: an ACK whose result does not fit its command (an IDENTIFY
+    or STATUS body, sensor + offsets) contradicts its own lengths: malformed, not
+    delivered. Results of other (or future) commands are not checked."""
     if len(body) < 2:
         raise MalformedError(f"ACK body of {len(body)} bytes, needs 2")
-    return Ack(body[0], body[1], bytes(body[2:]))
+    cmd, r = body[1], bytes(body[2:])
+    if cmd == 0x81:  # IDENTIFY
+        parse_identify(r)
+    elif cmd == 0x8A and len(r) < STATUS_BODY_LEN:  # GET_STATUS
+        raise MalformedError(f"GET_STATUS ACK result of {len(r)} bytes, needs "
+                             f"{STATUS_BODY_LEN}")
+    elif cmd == 0x86 and not (_offsets_result_fits(r) and r[0] != SENSOR_BOTH):
+        raise MalformedError(f"READ_OFFSETS ACK result {r[:2].hex()}.. of {len(r)} bytes")
+    elif cmd == 0x88 and not _offsets_result_fits(r):
+        raise MalformedError(f"SAVE_OFFSETS ACK result {r[:2].hex()}.. of {len(r)} bytes")
+    return Ack(body[0], cmd, r)
 
 
 def parse_nack(body: bytes) -> Nack:
