@@ -25,7 +25,7 @@ def test_the_build_puts_glove_sim_in_the_package_and_gives_ranges() -> None:
     assert skb["cmake"]["source-dir"] == "host" and skb["wheel"]["packages"] == ["host/ergoglove"]
     cmake = (ROOT / "host" / "CMakeLists.txt").read_text()
     assert "install(TARGETS glove-sim RUNTIME DESTINATION ergoglove/_bin)" in cmake
-    from ergoglove.cli.sim_glove import PACKAGED
+    from ergoglove.sim.glove_sim import PACKAGED
     assert PACKAGED.parts[-3:] == ("ergoglove", "_bin", "glove-sim")
     deps = pp["project"]["dependencies"] + pp["project"]["optional-dependencies"]["dev"]
     assert deps and not any("==" in d for d in deps), deps
