@@ -8,6 +8,7 @@ Building the wheel takes ~12 s: in ``make test`` the build configuration is chec
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -29,10 +30,12 @@ def test_the_build_puts_glove_sim_in_the_package_and_gives_ranges() -> None:
     assert PACKAGED.parts[-3:] == ("ergoglove", "_bin", "glove-sim")
     deps = pp["project"]["dependencies"] + pp["project"]["optional-dependencies"]["dev"]
     assert deps and not any("==" in d for d in deps), deps
-    pinned = {ln.split("==")[0].lower() for ln in
+    def norm(name: str) -> str:  # PEP 503: pip freeze may write scikit_build_core
+        return re.sub(r"[-_.]+", "-", name).lower()
+    pinned = {norm(ln.split("==")[0]) for ln in
               (ROOT / "host" / "constraints.txt").read_text().splitlines()
               if "==" in ln and not ln.startswith("#")}
-    names = {d.split(">")[0].split("<")[0].split("=")[0].split("[")[0].strip().lower()
+    names = {norm(d.split(">")[0].split("<")[0].split("=")[0].split("[")[0].strip())
              for d in deps}
     assert names <= pinned, names - pinned  # CI's exact version of every dependency
 
