@@ -97,7 +97,7 @@ $(PHOTOS)/.stamp: | venv
 	touch $@
 
 test-py: venv glove-sim glove-sim-esp32 test-photos
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25
 
 # Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
 test-package: venv glove-sim
