@@ -63,6 +63,11 @@ class DemoOptions:
     headless: bool = False
     glove_sim: str | None = None
     foxglove: int | None = None  # serve the session live to Foxglove on this port
+    # The settings the session takes (experiment.study_settings: assistant.* and
+    # scoring.* given explicitly), and what the recording says of them (the CLI's
+    # settings_record: file, values, sources).
+    settings: tuple[tuple[str, Any], ...] = ()
+    settings_record: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s >= MIN_TARGET_S):
@@ -71,7 +76,12 @@ class DemoOptions:
             raise DemoError("--duration must be at most 3600 s")
         if self.seed < 0:
             raise DemoError("--seed must be >= 0")
+        from .experiment import StudyConfig, study_configs
         from .sim.study import full_tasks
+        try:  # a combination the assistant refuses is one line before glove-sim starts
+            study_configs(StudyConfig(settings=self.settings))
+        except ValueError as e:
+            raise DemoError(f"settings: {e}") from None
         TARGETS = full_tasks().names  # noqa: N806
         bad = [t for t in self.targets if t not in TARGETS]
         if bad or not self.targets:
@@ -167,7 +177,8 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
     from .sim.study import full_tasks
 
     height, sex = _person_of(opts.seed)
-    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks())
+    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks(),
+                      settings=opts.settings)
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
     lc = dataclasses.replace(sim.config, realtime=True)
@@ -283,7 +294,9 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             "calibration postures", glove_port="glove-sim pty",
             skeleton_source="simulated camera", clock_mono=loop.t, clock_wall=time.time(),
             notes={"demo": {"seed": opts.seed, "person": res.person,
-                            "targets": list(targets)}}), robot=loop.robot)
+                            "targets": list(targets)},
+                   **({} if opts.settings_record is None
+                      else {"settings": opts.settings_record})}), robot=loop.robot)
         writer.append(w)
         if fox is not None:
             from .recording.foxglove_live import TeeSink

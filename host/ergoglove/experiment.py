@@ -24,7 +24,7 @@ import math
 import multiprocessing as mp
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ import numpy.typing as npt
 from .assistant import AssistantConfig
 from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
 from .ergonomics.scoring import ScoringConfig
+from .ergonomics.wrist import WristRulaConfig
 from .loop import ClosedLoop, LoopConfig
 from .sim.study import (
     MODES,
@@ -121,17 +122,60 @@ def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDAr
     return math.nan
 
 
-def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
-    scene = build_scene(spec, cfg)
-    hyst = {} if cfg.hysteresis_deg is None else {"hysteresis_deg": cfg.hysteresis_deg}
+# The settings (ergoglove.config keys) the study takes when given explicitly: the
+# assistant's and the scorer's. The rest is the study's own: its participants (height,
+# arm, tool and load: person.*), its world and the paper's rules below.
+STUDY_SETTINGS = ("assistant.", "scoring.")
+
+
+def study_settings(settings: Any) -> tuple[tuple[str, Any], ...]:
+    """The explicitly given settings of a :class:`~ergoglove.config.Config` the study
+    honours, as ``StudyConfig.settings``."""
+    from .config import all_keys
+    return tuple((k, settings.get(k)) for k in all_keys()
+                 if k.startswith(STUDY_SETTINGS) and settings.source_of(k) != "default")
+
+
+def study_configs(cfg: StudyConfig) -> tuple[AssistantConfig, ScoringConfig]:
+    """The assistant's and the scorer's configuration of every session: the study's
+    fixed choices, then ``cfg.settings``, then ``cfg.hysteresis_deg`` (--hysteresis).
+    Raises ValueError for a combination the assistant refuses."""
     # The paper's rules for step 2's +1 and cause 4's trigger: the simulated worker's
     # comfort model and the ground truth (sim.truth) are written in the paper's angles, so
     # the worksheet's positional rule would score an edge the worker cannot see (with it,
     # the worker settles 5-6 cm beyond the shoulder at the ``side`` target and the score
     # stays at 2: docs/experiment.md).
-    assistant = AssistantConfig(tool_length_m=cfg.tool.length_m, cause4_rule="paper", **hyst)
+    assistant: dict[str, Any] = {"tool_length_m": cfg.tool.length_m, "cause4_rule": "paper"}
+    window: dict[str, Any] = {}
+    scoring: dict[str, Any] = {"step2_rule": "paper"}
+    wrist: dict[str, Any] = {}
+    for key, value in cfg.settings:
+        section, _, name = key.partition(".")
+        if section == "assistant" and name.startswith("window."):
+            window[name.removeprefix("window.")] = value
+        elif section == "assistant":
+            # the configuration's 0 is "never" (config.assistant_config)
+            assistant[name] = (value or None) if name == "execution_timeout_s" else value
+        elif section == "scoring" and name.startswith("wrist_"):
+            wrist[name.removeprefix("wrist_")] = value
+        elif section == "scoring":
+            scoring[name] = value
+        else:
+            raise ValueError(f"{key}: not a setting the study takes ({', '.join(STUDY_SETTINGS)})")
+    if cfg.hysteresis_deg is not None:
+        assistant["hysteresis_deg"] = cfg.hysteresis_deg
+    if window:
+        assistant["window"] = replace(CauseThresholds(), **window)
+    if wrist:
+        scoring["wrist"] = replace(WristRulaConfig(), **wrist)
+    return AssistantConfig(**assistant), ScoringConfig(**scoring)
+
+
+def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
+    scene = build_scene(spec, cfg)
+    assistant, scoring = study_configs(cfg)
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
-                          scoring=ScoringConfig(step2_rule="paper"),
+                          scoring=scoring,
                           score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
     return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 
@@ -321,6 +365,9 @@ class StudyResult:
         out["responses"] = responses
         out["participants"] = [{"height_m": h, "sex": s} for h, s in participants(cfg)]
         out["config"] = _jsonable(asdict(cfg))
+        assistant, _scoring = study_configs(cfg)
+        out["assistant"] = {"threshold": assistant.threshold,
+                            "hysteresis_deg": assistant.hysteresis_deg}
         out["sessions"] = len(self.sessions)
         out["simulated_s"] = _r(sum(s.sim_time_s for s in self.sessions))
         out["calibration_attempts"] = sum(s.calibration_attempts for s in self.sessions)

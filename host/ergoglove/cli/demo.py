@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError, Renamed
+from ._common import CliError, Renamed, add_config_args, settings, settings_record
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,17 +40,21 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "ws://localhost:PORT (default 8765; loopback only)")
     p.add_argument("--glove-sim", "--binary", dest="glove_sim", metavar="PATH",
                    action=Renamed, help="the simulator executable (default: build/glove-sim)")
+    add_config_args(p)  # the session takes assistant.* and scoring.* (docs/demo.md)
     p.set_defaults(run=run)
 
 
 def run(a: argparse.Namespace) -> int:
     from ..demo import DemoError, DemoOptions, run_demo
+    from ..experiment import study_settings
 
+    cfg = settings(a)
     try:
         opts = DemoOptions(duration_s=a.duration, seed=a.seed, out=Path(a.out),
                            targets=tuple(t.strip() for t in a.targets.split(",") if t.strip()),
                            headless=a.headless or not sys.stdout.isatty(),
-                           glove_sim=a.glove_sim, foxglove=a.foxglove)
+                           glove_sim=a.glove_sim, foxglove=a.foxglove,
+                           settings=study_settings(cfg), settings_record=settings_record(cfg))
         live = None
         if not opts.headless:
             from ..monitor.live import live_display

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, add_force_arg, refuse_overwrite
+from ._common import CliError, add_config_args, add_force_arg, refuse_overwrite, settings
 
 
 def register(subparsers: Any) -> None:
@@ -30,8 +30,8 @@ def register(subparsers: Any) -> None:
                         "across, below, into the box), full (the six and one target per "
                         "cause) or a .json task file (see docs/experiment.md)")
     p.add_argument("--hysteresis", type=float, default=None, metavar="DEG",
-                   help="the assistant's hysteresis (default: its own, 3 deg; 0: the "
-                        "paper's rules to the letter)")
+                   help="the assistant's hysteresis (default: the settings' "
+                        "assistant.hysteresis_deg, 3 deg; 0: the paper's rules to the letter)")
     p.add_argument("--docs", default=None, metavar="FILE",
                    help="write the results and goals into FILE between its "
                         "<!-- experiment:TASK:H:begin/end --> markers (docs/experiment.md)")
@@ -47,6 +47,7 @@ def register(subparsers: Any) -> None:
                    help="parallel processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_force_arg(p)
+    add_config_args(p)  # the study takes assistant.* and scoring.* (docs/experiment.md)
     p.set_defaults(run=run)
 
 
@@ -126,6 +127,8 @@ def run(a: argparse.Namespace) -> int:
         goals,
         run_study,
         session_specs,
+        study_configs,
+        study_settings,
         write_docs,
     )
     from ..sim.study import task_set
@@ -133,7 +136,8 @@ def run(a: argparse.Namespace) -> int:
     try:
         cfg = StudyConfig(participants=a.participants, trials=a.trials, seed=a.seed,
                           hold_s=a.hold, tasks=task_set(a.task),
-                          hysteresis_deg=a.hysteresis)
+                          hysteresis_deg=a.hysteresis, settings=study_settings(settings(a)))
+        study_configs(cfg)  # a combination the assistant refuses stops here, not in a worker
         if a.docs is not None:  # before the run: a wrong file must not cost a study
             write_docs(a.docs, docs_marker(cfg), _probe(a.docs, docs_marker(cfg)))
     except ValueError as e:
@@ -172,6 +176,7 @@ def run(a: argparse.Namespace) -> int:
             words.append(f"--task {a.task}")
         if a.hysteresis is not None:
             words.append(f"--hysteresis {a.hysteresis:g}")
+        words += [f"--set {k}={_toml(v)}" for k, v in cfg.settings]
         if (a.participants, a.trials, a.seed, a.hold) != (5, 3, 0, 20.0):
             words.append(f"--participants {a.participants} --trials {a.trials} "
                          f"--seed {a.seed} --hold {a.hold:g}")
@@ -190,3 +195,10 @@ def _probe(path: str, marker: str) -> str:
     if i < 0 or j < i:
         raise ValueError(f"{path}: needs one {begin} ... {end} pair")
     return text[i + len(begin):j].removeprefix("\n")
+
+
+def _toml(v: object) -> str:
+    """A setting's value as --set takes it (TOML)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return json.dumps(v) if isinstance(v, str) else f"{v}"

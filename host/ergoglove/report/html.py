@@ -110,6 +110,22 @@ def _flat(d: Any, prefix: str = "") -> list[tuple[str, str]]:
     return [(prefix.rstrip("."), d if isinstance(d, str) else json.dumps(d))]
 
 
+def _given_settings(session: dict[str, Any]) -> str:
+    """The settings the recording says were given (its notes.settings, written by the
+    command from ergoglove.config: the file, each value that is not a default, and
+    where it came from)."""
+    given = (session.get("notes") or {}).get("settings")
+    if not isinstance(given, dict):
+        return "<p>The recording does not say which settings were given.</p>"
+    values = given.get("values") or {}
+    sources = given.get("sources") or {}
+    rows = [("file", str(given.get("file") or "none"))]
+    rows += [(k, f"{_flat(v)[0][1]} ({sources.get(k, '?')})") for k, v in values.items()]
+    if not values:
+        rows.append(("values", "all defaults"))
+    return _table("Given (file < ERGOGLOVE_* variables < --set; the rest are defaults)", rows)
+
+
 def _angles_text(a: dict[str, float | None]) -> str:
     return ", ".join(f"{k.replace('_', ' ')} {v:.1f}" for k, v in a.items()
                      if isinstance(v, int | float) and math.isfinite(v))
@@ -243,7 +259,7 @@ def recording_report(d: RecordingData, figures: dict[str, Path],
     parts.append(_section("faults", f"Faults and gaps ({len(d.faults)})", _grid(
         "Lost samples, link events, unscored stretches, refusals", ["time", "what"],
         fault_rows) if fault_rows else "<p>None recorded.</p>"))
-    parts.append(_section("settings", "Settings", _table(
+    parts.append(_section("settings", "Settings", _given_settings(s) + _table(
         "Pipeline configuration (as recorded)", _flat(s.get("config") or {}))))
     cal_rows = [("source", str(s.get("calibration_source", "?"))),
                 ("calibration file source", str(cal.get("source", "?"))),

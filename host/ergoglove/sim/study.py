@@ -23,7 +23,7 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -278,6 +278,9 @@ class StudyConfig:
     window_hold_s: float = 1.0  # "in the window" = below the threshold this long
     tasks: TaskSet = field(default_factory=paper_tasks)
     hysteresis_deg: float | None = None  # the assistant's (None: its default)
+    # Settings given explicitly (ergoglove config: file, ERGOGLOVE_*, --set) that the study
+    # honours, as (dotted key, value): assistant.* and scoring.* (experiment.STUDY_SETTINGS)
+    settings: tuple[tuple[str, Any], ...] = ()
     score: bool = True  # False: sensors, wire and robot only (the benchmark's baseline)
 
     def __post_init__(self) -> None:
