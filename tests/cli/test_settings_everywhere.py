@@ -113,53 +113,41 @@ def test_stream_and_identify_take_the_port_from_the_variable(glove: SimGlove,
     assert "glove-sim" in r.stdout
 
 
+def _one_target(tmp_path: Path) -> Path:
+    """A task file of the paper's first target alone (answered from the default
+    threshold 2): the shortest study."""
+    from ergoglove.sim.study import paper_tasks
+
+    paper = paper_tasks()
+    t = paper.task("1")
+    task = tmp_path / "one.json"
+    task.write_text(json.dumps({"name": "one", "box_size": list(paper.box_size), "tasks": [
+        {"name": t.name, "point": list(t.point), "normal": list(t.normal), "tool": t.tool}]}))
+    return task
+
+
 def test_a_bad_variable_is_one_line_for_every_command(glove: SimGlove, tmp_path: Path) -> None:
     env = _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="99")
     for args in (["config"], ["stream", "-p", glove.port, "-n", "1"],
                  ["monitor", "-p", glove.port, "--frames", "1"],
                  ["record", "-p", glove.port, "-o", str(tmp_path / "x.mcap"), "-d", "1"],
-                 ["calibrate", "-p", glove.port, "--person", "p", "--skeleton", "sim"]):
+                 ["calibrate", "-p", glove.port, "--person", "p", "--skeleton", "sim"],
+                 ["demo", "--headless", "--duration", "6", "--out", str(tmp_path / "d")],
+                 ["experiment", "--participants", "1", "--trials", "1", "--hold", "0.5",
+                  "--task", str(_one_target(tmp_path)), "--out", str(tmp_path / "e")]):
         r = _run(args, env)
         assert r.returncode == 1, (args, r.stderr)
         assert "ERGOGLOVE_ASSISTANT_THRESHOLD" in r.stderr, (args, r.stderr)
         assert r.stderr.strip().count("\n") == 0, (args, r.stderr)
     assert not (tmp_path / "x.mcap").exists()
-
-
-def test_demo_uses_writes_and_reports_the_variable(tmp_path: Path) -> None:
-    out = tmp_path / "demo"
-    r = _run(["demo", "--headless", "--duration", "6", "--targets", "pocket", "--out", str(out)],
-             _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7"), timeout=120)
-    # From 7 (table A's worst) the assistant does not act on the pocket (arm score ~3):
-    # the demo says so and exits 1, but the session ran with the setting.
-    assert r.returncode == 1, r.stdout[-2000:] + r.stderr[-2000:]
-    s = Recording(out / "ergoglove-demo.mcap").session
-    assert s is not None
-    assert s["config"]["assistant"]["threshold"] == 7
-    rec = s["notes"]["settings"]
-    assert rec["values"] == {"assistant.threshold": 7}
-    assert rec["sources"]["assistant.threshold"] == "env ERGOGLOVE_ASSISTANT_THRESHOLD"
-    summary = json.loads((out / "ergoglove-demo-summary.json").read_text())
-    assert summary["samples"] > 0 and sum(summary["decisions_by_cause"].values()) == 0
-    # the report's settings section shows what the recording holds
-    html = (out / "ergoglove-demo-report.html").read_text()
-    section = html[html.index('<section id="settings">'):]
-    section = section[:section.index("</section>")]
-    assert "7 (env ERGOGLOVE_ASSISTANT_THRESHOLD)" in section
-    assert "<th>assistant.threshold</th><td class=n>7</td>" in section
+    assert not (tmp_path / "d").exists() and not (tmp_path / "e").exists()
 
 
 def test_experiment_uses_the_variable(tmp_path: Path) -> None:
-    from ergoglove.sim.study import paper_tasks
-
-    paper = paper_tasks()
-    t = paper.task("1")  # the paper's first target: answered from the default threshold 2
-    task = tmp_path / "one.json"
-    task.write_text(json.dumps({"name": "one", "box_size": list(paper.box_size), "tasks": [
-        {"name": t.name, "point": list(t.point), "normal": list(t.normal), "tool": t.tool}]}))
     r = _run(["experiment", "--participants", "1", "--trials", "1", "--hold", "0.5",
-              "--task", str(task), "--out", str(tmp_path / "x"), "--jobs", "1", "--quiet",
-              "--json"], _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7"), timeout=120)
+              "--task", str(_one_target(tmp_path)), "--out", str(tmp_path / "x"),
+              "--jobs", "1", "--quiet", "--json"],
+             _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="7"), timeout=120)
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     assert summary["assistant"] == {"threshold": 7, "hysteresis_deg": 3.0}

@@ -19,17 +19,51 @@ pytestmark = pytest.mark.skipif(not SIM.exists() and os.environ.get("CI") != "tr
                                 reason="build/glove-sim missing: run `make glove-sim`")
 
 
-def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+def cli(*args: str, timeout: float = 120.0, env: dict[str, str] | None = None
+        ) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+# Settings the demo must load as every command does (tests/cli/test_settings_everywhere.py
+# has the rest): the paper's threshold given as a variable, and a robot timeout far above
+# any response, so the demo behaves as with the defaults while the recording shows both.
+SETTINGS = {"ERGOGLOVE_ASSISTANT_THRESHOLD": "2", "ERGOGLOVE_ASSISTANT_EXECUTION_TIMEOUT_S": "120"}
 
 
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess[str],
                                                                  Path]:
     out = tmp_path_factory.mktemp("demo")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOGLOVE_")}
+    env["XDG_CONFIG_HOME"] = str(out / "xdg")  # no per-user file of the machine's
+    env.update(SETTINGS)
     # Two targets of 7 s after the ~9 s calibration: ~25 s of wall time.
-    return cli("demo", "--headless", "--duration", "14", "--out", str(out)), out
+    return cli("demo", "--headless", "--duration", "14", "--out", str(out), env=env), out
+
+
+def test_demo_uses_writes_and_reports_the_settings(
+        demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    from ergoglove.recording.reader import Recording
+
+    _, out = demo_run
+    s = Recording(out / "ergoglove-demo.mcap").session
+    assert s is not None
+    # what the pipeline ran with
+    assert s["config"]["assistant"]["threshold"] == 2
+    assert s["config"]["assistant"]["execution_timeout_s"] == 120
+    rec = s["notes"]["settings"]
+    assert rec["values"] == {"assistant.threshold": 2, "assistant.execution_timeout_s": 120}
+    assert rec["sources"] == {k: f"env {v}" for k, v in (
+        ("assistant.threshold", "ERGOGLOVE_ASSISTANT_THRESHOLD"),
+        ("assistant.execution_timeout_s", "ERGOGLOVE_ASSISTANT_EXECUTION_TIMEOUT_S"))}
+    # the report's settings section shows what the recording holds
+    html = (out / "ergoglove-demo-report.html").read_text()
+    section = html[html.index('<section id="settings">'):]
+    section = section[:section.index("</section>")]
+    assert "2 (env ERGOGLOVE_ASSISTANT_THRESHOLD)" in section
+    assert "120.0 (env ERGOGLOVE_ASSISTANT_EXECUTION_TIMEOUT_S)" in section
+    assert "<th>assistant.execution_timeout_s</th><td class=n>120.0</td>" in section
 
 
 def test_demo_runs_and_says_so(demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
