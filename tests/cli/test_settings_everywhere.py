@@ -1,7 +1,7 @@
 """One configuration, loaded the same way by every command: a setting given as an
 ERGOGLOVE_* variable (or in $ERGOGLOVE_CONFIG, or with --set) is the one the command uses,
 and it is written into the recording and shown by the monitor. The real CLI against
-glove-sim."""
+glove-sim. (The demo's case rides on tests/demo/test_demo_cli.py's one demo run.)"""
 
 from __future__ import annotations
 
