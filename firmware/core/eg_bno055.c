@@ -493,6 +493,9 @@ static void check_reset(eg_bno055_t *s, uint32_t now_us)
         return;
     }
     s->health &= (uint8_t)~EG_BNO055_HEALTH_RESET_FAILED;
+    /* The chip is rebooting: a reset, commanded or not, is one RESET_SEEN event (SPEC
+     * 3.1). Flagged here, once; the probe after it does not flag it again. */
+    s->reset_seen = true;
     s->deadline_us = now_us + EG_BNO055_T_POR_US - EG_BNO055_RESET_CHECK_US;
 }
 

@@ -29,8 +29,8 @@
  *    counted in backoff_count and reported (EG_BNO055_HEALTH_PERSISTENT_ERROR).
  *  - A probe that finds the chip answering but not in NDOF while the driver believed it
  *    fusing (it reset behind our back, or was replugged) sets reset_seen; not when the
- *    driver itself left it in CONFIG (an operation that failed half-way) and not for a
- *    commanded OP_RESET.
+ *    driver itself left it in CONFIG (an operation that failed half-way). A commanded
+ *    OP_RESET sets it once, when RESET_CHECK finds the chip rebooting, not at the probe.
  *  - OP_RESET: CONFIG mode first (section 3.3.1: SYS_TRIGGER is writable only there),
  *    then RST_SYS; RESET_CHECK later the chip must be booting (NACK or no chip id), or
  *    the reset did not happen and the operation FAILS; then T_POR and the probe.

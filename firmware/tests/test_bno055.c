@@ -566,7 +566,9 @@ static void test_op_reset(void **state)
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
     assert_int_equal(f.s[0].drv.reinit_count, 1);
     assert_int_equal(f.s[0].drv.i2c_errors, 0);
-    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv)); /* asked for, not "seen" */
+    /* a reset, if commanded: one RESET_SEEN event (SPEC 3.1), not a second at the probe */
+    assert_true(eg_bno055_take_reset_seen(&f.s[0].drv));
+    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
 }
 
 static void test_op_fails_on_fault_midway(void **state)
@@ -765,6 +767,7 @@ static void test_op_reset_goes_through_config(void **state)
     assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_DONE);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets_ignored, 0);
     assert_int_equal(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_RESET_FAILED, 0);
+    assert_true(eg_bno055_take_reset_seen(&f.s[0].drv)); /* it did reset */
     /* Now a chip whose reset never happens: every RST_SYS write lands outside CONFIG
      * because the mode switch never completes in time (make CONFIG take 1 s). */
     f.s[0].sim.cfg.t_to_config_us = 1000000u;
@@ -772,7 +775,7 @@ static void test_op_reset_goes_through_config(void **state)
     assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_FAILED);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->resets_ignored, 1);
     assert_true(eg_bno055_health(&f.s[0].drv) & EG_BNO055_HEALTH_RESET_FAILED);
-    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv));
+    assert_false(eg_bno055_take_reset_seen(&f.s[0].drv)); /* no reset happened */
     f.s[0].sim.cfg.t_to_config_us = EGSIM_BNO055_T_TO_CONFIG_US;
     assert_true(run_until_state(&f, EG_BNO055_RUNNING, 3000000u) != UINT32_MAX);
     assert_true(sample_for(&f, 0, 100) >= 5u);

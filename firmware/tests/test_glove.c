@@ -646,6 +646,33 @@ static void test_reset_sensor_acks_once_running_again(void **st)
     assert_true(eg_bno055_running(&R.glove.imu[0]));
 }
 
+/* SPEC 3.1: a commanded RESET_SENSOR is a reset: RESET_SEEN in exactly one SAMPLE, on
+ * the reset sensor only. */
+static void test_reset_sensor_sets_reset_seen_once(void **st)
+{
+    (void)st;
+    boot(0, 0);
+    run_for(1000000);
+    size_t from = R.n_frames;
+    const uint8_t body[] = {71, 0};
+    send_cmd(EG_C_RESET_SENSOR, body, sizeof body);
+    const frame_t *a = answer(71, 2000000);
+    assert_non_null(a);
+    assert_int_equal(a->data[1], EG_T_ACK);
+    run_for(1000000);
+    eg_sample_t s;
+    size_t seen[2] = {0, 0};
+    for (size_t i = from; i < R.n_frames; i++) {
+        if (R.frames[i].data[1] == EG_T_SAMPLE) {
+            sample_at(&R.frames[i], &s);
+            seen[0] += (s.sensor[0].flags & EG_FLAG_RESET_SEEN) != 0;
+            seen[1] += (s.sensor[1].flags & EG_FLAG_RESET_SEEN) != 0;
+        }
+    }
+    assert_int_equal(seen[0], 1);
+    assert_int_equal(seen[1], 0);
+}
+
 /* ---- faults -------------------------------------------------------------------------- */
 
 static void check_fault_isolated(egsim_fault_t fault)
@@ -949,6 +976,7 @@ int main(void)
         cmocka_unit_test(test_set_placement_writes_axis_remap),
         cmocka_unit_test(test_busy_and_unavailable),
         cmocka_unit_test(test_reset_sensor_acks_once_running_again),
+        cmocka_unit_test(test_reset_sensor_sets_reset_seen_once),
         cmocka_unit_test(test_fault_nack),
         cmocka_unit_test(test_fault_stuck),
         cmocka_unit_test(test_fault_zeros),

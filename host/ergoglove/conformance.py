@@ -456,6 +456,12 @@ class Conformance:
             self.check("3.4", "SAVE_OFFSETS both result starts with 0xFF", res[0] == 0xFF)
 
     def reset_checks(self) -> None:
+        # WRITE_OFFSETS just switched the chips through CONFIG, and a BNO055's first fused
+        # output after NDOF may take ~1 s: start from both VALID, so that the forearm's own
+        # restart is not taken for the hand's reset stopping it.
+        m = self.link.mark()
+        self.link.wait(lambda: any(b[15] & b[25] & VALID for _, _, b in self.samples(m)[-1:]),
+                       3.0)
         i = self.link.mark()
         t0 = time.monotonic()
         if self.expect_ack("4", "RESET_SENSOR hand is ACKed when it runs again",

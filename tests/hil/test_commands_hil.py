@@ -89,7 +89,7 @@ def test_every_command_round_trips(start_glove: StartGlove, tmp_path: Path) -> N
         assert dev.save_offsets(Sensor.HAND) == {Sensor.HAND: OFFS_HAND}
 
         # RESET_SENSOR: ACK when it runs again (CONFIGURING meanwhile), offsets re-applied.
-        # RESET_SEEN marks resets the host did not ask for: at most once here.
+        # A commanded reset is a reset: RESET_SEEN in exactly one SAMPLE (SPEC 3.1).
         # Every command above switched the chips through CONFIG mode, and a BNO055's first
         # fused output after NDOF may take up to ~1 s (docs/bno055-model.md): wait for both.
         wait_until(lambda: all(s.hand.valid and s.forearm.valid for s in rec.snapshot()[-5:]),
@@ -99,7 +99,7 @@ def test_every_command_round_trips(start_glove: StartGlove, tmp_path: Path) -> N
         dev.reset_sensor(Sensor.HAND)
         assert time.monotonic() - t0 > 0.5  # the BNO055 reboot takes 650 ms
         after = rec.snapshot()[k:]
-        assert sum(1 for s in after if s.hand.flags & Flag.RESET_SEEN) <= 1
+        assert sum(1 for s in after if s.hand.flags & Flag.RESET_SEEN) == 1
         assert sum(1 for s in after if s.hand.configuring) >= 50
         assert any(not s.hand.valid for s in after)
         assert all(s.forearm.valid for s in after)

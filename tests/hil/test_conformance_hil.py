@@ -1,5 +1,6 @@
-"""The conformance kit (``ergoglove conformance``) against glove-sim and the QEMU image:
-every check of protocol/SPEC.md passes, except those listed in KNOWN_FAILING."""
+"""The conformance kit (``ergoglove conformance``) against glove-sim, the ESP32 host build
+(glove-sim-esp32) and the QEMU image (conftest.py's three launchers): every check of
+protocol/SPEC.md passes, except those listed in KNOWN_FAILING."""
 
 from __future__ import annotations
 
@@ -11,9 +12,8 @@ from hil_helpers import StartGlove
 
 from ergoglove.cli import main
 
-#: Failures the kit finds in today's firmware, owned by another issue. RESET_SEEN for a
-#: commanded RESET_SENSOR is issue 13's (eg_bno055.c); remove the entry when it lands.
-KNOWN_FAILING = {"RESET_SEEN in exactly one SAMPLE after a commanded reset"}
+#: Failures the kit finds in today's firmware, owned by another issue (none now).
+KNOWN_FAILING: set[str] = set()
 
 
 def test_conformance_kit_passes(start_glove: StartGlove, tmp_path: Path,
