@@ -25,10 +25,10 @@
 #include "eg_glove.h"
 #include "egsim_bno055.h"
 #include "egsim_motion.h"
+#include "txq.h"
 
 #define MAX_FAULTS 32
 #define MAX_GLOVES 8  /* on one simulated CAN bus (--slcan --gloves N) */
-#define TX_CAP 65536u /* like a generous UART DMA buffer: when full, frames are dropped */
 
 typedef struct {
     unsigned sensor;
@@ -80,8 +80,7 @@ typedef struct app {
     struct timespec start;
     int in_fd, out_fd, slave_fd;
     char pty_path[128];
-    uint8_t tx[TX_CAP];
-    size_t tx_head, tx_len;
+    egp_txq_t txq; /* SAMPLEs first (txq.h); a full queue drops the frame */
     FILE *truth;
     eg_clock_t clock;
     glove_t gl[MAX_GLOVES];
@@ -127,14 +126,14 @@ static void stall(void *ctx, uint32_t us)
 static bool out_write(void *ctx, const uint8_t *data, size_t len)
 {
     app_t *a = ctx;
-    if (a->out_fd < 0 || len > TX_CAP - a->tx_len) {
-        return false; /* the link is down or the host does not read: drop the frame */
-    }
-    for (size_t i = 0; i < len; i++) {
-        a->tx[(a->tx_head + a->tx_len + i) % TX_CAP] = data[i];
-    }
-    a->tx_len += len;
-    return true;
+    /* the link is down or the host does not read: drop the frame */
+    return a->out_fd >= 0 && egp_txq_put_frame(&a->txq, data, len);
+}
+
+/* SLCAN text keeps its order (one queue) */
+static bool slcan_write(app_t *a, const uint8_t *data, size_t len)
+{
+    return a->out_fd >= 0 && egp_txq_put(&a->txq, EGP_TXQ_OTHERS, data, len);
 }
 
 static bool discard(void *ctx, const uint8_t *data, size_t len)
@@ -145,19 +144,15 @@ static bool discard(void *ctx, const uint8_t *data, size_t len)
     return true;
 }
 
+static ssize_t fd_write(void *ctx, const uint8_t *data, size_t len)
+{
+    return write(*(const int *)ctx, data, len); /* EAGAIN: try again when writable */
+}
+
 static void flush_tx(app_t *a)
 {
-    while (a->tx_len > 0 && a->out_fd >= 0) {
-        size_t chunk = a->tx_len;
-        if (a->tx_head + chunk > TX_CAP) {
-            chunk = TX_CAP - a->tx_head;
-        }
-        ssize_t n = write(a->out_fd, a->tx + a->tx_head, chunk);
-        if (n <= 0) {
-            return; /* EAGAIN: try again when writable */
-        }
-        a->tx_head = (a->tx_head + (size_t)n) % TX_CAP;
-        a->tx_len -= (size_t)n;
+    if (a->out_fd >= 0) {
+        (void)egp_txq_drain(&a->txq, fd_write, &a->out_fd);
     }
 }
 
@@ -285,7 +280,7 @@ static void close_pty(app_t *a)
         close(a->slave_fd);
     }
     a->in_fd = a->out_fd = a->slave_fd = -1;
-    a->tx_len = 0; /* whatever was in flight is lost with the cable */
+    egp_txq_init(&a->txq); /* whatever was in flight is lost with the cable */
     if (a->link != NULL) {
         unlink(a->link);
     }
@@ -659,7 +654,7 @@ static const char HEX[] = "0123456789ABCDEF";
 
 static void slcan_reply(app_t *a, const char *text)
 {
-    (void)out_write(a, (const uint8_t *)text, strlen(text));
+    (void)slcan_write(a, (const uint8_t *)text, strlen(text));
 }
 
 static void slcan_frame_to_host(app_t *a, uint16_t id, const uint8_t *data, uint8_t dlc)
@@ -682,7 +677,7 @@ static void slcan_frame_to_host(app_t *a, uint16_t id, const uint8_t *data, uint
         }
     }
     line[n++] = '\r';
-    (void)out_write(a, (const uint8_t *)line, n); /* a full adapter buffer drops the frame */
+    (void)slcan_write(a, (const uint8_t *)line, n); /* a full adapter buffer drops the frame */
 }
 
 static void bus_deliver(app_t *a, const glove_t *from, uint16_t id, const uint8_t *data,
@@ -809,7 +804,7 @@ static void slcan_rx(app_t *a, const uint8_t *data, size_t len)
 
 int main(int argc, char **argv)
 {
-    static app_t app; /* large (TX buffer): static storage, not the stack */
+    static app_t app; /* large (TX queues): static storage, not the stack */
     app_t *a = &app;
     a->rate_hz = EG_DEFAULT_RATE_HZ;
     a->seed = 1;
@@ -820,6 +815,7 @@ int main(int argc, char **argv)
     a->motion_udp_port = -1;
     a->udp_fd = -1;
     a->in_fd = a->out_fd = a->slave_fd = -1;
+    egp_txq_init(&a->txq);
     int rc = parse_args(a, argc, argv);
     if (rc != 0) {
         return rc;
@@ -917,7 +913,7 @@ int main(int argc, char **argv)
             idle = i < idle ? i : idle;
         }
         struct pollfd pfd = {.fd = a->in_fd, .events = POLLIN};
-        if (a->tx_len > 0 && a->out_fd == a->in_fd) {
+        if (egp_txq_pending(&a->txq) > 0 && a->out_fd == a->in_fd) {
             pfd.events |= POLLOUT;
         }
         struct timespec ts = {.tv_sec = 0, .tv_nsec = (long)idle * 1000L};
