@@ -19,6 +19,7 @@ from ..assistant import Decision
 from ..ergonomics.scoring import ArmFrame, describe
 from ..ergonomics.skeleton import JOINTS, Skeleton
 from ..pipeline import Step
+from ..protocol import Identify
 from ..stream.types import GloveSample
 from .reader import RecordingError
 
@@ -35,6 +36,15 @@ def num(x: Any) -> float | None:
 
 def unnum(x: Any) -> float:
     return math.nan if x is None else float(x)
+
+
+def identify_json(i: Identify) -> dict[str, Any]:
+    """The glove's IDENTIFY as the recording's /session metadata and the report hold it."""
+    return {"firmware": ".".join(str(v) for v in i.fw_version),
+            "protocol": i.protocol_version, "rate_hz": i.rate_hz, "node_id": i.node_id,
+            "board": i.board_name,
+            "sensors": [{"chip_id": s.chip_id, "sw_rev": s.sw_rev, "placement": s.placement}
+                        for s in i.sensors]}
 
 
 def raw_json(t: float, data: bytes, event: str = "data") -> dict[str, Any]:

@@ -170,7 +170,8 @@ def replay(source: str | Path | Recording, *, calibration: PersonCalibration | N
             pipeline.calibration, pipeline.config, calibration_source=f"replay of {rec.path}",
             glove_port=s.get("glove_port"), skeleton_source=s.get("skeleton_source"),
             clock_mono=float(clock0.get("mono", 0.0)), clock_wall=float(clock0.get("wall", 0.0)),
-            notes={"replayed_from": str(rec.path)}))
+            notes={"replayed_from": str(rec.path)},
+            identify=s["identify"] if isinstance(s.get("identify"), Mapping) else None))
     produced = _Produced(writer)
     produced.keep = check
     session = Session(pipeline, produced, on_step=on_step, robot_done_after=robot_done_after)

@@ -69,7 +69,10 @@ class SessionInfo:
     """What the /session metadata records: enough to rebuild the pipeline in replay.
 
     ``clock``: the session clock's origin, ``mono`` (session-clock seconds) at ``wall``
-    (Unix seconds): MCAP log times are ``wall + (t - mono)``.
+    (Unix seconds): MCAP log times are ``wall + (t - mono)``. ``identify``: the glove's
+    IDENTIFY (``codec.identify_json``) when the caller got it before the session began
+    (the demo's glove announces itself during calibration, so the bytes recorded after
+    hold none).
     """
 
     calibration: PersonCalibration
@@ -78,6 +81,7 @@ class SessionInfo:
     glove_port: str | None = None
     skeleton_source: str | None = None
     notes: Mapping[str, Any] = field(default_factory=dict)
+    identify: Mapping[str, Any] | None = None
     clock_mono: float = field(default_factory=time.monotonic)
     clock_wall: float = field(default_factory=time.time)
 
@@ -89,6 +93,7 @@ class SessionInfo:
             "calibration_source": self.calibration_source,
             "config": self.config.to_json(),
             "glove_port": self.glove_port, "skeleton_source": self.skeleton_source,
+            "identify": None if self.identify is None else dict(self.identify),
             "clock": {"mono": self.clock_mono, "wall": self.clock_wall},
             "versions": versions(), "command": " ".join(sys.argv),
             "notes": dict(self.notes),

@@ -123,6 +123,7 @@ class RecordingData:
     faults: list[Fault] = field(default_factory=list)
     identify: dict[str, Any] | None = None
     session_end: Mapping[str, Any] | None = None
+    targets: list[tuple[str, float, float]] = field(default_factory=list)  # name, start, end
     # Camera-only steps (issue 12): scored from the skeleton with the wrist unknown, table
     # A as best (arm_score) .. worst (arm_score_max).
     camera_only: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
@@ -301,7 +302,7 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                     faults.append(Fault(float(tt), "glove link lost"))  # type: ignore[arg-type]
                 elif ev == "connect" and counts[T_RAW] > 1:
                     faults.append(Fault(float(tt), "glove link (re)connected"))  # type: ignore[arg-type]
-                elif ev == "data" and ident.identify is None:
+                elif ev == "data" and ident.identify is None and not session.get("identify"):
                     ident.feed(d.get("data", ""))
         except (KeyError, TypeError, ValueError) as e:
             raise RecordingError(f"{path}: bad {m.topic} message #{m.sequence}: {e}") from None
@@ -334,8 +335,8 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                          threshold, grand=np.frombuffer(grand, dtype=np.int64).copy(),
                          level=np.frombuffer(level, dtype=np.int64).copy(), arms=arms,
                          records=sorted(records.values(), key=lambda r: r.id),
-                         faults=faults, identify=ident.as_json(),
-                         session_end=rec.session_end,
+                         faults=faults, identify=_identify_of(session, ident),
+                         session_end=rec.session_end, targets=_target_slots(rec.session_end),
                          camera_only=np.frombuffer(cam_only, dtype=np.int8).astype(bool),
                          arm_score_max=np.frombuffer(score_max, dtype=np.int64).copy())
 
@@ -400,9 +401,35 @@ def _robot_event(records: dict[int, DecisionRecord], d: Mapping[str, Any],
         r.end, r.end_t = str(kind), t
 
 
+def _identify_of(session: Mapping[str, Any], ident: _IdentifyFinder) -> dict[str, Any] | None:
+    """The glove's IDENTIFY: the one the session info carries (the demo's glove announced
+    itself before recording began), else the first one in the recorded bytes."""
+    i = session.get("identify")
+    if isinstance(i, Mapping) and i:
+        return dict(i)
+    return ident.as_json()
+
+
+def _target_slots(end: Mapping[str, Any] | None) -> list[tuple[str, float, float]]:
+    """The study's target slots the session recorded (session_end ``targets``: name,
+    start, end on the session clock); malformed entries are left out."""
+    out: list[tuple[str, float, float]] = []
+    slots = (end or {}).get("targets")
+    for x in slots if isinstance(slots, list) else []:
+        if not isinstance(x, Mapping):
+            continue
+        name, t0, t1 = x.get("name"), x.get("start"), x.get("end")
+        if (isinstance(name, str) and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                          and math.isfinite(v) for v in (t0, t1))
+                and t1 >= t0):  # type: ignore[operator]
+            out.append((name, float(t0), float(t1)))  # type: ignore[arg-type]
+    return out
+
+
 class _IdentifyFinder:
     """The glove's IDENTIFY (firmware, board, sensors), decoded from the first raw bytes
-    with the protocol's own receiver; stops decoding once found."""
+    with the protocol's own receiver - announced at power-up, or the ACK of the IDENTIFY
+    command ``ergoglove record`` sends (SPEC 3.4); stops decoding once found."""
 
     LIMIT = 64 * 1024  # IDENTIFY comes first on a link: do not decode a whole session
 
@@ -417,7 +444,7 @@ class _IdentifyFinder:
         import base64
         import binascii
 
-        from ..protocol import Identify
+        from ..protocol import Ack, Cmd, Identify, MalformedError
         if self._fed > self.LIMIT:
             return
         try:
@@ -429,16 +456,16 @@ class _IdentifyFinder:
             if isinstance(msg, Identify):
                 self.identify = msg
                 return
+            if isinstance(msg, Ack) and msg.command == Cmd.IDENTIFY:
+                try:
+                    self.identify = msg.identify()
+                    return
+                except MalformedError:
+                    continue  # a garbled answer: keep looking
 
     def as_json(self) -> dict[str, Any] | None:
-        i = self.identify
-        if i is None:
-            return None
-        return {"firmware": ".".join(str(v) for v in i.fw_version),
-                "protocol": i.protocol_version, "rate_hz": i.rate_hz, "node_id": i.node_id,
-                "board": i.board_name,
-                "sensors": [{"chip_id": s.chip_id, "sw_rev": s.sw_rev, "placement": s.placement}
-                            for s in i.sensors]}
+        from ..recording.codec import identify_json
+        return None if self.identify is None else identify_json(self.identify)
 
 
 # --------------------------------------------------------------------------- experiment

@@ -179,7 +179,10 @@ def _camera_only(d: RecordingData) -> str:
 
 def recording_report(d: RecordingData, figures: dict[str, Path],
                      targets: list[Target] | None = None) -> str:
+    """``targets``: the target slots; None: those the recording holds."""
     s = d.session
+    if targets is None:
+        targets = d.targets
     cal = s.get("calibration") or {}
     title = f"Session report: {d.path.name}"
     sub = (f"recorded {html.escape(str(s.get('created', '?')))} &middot; person "
@@ -255,7 +258,8 @@ def recording_report(d: RecordingData, figures: dict[str, Path],
     ident = d.identify
     glove_rows = [("port", str(s.get("glove_port")))]
     if ident is None:
-        glove_rows.append(("identity", "no IDENTIFY in the recorded bytes"))
+        glove_rows.append(("identity", "no IDENTIFY in the session info or the recorded "
+                           "bytes"))
     else:
         glove_rows += [(k, v) for k, v in _flat(ident)]
     parts.append(_section("glove", "Glove", _table("Identity and firmware", glove_rows)))
@@ -294,7 +298,8 @@ def _page(title: str, sub: str, body: str) -> str:
 def write_report(data: RecordingData | ExperimentData, out: Path,
                  targets: list[Target] | None = None) -> Path:
     """The HTML page at ``out`` (figures drawn to a temporary directory and embedded).
-    ``targets``: the study's target slots (name, start, end on the session clock)."""
+    ``targets``: the study's target slots (name, start, end on the session clock; None:
+    those the recording holds)."""
     with tempfile.TemporaryDirectory() as tmp:
         figs = write_figures(data, Path(tmp))
         page = (experiment_report(data, figs) if isinstance(data, ExperimentData)
