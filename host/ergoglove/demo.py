@@ -19,6 +19,7 @@ those failed; 130 on Ctrl-C. glove-sim is stopped on every way out.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -278,12 +279,15 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
         print(f"ergoglove demo: Foxglove live view on {fox.url}", file=out, flush=True)
 
     def sink_factory(pipeline: Any) -> Any:
+        from .recording.codec import identify_json
+        ident = loop.glove_identify  # announced during calibration, before the recording
         w = RecordingWriter(rec_path, SessionInfo(
             pipeline.calibration, pipeline.config, calibration_source="demo: the worker's "
             "calibration postures", glove_port="glove-sim pty",
             skeleton_source="simulated camera", clock_mono=loop.t, clock_wall=time.time(),
             notes={"demo": {"seed": opts.seed, "person": res.person,
-                            "targets": list(targets)}}), robot=loop.robot)
+                            "targets": list(targets)}},
+            identify=None if ident is None else identify_json(ident)), robot=loop.robot)
         writer.append(w)
         if fox is not None:
             from .recording.foxglove_live import TeeSink
@@ -335,6 +339,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             raise DemoError(f"glove-sim did not start: {e}") from None
         except Exception as e:  # CliError from the launcher
             raise DemoError(str(e)) from None
+        _ask_identity(link)
         state.source = f"glove-sim on {link.port}"
         state.decoder_counters = lambda: link_counters(loop)
         loop = build(opts, link, state, sink_factory, on_step)
@@ -425,7 +430,7 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             _collect(loop, res)
         if writer:
             writer[0].close({"reason": res.interrupted or "demo finished",
-                             "decoder": res.decoder})
+                             "decoder": res.decoder, "targets": target_slots(res)})
             res.files["recording"] = str(rec_path)
         if link is not None:
             link.close()
@@ -504,14 +509,29 @@ def _judge(res: DemoResult, loop: Any) -> None:
         res.failures.append("the score never settled in the window after a response")
 
 
+def _ask_identity(link: Any) -> None:
+    """Ask the glove who it is (its power-up IDENTIFY went out before the link opened):
+    the answer arrives during calibration and goes into the recording's session info."""
+    from .protocol.commands import Command
+    from .transport import TransportError
+    with contextlib.suppress(TransportError, OSError):
+        link.transport.write(Command.identify(1).wire())
+
+
+def target_slots(res: DemoResult) -> list[dict[str, Any]]:
+    """The target slots that ended (name, start, end on the session clock), as the
+    recording's session_end holds them for the report."""
+    return [{"name": t.target, "start": t.t_cue, "end": t.t_end} for t in res.targets
+            if math.isfinite(t.t_end)]
+
+
 def _report(rec_path: Path, out_dir: Path, res: DemoResult, out: IO[str]) -> None:
     from .report import load_recording, write_figures, write_report
     try:
         data = load_recording(rec_path)
         for name, p in write_figures(data, out_dir).items():
             res.files[name] = str(p)
-        slots = [(t.target, t.t_cue, t.t_end) for t in res.targets if math.isfinite(t.t_end)]
-        res.files["report"] = str(write_report(data, out_dir / REPORT, targets=slots))
+        res.files["report"] = str(write_report(data, out_dir / REPORT))  # slots: recorded
     except Exception as e:  # the session ran; a failed figure must not hide its summary
         res.failures.append(f"report: {type(e).__name__}: {e}")
 

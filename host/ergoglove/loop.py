@@ -57,6 +57,7 @@ from .sim.worker import HANGING
 
 if TYPE_CHECKING:
     from .pipeline import Pipeline, Step
+    from .protocol import Identify
     from .recording.session import GloveDecoder, Session, Sink
 
 FloatArray = npt.NDArray[np.float64]
@@ -486,6 +487,17 @@ class ClosedLoop:
                 self._last_glove_t = t
                 self._on_glove(GloveReading(t, np.asarray(item.hand.quat, float),
                                             np.asarray(item.forearm.quat, float), item.seq))
+
+    @property
+    def glove_identify(self) -> Identify | None:
+        """The glove's IDENTIFY, decoded from the link (the session's latest, else the
+        one of the calibration phase; announced, else answered); None before any."""
+        decs = [d for d in (None if self.session is None else self.session.decoder, self._pre)
+                if d is not None]
+        for i in [d.identify for d in decs] + [d.answered for d in decs]:
+            if i is not None:
+                return i
+        return None
 
     @property
     def decoder_counters(self) -> dict[str, int]:

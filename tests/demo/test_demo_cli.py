@@ -84,6 +84,27 @@ def test_demo_figures_and_report(demo_run: tuple[subprocess.CompletedProcess[str
     assert 'id="rula_timeline"' in html and 'id="action_levels"' in html
 
 
+def test_demo_recording_names_its_glove_and_targets(
+        demo_run: tuple[subprocess.CompletedProcess[str], Path], tmp_path: Path) -> None:
+    """The glove identified itself during calibration, before the recording: the session
+    info carries it; the target slots are recorded, so a plain `ergoglove report` of the
+    file has the glove's firmware and the per-target table."""
+    from ergoglove.recording import Recording
+
+    _, out = demo_run
+    rec = Recording(out / "ergoglove-demo.mcap")
+    ident = (rec.session or {}).get("identify")
+    assert ident and ident["firmware"] and ident["board"], rec.session
+    page = tmp_path / "r.html"
+    p = cli("report", "--quiet", str(out / "ergoglove-demo.mcap"), "--out", str(page))
+    assert p.returncode == 0, p.stderr[-2000:]
+    html = page.read_text()
+    assert f"<th>firmware</th><td class=n>{ident['firmware']}</td>" in html
+    targets = html[html.index('id="targets"'):html.index('id="decisions"')]
+    for name in ("pocket", "side"):
+        assert f"<tr><td>{name}</td>" in targets, targets
+
+
 @pytest.mark.parametrize(("args", "needle"), [
     (["--duration", "2"], "--duration must be at least"),
     (["--targets", "1,9"], "--targets: 9"),

@@ -15,6 +15,7 @@ file order and finds each input's outputs right behind it.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,7 +23,7 @@ from typing import Any, Protocol
 
 from ..ergonomics.skeleton import Skeleton
 from ..pipeline import Pipeline, Step
-from ..protocol import Identify, Receiver, Sample, Status
+from ..protocol import Ack, Cmd, Identify, MalformedError, Receiver, Sample, Status
 from ..stream.tracker import SampleTracker
 from ..stream.types import GloveSample
 
@@ -48,6 +49,7 @@ class GloveDecoder:
         self.receiver = Receiver(synchronised=synchronised)
         self.tracker = SampleTracker()
         self.identify: Identify | None = None
+        self.answered: Identify | None = None  # the ACK of an IDENTIFY command (SPEC 3.4)
         self.status: Status | None = None
         self.connects = 0
         self.bytes = 0
@@ -72,6 +74,10 @@ class GloveDecoder:
                     out.append(msg)
             elif isinstance(msg, Status):
                 self.status = msg
+            elif isinstance(msg, Ack) and msg.command == Cmd.IDENTIFY:
+                # an answer, not an announcement: no restart (the device was asked)
+                with contextlib.suppress(MalformedError):
+                    self.answered = msg.identify()
         return out
 
     @property

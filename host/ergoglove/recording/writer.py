@@ -93,11 +93,10 @@ class SessionInfo:
             "calibration_source": self.calibration_source,
             "config": self.config.to_json(),
             "glove_port": self.glove_port, "skeleton_source": self.skeleton_source,
-            "identify": None if self.identify is None else dict(self.identify),
             "clock": {"mono": self.clock_mono, "wall": self.clock_wall},
             "versions": versions(), "command": " ".join(sys.argv),
             "notes": dict(self.notes),
-        }
+        } | ({} if self.identify is None else {"identify": dict(self.identify)})
 
 
 class RecordingWriter:
