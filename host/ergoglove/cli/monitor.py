@@ -61,6 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as record does; default 2)")
+    p.add_argument("--robot", metavar="SPEC",
+                   help="attach a robot: baxter-sim, or rosbridge://HOST:9090 for a real "
+                        "Baxter; decisions go to it as in the demo (default: none)")
     p.set_defaults(run=run)
 
 
@@ -101,12 +104,18 @@ def run(a: argparse.Namespace) -> int:
     if skeleton is None and conf.source_of("skeleton.source") != "default":
         skeleton = conf.skeleton.source
     pipeline = Pipeline(cal, **pipeline_kwargs(conf))  # type: ignore[arg-type]
-    transport = create_transport(a.port, baudrate=a.baudrate)
-    transport.open()
+    robot = _make_robot(a.robot) if a.robot is not None else None
     try:
+        transport = create_transport(a.port, baudrate=a.baudrate)
+    except BaseException:
+        _close_robot(robot)
+        raise
+    try:
+        transport.open()
         skeletons = _open_skeleton_source(skeleton) if skeleton else None
-    except CliError:
+    except BaseException:
         transport.close()
+        _close_robot(robot)
         raise
     state = MonitorState(source=a.port, calibration=cal_text, skeleton_source=skeleton,
                          settings=settings_line(pipeline.config, cal.arm),
@@ -120,10 +129,23 @@ def run(a: argparse.Namespace) -> int:
             transport.close()
             if skeletons is not None:
                 skeletons.close()
+            _close_robot(robot)
             raise CliError(str(e)) from None
         print(f"ergoglove monitor: Foxglove live view on {fox.url}", file=sys.stderr)
     sink: Any = state if fox is None else TeeSink(state, fox)
-    session = Session(pipeline, sink, robot_done_after=a.robot_done_after)
+    session = Session(pipeline, sink,
+                      robot_done_after=a.robot_done_after if robot is None else None)
+    link = None
+    if robot is not None:
+        from ..robot.live import RobotLink
+
+        def status(text: str) -> None:
+            state.robot_status = text
+
+        link = RobotLink(robot, session, threshold=pipeline.config.assistant.threshold,
+                         on_status=status)
+        session.on_step = link.on_step
+        link.start()
     state.decoder_counters = lambda: session.decoder.counters
     rec = LiveRecorder(session, transport, skeletons=skeletons)
     failure: list[BaseException] = []
@@ -154,6 +176,12 @@ def run(a: argparse.Namespace) -> int:
             skeletons.close()
         if fox is not None:
             fox.close()
+        if link is not None:
+            link.close()
+    if link is not None:
+        print(f"ergoglove monitor: {link.summary()}", file=sys.stderr)
+        if link.error is not None:
+            raise CliError(f"robot {a.robot} failed: {link.error}")
     if failure:
         raise CliError(f"reading {a.port} failed: {failure[0]}")
     if not cal_text:
@@ -168,6 +196,21 @@ def run(a: argparse.Namespace) -> int:
     if state.samples == 0:
         raise no_data(a.port)
     return 0
+
+
+def _make_robot(spec: str) -> Any:
+    """The robot of ``--robot SPEC``; a bad spec or an unreachable robot is one line."""
+    from ..robot.factory import make_robot
+    try:
+        return make_robot(spec)
+    except (ValueError, ConnectionError, OSError, TimeoutError) as e:
+        raise CliError(str(e).splitlines()[0] if str(e) else repr(e)) from None
+
+
+def _close_robot(robot: Any) -> None:
+    close = getattr(robot, "close", None)
+    if close is not None:
+        close()
 
 
 def _print_frames(state: Any, n: int, interval: float, width: int | None,

@@ -1,0 +1,167 @@
+"""``ergoglove monitor --robot SPEC``: a live session's decisions reach a robot - the simulated
+Baxter, or a Baxter behind rosbridge (tests/robot/rosbridge_sim_server.py over a real
+WebSocket, the real roslibpy client) - with session times converted to the robot's clock at
+the boundary (``robot.live.RobotClockOffset``)."""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ergoglove.robot import BaxterRobot
+from ergoglove.robot.live import RobotLink
+
+ROOT = Path(__file__).resolve().parents[2]
+GLOVE_SIM = ROOT / "build" / "glove-sim"
+
+
+class _Session:
+    """What RobotLink needs of a recording.Session: it records and is told."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple[float, int, Any]] = []
+        self.done: list[tuple[int, bool]] = []
+
+    def robot_command(self, t: float, decision_id: int, command: Any = None,
+                      result: Any = None) -> None:
+        self.commands.append((t, decision_id, result))
+
+    def robot_done(self, t: float, decision_id: int, *, cancel: bool = False) -> None:
+        self.done.append((decision_id, cancel))
+
+
+def _step(t: float, decision: Any = None) -> Any:
+    frame = SimpleNamespace(valid=True, arm_score=3)
+    return SimpleNamespace(t=t, frame=frame, decision=decision)
+
+
+def _decision(t: float) -> Any:
+    resp = SimpleNamespace(translation_m=(0.0, 0.0, 0.03), rotation_axis=None,
+                           rotation_deg=None)
+    return SimpleNamespace(id=1, t=t, response=resp)
+
+
+def test_session_times_reach_the_robot_on_its_own_clock() -> None:
+    # The session's clock (monotonic, ~hours) and the simulated Baxter's (0 at start) are
+    # far apart: a decision stamped in session time must arrive as fresh robot data.
+    robot = BaxterRobot()
+    session = _Session()
+    link = RobotLink(robot, session, show_score=False).start()
+    try:
+        assert abs(link.time.offset + time.monotonic()) < 1.0
+        t_frame = time.monotonic() - 0.05
+        link.on_step(_step(t_frame, _decision(t_frame)))
+        deadline = time.monotonic() + 10.0
+        while not session.done and time.monotonic() < deadline:
+            link.on_step(_step(time.monotonic()))  # fresh frames keep the watchdog fed
+            time.sleep(0.02)
+    finally:
+        link.close()
+    assert link.error is None
+    (_, did, res), = session.commands
+    # Judged on the robot's clock, like with like: at least the 50 ms the frame had aged
+    # (a session stamp taken as a robot stamp would be hours in the future: refused).
+    assert res.accepted, res.reasons
+    assert 0.04 <= res.data_age_s < 0.5  # less at most the robot clock's last step
+    assert [d for d, _ in session.done] == [1]  # the session was told how it ended
+
+
+def test_a_move_without_fresh_data_is_stopped_and_the_session_told() -> None:
+    robot = BaxterRobot()
+    session = _Session()
+    link = RobotLink(robot, session, show_score=False).start()
+    try:
+        t_frame = time.monotonic()
+        link.on_step(_step(t_frame, _decision(t_frame)))
+        deadline = time.monotonic() + 5.0
+        while not session.done and time.monotonic() < deadline:
+            time.sleep(0.02)  # no frames: the robot's watchdog must stop the move
+    finally:
+        link.close()
+    assert session.done == [(1, True)]
+    assert robot.faults and "fresh data" in robot.faults[-1].message
+
+
+def _cli(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("spec", ["baxter", "rosbridge://", "http://x:9090", "ws://h:x"])
+def test_a_bad_robot_spec_is_one_line(spec: str) -> None:
+    from ergoglove.cli._common import CliError
+    from ergoglove.cli.monitor import _make_robot
+
+    with pytest.raises(CliError) as e:
+        _make_robot(spec)
+    assert "\n" not in str(e.value) and spec in str(e.value)
+
+
+def test_monitor_with_a_bad_robot_spec_says_so_in_one_line(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from ergoglove.cli import main
+
+    assert main(["monitor", "--port", "loop://", "--robot", "baxter"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert "--robot must be baxter-sim | rosbridge://HOST:9090" in err
+
+
+def test_an_unreachable_rosbridge_is_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
+    from ergoglove.cli._common import CliError
+    from ergoglove.cli.monitor import _make_robot
+    from ergoglove.robot import rosbridge
+
+    monkeypatch.setattr(rosbridge, "RosbridgeConfig",
+                        functools.partial(rosbridge.RosbridgeConfig, connect_timeout_s=0.5))
+    with pytest.raises(CliError) as e:
+        _make_robot("rosbridge://127.0.0.1:1")  # port 1: nothing listens
+    assert "no rosbridge at rosbridge://127.0.0.1:1" in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.skipif(not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
+                    reason="build/glove-sim not built (make glove-sim)")
+def test_monitor_robot_rosbridge_moves_the_arm() -> None:
+    pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
+    pytest.importorskip("websockets", reason="websockets is a test dependency")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from rosbridge_sim_server import ROBOT_EPOCH, RosbridgeSimServer
+
+    from ergoglove.cli.sim_glove import SimGlove
+
+    # The server runs in this process; the monitor (and its roslibpy) in its own.
+    server = RosbridgeSimServer(BaxterRobot().limb.q).start()
+    try:
+        with SimGlove(["--noise", "0.001"]) as sim:
+            p = _cli("monitor", "--port", sim.port, "--skeleton", "sim", "--frames", "3",
+                     "--interval", "1.0", "--width", "120", "--robot", server.url)
+        with server._lock:
+            history = list(server.history)
+            commands = server.commands
+            images = len(server.images)
+            robot_time = server.robot_time()
+    finally:
+        server.close()
+    assert p.returncode == 0, p.stderr
+    m = re.search(r"robot: (\d+) commands, (\d+) accepted", p.stderr)
+    assert m is not None, p.stderr
+    sent, accepted = int(m[1]), int(m[2])
+    assert sent >= 1 and accepted >= 1, p.stderr  # decisions reached the robot and were taken
+    assert commands > 0  # JointCommands streamed over the WebSocket
+    q = np.array([h[1] for h in history])
+    assert float(np.max(np.abs(q - q[0]))) > 1e-3  # and the arm behind rosbridge moved
+    assert images >= 1  # the head-screen card was shown
+    assert robot_time > ROBOT_EPOCH and math.isfinite(robot_time)
