@@ -165,3 +165,22 @@ def test_monitor_robot_rosbridge_moves_the_arm() -> None:
     assert float(np.max(np.abs(q - q[0]))) > 1e-3  # and the arm behind rosbridge moved
     assert images >= 1  # the head-screen card was shown
     assert robot_time > ROBOT_EPOCH and math.isfinite(robot_time)
+
+
+def test_a_failing_robot_is_shown_and_reported() -> None:
+    class Broken(BaxterRobot):
+        def move_workpiece(self, *a: Any, **k: Any) -> Any:
+            raise RuntimeError("servo bus fault")
+
+    shown: list[str] = []
+    link = RobotLink(Broken(), _Session(), show_score=False, on_status=shown.append).start()
+    try:
+        t = time.monotonic()
+        link.on_step(_step(t, _decision(t)))
+        deadline = time.monotonic() + 5.0
+        while link.error is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        link.close()
+    assert isinstance(link.error, RuntimeError)
+    assert shown and shown[-1] == "robot link failed: servo bus fault"

@@ -1,6 +1,6 @@
 """``ergoglove monitor --port PORT | --can IFACE:CH [--node N] [--skeleton SPEC]
-[--calibration FILE] [--config FILE] [--set KEY=VALUE]``: the live terminal view of a glove
-session."""
+[--calibration FILE] [--config FILE] [--set KEY=VALUE] [--robot baxter-sim|rosbridge://HOST:9090]``:
+the live terminal view of a glove session, optionally driving a robot (``robot.live``)."""
 
 from __future__ import annotations
 

@@ -127,8 +127,12 @@ class RobotLink:
                 if left > 0:
                     time.sleep(left)
         except Exception as e:  # reported by the caller; the robot is stopped in close()
-            self.error = e
             self._stop.set()
+            with contextlib.suppress(Exception):
+                self.robot.stop()
+            if self.on_status is not None:
+                self.on_status(f"robot link failed: {e}")
+            self.error = e
 
     def _advance(self) -> None:
         """Bring the robot's clock to the wall clock's now. The simulated Baxter's clock
