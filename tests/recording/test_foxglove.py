@@ -36,7 +36,7 @@ from ergoglove.recording.foxglove_channels import (
 )
 from ergoglove.robot import DEFAULT_T_BASE_BODY
 from ergoglove.robot.baxter_kinematics import ArmKinematics
-from ergoglove.robot.screen import ACTION_LEVEL_COLOURS, NO_DATA_COLOUR
+from ergoglove.robot.screen import ACTION_LEVEL_COLOURS, NO_DATA_COLOUR, action_level_for_score
 from ergoglove.robot.workpiece import study_box
 
 HOLD_Q = np.array([-0.3, -0.4, 0.1, 1.3, -0.1, 0.7, 0.2])
@@ -263,8 +263,10 @@ def test_card_is_the_arm_score_at_1024x600(messages: list[tuple[str, int, Any]])
         if score is None:
             want = NO_DATA_COLOUR
         else:
-            want = ACTION_LEVEL_COLOURS[1 if score <= 2 else 2 if score <= 4 else
-                                        3 if score <= 6 else 4]
+            # the card agrees with the assistant's trigger score (default 2, issue 17):
+            # a score at the threshold is never green "acceptable"
+            want = ACTION_LEVEL_COLOURS[action_level_for_score(score, 2)]
+            assert score < 2 or want != ACTION_LEVEL_COLOURS[1]
         rgb = tuple(int(round(v * 255)) for v in px[5, 5, :3])
         assert rgb == tuple(int(want[i:i + 2], 16) for i in (1, 3, 5)), (score, rgb)
 

@@ -51,7 +51,12 @@ from ..ergonomics.skeleton import JOINT_INDEX, JOINTS, Skeleton
 from ..pipeline import Step
 from ..robot.baxter_kinematics import ArmKinematics
 from ..robot.baxter_robot import DEFAULT_T_BASE_BODY
-from ..robot.screen import colour_rgb, render_score_card
+from ..robot.screen import (
+    DEFAULT_TRIGGER_SCORE,
+    check_score,
+    colour_rgb,
+    render_score_card,
+)
 from ..robot.transforms import invert, make_transform, quaternion_from_matrix
 from ..stream.types import GloveSample
 
@@ -228,8 +233,10 @@ class FoxgloveView:
     """
 
     def __init__(self, calibration: PersonCalibration, to_ns: Callable[[float], int], *,
-                 robot: Any = None) -> None:
+                 robot: Any = None, threshold: int = DEFAULT_TRIGGER_SCORE) -> None:
         self.calibration = calibration
+        # the card agrees with the assistant's trigger score (robot/screen.py)
+        self.threshold = check_score(threshold, "threshold")
         self.arm = calibration.arm
         self.to_ns = to_ns
         self.robot_model = robot
@@ -481,7 +488,7 @@ class FoxgloveView:
         happens once per score on a worker thread and the card is sent when ready."""
         if t - self._last_card_t < CARD_PERIOD_S or score == self._card_key:
             return []
-        png = CARDS.get(score)
+        png = CARDS.get(score, self.threshold)
         if png is None:
             return []  # rendering: sent on a later step, if the score still holds
         self._card_key = score
@@ -495,39 +502,41 @@ class _CardCache:
     thread so that neither the glove reader nor the scorer waits for matplotlib."""
 
     def __init__(self) -> None:
-        self._png: dict[int | None, bytes] = {}
-        self._asked: set[int | None] = set()
+        # keyed by (score, threshold): the card's colour depends on both
+        self._png: dict[tuple[int | None, int], bytes] = {}
+        self._asked: set[tuple[int | None, int]] = set()
         self._lock = threading.Lock()
-        self._queue: queue.SimpleQueue[int | None] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[tuple[int | None, int]] = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
 
-    def get(self, score: int | None) -> bytes | None:
+    def get(self, score: int | None, threshold: int = DEFAULT_TRIGGER_SCORE) -> bytes | None:
+        key = (score, threshold)
         with self._lock:
-            png = self._png.get(score)
-            if png is None and score not in self._asked:
-                self._asked.add(score)
-                self._queue.put(score)
+            png = self._png.get(key)
+            if png is None and key not in self._asked:
+                self._asked.add(key)
+                self._queue.put(key)
                 if self._thread is None:
                     self._thread = threading.Thread(target=self._run, name="card-render",
                                                     daemon=True)
                     self._thread.start()
             return png
 
-    def render_now(self, score: int | None) -> bytes:
+    def render_now(self, score: int | None, threshold: int = DEFAULT_TRIGGER_SCORE) -> bytes:
         """Render in the caller's thread (tests, and callers that can wait)."""
-        png = png_bytes(render_score_card(score))
+        png = png_bytes(render_score_card(score, threshold=threshold))
         with self._lock:
-            self._png[score] = png
+            self._png[(score, threshold)] = png
         return png
 
     def _run(self) -> None:
         while True:
-            score = self._queue.get()
+            score, threshold = self._queue.get()
             try:
-                self.render_now(score)
+                self.render_now(score, threshold)
             except Exception:  # noqa: BLE001 - a card that cannot render is not sent
                 with self._lock:
-                    self._asked.discard(score)
+                    self._asked.discard((score, threshold))
 
 
 CARDS = _CardCache()

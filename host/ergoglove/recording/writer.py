@@ -144,7 +144,9 @@ class RecordingWriter:
         self.foxglove: Any = None
         if foxglove:
             from .foxglove_channels import FoxgloveView
-            self.foxglove = FoxgloveView(session.calibration, self.log_time_ns, robot=robot)
+            assistant = getattr(session.config, "assistant", None)
+            self.foxglove = FoxgloveView(session.calibration, self.log_time_ns, robot=robot,
+                                         threshold=int(getattr(assistant, "threshold", 2)))
         self.first_t: float | None = None
         self.last_t: float | None = None
         self._dirty = False
