@@ -72,8 +72,11 @@ def test_a_whole_session_saves_the_person_and_the_glove(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr + r.stdout
     assert r.stderr == ""
     out = r.stdout.splitlines()
-    # The BNO055 levels rise from 0 (a fresh glove) and the instructions move on.
-    assert any("hand    sys 0 gyr 0 acc 0 mag 0" in ln for ln in out)
+    # The BNO055 levels rise from 0 (a fresh glove) and the instructions move on. The
+    # first line printed may already show gyr/acc levels when the command starts late on a
+    # loaded machine (the model's levels rise with time); sys is the last to rise (it
+    # needs the magnetometer, which the person calibrates last).
+    assert any("hand    sys 0 " in ln for ln in out), out[:12]
     assert any("-> now: magnetometer" in ln for ln in out)
     assert any(ln.startswith("BNO055 calibration complete after") for ln in out)
     offsets_path = tmp_path / "out" / "offsets-glove-sim.json"

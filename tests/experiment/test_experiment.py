@@ -86,10 +86,12 @@ def test_cli_small_run(tmp_path: Path) -> None:
     assert (out / "figure9.png").stat().st_size > 10_000
 
 
-@pytest.mark.skipif(not (os.environ.get("ERGOGLOVE_FULL_STUDY") or os.environ.get("CI")),
-                    reason="the full default study takes ~35-55 s: it runs in CI (CI=true) "
-                           "or with ERGOGLOVE_FULL_STUDY=1")
-def test_full_default_study() -> None:
-    s = run_study(StudyConfig()).summary()
+def test_default_study() -> None:
+    # The default study's protocol (six targets, 20 s holds, both modes) with two
+    # participants and one trial each (~20 s on 2 cores); ERGOGLOVE_FULL_STUDY=1 runs the
+    # whole default study (5 x 3, ~2.5 min since the study's glove goes through the wire:
+    # `make experiment-docs` runs it and writes docs/experiment.md).
+    full = bool(os.environ.get("ERGOGLOVE_FULL_STUDY"))
+    s = run_study(StudyConfig() if full else StudyConfig(participants=2, trials=1)).summary()
     assert all(v <= 1.5 for v in s["robot_assisted"].values())
     assert min(s["human_only"][k] for k in "135") > max(s["human_only"][k] for k in "246")

@@ -132,7 +132,13 @@ def test_interrupted_file_reads_and_replays_its_prefix(short_recording: Path, tm
     assert res.damage and not res.complete
 
 
-def test_corrupted_chunk_stops_reading_there(short_recording: Path, tmp_path: Path) -> None:
+def test_corrupted_chunk_is_reported_and_reading_goes_on(short_recording: Path,
+                                                         tmp_path: Path) -> None:
+    # 16 zeroed bytes in the middle: the damage is reported, and the reader goes on from
+    # the next chunk of the file's own chunk index (issue 15), so messages after the
+    # damage are still read. How many /rula messages the damaged chunk held depends on
+    # where the bytes land (the session's metadata, which names the command line, moves
+    # them), so the count is only bounded.
     data = bytearray(short_recording.read_bytes())
     mid = len(data) // 2
     data[mid: mid + 16] = bytes(16)
@@ -140,8 +146,11 @@ def test_corrupted_chunk_stops_reading_there(short_recording: Path, tmp_path: Pa
     bad.write_bytes(bytes(data))
     rec = Recording(bad)
     s = rec.scan()
-    assert rec.damage and not rec.complete
-    assert 0 < s.counts[T_RULA] < Recording(short_recording).scan().counts[T_RULA]
+    assert rec.damage and not rec.complete and rec.skipped
+    full = Recording(short_recording).scan()
+    assert 0 < s.counts[T_RULA] <= full.counts[T_RULA]
+    assert s.last_t is not None and full.first_t is not None and full.last_t is not None
+    assert s.last_t > (full.first_t + full.last_t) / 2  # read past the middle of the file
 
 
 @pytest.mark.parametrize("content", [b"", b"hello", b"\x89MCAP0\r\n" + b"\xff" * 40,
