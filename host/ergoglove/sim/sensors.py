@@ -428,20 +428,30 @@ class SensorSuite:
         self.receiver = GloveReceiver(glove.boot_offset_s, glove.drift)
         self.bytes_sent = 0
 
-    def block(self, t0: float, t1: float) -> tuple[list[Skeleton], list[GloveReading],
-                                                    FloatArray, FloatArray]:
-        """(skeleton frames, glove readings, all instants, postures at them)."""
+    def _sample(self, t0: float, t1: float) -> tuple[FloatArray, FloatArray, list[Skeleton],
+                                                     FloatArray, FloatArray, FloatArray] | None:
+        """The worker's postures at every camera and glove instant of [t0, t1): (instants,
+        postures, skeleton frames, glove times, forearm and hand rotations at them)."""
         ct = self.camera.frame_times(t0, t1)
         gt = self.glove.sample_times(t0, t1)
         times = np.union1d(ct, gt)
         if times.size == 0:
-            return [], [], times, np.zeros((0, 7))
+            return None
         q = self.worker.postures(times)
         elbow, wrist, _tip, _ru, r_fa, r_hand = segment_frames(self.worker.geometry, q)
         ic = np.searchsorted(times, ct)
         ig = np.searchsorted(times, gt)
         skeletons = self.camera.capture(ct, elbow[ic], wrist[ic])
-        wire_bytes = self.glove.encode(gt, r_fa[ig], r_hand[ig])
+        return times, q, skeletons, gt, r_fa[ig], r_hand[ig]
+
+    def block(self, t0: float, t1: float) -> tuple[list[Skeleton], list[GloveReading],
+                                                    FloatArray, FloatArray]:
+        """(skeleton frames, glove readings, all instants, postures at them)."""
+        got = self._sample(t0, t1)
+        if got is None:
+            return [], [], np.zeros(0), np.zeros((0, 7))
+        times, q, skeletons, gt, r_fa, r_hand = got
+        wire_bytes = self.glove.encode(gt, r_fa, r_hand)
         self.bytes_sent += len(wire_bytes)
         readings = self.receiver.feed(wire_bytes)
         return skeletons, readings, times, q
@@ -453,17 +463,11 @@ class SensorSuite:
         arrivals past ``t1`` belong to the block too - the caller orders by time). The
         device times inside are the glove's own clock (unknown offset, drifting); the
         host must decode and fit them (``recording.Session`` -> ``Pipeline``)."""
-        ct = self.camera.frame_times(t0, t1)
-        gt = self.glove.sample_times(t0, t1)
-        times = np.union1d(ct, gt)
-        if times.size == 0:
-            return [], [], times, np.zeros((0, 7))
-        q = self.worker.postures(times)
-        elbow, wrist, _tip, _ru, r_fa, r_hand = segment_frames(self.worker.geometry, q)
-        ic = np.searchsorted(times, ct)
-        ig = np.searchsorted(times, gt)
-        skeletons = self.camera.capture(ct, elbow[ic], wrist[ic])
-        frames = self.glove.frames(gt, r_fa[ig], r_hand[ig])
+        got = self._sample(t0, t1)
+        if got is None:
+            return [], [], np.zeros(0), np.zeros((0, 7))
+        times, q, skeletons, gt, r_fa, r_hand = got
+        frames = self.glove.frames(gt, r_fa, r_hand)
         arrive = self.glove.arrivals(gt)
         self.bytes_sent += sum(len(f) for f in frames)
         return skeletons, list(zip(arrive.tolist(), frames, strict=True)), times, q
