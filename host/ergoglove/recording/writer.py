@@ -172,15 +172,10 @@ class RecordingWriter:
             if ch is None:  # a channel outside the standard set (schema-less JSON)
                 ch = self._channels[topic] = self._w.register_channel(topic, "json", 0)
                 self.counts[topic] = 0
-            ns = self.log_time_ns(t)
-            self._seq += 1
-            self._w.add_message(ch, log_time=ns, publish_time=ns, data=data,
-                                sequence=self._seq)
-            self.counts[topic] += 1
+            self._add(ch, topic, t, data)
             if self.first_t is None:
                 self.first_t = t
             self.last_t = t
-            self._dirty = True
 
     def write_foxglove(self, topic: str, t: float, msg: Any) -> None:
         """A ``foxglove.messages`` value (protobuf, its schema from foxglove-sdk) or, for
@@ -205,12 +200,16 @@ class RecordingWriter:
                 sid = self._w.register_schema(sc.name, sc.encoding, bytes(sc.data))
                 ch = self._channels[topic] = self._w.register_channel(topic, "protobuf", sid)
                 self.counts[topic] = 0
-            ns = self.log_time_ns(t)
-            self._seq += 1
-            self._w.add_message(ch, log_time=ns, publish_time=ns, data=data,
-                                sequence=self._seq)
-            self.counts[topic] += 1
-            self._dirty = True
+            self._add(ch, topic, t, data)
+
+    def _add(self, ch: int, topic: str, t: float, data: bytes) -> None:
+        # under self._lock: one message, numbered in the file's order (the reader finds a
+        # gap in these numbers where a damaged chunk lost messages)
+        ns = self.log_time_ns(t)
+        self._seq += 1
+        self._w.add_message(ch, log_time=ns, publish_time=ns, data=data, sequence=self._seq)
+        self.counts[topic] += 1
+        self._dirty = True
 
     def _view(self, items: list[tuple[str, float, Any]]) -> None:
         for topic, t, msg in items:
