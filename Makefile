@@ -11,7 +11,8 @@ JOBS ?= 2
 FUZZ_SECONDS ?= 10
 
 .PHONY: all demo experiment-docs test test-c test-py test-package lint fuzz fuzz-long soak \
-	glove-sim firmware-asan bench clean venv mutants bno055-timing glove-sim-esp32 test-photos
+	glove-sim firmware-asan bench clean venv mutants bno055-timing glove-sim-esp32 test-photos \
+	test-rosbridge-timing
 
 all: glove-sim venv
 
@@ -98,6 +99,11 @@ $(PHOTOS)/.stamp: | venv
 
 test-py: venv glove-sim glove-sim-esp32 test-photos
 	$(PY) -m pytest -q --durations=25
+
+# The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop), which the
+# test's own rosbridge server makes flaky on a 2-core machine (tests/robot/test_rosbridge.py).
+test-rosbridge-timing: venv
+	ERGOGLOVE_ROSBRIDGE_TIMING=1 $(PY) -m pytest -q tests/robot/test_rosbridge.py
 
 # Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
 test-package: venv glove-sim
