@@ -33,6 +33,7 @@ faults) and ``/scores`` (flat JSON numbers for the plot panel).
 
 from __future__ import annotations
 
+import atexit
 import io
 import json
 import math
@@ -506,7 +507,7 @@ class _CardCache:
         self._png: dict[tuple[int | None, int], bytes] = {}
         self._asked: set[tuple[int | None, int]] = set()
         self._lock = threading.Lock()
-        self._queue: queue.SimpleQueue[tuple[int | None, int]] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[tuple[int | None, int] | None] = queue.SimpleQueue()
         self._thread: threading.Thread | None = None
 
     def get(self, score: int | None, threshold: int = DEFAULT_TRIGGER_SCORE) -> bytes | None:
@@ -520,6 +521,10 @@ class _CardCache:
                     self._thread = threading.Thread(target=self._run, name="card-render",
                                                     daemon=True)
                     self._thread.start()
+                    # A daemon thread still inside matplotlib's C code when the
+                    # interpreter finalises crashes the process (seen: `record` exiting
+                    # with SIGSEGV after its summary): let it finish first.
+                    atexit.register(self._stop)
             return png
 
     def render_now(self, score: int | None, threshold: int = DEFAULT_TRIGGER_SCORE) -> bytes:
@@ -529,9 +534,18 @@ class _CardCache:
             self._png[(score, threshold)] = png
         return png
 
+    def _stop(self) -> None:
+        t = self._thread
+        if t is not None and t.is_alive():
+            self._queue.put(None)
+            t.join(timeout=5.0)
+
     def _run(self) -> None:
         while True:
-            score, threshold = self._queue.get()
+            item = self._queue.get()
+            if item is None:  # _stop: the interpreter is exiting
+                return
+            score, threshold = item
             try:
                 self.render_now(score, threshold)
             except Exception:  # noqa: BLE001 - a card that cannot render is not sent
