@@ -142,19 +142,26 @@ static void test_page1_switch_and_reset_values(void **state)
     assert_int_equal(rd1(&f, 0x07), 0x00);
 }
 
+/* Boots the chip, then writes the 22 offset bytes from 0x55 in one transfer (w[0] is the
+ * register address, w[1..22] the values written). */
+static void boot_and_burst_write_offsets(fx_t *f, uint8_t w[1 + 22])
+{
+    booted(f);
+    w[0] = 0x55;
+    for (int i = 0; i < 22; i++) {
+        w[1 + i] = (uint8_t)(i * 7 + 1);
+    }
+    assert_int_equal(f->bus.write(f->bus.ctx, 0x28, w, 1 + 22), EG_I2C_OK);
+}
+
 /* Section 4.6 documents auto-increment for reads only: by default a write transfer
  * stores its first byte and ignores the rest, so a driver relying on burst writes fails. */
 static void test_burst_write_stores_first_byte_only(void **state)
 {
     fx_t f;
     fx_setup(&f, 0, NULL);
-    booted(&f);
     uint8_t w[1 + 22];
-    w[0] = 0x55;
-    for (int i = 0; i < 22; i++) {
-        w[1 + i] = (uint8_t)(i * 7 + 1);
-    }
-    assert_int_equal(f.bus.write(f.bus.ctx, 0x28, w, sizeof w), EG_I2C_OK);
+    boot_and_burst_write_offsets(&f, w);
     uint8_t r[22];
     const uint8_t reset_tail[4] = {0xE8, 0x03, 0xE0, 0x01}; /* ACC_RADIUS 1000, MAG_RADIUS 480 */
     assert_int_equal(rd(&f, 0x55, r, 22), EG_I2C_OK);
@@ -174,13 +181,8 @@ static void test_auto_increment_write_read(void **state)
     fx_t f;
     fx_setup(&f, 0, NULL);
     f.sim.cfg.burst_write = EGSIM_WRITE_AUTO_INCREMENT;
-    booted(&f);
     uint8_t w[1 + 22];
-    w[0] = 0x55;
-    for (int i = 0; i < 22; i++) {
-        w[1 + i] = (uint8_t)(i * 7 + 1);
-    }
-    assert_int_equal(f.bus.write(f.bus.ctx, 0x28, w, sizeof w), EG_I2C_OK);
+    boot_and_burst_write_offsets(&f, w);
     uint8_t r[22];
     assert_int_equal(rd(&f, 0x55, r, 22), EG_I2C_OK);
     assert_memory_equal(r, w + 1, 22);
