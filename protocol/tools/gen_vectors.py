@@ -109,7 +109,7 @@ def status_body(f: dict) -> bytes:
     for s in f["sensors"]:  # SPEC 1.4, appended
         b += struct.pack("<HB", s["backoff_count"], s["health"])
     b += bytes([f["clock_source"]])
-    if "nacks_suppressed" in f:  # since 1.4, after the 1.1 fields
+    if "nacks_suppressed" in f:  # since 1.4, after the health fields
         b += struct.pack("<H", f["nacks_suppressed"])
     return b
 
@@ -200,14 +200,14 @@ def device_messages() -> list[dict]:
                  driver_state=1, i2c_errors=0, reinit_count=0, backoff_count=0, health=0)
     add("status_all_zero", "status", T_STATUS, st0, status_body(st0))
     # SPEC 1.4 fields set (CAN does not carry them: the shared STATUS/IDENT keep them 0)
-    st11 = json.loads(json.dumps(STATUS))
-    st11["clock_source"] = 3
-    st11["sensors"][1].update(backoff_count=513, health=0x03)
-    add("status_spec_1_1", "status", T_STATUS, st11, status_body(st11))
-    id11 = json.loads(json.dumps(IDENT))
-    id11["sensors"][1]["health"] = 0x01
-    id11["clock_source"] = 2
-    add("identify_spec_1_1", "identify", T_IDENTIFY, id11, identify_body(id11))
+    st14 = json.loads(json.dumps(STATUS))
+    st14["clock_source"] = 3
+    st14["sensors"][1].update(backoff_count=513, health=0x03)
+    add("status_spec_1_4", "status", T_STATUS, st14, status_body(st14))
+    id14 = json.loads(json.dumps(IDENT))
+    id14["sensors"][1]["health"] = 0x01
+    id14["clock_source"] = 2
+    add("identify_spec_1_4", "identify", T_IDENTIFY, id14, identify_body(id14))
     add("identify_glove_sim", "identify", T_IDENTIFY, IDENT, identify_body(IDENT))
     ident2 = dict(IDENT, board_name="", node_id=7, rate_hz=50)
     add("identify_empty_name", "identify", T_IDENTIFY, ident2, identify_body(ident2))

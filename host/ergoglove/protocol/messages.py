@@ -63,7 +63,7 @@ class Sensor(enum.IntEnum):
 SENSOR_BOTH = 0xFF
 OFFSETS_LEN = 22
 SAMPLE_BODY_LEN = 26
-STATUS_BODY_LEN = 35  # the minimum (SPEC 1.0); 1.1 appends STATUS_EXT
+STATUS_BODY_LEN = 35  # the minimum (SPEC 1.0); 1.4 appends STATUS_EXT
 IDENTIFY_BODY_MIN = 16
 NAME_MAX = 32
 QUAT_ONE = 16384  # 2^14: 1.0 in the BNO055 quaternion registers
@@ -141,8 +141,9 @@ _SENSOR_STATUS = struct.Struct("<6BIH")
 # SPEC 1.4, appended after the 35 bytes of 1.0: per sensor backoff_count u16 + health u8,
 # then clock_source u8. A 1.0 body decodes with these at 0.
 _STATUS_EXT = struct.Struct("<HBHBB")
-STATUS_BODY_LEN_1_1 = STATUS_BODY_LEN + _STATUS_EXT.size
-STATUS_BODY_LEN_1_4 = STATUS_BODY_LEN_1_1 + 2  # + nacks_suppressed (u16)
+# 42 bytes: the health fields without nacks_suppressed (an intermediate 1.4 build, SPEC 3.2)
+STATUS_BODY_LEN_HEALTH = STATUS_BODY_LEN + _STATUS_EXT.size
+STATUS_BODY_LEN_1_4 = STATUS_BODY_LEN_HEALTH + 2  # + nacks_suppressed (u16)
 
 
 class SensorHealth(enum.IntFlag):
@@ -218,11 +219,11 @@ def parse_status(body: bytes) -> Status:
         raise MalformedError(f"STATUS body of {len(body)} bytes, needs {STATUS_BODY_LEN}")
     head = _STATUS_HEAD.unpack_from(body, 0)
     hb = hh = fb = fh = clock = 0
-    if len(body) >= STATUS_BODY_LEN_1_1:
+    if len(body) >= STATUS_BODY_LEN_HEALTH:
         hb, hh, fb, fh, clock = _STATUS_EXT.unpack_from(body, STATUS_BODY_LEN)
     sensors = (SensorStatus(*_SENSOR_STATUS.unpack_from(body, 11), hb, hh),
                SensorStatus(*_SENSOR_STATUS.unpack_from(body, 23), fb, fh))
-    suppressed = (struct.unpack_from("<H", body, STATUS_BODY_LEN_1_1)[0]
+    suppressed = (struct.unpack_from("<H", body, STATUS_BODY_LEN_HEALTH)[0]
                   if len(body) >= STATUS_BODY_LEN_1_4 else None)
     return Status(*head, sensors, clock, suppressed)
 

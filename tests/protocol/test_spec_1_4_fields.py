@@ -17,16 +17,16 @@ def _vector(name: str) -> dict:
     return next(v for v in doc["device_to_host"] if v["name"] == name)
 
 
-def test_status_1_1_fields_decode() -> None:
-    st = parse_status(bytes.fromhex(_vector("status_spec_1_1")["body"]))
-    assert len(bytes.fromhex(_vector("status_spec_1_1")["body"])) == 44  # with nacks_suppressed
+def test_status_1_4_fields_decode() -> None:
+    st = parse_status(bytes.fromhex(_vector("status_spec_1_4")["body"]))
+    assert len(bytes.fromhex(_vector("status_spec_1_4")["body"])) == 44  # with nacks_suppressed
     assert st.sensors[1].backoff_count == 513
     assert st.sensors[1].health == SensorHealth.POWER_CYCLE_NEEDED | SensorHealth.PERSISTENT_ERROR
     assert st.clock_source == ClockSource.HSI_HSE_FAILED
 
 
 def test_status_1_0_body_still_decodes() -> None:
-    body = bytes.fromhex(_vector("status_spec_1_1")["body"])
+    body = bytes.fromhex(_vector("status_spec_1_4")["body"])
     new, old = parse_status(body), parse_status(body[:35])
     assert old.sensors[1].i2c_errors == new.sensors[1].i2c_errors == 70000
     assert old.sensors[1].backoff_count == 0 and old.sensors[1].health == 0
@@ -36,8 +36,8 @@ def test_status_1_0_body_still_decodes() -> None:
     assert new.nacks_suppressed is not None
 
 
-def test_identify_1_1_fields_after_the_name() -> None:
-    body = bytes.fromhex(_vector("identify_spec_1_1")["body"])
+def test_identify_1_4_fields_after_the_name() -> None:
+    body = bytes.fromhex(_vector("identify_spec_1_4")["body"])
     ident = parse_identify(body)
     assert ident.board_name == "glove-sim"
     assert [s.health for s in ident.sensors] == [0, SensorHealth.POWER_CYCLE_NEEDED]
