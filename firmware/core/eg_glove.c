@@ -518,38 +518,33 @@ static void poll_pending(eg_glove_t *g, uint8_t s, uint32_t now)
 
 /* ---- sampling ---------------------------------------------------------------------------------- */
 
-/* Flags say what the driver does now (SPEC 3.1, "FAULT and CONFIGURING"): FAULT while it
- * backs off, its last transfer failed, or it probes a chip that failed; CONFIGURING while
- * it (re)initialises otherwise (the chip answered, or it boots after POR/RESET_SENSOR).
- * Never both, so a recovery shows as it happens, not only at the first valid read. */
+_Static_assert(EG_BNO055_BACKOFF == EG_DRIVER_BACKING_OFF && EG_BNO055_PROBE == EG_DRIVER_PROBING &&
+                   EG_BNO055_RUNNING == EG_DRIVER_RUNNING,
+               "the driver's states are STATUS's driver_state numbers (SPEC 3.2)");
+
+/* Flags say what the driver does now (SPEC 3.1; the rule is eg_sensor_flags). */
 static void read_sensor(eg_glove_t *g, uint8_t s, uint32_t t, eg_sample_sensor_t *out)
 {
     eg_bno055_t *d = &g->imu[s];
     *out = (eg_sample_sensor_t){0};
+    bool valid = false;
     if (eg_bno055_running(d)) {
         uint8_t calib = 0;
-        if (eg_bno055_read_sample(d, t, out->quat, &calib)) {
+        valid = eg_bno055_read_sample(d, t, out->quat, &calib);
+        if (valid) {
             out->calib_stat = calib;
-            out->flags |= EG_FLAG_VALID;
         } else {
             out->quat[0] = out->quat[1] = out->quat[2] = out->quat[3] = 0;
         }
     }
-    /* a probe after a failure stays FAULT until the chip answers again */
-    g->faulted[s] = d->state == EG_BNO055_BACKOFF || d->consecutive_errors > 0 ||
-                    (g->faulted[s] && d->state == EG_BNO055_PROBE);
     if (eg_bno055_take_reset_seen(d)) {
         g->reset_pending[s] = true;
     }
-    if (g->reset_pending[s]) {
-        out->flags |= EG_FLAG_RESET_SEEN;
-        g->reset_pending[s] = false;
-    }
-    if (g->faulted[s]) {
-        out->flags |= EG_FLAG_FAULT;
-    } else if (!(out->flags & EG_FLAG_VALID) && !eg_bno055_running(d)) {
-        out->flags |= EG_FLAG_CONFIGURING;
-    }
+    /* the state after the read: a read that failed may have sent the driver elsewhere */
+    out->flags = eg_sensor_flags((uint8_t)d->state, d->consecutive_errors > 0,
+                                 valid && eg_bno055_running(d), g->reset_pending[s],
+                                 &g->faulted[s]);
+    g->reset_pending[s] = false;
 }
 
 static void sample(eg_glove_t *g, uint32_t t)

@@ -159,3 +159,22 @@ bool eg_command_parse(const uint8_t *frame, size_t frame_len, eg_command_t *cmd,
     }
     return true;
 }
+
+uint8_t eg_sensor_flags(uint8_t driver_state, bool transfer_failed, bool read_valid,
+                        bool reset_seen, bool *fault_latch)
+{
+    const bool running = driver_state == EG_DRIVER_RUNNING;
+    /* FAULT: backing off, the last transfer failed, or a probe of a chip that failed */
+    *fault_latch = driver_state == EG_DRIVER_BACKING_OFF || transfer_failed ||
+                   (*fault_latch && driver_state == EG_DRIVER_PROBING);
+    uint8_t f = running && read_valid ? EG_FLAG_VALID : 0u;
+    if (reset_seen) {
+        f |= EG_FLAG_RESET_SEEN;
+    }
+    if (*fault_latch) {
+        f |= EG_FLAG_FAULT;
+    } else if (!running) {
+        f |= EG_FLAG_CONFIGURING; /* never both: the driver re-initialises, or boots */
+    }
+    return f;
+}

@@ -55,6 +55,15 @@
 #define EG_FLAG_RESET_SEEN  0x04u
 #define EG_FLAG_CONFIGURING 0x08u
 
+/* STATUS driver_state (SPEC 3.2) */
+#define EG_DRIVER_OFF           0u
+#define EG_DRIVER_POWER_ON_WAIT 1u
+#define EG_DRIVER_PROBING       2u
+#define EG_DRIVER_CONFIGURING   3u
+#define EG_DRIVER_WAIT_FUSION   4u
+#define EG_DRIVER_RUNNING       5u
+#define EG_DRIVER_BACKING_OFF   6u
+
 #define EG_RATE_MIN_HZ 1u
 #define EG_RATE_MAX_HZ 100u
 #define EG_BOARD_NAME_MAX 32u
@@ -123,6 +132,14 @@ typedef struct {
 
 /* Body writers: return the body length written to `out` (which must have room for
  * EG_SAMPLE_BODY_LEN, EG_STATUS_BODY_LEN, EG_IDENTIFY_BODY_MIN + 32 + EG_IDENTIFY_EXT_LEN bytes). */
+/* One sensor's SAMPLE flags for one period (SPEC 3.1, "FAULT and CONFIGURING"), from
+ * what its driver did: `driver_state` as STATUS reports it, `transfer_failed` (the last
+ * transfer failed unexpectedly), `read_valid` (a fused quaternion was read), `reset_seen`
+ * (a reset event not yet reported). `*fault_latch` carries FAULT from period to period:
+ * a probe after a failure stays FAULT until the chip answers. Pure: the vectors of
+ * protocol/vectors/sensor_flags.json test it directly. */
+uint8_t eg_sensor_flags(uint8_t driver_state, bool transfer_failed, bool read_valid,
+                        bool reset_seen, bool *fault_latch);
 size_t eg_sample_body(const eg_sample_t *m, uint8_t *out);
 size_t eg_status_body(const eg_status_t *m, uint8_t *out);
 size_t eg_identify_body(const eg_identify_t *m, uint8_t *out);

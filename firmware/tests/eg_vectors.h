@@ -75,4 +75,21 @@ typedef struct { /* SPEC 7.4: frames sent, and every RESPONSE frame answered, in
     const egv_can_frame_t *frames; size_t n_frames;
     const egv_can_frame_t *responses; size_t n_responses;
 } egv_can_segmented_t;
+
+/* sensor_flags.json (SPEC 3.1): one sensor's driver, period by period, and its flags */
+typedef struct {
+    uint8_t driver_state;
+    bool transfer_failed, read_valid, reset_seen;
+    uint8_t flags;
+} egv_flag_step_t;
+typedef struct {
+    const char *name;
+    const char *scenario;                    /* nack, unplug, reset_sensor */
+    uint8_t sensor;
+    const egv_flag_step_t *steps; size_t n_steps;
+    const uint8_t *wire; size_t wire_len;    /* STATUS and SAMPLE frames as a host sees them */
+    const char *phases;                      /* runs of F, C, V, N (none) */
+    uint32_t reset_seen_samples;
+    const char *reset_seen_phase;            /* "" when none */
+} egv_flag_sequence_t;
 #endif

@@ -825,6 +825,71 @@ static void test_flags_through_recovery_stuck(void **st)
     check_flags_through_recovery(EGSIM_FAULT_STUCK);
 }
 
+/* The same phases end to end (sensor_flags.json): each vector's scenario injected into
+ * the model, the hand's SAMPLE flags collapsed into runs of F(AULT), C(ONFIGURING),
+ * V(ALID), N(one) must read as the vector's, RESET_SEEN as often and in the same phase. */
+static char phase_of(uint8_t f)
+{
+    if (f & EG_FLAG_FAULT) {
+        return 'F';
+    }
+    if (f & EG_FLAG_CONFIGURING) {
+        return 'C';
+    }
+    return (f & EG_FLAG_VALID) ? 'V' : 'N';
+}
+
+static void test_flag_vectors_end_to_end(void **st)
+{
+    (void)st;
+    for (size_t i = 0; i < egv_flag_sequences_count; i++) {
+        const egv_flag_sequence_t *v = &egv_flag_sequences[i];
+        const uint8_t sn = v->sensor;
+        boot(0, 0);
+        run_for(1500000); /* both sensors valid */
+        size_t from = R.n_frames;
+        if (strcmp(v->scenario, "reset_sensor") == 0) {
+            const uint8_t body[] = {72, sn};
+            send_cmd(EG_C_RESET_SENSOR, body, sizeof body);
+            assert_int_equal(answer(72, 2000000)->data[1], EG_T_ACK);
+        } else {
+            egsim_fault_t fault = strcmp(v->scenario, "nack") == 0 ? EGSIM_FAULT_NACK
+                                                                   : EGSIM_FAULT_UNPLUG;
+            assert_true(fault == EGSIM_FAULT_NACK || strcmp(v->scenario, "unplug") == 0);
+            egsim_bno055_set_fault(&R.sim[sn], fault);
+            run_for(1000000);
+            egsim_bno055_set_fault(&R.sim[sn], EGSIM_FAULT_NONE);
+        }
+        run_for(3000000);
+        char phases[32] = "V";
+        size_t n = 1, resets = 0;
+        char reset_phase = 0;
+        eg_sample_t s;
+        for (size_t j = from; j < R.n_frames; j++) {
+            if (R.frames[j].data[1] != EG_T_SAMPLE) {
+                continue;
+            }
+            sample_at(&R.frames[j], &s);
+            const char p = phase_of(s.sensor[sn].flags);
+            if (s.sensor[sn].flags & EG_FLAG_RESET_SEEN) {
+                resets++;
+                reset_phase = p;
+            }
+            if (p != phases[n - 1] && n + 1 < sizeof phases) {
+                phases[n++] = p;
+            }
+            assert_true(s.sensor[1 - sn].flags & EG_FLAG_VALID); /* the other never notices */
+        }
+        phases[n] = '\0';
+        if (strcmp(phases, v->phases) != 0 || resets != v->reset_seen_samples ||
+            (resets > 0 && reset_phase != v->reset_seen_phase[0])) {
+            fail_msg("%s: phases %s, %zu RESET_SEEN (in %c); the vector: %s, %u (in %s)",
+                     v->name, phases, resets, reset_phase ? reset_phase : '-', v->phases,
+                     v->reset_seen_samples, v->reset_seen_phase);
+        }
+    }
+}
+
 /* ---- samples first: a 115 200-baud UART with an attacker at line rate (SPEC 3.5) -------- */
 
 #define UART_FIFO 512u                /* TX buffer of the model UART, bytes */
@@ -986,6 +1051,7 @@ int main(void)
         cmocka_unit_test(test_fault_flags_and_reset_seen),
         cmocka_unit_test(test_flags_through_recovery_nack),
         cmocka_unit_test(test_flags_through_recovery_stuck),
+        cmocka_unit_test(test_flag_vectors_end_to_end),
         cmocka_unit_test(test_line_rate_garbage_does_not_delay_samples),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
     };

@@ -214,6 +214,52 @@ static void test_receiver_survives_endless_garbage(void **state)
     assert_int_equal(rx.counters.dropped_bytes, 200000);
 }
 
+/* SPEC 3.1 through a recovery and a reset (sensor_flags.json): the firmware's flag rule
+ * gives each period's flags from what the driver did, and the STATUS/SAMPLE frames of the
+ * vector decode to those flags and driver states. */
+static void test_sensor_flags_vectors(void **state)
+{
+    (void)state;
+    assert_true(egv_flag_sequences_count >= 3);
+    for (size_t i = 0; i < egv_flag_sequences_count; i++) {
+        const egv_flag_sequence_t *v = &egv_flag_sequences[i];
+        bool latch = false;
+        for (size_t k = 0; k < v->n_steps; k++) {
+            const egv_flag_step_t *s = &v->steps[k];
+            uint8_t f = eg_sensor_flags(s->driver_state, s->transfer_failed, s->read_valid,
+                                        s->reset_seen, &latch);
+            if (f != s->flags) {
+                fail_msg("%s step %zu: flags 0x%02x, the vector says 0x%02x", v->name, k, f,
+                         s->flags);
+            }
+        }
+        eg_rx_t rx;
+        eg_rx_init(&rx, true);
+        size_t k = 0;
+        uint8_t ds = 0xFF;
+        for (size_t j = 0; j < v->wire_len; j++) {
+            eg_rx_event_t ev = eg_rx_push(&rx, v->wire[j]);
+            assert_true(ev == EG_RX_NONE || ev == EG_RX_FRAME);
+            if (ev != EG_RX_FRAME) {
+                continue;
+            }
+            const uint8_t *b = rx.frame + 2, *sensor_status = b + 11 + 12 * v->sensor;
+            if (rx.frame[1] == EG_T_STATUS) {
+                assert_int_equal(rx.frame_len, 4 + EG_STATUS_BODY_LEN);
+                ds = sensor_status[5];
+            } else {
+                assert_int_equal(rx.frame[1], EG_T_SAMPLE);
+                assert_int_equal(rx.frame_len, 4 + EG_SAMPLE_BODY_LEN);
+                assert_true(k < v->n_steps);
+                assert_int_equal(b[6 + 10 * v->sensor + 9], v->steps[k].flags);
+                assert_int_equal(ds, v->steps[k].driver_state); /* the STATUS before it */
+                k++;
+            }
+        }
+        assert_int_equal(k, v->n_steps);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -227,6 +273,7 @@ int main(void)
         cmocka_unit_test(test_host_commands_parse),
         cmocka_unit_test(test_stream_vectors),
         cmocka_unit_test(test_receiver_survives_endless_garbage),
+        cmocka_unit_test(test_sensor_flags_vectors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

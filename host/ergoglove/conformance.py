@@ -224,6 +224,30 @@ class Result:
     detail: str = ""
 
 
+def reset_flag_checks(hand: Sequence[int], fore: Sequence[int]) -> list[Result]:
+    """The flags of the SAMPLEs from a RESET_SENSOR of the hand to its first VALID ones,
+    judged by SPEC 3.1 and 4 (pure, so the shared vector ``commanded_reset`` of
+    ``sensor_flags.json`` tests the judgment itself)."""
+    n_fore = sum(1 for f in fore if f & VALID)
+    n_reset = sum(1 for f in hand if f & RESET_SEEN)
+    both = sum(1 for f in hand if f & FAULT and f & CONFIGURING)
+    return [
+        Result("4", "the other sensor keeps streaming during RESET_SENSOR",
+               bool(fore) and n_fore >= 0.9 * len(fore), f"{n_fore}/{len(fore)} forearm VALID"),
+        Result("3.1", "hand not VALID during its reset, VALID after",
+               any(not f & VALID for f in hand) and bool(hand) and bool(hand[-1] & VALID),
+               f"{sum(1 for f in hand if not f & VALID)} not VALID"),
+        # the driver re-initialises a chip that answers, or that boots after RESET_SENSOR:
+        # CONFIGURING, not FAULT, and never both
+        Result("3.1", "CONFIGURING is set while the hand re-initialises",
+               any(f & CONFIGURING for f in hand)),
+        Result("3.1", "never FAULT and CONFIGURING in one SAMPLE", both == 0,
+               f"{both} SAMPLEs with both"),
+        Result("3.1", "RESET_SEEN in exactly one SAMPLE after a commanded reset", n_reset == 1,
+               f"{n_reset} SAMPLEs"),
+    ]
+
+
 class Conformance:
     """The checks; ``run()`` returns one Result per check, in order."""
 
@@ -471,21 +495,8 @@ class Conformance:
                    time.monotonic() - t0 >= 0.6, f"{time.monotonic() - t0:.2f} s")
         self.link.wait(lambda: any(b[15] & VALID for _, _, b in self.samples(i)[-3:]), 1.0)
         s = self.samples(i)
-        hand = [b[15] for _, _, b in s]
-        fore = [b[25] for _, _, b in s]
-        self.check("4", "the other sensor keeps streaming during RESET_SENSOR",
-                   bool(fore) and sum(1 for f in fore if f & VALID) >= 0.9 * len(fore),
-                   f"{sum(1 for f in fore if f & VALID)}/{len(fore)} forearm VALID")
-        self.check("3.1", "hand not VALID during its reset, VALID after",
-                   any(not f & VALID for f in hand) and bool(hand) and hand[-1] & VALID,
-                   f"{sum(1 for f in hand if not f & VALID)} not VALID")
-        # While the sensor is re-initialised the driver is configuring: section 3.1's
-        # CONFIGURING flag must say so.
-        self.check("3.1", "CONFIGURING is set while the hand re-initialises",
-                   any(f & CONFIGURING for f in hand))
-        self.check("3.1", "RESET_SEEN in exactly one SAMPLE after a commanded reset",
-                   sum(1 for f in hand if f & RESET_SEEN) == 1,
-                   f"{sum(1 for f in hand if f & RESET_SEEN)} SAMPLEs")
+        for r in reset_flag_checks([b[15] for _, _, b in s], [b[25] for _, _, b in s]):
+            self.results.append(r)
 
     def validation_checks(self) -> None:
         def nack(section: str, name: str, cmd: int, params: bytes, err: int, detail: int,

@@ -639,6 +639,120 @@ def can_vectors() -> dict:
             "invalid_commands": invalid, "segmented_sequences": segmented}
 
 
+# ---- sensor flags through a recovery and a reset (SPEC 3.1, 3.2) -----------------------
+
+F_VALID, F_FAULT, F_RESET_SEEN, F_CONFIGURING = 0x01, 0x02, 0x04, 0x08
+DS_POWER_ON, DS_PROBING, DS_CONFIGURING, DS_WAIT_FUSION, DS_RUNNING, DS_BACKOFF = 1, 2, 3, 4, 5, 6
+
+
+def flags_of(step: dict, was_fault: bool) -> int:
+    """SPEC 3.1 "FAULT and CONFIGURING", read literally. FAULT: backing off (driver_state
+    6), the last transfer failed, or probing a chip that had failed (the previous period
+    was FAULT) and has not answered yet. CONFIGURING: otherwise while (re)initialising
+    (driver_state 1-4). VALID: read this period from a sensor in fusion. RESET_SEEN: the
+    one SAMPLE after a reset event. Never FAULT and CONFIGURING together."""
+    ds = step["driver_state"]
+    fault = ds == DS_BACKOFF or step["transfer_failed"] or (was_fault and ds == DS_PROBING)
+    f = F_VALID if ds == DS_RUNNING and step["read_valid"] else 0
+    f |= F_RESET_SEEN if step["reset_seen"] else 0
+    if fault:
+        f |= F_FAULT
+    elif ds in (DS_POWER_ON, DS_PROBING, DS_CONFIGURING, DS_WAIT_FUSION):
+        f |= F_CONFIGURING
+    return f
+
+
+def phase_of(flags: int) -> str:
+    """The host's reading of one sensor's flags: F(AULT), C(ONFIGURING), V(ALID), N(one)."""
+    if flags & F_FAULT:
+        return "F"
+    if flags & F_CONFIGURING:
+        return "C"
+    return "V" if flags & F_VALID else "N"
+
+
+def sensor_flags_vectors() -> dict:
+    def st(ds: int, failed: bool = False, valid: bool = False, reset: bool = False) -> dict:
+        return {"driver_state": ds, "transfer_failed": failed, "read_valid": valid,
+                "reset_seen": reset}
+
+    run = st(DS_RUNNING, valid=True)
+    first_read = st(DS_RUNNING)  # fusion started, no usable quaternion yet
+    reinit = [st(DS_CONFIGURING), st(DS_WAIT_FUSION), st(DS_WAIT_FUSION)]
+    cases = [
+        ("recovery_after_nack", "nack",
+         "the hand NACKs for a while, then answers again: FAULT while reads fail, backing "
+         "off and probing, CONFIGURING while re-initialised, then VALID; the chip kept its "
+         "state, so no RESET_SEEN",
+         [run, run, st(DS_RUNNING, failed=True), st(DS_BACKOFF), st(DS_BACKOFF),
+          st(DS_PROBING, failed=True), st(DS_PROBING), st(DS_PROBING, failed=True),
+          st(DS_BACKOFF), st(DS_PROBING)] + reinit + [first_read, first_read, run, run]),
+        ("replug_after_unplug", "unplug",
+         "the hand loses power and comes back: FAULT, then the probe finds a chip that "
+         "rebooted (not in NDOF): RESET_SEEN once, with CONFIGURING, then VALID",
+         [run, run, st(DS_RUNNING, failed=True), st(DS_BACKOFF), st(DS_PROBING, failed=True),
+          st(DS_BACKOFF), st(DS_PROBING), st(DS_CONFIGURING, reset=True)] + reinit[1:]
+         + [first_read, run, run]),
+        ("commanded_reset", "reset_sensor",
+         "RESET_SENSOR on the hand: CONFIGURING (never FAULT) while it enters CONFIG, "
+         "reboots and is re-initialised, RESET_SEEN in exactly one SAMPLE, then VALID",
+         [run, run, st(DS_CONFIGURING), st(DS_POWER_ON, reset=True), st(DS_POWER_ON),
+          st(DS_POWER_ON), st(DS_PROBING)] + reinit + [first_read, run, run]),
+    ]
+    out = []
+    for name, scenario, why, shared in cases:
+        steps = [dict(x) for x in shared]
+        was_fault = False
+        wire_bytes = b""
+        messages = []
+        prev_ds = None
+        i2c_errors = backoffs = 0
+        for k, step in enumerate(steps):
+            f = flags_of(step, was_fault)
+            was_fault = bool(f & F_FAULT)
+            step["flags"] = f
+            i2c_errors += step["transfer_failed"]
+            ds = step["driver_state"]
+            if ds != prev_ds:  # a STATUS wherever the hand's driver_state changes
+                backoffs += ds == DS_BACKOFF
+                stat = json.loads(json.dumps(STATUS))
+                stat.update(uptime_ms=60_000 + 10 * k, rx_errors=0, nacks_suppressed=0)
+                fusing = ds in (DS_WAIT_FUSION, DS_RUNNING)
+                stat["sensors"][0].update(
+                    sys_status=5 if ds == DS_RUNNING else 0, opr_mode=0x0C if fusing else 0,
+                    calib_stat=0xFF if ds == DS_RUNNING else 0, driver_state=ds,
+                    i2c_errors=i2c_errors, backoff_count=backoffs)
+                stat["sensors"][1] = dict(STATUS["sensors"][0])
+                wire_bytes += wire(frame(T_STATUS, status_body(stat)))
+                messages.append({"type": "status", "driver_state": [ds, DS_RUNNING]})
+                prev_ds = ds
+            valid = f & F_VALID
+            smp = {"seq": 1000 + k, "t_us": 60_000_000 + 10_000 * k, "sensors": [
+                {"quat": [16384, 0, 0, 0] if valid else [0, 0, 0, 0],
+                 "calib_stat": 0xFF if valid else 0, "flags": f},
+                {"quat": [16384, 0, 0, 0], "calib_stat": 0xFF, "flags": F_VALID}]}
+            wire_bytes += wire(frame(T_SAMPLE, sample_body(smp)))
+            messages.append({"type": "sample", "seq": smp["seq"], "flags": [f, F_VALID]})
+        phases = ""
+        for step in steps:
+            p = phase_of(step["flags"])
+            if not phases or phases[-1] != p:
+                phases += p
+        resets = [phase_of(s["flags"]) for s in steps if s["flags"] & F_RESET_SEEN]
+        assert all(not (s["flags"] & F_FAULT and s["flags"] & F_CONFIGURING) for s in steps)
+        out.append({"name": name, "description": why, "scenario": scenario, "sensor": 0,
+                    "steps": steps, "wire": wire_bytes.hex(), "messages": messages,
+                    "expect": {"phases": phases, "reset_seen_samples": len(resets),
+                               "reset_seen_phase": resets[0] if resets else ""}})
+    return {"description": "SAMPLE flags of the hand sensor period by period (steps: what "
+                           "its driver did; flags: what SPEC 3.1 says the SAMPLE carries), "
+                           "the STATUS and SAMPLE frames a host sees, and the phases "
+                           "(runs of F=FAULT, C=CONFIGURING, V=VALID, N=none) they make. "
+                           "scenario names the fault a device test injects to see the same "
+                           "phases: nack, unplug (then replug), reset_sensor (the command).",
+            "sequences": out}
+
+
 def cobs_vectors() -> list[dict]:
     nz254 = bytes(range(1, 255))
     cases = {
@@ -678,6 +792,7 @@ def build() -> dict[str, object]:
         "invalid_commands.json": {"vectors": invalid_commands()},
         "streams.json": {"vectors": streams()},
         "can.json": can_vectors(),
+        "sensor_flags.json": sensor_flags_vectors(),
     }
 
 
