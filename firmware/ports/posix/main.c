@@ -25,9 +25,10 @@
 #include "eg_glove.h"
 #include "egsim_bno055.h"
 #include "egsim_motion.h"
-#include "txq.h"
+#include "eg_txq.h"
 
 #define MAX_FAULTS 32
+#define TXQ_CAP 65536u /* per queue, like a generous UART DMA buffer */
 #define MAX_GLOVES 8  /* on one simulated CAN bus (--slcan --gloves N) */
 
 typedef struct {
@@ -80,7 +81,8 @@ typedef struct app {
     struct timespec start;
     int in_fd, out_fd, slave_fd;
     char pty_path[128];
-    egp_txq_t txq; /* SAMPLEs first (txq.h); a full queue drops the frame */
+    eg_txq_t txq; /* SAMPLEs first (eg_txq.h); a full queue drops the frame */
+    uint8_t txq_samples[TXQ_CAP], txq_others[TXQ_CAP];
     FILE *truth;
     eg_clock_t clock;
     glove_t gl[MAX_GLOVES];
@@ -127,13 +129,13 @@ static bool out_write(void *ctx, const uint8_t *data, size_t len)
 {
     app_t *a = ctx;
     /* the link is down or the host does not read: drop the frame */
-    return a->out_fd >= 0 && egp_txq_put_frame(&a->txq, data, len);
+    return a->out_fd >= 0 && eg_txq_put_frame(&a->txq, data, len);
 }
 
 /* SLCAN text keeps its order (one queue) */
 static bool slcan_write(app_t *a, const uint8_t *data, size_t len)
 {
-    return a->out_fd >= 0 && egp_txq_put(&a->txq, EGP_TXQ_OTHERS, data, len);
+    return a->out_fd >= 0 && eg_txq_put(&a->txq, EG_TXQ_OTHERS, data, len);
 }
 
 static bool discard(void *ctx, const uint8_t *data, size_t len)
@@ -144,15 +146,16 @@ static bool discard(void *ctx, const uint8_t *data, size_t len)
     return true;
 }
 
-static ssize_t fd_write(void *ctx, const uint8_t *data, size_t len)
+static size_t fd_write(void *ctx, const uint8_t *data, size_t len)
 {
-    return write(*(const int *)ctx, data, len); /* EAGAIN: try again when writable */
+    ssize_t n = write(*(const int *)ctx, data, len); /* EAGAIN: again when writable */
+    return n > 0 ? (size_t)n : 0u;
 }
 
 static void flush_tx(app_t *a)
 {
     if (a->out_fd >= 0) {
-        (void)egp_txq_drain(&a->txq, fd_write, &a->out_fd);
+        (void)eg_txq_drain(&a->txq, fd_write, &a->out_fd);
     }
 }
 
@@ -280,7 +283,7 @@ static void close_pty(app_t *a)
         close(a->slave_fd);
     }
     a->in_fd = a->out_fd = a->slave_fd = -1;
-    egp_txq_init(&a->txq); /* whatever was in flight is lost with the cable */
+    eg_txq_init(&a->txq, a->txq_samples, TXQ_CAP, a->txq_others, TXQ_CAP); /* whatever was in flight is lost with the cable */
     if (a->link != NULL) {
         unlink(a->link);
     }
@@ -815,7 +818,7 @@ int main(int argc, char **argv)
     a->motion_udp_port = -1;
     a->udp_fd = -1;
     a->in_fd = a->out_fd = a->slave_fd = -1;
-    egp_txq_init(&a->txq);
+    eg_txq_init(&a->txq, a->txq_samples, TXQ_CAP, a->txq_others, TXQ_CAP);
     int rc = parse_args(a, argc, argv);
     if (rc != 0) {
         return rc;
@@ -913,7 +916,7 @@ int main(int argc, char **argv)
             idle = i < idle ? i : idle;
         }
         struct pollfd pfd = {.fd = a->in_fd, .events = POLLIN};
-        if (egp_txq_pending(&a->txq) > 0 && a->out_fd == a->in_fd) {
+        if (eg_txq_pending(&a->txq) > 0 && a->out_fd == a->in_fd) {
             pfd.events |= POLLOUT;
         }
         struct timespec ts = {.tv_sec = 0, .tv_nsec = (long)idle * 1000L};
