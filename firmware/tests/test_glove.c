@@ -10,6 +10,7 @@
 #include <cmocka.h>
 
 #include "eg_glove.h"
+#include "eg_txq.h"
 #include "egsim_bno055.h"
 #include "eg_vectors.h"
 #include "eg_vectors.inc"
@@ -987,6 +988,164 @@ static void test_line_rate_garbage_does_not_delay_samples(void **st)
     assert_true(stt.nacks_suppressed > 10000);
 }
 
+/* ---- samples first through the ports' transmit queue (eg_txq; SPEC 3.5) ----------------
+ * Bursts of answers (IDENTIFY and GET_STATUS, 8 commands every 100 ms for 2 s) while the
+ * glove streams, its output on a 115 200-baud UART, in the three ways a port can feed it:
+ * the STM32's TXE interrupt popping the core's queue a byte at a time, the ESP32 handing
+ * the queue to a Serial that holds at most its 128-byte FIFO, and, as the baseline, one
+ * first-in first-out 1 KiB ring (both ports before 1.4). */
+typedef enum { PORT_POP, PORT_WINDOW, PORT_FIFO } port_mode_t;
+#define PORT_WINDOW_BYTES 128u
+#define PORT_FIFO_BYTES 1024u
+typedef struct {
+    port_mode_t mode;
+    eg_txq_t q;
+    uint8_t qs[512], qo[512];             /* the STM32 port's queue sizes */
+    uint8_t ring[PORT_FIFO_BYTES];        /* PORT_FIFO: the ring; PORT_WINDOW: the FIFO */
+    size_t r_head, r_len, r_cap;
+    uint64_t credit;
+    uint32_t put_at[64];                  /* when each queued SAMPLE was produced, in order */
+    size_t put_head, put_len;
+    eg_rx_t rx;
+    uint32_t samples_refused, samples_sent, worst_us, answers;
+} port_t;
+static port_t P;
+
+static size_t ring_take(void *ctx, const uint8_t *d, size_t n)
+{
+    (void)ctx;
+    size_t k = 0;
+    for (; k < n && P.r_len < P.r_cap; k++, P.r_len++) {
+        P.ring[(P.r_head + P.r_len) % P.r_cap] = d[k];
+    }
+    return k;
+}
+
+static bool port_out(void *ctx, const uint8_t *d, size_t n)
+{
+    (void)ctx;
+    const bool sample = eg_txq_is_sample(d, n);
+    bool ok;
+    if (P.mode == PORT_FIFO) {
+        ok = n <= P.r_cap - P.r_len && ring_take(0, d, n) == n;
+    } else {
+        ok = eg_txq_put_frame(&P.q, d, n);
+        if (P.mode == PORT_WINDOW) {
+            (void)eg_txq_drain(&P.q, ring_take, 0);
+        }
+    }
+    if (sample && !ok) {
+        P.samples_refused++;
+    } else if (sample) {
+        assert_true(P.put_len < 64);
+        P.put_at[(P.put_head + P.put_len++) % 64] = R.t;
+    }
+    return ok;
+}
+
+/* One byte leaves the wire: the receiver on the host side sees it. */
+static void port_wire_byte(uint8_t b)
+{
+    if (eg_rx_push(&P.rx, b) != EG_RX_FRAME) {
+        return;
+    }
+    if (P.rx.frame[1] == EG_T_SAMPLE) {
+        assert_true(P.put_len > 0);
+        uint32_t lat = R.t - P.put_at[P.put_head];
+        P.put_head = (P.put_head + 1) % 64;
+        P.put_len--;
+        P.worst_us = lat > P.worst_us ? lat : P.worst_us;
+        P.samples_sent++;
+    } else if (P.rx.frame[1] == EG_T_ACK) {
+        P.answers++;
+    }
+}
+
+static void port_tick(uint32_t us)
+{
+    P.credit += (uint64_t)us * UART_BYTES_PER_S;
+    while (P.credit >= 1000000u) {
+        uint8_t b;
+        bool have;
+        if (P.mode == PORT_POP) {
+            have = eg_txq_pop(&P.q, &b);
+        } else {
+            if (P.mode == PORT_WINDOW) {
+                (void)eg_txq_drain(&P.q, ring_take, 0); /* the loop's serial_pump() */
+            }
+            have = P.r_len > 0;
+            if (have) {
+                b = P.ring[P.r_head];
+                P.r_head = (P.r_head + 1) % P.r_cap;
+                P.r_len--;
+            }
+        }
+        if (!have) {
+            P.credit = 0; /* an idle line banks no time */
+            break;
+        }
+        port_wire_byte(b);
+        P.credit -= 1000000u;
+    }
+}
+
+static port_t answer_bursts(port_mode_t mode)
+{
+    boot(0, 0);
+    run_for(1500000); /* both sensors valid */
+    memset(&P, 0, sizeof P);
+    P.mode = mode;
+    P.r_cap = mode == PORT_WINDOW ? PORT_WINDOW_BYTES : PORT_FIFO_BYTES;
+    eg_txq_init(&P.q, P.qs, sizeof P.qs, P.qo, sizeof P.qo);
+    eg_rx_init(&P.rx, false);
+    R.glove.cfg.output = (eg_output_t){.ctx = &P, .write = port_out};
+    uint32_t commands = 0;
+    for (uint32_t t = 0; t < 2000000; t += 100) {
+        if (t % 100000 == 0) {
+            for (int k = 0; k < 8; k++) {
+                const uint8_t tok = (uint8_t)(1u + commands % 250u);
+                send_cmd(k % 2 ? EG_C_GET_STATUS : EG_C_IDENTIFY, &tok, 1);
+                commands++;
+            }
+        }
+        R.t += 100;
+        eg_glove_poll(&R.glove);
+        port_tick(100);
+    }
+    for (uint32_t t = 0; t < 500000; t += 100) { /* let the queues empty */
+        R.t += 100;
+        eg_glove_poll(&R.glove);
+        port_tick(100);
+    }
+    assert_int_equal(P.answers, commands);
+    return P;
+}
+
+static void test_answers_never_delay_samples_on_the_ports_queue(void **st)
+{
+    (void)st;
+    /* the SPEC's bound: a SAMPLE (32 B on the wire) waits for the frame going out (the
+     * largest the device sends, 60 B: an IDENTIFY ACK with a 32-byte name and its lone
+     * 0x00) and, on the ESP32, the bytes its Serial holds; 200 us for the polling step */
+    const uint32_t byte_us = 1000000u / UART_BYTES_PER_S + 1u;
+    const uint32_t bound_pop = (60u + 32u) * byte_us + 200u;
+    const uint32_t bound_window = bound_pop + PORT_WINDOW_BYTES * byte_us;
+    port_t pop = answer_bursts(PORT_POP);
+    port_t win = answer_bursts(PORT_WINDOW);
+    port_t fifo = answer_bursts(PORT_FIFO);
+    printf("115200 baud, 8 answers every 100 ms, SAMPLE latency worst: STM32 (pop) %u us, "
+           "ESP32 (128 B window) %u us, one FIFO ring (before) %u us; SAMPLEs refused "
+           "%u / %u / %u; bounds %u / %u us\n", pop.worst_us, win.worst_us, fifo.worst_us,
+           pop.samples_refused, win.samples_refused, fifo.samples_refused, bound_pop,
+           bound_window);
+    assert_true(pop.samples_sent >= 190 && win.samples_sent >= 190);
+    assert_int_equal(pop.samples_refused, 0);
+    assert_int_equal(win.samples_refused, 0);
+    assert_true(pop.worst_us <= bound_pop);
+    assert_true(win.worst_us <= bound_window);
+    assert_true(fifo.worst_us > bound_window); /* the baseline does not keep the bound */
+}
+
 static void test_full_output_drops_whole_frames_and_counts_them(void **st)
 {
     (void)st;
@@ -1054,6 +1213,7 @@ int main(void)
         cmocka_unit_test(test_flag_vectors_end_to_end),
         cmocka_unit_test(test_line_rate_garbage_does_not_delay_samples),
         cmocka_unit_test(test_full_output_drops_whole_frames_and_counts_them),
+        cmocka_unit_test(test_answers_never_delay_samples_on_the_ports_queue),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -5,7 +5,9 @@
  *
  *  - Wire (hand) and Wire1 (forearm), one BNO055 each, 400 kHz, with a transfer timeout
  *    above the BNO055's clock stretching, and the 9-clock bus clear for a hung sensor;
- *  - the host link on Serial (UART0 through the board's USB bridge) at 921600 baud;
+ *  - the host link on Serial (UART0 through the board's USB bridge) at 921600 baud, SAMPLEs
+ *    first: frames wait in the core's two queues (eg_txq) and are handed to Serial only
+ *    while it holds less than its 128-byte hardware FIFO (SPEC 3.5, "Output priority");
  *  - CAN through the ESP-IDF TWAI driver (driver/twai.h) at 500 kbit/s with an
  *    SN65HVD230, accepting only this glove's COMMAND id (SPEC 7.1);
  *  - calibration offsets in NVS through Preferences, one key per sensor, holding the
@@ -24,6 +26,7 @@
 extern "C" {
 #include "eg_can.h"
 #include "eg_glove.h"
+#include "eg_txq.h"
 }
 #include "pins.h"
 
@@ -141,12 +144,33 @@ void i2c_recover(void *ctx)
 
 uint32_t clock_now_us(void *) { return static_cast<uint32_t>(esp_timer_get_time()); }
 
+/* Bytes Serial may hold: its TX FIFO. What HardwareSerial buffers is FIFO order, so a
+ * SAMPLE handed to it would wait behind everything before it; kept to this window, a
+ * SAMPLE waits for at most the window and the frame going out. */
+#define EG_ESP32_TX_WINDOW 128
+uint8_t g_tx_samples[512]; /* 15 SAMPLEs with their lengths: 150 ms at 100 Hz */
+uint8_t g_tx_others[1024]; /* answers, STATUS, IDENTIFY (the largest is 60 bytes) */
+eg_txq_t g_txq;
+int g_serial_room; /* the most availableForWrite() reported: what an empty Serial takes */
+
+size_t serial_take(void *, const uint8_t *data, size_t len)
+{
+    const int avail = Serial.availableForWrite();
+    g_serial_room = avail > g_serial_room ? avail : g_serial_room;
+    const int room = avail - (g_serial_room - EG_ESP32_TX_WINDOW);
+    if (room <= 0) {
+        return 0;
+    }
+    return Serial.write(data, len < static_cast<size_t>(room) ? len : static_cast<size_t>(room));
+}
+
+void serial_pump() { eg_txq_drain(&g_txq, serial_take, nullptr); }
+
 bool serial_write(void *, const uint8_t *data, size_t len)
 {
-    if (static_cast<size_t>(Serial.availableForWrite()) < len) {
-        return false; /* whole frames or nothing: the core counts the drop */
-    }
-    return Serial.write(data, len) == len;
+    const bool queued = eg_txq_put_frame(&g_txq, data, len); /* whole frames or nothing: */
+    serial_pump();                                            /* the core counts the drop */
+    return queued;
 }
 
 const char *nvs_key(uint8_t slot) { return slot == 0 ? "offsets0" : "offsets1"; }
@@ -223,6 +247,8 @@ void setup()
     Serial.setTxBufferSize(1024);
     Serial.setRxBufferSize(512);
     Serial.begin(EG_ESP32_BAUD);
+    eg_txq_init(&g_txq, g_tx_samples, sizeof g_tx_samples, g_tx_others, sizeof g_tx_others);
+    g_serial_room = Serial.availableForWrite();
     g_prefs.begin("ergoglove", false);
 
     eg_glove_config_t gc = {};
@@ -257,6 +283,7 @@ void loop()
     }
     can_poll();
     eg_glove_poll(&g_glove);
+    serial_pump();
     /* Yield a FreeRTOS tick (1 ms) when the next sample is not due within it. */
     if (eg_glove_idle_us(&g_glove) > 1500u) {
         vTaskDelay(1);

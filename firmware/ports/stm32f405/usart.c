@@ -4,19 +4,21 @@
 #include "usart.h"
 
 #include "board_pins.h"
+#include "eg_txq.h"
 #include "gpio.h"
 #include "ring.h"
 #include "stm32f4_regs.h"
 
-static uint8_t g_tx_buf[USART_TX_SIZE];
+static uint8_t g_tx_samples[USART_TX_SAMPLES_SIZE];
+static uint8_t g_tx_others[USART_TX_OTHERS_SIZE];
 static uint8_t g_rx_buf[USART_RX_SIZE];
-static ring_t g_tx;
+static eg_txq_t g_tx; /* main loop puts (interrupt masked), the TXE interrupt pops */
 static ring_t g_rx;
 static volatile uint32_t g_rx_lost;
 
 void usart_init(uint32_t pclk_hz, uint32_t baud)
 {
-    ring_init(&g_tx, g_tx_buf, USART_TX_SIZE);
+    eg_txq_init(&g_tx, g_tx_samples, sizeof g_tx_samples, g_tx_others, sizeof g_tx_others);
     ring_init(&g_rx, g_rx_buf, USART_RX_SIZE);
     RCC->AHB1ENR |= RCC_AHB1ENR_GPIOAEN;
     RCC->APB2ENR |= RCC_APB2ENR_USART1EN;
@@ -34,10 +36,10 @@ void usart_init(uint32_t pclk_hz, uint32_t baud)
 static void tx_fill(void)
 {
     uint8_t b;
-    while ((USART1->SR & USART_SR_TXE) != 0u && ring_get(&g_tx, &b)) {
+    while ((USART1->SR & USART_SR_TXE) != 0u && eg_txq_pop(&g_tx, &b)) {
         USART1->DR = b;
     }
-    if (ring_used(&g_tx) == 0u) {
+    if (eg_txq_pending(&g_tx) == 0u) {
         USART1->CR1 &= ~USART_CR1_TXEIE;
     } else {
         USART1->CR1 |= USART_CR1_TXEIE;
@@ -65,14 +67,12 @@ void USART1_IRQHandler(void)
 bool usart_write(void *ctx, const uint8_t *data, size_t len)
 {
     (void)ctx;
-    if (len > ring_free(&g_tx)) {
-        return false;
-    }
-    for (size_t i = 0; i < len; i++) {
-        (void)ring_put(&g_tx, data[i]);
-    }
+    /* the TXE interrupt pops from the same queues: keep it out while we put */
+    uint32_t pm = irq_save();
+    const bool queued = eg_txq_put_frame(&g_tx, data, len);
+    irq_restore(pm);
     usart_pump();
-    return true;
+    return queued;
 }
 
 void usart_pump(void)

@@ -1,7 +1,8 @@
 /*
- * usart.h -- USART1 (PA9 TX, PA10 RX), 8N1: an interrupt-driven transmit ring that takes
- * whole frames or nothing (eg_output_t's contract) and a receive ring filled by the RXNE
- * interrupt.
+ * usart.h -- USART1 (PA9 TX, PA10 RX), 8N1: an interrupt-driven transmit queue that takes
+ * whole frames or nothing (eg_output_t's contract) and sends SAMPLEs first (the core's
+ * eg_txq: a SAMPLE waits at most for the frame already going out, never behind queued
+ * answers or STATUS; SPEC 3.5), and a receive ring filled by the RXNE interrupt.
  */
 #ifndef STM32_USART_H
 #define STM32_USART_H
@@ -10,7 +11,11 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define USART_TX_SIZE 1024u /* ~11 ms of 921600 baud; a SAMPLE frame is 32 bytes */
+/* Transmit queues, SAMPLEs and the rest: 512 B each (15 SAMPLEs of 32 B + their 2-byte
+ * lengths, 150 ms at 100 Hz; the largest answer is 60 B), the 1 KiB of the former single
+ * ring. */
+#define USART_TX_SAMPLES_SIZE 512u
+#define USART_TX_OTHERS_SIZE 512u
 #define USART_RX_SIZE 512u
 
 void usart_init(uint32_t pclk_hz, uint32_t baud);
