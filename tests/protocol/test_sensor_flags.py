@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from ergoglove.conformance import reset_flag_checks
-from ergoglove.protocol import Flag, Receiver, Sample, Status
+from ergoglove.protocol import Flag, Receiver, Sample, Status, encode_message
 from ergoglove.protocol.messages import DriverState
 from ergoglove.stream.tracker import SampleTracker
 from ergoglove.stream.types import SensorReading
@@ -52,6 +52,7 @@ def test_frames_decode_to_the_vector_flags_and_driver_states(v: dict[str, Any]) 
             got.append({"type": "sample", "seq": m.seq,
                         "flags": [s.flags for s in m.sensors]})
     assert got == v["messages"]
+    assert b"".join(encode_message(m) for m in decode(v)).hex() == v["wire"]  # and back
     assert [m["flags"][v["sensor"]] for m in got if m["type"] == "sample"] == [
         s["flags"] for s in v["steps"]]
 

@@ -244,7 +244,9 @@ void can_poll()
 
 void setup()
 {
-    Serial.setTxBufferSize(1024);
+    /* No TX ring (HardwareSerial's default in 2.0.x, _txBufferSize 0): Serial holds only
+     * the 128-byte FIFO, and serial_take never writes more than availableForWrite(), so
+     * a write never blocks. The frames wait in g_txq instead, SAMPLEs first. */
     Serial.setRxBufferSize(512);
     Serial.begin(EG_ESP32_BAUD);
     eg_txq_init(&g_txq, g_tx_samples, sizeof g_tx_samples, g_tx_others, sizeof g_tx_others);
