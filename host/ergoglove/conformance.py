@@ -324,6 +324,15 @@ class Conformance:
         return [(*struct.unpack_from("<HI", f.body), f.body)
                 for f in self.link.since(i, T_SAMPLE) if len(f.body) >= 26]
 
+    def sensor_ready(self, *sensors: int, timeout: float = 3.0) -> None:
+        """Section 3.5: a sensor operation on a sensor that is not running is answered
+        SENSOR_UNAVAILABLE. After an operation (or power-up) a BNO055 restarts its fusion,
+        up to ~1 s, so wait for a SAMPLE with the sensor VALID (section 3.1) before the
+        next one, as any host must; a sensor that never comes back fails the check."""
+        m = self.link.mark()
+        self.link.wait(lambda: any(all(b[15 + 10 * k] & VALID for k in sensors)
+                                   for _, _, b in self.samples(m)[-1:]), timeout)
+
     # -- the checks --------------------------------------------------------------------
     def run(self) -> list[Result]:
         for step in (self.stream_checks, self.identify_checks, self.status_checks,
@@ -451,6 +460,7 @@ class Conformance:
         ident = getattr(self, "ident", None)
         old = ident[14] if ident else 1
         new = 5 if old != 5 else 6
+        self.sensor_ready(1)
         if self.expect_ack("4", f"SET_PLACEMENT forearm P{new} is ACKed", C_SET_PLACEMENT,
                            bytes([1, new])) is None:
             return
@@ -458,22 +468,26 @@ class Conformance:
                               result_len=16)
         if res is not None:
             self.check("4", "IDENTIFY shows the new placement", res[14] == new, f"P{res[14]}")
+        self.sensor_ready(1)
         self.expect_ack("4", f"SET_PLACEMENT forearm back to P{old}", C_SET_PLACEMENT,
                         bytes([1, old]))
 
     def offsets_checks(self) -> None:
         for sensor in (0, 1):
+            self.sensor_ready(sensor)
             res = self.expect_ack("3.4", f"READ_OFFSETS {sensor}: sensor + 22 bytes",
                                   C_READ_OFFSETS, bytes([sensor]), result_len=23)
             if res is None:
                 continue
             self.check("3.4", f"READ_OFFSETS {sensor} result names the sensor",
                        res[0] == sensor, f"{res[0]}")
+            self.sensor_ready(sensor)
             self.expect_ack("4", f"WRITE_OFFSETS {sensor} (what it holds) is ACKed",
                             C_WRITE_OFFSETS, bytes([sensor]) + res[1:23])
         if not self.save:
             self.check("3.4", "SAVE_OFFSETS both: 0xFF + 44 bytes", None, "--no-save")
             return
+        self.sensor_ready(0, 1)
         res = self.expect_ack("3.4", "SAVE_OFFSETS both: 0xFF + 44 bytes", C_SAVE_OFFSETS,
                               b"\xff", result_len=45)
         if res is not None:
@@ -493,7 +507,8 @@ class Conformance:
             return
         self.check("4", "RESET_SENSOR takes at least the BNO055's 650 ms reboot",
                    time.monotonic() - t0 >= 0.6, f"{time.monotonic() - t0:.2f} s")
-        self.link.wait(lambda: any(b[15] & VALID for _, _, b in self.samples(i)[-3:]), 1.0)
+        # running again is not fused yet: the first fused output may take ~1 s more
+        self.link.wait(lambda: any(b[15] & VALID for _, _, b in self.samples(i)[-3:]), 3.0)
         s = self.samples(i)
         for r in reset_flag_checks([b[15] for _, _, b in s], [b[25] for _, _, b in s]):
             self.results.append(r)
