@@ -3,6 +3,8 @@ scouting; a real session's sink calls captured once and replayed into stations."
 
 from __future__ import annotations
 
+import contextlib
+import io
 import socket
 import time
 from collections.abc import Callable
@@ -84,3 +86,11 @@ def replay_into(station: Any, calls: Any, pace: float = 0.0) -> None:
         getattr(station, name)(*a, **kw)
         if pace:
             time.sleep(pace)
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    from ergoglove.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()

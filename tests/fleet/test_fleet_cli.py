@@ -5,14 +5,11 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
-import threading
 from pathlib import Path
 
-from fleet_helpers import endpoint, free_port, replay_into, session_calls, station_session
+from fleet_helpers import endpoint, free_port
 
 from ergoglove.cli import main
-from ergoglove.fleet.station import StationPublisher
 
 
 def _run(argv: list[str]) -> tuple[int, str, str]:
@@ -38,36 +35,18 @@ def test_fleet_never_overwrites_a_recording(tmp_path: Path) -> None:
     assert f.read_bytes() == b"keep"
 
 
-def test_fleet_run_prints_totals_and_records(tmp_path: Path) -> None:
+def test_fleet_run_prints_totals_and_records(fleet_run: tuple[dict, Path]) -> None:
     from mcap.reader import make_reader
 
-    calls = session_calls()[:1200]  # ~3.8 s of session (computed before the clock runs)
-    port = free_port()
-    out = tmp_path / "fleet.mcap"
-    result: list[tuple[int, str, str]] = []
-    th = threading.Thread(target=lambda: result.append(_run(
-        ["fleet", "--site", "plant", "--listen", endpoint(port), "--duration", "4",
-         "--interval", "1", "--record", str(out), "--json"])))
-    th.start()
-    z = station_session(port)
-    try:
-        s = StationPublisher(z, "plant", "bench-4", worker="w-fay")
-        replay_into(s, calls)  # live, or recovered from the station's ledger
-        th.join(15)
-        s.close()
-    finally:
-        z.close()
-    rc, stdout, _ = result[0]
-    assert rc == 0
-    snap = json.loads(stdout[stdout.rindex("\n{") :])
-    (row,) = snap["stations"]
+    snap, out = fleet_run
+    row, row5 = snap["stations"]
     assert row["name"] == "bench-4" and row["worker"] == "w-fay"
-    assert sum(row["level_s"]) > 3.5, (snap["bad_reasons"], [e[1] for e in snap["events"]])
+    assert sum(row["level_s"]) > 6.5, (snap["bad_reasons"], [e[1] for e in snap["events"]])
     with out.open("rb") as f:
         topics = {ch.topic for _, ch, _ in make_reader(f).iter_messages()}
     assert {"/fleet/totals", "/fleet/bench-4/rula", "/fleet/bench-4/status"} <= topics
     assert "/fleet/bench-4/samples" not in topics  # not subscribed by default
     rc, md, _ = _run(["fleet", "--summarize", str(out)])
     assert rc == 0 and "| bench-4 (w-fay) |" in md and "| w-fay |" in md
-    rc, _, err = _run(["fleet", "--summarize", str(tmp_path / "none.mcap")])
+    rc, _, err = _run(["fleet", "--summarize", str(out.parent / "none.mcap")])
     assert rc == 1 and "cannot open" in err

@@ -17,6 +17,8 @@ from fleet_helpers import (
 
 from ergoglove.fleet import protocol as p
 from ergoglove.fleet.ledger import Ledger
+from ergoglove.fleet.recording import FleetRecorder
+from ergoglove.fleet.report import load_fleet
 from ergoglove.fleet.service import FleetService
 from ergoglove.fleet.station import StationPublisher
 from ergoglove.fleet.zconfig import Security
@@ -126,7 +128,7 @@ def test_station_restart_counted_once_per_boot(port: int) -> None:
         fz.close()
 
 
-def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
+def test_restarted_fleet_rebuilds_its_totals(port: int, tmp_path) -> None:
     calls = session_calls()
     zs = station_session(port)
     s = StationPublisher(zs, SITE, "pack-7", worker="w-dee")
@@ -141,7 +143,8 @@ def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
         fz.close()  # the fleet service goes down; the station keeps working
         replay_into(s, calls[len(calls) // 2:])
         fz = fleet_session(port)
-        fleet = FleetService(fz, SITE)
+        rec = FleetRecorder(tmp_path / "after.mcap", SITE)
+        fleet = FleetService(fz, SITE, recorder=rec)
         assert wait_until(lambda: "pack-7" in fleet.stations
                           and fleet.stations["pack-7"].recovered == 1, 10)
         assert wait_until(lambda: data_counts(list(fleet.stations["pack-7"].boots.values()))
@@ -152,6 +155,14 @@ def test_restarted_fleet_rebuilds_its_totals(port: int) -> None:
         assert got.decisions == s.ledger.decisions
         assert got.gaps == 0
         assert sum(got.level_s[1:]) > 9.0
+        # ...and in the new service's recording too (the station's history gave it
+        # back), so a report of that file alone has the same seconds.
+        fleet.close()
+        rec.totals(fleet.snapshot())
+        rec.close()
+        d = load_fleet(tmp_path / "after.mcap")
+        assert d.level_s("pack-7") == pytest.approx(s.ledger.level_s, abs=1e-6)
+        assert len(d.decisions_of("pack-7")) == s.ledger.decisions
     finally:
         s.close()
         fleet.close()

@@ -94,7 +94,8 @@ def run(a: argparse.Namespace) -> int:
     recorder = None
     if a.record:
         try:
-            recorder = FleetRecorder(a.record, a.site, overwrite=a.overwrite)
+            recorder = FleetRecorder(a.record, a.site, overwrite=a.overwrite,
+                                     shifts=shifts)
         except (OSError, FileExistsError) as e:
             raise CliError(f"--record: {e}") from None
     listen = [] if a.connect and not a.listen else (a.listen or [DEFAULT_ENDPOINT])

@@ -51,7 +51,9 @@ def run(a: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out} exists and is not a directory")
     data = load(a.input, a.quiet)
-    from ..report import ExperimentData
+    from ..report import ExperimentData, RecordingData
+    if not isinstance(data, RecordingData | ExperimentData):
+        raise CliError(f"{a.input} is a fleet recording: `ergoglove report` draws its page")
     names = (("targets",) if isinstance(data, ExperimentData)
              else ("rula_timeline", "action_levels"))
     refuse_overwrite([out / f"{n}.png" for n in names], a.force)

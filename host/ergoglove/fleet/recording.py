@@ -15,9 +15,11 @@ from typing import Any
 from mcap.writer import CompressionType, Writer
 
 from . import protocol as p
+from .ledger import Shifts
 
 T_TOTALS = "/fleet/totals"
 PROFILE = ""
+META = "ergoglove-fleet"  # the metadata record naming a fleet recording (report reads it)
 
 
 def envelope_schema(channel: str) -> dict[str, Any]:
@@ -35,15 +37,21 @@ def envelope_schema(channel: str) -> dict[str, Any]:
 class FleetRecorder:
     """``message(env)`` per counted message, ``totals(snapshot)`` once a second."""
 
-    def __init__(self, path: str | Path, site: str, *, overwrite: bool = False) -> None:
+    def __init__(self, path: str | Path, site: str, *, overwrite: bool = False,
+                 shifts: Shifts | None = None) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise FileExistsError(f"{self.path} exists; not overwriting it")
         self._f = self.path.open("wb")
         self._w = Writer(self._f, compression=CompressionType.ZSTD)
         self._w.start(profile=PROFILE, library="ergoglove fleet")
-        self._w.add_metadata("ergoglove-fleet", {"format": p.FORMAT, "version":
-                                                 str(p.VERSION), "site": site})
+        sh = shifts or Shifts()
+        # Right after the header, outside any chunk: a torn file still says what it is,
+        # and which shifts its totals were counted in.
+        self._w.add_metadata(META, {
+            "format": p.FORMAT, "version": str(p.VERSION), "site": site,
+            "shifts": ",".join(str(h) for h in sh.starts_h),
+            "utc_offset_h": repr(float(sh.utc_offset_h))})
         self._schemas = {c: self._w.register_schema(f"ergoglove.fleet.{c}", "jsonschema",
                                                     json.dumps(envelope_schema(c)).encode())
                          for c in p.CHANNELS}
@@ -92,4 +100,4 @@ class FleetRecorder:
             self._f.close()
 
 
-__all__ = ["T_TOTALS", "FleetRecorder", "envelope_schema"]
+__all__ = ["META", "T_TOTALS", "FleetRecorder", "envelope_schema"]

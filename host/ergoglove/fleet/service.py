@@ -239,8 +239,16 @@ class FleetService:
     def _get(self, name: str, what: str, params: str = "") -> list[bytes]:
         sel = p.query_key(self.site, name, what) + (f"?{params}" if params else "")
         want = p.query_key(self.site, name, what)
+        import zenoh
+
         out = []
-        for r in self.z.get(sel, timeout=RECOVER_TIMEOUT_S):
+        # NONE: Zenoh's default consolidation keeps only the latest reply per key, and a
+        # history comes as several replies under one key (chunks of 200 KiB). BLOCK: the
+        # replies inherit the query's congestion control, and DROP loses chunks when
+        # the link's queue is full.
+        for r in self.z.get(sel, timeout=RECOVER_TIMEOUT_S,
+                            consolidation=zenoh.ConsolidationMode.NONE,
+                            congestion_control=zenoh.CongestionControl.BLOCK):
             ok = r.ok
             if ok is not None and str(ok.key_expr) == want:
                 out.append(ok.payload.to_bytes())
@@ -290,15 +298,23 @@ class FleetService:
         with self._lock:
             st = self._station(name)
             pending = st._pending.pop(boot, [])
+            recovered = led is not None
             if led is None:
                 led = Ledger(self.site, name, boot, st.worker, self.shifts)
-            else:
+            st.boots[boot] = led
+        done: set[tuple[str, int]] = set()
+        for env in [*history, *pending]:
+            if env.boot != boot or (env.channel, env.seq) in done:
+                continue
+            done.add((env.channel, env.seq))
+            if not self.ingest(env) and self.recorder is not None:
+                # Counted by the station's ledger before we listened: not new to the
+                # totals, but new to the file, so a report of the file sees it once.
+                self.recorder.message(env)
+        if recovered:  # counted, and in the recording: done
+            with self._lock:
                 st.recovered += 1
                 self._event(f"{name}: ledger recovered ({led.received()} messages)")
-            st.boots[boot] = led
-        for env in [*history, *pending]:
-            if env.boot == boot:
-                self.ingest(env)
 
     def _backfill(self, name: str) -> None:
         """A station back after a gap: what it kept and we missed."""

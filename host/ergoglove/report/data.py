@@ -533,6 +533,9 @@ def load_input(path: str | Path, progress: ProgressFn | None = None
     except OSError as e:
         raise ReportInputError(f"{p}: cannot open ({e.strerror or e})") from None
     if head.startswith(b"\x89MCAP"):
+        from ..fleet.report import is_fleet_recording, load_fleet
+        if is_fleet_recording(p):  # ergoglove fleet --record: per station and worker
+            return load_fleet(p, progress)  # type: ignore[return-value]
         return load_recording(p, progress)
     if head.lstrip()[:1] in (b"{", b""):
         return load_experiment(p)

@@ -316,10 +316,14 @@ def write_report(data: RecordingData | ExperimentData, out: Path,
     """The HTML page at ``out`` (figures drawn to a temporary directory and embedded).
     ``targets``: the study's target slots (name, start, end on the session clock; None:
     those the recording holds)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        figs = write_figures(data, Path(tmp))
-        page = (experiment_report(data, figs) if isinstance(data, ExperimentData)
-                else recording_report(data, figs, targets))
+    from ..fleet.report import FleetData, write_fleet_report
+    if isinstance(data, FleetData):  # a fleet recording: its own page, these helpers
+        page = write_fleet_report(data)
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            figs = write_figures(data, Path(tmp))
+            page = (experiment_report(data, figs) if isinstance(data, ExperimentData)
+                    else recording_report(data, figs, targets))
     tmp_out = out.with_name(out.name + ".tmp")
     tmp_out.write_text(page, encoding="utf-8")
     tmp_out.replace(out)  # never a half-written report
