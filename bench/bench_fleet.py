@@ -169,8 +169,14 @@ def _cpu() -> float:
 
 class _Result:
     def __init__(self, sent: int, counted: int, elapsed: float, lat: list[float],
-                 cpu: float, rss_kib: int, n: int, seconds: float) -> None:
+                 cpu: float, rss_kib: int, n: int, seconds: float,
+                 pub_cpu: float = float("nan"), rx_cpu: float = float("nan")) -> None:
         self.sent, self.counted, self.elapsed = sent, counted, elapsed
+        # CPU seconds per second of run: the whole process, the publishers' put calls,
+        # the fleet's receive callbacks (decode + ledger, on Zenoh's threads)
+        self.cpu_per_s = cpu / elapsed if elapsed > 0 else float("nan")
+        self.pub_per_s = pub_cpu / elapsed if elapsed > 0 else float("nan")
+        self.rx_per_s = rx_cpu / elapsed if elapsed > 0 else float("nan")
         self.lost = sent - counted
         lat = sorted(lat)
         self.p50_ms = 1e3 * statistics.median(lat) if lat else float("nan")
@@ -191,8 +197,18 @@ def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     ep = f"tcp/127.0.0.1:{port}"
+    rx_cpu: list[float] = []
+
+    class _Timed(FleetService):
+        """The real service, its receive callback's CPU time kept (thread CPU clock)."""
+
+        def _on_sample(self, sample: Any) -> None:
+            t0 = time.thread_time()
+            super()._on_sample(sample)
+            rx_cpu.append(time.thread_time() - t0)
+
     fz = zenoh.open(make_config(listen=[ep]))
-    fleet = FleetService(fz, SITE, recover=False)
+    fleet = _Timed(fz, SITE, recover=False)
     lat: list[float] = []
     fleet.on_update = lambda env: lat.append(time.time() - env.wall)
     sessions = [zenoh.open(make_config(connect=[ep])) for _ in range(min(n, MAX_SESSIONS))]
@@ -202,8 +218,15 @@ def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
         for k in range(n)]
     time.sleep(1.0)  # links and subscriptions in place
     rss0, cpu0 = _rss_kib(), _cpu()
-    sent, elapsed = _publish(timeline, n, seconds,
-                             lambda k, name, ch, data: pubs[k][ch].put(data))
+    pub_cpu = [0.0]
+
+    def put(k: int, name: str, ch: str, data: bytes) -> None:
+        t0 = time.thread_time()  # the publishing thread is this one
+        pubs[k][ch].put(data)
+        pub_cpu[0] += time.thread_time() - t0
+
+    rx_cpu.clear()
+    sent, elapsed = _publish(timeline, n, seconds, put)
     deadline = time.time() + 2.0
     while fleet.received < sent and time.time() < deadline:
         time.sleep(0.01)
@@ -212,7 +235,35 @@ def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
     fleet.close()
     for z in [*sessions, fz]:
         z.close()
-    return _Result(sent, counted, elapsed, lat, cpu, rss, n, seconds)
+    return _Result(sent, counted, elapsed, lat, cpu, rss, n, seconds, pub_cpu[0],
+                   sum(rx_cpu))
+
+
+def stage_costs(timeline: _Timeline, seconds: float) -> dict[str, float]:
+    """Microseconds per counted message of each step of the fleet's receive path, on
+    the real session's messages (one thread, nothing else running in this process)."""
+    envs = [_envelope("st000", "bst000", c, i, 1.0, m)
+            for i, (t, c, m) in enumerate(timeline.items) if t <= seconds and c in COUNTED]
+    keys = [p.key(SITE, "st000", c) for t, c, _ in timeline.items
+            if t <= seconds and c in COUNTED]
+    reps = max(1, 3000 // max(1, len(envs)))
+
+    def per(fn: Callable[[], None]) -> float:
+        t0 = time.thread_time()
+        for _ in range(reps):
+            fn()
+        return 1e6 * (time.thread_time() - t0) / (reps * len(envs))
+
+    parse = per(lambda: [json.loads(e) for e in envs])
+    decode = per(lambda: [p.decode(k, e) for k, e in zip(keys, envs, strict=True)])
+    decoded = [p.decode(k, e) for k, e in zip(keys, envs, strict=True)]
+
+    def ledger() -> None:
+        led = Ledger(SITE, "st000", "bst000", "w")
+        for e in decoded:
+            led.add(e)
+    return {"json_parse_us": parse, "decode_us": decode, "schema_us": decode - parse,
+            "ledger_us": per(ledger)}
 
 
 def run_udp(timeline: _Timeline, n: int, seconds: float) -> _Result:
@@ -281,6 +332,8 @@ def main() -> int:
     per_station = sum(1 for t, _, _ in timeline.items if t <= a.seconds) / a.seconds
     counted = sum(1 for t, c, _ in timeline.items if t <= a.seconds and c in COUNTED
                   ) / a.seconds
+    load = os.getloadavg()[0]
+    costs = stage_costs(timeline, a.seconds)
     rows = []
     figures = []
     cmd = f"{CMD} --stations {a.stations} --seconds {a.seconds:g}"
@@ -309,7 +362,8 @@ def main() -> int:
                  f"per station-second, UDP JSON {u0.cpu_per_station * 1e3:.2f} -> "
                  f"{u1.cpu_per_station * 1e3:.2f}.")
     lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-             f"{os.cpu_count()} cores, other work on the machine: unknown). One station "
+             f"{os.cpu_count()} cores, load average {load:.1f} when it started: other "
+             "work on the machine, the figures are to be rerun on a quiet one). One station "
              f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
              "counted channels (the \"sent\" and \"not counted\" columns).", "",
              "| N | transport | sent | not counted 2 s after | counted/s | p50 ms | p99 ms "
@@ -321,6 +375,19 @@ def main() -> int:
                          f"{r.rss_mib:.1f} |")
     if slope:
         lines += ["", slope]
+    lines += ["", "Where the time goes (Zenoh; CPU seconds per second of run, of the 2 cores "
+              "and one Python interpreter lock): the publishers' `put` calls, the fleet's "
+              "receive callbacks (decode, schema check, ledger), and the rest of the process "
+              "(Zenoh's own threads, pacing). Per counted message, measured alone in the same "
+              f"run: JSON parse {costs['json_parse_us']:.0f} us, schema check "
+              f"{costs['schema_us']:.0f} us, ledger {costs['ledger_us']:.0f} us.", "",
+              "| N | process CPU/s | put CPU/s | receive CPU/s | rest | receive demand at "
+              "the alone cost, CPU/s | p99 ms |", "|---|---|---|---|---|---|---|"]
+    for n, z, _ in rows:
+        demand = n * counted * (costs["decode_us"] + costs["ledger_us"]) * 1e-6
+        rest = z.cpu_per_s - z.pub_per_s - z.rx_per_s
+        lines.append(f"| {n} | {z.cpu_per_s:.2f} | {z.pub_per_s:.2f} | {z.rx_per_s:.2f} | "
+                     f"{rest:.2f} | {demand:.2f} | {z.p99_ms:.2f} |")
     if not a.no_doc:
         replace_block_in(ROOT / "docs" / "fleet.md", "<!-- fleet-bench:begin -->",
                          "<!-- fleet-bench:end -->", "\n".join(lines))
