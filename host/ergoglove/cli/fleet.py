@@ -39,6 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="also subscribe to (and record) the samples, skeleton frames and "
                         "angles (default: only what the counts are made of)")
     p.add_argument("--overwrite", action="store_true", help="replace --record if it exists")
+    p.add_argument("--foxglove", type=int, default=None, metavar="PORT",
+                   help="serve the fleet live to Foxglove (WebSocket, 127.0.0.1:PORT; 0: any "
+                        "free port; layout docs/fleet-foxglove-layout.json)")
+    p.add_argument("--foxglove-host", default="127.0.0.1", metavar="ADDR",
+                   help="address the Foxglove server binds (default 127.0.0.1)")
     p.add_argument("--frames", type=int, default=None, metavar="N",
                    help="print N views, one per --interval, then exit")
     p.add_argument("--interval", type=float, default=1.0, metavar="S")
@@ -98,12 +103,24 @@ def run(a: argparse.Namespace) -> int:
                                      shifts=shifts)
         except (OSError, FileExistsError) as e:
             raise CliError(f"--record: {e}") from None
+    if a.foxglove is not None and not 0 <= a.foxglove < 65536:
+        raise CliError("--foxglove: a port 0..65535")
     listen = [] if a.connect and not a.listen else (a.listen or [DEFAULT_ENDPOINT])
+    live = None
     try:
+        if a.foxglove is not None:
+            from ..fleet.foxglove import FleetFoxgloveLive
+            try:
+                live = FleetFoxgloveLive(port=a.foxglove, host=a.foxglove_host)
+            except OSError as e:
+                raise CliError(f"--foxglove: {e}") from None
+            print(f"Foxglove: ws://{a.foxglove_host}:{live.port}", file=sys.stderr)
         z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site)
     except CliError:
         if recorder is not None:
             recorder.close()
+        if live is not None:
+            live.close()
         raise
     from ..fleet.protocol import CHANNELS
     from ..fleet.service import COUNTED
@@ -112,7 +129,7 @@ def run(a: argparse.Namespace) -> int:
                          channels=CHANNELS if a.all_channels else COUNTED)
     try:
         fleet.recover_all()
-        _show(fleet, recorder, frames, a.interval, a.duration)
+        _show(fleet, recorder, frames, a.interval, a.duration, live)
     except KeyboardInterrupt:
         pass
     finally:
@@ -121,6 +138,8 @@ def run(a: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.totals(snap)
             recorder.close()
+        if live is not None:
+            live.close()
         z.close()
     if a.json:
         print(json.dumps(snap, indent=1))
@@ -128,7 +147,7 @@ def run(a: argparse.Namespace) -> int:
 
 
 def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,
-          duration: float | None) -> None:
+          duration: float | None, live: Any = None) -> None:
     from rich.console import Console
     from rich.live import Live
 
@@ -136,8 +155,11 @@ def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,
     start = time.monotonic()
 
     def tick() -> bool:
+        snap = fleet.snapshot()
         if recorder is not None:
-            recorder.totals(fleet.snapshot())
+            recorder.totals(snap)
+        if live is not None:
+            live.update(snap)
         return duration is None or time.monotonic() - start < duration
 
     if frames is not None or not sys.stdout.isatty():

@@ -1,7 +1,9 @@
 """The fleet recording: one MCAP file, every station's messages as they were counted
 (envelopes, channel ``/fleet/<station>/<channel>``) and the fleet's totals once a second
-(``/fleet/totals``). Schemas: the envelope of docs/fleet.md around the recording's own
-channel schema, so Foxglove and ``mcap`` read it as they read a session recording.
+(``/fleet/totals``), and with the totals Foxglove's standard messages of them
+(``fleet/foxglove.py``: the plant floor, the log, plant and per-station tables).
+Schemas: the envelope of docs/fleet.md around the recording's own channel schema, so
+Foxglove and ``mcap`` read it as they read a session recording.
 A file that exists is never overwritten (unless ``overwrite``); the file is flushed with
 every totals message, so a killed service leaves it readable up to its last second."""
 
@@ -18,6 +20,9 @@ from . import protocol as p
 from .ledger import Shifts
 
 T_TOTALS = "/fleet/totals"
+# The Foxglove view of the totals (fleet/foxglove.py): not station messages
+T_SCENE, T_LOG, T_PLANT, T_TABLE = "/fleet/scene", "/fleet/log", "/fleet/plant", "/fleet/table"
+VIEW_TOPICS = (T_SCENE, T_LOG, T_PLANT, T_TABLE)
 PROFILE = ""
 META = "ergoglove-fleet"  # the metadata record naming a fleet recording (report reads it)
 
@@ -38,7 +43,7 @@ class FleetRecorder:
     """``message(env)`` per counted message, ``totals(snapshot)`` once a second."""
 
     def __init__(self, path: str | Path, site: str, *, overwrite: bool = False,
-                 shifts: Shifts | None = None) -> None:
+                 shifts: Shifts | None = None, foxglove: bool = True) -> None:
         self.path = Path(path)
         if self.path.exists() and not overwrite:
             raise FileExistsError(f"{self.path} exists; not overwriting it")
@@ -60,14 +65,43 @@ class FleetRecorder:
                 {"type": "object", "title": "ergoglove.fleet.Totals"}).encode())
         self._channels: dict[str, int] = {}
         self._lock = threading.Lock()
+        # Foxglove's standard messages of the totals (fleet/foxglove.py), beside them
+        self.view: Any = None
+        if foxglove:
+            from .foxglove import JSON_SCHEMAS, FleetView
+            self.view = FleetView()
+            self._json_schemas = {t: self._w.register_schema(n, "jsonschema",
+                                                             json.dumps(sc).encode())
+                                  for t, (n, sc) in JSON_SCHEMAS.items()}
+            self._proto_schemas: dict[str, int] = {}
         self.messages = 0
         self._closed = False
 
-    def _channel(self, topic: str, schema: int) -> int:
+    def _channel(self, topic: str, schema: int, encoding: str = "json") -> int:
         ch = self._channels.get(topic)
         if ch is None:
-            ch = self._channels[topic] = self._w.register_channel(topic, "json", schema)
+            ch = self._channels[topic] = self._w.register_channel(topic, encoding, schema)
         return ch
+
+    def _write_view(self, snapshot: dict[str, Any]) -> None:
+        for topic, wall, msg in self.view.messages(snapshot):
+            ns = int(wall * 1e9)
+            with self._lock:
+                if self._closed:
+                    return
+                if isinstance(msg, dict):
+                    ch = self._channel(topic, self._json_schemas[topic])
+                    data = json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
+                else:
+                    sid = self._proto_schemas.get(topic)
+                    if sid is None:
+                        sc = msg.get_schema()
+                        sid = self._proto_schemas[topic] = self._w.register_schema(
+                            sc.name, sc.encoding, bytes(sc.data))
+                    ch = self._channel(topic, sid, "protobuf")
+                    data = msg.encode()
+                self._w.add_message(ch, ns, data, ns)
+                self.messages += 1
 
     def _write(self, topic: str, schema: int, wall: float, data: bytes) -> None:
         ns = int(wall * 1e9)
@@ -86,6 +120,8 @@ class FleetRecorder:
         leaves a file readable up to here (``fleet --summarize`` reads it)."""
         self._write(T_TOTALS, self._totals_schema, float(snapshot["wall"]),
                     json.dumps(snapshot).encode())
+        if self.view is not None:
+            self._write_view(snapshot)
         with self._lock:
             if not self._closed:
                 self._w.flush()
@@ -100,4 +136,4 @@ class FleetRecorder:
             self._f.close()
 
 
-__all__ = ["META", "T_TOTALS", "FleetRecorder", "envelope_schema"]
+__all__ = ["META", "T_TOTALS", "VIEW_TOPICS", "FleetRecorder", "envelope_schema"]

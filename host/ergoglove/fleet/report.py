@@ -26,7 +26,7 @@ from typing import Any
 
 from . import protocol as p
 from .ledger import LEVELS, Ledger, Shifts, add_levels
-from .recording import META, T_TOTALS
+from .recording import META, T_TOTALS, VIEW_TOPICS
 
 FIGURE = "fleet_levels"
 FIGURE_WIDTH = 1200  # px; the height grows with the rows (28 px a bar)
@@ -168,6 +168,8 @@ def load_fleet(path: str | Path, progress: ProgressFn | None = None) -> FleetDat
                     topics[rec.id] = rec.topic
                 elif isinstance(rec, Message):
                     topic = topics.get(rec.channel_id, "")
+                    if topic in VIEW_TOPICS:
+                        continue  # the Foxglove view of the totals
                     if topic == T_TOTALS:
                         try:
                             totals = json.loads(rec.data)

@@ -74,6 +74,7 @@ class Totals:
     restarts: int = 0
     left: int = 0
     worker: str = ""
+    action_level: int = 0  # of the station's last scored frame (its status); 0 = none
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -103,6 +104,7 @@ class FleetService:
         self.last_bad = ""
         self.received = 0
         self.events: collections.deque[tuple[float, str]] = collections.deque(maxlen=500)
+        self.events_total = 0
         self.on_update: Callable[[p.Envelope], None] | None = None  # after each message
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -139,6 +141,7 @@ class FleetService:
 
     def _event(self, text: str) -> None:
         self.events.append((self.wall(), text))
+        self.events_total += 1  # a view shows each once (the deque forgets)
 
     def _station(self, name: str) -> StationState:
         st = self.stations.get(name)
@@ -371,7 +374,8 @@ class FleetService:
         return Totals(name, lv, win, sh, dec, sdec, faults, sorted(active), gaps, rec, dup,
                       online=st.online if st else True, silent=st.silent if st else False,
                       restarts=st.restarts if st else 0, left=st.left if st else 0,
-                      worker=st.worker if st else name)
+                      worker=st.worker if st else name,
+                      action_level=int(st.last_status.get("action_level", 0)) if st else 0)
 
     def station_totals(self) -> list[Totals]:
         now = self.wall()
@@ -396,7 +400,7 @@ class FleetService:
                 "workers": [t.to_json() for t in self.worker_totals()],
                 "received": self.received, "bad": self.bad,
                 "bad_reasons": dict(self.bad_reasons), "last_bad": self.last_bad,
-                "events": list(self.events)[-20:]}
+                "events": list(self.events)[-20:], "events_total": self.events_total}
 
     def close(self) -> None:
         self._stop.set()
