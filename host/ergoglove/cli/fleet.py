@@ -49,6 +49,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--interval", type=float, default=1.0, metavar="S")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S s")
+    p.add_argument("--storage", action="store_true",
+                   help="run the site's Zenoh router with a storage instead of the service: "
+                        "stations and fleet services join it with --connect ... "
+                        "--via-router, and a fleet service that starts late or restarts "
+                        "gets back what it keeps, also of stations that are gone")
+    p.add_argument("--keep", type=float, default=8 * 3600.0, metavar="S",
+                   help="--storage: keep each station's messages S s (default 8 h)")
     p.add_argument("--summarize", metavar="FILE.mcap",
                    help="print a plant summary (Markdown) of a fleet recording and exit")
     p.add_argument("--json", action="store_true",
@@ -92,6 +99,8 @@ def run(a: argparse.Namespace) -> int:
     if a.frames is not None and a.frames < 1:
         raise CliError("--frames must be >= 1")
     shifts = Shifts(_shifts(a.shifts), a.utc_offset)
+    if a.storage:
+        return _storage(a)
     frames = a.frames
     if frames is None and a.duration is None and not sys.stdout.isatty():
         frames = 1
@@ -115,7 +124,8 @@ def run(a: argparse.Namespace) -> int:
             except OSError as e:
                 raise CliError(f"--foxglove: {e}") from None
             print(f"Foxglove: ws://{a.foxglove_host}:{live.port}", file=sys.stderr)
-        z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site)
+        z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site,
+                       mode="client" if a.via_router else "peer")
     except CliError:
         if recorder is not None:
             recorder.close()
@@ -128,7 +138,8 @@ def run(a: argparse.Namespace) -> int:
                          silent_after_s=a.silent_after, recorder=recorder,
                          channels=CHANNELS if a.all_channels else COUNTED)
     try:
-        fleet.recover_all()
+        fleet.recover_all()  # the stations' own ledgers first: they cover whole boots
+        fleet.recover_storage()  # then the storage, if the site has one: gone stations
         _show(fleet, recorder, frames, a.interval, a.duration, live)
     except KeyboardInterrupt:
         pass
@@ -143,6 +154,33 @@ def run(a: argparse.Namespace) -> int:
         z.close()
     if a.json:
         print(json.dumps(snap, indent=1))
+    return 0
+
+
+def _storage(a: argparse.Namespace) -> int:
+    from ..fleet.storage import FleetStorage
+
+    if not a.keep > 0:
+        raise CliError("--keep must be > 0")
+    if a.users:
+        raise CliError("--storage with --users: access control on the storage router is "
+                       "not supported yet (docs/fleet.md)")
+    security = security_from_args(a, a.site)
+    z = open_zenoh(listen=a.listen or [DEFAULT_ENDPOINT], connect=a.connect,
+                   security=security, site=a.site, mode="router")
+    storage = FleetStorage(z, a.site, keep_s=a.keep)
+    start = time.monotonic()
+    try:
+        while a.duration is None or time.monotonic() - start < a.duration:
+            time.sleep(a.interval)
+            print(f"storage {a.site}: {len(storage.boots)} station boots, {storage.stored} "
+                  f"messages kept ({storage.bytes / 1e6:.1f} MB), {storage.dropped} "
+                  f"forgotten, {storage.bad} refused", file=sys.stderr, flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        storage.close()
+        z.close()
     return 0
 
 

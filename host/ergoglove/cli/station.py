@@ -18,6 +18,9 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def add_security_args(p: argparse.ArgumentParser, fleet: bool = False) -> None:
+    p.add_argument("--via-router", action="store_true",
+                   help="--connect names a Zenoh router (the site's storage, `ergoglove "
+                        "fleet --storage`): join it as a client, which it routes for")
     g = p.add_argument_group("security (docs/fleet.md)")
     g.add_argument("--user", default="", help="Zenoh user/password authentication: the "
                    "user name" + ("" if fleet else " (by convention the station's name)"))
@@ -74,7 +77,8 @@ def security_from_args(a: argparse.Namespace, site: str = "") -> Any:
                     acl_stations=acl)
 
 
-def open_zenoh(*, listen: list[str], connect: list[str], security: Any, site: str) -> Any:
+def open_zenoh(*, listen: list[str], connect: list[str], security: Any, site: str,
+               mode: str = "peer") -> Any:
     try:
         import zenoh  # noqa: F401
     except ImportError as e:
@@ -83,7 +87,7 @@ def open_zenoh(*, listen: list[str], connect: list[str], security: Any, site: st
     try:
         import zenoh
         return zenoh.open(make_config(listen=listen, connect=connect, security=security,
-                                      site=site))
+                                      site=site, mode=mode))
     except ValueError as e:
         raise CliError(str(e)) from None
     except Exception as e:  # zenoh.ZError: a bad endpoint, a port in use, a bad key file
@@ -171,6 +175,7 @@ def run(a: argparse.Namespace) -> int:
     if conf is not None:
         kwargs = {"scoring": conf.scoring_config(), "assistant": conf.assistant_config()}
     z = open_zenoh(listen=[], connect=a.connect or [DEFAULT_ENDPOINT], security=security,
+                   mode="client" if a.via_router else "peer",
                    site=a.site)
     sim = None
     port = a.port

@@ -240,8 +240,12 @@ class FleetService:
 
     # ------------------------------------------------------------------ recovery
     def _get(self, name: str, what: str, params: str = "") -> list[bytes]:
-        sel = p.query_key(self.site, name, what) + (f"?{params}" if params else "")
-        want = p.query_key(self.site, name, what)
+        return self._get_key(p.query_key(self.site, name, what), params)
+
+    def _get_key(self, want: str, params: str = "") -> list[bytes]:
+        """The replies sent under ``want`` itself (access control keeps a station's
+        replies to its own keys; anything else is not its answer)."""
+        sel = want + (f"?{params}" if params else "")
         import zenoh
 
         out = []
@@ -258,25 +262,31 @@ class FleetService:
         return out
 
     def _history(self, name: str) -> list[p.Envelope]:
+        return self._envelopes(self._get(name, "history",
+                                         "channels=" + ",".join(self.channels)), name)
+
+    def _envelopes(self, chunks: list[bytes], name: str, source: str = "history"
+                   ) -> list[p.Envelope]:
+        """The envelopes of ``name`` in history replies (JSON arrays), each checked."""
         envs = []
-        for chunk in self._get(name, "history", "channels=" + ",".join(self.channels)):
+        for chunk in chunks:
             try:
                 items = json.loads(chunk)
                 if not isinstance(items, list):
-                    raise p.PayloadError("history reply is not a list")
+                    raise p.PayloadError(f"{source} reply is not a list")
             except (ValueError, RecursionError) as e:
-                self._refuse(f"history of {name}: {e}")
+                self._refuse(f"{source} of {name}: {e}")
                 continue
             for item in items:
                 try:
                     env = p.decode(None, json.dumps(item).encode())
                 except p.PayloadError as e:
-                    self._refuse(f"history of {name}: {e}")
+                    self._refuse(f"{source} of {name}: {e}")
                     continue
                 if env.channel not in self.channels:
                     continue  # not asked for (a station may answer with more)
                 if env.station != name:
-                    self._refuse(f"history of {name} holds {env.station}'s messages")
+                    self._refuse(f"{source} of {name} holds {env.station}'s messages")
                     continue
                 envs.append(env)
         return envs
@@ -351,6 +361,41 @@ class FleetService:
             names.add(name)
             self._recover(name, boot)
         return len(names)
+
+    def recover_storage(self) -> int:
+        """Ask the site's Zenoh storage (``fleet --storage``, if there is one) for every
+        station boot it keeps, and count what it gives back: the boots of stations that
+        are gone or restarted, and whatever the live stream missed. Anything counted
+        already (live, or from a station's own ledger) is a duplicate and is not counted
+        again. Returns how many boots the storage listed."""
+        from .storage import storage_key
+
+        rows: list[Any] = []
+        for chunk in self._get_key(storage_key(self.site, "boots")):
+            try:
+                rows = json.loads(chunk)
+                if not isinstance(rows, list):
+                    raise ValueError("not a list")
+            except (ValueError, RecursionError) as e:
+                self._refuse(f"storage boots: {e}")
+                rows = []
+        n = 0
+        for row in rows:
+            try:
+                name = p.check_name("station", row["station"])
+                boot = p.check_name("boot", row["boot"])
+            except (KeyError, TypeError, ValueError) as e:
+                self._refuse(f"storage boots: {e}")
+                continue
+            n += 1
+            params = f"station={name};boot={boot};channels=" + ",".join(self.channels)
+            for env in self._envelopes(self._get_key(storage_key(self.site, "history"),
+                                                     params), name, "storage"):
+                if env.boot == boot:
+                    self.ingest(env)
+        if n:
+            self._event(f"storage: {n} station boot(s) given back")
+        return n
 
     # ------------------------------------------------------------------ reading
     def _totals(self, name: str, ledgers: list[Ledger], st: StationState | None,

@@ -86,13 +86,18 @@ def read_dictionary(path: str | Path) -> dict[str, str]:
 
 def make_config(*, listen: Sequence[str] = (), connect: Sequence[str] = (),
                 security: Security | None = None, site: str = "",
-                extra: Iterable[tuple[str, Any]] = ()) -> Any:
-    """A ``zenoh.Config``: peer mode, only the given endpoints, no scouting."""
+                extra: Iterable[tuple[str, Any]] = (), mode: str = "peer") -> Any:
+    """A ``zenoh.Config``: peer mode, only the given endpoints, no scouting.
+    ``router``: the storage's session (``fleet --storage``), which the stations and the
+    fleet join in ``client`` mode: a router forwards between its clients, not between
+    peers that have no link of their own (there is no gossip to make one)."""
     import zenoh
 
+    if mode not in ("peer", "client", "router"):
+        raise ValueError(f"mode {mode!r}: peer, client or router")
     c = zenoh.Config()
     ins = c.insert_json5
-    ins("mode", '"peer"')
+    ins("mode", json.dumps(mode))
     ins("scouting/multicast/enabled", "false")
     ins("scouting/gossip/enabled", "false")
     ins("listen/endpoints", json.dumps([_ok_endpoint(e) for e in listen]))
