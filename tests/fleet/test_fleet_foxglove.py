@@ -102,7 +102,7 @@ def test_live_fleet_reaches_a_foxglove_client(recorded: Any) -> None:
     try:
         ws = connect(f"ws://127.0.0.1:{live.port}", subprotocols=[
             "foxglove.sdk.v1", "foxglove.websocket.v1"], max_size=None, open_timeout=10,
-            legacy=True)
+            close_timeout=0.5, legacy=True)
         channels: dict[int, dict[str, Any]] = {}
         got: dict[str, bytes] = {}
         deadline = time.monotonic() + 10
