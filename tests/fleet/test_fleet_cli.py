@@ -63,3 +63,5 @@ def test_fleet_storage_runs_and_refuses_what_it_cannot_do(tmp_path: Path) -> Non
     rc, _, err = _run(["fleet", "--storage", "--listen", endpoint(free_port()),
                        "--duration", "0.3", "--interval", "0.1"])
     assert rc == 0 and "0 station boots" in err
+    rc, _, err = _run(["fleet", "--via-router"])
+    assert rc == 1 and "--via-router joins the router given by --connect" in err

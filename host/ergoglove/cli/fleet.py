@@ -99,6 +99,9 @@ def run(a: argparse.Namespace) -> int:
     if a.frames is not None and a.frames < 1:
         raise CliError("--frames must be >= 1")
     shifts = Shifts(_shifts(a.shifts), a.utc_offset)
+    if a.via_router and (a.storage or not a.connect):
+        raise CliError("--via-router joins the router given by --connect (the storage "
+                       "itself is the router)")
     if a.storage:
         return _storage(a)
     frames = a.frames
