@@ -39,11 +39,23 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="also subscribe to (and record) the samples, skeleton frames and "
                         "angles (default: only what the counts are made of)")
     p.add_argument("--overwrite", action="store_true", help="replace --record if it exists")
+    p.add_argument("--foxglove", type=int, default=None, metavar="PORT",
+                   help="serve the fleet live to Foxglove (WebSocket, 127.0.0.1:PORT; 0: any "
+                        "free port; layout docs/fleet-foxglove-layout.json)")
+    p.add_argument("--foxglove-host", default="127.0.0.1", metavar="ADDR",
+                   help="address the Foxglove server binds (default 127.0.0.1)")
     p.add_argument("--frames", type=int, default=None, metavar="N",
                    help="print N views, one per --interval, then exit")
     p.add_argument("--interval", type=float, default=1.0, metavar="S")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after S s")
+    p.add_argument("--storage", action="store_true",
+                   help="run the site's Zenoh router with a storage instead of the service: "
+                        "stations and fleet services join it with --connect ... "
+                        "--via-router, and a fleet service that starts late or restarts "
+                        "gets back what it keeps, also of stations that are gone")
+    p.add_argument("--keep", type=float, default=8 * 3600.0, metavar="S",
+                   help="--storage: keep each station's messages S s (default 8 h)")
     p.add_argument("--summarize", metavar="FILE.mcap",
                    help="print a plant summary (Markdown) of a fleet recording and exit")
     p.add_argument("--json", action="store_true",
@@ -87,6 +99,11 @@ def run(a: argparse.Namespace) -> int:
     if a.frames is not None and a.frames < 1:
         raise CliError("--frames must be >= 1")
     shifts = Shifts(_shifts(a.shifts), a.utc_offset)
+    if a.via_router and (a.storage or not a.connect):
+        raise CliError("--via-router joins the router given by --connect (the storage "
+                       "itself is the router)")
+    if a.storage:
+        return _storage(a)
     frames = a.frames
     if frames is None and a.duration is None and not sys.stdout.isatty():
         frames = 1
@@ -94,15 +111,29 @@ def run(a: argparse.Namespace) -> int:
     recorder = None
     if a.record:
         try:
-            recorder = FleetRecorder(a.record, a.site, overwrite=a.overwrite)
+            recorder = FleetRecorder(a.record, a.site, overwrite=a.overwrite,
+                                     shifts=shifts)
         except (OSError, FileExistsError) as e:
             raise CliError(f"--record: {e}") from None
+    if a.foxglove is not None and not 0 <= a.foxglove < 65536:
+        raise CliError("--foxglove: a port 0..65535")
     listen = [] if a.connect and not a.listen else (a.listen or [DEFAULT_ENDPOINT])
+    live = None
     try:
-        z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site)
+        if a.foxglove is not None:
+            from ..fleet.foxglove import FleetFoxgloveLive
+            try:
+                live = FleetFoxgloveLive(port=a.foxglove, host=a.foxglove_host)
+            except OSError as e:
+                raise CliError(f"--foxglove: {e}") from None
+            print(f"Foxglove: ws://{a.foxglove_host}:{live.port}", file=sys.stderr)
+        z = open_zenoh(listen=listen, connect=a.connect, security=security, site=a.site,
+                       mode="client" if a.via_router else "peer")
     except CliError:
         if recorder is not None:
             recorder.close()
+        if live is not None:
+            live.close()
         raise
     from ..fleet.protocol import CHANNELS
     from ..fleet.service import COUNTED
@@ -110,8 +141,9 @@ def run(a: argparse.Namespace) -> int:
                          silent_after_s=a.silent_after, recorder=recorder,
                          channels=CHANNELS if a.all_channels else COUNTED)
     try:
-        fleet.recover_all()
-        _show(fleet, recorder, frames, a.interval, a.duration)
+        fleet.recover_all()  # the stations' own ledgers first: they cover whole boots
+        fleet.recover_storage()  # then the storage, if the site has one: gone stations
+        _show(fleet, recorder, frames, a.interval, a.duration, live)
     except KeyboardInterrupt:
         pass
     finally:
@@ -120,14 +152,43 @@ def run(a: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.totals(snap)
             recorder.close()
+        if live is not None:
+            live.close()
         z.close()
     if a.json:
         print(json.dumps(snap, indent=1))
     return 0
 
 
+def _storage(a: argparse.Namespace) -> int:
+    from ..fleet.storage import FleetStorage
+
+    if not a.keep > 0:
+        raise CliError("--keep must be > 0")
+    if a.users:
+        raise CliError("--storage with --users: access control on the storage router is "
+                       "not supported yet (docs/fleet.md)")
+    security = security_from_args(a, a.site)
+    z = open_zenoh(listen=a.listen or [DEFAULT_ENDPOINT], connect=a.connect,
+                   security=security, site=a.site, mode="router")
+    storage = FleetStorage(z, a.site, keep_s=a.keep)
+    start = time.monotonic()
+    try:
+        while a.duration is None or time.monotonic() - start < a.duration:
+            time.sleep(a.interval)
+            print(f"storage {a.site}: {len(storage.boots)} station boots, {storage.stored} "
+                  f"messages kept ({storage.bytes / 1e6:.1f} MB), {storage.dropped} "
+                  f"forgotten, {storage.bad} refused", file=sys.stderr, flush=True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        storage.close()
+        z.close()
+    return 0
+
+
 def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,
-          duration: float | None) -> None:
+          duration: float | None, live: Any = None) -> None:
     from rich.console import Console
     from rich.live import Live
 
@@ -135,8 +196,11 @@ def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,
     start = time.monotonic()
 
     def tick() -> bool:
+        snap = fleet.snapshot()
         if recorder is not None:
-            recorder.totals(fleet.snapshot())
+            recorder.totals(snap)
+        if live is not None:
+            live.update(snap)
         return duration is None or time.monotonic() - start < duration
 
     if frames is not None or not sys.stdout.isatty():

@@ -74,6 +74,7 @@ class Totals:
     restarts: int = 0
     left: int = 0
     worker: str = ""
+    action_level: int = 0  # of the station's last scored frame (its status); 0 = none
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -103,6 +104,7 @@ class FleetService:
         self.last_bad = ""
         self.received = 0
         self.events: collections.deque[tuple[float, str]] = collections.deque(maxlen=500)
+        self.events_total = 0
         self.on_update: Callable[[p.Envelope], None] | None = None  # after each message
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -139,6 +141,7 @@ class FleetService:
 
     def _event(self, text: str) -> None:
         self.events.append((self.wall(), text))
+        self.events_total += 1  # a view shows each once (the deque forgets)
 
     def _station(self, name: str) -> StationState:
         st = self.stations.get(name)
@@ -237,35 +240,53 @@ class FleetService:
 
     # ------------------------------------------------------------------ recovery
     def _get(self, name: str, what: str, params: str = "") -> list[bytes]:
-        sel = p.query_key(self.site, name, what) + (f"?{params}" if params else "")
-        want = p.query_key(self.site, name, what)
+        return self._get_key(p.query_key(self.site, name, what), params)
+
+    def _get_key(self, want: str, params: str = "") -> list[bytes]:
+        """The replies sent under ``want`` itself (access control keeps a station's
+        replies to its own keys; anything else is not its answer)."""
+        sel = want + (f"?{params}" if params else "")
+        import zenoh
+
         out = []
-        for r in self.z.get(sel, timeout=RECOVER_TIMEOUT_S):
+        # NONE: Zenoh's default consolidation keeps only the latest reply per key, and a
+        # history comes as several replies under one key (chunks of 200 KiB). BLOCK: the
+        # replies inherit the query's congestion control, and DROP loses chunks when
+        # the link's queue is full.
+        for r in self.z.get(sel, timeout=RECOVER_TIMEOUT_S,
+                            consolidation=zenoh.ConsolidationMode.NONE,
+                            congestion_control=zenoh.CongestionControl.BLOCK):
             ok = r.ok
             if ok is not None and str(ok.key_expr) == want:
                 out.append(ok.payload.to_bytes())
         return out
 
     def _history(self, name: str) -> list[p.Envelope]:
+        return self._envelopes(self._get(name, "history",
+                                         "channels=" + ",".join(self.channels)), name)
+
+    def _envelopes(self, chunks: list[bytes], name: str, source: str = "history"
+                   ) -> list[p.Envelope]:
+        """The envelopes of ``name`` in history replies (JSON arrays), each checked."""
         envs = []
-        for chunk in self._get(name, "history", "channels=" + ",".join(self.channels)):
+        for chunk in chunks:
             try:
                 items = json.loads(chunk)
                 if not isinstance(items, list):
-                    raise p.PayloadError("history reply is not a list")
+                    raise p.PayloadError(f"{source} reply is not a list")
             except (ValueError, RecursionError) as e:
-                self._refuse(f"history of {name}: {e}")
+                self._refuse(f"{source} of {name}: {e}")
                 continue
             for item in items:
                 try:
                     env = p.decode(None, json.dumps(item).encode())
                 except p.PayloadError as e:
-                    self._refuse(f"history of {name}: {e}")
+                    self._refuse(f"{source} of {name}: {e}")
                     continue
                 if env.channel not in self.channels:
                     continue  # not asked for (a station may answer with more)
                 if env.station != name:
-                    self._refuse(f"history of {name} holds {env.station}'s messages")
+                    self._refuse(f"{source} of {name} holds {env.station}'s messages")
                     continue
                 envs.append(env)
         return envs
@@ -290,15 +311,23 @@ class FleetService:
         with self._lock:
             st = self._station(name)
             pending = st._pending.pop(boot, [])
+            recovered = led is not None
             if led is None:
                 led = Ledger(self.site, name, boot, st.worker, self.shifts)
-            else:
+            st.boots[boot] = led
+        done: set[tuple[str, int]] = set()
+        for env in [*history, *pending]:
+            if env.boot != boot or (env.channel, env.seq) in done:
+                continue
+            done.add((env.channel, env.seq))
+            if not self.ingest(env) and self.recorder is not None:
+                # Counted by the station's ledger before we listened: not new to the
+                # totals, but new to the file, so a report of the file sees it once.
+                self.recorder.message(env)
+        if recovered:  # counted, and in the recording: done
+            with self._lock:
                 st.recovered += 1
                 self._event(f"{name}: ledger recovered ({led.received()} messages)")
-            st.boots[boot] = led
-        for env in [*history, *pending]:
-            if env.boot == boot:
-                self.ingest(env)
 
     def _backfill(self, name: str) -> None:
         """A station back after a gap: what it kept and we missed."""
@@ -333,6 +362,41 @@ class FleetService:
             self._recover(name, boot)
         return len(names)
 
+    def recover_storage(self) -> int:
+        """Ask the site's Zenoh storage (``fleet --storage``, if there is one) for every
+        station boot it keeps, and count what it gives back: the boots of stations that
+        are gone or restarted, and whatever the live stream missed. Anything counted
+        already (live, or from a station's own ledger) is a duplicate and is not counted
+        again. Returns how many boots the storage listed."""
+        from .storage import storage_key
+
+        rows: list[Any] = []
+        for chunk in self._get_key(storage_key(self.site, "boots")):
+            try:
+                rows = json.loads(chunk)
+                if not isinstance(rows, list):
+                    raise ValueError("not a list")
+            except (ValueError, RecursionError) as e:
+                self._refuse(f"storage boots: {e}")
+                rows = []
+        n = 0
+        for row in rows:
+            try:
+                name = p.check_name("station", row["station"])
+                boot = p.check_name("boot", row["boot"])
+            except (KeyError, TypeError, ValueError) as e:
+                self._refuse(f"storage boots: {e}")
+                continue
+            n += 1
+            params = f"station={name};boot={boot};channels=" + ",".join(self.channels)
+            for env in self._envelopes(self._get_key(storage_key(self.site, "history"),
+                                                     params), name, "storage"):
+                if env.boot == boot:
+                    self.ingest(env)
+        if n:
+            self._event(f"storage: {n} station boot(s) given back")
+        return n
+
     # ------------------------------------------------------------------ reading
     def _totals(self, name: str, ledgers: list[Ledger], st: StationState | None,
                 now: float) -> Totals:
@@ -355,7 +419,8 @@ class FleetService:
         return Totals(name, lv, win, sh, dec, sdec, faults, sorted(active), gaps, rec, dup,
                       online=st.online if st else True, silent=st.silent if st else False,
                       restarts=st.restarts if st else 0, left=st.left if st else 0,
-                      worker=st.worker if st else name)
+                      worker=st.worker if st else name,
+                      action_level=int(st.last_status.get("action_level", 0)) if st else 0)
 
     def station_totals(self) -> list[Totals]:
         now = self.wall()
@@ -380,7 +445,7 @@ class FleetService:
                 "workers": [t.to_json() for t in self.worker_totals()],
                 "received": self.received, "bad": self.bad,
                 "bad_reasons": dict(self.bad_reasons), "last_bad": self.last_bad,
-                "events": list(self.events)[-20:]}
+                "events": list(self.events)[-20:], "events_total": self.events_total}
 
     def close(self) -> None:
         self._stop.set()
