@@ -433,15 +433,34 @@ static int gate(egsim_bno055_t *sim, uint8_t addr7, uint64_t *t)
     return EG_I2C_OK;
 }
 
-int egsim_bno055_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
+/* Table 4-8: t_IDLE_wacc_sum in suspend and low-power mode (PWR_MODE 2 and 1), else
+ * t_IDLE_wacc_nm. */
+static uint32_t idle_wacc_us(const egsim_bno055_t *sim)
 {
-    egsim_bno055_t *sim = ctx;
+    return sim->p0[R_PWR_MODE] != 0u ? sim->cfg.t_idle_wacc_suspend_us : sim->cfg.t_idle_wacc_us;
+}
+
+static int write_transfer(egsim_bno055_t *sim, uint8_t addr7, const uint8_t *data, size_t len)
+{
+    uint64_t arrival = now64(sim);
+    bool too_soon = sim->wrote && arrival - sim->last_write_end < idle_wacc_us(sim);
+    if (too_soon && addr7 == sim->cfg.address) {
+        sim->counters.writes_too_soon++;
+        if (sim->cfg.write_gap == EGSIM_GAP_NACK) {
+            sim->counters.transfers++;
+            sim->counters.nacks++;
+            return EG_I2C_NACK;
+        }
+    }
     uint64_t t = 0u;
     int rc = gate(sim, addr7, &t);
     if (rc != EG_I2C_OK) {
         return rc;
     }
     sim->counters.writes++;
+    if (too_soon) {
+        return EG_I2C_OK; /* EGSIM_GAP_LOST: acknowledged, not stored */
+    }
     if (len < 2u || data == NULL) {
         return EG_I2C_OK; /* address only (or nothing): sets the register pointer */
     }
@@ -464,6 +483,18 @@ int egsim_bno055_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len
         sim->offsets_loaded = sim->offset_mask == (1u << (R_OFFSET_LAST - R_OFFSET_FIRST + 1)) - 1u;
     }
     return EG_I2C_OK;
+}
+
+int egsim_bno055_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
+{
+    egsim_bno055_t *sim = ctx;
+    int rc = write_transfer(sim, addr7, data, len);
+    if (addr7 == sim->cfg.address) {
+        /* The idle time runs from this write's STOP, whatever became of it. */
+        sim->last_write_end = now64(sim);
+        sim->wrote = true;
+    }
+    return rc;
 }
 
 int egsim_bno055_read(void *ctx, uint8_t addr7, uint8_t reg, uint8_t *out, size_t len)
@@ -508,6 +539,9 @@ void egsim_bno055_config_defaults(egsim_bno055_config_t *cfg)
     cfg->fusion_start_us = EGSIM_BNO055_FUSION_START_US;
     cfg->clk_config_us = EGSIM_BNO055_CLK_CONFIG_US;
     cfg->burst_write = EGSIM_WRITE_ONE_BYTE;
+    cfg->t_idle_wacc_us = EGSIM_BNO055_T_IDLE_WACC_US;
+    cfg->t_idle_wacc_suspend_us = EGSIM_BNO055_T_IDLE_WACC_SUSPEND_US;
+    cfg->write_gap = EGSIM_GAP_LOST;
 }
 
 static uint32_t draw_between(uint64_t *rng, uint32_t lo, uint32_t hi)

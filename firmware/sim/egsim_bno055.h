@@ -36,6 +36,12 @@
  *  - CALIB_STAT rises while fusing (gyro after 0.5 s, mag 1 s, acc 2 s per level, SYS the
  *    lowest of them), or reads 0xFF as soon as fusion runs if the 22 offset bytes were
  *    all written in CONFIG mode since the last reset (section 3.11.4);
+ *  - the idle time between write accesses (section 4.6, Table 4-8): a write that starts
+ *    sooner than `t_idle_wacc_us` (t_IDLE_wacc_nm, 2 us) after the previous write ended,
+ *    or `t_idle_wacc_suspend_us` (t_IDLE_wacc_sum, 450 us) while PWR_MODE is low power or
+ *    suspend, is counted in writes_too_soon and, as `write_gap` says, ACKed but lost
+ *    (default: the datasheet states the minimum, not what breaking it does, so the model
+ *    takes the failure a driver cannot see) or NACKed; 0 turns the rule off;
  *  - clock stretching (section 4.6): every ACKed transfer stretches for a time drawn
  *    uniformly in [stretch_us, stretch_max_us] (fixed stretch_us if max <= it), spent
  *    through `stall`.
@@ -70,6 +76,10 @@ extern "C" {
 #define EGSIM_BNO055_T_TO_CONFIG_US    19000u /* operation mode -> CONFIG */
 #define EGSIM_BNO055_FUSION_START_US  100000u /* default first fused output after NDOF */
 #define EGSIM_BNO055_CLK_CONFIG_US     10000u /* SYS_CLK_STATUS busy after a CLK_SEL change */
+/* Table 4-8: idle time between write accesses, t_IDLE_wacc_nm (normal mode) and
+ * t_IDLE_wacc_sum (suspend mode, low-power mode 1). */
+#define EGSIM_BNO055_T_IDLE_WACC_US        2u
+#define EGSIM_BNO055_T_IDLE_WACC_SUSPEND_US 450u
 /* Ranges egsim_bno055_draw_timing() draws from (docs/bno055-model.md says why). */
 #define EGSIM_BNO055_T_POR_MIN_US     550000u
 #define EGSIM_BNO055_T_POR_MAX_US     750000u
@@ -103,6 +113,13 @@ typedef enum {
     EGSIM_WRITE_AUTO_INCREMENT, /* every byte, at successive addresses */
 } egsim_burst_write_t;
 
+/* What a write that comes sooner than t_IDLE_wacc after the previous one does. The
+ * datasheet gives the minimum only; the default is the failure a driver cannot see. */
+typedef enum {
+    EGSIM_GAP_LOST = 0,  /* default: ACKed, but not stored */
+    EGSIM_GAP_NACK,      /* not acknowledged */
+} egsim_write_gap_t;
+
 typedef struct {
     const eg_clock_t *clock;   /* required; the 32-bit time is extended to 64 bits */
     egsim_motion_t motion;     /* orientation == NULL: identity */
@@ -122,6 +139,9 @@ typedef struct {
     uint32_t stretch_max_us;   /* stretch drawn in [stretch_us, stretch_max_us] */
     egsim_burst_write_t burst_write;
     bool reset_any_mode;       /* accept RST_SYS outside CONFIG (not the datasheet) */
+    uint32_t t_idle_wacc_us;   /* min. idle between writes, normal power mode (2 us) */
+    uint32_t t_idle_wacc_suspend_us; /* the same in suspend and low-power mode (450 us) */
+    egsim_write_gap_t write_gap; /* what a write too soon does (EGSIM_GAP_LOST) */
 } egsim_bno055_config_t;
 
 typedef struct {
@@ -136,6 +156,7 @@ typedef struct {
     uint32_t mode_writes;     /* OPR_MODE writes */
     uint32_t burst_bytes_ignored; /* data bytes after the first of a write (EGSIM_WRITE_ONE_BYTE) */
     uint32_t resets_ignored;  /* RST_SYS written outside CONFIG mode */
+    uint32_t writes_too_soon; /* writes that came sooner than t_IDLE_wacc after the last */
 } egsim_bno055_counters_t;
 
 typedef struct egsim_bno055 {
@@ -161,6 +182,8 @@ typedef struct egsim_bno055 {
     bool wedged;              /* EGSIM_FAULT_WEDGED: NACK until power_on */
     uint64_t clk_busy_until;  /* SYS_CLK_STATUS reads 1 until then */
     uint64_t stretch_rng;     /* separate stream, so noise stays what the seed made it */
+    uint64_t last_write_end;  /* when the previous write transfer ended (its STOP) */
+    bool wrote;               /* there was one since power-on */
     /* bus and faults */
     egsim_fault_t fault;
     bool hung;

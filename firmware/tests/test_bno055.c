@@ -16,6 +16,7 @@
 
 #include "eg_bno055.h"
 #include "egsim_bno055.h"
+#include "eg_i2c_gap.h"
 
 /* ---- fixture ---- */
 
@@ -30,6 +31,7 @@ typedef struct {
     egsim_bno055_t sim;
     egsim_constant_motion_t cmotion;
     egsim_builtin_motion_t bmotion;
+    eg_i2c_gap_t gap;         /* the idle time between writes, as every port keeps it */
     eg_i2c_bus_t bus;
     eg_bno055_t drv;
 } sensor_t;
@@ -67,7 +69,10 @@ static void fx_setup(fx_t *f, uint32_t start_us, unsigned n, uint32_t stretch_us
         cfg.stall = vclock_stall;
         cfg.stall_ctx = &f->vc;
         egsim_bno055_init(&f->s[i].sim, &cfg);
-        f->s[i].bus = egsim_bno055_bus(&f->s[i].sim);
+        eg_i2c_gap_init(&f->s[i].gap, egsim_bno055_bus(&f->s[i].sim), &f->clock);
+        f->s[i].gap.wait_us = vclock_stall;
+        f->s[i].gap.wait_ctx = &f->vc;
+        f->s[i].bus = eg_i2c_gap_bus(&f->s[i].gap);
     }
 }
 
@@ -446,7 +451,9 @@ static void test_op_write_offsets(void **state)
     assert_false(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_READ_OFFSETS, NULL, 0)); /* busy */
     assert_int_equal(run_op(&f, NULL, &took), EG_BNO055_OP_DONE);
     assert_true(took >= 19000u + 7000u);
-    assert_true(took <= 19000u + 7000u + 10000u); /* + 3 polls of byte writes, the read-back */
+    /* + 3 polls of byte writes, the read-back, and the idle time before each of the
+     * 24 writes (Table 4-8) */
+    assert_true(took <= 19000u + 7000u + 10000u + 24u * (EG_BNO055_T_IDLE_WACC_US + 1u));
     assert_int_equal(f.s[0].drv.state, EG_BNO055_RUNNING);
     assert_offsets_in_sim(&f.s[0].sim, k_offsets);
     assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->ignored_writes, 0);
@@ -1234,6 +1241,127 @@ static void test_wrap_zero_run_timing(void **state)
     assert_true(f.s[0].drv.reset_seen);
 }
 
+/* ---- the idle time between writes (Table 4-8), kept by eg_i2c_gap ---- */
+
+typedef struct {
+    vclock_t *vc;
+    uint32_t write_at[8];
+    uint32_t write_end[8];
+    unsigned writes, reads;
+    uint32_t write_takes;
+} rec_bus_t;
+
+static int rec_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len)
+{
+    (void)addr7, (void)data, (void)len;
+    rec_bus_t *r = ctx;
+    if (r->writes < 8u) {
+        r->write_at[r->writes] = r->vc->now;
+        r->vc->now += r->write_takes;
+        r->write_end[r->writes] = r->vc->now;
+    }
+    r->writes++;
+    return EG_I2C_OK;
+}
+
+static int rec_read(void *ctx, uint8_t addr7, uint8_t reg, uint8_t *out, size_t len)
+{
+    (void)addr7, (void)reg;
+    rec_bus_t *r = ctx;
+    memset(out, 0, len);
+    r->reads++;
+    return EG_I2C_OK;
+}
+
+/* Each write starts more than t_IDLE_wacc after the previous one returned (one tick more
+ * than the gap, for a clock of 1 us resolution); so does a read right after a write (its
+ * register address is a write phase); a read does not restart the idle time. */
+static void test_gap_wrapper_spaces_writes(void **state)
+{
+    vclock_t vc = {1000u};
+    eg_clock_t clock = {&vc, vclock_now};
+    rec_bus_t r = {.vc = &vc, .write_takes = 50u};
+    eg_i2c_gap_t g;
+    eg_i2c_gap_init(&g, (eg_i2c_bus_t){&r, rec_write, rec_read, NULL}, &clock);
+    g.wait_us = vclock_stall;
+    g.wait_ctx = &vc;
+    eg_i2c_bus_t bus = eg_i2c_gap_bus(&g);
+    assert_null(bus.recover); /* none below: none above */
+    uint8_t w[2] = {0x3D, 0x00};
+    uint8_t b[4];
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_int_equal(r.write_at[0], 1000u); /* the first write does not wait */
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_int_equal(r.write_at[1] - r.write_end[0], EG_BNO055_T_IDLE_WACC_US + 1u);
+    vc.now += 1u;
+    assert_int_equal(bus.read(bus.ctx, 0x28, 0x00, b, 4), EG_I2C_OK);
+    assert_int_equal(vc.now - r.write_end[1], EG_BNO055_T_IDLE_WACC_US + 1u);
+    uint32_t t = vc.now;
+    assert_int_equal(bus.read(bus.ctx, 0x28, 0x00, b, 4), EG_I2C_OK);
+    assert_int_equal(vc.now, t); /* nothing to wait for any more */
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_int_equal(r.write_at[2], t); /* the read did not restart the idle time */
+    vc.now += 100u;
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_int_equal(r.write_at[3] - r.write_end[2], 100u); /* long past: no wait */
+    assert_int_equal(g.waits, 2);
+    assert_int_equal(r.reads, 2);
+}
+
+/* Without a wait callback the wrapper spins on the clock; a clock that does not move
+ * cannot hang the bus. */
+static uint32_t ticking_now(void *ctx) { return ++((vclock_t *)ctx)->now; }
+
+static void test_gap_wrapper_spins_on_the_clock_and_is_bounded(void **state)
+{
+    vclock_t vc = {0u};
+    eg_clock_t clock = {&vc, ticking_now};
+    rec_bus_t r = {.vc = &vc};
+    eg_i2c_gap_t g;
+    eg_i2c_gap_init(&g, (eg_i2c_bus_t){&r, rec_write, rec_read, NULL}, &clock);
+    eg_i2c_bus_t bus = eg_i2c_gap_bus(&g);
+    uint8_t w[2] = {0x3D, 0x00};
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    const uint32_t end0 = g.last_write_us;
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK);
+    assert_true(r.write_at[1] - end0 >= EG_BNO055_T_IDLE_WACC_US + 1u);
+    eg_clock_t frozen = {&vc, vclock_now};
+    g.clock = &frozen;
+    assert_int_equal(bus.write(bus.ctx, 0x28, w, 2), EG_I2C_OK); /* returns: bounded */
+    assert_int_equal(r.writes, 3);
+}
+
+/* Every write of a whole configuration (CONFIG, PWR_MODE, axis map, 22 offsets, NDOF) and
+ * of an operation keeps the idle time, so the chip takes all of them... */
+static void test_driver_writes_keep_the_idle_time(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    fx_up(&f, 0, k_offsets);
+    assert_offsets_in_sim(&f.s[0].sim, k_offsets);
+    assert_int_equal(egsim_bno055_peek(&f.s[0].sim, 0, EG_BNO055_AXIS_MAP_SIGN), 0x04);
+    assert_true(eg_bno055_begin(&f.s[0].drv, EG_BNO055_OP_SET_PLACEMENT, NULL, 2));
+    assert_int_equal(run_op(&f, NULL, NULL), EG_BNO055_OP_DONE);
+    assert_int_equal(egsim_bno055_peek(&f.s[0].sim, 0, EG_BNO055_AXIS_MAP_SIGN), 0x06);
+    assert_true(egsim_bno055_counters(&f.s[0].sim)->writes > 30u);
+    assert_int_equal(egsim_bno055_counters(&f.s[0].sim)->writes_too_soon, 0);
+    assert_true(f.s[0].gap.waits > 0u); /* back-to-back writes were there to space */
+    assert_int_equal(f.s[0].drv.health & EG_BNO055_HEALTH_VERIFY_FAILED, 0);
+}
+
+/* ... while the same driver on a bus that does not keep it loses writes, and its
+ * read-back sees it. */
+static void test_driver_without_the_idle_time_loses_writes(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, 1, 0);
+    f.s[0].bus = egsim_bno055_bus(&f.s[0].sim); /* the model's bus, unpaced */
+    fx_driver(&f, 0, 0, k_offsets, false);
+    (void)run_until_state(&f, EG_BNO055_RUNNING, 800000u);
+    assert_true(egsim_bno055_counters(&f.s[0].sim)->writes_too_soon > 0u);
+    assert_true((f.s[0].drv.health & EG_BNO055_HEALTH_VERIFY_FAILED) != 0u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1257,6 +1385,10 @@ int main(void)
         cmocka_unit_test(test_calib_stat_rises),
         cmocka_unit_test(test_status_read_fills_regs),
         cmocka_unit_test(test_op_write_offsets),
+        cmocka_unit_test(test_gap_wrapper_spaces_writes),
+        cmocka_unit_test(test_gap_wrapper_spins_on_the_clock_and_is_bounded),
+        cmocka_unit_test(test_driver_writes_keep_the_idle_time),
+        cmocka_unit_test(test_driver_without_the_idle_time_loses_writes),
         cmocka_unit_test(test_op_read_offsets_round_trip),
         cmocka_unit_test(test_op_read_offsets_defaults),
         cmocka_unit_test(test_op_no_samples_during_op),

@@ -11,6 +11,7 @@
 #include "eg_can.h"
 #include "eg_glove.h"
 #include "egsim_bno055.h"
+#include "eg_i2c_gap.h"
 #include "eg_vectors.h"
 #include "eg_vectors.inc"
 #include "egv_check.h"
@@ -142,6 +143,7 @@ static bool serial_out(void *ctx, const uint8_t *d, size_t n) { (void)ctx; (void
 
 static eg_glove_t glove;
 static egsim_bno055_t sims[2];
+static eg_i2c_gap_t gaps[2];
 static eg_clock_t clk = {.now_us = now};
 
 static void boot_glove(void)
@@ -156,7 +158,9 @@ static void boot_glove(void)
         sc.clock = &clk;
         sc.stall = stall;
         egsim_bno055_init(&sims[s], &sc);
-        cfg.bus[s] = egsim_bno055_bus(&sims[s]);
+        eg_i2c_gap_init(&gaps[s], egsim_bno055_bus(&sims[s]), &clk);
+        gaps[s].wait_us = stall;
+        cfg.bus[s] = eg_i2c_gap_bus(&gaps[s]);
         cfg.sensor[s] = (eg_bno055_config_t){.address = 0x28, .placement = 1};
     }
     cfg.clock = clk;

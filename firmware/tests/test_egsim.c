@@ -69,6 +69,7 @@ static uint8_t rd1(fx_t *f, uint8_t reg)
 static int wr1(fx_t *f, uint8_t reg, uint8_t v)
 {
     uint8_t b[2] = {reg, v};
+    f->vc.now += EGSIM_BNO055_T_IDLE_WACC_US; /* Table 4-8: the idle time a port keeps */
     return f->bus.write(f->bus.ctx, 0x28, b, 2);
 }
 
@@ -327,7 +328,7 @@ static void test_stretch_per_transfer(void **state)
     uint32_t t0 = f.vc.now;
     assert_int_equal(rd(&f, 0x00, &v, 1), EG_I2C_OK);
     assert_int_equal(wr1(&f, 0x3E, 0x00), EG_I2C_OK);
-    assert_int_equal(f.vc.now - t0, 240u);
+    assert_int_equal(f.vc.now - t0, 240u + EGSIM_BNO055_T_IDLE_WACC_US); /* + wr1's idle time */
     assert_int_equal(f.vc.stalls, 2);
 }
 
@@ -831,8 +832,8 @@ static void test_time_extends_across_wrap(void **state)
     to_ndof(&f);
     int16_t q[4];
     read_quat(&f, q);
-    uint64_t expect = (uint64_t)0xFFFFFFFFu - 100000u + EGSIM_BNO055_T_POR_US + EGSIM_BNO055_T_TO_OP_US +
-                      EGSIM_BNO055_FUSION_START_US;
+    uint64_t expect = (uint64_t)0xFFFFFFFFu - 100000u + EGSIM_BNO055_T_POR_US + EGSIM_BNO055_T_IDLE_WACC_US +
+                      EGSIM_BNO055_T_TO_OP_US + EGSIM_BNO055_FUSION_START_US;
     assert_int_equal(spy.last_t, expect);
     assert_true(spy.last_t > 0xFFFFFFFFull);
     f.vc.now += 1000u;
@@ -1092,12 +1093,80 @@ static void test_file_motion_drives_sim(void **state)
     egsim_file_motion_free(&fm);
 }
 
+/* ---- idle time between write accesses (section 4.6, Table 4-8) ---- */
+
+/* A write sent without wr1's idle time. */
+static int wr_now(fx_t *f, uint8_t reg, uint8_t v)
+{
+    uint8_t b[2] = {reg, v};
+    return f->bus.write(f->bus.ctx, 0x28, b, 2);
+}
+
+/* t_IDLE_wacc_nm = 2 us: a write 1 us after the previous one is ACKed and lost, one 2 us
+ * after it is stored; a read in between does not restart the idle time. */
+static void test_write_sooner_than_idle_time_is_lost(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    booted(&f);
+    assert_int_equal(wr_now(&f, 0x41, 0x21), EG_I2C_OK); /* AXIS_MAP_CONFIG, CONFIG mode */
+    f.vc.now += EGSIM_BNO055_T_IDLE_WACC_US - 1u;
+    assert_int_equal(wr_now(&f, 0x42, 0x04), EG_I2C_OK); /* too soon: ACKed ... */
+    assert_int_equal(rd1(&f, 0x42), 0x00);              /* ... and lost */
+    assert_int_equal(egsim_bno055_counters(&f.sim)->writes_too_soon, 1);
+    f.vc.now += 1u; /* 1 us after the lost write, but a write it was */
+    assert_int_equal(wr_now(&f, 0x42, 0x04), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x42), 0x00);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->writes_too_soon, 2);
+    f.vc.now += EGSIM_BNO055_T_IDLE_WACC_US;
+    assert_int_equal(wr_now(&f, 0x42, 0x04), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x42), 0x04);
+    assert_int_equal(rd1(&f, 0x41), 0x21);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->writes_too_soon, 2);
+}
+
+/* The other reading of the datasheet, as an option: the early write is not acknowledged. */
+static void test_write_sooner_than_idle_time_nack_option(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    f.sim.cfg.write_gap = EGSIM_GAP_NACK;
+    booted(&f);
+    assert_int_equal(wr_now(&f, 0x41, 0x21), EG_I2C_OK);
+    assert_int_equal(wr_now(&f, 0x42, 0x04), EG_I2C_NACK);
+    assert_int_equal(rd1(&f, 0x42), 0x00);
+    f.vc.now += EGSIM_BNO055_T_IDLE_WACC_US;
+    assert_int_equal(wr_now(&f, 0x42, 0x04), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x42), 0x04);
+}
+
+/* t_IDLE_wacc_sum = 450 us while PWR_MODE is suspend (2) or low power (1). */
+static void test_idle_time_in_suspend_mode_is_450us(void **state)
+{
+    fx_t f;
+    fx_setup(&f, 0, NULL);
+    booted(&f);
+    assert_int_equal(wr1(&f, 0x3E, 0x02), EG_I2C_OK); /* PWR_MODE = suspend */
+    f.vc.now += 100u;
+    assert_int_equal(wr_now(&f, 0x41, 0x21), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x41), 0x24); /* lost: reset value */
+    f.vc.now += EGSIM_BNO055_T_IDLE_WACC_SUSPEND_US;
+    assert_int_equal(wr_now(&f, 0x3E, 0x00), EG_I2C_OK); /* back to normal */
+    f.vc.now += EGSIM_BNO055_T_IDLE_WACC_US;
+    assert_int_equal(wr_now(&f, 0x41, 0x21), EG_I2C_OK);
+    assert_int_equal(rd1(&f, 0x41), 0x21);
+    assert_int_equal(egsim_bno055_counters(&f.sim)->writes_too_soon, 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_page0_reset_values),
         cmocka_unit_test(test_page1_switch_and_reset_values),
         cmocka_unit_test(test_burst_write_stores_first_byte_only),
+        cmocka_unit_test(test_write_sooner_than_idle_time_is_lost),
+        cmocka_unit_test(test_write_sooner_than_idle_time_nack_option),
+        cmocka_unit_test(test_idle_time_in_suspend_mode_is_450us),
         cmocka_unit_test(test_auto_increment_write_read),
         cmocka_unit_test(test_read_only_registers_ignore_writes),
         cmocka_unit_test(test_config_write_rules),

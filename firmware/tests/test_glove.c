@@ -11,6 +11,7 @@
 
 #include "eg_glove.h"
 #include "egsim_bno055.h"
+#include "eg_i2c_gap.h"
 #include "eg_vectors.h"
 #include "eg_vectors.inc"
 
@@ -26,6 +27,7 @@ typedef struct {
 typedef struct {
     uint32_t t;
     egsim_bno055_t sim[2];
+    eg_i2c_gap_t gap[2];      /* the idle time between writes, as every port keeps it */
     egsim_constant_motion_t motion[2];
     eg_clock_t clock;
     eg_glove_t glove;
@@ -122,7 +124,10 @@ static void boot(uint32_t t0, uint16_t first_seq)
         sc.stretch_us = g_stretch_us;
         sc.motion = egsim_motion_constant(&R.motion[s], s == 0 ? qh : qf);
         egsim_bno055_init(&R.sim[s], &sc);
-        R.cfg.bus[s] = egsim_bno055_bus(&R.sim[s]);
+        eg_i2c_gap_init(&R.gap[s], egsim_bno055_bus(&R.sim[s]), &R.clock);
+        R.gap[s].wait_us = stall;
+        R.gap[s].wait_ctx = &R;
+        R.cfg.bus[s] = eg_i2c_gap_bus(&R.gap[s]);
         R.cfg.sensor[s] = (eg_bno055_config_t){.address = 0x28, .placement = 1};
     }
     R.cfg.clock = R.clock;

@@ -19,6 +19,7 @@
 
 #include "eg_bno055.h"
 #include "egsim_bno055.h"
+#include "eg_i2c_gap.h"
 
 typedef struct {
     uint32_t now;
@@ -100,7 +101,11 @@ int main(int argc, char **argv)
         egsim_bno055_draw_timing(&sc, i + 1u);
         static egsim_bno055_t sim;
         egsim_bno055_init(&sim, &sc);
-        eg_i2c_bus_t bus = egsim_bno055_bus(&sim);
+        static eg_i2c_gap_t gap;
+        eg_i2c_gap_init(&gap, egsim_bno055_bus(&sim), &clock);
+        gap.wait_us = vstall;
+        gap.wait_ctx = &vc;
+        eg_i2c_bus_t bus = eg_i2c_gap_bus(&gap);
         eg_bno055_t d;
         eg_bno055_config_t dc = {EG_BNO055_ADDR_A, 1u, false};
         eg_bno055_init(&d, &bus, &dc, k_offsets, vc.now);

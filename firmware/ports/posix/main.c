@@ -23,6 +23,7 @@
 #include <sys/socket.h>
 
 #include "eg_glove.h"
+#include "eg_i2c_gap.h"
 #include "egsim_bno055.h"
 #include "egsim_motion.h"
 #include "txq.h"
@@ -44,6 +45,7 @@ typedef struct {
     struct app *app;
     unsigned index;
     egsim_bno055_t sim[EG_SENSORS];
+    eg_i2c_gap_t gap[EG_SENSORS]; /* the idle time between writes (Table 4-8) */
     egsim_builtin_motion_t builtin[EG_SENSORS];
     egsim_file_motion_t file_motion[EG_SENSORS];
     egsim_constant_motion_t live[EG_SENSORS]; /* --motion-udp: set by datagrams */
@@ -867,7 +869,10 @@ int main(int argc, char **argv)
                              : (eg_output_t){.ctx = a, .write = out_write};
         gc.storage = (eg_storage_t){.ctx = gl, .load = store_load, .save = store_save};
         for (unsigned s = 0; s < EG_SENSORS; s++) {
-            gc.bus[s] = egsim_bno055_bus(&gl->sim[s]);
+            /* The model is called in-process, so two writes can come well under the
+             * chip's 2 us apart: the gap is kept on the same clock the model uses. */
+            eg_i2c_gap_init(&gl->gap[s], egsim_bno055_bus(&gl->sim[s]), &a->clock);
+            gc.bus[s] = eg_i2c_gap_bus(&gl->gap[s]);
             gc.sensor[s] = (eg_bno055_config_t){.address = EG_BNO055_ADDR_A, .placement = 1,
                                                 .external_crystal = true};
         }

@@ -5,6 +5,7 @@
 #include "board.h"
 #include "board_pins.h"
 #include "can.h"
+#include "eg_i2c_gap.h"
 #include "flash_stm32.h"
 #include "i2c.h"
 
@@ -18,6 +19,8 @@ static i2c_bus_t g_i2c[EG_SENSORS] = {
     [EG_SENSOR_FOREARM] = {.regs = I2C2, .rcc_bit = RCC_APB1ENR_I2C2EN,
                            .scl = EG_PIN_I2C_FOREARM_SCL, .sda = EG_PIN_I2C_FOREARM_SDA},
 };
+static eg_i2c_gap_t g_gap[EG_SENSORS];
+static eg_clock_t g_clock;
 static flash_log_t g_log;
 
 static uint32_t clock_now(void *ctx)
@@ -28,11 +31,15 @@ static uint32_t clock_now(void *ctx)
 
 void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
 {
-    gc->clock = (eg_clock_t){.ctx = 0, .now_us = clock_now};
+    g_clock = (eg_clock_t){.ctx = 0, .now_us = clock_now};
+    gc->clock = g_clock;
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         g_i2c[s].pclk_hz = clk->apb1_hz;
         i2c_init(&g_i2c[s]);
-        gc->bus[s] = i2c_bus(&g_i2c[s]);
+        /* i2c_write returns once its STOP is on the bus and the controller may START
+         * again after t_BUF (1.3 us): the chip's 2 us between writes is kept on top. */
+        eg_i2c_gap_init(&g_gap[s], i2c_bus(&g_i2c[s]), &g_clock);
+        gc->bus[s] = eg_i2c_gap_bus(&g_gap[s]);
     }
     flash_stm32_log(&g_log);
     gc->storage = (eg_storage_t){.ctx = &g_log, .load = flash_log_load, .save = flash_log_save};

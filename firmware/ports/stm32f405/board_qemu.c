@@ -21,6 +21,7 @@
 #include <string.h>
 
 #include "board.h"
+#include "eg_i2c_gap.h"
 #include "egsim_bno055.h"
 #include "egsim_motion.h"
 #include "flash_log.h"
@@ -51,6 +52,7 @@ NOINIT volatile qemu_cfg_t g_qemu_cfg;
 NOINIT uint32_t g_ram_sector[1024u / 4u];
 
 static egsim_bno055_t g_sim[EG_SENSORS];
+static eg_i2c_gap_t g_gap[EG_SENSORS]; /* the idle time between writes, as on the board */
 static egsim_builtin_motion_t g_motion[EG_SENSORS];
 static eg_clock_t g_clock;
 static flash_log_t g_log;
@@ -151,7 +153,8 @@ void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
         egsim_builtin_motion_defaults(&g_motion[s], s == EG_SENSOR_HAND ? 1u : 0u);
         sc.motion = egsim_motion_builtin(&g_motion[s]);
         egsim_bno055_init(&g_sim[s], &sc);
-        gc->bus[s] = egsim_bno055_bus(&g_sim[s]);
+        eg_i2c_gap_init(&g_gap[s], egsim_bno055_bus(&g_sim[s]), &g_clock);
+        gc->bus[s] = eg_i2c_gap_bus(&g_gap[s]);
     }
     g_log = (flash_log_t){.base = (const volatile uint8_t *)g_ram_sector,
                           .size = sizeof g_ram_sector, .program = ram_program,
