@@ -31,3 +31,24 @@ def test_port_logic_on_the_host(tmp_path: Path) -> None:
     print(r.stdout)
     assert r.returncode == 0, r.stdout + r.stderr
     assert " 0 failures" in r.stdout
+
+
+def test_clock_security_on_the_host(tmp_path: Path) -> None:
+    """sys.c against fake RCC/FLASH/TIM2/SysTick registers: the clock security system
+    is on once the core runs from the crystal, and a runtime HSE failure (CSSF, the NMI)
+    leaves the clocks of an HSI-only start, reported once (test_stm32_clock.c)."""
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.fail("no host C compiler")
+    exe = tmp_path / "test_stm32_clock"
+    cmd = [cc, "-std=c11", "-Wall", "-Wextra", "-Werror", "-g",
+           "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+           "-DEG_STM32_HOST_TEST", f"-I{PORT}", f"-I{ROOT / 'firmware' / 'core'}",
+           str(ROOT / "tests" / "firmware" / "c" / "test_stm32_clock.c"),
+           str(PORT / "sys.c"), "-o", str(exe)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    print(r.stdout)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert " 0 failures" in r.stdout

@@ -17,5 +17,9 @@ void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk);
 void board_poll(eg_glove_t *g);
 /* Something waits that board_poll must handle now (then the loop does not sleep). */
 bool board_pending(void);
+/* The clocks changed while running (HSE failure, sys_clock_failed): retime the sensor
+ * buses, and stop CAN if its bit timing cannot tolerate the clock now running, as an
+ * HSI-only start refuses it. */
+void board_clock_changed(eg_glove_t *g, const sys_clocks_t *clk);
 
 #endif /* STM32_BOARD_H */

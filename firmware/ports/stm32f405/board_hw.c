@@ -29,6 +29,12 @@ static uint32_t clock_now(void *ctx)
     return sys_now_us();
 }
 
+static bool can_allowed(const sys_clocks_t *clk)
+{
+    const uint32_t tolerance = clk->hse_ok ? CAN_TOLERANCE_HSE_PPM : CAN_TOLERANCE_HSI_PPM;
+    return can_timing_ok(clk->apb1_hz, CAN_BITRATE, tolerance);
+}
+
 void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
 {
     g_clock = (eg_clock_t){.ctx = 0, .now_us = clock_now};
@@ -46,8 +52,7 @@ void board_setup(eg_glove_config_t *gc, const sys_clocks_t *clk)
     gc->node_id = (uint8_t)EG_STM32_CAN_NODE;
     /* On HSI (the crystal failed) no bit timing tolerates its +-1 %: no CAN then, and
      * STATUS / IDENTIFY say why (clock_source). */
-    const uint32_t tolerance = clk->hse_ok ? CAN_TOLERANCE_HSE_PPM : CAN_TOLERANCE_HSI_PPM;
-    if (!can_timing_ok(clk->apb1_hz, CAN_BITRATE, tolerance)) {
+    if (!can_allowed(clk)) {
         gc->node_id = 0u;
     }
     if (gc->node_id != 0u) {
@@ -66,3 +71,16 @@ void board_poll(eg_glove_t *g)
 }
 
 bool board_pending(void) { return can_rx_pending(); }
+
+void board_clock_changed(eg_glove_t *g, const sys_clocks_t *clk)
+{
+    for (unsigned s = 0; s < EG_SENSORS; s++) {
+        i2c_set_clock(&g_i2c[s], clk->apb1_hz);
+    }
+    if (g->cfg.node_id != 0u && !can_allowed(clk)) {
+        /* What an HSI-only start does: no CAN, and IDENTIFY says node 0. */
+        can_stop();
+        g->cfg.node_id = 0u;
+        g->cfg.can = (eg_can_t){0};
+    }
+}

@@ -195,3 +195,10 @@ void board_poll(eg_glove_t *g)
 }
 
 bool board_pending(void) { return false; }
+
+/* Never called: QEMU has no RCC model, so sys_clock_failed is always false there. */
+void board_clock_changed(eg_glove_t *g, const sys_clocks_t *clk)
+{
+    (void)g;
+    (void)clk;
+}

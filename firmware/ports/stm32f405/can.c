@@ -166,6 +166,13 @@ bool can_recv(can_frame_t *f)
 
 bool can_rx_pending(void) { return g_rx_tail != g_rx_head; }
 
+void can_stop(void)
+{
+    g_configured = false;
+    CAN1->MCR |= CAN_MCR_INRQ;
+    g_stats.started = false;
+}
+
 const can_stats_t *can_stats(void) { return &g_stats; }
 
 eg_can_t can_port(void)

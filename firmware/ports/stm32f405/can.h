@@ -59,6 +59,9 @@ bool can_init(uint32_t pclk_hz, uint8_t node);
 bool can_send(void *ctx, uint16_t id, const uint8_t *data, uint8_t dlc);
 bool can_recv(can_frame_t *f);
 bool can_rx_pending(void);
+/* Leave the bus (initialisation mode): its clock no longer allows a bit timing in spec.
+ * can_send refuses from then on. */
+void can_stop(void);
 const can_stats_t *can_stats(void);
 eg_can_t can_port(void);
 

@@ -43,6 +43,12 @@ void i2c_init(i2c_bus_t *b)
     configure(b);
 }
 
+void i2c_set_clock(i2c_bus_t *b, uint32_t pclk_hz)
+{
+    b->pclk_hz = pclk_hz;
+    configure(b);
+}
+
 /* Wait for `mask` in SR1. Errors: AF -> NACK; BERR/ARLO/OVR -> bus error. */
 static int wait_sr1(i2c_bus_t *b, uint32_t mask, uint32_t deadline)
 {

@@ -37,6 +37,9 @@ typedef struct {
 i2c_timing_t i2c_timing(uint32_t pclk_hz, uint32_t speed_hz);
 
 void i2c_init(i2c_bus_t *b);
+/* APB1 changed (HSE failure): the controller is reset and set up for `pclk_hz`. Call
+ * between transfers. */
+void i2c_set_clock(i2c_bus_t *b, uint32_t pclk_hz);
 int i2c_write(void *ctx, uint8_t addr7, const uint8_t *data, size_t len);
 int i2c_read(void *ctx, uint8_t addr7, uint8_t reg, uint8_t *out, size_t len);
 void i2c_recover(void *ctx);

@@ -24,7 +24,7 @@ static eg_glove_t g_glove;
 
 int main(void)
 {
-    const sys_clocks_t clk = sys_clock_init();
+    sys_clocks_t clk = sys_clock_init();
     sys_tick_init(&clk);
     usart_init(clk.apb2_hz, EG_STM32_BAUD);
 
@@ -45,6 +45,13 @@ int main(void)
         size_t n;
         while ((n = usart_read(buf, sizeof buf)) > 0u) {
             eg_glove_rx(&g_glove, buf, n);
+        }
+        if (sys_clock_failed(&clk)) {
+            /* The crystal failed while running: on HSI now (sys.h). Every divider
+             * follows, and STATUS / IDENTIFY report it. */
+            usart_set_clock(clk.apb2_hz, EG_STM32_BAUD);
+            board_clock_changed(&g_glove, &clk);
+            g_glove.cfg.clock_source = clk.clock_source;
         }
         board_poll(&g_glove);
         eg_glove_poll(&g_glove);

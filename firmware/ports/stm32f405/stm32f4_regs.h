@@ -39,6 +39,9 @@ typedef struct {
 #define RCC_CR_HSERDY     (1u << 17)
 #define RCC_CR_PLLON      (1u << 24)
 #define RCC_CR_PLLRDY     (1u << 25)
+#define RCC_CR_CSSON      (1u << 19) /* clock security system (section 7.2.7) */
+#define RCC_CIR_CSSF      (1u << 7)  /* HSE failed: set by hardware, raises the NMI */
+#define RCC_CIR_CSSC      (1u << 23) /* write 1: clears CSSF */
 #define RCC_PLLCFGR_PLLSRC_HSE (1u << 22)
 #define RCC_CFGR_SW_PLL   (2u << 0)
 #define RCC_CFGR_SWS_MASK (3u << 2)
@@ -319,5 +322,28 @@ _Static_assert(offsetof(can_regs_t, FA1R) == 0x21C, "CAN_FA1R");
 _Static_assert(offsetof(can_regs_t, FB) == 0x240, "CAN_F0R1");
 _Static_assert(offsetof(flash_regs_t, CR) == 0x10, "FLASH_CR");
 _Static_assert(offsetof(tim_regs_t, CNT) == 0x24, "TIMx_CNT");
+
+#ifdef EG_STM32_HOST_TEST
+/* White-box tests on the host (tests/firmware/c/test_stm32_clock.c): the registers the
+ * clock code uses are plain structs the test owns instead of the memory map. */
+extern rcc_regs_t eg_test_rcc;
+extern pwr_regs_t eg_test_pwr;
+extern flash_regs_t eg_test_flash;
+extern tim_regs_t eg_test_tim2;
+extern systick_regs_t eg_test_systick;
+extern volatile uint32_t eg_test_aircr;
+#undef RCC
+#undef PWR
+#undef FLASH
+#undef TIM2
+#undef SYSTICK
+#undef SCB_AIRCR
+#define RCC (&eg_test_rcc)
+#define PWR (&eg_test_pwr)
+#define FLASH (&eg_test_flash)
+#define TIM2 (&eg_test_tim2)
+#define SYSTICK (&eg_test_systick)
+#define SCB_AIRCR eg_test_aircr
+#endif
 
 #endif /* STM32F4_REGS_H */

@@ -1,5 +1,6 @@
 /*
- * sys.c -- RCC clock tree (RM0090 section 6), SysTick, microsecond clock.
+ * sys.c -- RCC clock tree (RM0090 section 6), the clock security system (section 7.2.7),
+ * SysTick, microsecond clock.
  */
 #include "sys.h"
 
@@ -25,7 +26,66 @@ sys_clocks_t sys_clock_init(void)
                       EG_CLOCK_NOT_REPORTED};
     return c;
 }
+
+/* No RCC model, so no clock security system and no HSE to lose. */
+bool sys_clock_failed(sys_clocks_t *c)
+{
+    (void)c;
+    return false;
+}
 #else
+#define HSI_HZ 16000000u
+#define CFGR_SW_AND_PRESCALERS (3u | 0xFCF0u) /* SW, HPRE, PPRE1, PPRE2 */
+
+static volatile bool g_hse_lost; /* set by the NMI, taken by sys_clock_failed */
+
+/* Everything at 16 MHz, as the clocks a failed crystal leaves: SysTick 1 ms, TIM2 1 MHz
+ * with its count kept (the core's clock must not jump). */
+static void retime_on_hsi(void)
+{
+    SYSTICK->LOAD = HSI_HZ / 1000u - 1u;
+    SYSTICK->VAL = 0u;
+    const uint32_t cnt = TIM2->CNT;
+    TIM2->PSC = HSI_HZ / 1000000u - 1u;
+    TIM2->EGR = TIM_EGR_UG; /* loads the prescaler now; zeroes the counter ... */
+    TIM2->CNT = cnt;        /* ... which gets its count back */
+}
+
+/*
+ * RM0090 section 7.2.7: with CSSON set, an HSE failure makes the hardware switch SYSCLK
+ * to HSI, stop the HSE and the PLL fed by it, set CSSF and raise the NMI, which re-enters
+ * until CSSF is cleared (CSSC). The AHB/APB prescalers stay as they were, so the buses
+ * would run at 16/4/8 MHz: they go back to 1 here, at once, with 0 flash wait states and
+ * the timers retimed, i.e. the clocks of an HSI-only start. The peripherals that divide
+ * those clocks (USART, I2C, CAN) are retimed by the main loop (sys_clock_failed).
+ * Any other NMI goes where it went before: Default_Handler, a reset.
+ */
+void NMI_Handler(void);
+void Default_Handler(void);
+void NMI_Handler(void)
+{
+    if ((RCC->CIR & RCC_CIR_CSSF) == 0u) {
+        Default_Handler();
+        return;
+    }
+    RCC->CIR |= RCC_CIR_CSSC;
+    RCC->CFGR &= ~CFGR_SW_AND_PRESCALERS;
+    FLASH->ACR = FLASH_ACR_PRFTEN | FLASH_ACR_ICEN | FLASH_ACR_DCEN; /* 0 WS at 16 MHz */
+    RCC->CR &= ~(RCC_CR_PLLON | RCC_CR_HSEON | RCC_CR_CSSON);
+    retime_on_hsi();
+    g_hse_lost = true;
+}
+
+bool sys_clock_failed(sys_clocks_t *c)
+{
+    if (!g_hse_lost || !c->hse_ok) {
+        return false;
+    }
+    const sys_clocks_t hsi = {HSI_HZ, HSI_HZ, HSI_HZ, HSI_HZ, false, EG_CLOCK_HSI_HSE_FAILED};
+    *c = hsi;
+    return true;
+}
+
 static bool wait_set(volatile uint32_t *reg, uint32_t mask, uint32_t value, uint32_t spins)
 {
     while (spins-- > 0u) {
@@ -86,6 +146,8 @@ sys_clocks_t sys_clock_init(void)
     c.tim_hz = 84000000u;
     c.hse_ok = true;
     c.clock_source = EG_CLOCK_HSE;
+    /* From now on a failing crystal is caught by the clock security system (NMI). */
+    RCC->CR |= RCC_CR_CSSON;
     return c;
 }
 #endif

@@ -27,6 +27,15 @@ typedef struct {
  * 168 MHz, so nothing is configured and 168/42/84 MHz are reported. */
 sys_clocks_t sys_clock_init(void);
 
+/* Runtime HSE failure (RM0090 7.2.7): sys_clock_init enables the clock security system
+ * once it runs from the crystal. If the crystal then fails, the hardware falls back to
+ * HSI and raises the NMI; the NMI handler sets every prescaler to 1 (16 MHz everywhere),
+ * 0 flash wait states, and retimes SysTick and TIM2 (the microsecond clock keeps its
+ * count). This returns true once after that, with `c` updated to what runs now
+ * (hse_ok false, EG_CLOCK_HSI_HSE_FAILED): the caller retimes USART, I2C and CAN, and
+ * reports the clock source. Always false in the QEMU build (no RCC model). */
+bool sys_clock_failed(sys_clocks_t *c);
+
 /* SysTick every 1 ms (it only wakes the main loop from WFI), and TIM2 as a free-running
  * 32-bit counter at 1 MHz: the microsecond clock. A hardware counter rather than counted
  * ticks because it cannot lose time: under QEMU, SysTick interrupts arrive late and the

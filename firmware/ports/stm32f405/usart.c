@@ -30,6 +30,8 @@ void usart_init(uint32_t pclk_hz, uint32_t baud)
     nvic_enable(IRQ_USART1, 2u);
 }
 
+void usart_set_clock(uint32_t pclk_hz, uint32_t baud) { USART1->BRR = usart_brr(pclk_hz, baud); }
+
 /* Feed the data register; called from the interrupt or with interrupts disabled. */
 static void tx_fill(void)
 {

@@ -14,6 +14,8 @@
 #define USART_RX_SIZE 512u
 
 void usart_init(uint32_t pclk_hz, uint32_t baud);
+/* The USART's clock changed (HSE failure): new baud divider, queued bytes kept. */
+void usart_set_clock(uint32_t pclk_hz, uint32_t baud);
 /* eg_output_t.write: all `len` bytes queued, or none (false). */
 bool usart_write(void *ctx, const uint8_t *data, size_t len);
 /* Up to `cap` received bytes; returns how many. */
