@@ -58,6 +58,9 @@ if(EG_ESP32_HOST)
   # CAN node 1 as on the board: every TWAI line of main.cpp runs.
   target_compile_definitions(glove-sim-esp32 PRIVATE EG_ESP32_CAN_NODE=1 _GNU_SOURCE)
   target_compile_options(glove-sim-esp32 PRIVATE -Wall -Wextra -Werror)
+  # The test bench's --rate/--seq0/--truth act on what main.cpp passes to eg_glove_init
+  # (arduino_host.cpp, __wrap_eg_glove_init): main.cpp itself stays as on the board.
+  target_link_options(glove-sim-esp32 PRIVATE -Wl,--wrap=eg_glove_init)
 endif()
 
 # Start-up and reset times of the driver against the model over its timing ranges

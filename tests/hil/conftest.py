@@ -6,8 +6,8 @@ names a callable ``factory(options: GloveOptions, workdir: Path) -> GloveHandle`
 QEMU image serving a pty). Without it every test runs three times: against build/glove-sim
 (built with ``make glove-sim`` if it is missing; a failing build fails the tests, it
 never skips them), against build/glove-sim-esp32 (the ESP32 port's main.cpp on the host
-Arduino-ESP32 API, ``make glove-sim-esp32``, built the same way; tests that need an option
-the port has no way to take -- rate, seq0, truth, link drop -- skip saying so) and against
+Arduino-ESP32 API, ``make glove-sim-esp32``, built the same way; rate, seq0, truth and
+the link drop are its host layer's options, main.cpp is as on the board) and against
 the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
 built with ``make firmware-stm32``); the QEMU run skips, with the reason, where
 qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it fails.
@@ -124,20 +124,23 @@ def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
 
 
 def esp32_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
-    # main.cpp sets its rate, first seq and link like the board does: no flags for them
-    for name in ("rate", "seq0", "link_drop", "truth"):
-        if getattr(o, name) not in (None, False):
-            pytest.skip(f"glove-sim-esp32 runs main.cpp as on the board: no {name} option")
+    # main.cpp runs as on the board; --rate, --seq0 and --truth are the host layer's
+    # (they adjust what main.cpp passes to eg_glove_init), --link-drop its pty's
     args: list[str] = []
-    for flag, v in (("--t0-us", o.t0_us), ("--seed", o.seed), ("--store", o.store),
+    for flag, v in (("--rate", o.rate), ("--seq0", o.seq0), ("--t0-us", o.t0_us),
+                    ("--link-drop", o.link_drop), ("--seed", o.seed), ("--store", o.store),
                     ("--timing-seed", o.timing_seed)):
         if v is not None:
             args += [flag, str(v)]
     for f in o.faults:
         args += ["--fault", f]
+    truth = None
+    if o.truth:
+        truth = workdir / "truth.txt"
+        args += ["--truth", str(truth)]
     link = workdir / "glove.pty"
     sim = SimGlove(args, binary=SIM_ESP32, link=link)
-    return SimHandle(sim, str(link), None, board_name="esp32")
+    return SimHandle(sim, str(link), truth, board_name="esp32")
 
 
 Launcher = Callable[[GloveOptions, Path], GloveHandle]

@@ -23,7 +23,16 @@
  *    RTR[20], mask bit 1 = don't care) queue for twai_receive, up to rx_queue_len;
  *    twai_transmit sends to the host. Without --slcan it runs on a bus with no other node.
  * Options: --pty, --link PATH, --die-with-parent, --fault S:KIND:AT[:DUR],
- * --store DIR, --seed N, --timing-seed N, --stretch-us N, --t0-us N, --slcan.
+ * --store DIR, --seed N, --timing-seed N, --stretch-us N, --t0-us N, --slcan, and the
+ * test bench's --rate N, --seq0 N, --truth FILE, --link-drop AT:DUR (as glove-sim's).
+ *
+ * The test bench, not the board: main.cpp sets its rate and first sequence number as on
+ * the board (the core's defaults), so --rate, --seq0 and --truth act on the
+ * configuration main.cpp hands to eg_glove_init, which the link wraps
+ * (-Wl,--wrap=eg_glove_init, CMakeLists.txt): __wrap_eg_glove_init below changes those
+ * fields only when the option is given and passes everything else through. --link-drop
+ * is a USB cable pulled out of the board's UART bridge: the pty (and --link) disappear
+ * for DUR s, and what the UART sends meanwhile goes nowhere.
  */
 #include <Arduino.h>
 #include <Preferences.h>
@@ -46,8 +55,11 @@
 #include <unistd.h>
 
 extern "C" {
+#include "eg_glove.h"
 #include "egsim_bno055.h"
 #include "egsim_motion.h"
+void __real_eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg);
+void __wrap_eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg);
 }
 
 void setup();
@@ -116,6 +128,10 @@ size_t g_can_rx_cap = 5;
 uint32_t g_filter_code, g_filter_mask = 0xFFFFFFFFu;
 void slcan_input(const uint8_t *data, size_t n);
 int g_fd = -1;
+int g_slave = -1;
+const char *g_link;
+double g_drop_at = -1, g_drop_dur;
+int g_drop_state; /* 0 before the drop, 1 unplugged, 2 plugged in again */
 std::vector<uint8_t> g_tx;
 size_t g_tx_cap = 128;
 std::vector<uint8_t> g_rx;
@@ -123,6 +139,7 @@ std::vector<uint8_t> g_rx;
 void pump_serial()
 {
     if (g_fd < 0) {
+        g_tx.clear(); /* the cable is out: the UART sends into an unpowered bridge */
         return;
     }
     uint8_t buf[4096];
@@ -170,9 +187,92 @@ void apply_faults()
     }
 }
 
+/* The pty the host opens, its slave held open in raw mode (as glove-sim: bytes sent
+ * before the host opens the port are not mangled, the master never sees a hangup), and
+ * --link pointing at it (replaced atomically, so an opener never sees it missing). */
+bool open_link()
+{
+    char name[128];
+    if (openpty(&g_fd, &g_slave, name, nullptr, nullptr) != 0) {
+        fprintf(stderr, "glove-sim-esp32: openpty: %s\n", strerror(errno));
+        return false;
+    }
+    struct termios tio;
+    tcgetattr(g_slave, &tio);
+    cfmakeraw(&tio);
+    tcsetattr(g_slave, TCSANOW, &tio);
+    fcntl(g_fd, F_SETFL, fcntl(g_fd, F_GETFL) | O_NONBLOCK);
+    if (g_link != nullptr) {
+        std::string tmp = std::string(g_link) + ".tmp" + std::to_string(getpid());
+        unlink(tmp.c_str());
+        if (symlink(name, tmp.c_str()) != 0 || rename(tmp.c_str(), g_link) != 0) {
+            fprintf(stderr, "glove-sim-esp32: symlink %s: %s\n", g_link, strerror(errno));
+            return false;
+        }
+    }
+    printf("glove-sim-esp32: serving %s on %s\n", g_slcan ? "SLCAN" : "the glove protocol", name);
+    fflush(stdout);
+    return true;
+}
+
+void close_link()
+{
+    close(g_fd);
+    close(g_slave);
+    g_fd = g_slave = -1;
+    g_rx.clear(); /* what was in flight is lost with the cable */
+    g_tx.clear();
+    g_slcan_open = false; /* an unplugged adapter forgets it was open */
+    if (g_link != nullptr) {
+        unlink(g_link);
+    }
+}
+
+void link_drop()
+{
+    const double t = (double)elapsed_us() / 1e6;
+    if (g_drop_at < 0) {
+        return;
+    }
+    if (g_drop_state == 0 && t >= g_drop_at) {
+        close_link();
+        g_drop_state = 1;
+    }
+    if (g_drop_state == 1 && t >= g_drop_at + g_drop_dur) {
+        if (!open_link()) {
+            exit(1);
+        }
+        g_drop_state = 2;
+    }
+}
+
+/* --rate, --seq0, --truth: 0 / false = as main.cpp set it */
+unsigned g_rate_hz;
+bool g_seq0_set;
+unsigned g_seq0;
+FILE *g_truth;
+
+/* glove-sim's --truth format: seq t_us, then each sensor's noise-free orientation behind
+ * the sample (zeros where the sample is not valid). */
+void on_sample(void *, const eg_sample_t *s)
+{
+    double q[EG_SENSORS][4];
+    for (unsigned i = 0; i < EG_SENSORS; i++) {
+        if (s->sensor[i].flags & EG_FLAG_VALID) {
+            egsim_bno055_last_quat(&g_sim[i], q[i]);
+        } else {
+            q[i][0] = q[i][1] = q[i][2] = q[i][3] = 0.0;
+        }
+    }
+    fprintf(g_truth, "%u %u %.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", (unsigned)s->seq,
+            (unsigned)s->t_us, q[0][0], q[0][1], q[0][2], q[0][3], q[1][0], q[1][1], q[1][2],
+            q[1][3]);
+}
+
 void background()
 {
     apply_faults();
+    link_drop();
     pump_serial();
 }
 
@@ -758,6 +858,22 @@ static bool parse_fault(const char *arg, Fault *f)
     return true;
 }
 
+extern "C" void __wrap_eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg)
+{
+    eg_glove_config_t c = *cfg;
+    if (g_rate_hz != 0) {
+        c.rate_hz = (uint16_t)g_rate_hz;
+    }
+    if (g_seq0_set) {
+        c.first_seq = (uint16_t)g_seq0;
+    }
+    if (g_truth != nullptr) {
+        c.on_sample = on_sample;
+        c.on_sample_ctx = nullptr;
+    }
+    __real_eg_glove_init(g, &c);
+}
+
 static bool parse_u64(const char *s, uint64_t *out)
 {
     char *end = nullptr;
@@ -772,9 +888,9 @@ static bool parse_u64(const char *s, uint64_t *out)
 
 int main(int argc, char **argv)
 {
-    const char *link = nullptr;
     bool die_with_parent = false, timing = false;
-    uint64_t seed = 1, timing_seed = 0, stretch = 100, t0 = 0;
+    uint64_t seed = 1, timing_seed = 0, stretch = 100, t0 = 0, u = 0;
+    const char *truth = nullptr;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : nullptr;
@@ -790,7 +906,25 @@ int main(int argc, char **argv)
         } else if (v == nullptr) {
             ok = false;
         } else if (strcmp(a, "--link") == 0) {
-            link = v;
+            g_link = v;
+        } else if (strcmp(a, "--rate") == 0) {
+            ok = parse_u64(v, &u) && u >= EG_RATE_MIN_HZ && u <= EG_RATE_MAX_HZ;
+            g_rate_hz = (unsigned)u;
+        } else if (strcmp(a, "--seq0") == 0) {
+            ok = parse_u64(v, &u) && u <= 65535u;
+            g_seq0 = (unsigned)u;
+            g_seq0_set = true;
+        } else if (strcmp(a, "--truth") == 0) {
+            truth = v;
+        } else if (strcmp(a, "--link-drop") == 0) {
+            char *end = nullptr;
+            g_drop_at = strtod(v, &end);
+            ok = *end == ':' && g_drop_at >= 0;
+            if (ok) {
+                const char *d = end + 1;
+                g_drop_dur = strtod(d, &end);
+                ok = end != d && *end == '\0' && g_drop_dur >= 0;
+            }
         } else if (strcmp(a, "--store") == 0) {
             g_store = v;
         } else if (strcmp(a, "--fault") == 0) {
@@ -820,6 +954,10 @@ int main(int argc, char **argv)
     if (die_with_parent) {
         prctl(PR_SET_PDEATHSIG, SIGTERM);
     }
+    if (truth != nullptr && (g_truth = fopen(truth, "w")) == nullptr) {
+        fprintf(stderr, "glove-sim-esp32: cannot write --truth %s: %s\n", truth, strerror(errno));
+        return 1;
+    }
     clock_gettime(CLOCK_MONOTONIC, &g_start);
     g_t0_us = t0;
     for (unsigned s = 0; s < 2; s++) {
@@ -839,37 +977,22 @@ int main(int argc, char **argv)
         sc.motion = egsim_motion_builtin(&g_motion[s]);
         egsim_bno055_init(&g_sim[s], &sc);
     }
-    int slave = -1;
-    char name[128];
-    if (openpty(&g_fd, &slave, name, nullptr, nullptr) != 0) {
-        fprintf(stderr, "glove-sim-esp32: openpty: %s\n", strerror(errno));
+    if (!open_link()) {
         return 1;
-    }
-    struct termios tio;
-    tcgetattr(slave, &tio);
-    cfmakeraw(&tio);
-    tcsetattr(slave, TCSANOW, &tio);
-    fcntl(g_fd, F_SETFL, fcntl(g_fd, F_GETFL) | O_NONBLOCK);
-    if (link != nullptr) {
-        unlink(link);
-        if (symlink(name, link) != 0) {
-            fprintf(stderr, "glove-sim-esp32: symlink %s: %s\n", link, strerror(errno));
-            return 1;
-        }
     }
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     signal(SIGPIPE, SIG_IGN);
-    printf("glove-sim-esp32: serving %s on %s\n", g_slcan ? "SLCAN" : "the glove protocol", name);
-    fflush(stdout);
-    (void)slave; /* kept open, as glove-sim does: output waits in the pty until read */
     setup();
     while (!g_stop) {
         background();
         loop();
     }
-    if (link != nullptr) {
-        unlink(link);
+    if (g_link != nullptr) {
+        unlink(g_link);
+    }
+    if (g_truth != nullptr) {
+        fclose(g_truth);
     }
     return 0;
 }
