@@ -86,3 +86,21 @@ def test_can_through_slcan(tmp_path: Path) -> None:
     finally:
         proc.terminate()
         proc.wait(5)
+
+
+@pytest.mark.parametrize("option", [["--rate", "0"], ["--rate", "101"], ["--seq0", "65536"],
+                                    ["--seq0", "-1"], ["--link-drop", "1.5"],
+                                    ["--link-drop", "1.5:"], ["--link-drop", "x:1"],
+                                    ["--truth", "/nonexistent-dir/truth.txt"]])
+def test_bench_options_reject_bad_values(option: list[str], tmp_path: Path) -> None:
+    """The host layer's --rate/--seq0/--link-drop/--truth: a bad value is one clear line
+    on stderr and an exit before anything is served."""
+    import subprocess
+
+    _built(SIM_ESP32, "glove-sim-esp32")
+    r = subprocess.run([str(SIM_ESP32), "--pty", "--link", str(tmp_path / "pty"), *option],
+                       capture_output=True, text=True, timeout=10)
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and option[0] in lines[0], r.stderr
+    assert "serving" not in r.stdout
