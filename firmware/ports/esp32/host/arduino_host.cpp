@@ -42,6 +42,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <pty.h>
 #include <signal.h>
 #include <stdio.h>
@@ -243,6 +244,29 @@ void link_drop()
             exit(1);
         }
         g_drop_state = 2;
+    }
+}
+
+eg_glove_t *g_glove_seen; /* what main.cpp passed to eg_glove_init */
+
+/* Between two calls of loop(): a real ESP32 spins in loop() until its next sample is due
+ * and nothing preempts it; on a shared Linux host a spinning process is the first to be
+ * preempted, and its samples come late. So the host sleeps until then instead, as
+ * glove-sim does: at most 1 ms (the driver's polling), woken by input on the pty. */
+void wait_for_work()
+{
+    if (g_glove_seen == nullptr || !g_rx.empty()) {
+        return;
+    }
+    uint32_t idle = eg_glove_idle_us(g_glove_seen);
+    idle = idle < 1000u ? idle : 1000u;
+    if (idle == 0u) {
+        return;
+    }
+    struct pollfd p = {g_fd, (short)(POLLIN | (g_tx.empty() ? 0 : POLLOUT)), 0};
+    struct timespec ts = {0, (long)idle * 1000L};
+    if (ppoll(&p, g_fd >= 0 ? 1 : 0, &ts, nullptr) < 0 && errno != EINTR) {
+        sleep_us(idle);
     }
 }
 
@@ -871,6 +895,7 @@ extern "C" void __wrap_eg_glove_init(eg_glove_t *g, const eg_glove_config_t *cfg
         c.on_sample = on_sample;
         c.on_sample_ctx = nullptr;
     }
+    g_glove_seen = g;
     __real_eg_glove_init(g, &c);
 }
 
@@ -986,6 +1011,7 @@ int main(int argc, char **argv)
     setup();
     while (!g_stop) {
         background();
+        wait_for_work();
         loop();
     }
     if (g_link != nullptr) {
