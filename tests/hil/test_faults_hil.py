@@ -40,7 +40,8 @@ def test_fault_on_one_sensor(start_glove: StartGlove, kind: str) -> None:
                     and len(tail) == 30 and all(s.hand.valid for s in tail))
         wait_until(recovered, 12, "the hand sensor to recover")
         offsets_after = dev.read_offsets(Sensor.HAND)
-        time.sleep(1.1)  # one more STATUS
+        n_status = len(rec.statuses)
+        wait_until(lambda: len(rec.statuses) > n_status, 2.0, "one more STATUS")
         status_seen = [st for _, st in rec.statuses]
     finally:
         dev.close()
