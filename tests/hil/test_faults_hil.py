@@ -103,7 +103,8 @@ def test_wedged_and_persistent_error_are_reported(start_glove: StartGlove) -> No
             return (time.monotonic() - t_start > replug_at and len(tail) == 30
                     and all(s.hand.valid and s.forearm.valid for s in tail))
         wait_until(recovered, 8, "both sensors to recover")
-        time.sleep(1.1)  # one more STATUS
+        n_status = len(rec.statuses)
+        wait_until(lambda: len(rec.statuses) > n_status, 2.0, "one more STATUS")
         final = dev.get_status()
         ident = dev.identify()
     finally:
