@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import os
 import random
+import re
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -209,3 +210,18 @@ def start_glove(tmp_path: Path, launcher: Launcher) -> Iterator[StartGlove]:
     yield start
     for h in handles:
         h.stop()
+    for h in handles:
+        if isinstance(h, SimHandle):
+            _check_write_idle_time(h)
+
+
+def _check_write_idle_time(h: SimHandle) -> None:
+    """glove-sim and glove-sim-esp32 report at exit what their simulated chips saw:
+    every write must have kept the BNO055's idle time after the previous one (Table 4-8,
+    eg_i2c_gap on every port), on the real clock, whatever the test did."""
+    err = h.sim.stderr_text()
+    seen = re.findall(r"(\w+): (\d+) writes, (\d+) sooner than t_IDLE_wacc", err)
+    if h.sim.proc.returncode != 0:
+        return  # killed: it reported nothing
+    assert seen, err
+    assert all(int(soon) == 0 for _, _, soon in seen), f"writes too soon: {seen}"

@@ -949,6 +949,11 @@ int main(int argc, char **argv)
     }
     for (unsigned k = 0; k < a->n_gloves; k++) {
         for (unsigned s = 0; s < EG_SENSORS; s++) {
+            /* What the chips saw of the idle time between writes (tests/hil checks it). */
+            const egsim_bno055_counters_t *c = egsim_bno055_counters(&a->gl[k].sim[s]);
+            fprintf(stderr, "glove-sim: glove %u %s: %u writes, %u sooner than t_IDLE_wacc\n", k,
+                    s == EG_SENSOR_HAND ? "hand" : "forearm", (unsigned)c->writes,
+                    (unsigned)c->writes_too_soon);
             egsim_file_motion_free(&a->gl[k].file_motion[s]);
         }
     }

@@ -1020,5 +1020,11 @@ int main(int argc, char **argv)
     if (g_truth != nullptr) {
         fclose(g_truth);
     }
+    for (unsigned s = 0; s < 2; s++) {
+        /* What the chips saw of the idle time between writes (tests/hil checks it). */
+        const egsim_bno055_counters_t *c = egsim_bno055_counters(&g_sim[s]);
+        fprintf(stderr, "glove-sim-esp32: %s: %u writes, %u sooner than t_IDLE_wacc\n",
+                s == 0 ? "hand" : "forearm", (unsigned)c->writes, (unsigned)c->writes_too_soon);
+    }
     return 0;
 }
