@@ -12,7 +12,7 @@
 
 static inline gpio_regs_t *gpio_port(uint8_t pin)
 {
-    return (gpio_regs_t *)(0x40020000u + 0x400u * (uint32_t)EG_PIN_PORT(pin));
+    return (gpio_regs_t *)(uintptr_t)(0x40020000u + 0x400u * (uint32_t)EG_PIN_PORT(pin));
 }
 
 static inline void gpio_mode(uint8_t pin, uint32_t mode, bool open_drain, uint32_t pull)

@@ -296,6 +296,7 @@ static inline void nvic_enable(int irq, uint8_t prio)
     NVIC_ISER[irq >> 5] = 1u << (irq & 31);
 }
 
+#ifndef EG_STM32_HOST_TEST
 static inline void irq_disable(void) { __asm volatile("cpsid i" ::: "memory"); }
 static inline void irq_enable(void) { __asm volatile("cpsie i" ::: "memory"); }
 static inline uint32_t irq_save(void)
@@ -309,6 +310,13 @@ static inline void irq_restore(uint32_t primask)
     __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
 }
 static inline void wfi(void) { __asm volatile("wfi" ::: "memory"); }
+#else /* white-box tests on the host: no interrupts to mask */
+static inline void irq_disable(void) {}
+static inline void irq_enable(void) {}
+static inline uint32_t irq_save(void) { return 0u; }
+static inline void irq_restore(uint32_t primask) { (void)primask; }
+static inline void wfi(void) {}
+#endif
 
 /* The register maps above, checked against RM0090's offsets at compile time. */
 _Static_assert(offsetof(rcc_regs_t, AHB1ENR) == 0x30, "RCC_AHB1ENR");
@@ -325,13 +333,22 @@ _Static_assert(offsetof(tim_regs_t, CNT) == 0x24, "TIMx_CNT");
 
 #ifdef EG_STM32_HOST_TEST
 /* White-box tests on the host (tests/firmware/c/test_stm32_clock.c): the registers the
- * clock code uses are plain structs the test owns instead of the memory map. */
+ * clock code (and its callers' retiming: I2C, CAN) uses are plain structs the test owns
+ * instead of the memory map. */
 extern rcc_regs_t eg_test_rcc;
 extern pwr_regs_t eg_test_pwr;
 extern flash_regs_t eg_test_flash;
 extern tim_regs_t eg_test_tim2;
 extern systick_regs_t eg_test_systick;
 extern volatile uint32_t eg_test_aircr;
+extern i2c_regs_t eg_test_i2c1, eg_test_i2c2;
+extern can_regs_t eg_test_can1;
+#undef I2C1
+#undef I2C2
+#undef CAN1
+#define I2C1 (&eg_test_i2c1)
+#define I2C2 (&eg_test_i2c2)
+#define CAN1 (&eg_test_can1)
 #undef RCC
 #undef PWR
 #undef FLASH
