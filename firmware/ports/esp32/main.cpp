@@ -51,6 +51,7 @@ Bus g_bus[EG_SENSORS] = {
     {&Wire1, EG_PIN_I2C_FOREARM_SDA, EG_PIN_I2C_FOREARM_SCL},
 };
 eg_i2c_gap_t g_gap[EG_SENSORS]; /* the BNO055's idle time between writes (Table 4-8) */
+eg_clock_t g_gap_clock;         /* the core's clock, which they wait on */
 Preferences g_prefs;
 eg_glove_t g_glove;
 bool g_can_up;
@@ -142,7 +143,6 @@ void i2c_recover(void *ctx)
 }
 
 uint32_t clock_now_us(void *) { return static_cast<uint32_t>(esp_timer_get_time()); }
-const eg_clock_t g_clock = {nullptr, clock_now_us};
 
 bool serial_write(void *, const uint8_t *data, size_t len)
 {
@@ -229,7 +229,8 @@ void setup()
     g_prefs.begin("ergoglove", false);
 
     eg_glove_config_t gc = {};
-    gc.clock = g_clock;
+    gc.clock = eg_clock_t{nullptr, clock_now_us};
+    g_gap_clock = gc.clock;
     gc.output = eg_output_t{nullptr, serial_write};
     gc.storage = eg_storage_t{nullptr, nvs_load, nvs_save};
     for (unsigned s = 0; s < EG_SENSORS; s++) {
@@ -237,7 +238,7 @@ void setup()
         /* endTransmission returns after its STOP, and the next transfer can START at
          * once: the chip's 2 us between write accesses is kept on top. */
         eg_i2c_gap_init(&g_gap[s], eg_i2c_bus_t{&g_bus[s], i2c_write, i2c_read, i2c_recover},
-                        &g_clock);
+                        &g_gap_clock);
         gc.bus[s] = eg_i2c_gap_bus(&g_gap[s]);
         /* Address strap low (0x28), placement P1, the breakout's 32.768 kHz crystal. */
         gc.sensor[s] = eg_bno055_config_t{};
