@@ -22,9 +22,9 @@
 #include <esp_timer.h>
 
 extern "C" {
+#include "eg_i2c_gap.h"
 #include "eg_can.h"
 #include "eg_glove.h"
-#include "eg_i2c_gap.h"
 }
 #include "pins.h"
 
