@@ -6,8 +6,8 @@ names a callable ``factory(options: GloveOptions, workdir: Path) -> GloveHandle`
 QEMU image serving a pty). Without it every test runs three times: against build/glove-sim
 (built with ``make glove-sim`` if it is missing; a failing build fails the tests, it
 never skips them), against build/glove-sim-esp32 (the ESP32 port's main.cpp on the host
-Arduino-ESP32 API, ``make glove-sim-esp32``, built the same way; tests that need an option
-the port has no way to take -- rate, seq0, truth, link drop -- skip saying so) and against
+Arduino-ESP32 API, ``make glove-sim-esp32``, built the same way; rate, seq0, truth and
+the link drop are its host layer's options, main.cpp is as on the board) and against
 the STM32F405 image under QEMU (tests/hil_qemu/qemu_glove.py,
 built with ``make firmware-stm32``); the QEMU run skips, with the reason, where
 qemu-system-arm or the ARM toolchain is missing, except under CI=true, where it fails.
@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import os
 import random
+import re
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -124,20 +125,23 @@ def sim_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
 
 
 def esp32_launcher(o: GloveOptions, workdir: Path) -> SimHandle:
-    # main.cpp sets its rate, first seq and link like the board does: no flags for them
-    for name in ("rate", "seq0", "link_drop", "truth"):
-        if getattr(o, name) not in (None, False):
-            pytest.skip(f"glove-sim-esp32 runs main.cpp as on the board: no {name} option")
+    # main.cpp runs as on the board; --rate, --seq0 and --truth are the host layer's
+    # (they adjust what main.cpp passes to eg_glove_init), --link-drop its pty's
     args: list[str] = []
-    for flag, v in (("--t0-us", o.t0_us), ("--seed", o.seed), ("--store", o.store),
+    for flag, v in (("--rate", o.rate), ("--seq0", o.seq0), ("--t0-us", o.t0_us),
+                    ("--link-drop", o.link_drop), ("--seed", o.seed), ("--store", o.store),
                     ("--timing-seed", o.timing_seed)):
         if v is not None:
             args += [flag, str(v)]
     for f in o.faults:
         args += ["--fault", f]
+    truth = None
+    if o.truth:
+        truth = workdir / "truth.txt"
+        args += ["--truth", str(truth)]
     link = workdir / "glove.pty"
     sim = SimGlove(args, binary=SIM_ESP32, link=link)
-    return SimHandle(sim, str(link), None, board_name="esp32")
+    return SimHandle(sim, str(link), truth, board_name="esp32")
 
 
 Launcher = Callable[[GloveOptions, Path], GloveHandle]
@@ -206,3 +210,18 @@ def start_glove(tmp_path: Path, launcher: Launcher) -> Iterator[StartGlove]:
     yield start
     for h in handles:
         h.stop()
+    for h in handles:
+        if isinstance(h, SimHandle):
+            _check_write_idle_time(h)
+
+
+def _check_write_idle_time(h: SimHandle) -> None:
+    """glove-sim and glove-sim-esp32 report at exit what their simulated chips saw:
+    every write must have kept the BNO055's idle time after the previous one (Table 4-8,
+    eg_i2c_gap on every port), on the real clock, whatever the test did."""
+    err = h.sim.stderr_text()
+    seen = re.findall(r"(\w+): (\d+) writes, (\d+) sooner than t_IDLE_wacc", err)
+    if h.sim.proc.returncode != 0:
+        return  # killed: it reported nothing
+    assert seen, err
+    assert all(int(soon) == 0 for _, _, soon in seen), f"writes too soon: {seen}"

@@ -24,6 +24,7 @@
 #include <esp_timer.h>
 
 extern "C" {
+#include "eg_i2c_gap.h"
 #include "eg_can.h"
 #include "eg_glove.h"
 #include "eg_txq.h"
@@ -52,6 +53,8 @@ Bus g_bus[EG_SENSORS] = {
     {&Wire, EG_PIN_I2C_HAND_SDA, EG_PIN_I2C_HAND_SCL},
     {&Wire1, EG_PIN_I2C_FOREARM_SDA, EG_PIN_I2C_FOREARM_SCL},
 };
+eg_i2c_gap_t g_gap[EG_SENSORS]; /* the BNO055's idle time between writes (Table 4-8) */
+eg_clock_t g_gap_clock;         /* the core's clock, which they wait on */
 Preferences g_prefs;
 eg_glove_t g_glove;
 bool g_can_up;
@@ -255,11 +258,16 @@ void setup()
 
     eg_glove_config_t gc = {};
     gc.clock = eg_clock_t{nullptr, clock_now_us};
+    g_gap_clock = gc.clock;
     gc.output = eg_output_t{nullptr, serial_write};
     gc.storage = eg_storage_t{nullptr, nvs_load, nvs_save};
     for (unsigned s = 0; s < EG_SENSORS; s++) {
         bus_begin(&g_bus[s]);
-        gc.bus[s] = eg_i2c_bus_t{&g_bus[s], i2c_write, i2c_read, i2c_recover};
+        /* endTransmission returns after its STOP, and the next transfer can START at
+         * once: the chip's 2 us between write accesses is kept on top. */
+        eg_i2c_gap_init(&g_gap[s], eg_i2c_bus_t{&g_bus[s], i2c_write, i2c_read, i2c_recover},
+                        &g_gap_clock);
+        gc.bus[s] = eg_i2c_gap_bus(&g_gap[s]);
         /* Address strap low (0x28), placement P1, the breakout's 32.768 kHz crystal. */
         gc.sensor[s] = eg_bno055_config_t{};
         gc.sensor[s].address = EG_BNO055_ADDR_A;
