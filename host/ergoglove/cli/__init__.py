@@ -4,10 +4,11 @@
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
 
-from ._common import CliError, Parser, resolve_port
+from ._common import CliError, Parser, interrupted_exit, resolve_port, stop_on_sigterm
 
 SUBCOMMANDS = ["sim_glove", "stream", "identify", "offsets", "ports", "flash", "config",
                "record", "replay", "plot", "report", "experiment", "calibrate", "demo",
@@ -36,16 +37,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not hasattr(args, "run"):
         parser.print_help(sys.stderr)
         return 2
+    old_sigterm = stop_on_sigterm()
     try:
         resolve_port(args)
         return int(args.run(args) or 0)
     except KeyboardInterrupt:
-        return 130
+        return interrupted_exit()
     except BrokenPipeError:
         return 0
     except (CliError, DeviceError, TransportError, TimeoutError, OSError, ValueError) as e:
         print(f"ergoglove: error: {e}", file=sys.stderr)
         return 1
+    finally:
+        if old_sigterm is not None:
+            signal.signal(signal.SIGTERM, old_sigterm)
 
 
 if __name__ == "__main__":

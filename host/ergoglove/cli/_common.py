@@ -4,7 +4,9 @@ a device from --port."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+from types import FrameType
 from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
@@ -13,6 +15,49 @@ if TYPE_CHECKING:
 
 class CliError(Exception):
     """A user mistake or an unusable environment: printed as one line, exit status 1."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a service manager, ``kill``, ``timeout``) unwinds a command exactly as
+    Ctrl-C does: the same summary, the same closed files; only the exit status differs."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+# The signal that interrupted the command; Ctrl-C unless a Terminated was raised.
+_stopped_by: list[int] = [int(signal.SIGINT)]
+
+
+def _on_terminate(signum: int, frame: FrameType | None) -> None:
+    _stopped_by[0] = signum
+    # A second SIGTERM during the cleanup kills at once, as a second Ctrl-C would.
+    signal.signal(signum, signal.SIG_DFL)
+    raise Terminated(signum)
+
+
+def stop_on_sigterm() -> Any:
+    """Make SIGTERM raise :class:`Terminated` in the main thread (``main`` does this for
+    every command, so each one's ``except KeyboardInterrupt`` path serves both). Returns
+    the previous handler, None when not on the main thread (``main`` called by a test)."""
+    import threading
+    _stopped_by[0] = int(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _on_terminate)
+
+
+def note_stop_signal(signum: int) -> None:
+    """Record the signal a command handled itself (``record`` stops its loop on SIGTERM
+    instead of unwinding), so :func:`interrupted_exit` reports it."""
+    _stopped_by[0] = int(signum)
+
+
+def interrupted_exit() -> int:
+    """The shell's status for a command stopped by a signal after its summary: 128 + the
+    signal's number (130 for Ctrl-C, 143 for SIGTERM)."""
+    return 128 + _stopped_by[0]
 
 
 class Parser(argparse.ArgumentParser):

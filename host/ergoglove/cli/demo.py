@@ -4,6 +4,7 @@ with no hardware (see ``ergoglove.demo``)."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -63,5 +64,6 @@ def run(a: argparse.Namespace) -> int:
     except DemoError as e:
         raise CliError(str(e)) from None
     if res.interrupted:
-        return 130
+        # 128 + the signal's number: 130 for Ctrl-C, 143 for SIGTERM, as a shell expects
+        return 128 + int(getattr(signal.Signals, res.interrupted, signal.SIGINT))
     return 0 if res.ok else 1

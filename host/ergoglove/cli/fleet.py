@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Any
 
-from ._common import CliError
+from ._common import CliError, interrupted_exit
 from .station import DEFAULT_ENDPOINT, add_security_args, open_zenoh, security_from_args
 
 
@@ -109,11 +109,12 @@ def run(a: argparse.Namespace) -> int:
     fleet = FleetService(z, a.site, window_s=a.window, shifts=shifts,
                          silent_after_s=a.silent_after, recorder=recorder,
                          channels=CHANNELS if a.all_channels else COUNTED)
+    interrupted = False
     try:
         fleet.recover_all()
         _show(fleet, recorder, frames, a.interval, a.duration)
     except KeyboardInterrupt:
-        pass
+        interrupted = True  # Ctrl-C or SIGTERM: the totals are still written, then 130/143
     finally:
         snap = fleet.snapshot()
         fleet.close()
@@ -123,7 +124,7 @@ def run(a: argparse.Namespace) -> int:
         z.close()
     if a.json:
         print(json.dumps(snap, indent=1))
-    return 0
+    return interrupted_exit() if interrupted else 0
 
 
 def _show(fleet: Any, recorder: Any, frames: int | None, interval: float,

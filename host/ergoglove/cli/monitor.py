@@ -14,6 +14,7 @@ from ._common import (
     CliError,
     add_force_arg,
     add_port_args,
+    interrupted_exit,
     no_data,
     pipeline_kwargs,
     refuse_overwrite,
@@ -192,7 +193,7 @@ def run(a: argparse.Namespace) -> int:
           f"{s.crc_errors}, dropped bytes {s.decoder.get('dropped_bytes', 0)}, "
           f"{s.steps} scores, {s.decisions} decisions", file=sys.stderr)
     if interrupted:
-        return 130
+        return interrupted_exit()
     if state.samples == 0:
         raise no_data(a.port)
     return 0

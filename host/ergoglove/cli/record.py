@@ -17,7 +17,9 @@ from ._common import (
     CliError,
     add_force_arg,
     add_port_args,
+    interrupted_exit,
     no_data,
+    note_stop_signal,
     pipeline_kwargs,
     refuse_overwrite,
     settings,
@@ -150,6 +152,9 @@ def run(a: argparse.Namespace) -> int:
     rec = LiveRecorder(session, transport, skeletons=skeletons, duration=a.duration)
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
+        # Stop the loop rather than unwind it: the file is finished by the same path as
+        # the end of --duration.
+        note_stop_signal(signum)
         rec.stop(signal.Signals(signum).name)
 
     old = signal.signal(signal.SIGTERM, on_signal)
@@ -181,8 +186,8 @@ def run(a: argparse.Namespace) -> int:
     if stats.skeleton_error:
         print(f"ergoglove record: warning: skeleton source failed: {stats.skeleton_error}",
               file=sys.stderr)
-    if stats.reason == "SIGINT":
-        return 130  # after the summary, as a shell expects of Ctrl-C
+    if stats.reason in ("SIGINT", "SIGTERM"):
+        return interrupted_exit()  # after the summary, as a shell expects (130, 143)
     if skeletons is not None and c.skeletons == 0:
         # A wrong topic or body gives a recording without any skeleton: say so, fail.
         print(f"ergoglove record: error: the skeleton source {a.skeleton} gave no frame "

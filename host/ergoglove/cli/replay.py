@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from ._common import CliError, add_force_arg, refuse_overwrite
+from ._common import CliError, add_force_arg, interrupted_exit, refuse_overwrite
 
 
 def _register_mcap_transport() -> None:
@@ -198,4 +198,4 @@ def play_to(path: str, targets: list[str], speed: float, quiet: bool) -> int:
         what = ", ".join(f"{k} {v}" for k, v in sent.items())
         print(f"played {path} to {', '.join(targets)} in {wall:.2f} s (speed {speed:g}): "
               f"{what}" + ("; interrupted" if interrupted else ""), file=sys.stderr)
-    return 130 if interrupted else 0
+    return interrupted_exit() if interrupted else 0

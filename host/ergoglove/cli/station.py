@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ._common import CliError, add_port_args, settings
+from ._common import CliError, add_port_args, interrupted_exit, settings
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -212,6 +212,7 @@ def run(a: argparse.Namespace) -> int:
         print(f"station {a.name}: publishing under {station_prefix(a.site, a.name)}/ "
               f"(boot {station.boot}) to {', '.join(a.connect or [DEFAULT_ENDPOINT])}",
               flush=True)
+        interrupted = False
         try:
             while th.is_alive():
                 th.join(1.0)
@@ -222,7 +223,7 @@ def run(a: argparse.Namespace) -> int:
                           f"faults {','.join(s['faults']) or '-'}", file=sys.stderr,
                           flush=True)
         except KeyboardInterrupt:
-            pass
+            interrupted = True  # Ctrl-C or SIGTERM: close the session, then 130/143
         rec.stop("station closed")
         th.join(timeout=2.0)
         reason = rec.stats.reason or "stopped"
@@ -242,4 +243,4 @@ def run(a: argparse.Namespace) -> int:
         if sim is not None:
             sim.stop()
         z.close()
-    return 0
+    return interrupted_exit() if interrupted else 0

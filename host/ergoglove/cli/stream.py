@@ -10,7 +10,7 @@ import time
 
 from ..stream import GloveSample, GloveStream
 from ..transport import create_transport
-from ._common import CliError, add_port_args, no_data
+from ._common import CliError, add_port_args, interrupted_exit, no_data
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -72,7 +72,7 @@ def run(a: argparse.Namespace) -> int:
           f"CRC errors {c.crc_errors}, rate hand {stream.rate(0):.1f} Hz forearm "
           f"{stream.rate(1):.1f} Hz; decoder {c.as_dict()}", file=sys.stderr)
     if interrupted:
-        return 130
+        return interrupted_exit()
     if n == 0:
         raise no_data(a.port)
     return 0
