@@ -35,6 +35,7 @@ Quat = tuple[float, float, float, float]
 _NAN = math.nan
 _isfinite = math.isfinite
 _sqrt = math.sqrt
+_UNIT_TOL = quat.UNIT_NORM_TOLERANCE
 _atan2 = math.atan2
 _asin = math.asin
 _degrees = math.degrees
@@ -123,6 +124,10 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
     A float64 ndarray of shape (4,) or a sequence of 4 Python floats/ints takes the
     scalar path; anything else goes through ``as_quaternions`` (same errors).
     """
+    if type(q) is tuple and len(q) == 4:  # the decoder's samples: no list, no generator
+        w, x, y, z = q
+        if type(w) is float and type(x) is float and type(y) is float and type(z) is float:
+            return _unit(w, x, y, z, name)
     vals: list[float] | None = None
     if type(q) is np.ndarray:
         if q.shape == (4,) and q.dtype == np.float64:
@@ -137,10 +142,14 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
         vals = a.tolist()
         return (vals[0], vals[1], vals[2], vals[3])
     w, x, y, z = vals
+    return _unit(w, x, y, z, name)
+
+
+def _unit(w: float, x: float, y: float, z: float, name: str) -> Quat:
     if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
         raise ValueError(f"{name} contains NaN or infinite components")
     n = _sqrt(w * w + x * x + y * y + z * z)
-    if abs(n - 1.0) > quat.UNIT_NORM_TOLERANCE:
+    if abs(n - 1.0) > _UNIT_TOL:
         raise ValueError(f"{name} is not a unit quaternion (norm off by {abs(n - 1.0):.3g})")
     return (w / n, x / n, y / n, z / n)
 

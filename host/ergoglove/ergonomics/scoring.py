@@ -786,6 +786,23 @@ def _score_frame(
 _ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5), False, 0, 0, 0, 0)
 
 
+def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
+               ) -> tuple[bool, int, bool, bool] | tuple[bool]:
+    """All that :func:`_score_frame` reads of the wrist angles (its wrist-implausible
+    test, then steps 3 and 4's inputs): frames with equal keys and equal other inputs
+    score the same, so a glove sample that changes none of them reuses the last score.
+    ``test_glove_score_reuse`` holds it to :func:`_score_frame`."""
+    if problems & _GLOVE_ABSENT:
+        return (False,)  # the wrist is not read
+    isf = _isfinite
+    if (wf < r.wf_lo or wf > r.wf_hi or wd < r.wd_lo or wd > r.wd_hi
+            or abs(wt) > r.wt_abs or not (isf(wf) and isf(wd) and isf(wt))):
+        return (True,)  # implausible: the wrist steps are not scored
+    w_dev = abs(wd) > r.w_dev
+    w_flex = 0.0 if abs(wf) <= r.w_neutral else wf
+    return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
+
+
 class StreamScorer:
     """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
 
@@ -843,6 +860,8 @@ class StreamScorer:
         self._wrist_angles = (_NAN, _NAN, _NAN)
         self._alignment: HeadingAlignment | None = None
         self.latest: ArmFrame | None = None
+        # The last score: (skeleton angles it used, problems in, wrist key, scores, problems).
+        self._last_score: tuple[object, int, tuple[bool, ...], RulaScores, int] | None = None
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
         _one_skeleton(skeleton)
@@ -902,9 +921,11 @@ class StreamScorer:
         err_u = err_l = 0.0
         sk_t = self._skeleton_t
         glove_t = self._glove_t
+        arm_inputs: object = None  # what the score read of the skeleton, if reusable
         if sk_t is None:
             prob |= _P_NO_SKELETON
             ang, sag, angles = _NAN_ANGLE_VALUES, False, _NAN_ANGLES_PROXY
+            arm_inputs = _NAN_ANGLE_VALUES
         else:
             if t - sk_t > r.skeleton_age:
                 prob |= _P_SKELETON_STALE
@@ -938,9 +959,10 @@ class StreamScorer:
                     ang, sag, err_u, err_l = self._arm_angles(list(self._joints))
                     # Read-only and shared by every frame of this skeleton.
                     angles = MappingProxyType(dict(zip(sc.ARM_ANGLE_FIELDS, ang, strict=True)))
-                    self._arm = (ang, sag, err_u, err_l, angles)
+                    self._arm = cached = (ang, sag, err_u, err_l, angles)
                 else:
                     ang, sag, err_u, err_l, angles = cached
+                arm_inputs = cached
         if glove_t is None:
             prob |= _P_NO_GLOVE
             wf = wd = wt = _NAN
@@ -948,11 +970,20 @@ class StreamScorer:
             if t - glove_t > r.glove_age:
                 prob |= _P_GLOVE_STALE
             wf, wd, wt = self._wrist_angles
-        scores, problems = _score_frame(
-            ang, sag, wf, wd, wt, r, prob,
-            err_u if err_u == err_u else 0.0,  # nan_to_num
-            err_l if err_l == err_l else 0.0,
-        )
+        # Score only when an input of the score changed: between two skeleton frames,
+        # the glove samples mostly move the wrist within one RULA band.
+        last = self._last_score
+        key = _wrist_key(wf, wd, wt, r, prob)
+        if (last is not None and arm_inputs is not None and last[0] is arm_inputs
+                and last[1] == prob and last[2] == key):
+            scores, problems = last[3], last[4]
+        else:
+            scores, problems = _score_frame(
+                ang, sag, wf, wd, wt, r, prob,
+                err_u if err_u == err_u else 0.0,  # nan_to_num
+                err_l if err_l == err_l else 0.0,
+            )
+            self._last_score = (arm_inputs, prob, key, scores, problems)
         frame = _new_frame(
             t, self.arm, sk_t, glove_t, angles,
             _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)),
