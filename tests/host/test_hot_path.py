@@ -155,3 +155,29 @@ def test_unit_quaternion_tuple_path_equals_the_general_path() -> None:
     for bad in ((math.nan, 0.0, 0.0, 1.0), (math.inf, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)):
         with pytest.raises(ValueError):
             unit_quaternion(bad, "q")
+
+
+def test_scalar_wrist_equals_its_quaternion_products() -> None:
+    """ScalarWrist.angles writes its four quaternion products out: the same numbers as
+    composing scalar.qmul, bit for bit."""
+    from ergoglove.ergonomics import scalar as sc
+    cal, _ = rec_synth.calibration()
+    sw = sc.ScalarWrist(cal.wrist_model())
+    rng = np.random.default_rng(2)
+
+    def products(qh: sc.Quat, qf: sc.Quat) -> sc.Quat:
+        rel = sc.qmul(sc.qconj(qf), qh)
+        return sc.qmul(sc.qmul(sw._m_h, sc.qmul(sw._ref_conj, rel)), sw._m_h_conj)
+
+    for _ in range(3000):
+        qh, qf = (sc.unit_quaternion(tuple(float(v) for v in q / np.linalg.norm(q)), "q")
+                  for q in rng.normal(size=(2, 4)))
+        assert qh is not None and qf is not None
+        w, x, y, z = products(qh, qf)
+        r01, r11 = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z)
+        r20, r22 = 2 * (x * z - w * y), 1 - 2 * (x * x + y * y)
+        sb = min(max(2 * (y * z + w * x), -1.0), 1.0)
+        s = sw._s
+        want = (math.degrees(math.atan2(-r01, r11)), s * math.degrees(math.asin(sb)),
+                s * math.degrees(math.atan2(-r20, r22)))
+        assert sw.angles(qh, qf) == want

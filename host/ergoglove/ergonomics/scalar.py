@@ -202,9 +202,30 @@ class ScalarWrist:
 
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
         """WristModel.angles: (flexion, deviation, twist) in degrees."""
-        rel = qmul(qconj(q_forearm), q_hand)
-        q_w = qmul(self._ref_conj, rel)
-        w, x, y, z = qmul(qmul(self._m_h, q_w), self._m_h_conj)
+        # The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), written
+        # out (a call each cost more than its arithmetic); same operations, same order.
+        fw, fx, fy, fz = q_forearm
+        fx, fy, fz = -fx, -fy, -fz
+        hw, hx, hy, hz = q_hand
+        aw = fw * hw - fx * hx - fy * hy - fz * hz
+        ax = fw * hx + fx * hw + fy * hz - fz * hy
+        ay = fw * hy - fx * hz + fy * hw + fz * hx
+        az = fw * hz + fx * hy - fy * hx + fz * hw
+        bw, bx, by, bz = self._ref_conj
+        cw = bw * aw - bx * ax - by * ay - bz * az
+        cx = bw * ax + bx * aw + by * az - bz * ay
+        cy = bw * ay - bx * az + by * aw + bz * ax
+        cz = bw * az + bx * ay - by * ax + bz * aw
+        bw, bx, by, bz = self._m_h
+        aw = bw * cw - bx * cx - by * cy - bz * cz
+        ax = bw * cx + bx * cw + by * cz - bz * cy
+        ay = bw * cy - bx * cz + by * cw + bz * cx
+        az = bw * cz + bx * cy - by * cx + bz * cw
+        bw, bx, by, bz = self._m_h_conj
+        w = aw * bw - ax * bx - ay * by - az * bz
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
         # Only the five matrix entries jcs_angles reads (quat.to_matrix).
         r01 = 2 * (x * y - w * z)
         r11 = 1 - 2 * (x * x + z * z)

@@ -138,16 +138,26 @@ class SampleTracker:
         fore = _reading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
                         f.calib_stat, f.flags)
         horizon = t_us - int(self.rate_window_s * 1e6)
-        for i, flags in ((0, h.flags), (1, f.flags)):
-            d = self._valid_times[i]
-            if flags & _VALID:
-                self.valid[i] += 1
-                self.last_valid_host[i] = host_time
-                d.append(t_us)
-            if flags & _RESET_SEEN:
-                self.resets_seen[i] += 1
-            while d and d[0] <= horizon:
-                d.popleft()
+        # The two sensors written out: a loop over (index, flags) pairs cost a fifth of add().
+        hf, ff = h.flags, f.flags
+        dh, df = self._valid_times
+        if hf & _VALID:
+            self.valid[0] += 1
+            self.last_valid_host[0] = host_time
+            dh.append(t_us)
+        if ff & _VALID:
+            self.valid[1] += 1
+            self.last_valid_host[1] = host_time
+            df.append(t_us)
+        if (hf | ff) & _RESET_SEEN:
+            if hf & _RESET_SEEN:
+                self.resets_seen[0] += 1
+            if ff & _RESET_SEEN:
+                self.resets_seen[1] += 1
+        while dh and dh[0] <= horizon:
+            dh.popleft()
+        while df and df[0] <= horizon:
+            df.popleft()
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
         g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
