@@ -12,7 +12,10 @@ against that text decoder and against its own framing alone (COBS + CRC + versio
 no objects: what building the samples costs), (b) receiver + stream bookkeeping
 (unwrapping, gaps, clock fit, rates: what a GloveStream does per sample) against the
 text decoder + the same bookkeeping, and the share of one core needed for a 921600-baud
-link full of SAMPLE frames (2880 samples/s, SPEC 5).
+link full of SAMPLE frames (2880 samples/s, SPEC 5), and (c) the whole host chain, bytes
+-> decision (receiver, tracker, glove clock, StreamScorer, Assistant), against the same
+chain with the scorer scoring every sample afresh (its reference path, same outputs) and
+against the goal of issue 18 (1e5 samples/s on one core).
 
     python bench/bench_decoder.py [--samples N] [--chunk BYTES] [--json PATH]
 """
@@ -164,14 +167,17 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
     return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
 
 
-def decode_to_decision(cs: list[bytes], setup: object) -> int:
+def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) -> int:
     """Bytes in -> decision: Receiver, tracker, Pipeline.push_sample (glove clock,
     StreamScorer, Assistant.update), a camera frame every 1/30 s of device time, and a
-    robot that completes each move at once (so the assistant keeps deciding)."""
+    robot that completes each move at once (so the assistant keeps deciding).
+    ``reference``: the scorer scores every sample afresh instead of reusing the last
+    score while none of its inputs changed (same outputs: tests/host/test_hot_path.py)."""
     from ergoglove.pipeline import Pipeline
 
     cal, sk = setup  # type: ignore[misc]
     pipe = Pipeline(cal)
+    pipe.scorer.reuse_scores = not reference
     rx = Receiver(synchronised=True)
     tr = SampleTracker()
     n = 0
@@ -223,6 +229,8 @@ def main() -> int:
     chain_cs, setup = chain_inputs(n_chain, a.chunk)
     chain = best_rate(lambda cs: decode_to_decision(cs, setup), chain_cs, n_chain,
                       max(1, a.repeat // 2))
+    chain_ref = best_rate(lambda cs: decode_to_decision(cs, setup, reference=True),
+                          chain_cs, n_chain, max(1, a.repeat // 2))
     cmd = "python bench/bench_decoder.py"
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
@@ -234,6 +242,9 @@ def main() -> int:
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
         Figure("host chain bytes -> decision (receiver, tracker, scorer, assistant)", chain,
+               "samples/s", "the same chain scoring every sample afresh (no score reuse)",
+               chain_ref, "higher", cmd),
+        Figure("host chain bytes -> decision, against the goal of issue 18", chain,
                "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),

@@ -66,6 +66,7 @@ def _session(seconds: float, seed: int = 7) -> Iterator[tuple[str, float, Any]]:
 def _run(events: list[tuple[str, float, Any]], reference: bool) -> list[Step | None]:
     cal, _ = rec_synth.calibration()
     pipe = Pipeline(cal)
+    pipe.scorer.reuse_scores = not reference
     rx, tr = Receiver(synchronised=True), SampleTracker()
     out: list[Step | None] = []
 
@@ -119,9 +120,7 @@ def test_hot_path_equals_scoring_every_sample(monkeypatch: pytest.MonkeyPatch) -
     fast_again = _run(events, reference=False)
     fast_calls = calls["n"]
     calls["n"] = 0
-    # no two keys equal: every frame is scored afresh
-    monkeypatch.setattr(scoring, "_wrist_key", lambda *a: (object(),))
-    ref = _run(events, reference=True)
+    ref = _run(events, reference=True)  # every frame scored afresh
     assert calls["n"] == len([s for s in ref if s is not None])
     assert len(fast) == len(ref) > 1200
     for i, (a, b) in enumerate(zip(fast, ref, strict=True)):

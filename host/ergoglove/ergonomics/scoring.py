@@ -862,6 +862,9 @@ class StreamScorer:
         self.latest: ArmFrame | None = None
         # The last score: (skeleton angles it used, problems in, wrist key, scores, problems).
         self._last_score: tuple[object, int, tuple[bool, ...], RulaScores, int] | None = None
+        # False: score every frame afresh (the reference that tests/host/test_hot_path.py
+        # and bench/bench_decoder.py compare the reuse against; same outputs).
+        self.reuse_scores = True
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
         _one_skeleton(skeleton)
@@ -975,7 +978,7 @@ class StreamScorer:
         last = self._last_score
         key = _wrist_key(wf, wd, wt, r, prob)
         if (last is not None and arm_inputs is not None and last[0] is arm_inputs
-                and last[1] == prob and last[2] == key):
+                and last[1] == prob and last[2] == key and self.reuse_scores):
             scores, problems = last[3], last[4]
         else:
             scores, problems = _score_frame(
