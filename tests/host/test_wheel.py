@@ -1,9 +1,11 @@
 """The package as a user installs it: the wheel carries a built glove-sim, and the CLI
 installed from it (no source tree beside it) finds and runs it.
 
-Building the wheel takes ~12 s: in ``make test`` the build configuration is checked
-(backend, what CMake installs where, ranges not pins); ``make test-package``
-(ERGOGLOVE_PACKAGE_TEST=1) builds and installs the wheel and runs glove-sim from it."""
+The wheel test builds against the installed build dependencies (--no-build-isolation,
+offline), compiles only glove-sim (``build.targets``) on both cores, installs with
+--no-deps into a throwaway directory and runs it from there: about 4 s of CPU, 7-8 s
+on the 2-core CI machine. It runs under CI=true (``make test``) and under
+``make test-package`` (ERGOGLOVE_PACKAGE_TEST=1); elsewhere it skips, saying so."""
 
 from __future__ import annotations
 
@@ -14,8 +16,10 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
-FULL = bool(os.environ.get("ERGOGLOVE_PACKAGE_TEST"))
+FULL = bool(os.environ.get("ERGOGLOVE_PACKAGE_TEST")) or os.environ.get("CI") == "true"
 
 
 def test_the_build_puts_glove_sim_in_the_package_and_gives_ranges() -> None:
@@ -40,14 +44,15 @@ def test_the_build_puts_glove_sim_in_the_package_and_gives_ranges() -> None:
     assert names <= pinned, names - pinned  # CI's exact version of every dependency
 
 
+@pytest.mark.skipif(not FULL, reason="builds the wheel (~8 s): runs under CI=true or "
+                    "make test-package (the configuration is checked above)")
 def test_wheel_carries_glove_sim_and_the_installed_cli_runs_it(tmp_path: Path) -> None:
-    if not FULL:
-        return  # the ~12 s form: make test-package (the configuration is checked above)
     # --no-build-isolation: scikit-build-core comes from the dev extras, so this builds
     # offline; cmake is the system's.
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
                         "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(ROOT)],
-                       capture_output=True, text=True, timeout=300)
+                       capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "CMAKE_BUILD_PARALLEL_LEVEL": "2"})
     assert r.returncode == 0, r.stderr[-2000:]
     (wheel,) = (tmp_path / "dist").glob("ergoglove-*.whl")
     with zipfile.ZipFile(wheel) as z:
@@ -63,15 +68,19 @@ def test_wheel_carries_glove_sim_and_the_installed_cli_runs_it(tmp_path: Path) -
                         "--target", str(site), str(wheel)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    # from another directory, the installed copy first on the path, no ERGOGLOVE_GLOVE_SIM
+    # From another directory, the installed copy alone, no ERGOGLOVE_GLOVE_SIM. -S: the
+    # venv's editable install (a meta-path finder its .pth adds) would import the source
+    # tree instead; the venv's site-packages stay on the path for the dependencies.
+    import site as site_mod
     env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOGLOVE_")}
-    env["PYTHONPATH"] = str(site)
-    code = ("import ergoglove.cli.sim_glove as s; g = s.SimGlove(); "
-            "print(s.find_sim_binary()); print(g.port); g.stop()")
-    r = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+    env["PYTHONPATH"] = os.pathsep.join([str(site), *site_mod.getsitepackages()])
+    code = ("import ergoglove, ergoglove.cli.sim_glove as s; g = s.SimGlove(); "
+            "print(ergoglove.__file__); print(s.find_sim_binary()); print(g.port); g.stop()")
+    r = subprocess.run([sys.executable, "-S", "-c", code], env=env, cwd=tmp_path,
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
-    binary, port = r.stdout.split()
+    package, binary, port = r.stdout.split()
+    assert package == str(site / "ergoglove" / "__init__.py")
     assert binary == str(site / "ergoglove" / "_bin" / "glove-sim")
     assert port.startswith("/dev/")
 
