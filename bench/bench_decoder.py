@@ -196,6 +196,57 @@ def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) 
     return n
 
 
+STAGES = ("receiver", "tracker", "camera frames (30 Hz)", "glove clock",
+          "scorer (push_glove)", "assistant (+ Step)")
+
+
+def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
+    """decode_to_decision cut after its first ``stages`` STAGES (all six: the same work
+    as push_sample, its parts called one by one)."""
+    from ergoglove.pipeline import Pipeline
+
+    cal, sk = setup  # type: ignore[misc]
+    pipe = Pipeline(cal)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    next_sk = 0.0
+    for c in cs:
+        for m in rx.feed(c):
+            n += 1
+            if stages < 2:
+                continue
+            g = tr.add(m, m.t_us * 1e-6)  # type: ignore[union-attr]
+            if stages < 3:
+                continue
+            if g.t_us * 1e-6 >= next_sk:
+                pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
+                                            camera=sk.camera))
+                next_sk += 1 / 30
+            if stages < 4:
+                continue
+            t = pipe.glove_clock(g.t_us * 1e-6, g.host_time)
+            if stages < 5:
+                continue
+            frame = pipe.scorer.push_glove(t, g.hand.quat, g.forearm.quat)
+            if stages < 6:
+                continue
+            step = pipe._step("glove", frame)
+            if step.decision is not None:
+                pipe.robot_done(step.decision.id)
+    return n
+
+
+def breakdown(cs: list[bytes], setup: object, expect: int, repeat: int) -> list[float]:
+    """Microseconds per glove sample of each of STAGES: differences of the best process
+    times of the chain cut after each stage (no timer inside the loop)."""
+    times = [0.0]
+    for k in range(1, len(STAGES) + 1):
+        rate = best_rate(lambda cs, k=k: chain_upto(cs, setup, k), cs, expect, repeat)
+        times.append(1e6 / rate)
+    return [b - a for a, b in zip(times, times[1:], strict=False)]  # noise may make one < 0
+
+
 def best_rate(fn: Callable[[list[bytes]], int], cs: list[bytes], expect: int,
               repeat: int) -> float:
     best = 0.0
@@ -256,6 +307,11 @@ def main() -> int:
                "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
+    parts = breakdown(chain_cs, setup, n_chain, max(1, a.repeat // 2))
+    print("host chain, us per glove sample (process time; each stage the difference of "
+          "the chain cut after it): " + ", ".join(
+              f"{name} {us:.1f}" for name, us in zip(STAGES, parts, strict=True))
+          + f"; sum {sum(parts):.1f} (1e5 samples/s is 10 us)")
     return 0
 
 
