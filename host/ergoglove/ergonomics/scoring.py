@@ -791,7 +791,7 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     """All that :func:`_score_frame` reads of the wrist angles (its wrist-implausible
     test, then steps 3 and 4's inputs): frames with equal keys and equal other inputs
     score the same, so a glove sample that changes none of them reuses the last score.
-    ``test_glove_score_reuse`` holds it to :func:`_score_frame`."""
+    ``tests/host/test_hot_path.py`` holds the two together."""
     if problems & _GLOVE_ABSENT:
         return (False,)  # the wrist is not read
     isf = _isfinite
