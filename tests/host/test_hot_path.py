@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recording"))
 import rec_synth  # noqa: E402
 import synth  # noqa: E402
 
-from ergoglove.ergonomics import scoring  # noqa: E402
+from ergoglove.ergonomics import quat, scoring  # noqa: E402
 from ergoglove.pipeline import Pipeline, Step  # noqa: E402
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message  # noqa: E402
 from ergoglove.protocol.receiver import Receiver  # noqa: E402
@@ -38,26 +38,47 @@ def _session(seconds: float, seed: int = 7) -> Iterator[tuple[str, float, Any]]:
     ("raw", t, bytes) in time order, the glove at 100 Hz, the camera at 30 Hz."""
     _, glove = rec_synth.calibration()
     rng = np.random.default_rng(seed)
-    w = np.zeros(3)  # flexion, deviation, twist (deg)
-    step = np.array([2.5, 1.5, 4.0])
-    lim = np.array([100.0, 45.0, 120.0])
     n = int(seconds * 100)
+    lim = np.array([100.0, 45.0, 120.0])
+    w = np.zeros((n, 3))  # flexion, deviation, twist (deg): a bounded random walk
+    steps = rng.normal(size=(n, 3)) * np.array([2.5, 1.5, 4.0])
+    for i in range(1, n):
+        w[i] = np.clip(w[i - 1] + steps[i], -lim, lim)
+    # synth.Glove.sample for all samples at once: Rz(flexion) Rx(deviation) Ry(twist)
+    r = np.radians(w) * np.array([1.0, glove.s, glove.s])
+    a_q = quat.qmul(quat.qmul(quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), r[:, 0]),
+                              quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), r[:, 1])),
+                    quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), r[:, 2]))
+    segments: dict[tuple[tuple[str, float], ...], np.ndarray] = {}
+    skeletons: dict[tuple[tuple[str, float], ...], Any] = {}
+
+    def pose(t: float) -> tuple[tuple[str, float], ...]:
+        return tuple(sorted(rec_synth.pose_at(t)[0].items()))
+
+    def segment(p: tuple[tuple[str, float], ...]) -> np.ndarray:
+        if p not in segments:
+            pts = synth.body_points(arm="right", **dict(p))
+            f = pts["right_wrist"] - pts["right_elbow"]
+            segments[p] = quat.qmul(glove.world, synth.forearm_segment(f, glove.s))
+        return segments[p]
+
     j = 0
     for i in range(n):
         t = i / 100
         while j / 30 <= t:
             ts = j / 30 + 0.003
             if not 1.0 <= ts % 4.0 < 1.4:  # a camera dropout every 4 s
-                pose, _ = rec_synth.pose_at(ts)
-                yield "skeleton", ts, synth.skeleton(timestamp=ts, arm="right", **pose)
+                p = pose(ts)
+                if p not in skeletons:
+                    skeletons[p] = synth.skeleton(timestamp=0.0, arm="right", **dict(p))
+                sk = skeletons[p]
+                yield "skeleton", ts, type(sk)(sk.positions, timestamp=ts, camera=sk.camera)
             j += 1
-        w = np.clip(w + rng.normal(size=3) * step, -lim, lim)
         if 2.0 <= t % 5.0 < 2.4:
             continue  # the glove pauses (stale glove, then a gap in seq)
-        pose, _ = rec_synth.pose_at(t)
-        qh, qf = glove.for_pose(synth.body_points(arm="right", **pose), "right",
-                                flexion=float(w[0]), deviation=float(w[1]),
-                                twist=float(w[2]))
+        q_seg = segment(pose(t))
+        qf = quat.qmul(q_seg, glove.m_f)
+        qh = quat.qmul(quat.qmul(q_seg, a_q[i]), glove.m_h)
         s = Sample(i & 0xFFFF, i * 10_000, (SampleSensor(_q14(qh), 0xFF, Flag.VALID),
                                             SampleSensor(_q14(qf), 0xFF, Flag.VALID)))
         yield "raw", t + 0.002, encode_message(s)
