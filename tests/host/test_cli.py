@@ -99,7 +99,7 @@ def test_sim_glove_serves_a_pty_and_stream_reads_it(tmp_path: Path) -> None:
         assert r.returncode == 1 and "sensors.hand must be an object" in r.stderr
     finally:
         p.terminate()
-        assert p.wait(5) == 0
+        assert p.wait(5) == 143  # SIGTERM, after stopping glove-sim and its link
     assert not link.exists()
 
 

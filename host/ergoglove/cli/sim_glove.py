@@ -12,7 +12,7 @@ import sys
 import time
 
 from ..sim.glove_sim import GloveSimError, SimGlove, find_sim_binary
-from ._common import CliError, Renamed
+from ._common import CliError, Renamed, interrupted_exit, note_stop_signal
 
 __all__ = ["GloveSimError", "SimGlove", "find_sim_binary", "register", "run"]
 
@@ -72,15 +72,17 @@ def run(a: argparse.Namespace) -> int:
     def on_term(signum: int, frame: object) -> None:
         nonlocal stop
         stop = True
+        note_stop_signal(signum)
 
     signal.signal(signal.SIGTERM, on_term)
     try:
         while not stop and sim.alive():
             time.sleep(0.1)
     except KeyboardInterrupt:
-        pass
+        stop = True
     rc = sim.stop()
     if rc not in (0, -signal.SIGTERM) and not stop:
         print(f"ergoglove sim-glove: simulator exited with status {rc}", file=sys.stderr)
         return 1
-    return 0
+    # stopped by a signal: 130 for Ctrl-C, 143 for SIGTERM, as every command
+    return interrupted_exit() if stop else 0
