@@ -197,7 +197,8 @@ def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) 
 
 
 STAGES = ("receiver", "tracker", "camera frames (30 Hz)", "glove clock",
-          "scorer (push_glove)", "assistant (+ Step)")
+          "scorer (push_glove, and the scoring a glove adds to push_skeleton)",
+          "assistant (+ Step)")
 
 
 def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
@@ -239,12 +240,16 @@ def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
 
 def breakdown(cs: list[bytes], setup: object, expect: int, repeat: int) -> list[float]:
     """Microseconds per glove sample of each of STAGES: differences of the best process
-    times of the chain cut after each stage (no timer inside the loop)."""
-    times = [0.0]
-    for k in range(1, len(STAGES) + 1):
-        rate = best_rate(lambda cs, k=k: chain_upto(cs, setup, k), cs, expect, repeat)
-        times.append(1e6 / rate)
-    return [b - a for a, b in zip(times, times[1:], strict=False)]  # noise may make one < 0
+    times of the chain cut after each stage (no timer inside the loop), the cuts
+    interleaved in each round so that a busy spell of the machine hits them alike."""
+    best = [0.0] + [math.inf] * len(STAGES)
+    for _ in range(repeat):
+        for k in range(1, len(STAGES) + 1):
+            t0 = time.process_time()
+            n = chain_upto(cs, setup, k)
+            best[k] = min(best[k], (time.process_time() - t0) / n * 1e6)
+            assert n == expect, (k, n, expect)
+    return [b - a for a, b in zip(best, best[1:], strict=False)]  # noise may make one < 0
 
 
 def best_rate(fn: Callable[[list[bytes]], int], cs: list[bytes], expect: int,
@@ -307,7 +312,7 @@ def main() -> int:
                "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
-    parts = breakdown(chain_cs, setup, n_chain, max(1, a.repeat // 2))
+    parts = breakdown(chain_cs, setup, n_chain, a.repeat)
     print("host chain, us per glove sample (process time; each stage the difference of "
           "the chain cut after it): " + ", ".join(
               f"{name} {us:.1f}" for name, us in zip(STAGES, parts, strict=True))
