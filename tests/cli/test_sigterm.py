@@ -92,15 +92,16 @@ def test_sigterm_finishes_every_long_running_command(
     out = tmp_path / "r.mcap"
     fleet_file = tmp_path / "fleet.mcap"
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    # Terminated in this order: the station before the fleet it publishes to.
     procs = {
         "record": Proc(["record", "-p", gloves[0].port, "-o", str(out)], tmp_path),
         "stream": Proc(["stream", "-p", gloves[1].port], tmp_path),
         "monitor": Proc(["monitor", "-p", gloves[2].port, "--frames", "1000",
                          "--interval", "0.3", "--width", "100"], tmp_path),
-        "fleet": Proc(["fleet", "--site", "plant", "--listen", endpoint, "--record",
-                       str(fleet_file), "--interval", "0.3", "--frames", "1000"], tmp_path),
         "station": Proc(["station", "--name", "s1", "--site", "plant", "--connect", endpoint,
                          "--port", "glove-sim"], tmp_path),
+        "fleet": Proc(["fleet", "--site", "plant", "--listen", endpoint, "--record",
+                       str(fleet_file), "--interval", "0.3", "--frames", "1000"], tmp_path),
     }
     try:
         procs["record"].wait_for(lambda: any("recording" in x for x in procs["record"].err))
