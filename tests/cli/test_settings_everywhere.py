@@ -128,17 +128,22 @@ def _one_target(tmp_path: Path) -> Path:
 
 def test_a_bad_variable_is_one_line_for_every_command(glove: SimGlove, tmp_path: Path) -> None:
     env = _env(tmp_path, ERGOGLOVE_ASSISTANT_THRESHOLD="99")
-    for args in (["config"], ["stream", "-p", glove.port, "-n", "1"],
-                 ["monitor", "-p", glove.port, "--frames", "1"],
-                 ["record", "-p", glove.port, "-o", str(tmp_path / "x.mcap"), "-d", "1"],
-                 ["calibrate", "-p", glove.port, "--person", "p", "--skeleton", "sim"],
-                 ["demo", "--headless", "--duration", "6", "--out", str(tmp_path / "d")],
-                 ["experiment", "--participants", "1", "--trials", "1", "--hold", "0.5",
-                  "--task", str(_one_target(tmp_path)), "--out", str(tmp_path / "e")]):
-        r = _run(args, env)
-        assert r.returncode == 1, (args, r.stderr)
-        assert "ERGOGLOVE_ASSISTANT_THRESHOLD" in r.stderr, (args, r.stderr)
-        assert r.stderr.strip().count("\n") == 0, (args, r.stderr)
+    commands = (["config"], ["stream", "-p", glove.port, "-n", "1"],
+                ["monitor", "-p", glove.port, "--frames", "1"],
+                ["record", "-p", glove.port, "-o", str(tmp_path / "x.mcap"), "-d", "1"],
+                ["calibrate", "-p", glove.port, "--person", "p", "--skeleton", "sim"],
+                ["demo", "--headless", "--duration", "6", "--out", str(tmp_path / "d")],
+                ["experiment", "--participants", "1", "--trials", "1", "--hold", "0.5",
+                 "--task", str(_one_target(tmp_path)), "--out", str(tmp_path / "e")])
+    # Side by side (each is mostly interpreter start-up): none may get as far as the port.
+    procs = [subprocess.Popen(CLI + args, env=env, stdin=subprocess.DEVNULL,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for args in commands]
+    for args, p in zip(commands, procs, strict=True):
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 1, (args, err)
+        assert "ERGOGLOVE_ASSISTANT_THRESHOLD" in err, (args, err)
+        assert err.strip().count("\n") == 0, (args, err)
     assert not (tmp_path / "x.mcap").exists()
     assert not (tmp_path / "d").exists() and not (tmp_path / "e").exists()
 
