@@ -12,7 +12,10 @@ against that text decoder and against its own framing alone (COBS + CRC + versio
 no objects: what building the samples costs), (b) receiver + stream bookkeeping
 (unwrapping, gaps, clock fit, rates: what a GloveStream does per sample) against the
 text decoder + the same bookkeeping, and the share of one core needed for a 921600-baud
-link full of SAMPLE frames (2880 samples/s, SPEC 5).
+link full of SAMPLE frames (2880 samples/s, SPEC 5), and (c) the whole host chain, bytes
+-> decision (receiver, tracker, glove clock, StreamScorer, Assistant), against the same
+chain with the scorer scoring every sample afresh (its reference path, same outputs) and
+against the goal of issue 18 (1e5 samples/s on one core).
 
     python bench/bench_decoder.py [--samples N] [--chunk BYTES] [--json PATH]
 """
@@ -164,14 +167,17 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
     return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
 
 
-def decode_to_decision(cs: list[bytes], setup: object) -> int:
+def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) -> int:
     """Bytes in -> decision: Receiver, tracker, Pipeline.push_sample (glove clock,
     StreamScorer, Assistant.update), a camera frame every 1/30 s of device time, and a
-    robot that completes each move at once (so the assistant keeps deciding)."""
+    robot that completes each move at once (so the assistant keeps deciding).
+    ``reference``: the scorer scores every sample afresh instead of reusing the last
+    score while none of its inputs changed (same outputs: tests/host/test_hot_path.py)."""
     from ergoglove.pipeline import Pipeline
 
     cal, sk = setup  # type: ignore[misc]
     pipe = Pipeline(cal)
+    pipe.scorer.reuse_scores = not reference
     rx = Receiver(synchronised=True)
     tr = SampleTracker()
     n = 0
@@ -188,6 +194,62 @@ def decode_to_decision(cs: list[bytes], setup: object) -> int:
                 pipe.robot_done(step.decision.id)
             n += 1
     return n
+
+
+STAGES = ("receiver", "tracker", "camera frames (30 Hz)", "glove clock",
+          "scorer (push_glove, and the scoring a glove adds to push_skeleton)",
+          "assistant (+ Step)")
+
+
+def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
+    """decode_to_decision cut after its first ``stages`` STAGES (all six: the same work
+    as push_sample, its parts called one by one)."""
+    from ergoglove.pipeline import Pipeline
+
+    cal, sk = setup  # type: ignore[misc]
+    pipe = Pipeline(cal)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    next_sk = 0.0
+    for c in cs:
+        for m in rx.feed(c):
+            n += 1
+            if stages < 2:
+                continue
+            g = tr.add(m, m.t_us * 1e-6)  # type: ignore[union-attr]
+            if stages < 3:
+                continue
+            if g.t_us * 1e-6 >= next_sk:
+                pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
+                                            camera=sk.camera))
+                next_sk += 1 / 30
+            if stages < 4:
+                continue
+            t = pipe.glove_clock(g.t_us * 1e-6, g.host_time)
+            if stages < 5:
+                continue
+            frame = pipe.scorer.push_glove(t, g.hand.quat, g.forearm.quat)
+            if stages < 6:
+                continue
+            step = pipe._step("glove", frame)
+            if step.decision is not None:
+                pipe.robot_done(step.decision.id)
+    return n
+
+
+def breakdown(cs: list[bytes], setup: object, expect: int, repeat: int) -> list[float]:
+    """Microseconds per glove sample of each of STAGES: differences of the best process
+    times of the chain cut after each stage (no timer inside the loop), the cuts
+    interleaved in each round so that a busy spell of the machine hits them alike."""
+    best = [0.0] + [math.inf] * len(STAGES)
+    for _ in range(repeat):
+        for k in range(1, len(STAGES) + 1):
+            t0 = time.process_time()
+            n = chain_upto(cs, setup, k)
+            best[k] = min(best[k], (time.process_time() - t0) / n * 1e6)
+            assert n == expect, (k, n, expect)
+    return [b - a for a, b in zip(best, best[1:], strict=False)]  # noise may make one < 0
 
 
 def best_rate(fn: Callable[[list[bytes]], int], cs: list[bytes], expect: int,
@@ -223,6 +285,8 @@ def main() -> int:
     chain_cs, setup = chain_inputs(n_chain, a.chunk)
     chain = best_rate(lambda cs: decode_to_decision(cs, setup), chain_cs, n_chain,
                       max(1, a.repeat // 2))
+    chain_ref = best_rate(lambda cs: decode_to_decision(cs, setup, reference=True),
+                          chain_cs, n_chain, max(1, a.repeat // 2))
     cmd = "python bench/bench_decoder.py"
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
@@ -234,6 +298,9 @@ def main() -> int:
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
         Figure("host chain bytes -> decision (receiver, tracker, scorer, assistant)", chain,
+               "samples/s", "the same chain scoring every sample afresh (no score reuse)",
+               chain_ref, "higher", cmd),
+        Figure("host chain bytes -> decision, against the goal of issue 18", chain,
                "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
@@ -245,6 +312,11 @@ def main() -> int:
                "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
+    parts = breakdown(chain_cs, setup, n_chain, a.repeat)
+    print("host chain, us per glove sample (process time; each stage the difference of "
+          "the chain cut after it): " + ", ".join(
+              f"{name} {us:.1f}" for name, us in zip(STAGES, parts, strict=True))
+          + f"; sum {sum(parts):.1f} (1e5 samples/s is 10 us)")
     return 0
 
 

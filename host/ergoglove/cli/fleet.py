@@ -9,7 +9,7 @@ import sys
 import time
 from typing import Any
 
-from ._common import CliError
+from ._common import CliError, interrupted_exit
 from .station import DEFAULT_ENDPOINT, add_security_args, open_zenoh, security_from_args
 
 
@@ -140,12 +140,13 @@ def run(a: argparse.Namespace) -> int:
     fleet = FleetService(z, a.site, window_s=a.window, shifts=shifts,
                          silent_after_s=a.silent_after, recorder=recorder,
                          channels=CHANNELS if a.all_channels else COUNTED)
+    interrupted = False
     try:
         fleet.recover_all()  # the stations' own ledgers first: they cover whole boots
         fleet.recover_storage()  # then the storage, if the site has one: gone stations
         _show(fleet, recorder, frames, a.interval, a.duration, live)
     except KeyboardInterrupt:
-        pass
+        interrupted = True  # Ctrl-C or SIGTERM: the totals are still written, then 130/143
     finally:
         snap = fleet.snapshot()
         fleet.close()
@@ -157,7 +158,7 @@ def run(a: argparse.Namespace) -> int:
         z.close()
     if a.json:
         print(json.dumps(snap, indent=1))
-    return 0
+    return interrupted_exit() if interrupted else 0
 
 
 def _storage(a: argparse.Namespace) -> int:

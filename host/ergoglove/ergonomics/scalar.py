@@ -35,6 +35,7 @@ Quat = tuple[float, float, float, float]
 _NAN = math.nan
 _isfinite = math.isfinite
 _sqrt = math.sqrt
+_UNIT_TOL = quat.UNIT_NORM_TOLERANCE
 _atan2 = math.atan2
 _asin = math.asin
 _degrees = math.degrees
@@ -123,6 +124,10 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
     A float64 ndarray of shape (4,) or a sequence of 4 Python floats/ints takes the
     scalar path; anything else goes through ``as_quaternions`` (same errors).
     """
+    if type(q) is tuple and len(q) == 4:  # the decoder's samples: no list, no generator
+        w, x, y, z = q
+        if type(w) is float and type(x) is float and type(y) is float and type(z) is float:
+            return _unit(w, x, y, z, name)
     vals: list[float] | None = None
     if type(q) is np.ndarray:
         if q.shape == (4,) and q.dtype == np.float64:
@@ -137,10 +142,14 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
         vals = a.tolist()
         return (vals[0], vals[1], vals[2], vals[3])
     w, x, y, z = vals
+    return _unit(w, x, y, z, name)
+
+
+def _unit(w: float, x: float, y: float, z: float, name: str) -> Quat:
     if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
         raise ValueError(f"{name} contains NaN or infinite components")
     n = _sqrt(w * w + x * x + y * y + z * z)
-    if abs(n - 1.0) > quat.UNIT_NORM_TOLERANCE:
+    if abs(n - 1.0) > _UNIT_TOL:
         raise ValueError(f"{name} is not a unit quaternion (norm off by {abs(n - 1.0):.3g})")
     return (w / n, x / n, y / n, z / n)
 
@@ -193,9 +202,30 @@ class ScalarWrist:
 
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
         """WristModel.angles: (flexion, deviation, twist) in degrees."""
-        rel = qmul(qconj(q_forearm), q_hand)
-        q_w = qmul(self._ref_conj, rel)
-        w, x, y, z = qmul(qmul(self._m_h, q_w), self._m_h_conj)
+        # The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), written
+        # out (a call each cost more than its arithmetic); same operations, same order.
+        fw, fx, fy, fz = q_forearm
+        fx, fy, fz = -fx, -fy, -fz
+        hw, hx, hy, hz = q_hand
+        aw = fw * hw - fx * hx - fy * hy - fz * hz
+        ax = fw * hx + fx * hw + fy * hz - fz * hy
+        ay = fw * hy - fx * hz + fy * hw + fz * hx
+        az = fw * hz + fx * hy - fy * hx + fz * hw
+        bw, bx, by, bz = self._ref_conj
+        cw = bw * aw - bx * ax - by * ay - bz * az
+        cx = bw * ax + bx * aw + by * az - bz * ay
+        cy = bw * ay - bx * az + by * aw + bz * ax
+        cz = bw * az + bx * ay - by * ax + bz * aw
+        bw, bx, by, bz = self._m_h
+        aw = bw * cw - bx * cx - by * cy - bz * cz
+        ax = bw * cx + bx * cw + by * cz - bz * cy
+        ay = bw * cy - bx * cz + by * cw + bz * cx
+        az = bw * cz + bx * cy - by * cx + bz * cw
+        bw, bx, by, bz = self._m_h_conj
+        w = aw * bw - ax * bx - ay * by - az * bz
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
         # Only the five matrix entries jcs_angles reads (quat.to_matrix).
         r01 = 2 * (x * y - w * z)
         r11 = 1 - 2 * (x * x + z * z)
