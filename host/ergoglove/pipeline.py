@@ -26,6 +26,7 @@ from typing import Any, Literal
 import numpy.typing as npt
 
 from .assistant import Assistant, AssistantConfig, Decision
+from .ergonomics.arms import ArmChoice, BothArmsFrame, BothArmsScorer, parse_arm_choice
 from .ergonomics.calibration import PersonCalibration
 from .ergonomics.filters import OneEuroConfig
 from .ergonomics.scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
@@ -40,12 +41,15 @@ class Step:
     """What one input produced: the scored frame at its time and, rarely, a decision.
 
     ``status``: the assistant's state after this frame, in words (why no decision).
+    ``both``: with an arm choice (``Pipeline(arm=...)``), both arms and the working arm
+    (``frame`` is then the working arm's); ``None`` when one arm is scored (default).
     """
 
     kind: StepKind
     frame: ArmFrame
     decision: Decision | None
     status: str
+    both: BothArmsFrame | None = None
 
     @property
     def t(self) -> float:
@@ -128,16 +132,25 @@ class PipelineConfig:
     scoring: ScoringConfig = field(default_factory=ScoringConfig)
     assistant: AssistantConfig = field(default_factory=AssistantConfig)
     smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING
+    # ``--arm``: None scores the calibration's arm alone (the behaviour before issue 12);
+    # left/right/auto/both score both arms and pick the working arm (ergonomics.arms).
+    arm: ArmChoice | None = None
+
+    def __post_init__(self) -> None:
+        if self.arm is not None:
+            parse_arm_choice(self.arm)
 
     def to_json(self) -> dict[str, Any]:
-        return {"scoring": _to_json(self.scoring), "assistant": _to_json(self.assistant),
-                "smoothing": _to_json(self.smoothing)}
+        d = {"scoring": _to_json(self.scoring), "assistant": _to_json(self.assistant),
+             "smoothing": _to_json(self.smoothing)}
+        # only when chosen: recordings without an arm choice stay as they were
+        return d if self.arm is None else d | {"arm": self.arm}
 
     @classmethod
     def from_json(cls, d: Any) -> PipelineConfig:
         if not isinstance(d, Mapping):
             raise ValueError("pipeline config: expected an object")
-        unknown = set(d) - {"scoring", "assistant", "smoothing"}
+        unknown = set(d) - {"scoring", "assistant", "smoothing", "arm"}
         if unknown:
             raise ValueError(f"pipeline config: unknown keys {sorted(unknown)}")
         sm = d.get("smoothing", _to_json(DEFAULT_SMOOTHING))
@@ -150,6 +163,7 @@ class PipelineConfig:
             assistant=dataclass_from_json(AssistantConfig, assistant, "assistant"),
             smoothing=None if sm is None else dataclass_from_json(OneEuroConfig, sm,
                                                                   "smoothing"),
+            arm=None if d.get("arm") is None else parse_arm_choice(d["arm"]),
         )
 
 
@@ -220,12 +234,20 @@ class Pipeline:
         scoring: ScoringConfig | None = None,
         assistant: AssistantConfig | None = None,
         smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+        arm: ArmChoice | None = None,
     ) -> None:
         self.calibration = calibration
         self.config = PipelineConfig(scoring or ScoringConfig(), assistant or AssistantConfig(),
-                                     smoothing)
-        self.scorer = StreamScorer(calibration, self.config.scoring,
-                                   smoothing=self.config.smoothing)
+                                     smoothing, arm)
+        # ``arm`` chosen: both arms scored, the assistant acts on the working arm.
+        self.arms: BothArmsScorer | None = None
+        if arm is None:
+            self.scorer = StreamScorer(calibration, self.config.scoring,
+                                       smoothing=self.config.smoothing)
+        else:
+            self.arms = BothArmsScorer(calibration, self.config.scoring, arm=arm,
+                                       smoothing=self.config.smoothing)
+            self.scorer = self.arms.scorer(calibration.arm)  # the glove's arm
         self.assistant = Assistant(calibration, self.config.assistant)
         self.glove_clock = GloveClock()
         self.counters = PipelineCounters()
@@ -233,7 +255,8 @@ class Pipeline:
 
     @classmethod
     def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
-        return cls(calibration, config.scoring, config.assistant, config.smoothing)
+        return cls(calibration, config.scoring, config.assistant, config.smoothing,
+                   config.arm)
 
     @property
     def executing(self) -> Decision | None:
@@ -248,6 +271,22 @@ class Pipeline:
         self.last_step = step
         return step
 
+    def _both_step(self, kind: StepKind, both: BothArmsFrame) -> Step:
+        """The assistant follows the working arm; while the robot carries out a decision
+        it stays on that decision's arm (its completion is about that arm)."""
+        a = self.assistant
+        arm = both.working_arm
+        if arm != a.arm and a.executing is None:
+            assert self.arms is not None
+            a.switch_arm(self.arms.calibrations[arm])
+        frame = both.right if a.arm == "right" else both.left
+        decision = a.update(frame)
+        if decision is not None:
+            self.counters.decisions += 1
+        step = Step(kind, frame, decision, a.status, both)
+        self.last_step = step
+        return step
+
     def _reject(self, why: str) -> None:
         self.counters.rejected += 1
         self.counters.last_rejection = why
@@ -256,11 +295,16 @@ class Pipeline:
                    ) -> Step | None:
         """One glove sample at session time ``t`` (quaternions w, x, y, z)."""
         try:
-            frame = self.scorer.push_glove(t, q_hand, q_forearm)
+            if self.arms is not None:
+                both = self.arms.push_glove(t, q_hand, q_forearm)
+            else:
+                frame = self.scorer.push_glove(t, q_hand, q_forearm)
         except ValueError as e:
             self._reject(f"glove at {t}: {e}")
             return None
         self.counters.glove += 1
+        if self.arms is not None:
+            return self._both_step("glove", both)
         return self._step("glove", frame)
 
     def push_sample(self, sample: GloveSample) -> tuple[float, Step | None]:
@@ -280,11 +324,16 @@ class Pipeline:
         """One skeleton frame (its ``timestamp`` on the session clock)."""
         t = getattr(skeleton, "timestamp", math.nan)
         try:
-            frame = self.scorer.push_skeleton(skeleton)
+            if self.arms is not None:
+                both = self.arms.push_skeleton(skeleton)
+            else:
+                frame = self.scorer.push_skeleton(skeleton)
         except ValueError as e:
             self._reject(f"skeleton at {t}: {e}")
             return None
         self.counters.skeleton += 1
+        if self.arms is not None:
+            return self._both_step("skeleton", both)
         return self._step("skeleton", frame)
 
     def robot_done(self, decision_id: int) -> None:

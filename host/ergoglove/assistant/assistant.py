@@ -200,6 +200,16 @@ class Assistant:
         """The robot could not carry out ``decision_id`` (same effect as done)."""
         self.done(decision_id)
 
+    def switch_arm(self, calibration: PersonCalibration) -> None:
+        """Act on another arm from now (the working arm changed, ``--arm auto``): its
+        causes must persist ``transient_s`` afresh. Not while a decision executes."""
+        if self._executing is not None:
+            raise ValueError("cannot switch arms while a decision executes")
+        self.calibration = calibration
+        self.arm = calibration.arm
+        self._s = arm_sign(self.arm)
+        self._reset(f"working arm now {self.arm}")
+
     def _reset(self, status: str) -> None:
         self._onsets.clear()
         self._activation_onset = None

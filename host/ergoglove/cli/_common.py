@@ -137,6 +137,25 @@ def pipeline_kwargs(cfg: Config) -> dict[str, object]:
     return {"scoring": cfg.scoring_config(), "assistant": cfg.assistant_config()}
 
 
+ARM_HELP = ("which arm to score (issue 12): left/right fix the working arm, auto takes "
+            "the arm that wears the glove while its data is fresh, else the more active "
+            "one over 3 s, both does the same and shows and records both arms side by "
+            "side; both arms are scored with any of them. Default: the calibration's arm "
+            "alone (without a calibration: left/right also give the glove's arm, else "
+            "person.arm of the settings)")
+
+
+def add_arm_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--arm", choices=("right", "left", "auto", "both"), default=None,
+                   help=ARM_HELP)
+
+
+def glove_arm(arm: str | None, cfg: Config) -> str:
+    """The arm of a nominal calibration (no --calibration): --arm left/right, else the
+    settings' person.arm."""
+    return arm if arm in ("right", "left") else cfg.person.arm
+
+
 def settings_line(pipeline_config: object, arm: str) -> str:
     """The settings that decide what the assistant does, in one line (the monitor shows
     it; a test reads it)."""
@@ -144,8 +163,10 @@ def settings_line(pipeline_config: object, arm: str) -> str:
     sm = c.smoothing
     smooth = ("off" if sm is None else
               f"One Euro {sm.min_cutoff_hz:g} Hz, beta {sm.beta:g}")
+    choice = getattr(c, "arm", None)
+    arm_text = arm if choice is None else f"{arm} (glove), --arm {choice}"
     return (f"threshold {c.assistant.threshold:g}, hysteresis "
-            f"{c.assistant.hysteresis_deg:g} deg, arm {arm}, smoothing {smooth}")
+            f"{c.assistant.hysteresis_deg:g} deg, arm {arm_text}, smoothing {smooth}")
 
 
 def add_force_arg(p: argparse.ArgumentParser) -> None:

@@ -12,8 +12,10 @@ from typing import Any
 
 from ._common import (
     CliError,
+    add_arm_arg,
     add_force_arg,
     add_port_args,
+    glove_arm,
     no_data,
     pipeline_kwargs,
     refuse_overwrite,
@@ -39,8 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--calibration", metavar="FILE",
                    help="the person's calibration file (default: nominal values, said "
                         "on screen)")
-    p.add_argument("--arm", choices=("right", "left"), default=None,
-                   help="working arm without a calibration (default: config, else right)")
+    add_arm_arg(p)
     p.add_argument("--frames", type=int, default=None, metavar="N",
                    help="print N frames as plain text, one per --interval, then exit "
                         "(default when stdout is not a terminal: 1)")
@@ -91,7 +92,7 @@ def run(a: argparse.Namespace) -> int:
         raise CliError("--robot-done-after must be >= 0")
     conf = settings(a)
     cal_file = a.calibration or conf.person.calibration_file
-    arm = a.arm or conf.person.arm
+    arm = glove_arm(a.arm, conf)
     if cal_file:
         try:
             cal = PersonCalibration.load(cal_file)
@@ -103,7 +104,7 @@ def run(a: argparse.Namespace) -> int:
     skeleton = a.skeleton
     if skeleton is None and conf.source_of("skeleton.source") != "default":
         skeleton = conf.skeleton.source
-    pipeline = Pipeline(cal, **pipeline_kwargs(conf))  # type: ignore[arg-type]
+    pipeline = Pipeline(cal, **pipeline_kwargs(conf), arm=a.arm)  # type: ignore[arg-type]
     robot = _make_robot(a.robot) if a.robot is not None else None
     try:
         transport = create_transport(a.port, baudrate=a.baudrate)

@@ -15,8 +15,10 @@ from typing import Any
 
 from ._common import (
     CliError,
+    add_arm_arg,
     add_force_arg,
     add_port_args,
+    glove_arm,
     no_data,
     pipeline_kwargs,
     refuse_overwrite,
@@ -42,9 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--calibration", metavar="FILE",
                    help="the person's calibration file (default: person.calibration_file "
                         "of the settings, else nominal values, not a calibration)")
-    p.add_argument("--arm", choices=("right", "left"), default=None,
-                   help="working arm when no calibration is given (default: person.arm "
-                        "of the settings, right)")
+    add_arm_arg(p)
     p.add_argument("--duration", "-d", type=float, help="seconds to record (default: "
                    "until Ctrl-C or the end of the input)")
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
@@ -123,7 +123,7 @@ def run(a: argparse.Namespace) -> int:
             raise CliError(str(e)) from None
         cal_source = str(cal_file)
     else:
-        cal = nominal_calibration(a.arm or cfg.person.arm)
+        cal = nominal_calibration(glove_arm(a.arm, cfg))
         cal_source = "nominal (no --calibration)"
     skeleton = a.skeleton
     if skeleton is None and cfg.source_of("skeleton.source") != "default":
@@ -140,7 +140,7 @@ def run(a: argparse.Namespace) -> int:
     if not cal_file and not a.quiet:
         print("ergoglove record: no --calibration: scoring with nominal values",
               file=sys.stderr)
-    pipeline = Pipeline(cal, **pipeline_kwargs(cfg))  # type: ignore[arg-type]
+    pipeline = Pipeline(cal, **pipeline_kwargs(cfg), arm=a.arm)  # type: ignore[arg-type]
     info = SessionInfo(cal, pipeline.config, calibration_source=cal_source,
                        glove_port=a.port, skeleton_source=skeleton,
                        notes={"robot_done_after": a.robot_done_after,

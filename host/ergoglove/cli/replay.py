@@ -48,10 +48,27 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--calibration", metavar="FILE",
                    help="score with this calibration instead of the recorded one "
                         "(implies --no-check: the numbers change)")
+    p.add_argument("--arm", choices=("right", "left", "auto", "both"), default=None,
+                   help="re-score with this arm choice (see `record --arm`) instead of "
+                        "the recorded one (implies --no-check)")
     p.add_argument("--out", metavar="FILE.mcap", help="write the replayed session here")
     add_force_arg(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress, only errors")
     p.set_defaults(run=run)
+
+
+def _with_arm(rec: object, arm: str) -> object:
+    """The recording's pipeline settings with another ``--arm``."""
+    import dataclasses
+
+    from ..pipeline import PipelineConfig
+    from ..recording import RecordingError
+    s = rec.require_session()  # type: ignore[attr-defined]
+    try:
+        cfg = PipelineConfig.from_json(s.get("config", {}))
+    except (ValueError, TypeError) as e:
+        raise RecordingError(f"{rec.path}: /session config unusable: {e}") from None  # type: ignore[attr-defined]
+    return dataclasses.replace(cfg, arm=arm)
 
 
 def run(a: argparse.Namespace) -> int:
@@ -81,6 +98,10 @@ def run(a: argparse.Namespace) -> int:
     try:
         rec = Recording(a.recording)
         rec.require_session()
+        config = None
+        if a.arm is not None:
+            config = _with_arm(rec, a.arm)
+            a.check = False
         on_step = None
         if a.json:
             def on_step(step):  # type: ignore[no-untyped-def]
@@ -91,10 +112,10 @@ def run(a: argparse.Namespace) -> int:
             # A re-scoring decides differently: the recorded robot events do not fit
             # its decisions, so each counts as done as the recording's robot did.
             done_after = None
-            if cal is not None:
+            if cal is not None or config is not None:
                 notes = (rec.session or {}).get("notes") or {}
                 done_after = float(notes.get("robot_done_after", 2.0))
-            res = replay(rec, calibration=cal, speed=a.speed, check=a.check,
+            res = replay(rec, calibration=cal, config=config, speed=a.speed, check=a.check,
                          on_step=on_step, out=a.out, progress=bar.update,
                          robot_done_after=done_after)
     except RecordingError as e:

@@ -22,10 +22,19 @@ from typing import Literal
 import numpy.typing as npt
 
 from .calibration import PersonCalibration
-from .scoring import ArmFrame, ScoringConfig, StreamScorer
+from .filters import OneEuroConfig
+from .scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
 from .skeleton import JOINT_INDEX, Arm, Skeleton
 
 ArmChoice = Literal["left", "right", "both", "auto"]
+ARM_CHOICES: tuple[str, ...] = ("left", "right", "both", "auto")
+
+
+def parse_arm_choice(value: object) -> ArmChoice:
+    """``left|right|both|auto`` or a ValueError in one line (CLI, settings, recordings)."""
+    if value not in ARM_CHOICES:
+        raise ValueError(f"arm must be one of left, right, both, auto; got {value!r}")
+    return value  # type: ignore[return-value]
 _ARM_ANGLES = ("alpha_s", "alpha_c", "beta_s", "beta_t", "upper_arm_flexion",
                "upper_arm_abduction", "upper_arm_elevation", "elbow_flexion",
                "forearm_lateral", "shoulder_raise")
@@ -40,6 +49,7 @@ class BothArmsFrame:
     left: ArmFrame
     working_arm: Arm
     working_reason: str  # "glove", "more active", "fixed"
+    choice: ArmChoice = "auto"  # what was asked for (``both``: both shown and recorded)
 
     @property
     def working(self) -> ArmFrame:
@@ -59,16 +69,18 @@ class BothArmsScorer:
 
     def __init__(self, calibration: PersonCalibration, config: ScoringConfig | None = None,
                  *, arm: ArmChoice = "auto", window_s: float = 3.0,
-                 switch_ratio: float = 1.2) -> None:
-        if arm not in ("left", "right", "both", "auto"):
-            raise ValueError(f"arm must be left, right, both or auto, got {arm!r}")
+                 switch_ratio: float = 1.2,
+                 smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING) -> None:
+        parse_arm_choice(arm)
         if not (window_s > 0 and switch_ratio >= 1.0):
             raise ValueError("window_s must be > 0 and switch_ratio >= 1")
         self.choice = arm
         self.glove_arm: Arm = calibration.arm
         other = other_arm_calibration(calibration)
-        self._scorers = {calibration.arm: StreamScorer(calibration, config),
-                         other.arm: StreamScorer(other, config)}
+        self._scorers = {
+            calibration.arm: StreamScorer(calibration, config, smoothing=smoothing),
+            other.arm: StreamScorer(other, config, smoothing=smoothing)}
+        self.calibrations = {calibration.arm: calibration, other.arm: other}
         self.config = self._scorers[calibration.arm].config
         self.window_s, self.switch_ratio = float(window_s), float(switch_ratio)
         self._paths: dict[str, deque[tuple[float, float]]] = {"left": deque(), "right": deque()}
@@ -77,6 +89,10 @@ class BothArmsScorer:
                                                                           "right": None}
         self._active: Arm = calibration.arm
         self.latest: BothArmsFrame | None = None
+
+    def scorer(self, arm: Arm) -> StreamScorer:
+        """The stream scorer of one arm."""
+        return self._scorers[arm]
 
     def activity(self, arm: Arm) -> float:
         """Path length (m) of the arm's wrist over the last ``window_s`` seconds."""
@@ -115,7 +131,7 @@ class BothArmsScorer:
 
     def _frame(self, t: float, right: ArmFrame, left: ArmFrame) -> BothArmsFrame:
         arm, why = self._working(t)
-        f = BothArmsFrame(t, right, left, arm, why)
+        f = BothArmsFrame(t, right, left, arm, why, self.choice)
         self.latest = f
         return f
 

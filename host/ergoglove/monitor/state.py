@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..assistant.causes import Cause
+from ..ergonomics.arms import BothArmsFrame
 from ..ergonomics.scoring import ArmFrame
 from ..ergonomics.skeleton import Skeleton
 from ..pipeline import Step
@@ -107,6 +108,7 @@ class MonitorState:
         default_factory=lambda: {n: SensorView() for n in SENSORS})
     decoder: dict[str, int] = field(default_factory=dict)
     frame: ArmFrame | None = None
+    both: BothArmsFrame | None = None  # with --arm: both arms and the working one
     status: str = ""
     steps: int = 0
     decisions: int = 0
@@ -155,6 +157,7 @@ class MonitorState:
         with self._lock:
             self.steps += 1
             self.frame = step.frame
+            self.both = step.both
             self.status = step.status
             d = step.decision
             if d is not None:

@@ -258,8 +258,65 @@ def steps_panel(s: MonitorState) -> Panel:
     return Panel(t, title="RULA steps", box=box.ROUNDED)
 
 
+def _arm_score(fr: ArmFrame) -> str:
+    """Table A of one arm as the card shows it: "3", "2-4" (camera only), "-"."""
+    if _camera_only(fr):
+        lo, hi = fr.scores.posture_a_range
+        return f"{lo}-{hi}"
+    return str(fr.arm_score) if fr.valid else "-"
+
+
+def arms_text(s: MonitorState) -> str:
+    """The working arm and, with ``--arm both``, both arms' table A side by side:
+    "working arm right (glove)", "right 3 [working, glove] | left 2-4"."""
+    b = s.both
+    if b is None:
+        return ""
+    if b.choice != "both":
+        return f"working arm {b.working_arm} ({b.working_reason})"
+    parts = []
+    for arm, fr in (("right", b.right), ("left", b.left)):
+        tag = f" [working, {b.working_reason}]" if arm == b.working_arm else ""
+        parts.append(f"{arm} {_arm_score(fr)}{tag}")
+    return " | ".join(parts)
+
+
+def arms_panel(s: MonitorState) -> Panel:
+    """``--arm both``: the two arms' steps side by side (the working arm marked)."""
+    b = s.both
+    assert b is not None
+    t = Table.grid(padding=(0, 1))
+    t.add_column(no_wrap=True)
+    t.add_column(justify="right", no_wrap=True)
+    t.add_column(justify="right", no_wrap=True)
+    head = [Text(f"{arm}{' *' if arm == b.working_arm else ''}", style="bold")
+            for arm in ("right", "left")]
+    t.add_row(Text(""), *head)
+    frames = (b.right, b.left)
+    for key, label in (("upper_arm", "upper arm"), ("lower_arm", "lower arm"),
+                       ("wrist", "wrist")):
+        cells = []
+        for fr in frames:
+            v = int(getattr(fr.scores, key))
+            unknown = key == "wrist" and _camera_only(fr)
+            cells.append(Text("?" if unknown else (str(v) if v > 0 else "–")))
+        t.add_row(Text(label, style="dim"), *cells)
+    t.add_row(Text("table A", style="bold"), *(Text(_arm_score(fr), style="bold")
+                                              for fr in frames))
+    t.add_row(Text(f"* working ({b.working_reason})", style="dim"), Text(""), Text(""))
+    return Panel(t, title="both arms", box=box.ROUNDED)
+
+
 def card(s: MonitorState) -> Panel:
     """The arm/wrist score (table A) on the colour of its action level."""
+    p = _card(s)
+    if s.both is not None and s.frame is not None:  # --arm: whose score this is
+        cam = " (camera only)" if _camera_only(s.frame) else ""
+        p.title = f"{s.frame.arm} arm score{cam}"
+    return p
+
+
+def _card(s: MonitorState) -> Panel:
     fr = s.frame
     if _camera_only(fr):
         assert fr is not None
@@ -379,6 +436,7 @@ def compact(s: MonitorState) -> RenderableType:
               f"{sc('posture_b')}   final {sc('final')}")
     r = s.robot_view
     rows: list[RenderableType] = [
+        *([_line(("arms ", "dim"), (arms_text(s), "bold"))] if s.both is not None else []),
         _line(("wrist ", "dim"), (wrist, "")),
         _line(("RULA ", "dim"), (rula_a, "")), _line(("     ", ""), (rula_b, "")),
         _line(("assistant ", "dim"), (s.status or "-", "")),
@@ -416,9 +474,18 @@ def render(s: MonitorState, width: int = 120, height: int | None = None) -> Rend
         mid.add_column(width=40)
         mid.add_column(ratio=1)
         mid.add_row(angles_panel(s), steps_panel(s), assistant_panel(s))
-        return Group(header(s), top, mid, hints(s))
+        return Group(header(s), top, mid, *_arms_rows(s), hints(s))
     return Group(header(s), card(s), glove_panel(s), angles_panel(s), steps_panel(s),
-                 assistant_panel(s))
+                 *_arms_rows(s), assistant_panel(s))
+
+
+def _arms_rows(s: MonitorState) -> list[RenderableType]:
+    b = s.both
+    if b is None:
+        return []
+    if b.choice == "both":
+        return [arms_panel(s)]
+    return [Text(arms_text(s), style="bold")]
 
 
 __all__ = ["HINTS", "LEVEL_COLOURS", "LEVEL_NAME", "big", "card", "compact", "level_of",

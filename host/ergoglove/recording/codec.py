@@ -128,16 +128,25 @@ _SCORE_FIELDS = ("upper_arm", "lower_arm", "wrist", "wrist_twist", "posture_a", 
                  "action_level_max")
 
 
-def rula_json(step: Step) -> dict[str, Any]:
-    f: ArmFrame = step.frame
+def arm_scores_json(f: ArmFrame) -> dict[str, Any]:
+    """One arm's scores (the /rula fields of that arm)."""
     s = f.scores
     p = int(f.problems)
-    return {
-        "t": f.t, "kind": step.kind, "valid": f.valid, "arm_score": int(s.posture_a),
-        "problems": p, "problem_names": list(describe(p)),
-        "scores": {k: getattr(s, k) for k in _SCORE_FIELDS},
-        "status": step.status,
-    }
+    return {"valid": f.valid, "arm_score": int(s.posture_a), "problems": p,
+            "problem_names": list(describe(p)),
+            "scores": {k: getattr(s, k) for k in _SCORE_FIELDS}}
+
+
+def rula_json(step: Step) -> dict[str, Any]:
+    f: ArmFrame = step.frame
+    d = {"t": f.t, "kind": step.kind, **arm_scores_json(f), "status": step.status}
+    b = getattr(step, "both", None)
+    if b is not None:  # an arm choice (--arm): which arm this is and why
+        d["arm"] = f.arm
+        d["working_reason"] = b.working_reason
+        if b.choice == "both":
+            d["arms"] = {"right": arm_scores_json(b.right), "left": arm_scores_json(b.left)}
+    return d
 
 
 def decision_json(d: Decision) -> dict[str, Any]:

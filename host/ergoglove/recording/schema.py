@@ -67,6 +67,17 @@ _CAUSES = ["UPPER_ARM_SAGITTAL", "UPPER_ARM_CORONAL", "LOWER_ARM_SAGITTAL",
            "LOWER_ARM_TRANSVERSAL", "WRIST_TRANSVERSAL", "WRIST_SAGITTAL"]
 _KIND = {"type": "string", "enum": ["glove", "skeleton"]}
 
+_ARM = {"type": "string", "enum": ["right", "left"]}
+_ARM_RULA: dict[str, Any] = {
+    "valid": {"type": "boolean"},
+    "arm_score": _INT,
+    "problems": _INT,
+    "problem_names": {"type": "array", "items": {"type": "string"}},
+    "scores": _obj({k: ({"type": "boolean"} if k in (
+        "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
+        "wrist_twist_near_end", "wrist_known") else _INT) for k in _SCORE_FIELDS}),
+}
+
 SCHEMAS: dict[str, dict[str, Any]] = {
     T_RAW: _obj({
         "t": _NUM,
@@ -99,15 +110,14 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     }, title="ergoglove.ArmAngles: calibrated arm and wrist angles (deg)"),
     T_RULA: _obj({
         "t": _NUM, "kind": _KIND,
-        "valid": {"type": "boolean"},
-        "arm_score": _INT,
-        "problems": _INT,
-        "problem_names": {"type": "array", "items": {"type": "string"}},
-        "scores": _obj({k: ({"type": "boolean"} if k in (
-            "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
-            "wrist_twist_near_end", "wrist_known") else _INT) for k in _SCORE_FIELDS}),
+        **_ARM_RULA,
         "status": {"type": "string"},
-    }, title="ergoglove.Rula: every worksheet step (0 = not scored) and the assistant state"),
+        # with an arm choice (--arm): the working arm and why; ``arms`` with --arm both
+        "arm": _ARM, "working_reason": {"type": "string",
+                                        "enum": ["glove", "more active", "fixed"]},
+        "arms": _obj({"right": _obj(_ARM_RULA), "left": _obj(_ARM_RULA)}),
+    }, required=("t", "kind", *_ARM_RULA, "status"),
+        title="ergoglove.Rula: every worksheet step (0 = not scored) and the assistant state"),
     T_DECISIONS: _obj({
         "t": _NUM, "id": _INT, "arm": {"type": "string", "enum": ["right", "left"]},
         "cause": {"type": "string", "enum": _CAUSES},

@@ -128,6 +128,11 @@ class RecordingData:
     # A as best (arm_score) .. worst (arm_score_max).
     camera_only: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
     arm_score_max: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    # ``--arm`` (issue 12): every step is the working arm's (``arms``: which, per step);
+    # with ``--arm both`` also each arm's own table A / grand score per step
+    # (``both_arms[arm]["arm_score"|"arm_score_max"|"grand"|"valid"]``).
+    arm_choice: str | None = None
+    both_arms: dict[str, dict[str, npt.NDArray[Any]]] = field(default_factory=dict)
 
     @property
     def t0(self) -> float:
@@ -141,7 +146,8 @@ class RecordingData:
         """How long each step's score holds: until the next step of the same arm."""
         if self.t.size == 0:
             return np.zeros(0)
-        if len(self.arms) != self.t.size or len(set(self.arms)) < 2:
+        if (len(self.arms) != self.t.size or len(set(self.arms)) < 2
+                or self.arm_choice is not None):
             return _hold(self.t)
         dt = np.empty_like(self.t)
         for arm in set(self.arms):
@@ -151,8 +157,9 @@ class RecordingData:
 
     @property
     def working_arm(self) -> str | None:
-        """The calibrated arm: what the one-arm numbers describe when both were scored."""
-        if len(set(self.arms)) < 2:
+        """The calibrated arm: what the one-arm numbers describe when both were scored
+        (None with ``--arm``: every step is then the working arm's, whichever it was)."""
+        if len(set(self.arms)) < 2 or self.arm_choice is not None:
             return None
         return str((self.session.get("calibration") or {}).get("arm", sorted(self.arms)[0]))
 
@@ -209,6 +216,32 @@ class RecordingData:
         return {"mean": mean, "max": float(v.max()),
                 "valid_fraction": float(self.valid[sel].mean())}
 
+    def working_arm_time(self) -> dict[str, float]:
+        """Seconds each arm was the working arm (``--arm`` recordings; else empty)."""
+        if self.arm_choice is None or len(self.arms) != self.t.size:
+            return {}
+        dt = self.step_durations()
+        a = np.array(self.arms)
+        return {arm: float(dt[a == arm].sum()) for arm in ("right", "left")}
+
+    def both_arm_stats(self, arm: str) -> dict[str, float]:
+        """``--arm both``: one arm's own table A (mean of the scored steps, camera-only
+        ones as best..worst) and grand score (mean, max) over the whole recording."""
+        b = self.both_arms.get(arm)
+        nan = math.nan
+        if b is None or b["arm_score"].size == 0:
+            return {"a_mean": nan, "a_max_mean": nan, "grand_mean": nan, "grand_max": nan}
+        dt = self.step_durations()
+        sc = b["arm_score"] > 0
+        g = b["valid"] & (b["grand"] > 0)
+
+        def mean(v: npt.NDArray[Any], m: npt.NDArray[np.bool_]) -> float:
+            w = dt[m]
+            return float(np.average(v[m], weights=w)) if w.sum() > 0 else nan
+        return {"a_mean": mean(b["arm_score"], sc), "a_max_mean": mean(b["arm_score_max"], sc),
+                "grand_mean": mean(b["grand"], g),
+                "grand_max": float(b["grand"][g].max()) if g.any() else nan}
+
     def camera_only_stats(self) -> dict[str, float]:
         """The fraction of steps scored from the camera alone, and the mean of table A's
         best and worst case over them (NaN when there are none)."""
@@ -239,6 +272,10 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
     faults: list[Fault] = []
     ident = _IdentifyFinder()
     cam_only, score_max = array("b"), array("q")
+    arm_choice = (session.get("config") or {}).get("arm")
+    both: dict[str, dict[str, array[Any]]] = {
+        arm: {"arm_score": array("q"), "arm_score_max": array("q"), "grand": array("q"),
+              "valid": array("b")} for arm in ("right", "left")}
     ang = [array("d") for _ in range(6)]
     dec = Decisions()
     counts: dict[str, int] = {}
@@ -266,6 +303,12 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                 known = bool(sc.get("wrist_known", True))
                 cam_only.append(not d["valid"] and not known and int(d["arm_score"]) > 0)
                 score_max.append(int(sc.get("posture_a_max", d["arm_score"])))
+                for arm, r in (d.get("arms") or {}).items():
+                    bs, rs = both[arm], r.get("scores") or {}
+                    bs["arm_score"].append(int(r["arm_score"]))
+                    bs["arm_score_max"].append(int(rs.get("posture_a_max", r["arm_score"])))
+                    bs["grand"].append(int(rs.get("final") or 0))
+                    bs["valid"].append(bool(r["valid"]))
             elif m.topic == T_ANGLES:
                 a, w = d["angles"], d["wrist"]
                 dev = w.get("deviation")
@@ -338,7 +381,21 @@ def load_recording(path: str | Path, progress: ProgressFn | None = None) -> Reco
                          faults=faults, identify=_identify_of(session, ident),
                          session_end=rec.session_end, targets=_target_slots(rec.session_end),
                          camera_only=np.frombuffer(cam_only, dtype=np.int8).astype(bool),
-                         arm_score_max=np.frombuffer(score_max, dtype=np.int64).copy())
+                         arm_score_max=np.frombuffer(score_max, dtype=np.int64).copy(),
+                         arm_choice=None if arm_choice is None else str(arm_choice),
+                         both_arms=_both_arrays(both, ta.size))
+
+
+def _both_arrays(both: Mapping[str, Mapping[str, Any]], n: int
+                 ) -> dict[str, dict[str, npt.NDArray[Any]]]:
+    """The ``--arm both`` columns as arrays, only when every step has them."""
+    out: dict[str, dict[str, npt.NDArray[Any]]] = {}
+    for arm, cols in both.items():
+        if n and len(cols["arm_score"]) == n:
+            out[arm] = {k: (np.frombuffer(v, dtype=np.int8).astype(bool) if k == "valid"
+                            else np.frombuffer(v, dtype=np.int64).copy())
+                        for k, v in cols.items()}
+    return out
 
 
 def _hold(t: FloatArray) -> FloatArray:

@@ -86,7 +86,17 @@ def key_numbers(d: RecordingData) -> dict[str, str]:
         "max arm/wrist score": _fmt(st["max"], "", 0),
         "decisions": str(len(d.decisions.t)),
         "camera-only steps (wrist unknown)": _camera_only(d),
-    }
+    } | ({} if d.arm_choice is None else {"working arm (--arm " + d.arm_choice + ")":
+                                           _working_arm(d)})
+
+
+def _working_arm(d: RecordingData) -> str:
+    """Each arm's share of the time as the working arm: "right 62 %, left 38 %"."""
+    w = d.working_arm_time()
+    tot = sum(w.values())
+    if tot <= 0:
+        return "-"
+    return ", ".join(f"{arm} {100 * v / tot:.0f} %" for arm, v in w.items())
 
 
 def _section(sid: str, title: str, body: str) -> str:
@@ -193,6 +203,26 @@ def _camera_only(d: RecordingData) -> str:
             f"worst {_fmt(c['worst_mean'])} (mean)")
 
 
+def _both_arms_html(d: RecordingData) -> str:
+    """``--arm`` recordings: the working arm's share and, with ``--arm both``, each
+    arm's own scores over the whole recording."""
+    if d.arm_choice is None:
+        return ""
+    out = (f"<p>Scored with <code>--arm {html.escape(d.arm_choice)}</code>: every step "
+           "above is the working arm's; the rows above count each arm while it was the "
+           f"working one (working arm: {html.escape(_working_arm(d))}).</p>")
+    if d.both_arms:
+        rows = []
+        for arm in ("right", "left"):
+            b = d.both_arm_stats(arm)
+            rows.append([arm, f"{_fmt(b['a_mean'])} .. {_fmt(b['a_max_mean'])}",
+                         _fmt(b["grand_mean"]), _fmt(b["grand_max"], "", 0)])
+        out += _grid("Both arms, every step (--arm both)",
+                     ["arm", "mean table A (best .. worst)", "mean grand score",
+                      "max grand score"], rows)
+    return out
+
+
 def recording_report(d: RecordingData, figures: dict[str, Path],
                      targets: list[Target] | None = None) -> str:
     """``targets``: the target slots; None: those the recording holds."""
@@ -240,7 +270,8 @@ def recording_report(d: RecordingData, figures: dict[str, Path],
         + (f" The other sections describe the {html.escape(str(d.working_arm))} arm (the "
            "calibrated one)." if d.working_arm else "") + "</p>"
         + _grid("Grand score per arm", ["arm", "most of the time", "mean", "max"]
-                + [f"level {k}" for k in (1, 2, 3, 4)] + ["not scored"], arm_rows))))
+                + [f"level {k}" for k in (1, 2, 3, 4)] + ["not scored"], arm_rows)
+        + _both_arms_html(d))))
     if targets:
         tbody = _grid("Per target", ["target", "slot", "mean grand score",
                                      "mean arm/wrist score", "in the window", "decisions"],
