@@ -1,7 +1,7 @@
 """Skeleton frames from a recorded bag through the public API (issue 12, point 7).
 
 Writes an Azure Kinect body-tracking bag (ROS 1, MarkerArray, 32 joints, 15 Hz) with
-rosbags' own writer, then measures, best of 3 in one run:
+rosbags' own writer, then measures, best CPU time of 5 interleaved runs:
 - baseline: rosbags' own reading and decoding of every message (``AnyReader.messages`` +
   ``deserialize``), the strongest fair alternative doing the same reading;
 - ours: ``open_source("rosbag:...")`` (reading, decoding, the Azure adapter, the
@@ -88,18 +88,25 @@ def _marker(T: Any, hdr: Any, j: int, pose: Any) -> Any:
         mesh_use_embedded_materials=False)
 
 
-def _best(fn: Callable[[], int], repeat: int = 3) -> tuple[float, int]:
-    best, n = math.inf, 0
+def _best_of(fns: list[Callable[[], int]], repeat: int) -> list[tuple[float, int]]:
+    """Best CPU time (this process's, ``time.process_time``) of each function, the
+    runs interleaved: on a machine shared with other jobs, wall time swings by 2-10x
+    from one second to the next, and a difference of two wall-clock bests taken a
+    minute apart can even come out negative; CPU time of interleaved runs does not."""
+    best = [math.inf] * len(fns)
+    n = [0] * len(fns)
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        n = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, n
+        for i, fn in enumerate(fns):
+            t0 = time.process_time()
+            n[i] = fn()
+            best[i] = min(best[i], time.process_time() - t0)
+    return list(zip(best, n, strict=True))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=900)
+    ap.add_argument("--repeat", type=int, default=5, help="interleaved runs (best of)")
     ap.add_argument("--json")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
@@ -127,11 +134,10 @@ def main() -> None:
                 n += 1
             return n
 
-        t_base, n_base = _best(base)
-        t_ours, n_ours = _best(ours)
+        (t_base, n_base), (t_ours, n_ours) = _best_of([base, ours], a.repeat)
     if n_base != a.frames or n_ours != a.frames:
         raise SystemExit(f"frames read: baseline {n_base}, ours {n_ours}, want {a.frames}")
-    cmd = f"bench/bench_skeleton.py --frames {a.frames}"
+    cmd = f"bench/bench_skeleton.py --frames {a.frames} --repeat {a.repeat}"
     own = (t_ours - t_base) / a.frames * 1e3
     figures = [
         Figure("skeleton bag: frames/s read + adapted + checked + scored",

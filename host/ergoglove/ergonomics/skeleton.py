@@ -9,6 +9,7 @@ frame are NaN.  Angles computed from a NaN joint are NaN, and NaN is never score
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -110,13 +111,24 @@ class Skeleton:
         if np.isinf(p).any():
             raise ValueError("positions contain infinite values")
         up = np.asarray(self.up, dtype=np.float64)
-        n = np.linalg.norm(up) if up.shape == (3,) and np.isfinite(up).all() else 0.0
-        if not n >= 1e-9:
+        # the norm on plain floats (np.linalg.norm costs ~5 us; NaN/inf fail the test)
+        n = math.sqrt(sum(v * v for v in up.tolist())) if up.shape == (3,) else 0.0
+        if not (n >= 1e-9 and math.isfinite(n)):
             raise ValueError(f"up must be a finite non-zero 3-vector, got {self.up!r}")
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "up", up / n)
         if self.camera is not None:
             object.__setattr__(self, "camera", np.asarray(self.camera, dtype=np.float64))
+
+    def _with(self, **changes: object) -> Skeleton:
+        """A copy with fields changed that are already valid (``mirrored``; ``up`` a
+        float64 unit 3-vector): no re-validation, which costs more than the rest of
+        the stream path's per-frame bookkeeping. Callers guarantee validity."""
+        new = object.__new__(Skeleton)
+        d = new.__dict__
+        d.update(self.__dict__)
+        d.update(changes)
+        return new
 
     @classmethod
     def from_joints(

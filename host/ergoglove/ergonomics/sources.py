@@ -48,7 +48,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bodyframe import trunk_axes
-from .skeleton import JOINTS, FloatArray, MirroredSkeletonError, Skeleton
+from .skeleton import JOINT_INDEX, JOINTS, FloatArray, MirroredSkeletonError, Skeleton
 
 HandednessPolicy = Literal["raise", "swap", "unmirror", "flag", "off"]
 
@@ -174,7 +174,7 @@ def handedness_evidence(skeleton: Skeleton) -> FloatArray:
         return np.where(den > 0, num / den, np.nan)
 
 
-_J = {name: 3 * i for i, name in enumerate(JOINTS)}
+_JI = JOINT_INDEX
 
 
 def _evidence_one(skeleton: Skeleton) -> float:
@@ -183,36 +183,31 @@ def _evidence_one(skeleton: Skeleton) -> float:
     ``test_handedness_scalar_agrees`` holds them together."""
     from . import scalar as sc
 
-    p = skeleton.positions.ravel().tolist()
+    p = skeleton.positions.tolist()  # rows of [x, y, z]
+    J = _JI
 
-    def j(name: str) -> tuple[float, float, float]:
-        k = _J[name]
-        return (p[k], p[k + 1], p[k + 2])
-
-    z = sc.unit(sc.sub(j("neck"), j("torso")))
-    across = sc.sub(j("right_shoulder"), j("left_shoulder"))
+    z = sc.unit(sc.sub(p[J["neck"]], p[J["torso"]]))
+    across = sc.sub(p[J["right_shoulder"]], p[J["left_shoulder"]])
     ac = sc.dot(across, z)
     x = sc.unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y = sc.cross(z, x)
+    y0, y1, y2 = sc.cross(z, x)
     num = den = 0.0
-
-    def vote(d: tuple[float, float, float], w: float) -> None:
-        nonlocal num, den
-        c = sc.div(sc.dot(y, d), sc.norm(d))
-        if c != c:
-            return
-        num += w * (0.0 if abs(c) <= 0.2 else (1.0 if c > 0 else -1.0))
-        den += w
-
+    cues: list[tuple[tuple[float, float, float], float]] = []
     if skeleton.camera is not None:
         cam = skeleton.camera.tolist()
-        t = j("torso")
-        vote((cam[0] - t[0], cam[1] - t[1], cam[2] - t[2]), 1.0)
-    le, re, no = j("left_ear"), j("right_ear"), j("nose")
-    vote((no[0] - 0.5 * (le[0] + re[0]), no[1] - 0.5 * (le[1] + re[1]),
-          no[2] - 0.5 * (le[2] + re[2])), 1.0)
-    vote(sc.sub(j("left_toe"), j("left_ankle")), 0.5)
-    vote(sc.sub(j("right_toe"), j("right_ankle")), 0.5)
+        t = p[J["torso"]]
+        cues.append(((cam[0] - t[0], cam[1] - t[1], cam[2] - t[2]), 1.0))
+    le, re, no = p[J["left_ear"]], p[J["right_ear"]], p[J["nose"]]
+    cues.append(((no[0] - 0.5 * (le[0] + re[0]), no[1] - 0.5 * (le[1] + re[1]),
+                  no[2] - 0.5 * (le[2] + re[2])), 1.0))
+    cues.append((sc.sub(p[J["left_toe"]], p[J["left_ankle"]]), 0.5))
+    cues.append((sc.sub(p[J["right_toe"]], p[J["right_ankle"]]), 0.5))
+    for d, w in cues:
+        c = sc.div(y0 * d[0] + y1 * d[1] + y2 * d[2], sc.norm(d))
+        if c != c:
+            continue
+        num += w * (0.0 if abs(c) <= 0.2 else (1.0 if c > 0 else -1.0))
+        den += w
     return num / den if den > 0 else float("nan")
 
 
@@ -239,6 +234,12 @@ def check_handedness(skeleton: Skeleton, policy: HandednessPolicy = "raise") -> 
         return skeleton
     if policy not in ("raise", "swap", "unmirror", "flag"):
         raise ValueError(f"unknown handedness policy {policy!r}")
+    if not skeleton.batch_shape:
+        # One frame (every frame of a stream): the same decision on a float, without
+        # the half-dozen numpy calls on 0-d arrays below (~15 us a frame).
+        e = _evidence_one(skeleton)
+        if not e < -HANDEDNESS_MARGIN:  # NaN: undecided, not mirrored
+            return skeleton._with(mirrored=False if abs(e) > HANDEDNESS_MARGIN else None)
     ev = handedness_evidence(skeleton)
     mirrored = ev < -HANDEDNESS_MARGIN
     decided = np.abs(ev) > HANDEDNESS_MARGIN
@@ -266,7 +267,7 @@ def check_handedness(skeleton: Skeleton, policy: HandednessPolicy = "raise") -> 
                            camera=cam, mirrored=done)
     # Any mirrored frame flags the whole skeleton; all-correct needs every frame decided.
     flag: bool | None = True if np.any(mirrored) else (False if np.all(decided) else None)
-    return replace(skeleton, mirrored=flag)
+    return skeleton._with(mirrored=flag)  # only the flag changes: nothing to re-check
 
 
 # --------------------------------------------------------------------------- adapters
@@ -302,15 +303,30 @@ def _mask_unconfident(
     return np.where((c >= minimum)[..., None], a, np.nan)
 
 
+_IndexMap = tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]
+_INDEX_MAPS: dict[tuple[tuple[str, ...], int], _IndexMap] = {}
+
+
+def _index_map(names: tuple[str, ...], to_joint: Mapping[str, str]
+               ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """(SDK indices, our indices) of the joints ``to_joint`` maps, computed once."""
+    key = (names, id(to_joint))
+    m = _INDEX_MAPS.get(key)
+    if m is None:
+        pairs = [(i, JOINT_INDEX[to_joint[n]]) for i, n in enumerate(names) if n in to_joint]
+        m = _INDEX_MAPS[key] = (np.array([i for i, _ in pairs], dtype=np.intp),
+                                np.array([j for _, j in pairs], dtype=np.intp))
+    return m
+
+
 def _from_indexed(a: FloatArray, names: Sequence[str], to_joint: Mapping[str, str],
                   source: str, timestamp: float | FloatArray, up: npt.ArrayLike,
                   handedness: HandednessPolicy) -> Skeleton:
     """A skeleton from an SDK's joint array (..., len(names), 3) in metres: the joints
     ``to_joint`` names are copied over, the rest of ours stay NaN."""
+    src, dst = _index_map(tuple(names), to_joint)
     p = _empty(a.shape[:-2])
-    for i, name in enumerate(names):
-        if name in to_joint:
-            _put(p, to_joint[name], a[..., i, :])
+    p[..., dst, :] = a[..., src, :]  # one copy (a per-joint loop cost ~30 us a frame)
     sk = Skeleton(p, timestamp=timestamp, up=np.asarray(up, dtype=np.float64),
                   camera=np.zeros(3), source=source)
     return check_handedness(sk, handedness)
@@ -389,6 +405,26 @@ def from_azure_kinect(
     a = _mask_unconfident(a, confidence, float(min_confidence))
     return _from_indexed(a, AZURE_KINECT_JOINTS, _AZURE_TO_JOINT, "azure_kinect",
                          timestamp, up, handedness)
+
+
+def azure_kinect_slots() -> tuple[int, ...]:
+    """Per Azure Kinect joint index (``AZURE_KINECT_JOINTS``), the row of ``JOINTS`` it
+    fills, -1 for a joint we do not use: lets a reader build our joint rows directly."""
+    return tuple(JOINT_INDEX[_AZURE_TO_JOINT[n]] if n in _AZURE_TO_JOINT else -1
+                 for n in AZURE_KINECT_JOINTS)
+
+
+_AZURE_UP = (0.0, -1.0, 0.0)  # the depth camera's -y (its y axis points down)
+
+
+def azure_kinect_from_rows(rows: Sequence[Sequence[float]], *,
+                           timestamp: float = 0.0) -> Skeleton:
+    """One frame of ``JOINTS`` rows (metres, NaN = absent) filled through
+    :func:`azure_kinect_slots` (the ROS driver's MarkerArray): what
+    :func:`from_azure_kinect` gives for it, no confidence, no handedness check (the
+    source runs its own)."""
+    return Skeleton(np.array(rows, dtype=np.float64), timestamp=timestamp,
+                    up=np.array(_AZURE_UP), camera=np.zeros(3), source="azure_kinect")
 
 
 def from_mediapipe_world(

@@ -8,7 +8,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from types import TracebackType
 from typing import Literal, Self, get_args
 
@@ -130,8 +130,9 @@ class SkeletonSource(ABC):
         self.up_status = f"up given: {_fmt(self._up)}"
 
     def _apply_up(self, sk: Skeleton) -> Skeleton:
+        # _with: the up vectors here are float64 unit 3-vectors already (no re-check)
         if self._up is not None:
-            return replace(sk, up=self._up)
+            return sk._with(up=self._up)
         if self._up_sum is None:
             return sk
         if not self._up_frozen:
@@ -149,7 +150,7 @@ class SkeletonSource(ABC):
                 self.up_status = (f"up estimated from the standing body over the first "
                                   f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._est())}")
         est = self._est()
-        return sk if est is None else replace(sk, up=est)
+        return sk if est is None else sk._with(up=est)
 
     def _est(self) -> np.ndarray | None:
         assert self._up_sum is not None

@@ -23,14 +23,21 @@ and reading goes on with the next chunk (ROS 1 bags; a ROS 2 bag ends there).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
-from ..ergonomics.skeleton import Skeleton
-from ..ergonomics.sources import AZURE_KINECT_JOINTS, OPENNI_FRAMES, from_azure_kinect, from_openni
+from ..ergonomics.skeleton import JOINTS, Skeleton
+from ..ergonomics.sources import (
+    AZURE_KINECT_JOINTS,
+    OPENNI_FRAMES,
+    azure_kinect_from_rows,
+    azure_kinect_slots,
+    from_openni,
+)
 from .base import HandednessPolicy, SkeletonSource
 from .errors import SkeletonFormatError, SkeletonSourceError
 
@@ -258,28 +265,45 @@ class RosbagSource(SkeletonSource):
     def _markers(self, messages: Iterator[tuple[Any, int, str]]
                  ) -> Iterator[tuple[Skeleton, str]]:
         njoints = len(AZURE_KINECT_JOINTS)
+        slots = azure_kinect_slots()
+        nrows = len(JOINTS)
+        nan3 = [math.nan] * 3
+        want = self.body
         last = -1
         for msg, t_ns, where in messages:
-            bodies: dict[int, np.ndarray] = {}
+            # Our joint rows as plain lists per body, one array per frame: numpy item
+            # writes per marker cost more than the decoding around them.
+            bodies: dict[int, list[list[float]]] = {}
             stamp = None
+            ignored = 0
             for m in msg.markers:
-                if int(m.action) != _MARKER_ADD:
+                if m.action != _MARKER_ADD:
                     continue
                 body, joint = divmod(int(m.id), 100)
-                if joint >= njoints or (self.body is not None and body != self.body):
-                    self._count("ignored")
+                if joint >= njoints or (want is not None and body != want):
+                    ignored += 1
                     continue
+                rows = bodies.get(body)
+                if rows is None:
+                    rows = bodies[body] = [nan3] * nrows
+                if stamp is None:  # the first joint's
+                    stamp = _stamp(m.header)
+                k = slots[joint]
                 p = m.pose.position
-                a = bodies.setdefault(body, np.full((njoints, 3), np.nan))
-                a[joint] = (p.x, p.y, p.z)
-                stamp = _stamp(m.header) if stamp is None else stamp
+                if k >= 0:
+                    rows[k] = [p.x, p.y, p.z]
+                elif math.isinf(p.x) or math.isinf(p.y) or math.isinf(p.z):
+                    rows[0] = [math.inf] * 3  # a joint we do not use, still bad data
+            if ignored:
+                with self._lock:
+                    self.stats.ignored += ignored
             if not bodies:
                 self._count("no_body")
                 continue
             body = min(bodies)
             self.stats.ignored += len(bodies) - 1
             xyz = bodies[body]
-            if not np.all(np.isfinite(xyz) | np.isnan(xyz)):
+            if any(math.isinf(v) for r in xyz for v in r):
                 self._bad(SkeletonFormatError(f"{where}: marker position not finite"))
                 continue
             t = stamp if stamp else t_ns  # a zero header stamp: the bag's receive time
@@ -287,6 +311,7 @@ class RosbagSource(SkeletonSource):
                 self._count("out_of_order")
                 continue
             last = t
-            # The driver publishes metres; the adapter takes the SDK's millimetres.
-            sk = from_azure_kinect(xyz * 1000.0, timestamp=t * 1e-9, handedness="off")
+            # The driver publishes metres (the SDK's millimetres / 1000): the adapter's
+            # metre path, without the mm round trip.
+            sk = azure_kinect_from_rows(xyz, timestamp=t * 1e-9)
             yield sk, f"{where} (body {body})"
