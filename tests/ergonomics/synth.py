@@ -91,6 +91,9 @@ def body_points(
         r = np.radians(raise_)
         sh = trunk["neck"] + 0.19 * np.array([sx * np.cos(r), 0.0, np.sin(r)])
         trunk[f"{side}_shoulder"] = sh
+        # Azure Kinect's CLAVICLE joint: on the girdle line, 4 cm out from the neck
+        trunk[f"{side}_clavicle"] = trunk["neck"] + 0.04 * np.array([sx * np.cos(r), 0.0,
+                                                                     np.sin(r)])
         if side == arm:
             u = upper_arm_dir(flexion, abduction, sx)
             f = forearm_dir(u, elbow, yaw, sx)

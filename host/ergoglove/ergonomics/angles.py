@@ -22,8 +22,13 @@ anterior, z up the trunk), with ``u = r_e - r_s`` and ``f = r_h - r_e`` in it an
 - ``elbow_flexion       = beta_s`` (frame-free, unsigned: hyperextension reads as flexion).
 - ``forearm_lateral     = asin(s f_x / |f|)``: + out to the side, - across the midline;
   the paper's ``beta_t`` with the body x axis.
-- ``shoulder_raise      = atan2(v_z, s v_x)`` for ``v = r_s - r_n``: elevation of the
-  shoulder above the neck's horizontal, + raised (shrug); calibration removes its rest value.
+- ``shoulder_raise      = atan2(v_z, s v_x)`` for ``v = r_s - r_g``: elevation of the
+  shoulder above the horizontal through the shoulder girdle's anchor ``r_g``, + raised
+  (shrug); calibration removes its rest value. ``r_g`` is each tracker's own landmark
+  (:func:`shoulder_anchor`): Azure Kinect's CLAVICLE_LEFT/RIGHT; Kinect v2's
+  SpineShoulder and OpenNI's neck (both on the shoulder line); NaN - not scored - for
+  MediaPipe (its "neck" is our mid-point of the shoulders) and for an Azure frame
+  without its clavicle (its NECK sits well above the shoulders).
 
 Step 2's "+1 working across the midline of the body or out to the side" (the
 worksheet's rule, from joint positions): ``wrist_from_midline_m = s (r_h - m)_x`` and
@@ -166,6 +171,30 @@ CALIBRATION_REFERENCE: dict[str, float] = {name: 0.0 for name in ANGLE_NAMES} | 
 }
 
 
+# Sources whose "neck" is no shoulder-girdle landmark: MediaPipe Pose has none (the
+# adapter's neck is the mid-point of the shoulders, so a shrug cannot move the shoulder
+# relative to it); Azure Kinect's NECK is well above the shoulder line (issue 12: shoulder
+# raised never fired) and its own landmark is the clavicle.
+NO_NECK_ANCHOR = frozenset({"mediapipe", "azure_kinect"})
+
+
+def neck_is_anchor(source: str) -> bool:
+    """Whether the neck joint of ``source`` anchors the shoulder raise (module doc)."""
+    return source not in NO_NECK_ANCHOR
+
+
+def shoulder_anchor(skeleton: Skeleton, arm: Arm) -> FloatArray:
+    """The point the shoulder's elevation is measured from (module doc): the arm's
+    clavicle joint where the tracker gives one, else the neck where that is on the
+    shoulder line, else NaN (shoulder raised not scored)."""
+    clav = skeleton.joint(f"{arm}_clavicle")
+    if neck_is_anchor(skeleton.source):
+        fallback = skeleton.joint("neck")
+    else:
+        fallback = np.full(clav.shape, np.nan)
+    return np.where(np.isfinite(clav).all(axis=-1, keepdims=True), clav, fallback)
+
+
 def skeleton_angles(skeleton: Skeleton, arm: Arm) -> SkeletonAngles:
     """All angles of one arm plus neck and trunk, from one frame or a whole recording."""
     s = arm_sign(arm)
@@ -183,7 +212,7 @@ def skeleton_angles(skeleton: Skeleton, arm: Arm) -> SkeletonAngles:
     down = np.array([0.0, 0.0, -1.0])
     with np.errstate(invalid="ignore", divide="ignore"):
         sag_ratio = np.hypot(u[..., 1], u[..., 2]) / a
-    v = _in_body(axes, r_s - r_n)
+    v = _in_body(axes, r_s - shoulder_anchor(skeleton, arm))
     h = _in_body(axes, skeleton.joint("head") - r_n)
     ears = _in_body(axes, skeleton.joint("right_ear") - skeleton.joint("left_ear"))
     g = _in_body(axes, np.broadcast_to(skeleton.up, r_n.shape))

@@ -43,8 +43,9 @@ _TWO_PI = 2.0 * np.pi  # as filters._alpha computes it
 # Joints the arm's angles read, in this order (slots HEAD ... R_EAR below).
 _STREAM_JOINT_NAMES = ("head", "neck", "torso", "left_shoulder", "right_shoulder",
                        "{arm}_elbow", "{arm}_wrist", "left_hip", "right_hip", "left_ear",
-                       "right_ear")
-HEAD, NECK, TORSO, L_SHOULDER, R_SHOULDER, ELBOW, WRIST, L_HIP, R_HIP, L_EAR, R_EAR = range(11)
+                       "right_ear", "{arm}_clavicle")
+(HEAD, NECK, TORSO, L_SHOULDER, R_SHOULDER, ELBOW, WRIST, L_HIP, R_HIP, L_EAR, R_EAR,
+ CLAVICLE) = range(12)
 
 
 def stream_joint_indices(arm: Arm) -> tuple[int, ...]:
@@ -305,9 +306,11 @@ ARM_ANGLE_FIELDS = (
 _DOWN: Vec = (0.0, 0.0, -1.0)
 
 
-def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
+def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
+               ) -> tuple[list[float], bool]:
     """angles.skeleton_angles for one frame of stream joints ``p``: the values in
-    ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``."""
+    ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``. ``neck_anchor``:
+    ``angles.neck_is_anchor`` of the frame's source."""
     r_n = joint(p, NECK)
     r_t = joint(p, TORSO)
     r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
@@ -338,7 +341,13 @@ def arm_angles(p: Sequence[float], s: int, up: Vec) -> tuple[list[float], bool]:
     hyp = math.hypot(u[1], u[2])
     # numpy: hyp / 0 = inf >= ratio, 0 / 0 = NaN -> False; NaN stays False.
     sag = hyp > 0.0 if a == 0.0 else hyp / a >= SAGITTAL_DEFINED_MIN_RATIO
-    v = body(sub(r_s, r_n))
+    # angles.shoulder_anchor: the clavicle, else the neck where it is on the shoulder line
+    if finite_joint(p, CLAVICLE):
+        v = body(sub(r_s, joint(p, CLAVICLE)))
+    elif neck_anchor:
+        v = body(sub(r_s, r_n))
+    else:
+        v = (_NAN, _NAN, _NAN)
     h = body(sub(joint(p, HEAD), r_n))
     ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
     g = body(up)

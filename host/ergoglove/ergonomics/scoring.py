@@ -30,7 +30,7 @@ import numpy.typing as npt
 from .. import rula
 from . import quat
 from . import scalar as sc
-from .angles import ANGLE_NAMES, SkeletonAngles, skeleton_angles
+from .angles import ANGLE_NAMES, SkeletonAngles, neck_is_anchor, skeleton_angles
 from .calibration import PersonCalibration
 from .filters import (
     OneEuroConfig,
@@ -183,6 +183,10 @@ class RulaScores:
     wrist_arm_max: int = 0
     final_max: int = 0
     action_level_max: int = 0
+    # Step 1's "shoulder raised" measured: False when the tracker has no shoulder-girdle
+    # landmark (MediaPipe; an Azure frame without its clavicle): the +1 is not scored
+    # (angles.shoulder_anchor), which these scores show instead of a silent 0.
+    shoulder_raise_known: bool = True
 
     @property
     def posture_a_range(self) -> tuple[int, int]:
@@ -223,6 +227,7 @@ class RulaArrays:
     wrist_arm_max: IntArray
     final_max: IntArray
     action_level_max: IntArray
+    shoulder_raise_known: BoolArray
 
     def frame(self, index: int | tuple[int, ...] = ()) -> RulaScores:
         vals = {}
@@ -262,8 +267,9 @@ def score_posture(
     raise_ = bc(angles.shoulder_raise)
     wf, wd, wt = bc(wrist.flexion), bc(wrist.deviation), bc(wrist.twist)
 
+    # (a NaN shoulder raise alone - no girdle landmark - leaves the arm scored, with
+    # shoulder_raise_known False)
     arm_finite = np.isfinite(flex) & np.isfinite(abd) & np.isfinite(elbow) & np.isfinite(lat)
-    arm_finite &= np.isfinite(raise_)
     prob |= np.where(arm_finite, 0, Problem.ARM_JOINTS_MISSING.value)
     with np.errstate(invalid="ignore"):
         bad_upper = ((flex < -pr.upper_arm_extension_max) & (flex > -150.0)) | (
@@ -386,6 +392,7 @@ def score_posture(
         wrist_arm_max=arm_only(wrist_arm_max),
         final_max=full_only(final_max),
         action_level_max=full_only(action_max),
+        shoulder_raise_known=np.asarray(arm_ok & np.isfinite(raise_)),
     )
     return scores, prob
 
@@ -711,7 +718,7 @@ def _score_frame(
     isf = _isfinite
     prob = problems
     flex, abd, elbow, lat, raise_ = ang[4], ang[5], ang[7], ang[8], ang[9]
-    if not (isf(flex) and isf(abd) and isf(elbow) and isf(lat) and isf(raise_)):
+    if not (isf(flex) and isf(abd) and isf(elbow) and isf(lat)):
         prob |= _P_ARM_JOINTS_MISSING
     # NaN compares False, as in the array form.
     if (-150.0 < flex < -r.ua_ext) or abd < -r.ua_add:
@@ -780,10 +787,10 @@ def _score_frame(
     return _new_scores(upper, lower, wrist_s, twist_s, posture_a, muscle, force, wrist_arm,
                        neck, trunk, legs, posture_b, ntl, final, action, raised, abducted,
                        out_of_plane, w_dev, w_end, wrist_known, posture_a_max, wrist_arm_max,
-                       final_max, action_max), prob
+                       final_max, action_max, isf(raise_)), prob
 
 
-_ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5), False, 0, 0, 0, 0)
+_ZERO_SCORES = RulaScores(*([0] * 15), *([False] * 5), False, 0, 0, 0, 0, False)
 
 
 class StreamScorer:
@@ -833,6 +840,7 @@ class StreamScorer:
         self._joints: list[float] = []
         self._up: sc.Vec = (0.0, 0.0, 1.0)
         self._mirrored = False
+        self._neck_anchor = True
         self._wrist_lost = True
         self._elbow_ok = False
         self._arm: tuple[list[float], bool, float, float, Mapping[str, float]] | None = None
@@ -861,6 +869,7 @@ class StreamScorer:
         up = skeleton.up.tolist()
         self._up = (up[0], up[1], up[2])
         self._mirrored = bool(skeleton.mirrored)
+        self._neck_anchor = neck_is_anchor(skeleton.source)
         self._arm = None
         if self._alignment is None:
             self._alignment = HeadingAlignment(camera_up=skeleton.up)
@@ -890,7 +899,7 @@ class StreamScorer:
     def _arm_angles(self, p: list[float]) -> tuple[list[float], bool, float, float]:
         """Bone lengths enforced on ``p`` (in place), angles, offsets removed."""
         err_u, err_l = sc.enforce_bone_lengths(p, self._s, self._a, self._b)
-        ang, sag = sc.arm_angles(p, self._s, self._up)
+        ang, sag = sc.arm_angles(p, self._s, self._up, self._neck_anchor)
         for k, off in self._offsets:
             ang[k] -= off
         return ang, sag, err_u, err_l

@@ -42,6 +42,10 @@ JOINTS: tuple[str, ...] = (
     "right_ear",
     "left_toe",
     "right_toe",
+    # The shoulder girdle's medial end, for "shoulder raised" (RULA step 1 +1): Azure
+    # Kinect Body Tracking's CLAVICLE_LEFT / CLAVICLE_RIGHT. NaN for other trackers.
+    "left_clavicle",
+    "right_clavicle",
 )
 JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
 

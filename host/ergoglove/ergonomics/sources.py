@@ -107,6 +107,7 @@ _AZURE_TO_JOINT = {
     "HIP_RIGHT": "right_hip", "KNEE_RIGHT": "right_knee", "ANKLE_RIGHT": "right_ankle",
     "FOOT_RIGHT": "right_toe",
     "NOSE": "nose", "EAR_LEFT": "left_ear", "EAR_RIGHT": "right_ear",
+    "CLAVICLE_LEFT": "left_clavicle", "CLAVICLE_RIGHT": "right_clavicle",
 }  # fmt: skip
 
 MEDIAPIPE_LANDMARKS: tuple[str, ...] = (

@@ -125,7 +125,9 @@ _SCORE_FIELDS = ("upper_arm", "lower_arm", "wrist", "wrist_twist", "posture_a", 
                  "lower_arm_out_of_plane", "wrist_deviated", "wrist_twist_near_end",
                  # camera-only scoring: the wrist steps unknown, A/C as best..worst
                  "wrist_known", "posture_a_max", "wrist_arm_max", "final_max",
-                 "action_level_max")
+                 "action_level_max",
+                 # shoulder raised not measurable by the tracker (issue 12)
+                 "shoulder_raise_known")
 
 
 def arm_scores_json(f: ArmFrame) -> dict[str, Any]:

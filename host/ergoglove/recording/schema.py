@@ -75,7 +75,9 @@ _ARM_RULA: dict[str, Any] = {
     "problem_names": {"type": "array", "items": {"type": "string"}},
     "scores": _obj({k: ({"type": "boolean"} if k in (
         "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
-        "wrist_twist_near_end", "wrist_known") else _INT) for k in _SCORE_FIELDS}),
+        "wrist_twist_near_end", "wrist_known", "shoulder_raise_known") else _INT)
+        for k in _SCORE_FIELDS}, required=tuple(k for k in _SCORE_FIELDS
+                                                if k != "shoulder_raise_known")),
 }
 
 SCHEMAS: dict[str, dict[str, Any]] = {
@@ -93,7 +95,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "t": _NUM,
         "source": {"type": "string"},
         "joints": _obj({j: {"type": ["array", "null"], "items": _NUM_OR_NULL,
-                            "minItems": 3, "maxItems": 3} for j in JOINTS}),
+                            "minItems": 3, "maxItems": 3} for j in JOINTS},
+                       # the clavicles came later (issue 12): older files lack them
+                       required=tuple(j for j in JOINTS if not j.endswith("_clavicle"))),
         "up": _vec(3),
         "camera": {"type": ["array", "null"], "items": _NUM, "minItems": 3, "maxItems": 3},
         "mirrored": {"type": ["boolean", "null"]},
