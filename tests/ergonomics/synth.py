@@ -57,6 +57,7 @@ def body_points(
     elbow: float = 90.0,
     yaw: float = 0.0,
     other_elbow: float = 10.0,
+    other_abduction: float = 0.0,
     neck_flexion: float = 0.0,
     trunk_flexion: float = 0.0,
     head_turn: float = 0.0,
@@ -98,7 +99,7 @@ def body_points(
             u = upper_arm_dir(flexion, abduction, sx)
             f = forearm_dir(u, elbow, yaw, sx)
         else:
-            u = np.array([0.0, 0.0, -1.0])
+            u = upper_arm_dir(0.0, other_abduction, sx)
             f = forearm_dir(u, other_elbow, 0.0, sx)
         trunk[f"{side}_elbow"] = sh + a * u
         trunk[f"{side}_wrist"] = trunk[f"{side}_elbow"] + b * f

@@ -60,3 +60,30 @@ def test_working_arm_without_glove_is_the_more_active(calibrated) -> None:  # ty
     assert {f.working_reason for f in fixed} == {"fixed"}
     with pytest.raises(ValueError, match="arm must be"):
         BothArmsScorer(cal, arm="up")  # type: ignore[arg-type]
+
+
+def test_other_arm_abduction_is_calibration_relative(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """A tracker that puts both hanging upper arms 14 deg out (its joints on the body's
+    outline): the calibration measured it on the glove arm; the other arm's abduction is
+    taken relative to the same neutral (mirrored), so neither fires the +1 at rest, and
+    a real 30 deg abduction of the other arm still does."""
+    from dataclasses import replace
+
+    cal, _ = calibrated
+    biased = replace(cal, angle_offsets={**cal.angle_offsets, "upper_arm_abduction": 14.0})
+    assert other_arm_calibration(biased).angle_offsets["upper_arm_abduction"] == 14.0
+    assert "elbow_flexion" not in other_arm_calibration(biased).angle_offsets
+
+    def run(other_abd: float):  # type: ignore[no-untyped-def]
+        sc = BothArmsScorer(biased, arm="both")
+        f = None
+        for i in range(10):
+            f = sc.push_skeleton(synth.skeleton(timestamp=i / 30, arm="right", abduction=14.0,
+                                                other_abduction=other_abd))
+        return f
+
+    rest = run(14.0)
+    assert rest.right.angles["upper_arm_abduction"] == pytest.approx(0.0, abs=0.5)
+    assert rest.left.angles["upper_arm_abduction"] == pytest.approx(0.0, abs=0.5)
+    assert not rest.right.scores.abducted and not rest.left.scores.abducted
+    assert run(44.0).left.scores.abducted

@@ -35,9 +35,18 @@ def parse_arm_choice(value: object) -> ArmChoice:
     if value not in ARM_CHOICES:
         raise ValueError(f"arm must be one of left, right, both, auto; got {value!r}")
     return value  # type: ignore[return-value]
+
+
 _ARM_ANGLES = ("alpha_s", "alpha_c", "beta_s", "beta_t", "upper_arm_flexion",
                "upper_arm_abduction", "upper_arm_elevation", "elbow_flexion",
                "forearm_lateral", "shoulder_raise")
+# Offsets the other arm takes over, mirrored: in the calibration posture the upper arm
+# hangs (abduction 0) and the girdle rests, so these offsets are the tracker's own bias
+# for a hanging arm and a resting shoulder (where it puts the shoulder and elbow joints
+# on the body's outline), the same on both sides of a symmetric body. The signed angles
+# are already mirrored (s = -1 for the left arm), so the value carries over unchanged.
+# Flexion, elbow and forearm offsets depend on the glove arm's posed elbow and are not.
+MIRRORED_OFFSETS = ("upper_arm_abduction", "shoulder_raise")
 
 
 @dataclass(frozen=True)
@@ -58,10 +67,13 @@ class BothArmsFrame:
 
 def other_arm_calibration(calibration: PersonCalibration) -> PersonCalibration:
     """The calibration for the arm without the glove: same person, the body's offsets
-    (neck, trunk) kept, the arm's dropped, nominal segment lengths (learnt online)."""
+    (neck, trunk) kept, abduction and shoulder raise mirrored (``MIRRORED_OFFSETS``:
+    calibration-relative on both arms), the arm's other offsets dropped, nominal
+    segment lengths (learnt online)."""
     other: Arm = "left" if calibration.arm == "right" else "right"
-    body = {k: v for k, v in calibration.angle_offsets.items() if k not in _ARM_ANGLES}
-    return replace(calibration, arm=other, angle_offsets=body, source="nominal")
+    keep = {k: v for k, v in calibration.angle_offsets.items()
+            if k not in _ARM_ANGLES or k in MIRRORED_OFFSETS}
+    return replace(calibration, arm=other, angle_offsets=keep, source="nominal")
 
 
 class BothArmsScorer:
