@@ -189,3 +189,18 @@ def test_replay_rescores_with_another_arm(recorded, tmp_path, capsys) -> None:  
     rula = _rula(out)
     assert rula and all("arms" in r for r in rula)
     assert json.loads(json.dumps(Recording(out).require_session()["config"]))["arm"] == "both"
+
+
+def test_monitor_command_line(skeletons, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """The real command with --arm (no glove on loop://: camera only). ``record`` takes
+    the same Pipeline and Session as ``_record`` above (its first run here costs ~10 s
+    of imports and the robot screen's rendering, so it is not run again)."""
+    from ergoglove import cli
+    from ergoglove.skeleton_sources import write_frames
+    frames = tmp_path / "left_works.jsonl"
+    write_frames(frames, skeletons[:30])
+    # exit 1: no glove on loop:// (the monitor's own rule); the frame is shown first
+    assert cli.main(["monitor", "--port", "loop://", "--skeleton", f"file:{frames}",
+                     "--arm", "right", "--frames", "1", "--interval", "0.3",
+                     "--width", "120"]) == 1
+    assert "working arm right (fixed)" in capsys.readouterr().out

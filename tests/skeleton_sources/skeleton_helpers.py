@@ -21,6 +21,7 @@ def body_points(flex: float = 0.0) -> dict[str, np.ndarray]:
         p[f"{side}_toe"] = np.array([0.1 * sx, 0.15, 0.05])
         p[f"{side}_shoulder"] = np.array([0.19 * sx, 0.0, 1.5])
         p[f"{side}_ear"] = np.array([0.08 * sx, 0.0, 1.7])
+        p[f"{side}_clavicle"] = np.array([0.04 * sx, 0.0, 1.5])  # Azure's CLAVICLE joints
     p["pelvis"] = np.array([0.0, 0.0, 1.0])
     p["torso"] = np.array([0.0, 0.0, 1.25])
     p["neck"] = np.array([0.0, 0.0, 1.5])
