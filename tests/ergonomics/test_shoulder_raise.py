@@ -104,3 +104,15 @@ def test_vectorised_and_stream_agree_on_unknown() -> None:
     b = StreamScorer(cal, smoothing=None).push_skeleton(sk).scores
     assert a.shoulder_raise_known is b.shoulder_raise_known is False
     assert a.upper_arm == b.upper_arm
+
+
+def test_monitor_says_shoulder_raise_is_not_measured() -> None:
+    from rich.console import Console
+
+    from ergoglove.monitor.state import MonitorState
+    from ergoglove.monitor.view import steps_panel
+    con = Console(record=True, width=120)
+    for sk, shown in ((_mediapipe(0.0), True), (_azure(0.0), False)):
+        f = StreamScorer(_nominal(), smoothing=None).push_skeleton(sk)
+        con.print(steps_panel(MonitorState(skeleton_source="x", frame=f)))
+        assert ("shoulder raised: not measured" in con.export_text()) is shown
