@@ -260,3 +260,19 @@ def test_bare_paths_pick_the_backend(tmp_path: Path) -> None:
               marker_array(bag.ts, 1.0, {0: tracker_joints("azure_kinect")}), 1.0)
     bag.close()
     assert len(list(open_source(str(path)))) == 1  # a directory with metadata.yaml
+
+
+def test_infinite_marker_is_one_error_and_skippable(tmp_path: Path) -> None:
+    path = bag_path(tmp_path, 1)
+    bag = Bag(path, 1)
+    for i in range(3):
+        joints = tracker_joints("azure_kinect", 0.1 * i)
+        if i == 1:
+            joints["ELBOW_RIGHT"] = [float("inf"), 0.0, 1.0]
+        bag.write("/body_tracking_data", "visualization_msgs/msg/MarkerArray",
+                  marker_array(bag.ts, 1.0 + i / 15, {0: joints}), 1.0 + i / 15)
+    bag.close()
+    with pytest.raises(SkeletonFormatError, match=r"message 2.*marker position not finite"):
+        list(open_source(f"rosbag:{path}"))
+    src = open_source(f"rosbag:{path}?on_error=skip")
+    assert len(list(src)) == 2 and src.stats.bad == 1

@@ -111,6 +111,7 @@ class SkeletonSource(ABC):
         mid-hips, the legs of a person standing being vertical - then kept; None: the
         source's own."""
         self._up, self._up_sum, self._up_t0, self._up_frozen = None, None, None, False
+        self._up_kept: np.ndarray | None = None
         if up is None or up == "source":
             self.up_status = "up from the source"
             return
@@ -147,9 +148,10 @@ class SkeletonSource(ABC):
                 self._up_sum = self._up_sum + legs / n
             if t - self._up_t0 >= self.UP_ESTIMATE_S and np.linalg.norm(self._up_sum) > 0:
                 self._up_frozen = True
+                self._up_kept = self._est()  # from now on every frame's (computed once)
                 self.up_status = (f"up estimated from the standing body over the first "
-                                  f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._est())}")
-        est = self._est()
+                                  f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._up_kept)}")
+        est = self._up_kept if self._up_frozen else self._est()
         return sk if est is None else sk._with(up=est)
 
     def _est(self) -> np.ndarray | None:

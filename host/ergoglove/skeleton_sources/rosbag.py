@@ -302,16 +302,17 @@ class RosbagSource(SkeletonSource):
                 continue
             body = min(bodies)
             self.stats.ignored += len(bodies) - 1
-            xyz = bodies[body]
-            if any(math.isinf(v) for r in xyz for v in r):
-                self._bad(SkeletonFormatError(f"{where}: marker position not finite"))
-                continue
             t = stamp if stamp else t_ns  # a zero header stamp: the bag's receive time
             if t <= last:
                 self._count("out_of_order")
                 continue
-            last = t
             # The driver publishes metres (the SDK's millimetres / 1000): the adapter's
-            # metre path, without the mm round trip.
-            sk = azure_kinect_from_rows(xyz, timestamp=t * 1e-9)
+            # metre path, without the mm round trip. Skeleton refuses infinity itself
+            # (one numpy test instead of a Python loop over every coordinate).
+            try:
+                sk = azure_kinect_from_rows(bodies[body], timestamp=t * 1e-9)
+            except ValueError:
+                self._bad(SkeletonFormatError(f"{where}: marker position not finite"))
+                continue
+            last = t
             yield sk, f"{where} (body {body})"
