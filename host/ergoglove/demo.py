@@ -69,6 +69,7 @@ class DemoOptions:
     # settings_record: file, values, sources).
     settings: tuple[tuple[str, Any], ...] = ()
     settings_record: dict[str, Any] | None = None
+    arm: str | None = None  # --arm (docs/ergonomics.md); None: the glove's arm alone
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s >= MIN_TARGET_S):
@@ -182,7 +183,7 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
                       settings=opts.settings)
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
-    lc = dataclasses.replace(sim.config, realtime=True)
+    lc = dataclasses.replace(sim.config, realtime=True, arm=opts.arm)
     return ClosedLoop(sim.robot, sim.sensors, lc, person_id=sim.person_id, glove_link=link,
                       sink_factory=sink_factory, tap=state, on_step=on_step)
 

@@ -89,6 +89,8 @@ class LoopConfig:
     # drift), scored by the one Pipeline of live, demo and replay. False: the old
     # in-process decoder with the clock known exactly (kept for comparison).
     wire: bool = True
+    # --arm (issue 12, docs/ergonomics.md): None scores the calibrated arm alone
+    arm: str | None = None
 
     def __post_init__(self) -> None:
         if not (0.001 <= self.dt_s <= 0.05):
@@ -99,6 +101,9 @@ class LoopConfig:
             raise ValueError("score_at must be 'camera' or 'glove'")
         if self.watchdog_s <= 0 or self.calibration_hold_s <= 0 or self.calibration_attempts < 1:
             raise ValueError("watchdog, calibration hold and attempts must be positive")
+        if self.arm is not None:
+            from .ergonomics.arms import parse_arm_choice
+            parse_arm_choice(self.arm)
 
 
 @dataclass
@@ -327,7 +332,7 @@ class ClosedLoop:
             from .recording.session import Session
 
             self.pipeline = p = Pipeline(calibration, cfg.scoring, cfg.assistant,
-                                         cfg.smoothing)
+                                         cfg.smoothing, arm=cfg.arm)  # type: ignore[arg-type]
             sink = self.sink_factory(p) if self.sink_factory is not None else None
             if self.tap is not None:
                 sink = _Tee(sink, self.tap)

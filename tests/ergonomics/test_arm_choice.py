@@ -168,7 +168,8 @@ def test_report_names_the_working_arm_and_both_arms(recorded, tmp_path) -> None:
 def test_bad_arm_values_are_one_line_errors(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     from ergoglove import cli
     for cmd in (["record", "--port", "loop://", "-o", str(tmp_path / "x.mcap")],
-                ["monitor", "--port", "loop://"], ["replay", str(tmp_path / "x.mcap")]):
+                ["monitor", "--port", "loop://"], ["replay", str(tmp_path / "x.mcap")],
+                ["demo", "--headless"]):
         with pytest.raises(SystemExit) as e:
             cli.main([*cmd, "--arm", "middle"])
         assert e.value.code == 2
@@ -204,3 +205,19 @@ def test_monitor_command_line(skeletons, tmp_path, capsys) -> None:  # type: ign
                      "--arm", "right", "--frames", "1", "--interval", "0.3",
                      "--width", "120"]) == 1
     assert "working arm right (fixed)" in capsys.readouterr().out
+
+
+def test_demo_takes_the_arm_choice(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """``ergoglove demo --arm both``: the study loop's one Pipeline scores both arms (the
+    demo's own run is tests/demo's; here only that the choice reaches the pipeline)."""
+    from ergoglove.demo import DemoOptions, build
+    from ergoglove.loop import LoopConfig
+    from ergoglove.monitor.state import MonitorState
+
+    cal, _ = calibrated
+    loop = build(DemoOptions(arm="both"), None, MonitorState(), lambda p: None,
+                 lambda s: None)
+    loop.start_scoring(cal)
+    assert loop.pipeline.arms is not None and loop.pipeline.config.arm == "both"
+    with pytest.raises(ValueError, match="arm must be one of"):
+        LoopConfig(arm="middle")

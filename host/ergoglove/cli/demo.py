@@ -7,7 +7,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from ._common import CliError, Renamed, add_config_args, settings, settings_record
+from ._common import (
+    CliError,
+    Renamed,
+    add_arm_arg,
+    add_config_args,
+    settings,
+    settings_record,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    "ws://localhost:PORT (default 8765; loopback only)")
     p.add_argument("--glove-sim", "--binary", dest="glove_sim", metavar="PATH",
                    action=Renamed, help="the simulator executable (default: build/glove-sim)")
+    add_arm_arg(p)
     add_config_args(p)  # the session takes assistant.* and scoring.* (docs/demo.md)
     p.set_defaults(run=run)
 
@@ -54,7 +62,8 @@ def run(a: argparse.Namespace) -> int:
                            targets=tuple(t.strip() for t in a.targets.split(",") if t.strip()),
                            headless=a.headless or not sys.stdout.isatty(),
                            glove_sim=a.glove_sim, foxglove=a.foxglove,
-                           settings=study_settings(cfg), settings_record=settings_record(cfg))
+                           settings=study_settings(cfg), settings_record=settings_record(cfg),
+                           arm=a.arm)
         live = None
         if not opts.headless:
             from ..monitor.live import live_display
