@@ -98,11 +98,18 @@ def _assert_frames_equal(a: ArmFrame, b: ArmFrame) -> None:
     assert a.valid == b.valid
 
 
+# The same worker for both smoothing cases of a seed: built once (~0.3 s of CPU each).
+_EVENTS: dict[tuple[str, int], list] = {}  # type: ignore[type-arg]
+
+
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("smoothing", [OneEuroConfig(), None])
 def test_scalar_stream_equals_the_vectorised_reference(calibrated, seed, smoothing) -> None:  # type: ignore[no-untyped-def]
     cal, glove = calibrated
-    ev = _random_events(cal, glove, seed)
+    key = (cal.arm, seed)
+    if key not in _EVENTS:
+        _EVENTS[key] = _random_events(cal, glove, seed)
+    ev = _EVENTS[key]
     fast = synth.run_stream(StreamScorer(cal, smoothing=smoothing), ev)
     ref = synth.run_stream(ReferenceStreamScorer(cal, smoothing=smoothing), ev)
     assert len(fast) == len(ref)
