@@ -128,6 +128,7 @@ class SkeletonSource(ABC):
             raise SkeletonSourceError(
                 f"{self.spec}: up: expected x,y,z (a non-zero vector) or 'standing', got {up!r}")
         self._up = v / n
+        self._up.setflags(write=False)  # shared by every frame (Skeleton._with)
         self.up_status = f"up given: {_fmt(self._up)}"
 
     def _apply_up(self, sk: Skeleton) -> Skeleton:
@@ -149,6 +150,8 @@ class SkeletonSource(ABC):
             if t - self._up_t0 >= self.UP_ESTIMATE_S and np.linalg.norm(self._up_sum) > 0:
                 self._up_frozen = True
                 self._up_kept = self._est()  # from now on every frame's (computed once)
+                if self._up_kept is not None:
+                    self._up_kept.setflags(write=False)  # shared by every frame
                 self.up_status = (f"up estimated from the standing body over the first "
                                   f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._up_kept)}")
         est = self._up_kept if self._up_frozen else self._est()
