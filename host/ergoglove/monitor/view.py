@@ -255,7 +255,7 @@ def steps_panel(s: MonitorState) -> Panel:
                                  ("twist near end", fr.scores.wrist_twist_near_end)) if on]
         if flags:
             t.add_row(Text("+ " + ", ".join(flags), style="dim"), "")
-        if fr.scored and not getattr(fr.scores, "shoulder_raise_known", True):
+        if getattr(fr, "scored", False) and not getattr(fr.scores, "shoulder_raise_known", True):
             # the tracker has no shoulder-girdle landmark (MediaPipe; Azure w/o clavicle)
             t.add_row(Text("? shoulder raised: not measured by this tracker",
                            style="yellow"), "")
