@@ -125,19 +125,30 @@ _SCORE_FIELDS = ("upper_arm", "lower_arm", "wrist", "wrist_twist", "posture_a", 
                  "lower_arm_out_of_plane", "wrist_deviated", "wrist_twist_near_end",
                  # camera-only scoring: the wrist steps unknown, A/C as best..worst
                  "wrist_known", "posture_a_max", "wrist_arm_max", "final_max",
-                 "action_level_max")
+                 "action_level_max",
+                 # shoulder raised not measurable by the tracker (issue 12)
+                 "shoulder_raise_known")
+
+
+def arm_scores_json(f: ArmFrame) -> dict[str, Any]:
+    """One arm's scores (the /rula fields of that arm)."""
+    s = f.scores
+    p = int(f.problems)
+    return {"valid": f.valid, "arm_score": int(s.posture_a), "problems": p,
+            "problem_names": list(describe(p)),
+            "scores": {k: getattr(s, k) for k in _SCORE_FIELDS}}
 
 
 def rula_json(step: Step) -> dict[str, Any]:
     f: ArmFrame = step.frame
-    s = f.scores
-    p = int(f.problems)
-    return {
-        "t": f.t, "kind": step.kind, "valid": f.valid, "arm_score": int(s.posture_a),
-        "problems": p, "problem_names": list(describe(p)),
-        "scores": {k: getattr(s, k) for k in _SCORE_FIELDS},
-        "status": step.status,
-    }
+    d = {"t": f.t, "kind": step.kind, **arm_scores_json(f), "status": step.status}
+    b = getattr(step, "both", None)
+    if b is not None:  # an arm choice (--arm): which arm this is and why
+        d["arm"] = f.arm
+        d["working_reason"] = b.working_reason
+        if b.choice == "both":
+            d["arms"] = {"right": arm_scores_json(b.right), "left": arm_scores_json(b.left)}
+    return d
 
 
 def decision_json(d: Decision) -> dict[str, Any]:

@@ -67,6 +67,19 @@ _CAUSES = ["UPPER_ARM_SAGITTAL", "UPPER_ARM_CORONAL", "LOWER_ARM_SAGITTAL",
            "LOWER_ARM_TRANSVERSAL", "WRIST_TRANSVERSAL", "WRIST_SAGITTAL"]
 _KIND = {"type": "string", "enum": ["glove", "skeleton"]}
 
+_ARM = {"type": "string", "enum": ["right", "left"]}
+_ARM_RULA: dict[str, Any] = {
+    "valid": {"type": "boolean"},
+    "arm_score": _INT,
+    "problems": _INT,
+    "problem_names": {"type": "array", "items": {"type": "string"}},
+    "scores": _obj({k: ({"type": "boolean"} if k in (
+        "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
+        "wrist_twist_near_end", "wrist_known", "shoulder_raise_known") else _INT)
+        for k in _SCORE_FIELDS}, required=tuple(k for k in _SCORE_FIELDS
+                                                if k != "shoulder_raise_known")),
+}
+
 SCHEMAS: dict[str, dict[str, Any]] = {
     T_RAW: _obj({
         "t": _NUM,
@@ -82,7 +95,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "t": _NUM,
         "source": {"type": "string"},
         "joints": _obj({j: {"type": ["array", "null"], "items": _NUM_OR_NULL,
-                            "minItems": 3, "maxItems": 3} for j in JOINTS}),
+                            "minItems": 3, "maxItems": 3} for j in JOINTS},
+                       # the clavicles came later (issue 12): older files lack them
+                       required=tuple(j for j in JOINTS if not j.endswith("_clavicle"))),
         "up": _vec(3),
         "camera": {"type": ["array", "null"], "items": _NUM, "minItems": 3, "maxItems": 3},
         "mirrored": {"type": ["boolean", "null"]},
@@ -99,15 +114,14 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     }, title="ergoglove.ArmAngles: calibrated arm and wrist angles (deg)"),
     T_RULA: _obj({
         "t": _NUM, "kind": _KIND,
-        "valid": {"type": "boolean"},
-        "arm_score": _INT,
-        "problems": _INT,
-        "problem_names": {"type": "array", "items": {"type": "string"}},
-        "scores": _obj({k: ({"type": "boolean"} if k in (
-            "shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
-            "wrist_twist_near_end", "wrist_known") else _INT) for k in _SCORE_FIELDS}),
+        **_ARM_RULA,
         "status": {"type": "string"},
-    }, title="ergoglove.Rula: every worksheet step (0 = not scored) and the assistant state"),
+        # with an arm choice (--arm): the working arm and why; ``arms`` with --arm both
+        "arm": _ARM, "working_reason": {"type": "string",
+                                        "enum": ["glove", "more active", "fixed"]},
+        "arms": _obj({"right": _obj(_ARM_RULA), "left": _obj(_ARM_RULA)}),
+    }, required=("t", "kind", *_ARM_RULA, "status"),
+        title="ergoglove.Rula: every worksheet step (0 = not scored) and the assistant state"),
     T_DECISIONS: _obj({
         "t": _NUM, "id": _INT, "arm": {"type": "string", "enum": ["right", "left"]},
         "cause": {"type": "string", "enum": _CAUSES},

@@ -8,7 +8,7 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from types import TracebackType
 from typing import Literal, Self, get_args
 
@@ -111,6 +111,7 @@ class SkeletonSource(ABC):
         mid-hips, the legs of a person standing being vertical - then kept; None: the
         source's own."""
         self._up, self._up_sum, self._up_t0, self._up_frozen = None, None, None, False
+        self._up_kept: np.ndarray | None = None
         if up is None or up == "source":
             self.up_status = "up from the source"
             return
@@ -127,11 +128,13 @@ class SkeletonSource(ABC):
             raise SkeletonSourceError(
                 f"{self.spec}: up: expected x,y,z (a non-zero vector) or 'standing', got {up!r}")
         self._up = v / n
+        self._up.setflags(write=False)  # shared by every frame (Skeleton._with)
         self.up_status = f"up given: {_fmt(self._up)}"
 
     def _apply_up(self, sk: Skeleton) -> Skeleton:
+        # _with: the up vectors here are float64 unit 3-vectors already (no re-check)
         if self._up is not None:
-            return replace(sk, up=self._up)
+            return sk._with(up=self._up)
         if self._up_sum is None:
             return sk
         if not self._up_frozen:
@@ -146,10 +149,13 @@ class SkeletonSource(ABC):
                 self._up_sum = self._up_sum + legs / n
             if t - self._up_t0 >= self.UP_ESTIMATE_S and np.linalg.norm(self._up_sum) > 0:
                 self._up_frozen = True
+                self._up_kept = self._est()  # from now on every frame's (computed once)
+                if self._up_kept is not None:
+                    self._up_kept.setflags(write=False)  # shared by every frame
                 self.up_status = (f"up estimated from the standing body over the first "
-                                  f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._est())}")
-        est = self._est()
-        return sk if est is None else replace(sk, up=est)
+                                  f"{self.UP_ESTIMATE_S:g} s: {_fmt(self._up_kept)}")
+        est = self._up_kept if self._up_frozen else self._est()
+        return sk if est is None else sk._with(up=est)
 
     def _est(self) -> np.ndarray | None:
         assert self._up_sum is not None
