@@ -133,12 +133,6 @@ class IKResult:
     tolerances: tuple[float, float] = field(default=(0.0, 0.0))  # (m, rad) it was judged by
 
 
-def _rz(q: float) -> FloatArray:
-    c, s = math.cos(q), math.sin(q)
-    return np.array([[c, -s, 0.0, 0.0], [s, c, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0],
-                     [0.0, 0.0, 0.0, 1.0]])
-
-
 class ArmKinematics:
     """Kinematics of one Baxter arm (``side`` 'left' or 'right'), base frame -> gripper."""
 
@@ -162,6 +156,16 @@ class ArmKinematics:
         self.velocity_limits = JOINT_VELOCITY_LIMITS
         self.T_base_mount = mount_origin(side).transform()
         self._origins = [o.transform() for o in ARM_JOINT_ORIGINS]
+        # origin_i @ Rz(q) = A_i + cos(q) C_i + sin(q) S_i (Rz is linear in cos, sin):
+        # the chain needs one matrix product per joint and no per-joint array building.
+        o = np.stack(self._origins)
+        self._o_fixed = np.zeros_like(o)
+        self._o_fixed[:, :, 2:] = o[:, :, 2:]
+        self._o_cos = np.zeros_like(o)
+        self._o_cos[:, :, :2] = o[:, :, :2]
+        self._o_sin = np.zeros_like(o)
+        self._o_sin[:, :, 0] = o[:, :, 1]
+        self._o_sin[:, :, 1] = -o[:, :, 0]
         self._T_w2_gripper = make_transform(np.eye(3),
                                             (0.0, 0.0, HAND_OFFSET_Z + self.tool_offset_z))
         s0 = self.T_base_mount @ self._origins[0]
@@ -175,14 +179,25 @@ class ArmKinematics:
     def joint_frames(self, q: npt.ArrayLike) -> list[FloatArray]:
         """Base-frame transforms of the seven joint frames (after each joint's rotation),
         followed by the gripper frame: 8 matrices."""
-        qa = self._as_q(q)
+        return list(self._frames(self._as_q(q)))
+
+    def _frames(self, qa: FloatArray) -> FloatArray:
+        """``joint_frames`` as one (8, 4, 4) array."""
+        return self.joint_frames_batch(qa[None])[0]
+
+    def joint_frames_batch(self, qs: npt.ArrayLike) -> FloatArray:
+        """``joint_frames`` of m configurations at once: (m, 7) -> (m, 8, 4, 4)."""
+        qa = np.asarray(qs, dtype=float)
+        if qa.ndim != 2 or qa.shape[1] != 7:
+            raise ValueError(f"qs must have shape (m, 7), got {qa.shape}")
+        local = (self._o_fixed + np.cos(qa)[:, :, None, None] * self._o_cos
+                 + np.sin(qa)[:, :, None, None] * self._o_sin)
+        out = np.empty((len(qa), 8, 4, 4))
         t = self.T_base_mount
-        frames: list[FloatArray] = []
-        for origin, qi in zip(self._origins, qa, strict=True):
-            t = t @ origin @ _rz(float(qi))
-            frames.append(t)
-        frames.append(t @ self._T_w2_gripper)
-        return frames
+        for i in range(7):
+            t = out[:, i] = t @ local[:, i]
+        out[:, 7] = t @ self._T_w2_gripper
+        return out
 
     def fk(self, q: npt.ArrayLike) -> FloatArray:
         """4x4 pose of the gripper in the base frame."""
@@ -193,14 +208,18 @@ class ArmKinematics:
         return self._fk_and_jacobian(self._as_q(q))[1]
 
     def _fk_and_jacobian(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        frames = self.joint_frames(q)
-        end = frames[-1]
-        stack = np.stack(frames[:7])
+        frames = self._frames(q)
+        end = frames[7]
+        stack = frames[:7]
         # Joint i turns about z of its frame; rotating by q_i about z leaves z and the
         # origin unchanged, so the post-rotation frame gives the axis and the point.
         z = stack[:, :3, 2]
+        r = end[:3, 3] - stack[:, :3, 3]
         jac = np.empty((6, 7))
-        jac[:3] = np.cross(z, end[:3, 3] - stack[:, :3, 3]).T
+        # z x r, written out (np.cross costs more than the product on 7 rows)
+        jac[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
+        jac[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+        jac[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
         jac[3:] = z.T
         return end, jac
 

@@ -38,7 +38,7 @@ from .safety import (
     bound_point_displacement,
     clamp_translation_to_box,
 )
-from .transforms import FloatArray, make_transform, matrix_from_rotvec, rotvec_from_matrix
+from .transforms import FloatArray, make_transform, matrix_from_rotvec
 from .workpiece import Workpiece
 
 __all__ = ["SUBSAMPLES", "TIMING_SLACK", "JointTrajectory", "PlannedMove",
@@ -102,17 +102,32 @@ class PlannedMove:
     fraction: float = 0.0
 
 
-def _rotation_angle(r0: FloatArray, r1: FloatArray) -> float:
-    return float(np.linalg.norm(rotvec_from_matrix(r1 @ r0.T)))
-
-
 _Sample = tuple[FloatArray, FloatArray, FloatArray]  # points, link origins, gripper rotation
 
 
+def _samples(kin: ArmKinematics, workpiece: Workpiece, qs: FloatArray) -> _Sample:
+    """(points (m, n, 3), link origins (m, 8, 3), gripper rotations (m, 3, 3)) of m
+    configurations, through the exact FK."""
+    frames = kin.joint_frames_batch(qs)
+    tg = frames[:, 7]
+    lp = workpiece.local_points
+    pts = np.einsum("nk,mjk->mnj", lp, tg[:, :3, :3]) + tg[:, None, :3, 3]
+    return pts, frames[:, :, :3, 3], tg[:, :3, :3]
+
+
 def _sample(kin: ArmKinematics, workpiece: Workpiece, q: FloatArray) -> _Sample:
-    frames = kin.joint_frames(q)  # exact FK
-    tg = frames[-1]
-    return workpiece.points(tg), np.array([f[:3, 3] for f in frames]), tg[:3, :3]
+    pts, links, rot = _samples(kin, workpiece, np.asarray(q, dtype=float)[None])
+    return pts[0], links[0], rot[0]
+
+
+def _rotation_angles(r0: FloatArray, r1: FloatArray) -> FloatArray:
+    """Angles of r1[i] r0[i]^T (batched), by atan2 of the skew and symmetric parts:
+    accurate at every angle (acos loses precision near 0)."""
+    m = r1 @ np.swapaxes(r0, 1, 2)
+    skew = np.stack([m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0],
+                     m[:, 1, 0] - m[:, 0, 1]], axis=1)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    return np.arctan2(0.5 * np.linalg.norm(skew, axis=1), 0.5 * (tr - 1.0))
 
 
 def _segment_time(
@@ -123,20 +138,20 @@ def _segment_time(
 
     The Cartesian speed is not uniform along a joint-linear segment (a few % with IK
     tolerances of 1e-4 m on 5 mm waypoints), so the segment is timed by its fastest
-    sub-interval, not by its average."""
-    lin = link = ang = 0.0
-    prev = start
-    for j in range(1, SUBSAMPLES + 1):
-        cur = _sample(kin, workpiece, q0 + (j / SUBSAMPLES) * (q1 - q0))
-        lin = max(lin, float(np.max(np.linalg.norm(cur[0] - prev[0], axis=1))))
-        link = max(link, float(np.max(np.linalg.norm(cur[1] - prev[1], axis=1))))
-        ang = max(ang, _rotation_angle(prev[2], cur[2]))
-        prev = cur
+    sub-interval, not by its average. The SUBSAMPLES samples go through the FK at once."""
+    frac = np.arange(1, SUBSAMPLES + 1) / SUBSAMPLES
+    pts, links, rots = _samples(kin, workpiece, q0 + frac[:, None] * (q1 - q0))
+    pts = np.concatenate([start[0][None], pts])
+    links = np.concatenate([start[1][None], links])
+    rots = np.concatenate([start[2][None], rots])
+    lin = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=2)))
+    link = float(np.max(np.linalg.norm(np.diff(links, axis=0), axis=2)))
+    ang = float(np.max(_rotation_angles(rots[:-1], rots[1:])))
     vmax = kin.velocity_limits * cfg.joint_speed_ratio
     return max(SUBSAMPLES * lin / cfg.max_linear_speed_mps,
                SUBSAMPLES * link / cfg.max_link_speed_mps,
                SUBSAMPLES * ang / cfg.max_angular_speed_radps,
-               float(np.max(np.abs(q1 - q0) / vmax))), prev
+               float(np.max(np.abs(q1 - q0) / vmax))), (pts[-1], links[-1], rots[-1])
 
 
 def plan_workpiece_move(

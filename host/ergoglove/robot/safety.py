@@ -368,11 +368,26 @@ def max_point_displacement(
 ) -> float:
     """Largest distance any of ``points`` gets from its start along the planned screw path
     (rotation about ``pivot`` and translation growing together, s in [0, 1])."""
-    worst = 0.0
-    for s in np.linspace(0.0, 1.0, samples)[1:]:
-        moved = apply_rigid_motion(points, rotvec * s, pivot, translation * s)
-        worst = max(worst, float(np.max(np.linalg.norm(moved - points, axis=1))))
-    return worst
+    s = np.linspace(0.0, 1.0, samples)[1:]
+    w = np.asarray(rotvec, dtype=float).reshape(3)
+    rel = points - pivot
+    angle = float(np.linalg.norm(w))
+    # All samples at once: the screw path turns about one axis, so Rodrigues' formula
+    # R(s) = I + sin(s a) K + (1 - cos(s a)) K^2 needs K, K^2 once (matrix_from_rotvec's
+    # formula, the same rotations).
+    shift = s[:, None, None] * np.asarray(translation, dtype=float).reshape(1, 1, 3)
+    if angle < 1e-12:
+        moved_minus_start = shift + np.zeros_like(rel)
+    else:
+        k = w / angle
+        kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        a1 = rel @ kx.T  # K (p - c)
+        a2 = a1 @ kx.T  # K^2 (p - c)
+        sa = np.sin(s * angle)[:, None, None]
+        ca = (1.0 - np.cos(s * angle))[:, None, None]
+        moved_minus_start = sa * a1 + ca * a2 + shift
+    return float(np.sqrt(np.max(np.einsum("spk,spk->sp", moved_minus_start,
+                                           moved_minus_start))))
 
 
 def bound_point_displacement(

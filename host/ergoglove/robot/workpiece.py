@@ -52,6 +52,11 @@ class Workpiece:
         local.setflags(write=False)
         object.__setattr__(self, "_local_points", local)
 
+    @property
+    def local_points(self) -> FloatArray:
+        """``points`` in the gripper frame (read-only), for batched evaluation."""
+        return self._local_points  # type: ignore[attr-defined,no-any-return]
+
     @classmethod
     def from_box_frame(
         cls,
