@@ -100,10 +100,19 @@ $(PHOTOS)/.stamp: | venv
 test-py: venv glove-sim glove-sim-esp32 test-photos
 	$(PY) -m pytest -q --durations=25
 
-# The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop), which the
-# test's own rosbridge server makes flaky on a 2-core machine (tests/robot/test_rosbridge.py).
+# The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop, the
+# watchdog; in make test once) ROSBRIDGE_RUNS times in a row, each run's largest
+# joint_states gaps beside it: the check that they do not flake on a loaded machine.
+ROSBRIDGE_RUNS ?= 20
 test-rosbridge-timing: venv
-	ERGOGLOVE_ROSBRIDGE_TIMING=1 $(PY) -m pytest -q tests/robot/test_rosbridge.py
+	@mkdir -p build; ok=0; for i in $$(seq $(ROSBRIDGE_RUNS)); do \
+	  if $(PY) -m pytest -q -s -p no:cacheprovider tests/robot/test_rosbridge.py \
+	      -k "fault or watchdog or stalled" > build/rosbridge-timing-$$i.log 2>&1; \
+	  then ok=$$((ok + 1)); r=passed; else r=FAILED; fi; \
+	  echo "run $$i $$r (load $$(cut -d' ' -f1 /proc/loadavg)): $$(grep -o 'published [0-9.]* ms' \
+	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1), $$(grep -o 'received [0-9.]* ms' \
+	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1)"; done; \
+	echo "$$ok/$(ROSBRIDGE_RUNS) runs passed (logs: build/rosbridge-timing-*.log)"
 
 # Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
 test-package: venv glove-sim

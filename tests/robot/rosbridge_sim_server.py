@@ -10,7 +10,8 @@ Baxter's topics, as the real robot exposes them:
 - the simulated limbs hold after 0.2 s without a command (``Limb``'s command timeout), and
   hold at once when disabled or e-stopped (the robot's behaviour);
 - fault injection: ``disable()``, ``estop()``, ``silence_joint_states()``,
-  ``drop_connections()``; ``history`` records (monotonic time, left q, right q) per tick.
+  ``drop_connections()``; ``history`` records (monotonic time, left q, right q) per tick,
+  ``published`` the monotonic time of each joint_states sent.
 
 Only for tests: it is a test double of the robot, written from the rosbridge protocol
 (RobotWebTools/rosbridge_suite ROSBRIDGE_PROTOCOL.md) and baxter_core_msgs.
@@ -18,15 +19,15 @@ Only for tests: it is a test double of the robot, written from the rosbridge pro
 
 from __future__ import annotations
 
-import asyncio
 import base64
 import json
+import os
 import threading
 import time
 from typing import Any
 
 import numpy as np
-from websockets.asyncio.server import ServerConnection, serve
+from websockets.sync.server import Server, ServerConnection, serve
 
 from ergoglove.robot import NEUTRAL_POSE, Baxter
 
@@ -35,6 +36,13 @@ EXTRA_JOINTS = ["head_pan", "l_gripper_l_finger_joint", "r_gripper_l_finger_join
 
 
 class RosbridgeSimServer:
+    """Two parts, as on the robot: the controller (one thread, ``_control_loop``) steps the
+    arm and publishes joint_states / state on a fixed 100 Hz schedule, straight to each
+    subscriber's socket; the rosbridge side (a thread per connection, websockets' threaded
+    server) parses what clients send. So the publication cadence never waits for request
+    handling (a 2.4 MB head-screen image, a burst of JointCommands): on the real robot the
+    joint_states come from its real-time controller, not from rosbridge's event loop."""
+
     def __init__(self, left_q: np.ndarray | None = None, rate_hz: float = 100.0) -> None:
         self.baxter = Baxter(left_initial=left_q if left_q is not None else NEUTRAL_POSE)
         self.rate_hz = rate_hz
@@ -45,44 +53,39 @@ class RosbridgeSimServer:
         self.images: list[dict[str, Any]] = []
         self.commands = 0
         self.history: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.published: list[float] = []  # time.monotonic() of each joint_states sent
+        self.realtime = False  # the process runs in the real-time class (_child)
         self.port = 0
         self._subs: dict[str, set[ServerConnection]] = {}
         self._conns: set[ServerConnection] = set()
-        self._lock = threading.Lock()
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._stop: asyncio.Event | None = None
-        self._ready = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._cut: set[ServerConnection] = set()  # dropped: their messages are ignored
+        self._lock = threading.Lock()  # the robot's state
+        self._subs_lock = threading.Lock()  # the subscriber table
+        self._halt = threading.Event()
+        self._server: Server | None = None
+        self._threads: list[threading.Thread] = []
 
     # ---- lifecycle ----------------------------------------------------------------------------
 
     def start(self) -> RosbridgeSimServer:
-        self._thread.start()
-        if not self._ready.wait(5.0):
-            raise RuntimeError("rosbridge sim server did not start")
+        self._server = serve(self._handler, "127.0.0.1", 0, max_size=2**24)
+        self.port = self._server.socket.getsockname()[1]
+        self._threads = [threading.Thread(target=self._server.serve_forever, daemon=True),
+                         threading.Thread(target=self._control_loop, daemon=True)]
+        for t in self._threads:
+            t.start()
         return self
 
     def close(self) -> None:
-        if self._loop is not None and self._stop is not None:
-            self._loop.call_soon_threadsafe(self._stop.set)
-        self._thread.join(5.0)
+        self._halt.set()
+        if self._server is not None:
+            self._server.shutdown()
+        for t in self._threads:
+            t.join(5.0)
 
     @property
     def url(self) -> str:
         return f"rosbridge://127.0.0.1:{self.port}"
-
-    def _run(self) -> None:
-        asyncio.run(self._main())
-
-    async def _main(self) -> None:
-        self._loop = asyncio.get_running_loop()
-        self._stop = asyncio.Event()
-        async with serve(self._handler, "127.0.0.1", 0, max_size=2**24) as server:
-            self.port = server.sockets[0].getsockname()[1]
-            self._ready.set()
-            sim = asyncio.create_task(self._simulate())
-            await self._stop.wait()
-            sim.cancel()
 
     # ---- fault injection (any thread) ---------------------------------------------------------
 
@@ -100,13 +103,16 @@ class RosbridgeSimServer:
         self.publish_joint_states = False
 
     def drop_connections(self) -> None:
-        assert self._loop is not None
-
-        async def drop() -> None:
-            for c in list(self._conns):
-                await c.close()
-
-        asyncio.run_coroutine_threadsafe(drop(), self._loop).result(5.0)
+        """The link cut at this instant: nothing more from these clients reaches the robot
+        and nothing more is sent to them (a pulled cable delivers nothing during a closing
+        handshake), then the sockets are closed so the clients see the drop."""
+        conns = list(self._conns)
+        with self._subs_lock:
+            self._cut.update(conns)
+            for subs in self._subs.values():
+                subs.difference_update(conns)
+        for c in conns:
+            c.close()
 
     def _hold(self) -> None:
         self.baxter.left.stop()
@@ -117,38 +123,59 @@ class RosbridgeSimServer:
     def robot_time(self) -> float:
         return ROBOT_EPOCH + self.baxter.time
 
-    async def _simulate(self) -> None:
+    def _control_loop(self) -> None:
+        """The controller: a tick every period on an absolute schedule (a late tick does
+        not shift the ones after it; after a long delay the schedule skips ahead instead
+        of bursting). Each tick integrates the arm over the real time since the last."""
         period = 1.0 / self.rate_hz
         last = time.monotonic()
+        deadline = last
         k = 0
-        while True:
-            await asyncio.sleep(period)
+        while not self._halt.is_set():
+            deadline += period
+            now = time.monotonic()
+            if deadline > now:
+                time.sleep(deadline - now)
+            elif now - deadline > period:
+                deadline = now  # far behind: resume the schedule from here
             t = time.monotonic()
             with self._lock:
                 self.baxter.step(max(t - last, 1e-6))
                 left, right = self.baxter.left.q, self.baxter.right.q
                 self.history.append((t, left, right))
+                stamp = self.robot_time()
+                state = {"enabled": self.enabled, "stopped": self.stopped, "error": False,
+                         "estop_button": self.estop_button, "estop_source": 0}
             last = t
             if self.publish_joint_states:
-                await self._publish("/robot/joint_states", self._joint_state_msg(left, right))
-            if k % 5 == 0:
-                await self._publish("/robot/state", {
-                    "enabled": self.enabled, "stopped": self.stopped, "error": False,
-                    "estop_button": self.estop_button, "estop_source": 0})
+                msg = self._joint_state_msg(len(self.published), stamp, left, right)
+                self._publish("/robot/joint_states", msg)
+                self.published.append(time.monotonic())
+            if k % 5 == 0:  # AssemblyState at 20 Hz
+                self._publish("/robot/state", state)
             k += 1
 
-    def _joint_state_msg(self, left: np.ndarray, right: np.ndarray) -> dict[str, Any]:
-        st = self.robot_time()
-        secs = int(st)
+    def _joint_state_msg(self, seq: int, stamp: float, left: np.ndarray,
+                         right: np.ndarray) -> dict[str, Any]:
+        secs = int(stamp)
         names = (list(self.baxter.left.joint_names()) + list(self.baxter.right.joint_names())
                  + EXTRA_JOINTS)
         pos = [float(v) for v in left] + [float(v) for v in right] + [0.0] * len(EXTRA_JOINTS)
-        return {"header": {"seq": 0, "stamp": {"secs": secs, "nsecs": int((st - secs) * 1e9)},
+        return {"header": {"seq": seq, "stamp": {"secs": secs,
+                                               "nsecs": int((stamp - secs) * 1e9)},
                            "frame_id": ""},
                 "name": names, "position": pos, "velocity": [0.0] * len(names),
                 "effort": [0.0] * len(names)}
 
     def _on_publish(self, topic: str, msg: dict[str, Any]) -> None:
+        if topic == "/robot/xdisplay":
+            # decoded outside the robot's lock: the controller never waits for an image
+            data = base64.b64decode(msg["data"])
+            assert len(data) == msg["height"] * msg["step"], "image size mismatch"
+            image = {k: v for k, v in msg.items() if k != "data"} | {"bytes": data}
+            with self._lock:
+                self.images.append(image)
+            return
         with self._lock:
             for side in ("left", "right"):
                 limb = self.baxter.limb(side)  # type: ignore[arg-type]
@@ -160,59 +187,62 @@ class RosbridgeSimServer:
                     limb.set_joint_positions(cmd, msg["mode"] == 4)
                 elif topic == f"/robot/limb/{side}/set_speed_ratio":
                     limb.set_joint_position_speed(float(msg["data"]))
-            if topic == "/robot/set_super_enable":
-                if not self.stopped:
-                    self.enabled = bool(msg["data"])
-                    if not self.enabled:
-                        self._hold()
-            elif topic == "/robot/xdisplay":
-                data = base64.b64decode(msg["data"])
-                assert len(data) == msg["height"] * msg["step"], "image size mismatch"
-                self.images.append({k: v for k, v in msg.items() if k != "data"}
-                                   | {"bytes": data})
+            if topic == "/robot/set_super_enable" and not self.stopped:
+                self.enabled = bool(msg["data"])
+                if not self.enabled:
+                    self._hold()
 
     # ---- the rosbridge protocol ---------------------------------------------------------------
 
-    async def _publish(self, topic: str, msg: dict[str, Any]) -> None:
+    def _publish(self, topic: str, msg: dict[str, Any]) -> None:
         payload = json.dumps({"op": "publish", "topic": topic, "msg": msg})
-        for c in list(self._subs.get(topic, ())):
+        with self._subs_lock:
+            subs = list(self._subs.get(topic, ()))
+        for c in subs:
             try:
-                await c.send(payload)
+                c.send(payload)
             except Exception:  # noqa: BLE001 - a closed client just stops receiving
-                self._subs[topic].discard(c)
+                with self._subs_lock:
+                    self._subs.get(topic, set()).discard(c)
 
-    async def _handler(self, conn: ServerConnection) -> None:
+    def _handler(self, conn: ServerConnection) -> None:
         self._conns.add(conn)
         try:
-            async for raw in conn:
+            for raw in conn:
+                if conn in self._cut:
+                    continue
                 m = json.loads(raw)
                 op = m.get("op")
                 if op == "subscribe":
-                    self._subs.setdefault(m["topic"], set()).add(conn)
+                    with self._subs_lock:
+                        self._subs.setdefault(m["topic"], set()).add(conn)
                 elif op == "unsubscribe":
-                    self._subs.get(m["topic"], set()).discard(conn)
+                    with self._subs_lock:
+                        self._subs.get(m["topic"], set()).discard(conn)
                 elif op == "publish":
                     self._on_publish(m["topic"], m["msg"])
                 elif op == "call_service":
-                    await self._call_service(conn, m)
+                    self._call_service(conn, m)
                 # advertise / unadvertise need no bookkeeping here
         except Exception:  # noqa: BLE001 - a dropped client
             pass
         finally:
             self._conns.discard(conn)
-            for subs in self._subs.values():
-                subs.discard(conn)
+            with self._subs_lock:
+                for subs in self._subs.values():
+                    subs.discard(conn)
 
-    async def _call_service(self, conn: ServerConnection, m: dict[str, Any]) -> None:
+    def _call_service(self, conn: ServerConnection, m: dict[str, Any]) -> None:
         if m["service"] == "/rosapi/get_time":
-            st = self.robot_time()
+            with self._lock:
+                st = self.robot_time()
             values: dict[str, Any] = {"time": {"secs": int(st),
                                                "nsecs": int((st - int(st)) * 1e9)}}
             ok = True
         else:
             values, ok = {}, False
-        await conn.send(json.dumps({"op": "service_response", "service": m["service"],
-                                    "values": values, "result": ok, "id": m.get("id")}))
+        conn.send(json.dumps({"op": "service_response", "service": m["service"],
+                              "values": values, "result": ok, "id": m.get("id")}))
 
 
 # ---- the server in its own process ------------------------------------------------------------
@@ -220,8 +250,27 @@ class RosbridgeSimServer:
 # the client for the GIL, so the client's timing is what it would be against a real robot.
 
 
+def _realtime() -> bool:
+    """The robot is another machine with a real-time controller; here it shares a loaded
+    CPU with the client under test. So its process asks for the real-time round-robin
+    class where the OS allows it (root or CAP_SYS_NICE), for all its threads (inherited):
+    one thread alone would still wait for the GIL held by a descheduled sibling. It
+    sleeps most of each 10 ms period; with 5x more runnable tasks than cores its ticks
+    then came within ~3 ms of time instead of pausing past the client's 60 ms silence
+    limit (``nice`` does not help across sessions under autogroup scheduling). Where it
+    is not allowed the server runs at normal priority."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
+    except (AttributeError, OSError):
+        return False
+    return True
+
+
 def _child(conn: Any, left_q: list[float]) -> None:
-    server = RosbridgeSimServer(np.asarray(left_q)).start()
+    realtime = _realtime()  # before any thread starts, so that all inherit it
+    server = RosbridgeSimServer(np.asarray(left_q))
+    server.realtime = realtime
+    server.start()
     conn.send(server.port)
     while True:
         op, arg = conn.recv()
@@ -237,6 +286,7 @@ def _child(conn: Any, left_q: list[float]) -> None:
                 server.images.clear()
                 server.commands = 0
                 server.history.clear()
+                server.published.clear()
             conn.send(None)
         elif op == "call":
             getattr(server, arg)()
@@ -249,6 +299,7 @@ def _child(conn: Any, left_q: list[float]) -> None:
                     "left_speed_ratio": server.baxter.left.speed_ratio,
                     "images": list(server.images),
                     "history": [(t, q.copy(), r.copy()) for t, q, r in server.history],
+                    "published": list(server.published), "realtime": server.realtime,
                 }
             conn.send(snap)
 

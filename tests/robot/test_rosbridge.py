@@ -4,7 +4,6 @@ topics. Every fault stops the motion within 100 ms and is reported."""
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Iterator
 
@@ -103,6 +102,28 @@ def test_a_move_streams_joint_commands_and_moves_the_box(
     assert 0.0 < snap["left_speed_ratio"] <= robot.safety.joint_speed_ratio
 
 
+def test_the_control_loop_ticks_at_its_own_period_however_it_is_stepped(
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
+) -> None:
+    """A caller that steps the robot once per event (the demo's loop: many short steps)
+    gets the robot's 100 Hz command stream, not a command per step."""
+    assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
+    c0 = server.snapshot()["commands"]
+    t0 = time.monotonic()
+    steps = 0
+    while time.monotonic() - t0 < 0.3:
+        robot.keepalive(robot.now())
+        robot.step(0.001)
+        steps += 1
+    elapsed = time.monotonic() - t0
+    assert robot.is_moving(), robot.faults
+    robot.stop()
+    time.sleep(0.1)  # the last commands reach the robot
+    sent = server.snapshot()["commands"] - c0
+    # at most one command per control period (+ the start and the stop's hold)
+    assert sent <= elapsed * robot.link.command_rate_hz + 3, (sent, steps, elapsed)
+
+
 def test_head_screen_card_goes_to_xdisplay(
     server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
@@ -134,6 +155,23 @@ def test_enable_through_the_robots_topic(
     assert robot.move_workpiece([0.0, 0.0, -0.02], stamp=robot.now()).accepted
 
 
+def _max_gap(times: list[float]) -> float:
+    return max((b - a for a, b in zip(times, times[1:], strict=False)), default=0.0)
+
+
+def _gaps(server: RosbridgeSimProcess, robot: RosbridgeBaxter) -> str:
+    """The longest pause between joint_states, as the robot published them and as the
+    adapter received them: the fault tests' timing depends on both staying under 60 ms."""
+    snap = server.snapshot()
+    sent = _max_gap(snap["published"])
+    got = robot.joint_state_max_gap_s()
+    rt = "real-time" if snap["realtime"] else "normal priority"
+    text = (f"joint_states max gap: published {sent * 1e3:.1f} ms ({rt}), "
+            f"received {got * 1e3:.1f} ms")
+    print(text)
+    return f"({text})"
+
+
 def _arm_still_after(server: RosbridgeSimProcess, t: float) -> float:
     """Largest joint change between simulator ticks after monotonic time ``t``."""
     hist = [(tm, q) for tm, q, _ in server.snapshot()["history"] if tm >= t]
@@ -142,17 +180,6 @@ def _arm_still_after(server: RosbridgeSimProcess, t: float) -> float:
     return max(steps, default=0.0)
 
 
-# Known flaky on this 2-core machine (about 1 run in 2 in CI's conditions): the simulated
-# robot's joint_states, served by the test's own single-loop rosbridge server, sometimes
-# pause for more than the adapter's 60 ms silence limit, and the adapter then (rightly)
-# stops the move as "joint_states silent" before the fault under test. Until the test
-# server keeps its 100 Hz, these two run under `make test-rosbridge-timing` only.
-_TIMING = pytest.mark.skipif(not os.environ.get("ERGOGLOVE_ROSBRIDGE_TIMING"),
-                             reason="timing-flaky test server (see above): run with "
-                                    "make test-rosbridge-timing")
-
-
-@_TIMING
 @pytest.mark.parametrize("fault", ["disable", "estop", "silence_joint_states",
                                    "drop_connections"])
 def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
@@ -160,7 +187,7 @@ def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
 ) -> None:
     assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
     run(robot, 0.4)
-    assert robot.is_moving(), robot.faults
+    assert robot.is_moving(), (robot.faults, _gaps(server, robot))
     t_fault = time.monotonic()
     getattr(server, fault)()
     reported = None
@@ -170,9 +197,10 @@ def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
         robot.step(0.01)
         if reported is None and robot.faults:
             reported = time.monotonic()
-    assert reported is not None, f"{fault} was not reported"
-    assert reported - t_fault <= 0.1, f"reported after {reported - t_fault:.3f} s"
-    assert [f.code for f in robot.faults] == [IssueCode.ROBOT_FAULT]
+    gaps = _gaps(server, robot)
+    assert reported is not None, f"{fault} was not reported {gaps}"
+    assert reported - t_fault <= 0.1, f"reported after {reported - t_fault:.3f} s {gaps}"
+    assert [f.code for f in robot.faults] == [IssueCode.ROBOT_FAULT], (robot.faults, gaps)
     assert robot.state == MoveState.STOPPED and not robot.is_moving()
     # the arm itself: no motion from 100 ms after the fault on
     assert _arm_still_after(server, t_fault + 0.1) < 1e-9
@@ -180,15 +208,31 @@ def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
     assert not res.accepted and res.has(IssueCode.ROBOT_NOT_READY), res.reasons
 
 
-@_TIMING
+def test_a_stalled_receiver_is_not_mistaken_for_a_silent_robot(
+    server: RosbridgeSimProcess, robot: RosbridgeBaxter,
+) -> None:
+    """roslibpy's event loop blocked for 150 ms (this process descheduled, the GIL held):
+    joint_states kept coming and wait in the socket. Silence is judged only up to what the
+    receiver has verifiably read, so this is no robot fault; the backlog then arrives."""
+    assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
+    run(robot, 0.1)
+    robot.ros.call_later(0.0, lambda: time.sleep(0.15))  # runs on roslibpy's event loop
+    run(robot, 0.3)
+    gaps = _gaps(server, robot)
+    assert robot.joint_state_max_gap_s() >= 0.1, gaps  # the stall happened
+    assert robot.faults == () and robot.is_moving(), (robot.faults, gaps)
+
+
 def test_the_watchdog_stops_a_move_when_the_pipeline_goes_silent(
     server: RosbridgeSimProcess, robot: RosbridgeBaxter,
 ) -> None:
     assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
     t0 = time.monotonic()
     run(robot, 1.0, until=lambda: not robot.is_moving(), feed=False)
-    assert time.monotonic() - t0 <= robot.safety.watchdog_s + 0.1
-    assert [f.code for f in robot.faults] == [IssueCode.WATCHDOG]
+    elapsed = time.monotonic() - t0
+    gaps = _gaps(server, robot)
+    assert elapsed <= robot.safety.watchdog_s + 0.1, (elapsed, gaps)
+    assert [f.code for f in robot.faults] == [IssueCode.WATCHDOG], (robot.faults, gaps)
 
 
 def test_random_command_sequences_respect_every_bound_on_the_real_robot_path(

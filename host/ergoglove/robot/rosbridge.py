@@ -54,6 +54,11 @@ from .workpiece import study_box
 __all__ = ["POSITION_MODE", "RosbridgeBaxter", "RosbridgeConfig", "parse_rosbridge_url"]
 
 POSITION_MODE = 1  # baxter_core_msgs/JointCommand
+# The receiver's own pulse, run on roslibpy's event loop: silence on /robot/joint_states is
+# only counted while that loop is verifiably reading the link (see _heartbeat).
+HEARTBEAT_S = 0.005
+# The event loop itself not running for this long is a fault of its own (visible < 1 s).
+EVENT_LOOP_STALL_S = 0.5
 
 
 def parse_rosbridge_url(url: str) -> tuple[str, int]:
@@ -75,8 +80,9 @@ class RosbridgeConfig:
 
     connect_timeout_s: float = 5.0
     command_rate_hz: float = 100.0
-    # Baxter publishes at 100 Hz: 6 periods missed is silence; with the 30 ms stall grace
-    # and one control tick a silent topic stops the move within 100 ms
+    # Baxter publishes at 100 Hz: 6 periods missed is silence; with the receiver's
+    # heartbeat (<= 10 ms behind) and one control tick a silent topic stops the move
+    # within 100 ms
     joint_state_timeout_s: float = 0.06
     enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
     settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
@@ -104,11 +110,15 @@ class RosbridgeBaxter(HoldingArmRobot):
         self._stamp = -math.inf  # newest joint_states stamp (robot clock)
         self._now = -math.inf  # the last robot time handed out
         self._arrival = -math.inf  # time.monotonic() when it arrived
+        self._max_gap = 0.0  # longest wait between two joint_states (s), for diagnosis
+        # time.monotonic() of the last two heartbeats on roslibpy's event loop
+        self._pulse = -math.inf
+        self._listened = -math.inf  # the loop has read everything the link held by then
         self._assembly: dict[str, Any] | None = None
         self._link_up = False
         self._shown: tuple[object, ...] | None = None
         self._last_tick: float | None = None
-        self._last_tick_mono: float | None = None
+        self._next_tick = -math.inf  # time.monotonic() of the next control tick
         self._unready: str | None = None
 
         self.ros = roslibpy.Ros(host=host, port=port)
@@ -134,6 +144,9 @@ class RosbridgeBaxter(HoldingArmRobot):
             topic.advertise()
         self._joint_states.subscribe(self._on_joint_states)
         self._state_topic.subscribe(self._on_state)
+        with self._lock:
+            self._pulse = time.monotonic()
+        self.ros.call_later(0.0, self._heartbeat)
         deadline = time.monotonic() + self.link.connect_timeout_s
         while self._q is None or self._assembly is None:
             if time.monotonic() > deadline:
@@ -173,11 +186,30 @@ class RosbridgeBaxter(HoldingArmRobot):
         with self._lock:
             if stamp < self._stamp:
                 return  # out of order: the clock never runs backwards
-            self._q, self._stamp, self._arrival = q, stamp, time.monotonic()
+            arrival = time.monotonic()
+            if self._q is not None:
+                self._max_gap = max(self._max_gap, arrival - self._arrival)
+            self._q, self._stamp, self._arrival = q, stamp, arrival
 
     def _on_state(self, msg: dict[str, Any]) -> None:
         with self._lock:
             self._assembly = dict(msg)
+
+    def _heartbeat(self) -> None:
+        """On roslibpy's event loop, every HEARTBEAT_S. One full pass of the loop (poll the
+        socket, deliver what it held) runs between two beats, so at a beat everything that
+        had reached this host by the previous beat has been delivered: ``_listened``. A
+        topic is silent only if nothing came for the timeout *up to* ``_listened``. When
+        this process is too busy to run the loop (planning holds the GIL, the OS parks us)
+        the backlog is ours, not the robot's, and is not mistaken for a silent robot;
+        meanwhile no command leaves either (roslibpy sends from the same loop), so the
+        arm holds on Baxter's 0.2 s command timeout."""
+        if not self._link_up:
+            return
+        now = time.monotonic()
+        with self._lock:
+            self._listened, self._pulse = self._pulse, now
+        self.ros.call_later(HEARTBEAT_S, self._heartbeat)
 
     # ---- clock ------------------------------------------------------------------------------
 
@@ -190,8 +222,24 @@ class RosbridgeBaxter(HoldingArmRobot):
             return self._now
 
     def joint_state_age_s(self) -> float:
+        """How long /robot/joint_states has been silent, as far as this host has listened
+        (0 while roslibpy's event loop has not yet read past the last message)."""
         with self._lock:
-            return time.monotonic() - self._arrival
+            return max(0.0, self._listened - self._arrival)
+
+    def event_loop_age_s(self) -> float:
+        """Time since roslibpy's event loop last ran (its heartbeat)."""
+        with self._lock:
+            return time.monotonic() - self._pulse
+
+    def joint_state_max_gap_s(self, reset: bool = False) -> float:
+        """The longest time between two joint_states arrivals so far (since the last
+        reset): how close the link came to the silence limit."""
+        with self._lock:
+            gap = self._max_gap
+            if reset:
+                self._max_gap = 0.0
+            return gap
 
     def measured_q(self) -> FloatArray:
         with self._lock:
@@ -204,6 +252,9 @@ class RosbridgeBaxter(HoldingArmRobot):
     def not_ready(self) -> str | None:
         if not self._link_up or not self.ros.is_connected:
             return f"rosbridge connection to {self.url} lost"
+        if self.event_loop_age_s() > EVENT_LOOP_STALL_S:
+            return (f"rosbridge client stalled: its event loop has not run for "
+                    f"{EVENT_LOOP_STALL_S * 1e3:.0f} ms")
         if self.joint_state_age_s() > self.link.joint_state_timeout_s:
             return (f"/robot/joint_states silent for more than "
                     f"{self.link.joint_state_timeout_s * 1e3:.0f} ms")
@@ -219,17 +270,8 @@ class RosbridgeBaxter(HoldingArmRobot):
             return "robot disabled"
         return None
 
-    def _check_faults(self, stalled: bool = False) -> None:
+    def _check_faults(self) -> None:
         why = self.not_ready()
-        if stalled and why is not None and why.startswith("/robot/joint_states"):
-            # This process was busy (planning, a GC pause): the reactor thread has not had
-            # the GIL to deliver what the robot sent meanwhile. Give it a moment before
-            # calling the topic silent.
-            deadline = time.monotonic() + 0.03
-            while why is not None and why.startswith("/robot/joint_states") \
-                    and time.monotonic() < deadline:
-                time.sleep(0.002)
-                why = self.not_ready()
         if why is not None and why != self._unready:
             if self.is_moving():
                 self._fault(IssueCode.ROBOT_FAULT, f"{why}: move stopped")
@@ -241,24 +283,30 @@ class RosbridgeBaxter(HoldingArmRobot):
     # ---- control ------------------------------------------------------------------------------
 
     def step(self, dt: float) -> None:
-        """Run the control loop for ``dt`` s: a joint command every control period while a
-        move runs; faults checked every period."""
+        """Let ``dt`` s pass (the robot's clock runs by itself: this blocks for ``dt`` of
+        wall time) while the control loop runs on its own schedule: one tick - faults
+        checked, one JointCommand while a move runs - every control period, however
+        ``step`` is called. A caller that steps once per event (many short steps, as the
+        demo's loop does) adds no ticks; one long step gets every tick on time."""
         dt = check_dt(dt)
         period = 1.0 / self.link.command_rate_hz
         end = time.monotonic() + dt
         while True:
-            self._tick()
-            left = end - time.monotonic()
-            if left <= 0.0:
+            now = time.monotonic()
+            if now >= self._next_tick:
+                self._tick()
+                # absolute schedule; after a stall resume from now rather than burst
+                self._next_tick += period
+                if self._next_tick <= now:
+                    self._next_tick = now + period
+            now = time.monotonic()
+            if now >= end:
                 break
-            time.sleep(min(period, left))
+            time.sleep(min(self._next_tick, end) - now)
 
     def _tick(self) -> None:
         period = 1.0 / self.link.command_rate_hz
-        mono = time.monotonic()
-        stalled = self._last_tick_mono is not None and mono - self._last_tick_mono > 2 * period
-        self._last_tick_mono = mono
-        self._check_faults(stalled)
+        self._check_faults()
         t = self.now()
         # The trajectory advances by at most one control period per command: after a
         # stall of this process the arm resumes at the planned pace instead of racing
