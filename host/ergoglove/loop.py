@@ -55,6 +55,9 @@ from .sim.reach import ToolNormal
 from .sim.sensors import GloveReading, SensorSuite, UdpGloveLink
 from .sim.worker import HANGING
 
+# how long a late loop lets a free-running robot run its control loop at an event
+FREE_RUNNING_SLICE_S = 1e-4
+
 if TYPE_CHECKING:
     from .pipeline import Pipeline, Step
     from .protocol import Identify
@@ -147,6 +150,11 @@ class ClosedLoop:
                  tap: Any = None, on_step: Callable[[Step], None] | None = None) -> None:
         self.config = cfg = config or LoopConfig()
         self.robot = robot
+        # Loop time is robot time since the loop began: 0 for the simulated Baxter (its clock
+        # starts at 0), and a real robot's ROS time (~1.7e9 s) is brought to the simulated
+        # world's origin. Stamps sent to the robot are converted back (robot/live.py does
+        # the same for monitor).
+        self._robot_t0 = float(robot.now())
         self.sensors = sensors
         self.worker = sensors.worker
         self.person_id = person_id
@@ -196,18 +204,23 @@ class ClosedLoop:
 
     @property
     def t(self) -> float:
-        return self.robot.now()
+        return self.robot.now() - self._robot_t0
 
     def _step_robot_to(self, te: float) -> None:
         robot = self.robot
-        while robot.now() < te - 1e-12:
+        if robot.free_running and self.t >= te:
+            # A robot on its own clock (a real Baxter) that is already past ``te``: the
+            # loop is late, yet its control loop still gets its due ticks (it ticks at
+            # its own period, not per call; one short step blocks ~0.1 ms).
+            te = self.t + FREE_RUNNING_SLICE_S
+        while (left := te - self.t) > 1e-12:  # read once: a free-running clock moves on
             if robot.is_moving():
-                robot.step(min(self.config.dt_s, te - robot.now()))
+                robot.step(min(self.config.dt_s, left))
                 self._target_dirty = True
                 self._first_motion()
                 self._check_robot()
             else:
-                robot.step(te - robot.now())
+                robot.step(left)
             self.ticks += 1
 
     def _joints(self) -> FloatArray | None:
@@ -240,7 +253,7 @@ class ClosedLoop:
         rec = self.responses[-1] if self.responses else None
         state = self.robot.state
         if rec is not None and rec.decision.id == a.executing.id and rec.t_done is None:
-            rec.t_done = self.robot.now()
+            rec.t_done = self.t
             rec.outcome = "done" if state == MoveState.DONE else "stopped"
         self._finish(a.executing.id, cancel=state != MoveState.DONE)
 
@@ -582,7 +595,7 @@ class ClosedLoop:
             self.robot.display_score(frame.arm_score if frame.valid else None, threshold=thr)
         if frame.valid:
             self._last_valid_t = frame.t
-            self.robot.keepalive(frame.t)  # feeds the robot's own data watchdog
+            self.robot.keepalive(frame.t + self._robot_t0)  # the robot's own data watchdog
 
     def _handle(self, frame: ArmFrame) -> None:
         now = self.t
@@ -606,7 +619,8 @@ class ClosedLoop:
             if self.target is not None:
                 pivot = self.robot.workpiece_pose().targets_body[self.target].point
         q_cmd = self._joints()
-        res: MoveResult = self.robot.move_workpiece(t, rot, pivot_body=pivot, stamp=d.t)
+        res: MoveResult = self.robot.move_workpiece(t, rot, pivot_body=pivot,
+                                                    stamp=d.t + self._robot_t0)
         if self.session is not None:
             self.session.robot_command(self.t, d.id, command={
                 "translation_body": t, "rotation_body": rot, "pivot_body": pivot,

@@ -218,7 +218,7 @@ def test_a_stalled_receiver_is_not_mistaken_for_a_silent_robot(
     run(robot, 0.1)
     robot.ros.call_later(0.0, lambda: time.sleep(0.15))  # runs on roslibpy's event loop
     run(robot, 0.3)
-    gaps = _gaps(server, robot)
+    gaps = f"(joint_states max gap received {robot.joint_state_max_gap_s() * 1e3:.1f} ms)"
     assert robot.joint_state_max_gap_s() >= 0.1, gaps  # the stall happened
     assert robot.faults == () and robot.is_moving(), (robot.faults, gaps)
 

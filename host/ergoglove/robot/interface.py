@@ -146,6 +146,11 @@ class MoveResult:
 class RobotInterface(ABC):
     """A robot that holds the workpiece and moves it on the assistant's behalf."""
 
+    #: False: the clock moves only by ``step`` (the simulation). True: it runs by itself
+    #: (a real robot; ``step(dt)`` then blocks for ``dt`` while the control loop runs at
+    #: its own period), so a caller that is late still steps it briefly to let it tick.
+    free_running: bool = False
+
     def __init__(self, T_base_body: npt.ArrayLike, safety: SafetyConfig) -> None:
         self._T_base_body = check_rigid_transform(T_base_body, "T_base_body")
         self._T_body_base = invert(self._T_base_body)

@@ -56,9 +56,13 @@ __all__ = ["POSITION_MODE", "RosbridgeBaxter", "RosbridgeConfig", "parse_rosbrid
 POSITION_MODE = 1  # baxter_core_msgs/JointCommand
 # The receiver's own pulse, run on roslibpy's event loop: silence on /robot/joint_states is
 # only counted while that loop is verifiably reading the link (see _heartbeat).
-HEARTBEAT_S = 0.005
+HEARTBEAT_S = 0.002
 # The event loop itself not running for this long is a fault of its own (visible < 1 s).
 EVENT_LOOP_STALL_S = 0.5
+# The head-screen card (a 2.4 MB message, ~40 ms to draw) is sent at most this often,
+# from a thread of its own; a caller that shows every frame's score would otherwise
+# spend its time drawing.
+CARD_PERIOD_S = 0.25
 
 
 def parse_rosbridge_url(url: str) -> tuple[str, int]:
@@ -81,7 +85,7 @@ class RosbridgeConfig:
     connect_timeout_s: float = 5.0
     command_rate_hz: float = 100.0
     # Baxter publishes at 100 Hz: 6 periods missed is silence; with the receiver's
-    # heartbeat (<= 10 ms behind) and one control tick a silent topic stops the move
+    # heartbeat (<= 2 beats, ~4 ms, behind) and one control tick a silent topic stops the move
     # within 100 ms
     joint_state_timeout_s: float = 0.06
     enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
@@ -90,6 +94,8 @@ class RosbridgeConfig:
 
 class RosbridgeBaxter(HoldingArmRobot):
     """A Baxter reached through rosbridge at ``url`` (``rosbridge://HOST:9090``)."""
+
+    free_running = True  # the robot's clock runs by itself
 
     def __init__(self, url: str, config: BaxterConfig | None = None,
                  link: RosbridgeConfig | None = None) -> None:
@@ -116,7 +122,10 @@ class RosbridgeBaxter(HoldingArmRobot):
         self._listened = -math.inf  # the loop has read everything the link held by then
         self._assembly: dict[str, Any] | None = None
         self._link_up = False
-        self._shown: tuple[object, ...] | None = None
+        self._shown: tuple[object, ...] | None = None  # the card on the screen
+        self._card_wanted = threading.Event()
+        self._card_thread: threading.Thread | None = None
+        self._card_data: dict[object, tuple[int, int, str]] = {}  # bgr8 cards sent so far
         self._last_tick: float | None = None
         self._next_tick = -math.inf  # time.monotonic() of the next control tick
         self._unready: str | None = None
@@ -366,24 +375,51 @@ class RosbridgeBaxter(HoldingArmRobot):
 
     def display_score(self, score: int | None, label: str | None = None, *,
                       threshold: int = DEFAULT_TRIGGER_SCORE) -> None:
+        """The card is drawn and sent by the ``xdisplay`` thread, at most every
+        CARD_PERIOD_S, the newest score: a caller showing every frame's score (the
+        demo's loop) never waits for a 2.4 MB image."""
         super().display_score(score, label, threshold=threshold)
         if self._score != self._shown:
-            self._shown = self._score
-            self.publish_image(self.screen_image())
+            self._card_wanted.set()
+            if self._card_thread is None:
+                self._card_thread = threading.Thread(target=self._card_loop,
+                                                     name="xdisplay", daemon=True)
+                self._card_thread.start()
 
-    def publish_image(self, rgb: npt.NDArray[np.uint8]) -> None:
-        """Send an RGB image to /robot/xdisplay (as bgr8, what Baxter's examples send)."""
+    def _card_loop(self) -> None:
+        while self._link_up:
+            if not self._card_wanted.wait(0.5):
+                continue
+            self._card_wanted.clear()
+            key = self._score
+            if key != self._shown:
+                self._shown = key
+                data = self._card_data.get(key)
+                if data is None:  # a few distinct cards (scores 1..9, no data): drawn once
+                    data = self._card_data[key] = self._bgr8(self.screen_image())
+                self._publish_bgr8(*data)
+            time.sleep(CARD_PERIOD_S)
+
+    @staticmethod
+    def _bgr8(rgb: npt.NDArray[np.uint8]) -> tuple[int, int, str]:
         if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
             raise ValueError("image must be HxWx3 uint8 RGB")
         h, w = rgb.shape[:2]
         bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        return h, w, base64.b64encode(bgr.tobytes()).decode("ascii")
+
+    def publish_image(self, rgb: npt.NDArray[np.uint8]) -> None:
+        """Send an RGB image to /robot/xdisplay (as bgr8, what Baxter's examples send)."""
+        self._publish_bgr8(*self._bgr8(rgb))
+
+    def _publish_bgr8(self, h: int, w: int, data: str) -> None:
         st = self.now()
         secs = int(math.floor(st))
         self._xdisplay.publish(self._roslibpy.Message({
             "header": {"seq": 0, "stamp": {"secs": secs, "nsecs": int((st - secs) * 1e9)},
                        "frame_id": ""},
             "height": h, "width": w, "encoding": "bgr8", "is_bigendian": 0, "step": w * 3,
-            "data": base64.b64encode(bgr.tobytes()).decode("ascii")}))
+            "data": data}))
 
     def close(self) -> None:
         """Stop, and leave the link (the reactor thread stays: roslibpy cannot restart it)."""
