@@ -64,6 +64,7 @@ class DemoOptions:
     headless: bool = False
     glove_sim: str | None = None
     foxglove: int | None = None  # serve the session live to Foxglove on this port
+    robot: str = "baxter-sim"  # or rosbridge://HOST:9090: a real Baxter holds the box
     # The settings the session takes (experiment.study_settings: assistant.* and
     # scoring.* given explicitly), and what the recording says of them (the CLI's
     # settings_record: file, values, sources).
@@ -77,6 +78,13 @@ class DemoOptions:
             raise DemoError("--duration must be at most 3600 s")
         if self.seed < 0:
             raise DemoError("--seed must be >= 0")
+        if self.robot != "baxter-sim":
+            from .robot.factory import ROBOT_CHOICES
+            from .robot.rosbridge import parse_rosbridge_url
+            try:
+                parse_rosbridge_url(self.robot)
+            except ValueError:
+                raise DemoError(f"--robot must be {ROBOT_CHOICES}, got {self.robot!r}") from None
         from .experiment import StudyConfig, study_configs
         from .sim.study import full_tasks
         try:  # a combination the assistant refuses is one line before glove-sim starts
@@ -183,7 +191,16 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
     lc = dataclasses.replace(sim.config, realtime=True)
-    return ClosedLoop(sim.robot, sim.sensors, lc, person_id=sim.person_id, glove_link=link,
+    robot = sim.robot
+    if opts.robot != "baxter-sim":
+        # The scene's layout, box and safety on the real robot; its arm must already hold
+        # the box at the hold pose (docs/robot.md, first-run checklist).
+        from .robot.factory import make_robot
+        try:
+            robot = make_robot(opts.robot, sim.robot.config)
+        except (ValueError, ConnectionError) as e:
+            raise DemoError(str(e)) from None
+    return ClosedLoop(robot, sim.sensors, lc, person_id=sim.person_id, glove_link=link,
                       sink_factory=sink_factory, tap=state, on_step=on_step)
 
 
@@ -447,6 +464,9 @@ def run_demo(opts: DemoOptions, out: IO[str] = sys.stdout,
             res.files["recording"] = str(rec_path)
         if link is not None:
             link.close()
+        if loop is not None and loop.robot.free_running:
+            loop.robot.stop()
+            getattr(loop.robot, "close", lambda: None)()
         if fox is not None:
             fox.close()
     if loop is not None and loop.session is not None and not res.interrupted:

@@ -76,3 +76,12 @@ def test_the_simulated_robot_is_stepped_as_before(sensors) -> None:  # type: ign
     assert loop.t == t and loop.ticks == 0
     loop._step_robot_to(t + 0.05)
     assert loop.t == pytest.approx(t + 0.05, abs=1e-12) and loop.ticks == 1
+
+
+@pytest.mark.parametrize("spec", ["baxter", "http://x:9090", "rosbridge://", "ws://h:x"])
+def test_demo_refuses_a_bad_robot_spec_in_one_line(spec: str) -> None:
+    from ergoglove.demo import DemoError, DemoOptions
+
+    with pytest.raises(DemoError, match=r"^--robot must be baxter-sim \| rosbridge://"):
+        DemoOptions(robot=spec)
+    assert DemoOptions(robot="rosbridge://baxter.local:9090").robot.endswith(":9090")

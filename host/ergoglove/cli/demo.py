@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None,
                    metavar="PORT", help="also serve the session live to Foxglove on "
                    "ws://localhost:PORT (default 8765; loopback only)")
+    p.add_argument("--robot", default="baxter-sim", metavar="SPEC",
+                   help="baxter-sim (default) or rosbridge://HOST:9090: a real Baxter, its "
+                        "arm already holding the box at the hold pose (docs/robot.md)")
     p.add_argument("--glove-sim", "--binary", dest="glove_sim", metavar="PATH",
                    action=Renamed, help="the simulator executable (default: build/glove-sim)")
     add_config_args(p)  # the session takes assistant.* and scoring.* (docs/demo.md)
@@ -53,7 +56,7 @@ def run(a: argparse.Namespace) -> int:
         opts = DemoOptions(duration_s=a.duration, seed=a.seed, out=Path(a.out),
                            targets=tuple(t.strip() for t in a.targets.split(",") if t.strip()),
                            headless=a.headless or not sys.stdout.isatty(),
-                           glove_sim=a.glove_sim, foxglove=a.foxglove,
+                           glove_sim=a.glove_sim, foxglove=a.foxglove, robot=a.robot,
                            settings=study_settings(cfg), settings_record=settings_record(cfg))
         live = None
         if not opts.headless:

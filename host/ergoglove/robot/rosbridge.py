@@ -47,7 +47,7 @@ from .baxter_robot import BaxterConfig
 from .interface import check_dt
 from .planner import TIMING_SLACK, JointTrajectory
 from .safety import IssueCode, SafetyIssue
-from .screen import DEFAULT_TRIGGER_SCORE
+from .screen import DEFAULT_TRIGGER_SCORE, render_score_card
 from .transforms import FloatArray
 from .workpiece import study_box
 
@@ -56,7 +56,7 @@ __all__ = ["POSITION_MODE", "RosbridgeBaxter", "RosbridgeConfig", "parse_rosbrid
 POSITION_MODE = 1  # baxter_core_msgs/JointCommand
 # The receiver's own pulse, run on roslibpy's event loop: silence on /robot/joint_states is
 # only counted while that loop is verifiably reading the link (see _heartbeat).
-HEARTBEAT_S = 0.002
+HEARTBEAT_S = 0.005
 # The event loop itself not running for this long is a fault of its own (visible < 1 s).
 EVENT_LOOP_STALL_S = 0.5
 # The head-screen card (a 2.4 MB message, ~40 ms to draw) is sent at most this often,
@@ -85,8 +85,8 @@ class RosbridgeConfig:
     connect_timeout_s: float = 5.0
     command_rate_hz: float = 100.0
     # Baxter publishes at 100 Hz: 6 periods missed is silence; with the receiver's
-    # heartbeat (<= 2 beats, ~4 ms, behind) and one control tick a silent topic stops the move
-    # within 100 ms
+    # heartbeat (<= 2 beats, 10 ms, behind) and one control tick a silent topic stops the
+    # move within 100 ms
     joint_state_timeout_s: float = 0.06
     enable_timeout_s: float = 2.0  # RobotEnable waits 2 s to enable (5 s to disable)
     settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
@@ -311,7 +311,7 @@ class RosbridgeBaxter(HoldingArmRobot):
             now = time.monotonic()
             if now >= end:
                 break
-            time.sleep(min(self._next_tick, end) - now)
+            time.sleep(max(0.0, min(self._next_tick, end) - now))  # a slow tick: none
 
     def _tick(self) -> None:
         period = 1.0 / self.link.command_rate_hz
@@ -388,17 +388,35 @@ class RosbridgeBaxter(HoldingArmRobot):
 
     def _card_loop(self) -> None:
         while self._link_up:
-            if not self._card_wanted.wait(0.5):
+            if not self._card_wanted.wait(CARD_PERIOD_S):
+                self._draw_ahead()
                 continue
             self._card_wanted.clear()
             key = self._score
             if key != self._shown:
                 self._shown = key
-                data = self._card_data.get(key)
-                if data is None:  # a few distinct cards (scores 1..9, no data): drawn once
-                    data = self._card_data[key] = self._bgr8(self.screen_image())
-                self._publish_bgr8(*data)
+                self._publish_bgr8(*self._card(key))
             time.sleep(CARD_PERIOD_S)
+
+    def _card(self, key: tuple[int | None, str | None, int]) -> tuple[int, int, str]:
+        """A card as bgr8 (h, w, base64): there are few distinct ones (scores 1..9 and
+        no data, per label and threshold), each drawn and encoded once."""
+        data = self._card_data.get(key)
+        if data is None:
+            score, label, thr = key
+            img = (render_score_card(score, threshold=thr) if label is None
+                   else render_score_card(score, label=label, threshold=thr))
+            data = self._card_data[key] = self._bgr8(img)
+        return data
+
+    def _draw_ahead(self) -> None:
+        """While idle, draw one card not yet drawn for the label and threshold in use, so
+        that a new score later (at a decision, when the host is busiest) costs no drawing."""
+        _, label, thr = self._score
+        for s in (None, *range(1, 10)):
+            if (s, label, thr) not in self._card_data:
+                self._card((s, label, thr))
+                return
 
     @staticmethod
     def _bgr8(rgb: npt.NDArray[np.uint8]) -> tuple[int, int, str]:
