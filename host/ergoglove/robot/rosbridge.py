@@ -42,7 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .arm_robot import HoldingArmRobot
-from .baxter_kinematics import ArmKinematics
+from .baxter_kinematics import NEUTRAL_POSE, ArmKinematics
 from .baxter_robot import BaxterConfig
 from .interface import check_dt
 from .planner import TIMING_SLACK, JointTrajectory
@@ -54,6 +54,7 @@ from .workpiece import study_box
 __all__ = ["POSITION_MODE", "RosbridgeBaxter", "RosbridgeConfig", "parse_rosbridge_url"]
 
 POSITION_MODE = 1  # baxter_core_msgs/JointCommand
+_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 # The receiver's own pulse, run on roslibpy's event loop: silence on /robot/joint_states is
 # only counted while that loop is verifiably reading the link (see _heartbeat).
 HEARTBEAT_S = 0.005
@@ -92,6 +93,11 @@ class RosbridgeConfig:
     settle_tolerance_rad: float = 0.01  # a real servo settles to about JOINT_ANGLE_TOLERANCE
 
 
+@dataclass(frozen=True)
+class _MeasuredArm:
+    q: FloatArray  # rad, s0..w2, from /robot/joint_states
+
+
 class RosbridgeBaxter(HoldingArmRobot):
     """A Baxter reached through rosbridge at ``url`` (``rosbridge://HOST:9090``)."""
 
@@ -113,6 +119,7 @@ class RosbridgeBaxter(HoldingArmRobot):
         kin = ArmKinematics(cfg.holding_arm, cfg.tool_offset_z)
         self._lock = threading.Lock()
         self._q: FloatArray | None = None
+        self._q_idle: FloatArray = NEUTRAL_POSE.copy()  # the other arm, as last measured
         self._stamp = -math.inf  # newest joint_states stamp (robot clock)
         self._now = -math.inf  # the last robot time handed out
         self._arrival = -math.inf  # time.monotonic() when it arrived
@@ -186,12 +193,18 @@ class RosbridgeBaxter(HoldingArmRobot):
             st = msg["header"]["stamp"]
             stamp = float(st.get("secs", 0)) + float(st.get("nsecs", 0)) * 1e-9
             idx = {n: i for i, n in enumerate(names)}
-            q = np.array([pos[idx[f"{self.side}_{j}"]]
-                          for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2")])
+            q = np.array([pos[idx[f"{self.side}_{j}"]] for j in _JOINTS])
         except (KeyError, TypeError, ValueError, IndexError, AttributeError):
             return  # joint_states also carries messages without our arm (head, grippers)
         if not (np.all(np.isfinite(q)) and math.isfinite(stamp)):
             return
+        other = "right" if self.side == "left" else "left"
+        try:  # the idle arm, for displays only
+            q_idle = np.array([pos[idx[f"{other}_{j}"]] for j in _JOINTS])
+        except (KeyError, IndexError):
+            q_idle = None
+        if q_idle is not None and np.all(np.isfinite(q_idle)):
+            self._q_idle = q_idle
         with self._lock:
             if stamp < self._stamp:
                 return  # out of order: the clock never runs backwards
@@ -249,6 +262,21 @@ class RosbridgeBaxter(HoldingArmRobot):
             if reset:
                 self._max_gap = 0.0
             return gap
+
+    # The simulated Baxter's views that displays and the recording read (BaxterRobot's
+    # ``holding_side``, ``limb.q``, ``idle_limb.q``), here from /robot/joint_states.
+
+    @property
+    def holding_side(self) -> str:
+        return self.side
+
+    @property
+    def limb(self) -> _MeasuredArm:
+        return _MeasuredArm(self.measured_q())
+
+    @property
+    def idle_limb(self) -> _MeasuredArm:
+        return _MeasuredArm(self._q_idle.copy())
 
     def measured_q(self) -> FloatArray:
         with self._lock:
