@@ -12,7 +12,7 @@ FUZZ_SECONDS ?= 10
 
 .PHONY: all demo experiment-docs test test-c test-py test-package lint fuzz fuzz-long soak \
 	glove-sim firmware-asan bench clean venv mutants bno055-timing glove-sim-esp32 test-photos \
-	test-rosbridge-timing
+	test-rosbridge-timing demo-rosbridge
 
 all: glove-sim venv
 
@@ -113,6 +113,10 @@ test-rosbridge-timing: venv
 	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1), $$(grep -o 'received [0-9.]* ms' \
 	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1)"; done; \
 	echo "$$ok/$(ROSBRIDGE_RUNS) runs passed (logs: build/rosbridge-timing-*.log)"
+
+# demo --robot rosbridge://... against the test rosbridge server (about a minute).
+demo-rosbridge: venv glove-sim
+	$(PY) tests/robot/run_demo_rosbridge.py build/demo-rosbridge
 
 # Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
 test-package: venv glove-sim
