@@ -185,7 +185,8 @@ def _arm_still_after(server: RosbridgeSimProcess, t: float) -> float:
 def test_a_fault_stops_the_motion_within_100_ms_and_is_reported(
     server: RosbridgeSimProcess, robot: RosbridgeBaxter, fault: str,
 ) -> None:
-    assert robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now()).accepted
+    res = robot.move_workpiece([0.0, 0.0, -0.15], stamp=robot.now())
+    assert res.accepted, (res.reasons, _gaps(server, robot))
     run(robot, 0.4)
     assert robot.is_moving(), (robot.faults, _gaps(server, robot))
     t_fault = time.monotonic()
