@@ -12,7 +12,7 @@ FUZZ_SECONDS ?= 10
 
 .PHONY: all demo experiment-docs test test-c test-py test-package lint fuzz fuzz-long soak \
 	glove-sim firmware-asan bench clean venv mutants bno055-timing glove-sim-esp32 test-photos \
-	test-rosbridge-timing
+	test-rosbridge-timing demo-rosbridge
 
 all: glove-sim venv
 
@@ -100,10 +100,23 @@ $(PHOTOS)/.stamp: | venv
 test-py: venv glove-sim glove-sim-esp32 test-photos
 	$(PY) -m pytest -q --durations=25
 
-# The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop), which the
-# test's own rosbridge server makes flaky on a 2-core machine (tests/robot/test_rosbridge.py).
+# The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop, the
+# watchdog; in make test once) ROSBRIDGE_RUNS times in a row, each run's largest
+# joint_states gaps beside it: the check that they do not flake on a loaded machine.
+ROSBRIDGE_RUNS ?= 20
 test-rosbridge-timing: venv
-	ERGOGLOVE_ROSBRIDGE_TIMING=1 $(PY) -m pytest -q tests/robot/test_rosbridge.py
+	@mkdir -p build; ok=0; for i in $$(seq $(ROSBRIDGE_RUNS)); do \
+	  if $(PY) -m pytest -q -s -p no:cacheprovider tests/robot/test_rosbridge.py \
+	      -k "fault or watchdog or stalled" > build/rosbridge-timing-$$i.log 2>&1; \
+	  then ok=$$((ok + 1)); r=passed; else r=FAILED; fi; \
+	  echo "run $$i $$r (load $$(cut -d' ' -f1 /proc/loadavg)): $$(grep -o 'published [0-9.]* ms' \
+	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1), $$(grep -o 'received [0-9.]* ms' \
+	    build/rosbridge-timing-$$i.log | sort -k2 -n | tail -1)"; done; \
+	echo "$$ok/$(ROSBRIDGE_RUNS) runs passed (logs: build/rosbridge-timing-*.log)"
+
+# demo --robot rosbridge://... against the test rosbridge server (about a minute).
+demo-rosbridge: venv glove-sim
+	$(PY) tests/robot/run_demo_rosbridge.py build/demo-rosbridge
 
 # Builds the wheel (scikit-build-core + CMake), installs it aside and runs its glove-sim.
 test-package: venv glove-sim
