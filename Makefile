@@ -97,8 +97,12 @@ $(PHOTOS)/.stamp: | venv
 	$(PY) -c "import glob, zipfile; z = zipfile.ZipFile(glob.glob('$(PHOTOS)/wheel/ultralytics-8.4.190-*.whl')[0]); [open('$(PHOTOS)/' + n, 'wb').write(z.read('ultralytics/assets/' + n)) for n in ('bus.jpg', 'zidane.jpg')]"
 	touch $@
 
-test-py: venv glove-sim glove-sim-esp32 test-photos
-	$(PY) -m pytest -q --durations=25
+# Two passes, one summary (tests/run_passes.py): the wall-clock-bound tests alone, the rest
+# on $(JOBS) xdist workers. The STM32 images are built first (where the ARM toolchain is:
+# elsewhere their tests skip, saying so), so no two workers build them at once.
+test-py: venv glove-sim glove-sim-esp32 test-photos \
+	$(if $(shell command -v arm-none-eabi-gcc 2>/dev/null),firmware-stm32)
+	$(PY) tests/run_passes.py -j $(JOBS) -q --durations=25
 
 # The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop), which the
 # test's own rosbridge server makes flaky on a 2-core machine (tests/robot/test_rosbridge.py).

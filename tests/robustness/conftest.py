@@ -54,8 +54,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
 
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    if not _TRIED:
-        return
+    if not _TRIED or hasattr(session.config, "workeroutput"):
+        return  # an xdist worker holds a share: tests/conftest.py sends it to the controller
     SUMMARY.parent.mkdir(parents=True, exist_ok=True)
     try:
         data = json.loads(SUMMARY.read_text())
