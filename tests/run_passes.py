@@ -61,16 +61,18 @@ class Pass:
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("-j", "--jobs", type=int, default=2, help="xdist workers of pass 2")
+    ap.add_argument("--results", type=Path, default=RESULTS, metavar="DIR",
+                    help=f"where the passes' JUnit files go (default {RESULTS})")
     opts, rest = ap.parse_known_args(argv)
     if opts.jobs < 1:
         ap.error("--jobs must be >= 1")
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    opts.results.mkdir(parents=True, exist_ok=True)
     passes = [
         Pass("timing (serial)", ["-m", "timing", "-p", "no:xdist"],
-             RESULTS / "timing.xml"),
+             opts.results / "timing.xml"),
         Pass(f"others (-n {opts.jobs})",
              ["-m", "not timing", "-n", str(opts.jobs), "--dist", "loadfile"],
-             RESULTS / "others.xml"),
+             opts.results / "others.xml"),
     ]
     for p in passes:
         p.junit.unlink(missing_ok=True)
@@ -80,21 +82,27 @@ def main(argv: list[str]) -> int:
         p.rc = subprocess.run(cmd, cwd=ROOT).returncode
         p.wall_s = time.monotonic() - t0
         p.read_junit()
+    lines, rc = summarise(passes)
+    print("\n".join(lines))
+    return rc
+
+
+def summarise(passes: list[Pass]) -> tuple[list[str], int]:
+    """The closing lines (the last one alone in pytest's form) and the exit status."""
     ran = sum(p.tests for p in passes)
     failed = sum(p.failures + p.errors for p in passes)
-    print("==== both passes: " + "; ".join(
+    lines = ["==== both passes: " + "; ".join(
         f"{p.name}: {p.tests} tests, {p.failures + p.errors} failed, exit {p.rc}, "
-        f"{p.wall_s:.0f} s" for p in passes), flush=True)
+        f"{p.wall_s:.0f} s" for p in passes)]
     bad = [p for p in passes if not p.ok]
     if all(p.rc == NO_TESTS for p in passes):
         bad = passes  # nothing ran at all
-    if bad and failed == 0:
-        failed = len(bad)  # a pass that broke before reporting (usage error, crash)
-    print(f"==== {ran} tests in {sum(p.wall_s for p in passes):.0f} s; together:")
+    failed += sum(1 for p in bad if p.failures + p.errors == 0)  # broke before reporting
+    lines.append(f"==== {ran} tests in {sum(p.wall_s for p in passes):.0f} s; together:")
     # alone on the last line, in the form CI's log reader takes for a test runner's
-    print(f"{sum(p.passed for p in passes)} passed, {failed} failed, "
-          f"{sum(p.skipped for p in passes)} skipped")
-    return 1 if bad or failed else 0
+    lines.append(f"{sum(p.passed for p in passes)} passed, {failed} failed, "
+                 f"{sum(p.skipped for p in passes)} skipped")
+    return lines, 1 if bad or failed else 0
 
 
 if __name__ == "__main__":
