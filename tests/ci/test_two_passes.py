@@ -39,8 +39,8 @@ def test_plain():
 
 def test_clocked():
     t0 = time.monotonic()
-    took = time.monotonic() - t0
-    assert took < 5
+    gap = time.monotonic() - t0
+    assert gap < 5  # a name computed from a clock reading
 
 def test_direct_clock():
     t0 = time.perf_counter()
