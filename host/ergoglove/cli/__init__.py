@@ -27,7 +27,6 @@ def build_parser() -> Parser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .. import canbus  # noqa: F401  (registers the can:// and canlog: transports)
     from ..device import DeviceError
     from ..transport import TransportError
 

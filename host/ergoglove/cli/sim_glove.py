@@ -10,11 +10,24 @@ import os
 import signal
 import sys
 import time
+from typing import TYPE_CHECKING, Any
 
-from ..sim.glove_sim import GloveSimError, SimGlove, find_sim_binary
 from ._common import CliError, Renamed
 
+if TYPE_CHECKING:
+    from ..sim.glove_sim import GloveSimError, SimGlove, find_sim_binary
+
 __all__ = ["GloveSimError", "SimGlove", "find_sim_binary", "register", "run"]
+
+
+def __getattr__(name: str) -> Any:
+    # Imported on first use: ergoglove.sim brings numpy and the simulated worker, which
+    # every command's start-up (the parser registers this module) would otherwise pay.
+    if name in ("GloveSimError", "SimGlove", "find_sim_binary"):
+        from ..sim import glove_sim
+
+        return getattr(glove_sim, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 PASSTHROUGH = ["--rate", "--seq0", "--t0-us", "--seed", "--noise", "--motion-hand",
                "--motion-forearm", "--link-drop", "--truth", "--store", "--duration",
@@ -47,6 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 
 def run(a: argparse.Namespace) -> int:
+    from ..sim.glove_sim import SimGlove, find_sim_binary
+
     args: list[str] = []
     for opt in PASSTHROUGH:
         v = getattr(a, opt.lstrip("-").replace("-", "_"))

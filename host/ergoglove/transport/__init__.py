@@ -8,6 +8,7 @@ pyserial's ``serial_for_url`` (``/dev/ttyACM0``, ``COM3``, ``socket://``, ``loop
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from typing import Any
 
@@ -17,6 +18,9 @@ from .serial import DEFAULT_BAUDRATE, PortInUseError, SerialTransport
 
 TransportFactory = Callable[..., Transport]
 _BACKENDS: dict[str, TransportFactory] = {}
+#: schemes whose backend registers itself when its module is imported, done on first use
+#: (as python-can's interface table): python-can is not loaded by every command's start-up
+_LAZY_BACKENDS = {"can": "ergoglove.canbus", "canlog": "ergoglove.canbus"}
 
 
 def register_backend(scheme: str, factory: TransportFactory) -> None:
@@ -37,6 +41,9 @@ def create_transport(url: str, **kwargs: Any) -> Transport:
         raise TransportError("empty port URL")
     scheme = url.split(":", 1)[0].lower() if ":" in url else ""
     factory = _BACKENDS.get(scheme)
+    if factory is None and scheme in _LAZY_BACKENDS:
+        importlib.import_module(_LAZY_BACKENDS[scheme])
+        factory = _BACKENDS.get(scheme)
     if factory is not None:
         return factory(url, **kwargs)
     return SerialTransport(url, **kwargs)
