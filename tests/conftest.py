@@ -65,6 +65,9 @@ NOT_TIMING = (
     "experiment/test_experiment.py::test_shape_of_figure_9",  # the study's simulated clock
     "loop/test_loop.py::"  # loop.advance(): the closed loop's simulated clock
     "test_awkward_target_gets_a_response_and_the_score_falls_into_the_window",
+    # "< 10 s" tells a refusal up front from one after a wait (BNO timeout 120 s, skeleton
+    # 5 s); the refusal itself takes ~1 s of one core, so a second worker cannot reach 10 s
+    "calibrate/test_calibrate_cli.py::test_mistakes_are_one_line_before_anything_happens",
 )
 #: words of a test's name that mean a wall-clock bound
 TIMING_WORDS = frozenset({
