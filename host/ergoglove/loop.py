@@ -1,7 +1,10 @@
 """The closed loop: sensors -> angles -> RULA -> assistant -> robot -> workpiece -> worker.
 
-One clock for everything: the loop's time ``t`` (s) *is* the robot's clock (``robot.now()``),
-advanced by stepping the robot, so command stamps are data times on the robot's clock.
+One clock for everything: the loop's time ``t`` (s) is the robot's clock (``robot.now()``),
+so command stamps are data times on the robot's clock. The robot's controller ticks at its
+own control rate (``dt_s``) while it moves and lags the loop by less than a tick; while it
+holds it is not stepped until it is needed (a command, a block's end), where its clock is
+brought up to the loop's - so a command is judged at the instant it is sent.
 It runs simulated (as fast as the machine allows) or paced to the wall clock
 (``realtime=True``, the live demo; with a ``UdpGloveLink`` the glove data then come from
 the glove-sim firmware over its serial pty instead of the in-process codec).
@@ -15,7 +18,7 @@ were). Session time is the loop's time: monotonic seconds minus the loop's wall 
 
 Per block of ``block_s`` (at most the worker's reaction delay, see ``sim/worker.py``):
 the sensors are simulated for the whole block, then every camera frame and glove sample
-is handled in time order: the robot is stepped up to its instant, the scorer gets the
+is handled in time order: the robot runs its control ticks up to its instant, the scorer gets the
 input, the assistant the scored frame, and a decision becomes a robot move (through
 ``RobotInterface`` only). At each camera frame the worker looks at the target again, so
 they follow it while the robot moves it.
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -169,6 +173,8 @@ class ClosedLoop:
         self._wall0: float | None = None
         self._calib_sink: CalibrationProcedure | None = None
         self.ticks = 0
+        self._clock = robot.now()
+        self._keepalive: deque[float] = deque()  # valid frames' stamps the robot has not seen
         # Live path (glove_link): see the module doc.
         self.sink_factory = sink_factory
         self.tap = tap  # sees every decoded sample (e.g. the monitor), before and after
@@ -196,19 +202,56 @@ class ClosedLoop:
 
     @property
     def t(self) -> float:
-        return self.robot.now()
+        """The loop's time: the latest input handled or block end (robot clock). The
+        robot's controller lags it by less than one control step (see ``_step_robot_to``)."""
+        return max(self._clock, self.robot.now())
 
     def _step_robot_to(self, te: float) -> None:
+        """Bring the loop's time to ``te``. The robot's controller ticks at its own
+        control rate (``dt_s``, baxter_interface's 100 Hz) while it moves - inputs that
+        arrive between two ticks are seen at the next one, as a real controller sees the
+        messages queued between its cycles - and does not tick at all while it holds
+        (nothing changes; its clock catches up when it is next needed: ``_sync_robot``).
+        Stepping it at every input's instant cost more than all the scoring."""
+        if te > self._clock:
+            self._clock = te
         robot = self.robot
-        while robot.now() < te - 1e-12:
-            if robot.is_moving():
-                robot.step(min(self.config.dt_s, te - robot.now()))
+        dt = self.config.dt_s
+        while robot.is_moving() and robot.now() + dt <= te + 1e-9:
+            self._deliver_keepalive(robot.now())
+            robot.step(dt)
+            self.ticks += 1
+            self._target_dirty = True
+            self._first_motion()
+            self._check_robot()
+
+    def _sync_robot(self) -> None:
+        """The robot's clock up to the loop's (before a command, at a block's end), with
+        the data stamps it has been sent meanwhile."""
+        robot = self.robot
+        if robot.is_moving():
+            self._step_robot_to(self._clock)  # the ticks that are due
+        gap = self._clock - robot.now()
+        if gap > 1e-12:
+            moving = robot.is_moving()
+            robot.step(gap)  # holding: one step of any length is exact
+            self.ticks += 1
+            if moving:
                 self._target_dirty = True
                 self._first_motion()
                 self._check_robot()
-            else:
-                robot.step(te - robot.now())
-            self.ticks += 1
+        self._deliver_keepalive(robot.now())
+
+    def _deliver_keepalive(self, upto: float) -> None:
+        """Feed the robot's data watchdog the newest valid frame's stamp it can have
+        received by ``upto`` (on its clock: a stamp ahead of it would be refused)."""
+        k = self._keepalive
+        if not k or k[0] > upto + 1e-12:
+            return
+        newest = k.popleft()
+        while k and k[0] <= upto + 1e-12:
+            newest = k.popleft()
+        self.robot.keepalive(newest)
 
     def _joints(self) -> FloatArray | None:
         """The holding arm's measured joint angles (rad), where the robot exposes them
@@ -226,9 +269,9 @@ class ClosedLoop:
             return
         q = self._joints()
         if q is None or self._q_at_command is None:
-            rec.t_first_motion = self.t  # a robot without joint feedback: the step itself
+            rec.t_first_motion = self.robot.now()  # no joint feedback: the step itself
         elif float(np.max(np.abs(q - self._q_at_command))) > FIRST_MOTION_RAD:
-            rec.t_first_motion = self.t
+            rec.t_first_motion = self.robot.now()
         else:
             return
         self._awaiting_motion = None
@@ -382,6 +425,8 @@ class ClosedLoop:
                 self._on_skeleton(item)
             self._watchdog()
         self._step_robot_to(t1)
+        if not self.robot.is_moving():
+            self._sync_robot()
         self._watchdog()
         self.worker.fold(t1)
 
@@ -404,6 +449,8 @@ class ClosedLoop:
                 self._on_skeleton(item)
             self._watchdog()
         self._step_robot_to(t1)
+        if not self.robot.is_moving():
+            self._sync_robot()
         self._watchdog()
         self.worker.fold(t1)
 
@@ -582,7 +629,8 @@ class ClosedLoop:
             self.robot.display_score(frame.arm_score if frame.valid else None, threshold=thr)
         if frame.valid:
             self._last_valid_t = frame.t
-            self.robot.keepalive(frame.t)  # feeds the robot's own data watchdog
+            # feeds the robot's own data watchdog, at its next control tick
+            self._keepalive.append(frame.t)
 
     def _handle(self, frame: ArmFrame) -> None:
         now = self.t
@@ -597,6 +645,7 @@ class ClosedLoop:
     def _command(self, d: Decision) -> None:
         a = self.assistant
         assert a is not None
+        self._sync_robot()  # the command is judged on the robot's clock at this instant
         r = d.response
         t = np.zeros(3) if r.translation_m is None else np.asarray(r.translation_m, float)
         rot = None

@@ -116,11 +116,20 @@ class ArmPose:
 
     def tip_jacobian(self) -> FloatArray:
         """(3, 7): d tip / d q."""
-        return np.cross(self.axes, self.tip - self.centres).T
+        return cross_t(self.axes, self.tip - self.centres)
 
     def axis_jacobian(self) -> FloatArray:
         """(3, 7): d tool_axis / d q."""
-        return np.cross(self.axes, self.tool_axis).T
+        return cross_t(self.axes, self.tool_axis)
+
+
+def cross_t(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.cross(a, b).T`` for rows of 3-vectors, the same products and differences
+    (bit for bit), without ``np.cross``'s generic axis handling, which cost more than the
+    arithmetic in the reach solver's inner loop."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def forward(geom: ArmGeometry, q: npt.ArrayLike) -> ArmPose:

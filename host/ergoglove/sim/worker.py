@@ -224,7 +224,8 @@ class Worker:
         if solver is None:
             solver = self._solvers[mode] = ReachSolver(self.geometry, self.weights,
                                                        tool_normal=mode)
-        res = solver.solve(p_b, n_b, seeds=seeds)
+        # a follow-up (the target moved a little): the last optimum is a warm start
+        res = solver.solve(p_b, n_b, seeds=seeds, warm=not fresh)
         self.last_reach = res
         self._planned = (p_b, n_b)
         self._last_plan_t = t
