@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -10,18 +11,25 @@ from pathlib import Path
 
 import pytest
 
-from ergoglove.experiment import StudyConfig, participants, run_study
+from ergoglove.experiment import StudyConfig, participants, run_session, run_study
 
-SMALL = StudyConfig(participants=2, trials=1, hold_s=4.0, seed=3)
+# The default study's protocol (six targets, 20 s holds, both modes) with two participants
+# and one trial each; ERGOGLOVE_FULL_STUDY=1 runs the whole default study (5 x 3: `make
+# experiment-docs` runs it and writes docs/experiment.md).
+DEFAULT = StudyConfig() if os.environ.get("ERGOGLOVE_FULL_STUDY") else StudyConfig(
+    participants=2, trials=1)
+# Determinism needs a study run twice, not the whole protocol.
+SMALL = StudyConfig(participants=2, trials=1, hold_s=4.0, seed=3, modes=("robot_assisted",),
+                    targets=("1", "2"))
 
 
 @pytest.fixture(scope="module")
-def small_summary() -> dict:
-    return run_study(SMALL, jobs=2).summary()
+def default_study() -> dict:
+    return run_study(DEFAULT, jobs=2).summary()
 
 
-def test_shape_of_figure_9(small_summary: dict) -> None:
-    ho, ra = small_summary["human_only"], small_summary["robot_assisted"]
+def test_shape_of_figure_9(default_study: dict) -> None:
+    ho, ra = default_study["human_only"], default_study["robot_assisted"]
     assert set(ho) == set(ra) == {"1", "2", "3", "4", "5", "6"}
     for k in ra:
         assert ra[k] <= 1.5, f"robot-assisted target {k}: {ra[k]}"
@@ -29,18 +37,25 @@ def test_shape_of_figure_9(small_summary: dict) -> None:
     even = [ho[k] for k in ("2", "4", "6")]
     assert min(odd) > max(even)  # the lower side is the awkward one
     assert sum(odd) / 3 >= 1.5 and sum(even) / 3 <= 1.3
-    r = small_summary["responses"]
+    r = default_study["responses"]
     assert r["human_only"]["total"] == 0
     assert r["robot_assisted"]["total"] >= 2 and r["robot_assisted"]["refused"] == 0
     assert 0.0 <= r["robot_assisted"]["latency_s"]["mean"] < 0.2
 
 
-def test_deterministic_for_a_seed_and_independent_of_jobs(small_summary: dict) -> None:
-    again = run_study(SMALL, jobs=1).summary()
-    assert json.dumps(again, sort_keys=True) == json.dumps(small_summary, sort_keys=True)
-    other = run_study(StudyConfig(participants=2, trials=1, hold_s=4.0, seed=4), jobs=2)
-    assert json.dumps(other.summary(), sort_keys=True) != json.dumps(small_summary,
-                                                                       sort_keys=True)
+def test_deterministic_for_a_seed_and_independent_of_jobs() -> None:
+    # The sessions in worker processes (jobs=2) and in this one (jobs=1): the same study.
+    parallel = run_study(SMALL, jobs=2)
+    again = run_study(SMALL, jobs=1)
+    assert json.dumps(again.summary(), sort_keys=True) == json.dumps(parallel.summary(),
+                                                                     sort_keys=True)
+    # Another seed is another study: its first session already differs.
+    spec = parallel.sessions[0].spec
+    other = run_session(spec, dataclasses.replace(SMALL, seed=4))
+    def fingerprint(session: object) -> str:
+        return json.dumps([dataclasses.asdict(t) for t in session.targets])  # type: ignore[attr-defined]
+
+    assert fingerprint(other) != fingerprint(parallel.sessions[0])
 
 
 def test_participants_span_the_paper_range() -> None:
@@ -60,10 +75,18 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
                                   ["--hold", "0"], ["--seed", "-2"], ["--jobs", "0"],
                                   ["--task", "nothing"], ["--hysteresis", "-1"],
                                   ["--docs", "/nonexistent.md"], ["--docs", "README.md"]])
-def test_cli_rejects_bad_arguments(args: list[str]) -> None:
-    r = _cli("experiment", *args)
-    assert r.returncode != 0
-    lines = r.stderr.strip().splitlines()
+def test_cli_rejects_bad_arguments(args: list[str], capsys: pytest.CaptureFixture[str]
+                                   ) -> None:
+    # In this process (the command line's own entry point, not a fresh interpreter per
+    # case: 2 s of imports each); test_cli_small_run runs the real command.
+    from ergoglove.cli import main
+
+    try:
+        rc = main(["experiment", *args])
+    except SystemExit as e:  # argparse's own refusals
+        rc = e.code
+    assert rc not in (0, None)
+    lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0]
 
 
@@ -86,12 +109,7 @@ def test_cli_small_run(tmp_path: Path) -> None:
     assert (out / "figure9.png").stat().st_size > 10_000
 
 
-def test_default_study() -> None:
-    # The default study's protocol (six targets, 20 s holds, both modes) with two
-    # participants and one trial each (~20 s on 2 cores); ERGOGLOVE_FULL_STUDY=1 runs the
-    # whole default study (5 x 3, ~2.5 min since the study's glove goes through the wire:
-    # `make experiment-docs` runs it and writes docs/experiment.md).
-    full = bool(os.environ.get("ERGOGLOVE_FULL_STUDY"))
-    s = run_study(StudyConfig() if full else StudyConfig(participants=2, trials=1)).summary()
+def test_default_study(default_study: dict) -> None:
+    s = default_study
     assert all(v <= 1.5 for v in s["robot_assisted"].values())
     assert min(s["human_only"][k] for k in "135") > max(s["human_only"][k] for k in "246")
