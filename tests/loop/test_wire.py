@@ -53,3 +53,34 @@ def test_clean_stream_no_errors_and_the_clock_is_fitted() -> None:
     # link's delay (1..4 ms), although the device clock is offset by seconds and drifts.
     err = gt - np.round(gt * 100.0) / 100.0
     assert np.all(err > -0.001) and np.all(err < 0.006), (err.min(), err.max())
+
+
+def test_the_camera_goes_through_a_live_skeleton_source() -> None:
+    """The simulated tracker's frames reach the loop as a live camera's do: openni_tracker
+    TF translations -> ``from_openni`` -> a ``SkeletonSource`` (its handedness policy and
+    counters), with the frames lost and the hand occluded as before."""
+    from ergoglove.ergonomics.skeleton import MirroredSkeletonError
+    from ergoglove.sim.sensors import TrackerSource
+
+    loop = _loop("human_only")
+    cam = loop.sensors.camera
+    loop.advance(4.0)  # the worker standing: the calibration reads the camera this way
+    src = cam.source()
+    assert isinstance(src, TrackerSource) and src.live
+    assert src.stats.frames == cam.frames_made - cam.frames_dropped > 100
+    assert src.stats.mirrored == 0
+    # A mirrored frame (the labels of the two sides exchanged, as a tracker in mirror mode
+    # publishes them) is refused by the source's default policy, as from any live camera.
+    t = np.array([loop.t])
+    e, w = np.array([[0.0, 0.1, -0.3]]), np.array([[0.0, 0.35, -0.3]])
+    (ts, tf), = cam.publish(t, e, w) or cam.publish(t + 0.04, e, w)
+    swap = {k: tf[k.replace("left", "@").replace("right", "left").replace("@", "right")]
+            for k in tf}
+    src.publish([(ts, swap)])
+    try:
+        src.drain()
+    except MirroredSkeletonError:
+        pass
+    else:
+        raise AssertionError("a mirrored frame passed the source")
+    assert src.stats.mirrored == 1

@@ -21,6 +21,7 @@ pty through ``transport.SerialTransport`` and ``stream.GloveStream``.
 
 from __future__ import annotations
 
+import collections
 import math
 import select
 import socket
@@ -36,6 +37,7 @@ from ..ergonomics import quat
 from ..ergonomics.skeleton import Skeleton
 from ..ergonomics.sources import OPENNI_FRAMES, from_openni
 from ..protocol import QUAT_ONE, Flag, Receiver, Sample, SampleSensor, encode_message
+from ..skeleton_sources.base import HandednessPolicy, SkeletonSource
 from .anthropometry import Person
 from .arm import segment_frames
 from .worker import Worker
@@ -52,6 +54,7 @@ __all__ = [
     "GloveReceiver",
     "GloveSim",
     "SensorSuite",
+    "TrackerSource",
     "UdpGloveLink",
     "random_rotation",
 ]
@@ -162,6 +165,7 @@ class Camera:
         self.frames_made = 0
         self.frames_dropped = 0
         self.hand_losses = 0
+        self._source: TrackerSource | None = None
 
     def _body_to_world(self, p: FloatArray) -> FloatArray:
         t = self._T_world_body
@@ -176,10 +180,12 @@ class Camera:
         k1 = math.ceil(t1 * self.config.rate_hz - 1e-9)
         return np.arange(k0, k1, dtype=float) / self.config.rate_hz
 
-    def capture(self, times: FloatArray, elbow_body: FloatArray, wrist_body: FloatArray
-                ) -> list[Skeleton]:
-        """Skeleton frames at ``times`` for the arm's elbow/wrist (body frame, (N, 3));
-        dropped frames are left out, a lost hand joint is NaN."""
+    def publish(self, times: FloatArray, elbow_body: FloatArray, wrist_body: FloatArray
+                ) -> list[tuple[float, dict[str, FloatArray]]]:
+        """What the tracker publishes at ``times`` for the arm's elbow/wrist (body frame,
+        (N, 3)): per frame its time and openni_tracker's TF translations {frame name:
+        (x, y, z) m, camera frame}; dropped frames are left out, a lost hand joint is
+        NaN. The messages a live tracker sends; :class:`TrackerSource` reads them."""
         n = times.shape[0]
         if n == 0:
             return []
@@ -209,13 +215,64 @@ class Camera:
             if self._hand_lost > 0:
                 hand[i] = np.nan
                 self._hand_lost -= 1
-        keep = np.flatnonzero(~drop)
         self.frames_made += n
         self.frames_dropped += int(drop.sum())
-        if keep.size == 0:
-            return []
-        batch = from_openni({k: v[keep] for k, v in frames.items()}, timestamp=times[keep])
-        return [batch[i] for i in range(keep.size)]
+        return [(float(times[i]), {k: v[i] for k, v in frames.items()})
+                for i in np.flatnonzero(~drop)]
+
+    def capture(self, times: FloatArray, elbow_body: FloatArray, wrist_body: FloatArray
+                ) -> list[Skeleton]:
+        """Skeleton frames at ``times`` (see :meth:`publish`), read through a
+        :class:`TrackerSource` as from a live tracker."""
+        src = self.source()
+        src.publish(self.publish(times, elbow_body, wrist_body))
+        return src.drain()
+
+    def source(self) -> TrackerSource:
+        """This camera's skeleton source (one per camera, opened on first use)."""
+        if self._source is None:
+            self._source = TrackerSource()
+            self._source.open()
+        return self._source
+
+
+class TrackerSource(SkeletonSource):
+    """The simulated tracker's frames as a live skeleton source: each published frame
+    (openni_tracker's TF translations) goes through ``from_openni`` - the adapter of a
+    real openni_tracker - and the source interface every live camera goes through
+    (handedness policy, world up, counters: ``SkeletonSource``). Not paced: the
+    simulation publishes a block's frames and reads them back at once (:meth:`drain`)."""
+
+    live = True
+
+    def __init__(self, *, handedness: HandednessPolicy = "raise") -> None:
+        super().__init__("sim-camera", handedness=handedness)
+        self._q: collections.deque[tuple[float, dict[str, FloatArray]]] = collections.deque()
+
+    def publish(self, frames: Sequence[tuple[float, dict[str, FloatArray]]]) -> None:
+        self._q.extend(frames)
+
+    def drain(self) -> list[Skeleton]:
+        """Every frame published so far, in order."""
+        out: list[Skeleton] = []
+        while self._q:
+            sk = self.recv(timeout=0.0)
+            if sk is not None:
+                out.append(sk)
+        return out
+
+    def _open(self) -> None:
+        pass
+
+    def _close(self) -> None:
+        self._q.clear()
+
+    def _recv(self, timeout: float | None) -> tuple[Skeleton, str] | None:
+        if not self._q:
+            return None
+        t, tf = self._q.popleft()
+        # The source's policy applies the handedness check, as for every live source.
+        return from_openni(tf, timestamp=t, handedness="off"), "openni_tracker"
 
 
 # --------------------------------------------------------------------------- glove
