@@ -37,9 +37,13 @@ import numpy as np
 
 from .monitor.state import CAUSE_TEXT, MonitorState, describe_response
 
-# Targets of the full task set (sim/study.py): into a recess (cause 1), out to the side
-# (2 and 4), low (3), across the body (4): the default demo answers four causes.
-DEFAULT_TARGETS: tuple[str, ...] = ("pocket", "side", "low", "across")
+# Targets of the full task set (sim/study.py): a face turned away (the wrist, 5 and 6,
+# and the elbow, 3), a recess (the upper arm, 1), out to the side (the forearm, 4, and the
+# upper arm, 2), low (3): the first three already answer four causes or more. The turned
+# face comes first, while the box is at its start: once other responses have brought it
+# nearer the worker, turning it about the target swings the wide box's far end out of the
+# robot's workspace and the response is refused.
+DEFAULT_TARGETS: tuple[str, ...] = ("twist", "pocket", "side", "low")
 # Seed 3 draws a participant whose calibration passes at the first attempt, which keeps
 # the default demo short; other seeds may repeat a posture (shown as it happens).
 DEFAULT_SEED = 3
@@ -126,6 +130,8 @@ class DemoResult:
     steps: int = 0
     targets: list[TargetSummary] = field(default_factory=list)
     decisions_by_cause: dict[str, int] = field(default_factory=dict)
+    # The causes whose response the robot carried out to the end (accepted, done).
+    causes_answered: list[int] = field(default_factory=list)
     latencies_s: list[float] = field(default_factory=list)
     wall_latencies_s: list[float] = field(default_factory=list)
     files: dict[str, str] = field(default_factory=dict)
@@ -502,6 +508,8 @@ def _collect(loop: Any, res: DemoResult) -> None:
     for r in loop.responses:
         k = f"{int(r.decision.cause)} {CAUSE_TEXT[r.decision.cause]}"
         res.decisions_by_cause[k] = res.decisions_by_cause.get(k, 0) + 1
+        if r.accepted and r.outcome == "done":
+            res.causes_answered = sorted({*res.causes_answered, int(r.decision.cause)})
         if r.accepted and math.isfinite(r.latency_s):
             res.latencies_s.append(r.latency_s)
 
@@ -573,6 +581,9 @@ def print_summary(res: DemoResult, out: IO[str]) -> None:
                                                sorted(res.decisions_by_cause.items())))
     else:
         p("decisions per cause: none")
+    p(f"causes answered (the robot's response carried out): "
+      f"{', '.join(map(str, res.causes_answered)) or 'none'} "
+      f"({len(res.causes_answered)} of 6)")
     if res.latencies_s:
         lat = np.asarray(res.latencies_s) * 1e3
         p(f"response latency (first non-ergonomic frame to robot motion, minus the "

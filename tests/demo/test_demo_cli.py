@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from ergoglove.demo import DEFAULT_TARGETS
+
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "build" / "glove-sim"
 pytestmark = pytest.mark.skipif(not SIM.exists() and os.environ.get("CI") != "true",
@@ -24,6 +26,8 @@ def cli(*args: str, timeout: float = 120.0, env: dict[str, str] | None = None
     return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, env=env)
 
+
+TARGETS = DEFAULT_TARGETS[:3]  # what --duration 18 fits (6 s each)
 
 # Settings the demo must load as every command does (tests/cli/test_settings_everywhere.py
 # has the rest): the paper's threshold given as a variable, and a robot timeout far above
@@ -38,8 +42,9 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.Compl
     env = {k: v for k, v in os.environ.items() if not k.startswith("ERGOGLOVE_")}
     env["XDG_CONFIG_HOME"] = str(out / "xdg")  # no per-user file of the machine's
     env.update(SETTINGS)
-    # Two targets of 7 s after the ~9 s calibration: ~25 s of wall time.
-    return cli("demo", "--headless", "--duration", "14", "--out", str(out), env=env), out
+    # The default targets' first three, 6 s each, after the ~9 s calibration: ~30 s of
+    # wall time (the demo is paced to the wall clock: glove-sim streams in real time).
+    return cli("demo", "--headless", "--duration", "18", "--out", str(out), env=env), out
 
 
 def test_demo_uses_writes_and_reports_the_settings(
@@ -75,11 +80,24 @@ def test_demo_runs_and_says_so(demo_run: tuple[subprocess.CompletedProcess[str],
     assert "decision 1: cause" in p.stdout  # the assistant acted, said as it happened
     s = json.loads((out / "ergoglove-demo-summary.json").read_text())
     assert s["ok"] and s["samples"] > 1000 and s["decoder_errors"] == 0 and s["gaps"] == 0
-    assert [t["target"] for t in s["targets"]] == ["pocket", "side"]
+    assert [t["target"] for t in s["targets"]] == list(TARGETS)
     assert sum(s["decisions_by_cause"].values()) >= 1
     for name in ("recording", "rula_timeline", "action_levels", "report", "summary"):
         assert Path(s["files"][name]).is_file()
         assert s["files"][name] in p.stdout  # every path printed
+
+
+def test_demo_answers_four_different_causes(
+        demo_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    """The default targets provoke causes the paper's face never does (the wrist's, the
+    side's): the robot carries out responses to four different causes at least."""
+    p, out = demo_run
+    s = json.loads((out / "ergoglove-demo-summary.json").read_text())
+    answered = {d["cause"] for t in s["targets"] for d in t["decisions"]
+                if d["accepted"] and d["outcome"] == "done"}
+    assert len(answered) >= 4, s["targets"]
+    assert s["causes_answered"] == sorted(answered)
+    assert f"({len(answered)} of 6)" in p.stdout
 
 
 def test_demo_recording_reads_back_with_mcap(
@@ -135,7 +153,7 @@ def test_demo_recording_names_its_glove_and_targets(
     html = page.read_text()
     assert f"<th>firmware</th><td class=n>{ident['firmware']}</td>" in html
     targets = html[html.index('id="targets"'):html.index('id="decisions"')]
-    for name in ("pocket", "side"):
+    for name in TARGETS:
         assert f"<tr><td>{name}</td>" in targets, targets
 
 
