@@ -390,13 +390,14 @@ class GloveSim:
             qf = quat.qmul(_small_rotation(nz[1]), qf)
         ih = _quantise(qh)
         iff = _quantise(qf)
-        t_us = self.device_us(times)
+        t_us = self.device_us(times).tolist()
+        ih_l, if_l = ih.tolist(), iff.tolist()  # Python ints, as the fields are
         out: list[bytes] = []
         cs, fl = self.config.calib_stat, int(Flag.VALID)
         for i in range(n):
-            msg = Sample(self.seq & 0xFFFF, int(t_us[i]),
-                         (SampleSensor(tuple(int(v) for v in ih[i]), cs, fl),  # type: ignore[arg-type]
-                          SampleSensor(tuple(int(v) for v in iff[i]), cs, fl)))  # type: ignore[arg-type]
+            msg = Sample(self.seq & 0xFFFF, t_us[i],
+                         (SampleSensor(tuple(ih_l[i]), cs, fl),  # type: ignore[arg-type]
+                          SampleSensor(tuple(if_l[i]), cs, fl)))  # type: ignore[arg-type]
             frame = encode_message(msg)
             if self.corrupt_every and self.seq % self.corrupt_every == 0:
                 b = bytearray(frame)
