@@ -189,6 +189,8 @@ class ClosedLoop:
         self._q_at_command: FloatArray | None = None
         self._in_step = False
         self._in_flight: list[tuple[float, bytes]] = []  # simulated bytes not yet arrived
+        self._live_in: list[tuple[float, bytes]] = []  # live bytes the loop has not reached
+        self._live_sk: list[Skeleton] = []  # the live block's camera frames not yet handled
         if glove_link is not None and not cfg.realtime:
             raise ValueError("a live glove link needs realtime=True")
         if glove_link is not None or cfg.wire:
@@ -467,7 +469,10 @@ class ClosedLoop:
         """Live glove: at every instant of the block (the glove's 100 Hz grid and the
         camera frames), wait for the wall clock, send the worker's orientations to
         glove-sim, take in what it streamed, then the camera frames that are due. The
-        events are handled here, in wall-clock order (the caller gets none back)."""
+        events are handled here in time order (the caller gets none back): when the loop
+        runs late (a long move plan, a busy machine), the glove bytes that arrived
+        meanwhile wait behind the camera frames taken before them, so no glove sample is
+        scored against a camera frame older than it need be."""
         assert self.link is not None and self._wall0 is not None
         s = self.sensors
         # The in-process glove's readings are discarded: only its sample grid is used,
@@ -478,23 +483,25 @@ class ClosedLoop:
         if times.size:
             _, _, _, _, r_fa, r_hand = segment_frames(self.worker.geometry, q)
             qh, qf = s.glove.orientations(r_fa, r_hand)
-        k = 0
+        self._live_sk = list(skeletons)
         for i, te in enumerate(times):
             self._sleep_until(float(te))
             self.link.send(qh[i], qf[i])
-            self._take_glove()
-            while k < len(skeletons) and float(skeletons[k].timestamp) <= te + 1e-9:
-                sk = skeletons[k]
-                k += 1
-                self._step_robot_to(float(sk.timestamp))
-                self._on_skeleton(sk)
-                self._watchdog()
-        for sk in skeletons[k:]:
+            self._take_glove(float(te))
+            self._skeletons_until(float(te))
+        self._skeletons_until(t1)
+        self._sleep_until(t1)
+        self._take_glove(t1)
+        return [], [], times, q
+
+    def _skeletons_until(self, t: float) -> None:
+        """The block's camera frames taken up to ``t``, in order."""
+        sks = self._live_sk
+        while sks and float(sks[0].timestamp) <= t + 1e-9:
+            sk = sks.pop(0)
             self._step_robot_to(float(sk.timestamp))
             self._on_skeleton(sk)
-        self._sleep_until(t1)
-        self._take_glove()
-        return [], [], times, q
+            self._watchdog()
 
     def _sleep_until(self, t: float) -> None:
         assert self._wall0 is not None
@@ -502,12 +509,15 @@ class ClosedLoop:
         if ahead > 0:
             time.sleep(ahead)
 
-    def _take_glove(self) -> None:
-        """Feed the bytes glove-sim sent since the last call, stamped with their arrival
-        on the loop's clock."""
+    def _take_glove(self, upto: float) -> None:
+        """Feed the bytes glove-sim sent, stamped with their arrival on the loop's clock,
+        up to loop time ``upto`` (later arrivals wait for the loop to get there), each
+        behind the camera frames taken before it arrived."""
         assert self.link is not None and self._wall0 is not None
-        for tm, data in self.link.drain():
-            ts = tm - self._wall0
+        self._live_in.extend((tm - self._wall0, data) for tm, data in self.link.drain())
+        while self._live_in and self._live_in[0][0] <= upto + 1e-9:
+            ts, data = self._live_in.pop(0)
+            self._skeletons_until(ts)
             self._step_robot_to(ts)
             self._feed_bytes(ts, data)
             self._watchdog()
