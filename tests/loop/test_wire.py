@@ -84,3 +84,14 @@ def test_the_camera_goes_through_a_live_skeleton_source() -> None:
     else:
         raise AssertionError("a mirrored frame passed the source")
     assert src.stats.mirrored == 1
+
+
+def test_a_holding_robot_is_stepped_once_a_block_not_at_every_input() -> None:
+    """The robot's controller ticks at its control rate while it moves; while it holds
+    nothing changes, so it is only brought to the loop's clock at a block's end (it was
+    stepped at every glove sample and camera frame: 130 steps a second)."""
+    loop = _loop("human_only")
+    loop.advance(4.0)
+    blocks = round(4.0 / loop.config.block_s)
+    assert loop.ticks == blocks
+    assert loop.robot.now() == loop.t == 4.0  # one clock at the block's end
