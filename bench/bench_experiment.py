@@ -5,6 +5,7 @@ Figures (each against a baseline measured in the same run):
   paper's 5 participants x 3 trials x 2 modes, 20 s holds, all cores, the glove over the
   wire), against the same study with scoring disabled (worker, sensors, wire bytes and
   robot only: what the ergonomics engine and the assistant cost); the goal is >= 60x;
+  and per CPU second of every process (the study's own cost on a shared machine);
 - loop speed: one robot-assisted session, simulated s per wall s with scoring and the
   assistant on, against the same session with scoring disabled (sensors, codec, worker
   and robot only): the cost of the ergonomics engine in the loop;
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import resource
 import sys
 import time
 from pathlib import Path
@@ -41,6 +43,16 @@ from ergoglove.experiment import (  # noqa: E402
     run_study,
 )
 from ergoglove.loop import ClosedLoop  # noqa: E402
+
+
+def cpu_s() -> float:
+    """CPU seconds (user + system) of this process and of its finished children (the
+    study's worker processes): what a study costs whatever else the machine runs."""
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        r = resource.getrusage(who)
+        total += r.ru_utime + r.ru_stime
+    return total
 
 
 def one_session(cfg: StudyConfig, score: bool) -> tuple[float, float]:
@@ -100,16 +112,16 @@ def main() -> int:
     cfg = StudyConfig(participants=a.participants, trials=a.trials, hold_s=a.hold)
     cmd = "python bench/bench_experiment.py"
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     study = run_study(cfg, jobs=a.jobs)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, cpu_s() - c0
     s = study.summary()
     sim = float(s["simulated_s"])
     print(f"study: {s['sessions']} sessions, {sim:.0f} s simulated in {wall:.1f} s wall",
           file=sys.stderr)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_s()
     bare = run_study(dataclasses.replace(cfg, score=False), jobs=a.jobs)
-    wall_bare = time.perf_counter() - t0
+    wall_bare, cpu_bare = time.perf_counter() - t0, cpu_s() - c0
     sim_bare = float(bare.summary()["simulated_s"])
     lat = [v for sess in study.sessions for tr in sess.targets for v in tr.latencies_s
            if np.isfinite(v)]
@@ -121,6 +133,11 @@ def main() -> int:
     figures = [
         Figure("experiment: whole study, simulated s per wall s", sim / wall, "x real time",
                "the same study with scoring disabled", sim_bare / wall_bare, "higher", cmd),
+        # On a shared machine the wall figure is what the others leave: the CPU figure
+        # is the study's own cost (x the cores = the wall figure of an idle machine).
+        Figure("experiment: whole study, simulated s per CPU s (every process)", sim / cpu,
+               "x real time", "the same study with scoring disabled", sim_bare / cpu_bare,
+               "higher", cmd),
         Figure("experiment: one assisted session with scoring, simulated s per wall s",
                sim_on / wall_on, "x real time", "the same session with scoring disabled",
                sim_off / wall_off, "higher", cmd),
