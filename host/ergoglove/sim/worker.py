@@ -279,15 +279,16 @@ class Worker:
         sd = self._sway_sd * (self.motion.still_sway_scale if self.still else 1.0)
         noise = self.rng.standard_normal((ts.shape[0], 7))
         x, t_prev, tau = self._sway, self._sway_t, self.motion.sway_tau_s
-        for i, t in enumerate(ts):
-            dt = max(float(t) - t_prev, 0.0)
+        lo, hi = -3 * sd - 1e-12, 3 * sd + 1e-12
+        for i, t in enumerate(ts.tolist()):
+            dt = max(t - t_prev, 0.0)
             if dt > 0:
                 a = math.exp(-dt / tau)
                 # Exact OU discretisation, pulled towards the current amplitude (which
-                # drops when the person is asked to keep still).
-                x = a * x + sd * math.sqrt(1.0 - a * a) * noise[i]
-                x = np.clip(x, -3 * sd - 1e-12, 3 * sd + 1e-12)
-                t_prev = float(t)
+                # drops when the person is asked to keep still); clipped at 3 sd.
+                x = np.minimum(np.maximum(a * x + sd * math.sqrt(1.0 - a * a) * noise[i], lo),
+                               hi)
+                t_prev = t
             out[i] = x
         self._sway, self._sway_t = x, t_prev
         return out
