@@ -1,7 +1,10 @@
 """The closed loop: sensors -> angles -> RULA -> assistant -> robot -> workpiece -> worker.
 
-One clock for everything: the loop's time ``t`` (s) *is* the robot's clock (``robot.now()``),
-advanced by stepping the robot, so command stamps are data times on the robot's clock.
+One clock for everything: the loop's time ``t`` (s) is the robot's clock (``robot.now()``),
+so command stamps are data times on the robot's clock. The robot's controller ticks at its
+own control rate (``dt_s``) while it moves and lags the loop by less than a tick; while it
+holds it is not stepped until it is needed (a command, a block's end), where its clock is
+brought up to the loop's - so a command is judged at the instant it is sent.
 It runs simulated (as fast as the machine allows) or paced to the wall clock
 (``realtime=True``, the live demo; with a ``UdpGloveLink`` the glove data then come from
 the glove-sim firmware over its serial pty instead of the in-process codec).
@@ -15,7 +18,7 @@ were). Session time is the loop's time: monotonic seconds minus the loop's wall 
 
 Per block of ``block_s`` (at most the worker's reaction delay, see ``sim/worker.py``):
 the sensors are simulated for the whole block, then every camera frame and glove sample
-is handled in time order: the robot is stepped up to its instant, the scorer gets the
+is handled in time order: the robot runs its control ticks up to its instant, the scorer gets the
 input, the assistant the scored frame, and a decision becomes a robot move (through
 ``RobotInterface`` only). At each camera frame the worker looks at the target again, so
 they follow it while the robot moves it.
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -182,6 +186,8 @@ class ClosedLoop:
         self._wall0: float | None = None
         self._calib_sink: CalibrationProcedure | None = None
         self.ticks = 0
+        self._clock = 0.0  # loop time (see ``t``)
+        self._keepalive: deque[float] = deque()  # valid frames' stamps the robot has not seen
         # Live path (glove_link): see the module doc.
         self.sink_factory = sink_factory
         self.tap = tap  # sees every decoded sample (e.g. the monitor), before and after
@@ -196,6 +202,8 @@ class ClosedLoop:
         self._q_at_command: FloatArray | None = None
         self._in_step = False
         self._in_flight: list[tuple[float, bytes]] = []  # simulated bytes not yet arrived
+        self._live_in: list[tuple[float, bytes]] = []  # live bytes the loop has not reached
+        self._live_sk: list[Skeleton] = []  # the live block's camera frames not yet handled
         if glove_link is not None and not cfg.realtime:
             raise ValueError("a live glove link needs realtime=True")
         if glove_link is not None or cfg.wire:
@@ -209,24 +217,80 @@ class ClosedLoop:
 
     @property
     def t(self) -> float:
+        """The loop's time: the latest input handled or block end, on the robot's clock
+        since the loop began. The robot's controller lags it by less than one control step
+        (see ``_step_robot_to``)."""
+        return max(self._clock, self._robot_t())
+
+    def _robot_t(self) -> float:
+        """The robot's clock in loop time (a real robot's ROS time less its value at start)."""
         return self.robot.now() - self._robot_t0
 
     def _step_robot_to(self, te: float) -> None:
+        """Bring the loop's time to ``te``. The robot's controller ticks at its own
+        control rate (``dt_s``, baxter_interface's 100 Hz) while it moves - inputs that
+        arrive between two ticks are seen at the next one, as a real controller sees the
+        messages queued between its cycles - and does not tick at all while it holds
+        (nothing changes; its clock catches up when it is next needed: ``_sync_robot``).
+        Stepping it at every input's instant cost more than all the scoring."""
+        if te > self._clock:
+            self._clock = te
         robot = self.robot
-        if robot.free_running and self.t >= te:
-            # A robot on its own clock (a real Baxter) that is already past ``te``: the
-            # loop is late, yet its control loop still gets its due ticks (it ticks at
-            # its own period, not per call; one short step blocks ~0.1 ms).
-            te = self.t + FREE_RUNNING_SLICE_S
-        while (left := te - self.t) > 1e-12:  # read once: a free-running clock moves on
-            if robot.is_moving():
-                robot.step(min(self.config.dt_s, left))
+        if robot.free_running:
+            # A robot on its own clock (a real Baxter): stepping it blocks while its clock
+            # runs. If the loop is already past ``te`` it is late, yet the robot's control
+            # loop still gets its due ticks (it ticks at its own period, not per call; one
+            # short step blocks ~0.1 ms).
+            if self._robot_t() >= te:
+                te = self._robot_t() + FREE_RUNNING_SLICE_S
+            while (left := te - self._robot_t()) > 1e-12:  # read once: the clock moves on
+                self._deliver_keepalive(self._robot_t())
+                if robot.is_moving():
+                    robot.step(min(self.config.dt_s, left))
+                    self._target_dirty = True
+                    self._first_motion()
+                    self._check_robot()
+                else:
+                    robot.step(left)
+                self.ticks += 1
+            return
+        dt = self.config.dt_s
+        while robot.is_moving() and self._robot_t() + dt <= te + 1e-9:
+            self._deliver_keepalive(self._robot_t())
+            robot.step(dt)
+            self.ticks += 1
+            self._target_dirty = True
+            self._first_motion()
+            self._check_robot()
+
+    def _sync_robot(self) -> None:
+        """The robot's clock up to the loop's (before a command, at a block's end), with
+        the data stamps it has been sent meanwhile."""
+        robot = self.robot
+        if robot.is_moving() or robot.free_running:
+            self._step_robot_to(self._clock)  # the ticks that are due
+        gap = self._clock - self._robot_t()
+        if gap > 1e-12 and not robot.free_running:
+            moving = robot.is_moving()
+            robot.step(gap)  # holding: one step of any length is exact
+            self.ticks += 1
+            if moving:
                 self._target_dirty = True
                 self._first_motion()
                 self._check_robot()
-            else:
-                robot.step(left)
-            self.ticks += 1
+        self._deliver_keepalive(self._robot_t())
+
+    def _deliver_keepalive(self, upto: float) -> None:
+        """Feed the robot's data watchdog the newest valid frame's stamp it can have
+        received by ``upto`` (loop time; sent on the robot's clock: a stamp ahead of it
+        would be refused)."""
+        k = self._keepalive
+        if not k or k[0] > upto + 1e-12:
+            return
+        newest = k.popleft()
+        while k and k[0] <= upto + 1e-12:
+            newest = k.popleft()
+        self.robot.keepalive(newest + self._robot_t0)
 
     def _joints(self) -> FloatArray | None:
         """The holding arm's measured joint angles (rad), where the robot exposes them
@@ -244,9 +308,9 @@ class ClosedLoop:
             return
         q = self._joints()
         if q is None or self._q_at_command is None:
-            rec.t_first_motion = self.t  # a robot without joint feedback: the step itself
+            rec.t_first_motion = self._robot_t()  # no joint feedback: the step itself
         elif float(np.max(np.abs(q - self._q_at_command))) > FIRST_MOTION_RAD:
-            rec.t_first_motion = self.t
+            rec.t_first_motion = self._robot_t()
         else:
             return
         self._awaiting_motion = None
@@ -400,6 +464,8 @@ class ClosedLoop:
                 self._on_skeleton(item)
             self._watchdog()
         self._step_robot_to(t1)
+        if not self.robot.is_moving():
+            self._sync_robot()
         self._watchdog()
         self.worker.fold(t1)
 
@@ -422,6 +488,8 @@ class ClosedLoop:
                 self._on_skeleton(item)
             self._watchdog()
         self._step_robot_to(t1)
+        if not self.robot.is_moving():
+            self._sync_robot()
         self._watchdog()
         self.worker.fold(t1)
 
@@ -438,7 +506,10 @@ class ClosedLoop:
         """Live glove: at every instant of the block (the glove's 100 Hz grid and the
         camera frames), wait for the wall clock, send the worker's orientations to
         glove-sim, take in what it streamed, then the camera frames that are due. The
-        events are handled here, in wall-clock order (the caller gets none back)."""
+        events are handled here in time order (the caller gets none back): when the loop
+        runs late (a long move plan, a busy machine), the glove bytes that arrived
+        meanwhile wait behind the camera frames taken before them, so no glove sample is
+        scored against a camera frame older than it need be."""
         assert self.link is not None and self._wall0 is not None
         s = self.sensors
         # The in-process glove's readings are discarded: only its sample grid is used,
@@ -449,23 +520,25 @@ class ClosedLoop:
         if times.size:
             _, _, _, _, r_fa, r_hand = segment_frames(self.worker.geometry, q)
             qh, qf = s.glove.orientations(r_fa, r_hand)
-        k = 0
+        self._live_sk = list(skeletons)
         for i, te in enumerate(times):
             self._sleep_until(float(te))
             self.link.send(qh[i], qf[i])
-            self._take_glove()
-            while k < len(skeletons) and float(skeletons[k].timestamp) <= te + 1e-9:
-                sk = skeletons[k]
-                k += 1
-                self._step_robot_to(float(sk.timestamp))
-                self._on_skeleton(sk)
-                self._watchdog()
-        for sk in skeletons[k:]:
+            self._take_glove(float(te))
+            self._skeletons_until(float(te))
+        self._skeletons_until(t1)
+        self._sleep_until(t1)
+        self._take_glove(t1)
+        return [], [], times, q
+
+    def _skeletons_until(self, t: float) -> None:
+        """The block's camera frames taken up to ``t``, in order."""
+        sks = self._live_sk
+        while sks and float(sks[0].timestamp) <= t + 1e-9:
+            sk = sks.pop(0)
             self._step_robot_to(float(sk.timestamp))
             self._on_skeleton(sk)
-        self._sleep_until(t1)
-        self._take_glove()
-        return [], [], times, q
+            self._watchdog()
 
     def _sleep_until(self, t: float) -> None:
         assert self._wall0 is not None
@@ -473,12 +546,15 @@ class ClosedLoop:
         if ahead > 0:
             time.sleep(ahead)
 
-    def _take_glove(self) -> None:
-        """Feed the bytes glove-sim sent since the last call, stamped with their arrival
-        on the loop's clock."""
+    def _take_glove(self, upto: float) -> None:
+        """Feed the bytes glove-sim sent, stamped with their arrival on the loop's clock,
+        up to loop time ``upto`` (later arrivals wait for the loop to get there), each
+        behind the camera frames taken before it arrived."""
         assert self.link is not None and self._wall0 is not None
-        for tm, data in self.link.drain():
-            ts = tm - self._wall0
+        self._live_in.extend((tm - self._wall0, data) for tm, data in self.link.drain())
+        while self._live_in and self._live_in[0][0] <= upto + 1e-9:
+            ts, data = self._live_in.pop(0)
+            self._skeletons_until(ts)
             self._step_robot_to(ts)
             self._feed_bytes(ts, data)
             self._watchdog()
@@ -600,7 +676,8 @@ class ClosedLoop:
             self.robot.display_score(frame.arm_score if frame.valid else None, threshold=thr)
         if frame.valid:
             self._last_valid_t = frame.t
-            self.robot.keepalive(frame.t + self._robot_t0)  # the robot's own data watchdog
+            # feeds the robot's own data watchdog, at its next control tick
+            self._keepalive.append(frame.t)
 
     def _handle(self, frame: ArmFrame) -> None:
         now = self.t
@@ -615,6 +692,7 @@ class ClosedLoop:
     def _command(self, d: Decision) -> None:
         a = self.assistant
         assert a is not None
+        self._sync_robot()  # the command is judged on the robot's clock at this instant
         r = d.response
         t = np.zeros(3) if r.translation_m is None else np.asarray(r.translation_m, float)
         rot = None
