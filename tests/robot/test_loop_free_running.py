@@ -1,7 +1,7 @@
 """The closed loop with a robot on its own clock (a real Baxter): loop time starts at 0
 whatever the robot's clock says, stamps go back to the robot's clock, and a late loop
 still lets the robot's control loop run - one short step per event, never a negative
-one - while the simulated Baxter is stepped exactly as before."""
+one - while the simulated Baxter is stepped on the loop's clock only when it is needed."""
 
 from __future__ import annotations
 
@@ -67,15 +67,17 @@ def test_a_late_loop_still_gives_a_free_running_robot_its_ticks(sensors) -> None
         assert robot.steps == [pytest.approx(FREE_RUNNING_SLICE_S, abs=2e-4)]
 
 
-def test_the_simulated_robot_is_stepped_as_before(sensors) -> None:  # type: ignore[no-untyped-def]
+def test_the_simulated_robot_is_stepped_on_the_loops_clock(sensors) -> None:  # type: ignore[no-untyped-def]
     sim = sensors.robot
     assert not sim.free_running
     loop = ClosedLoop(sim, sensors.sensors, dataclasses.replace(sensors.config))
     t = loop.t
     loop._step_robot_to(t)  # an event at the loop's time: no step at all
     assert loop.t == t and loop.ticks == 0
-    loop._step_robot_to(t + 0.05)
-    assert loop.t == pytest.approx(t + 0.05, abs=1e-12) and loop.ticks == 1
+    loop._step_robot_to(t + 0.05)  # holding: the loop's clock moves, the robot is not stepped
+    assert loop.t == pytest.approx(t + 0.05, abs=1e-12) and loop.ticks == 0
+    loop._sync_robot()  # ... until it is needed: then one exact step brings it level
+    assert sim.now() == pytest.approx(t + 0.05, abs=1e-12) and loop.ticks == 1
 
 
 @pytest.mark.parametrize("spec", ["baxter", "http://x:9090", "rosbridge://", "ws://h:x"])
