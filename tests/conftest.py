@@ -44,6 +44,9 @@ TIMING_FILES = (
     "recording/test_foxglove_live.py",  # every channel to a subscriber within 100 ms
     "fleet/test_fleet_processes.py",  # a killed station reported within 2 s
     "monitor/test_monitor_fixes.py",  # rates fall to 0 Hz within a second
+    # glove-sim captured in real time; fault windows and gaps judged on arrival times (a
+    # busy second worker bunched the arrivals: 6 cases and the link drop failed with -n 2)
+    "robustness/test_faults_end_to_end.py",
 )
 #: single tests whose bound sits where the rules cannot see it
 TIMING_TESTS = (

@@ -20,7 +20,7 @@ from ergoglove.recording.schema import _SCORE_FIELDS
 from ergoglove.report import load_input
 
 _BOOLS = {"shoulder_raised", "abducted", "lower_arm_out_of_plane", "wrist_deviated",
-          "wrist_twist_near_end", "wrist_known"}
+          "wrist_twist_near_end", "wrist_known", "shoulder_raise_known"}
 
 
 def test_report_of_a_fleet_run_matches_the_fleets_totals(fleet_run: tuple[dict, Path],

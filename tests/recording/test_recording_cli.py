@@ -107,7 +107,7 @@ def test_sigterm_finishes_the_file(tmp_path: Path, glove_pty: str) -> None:
     _wait_for_data(out, proc)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=10)
-    assert proc.returncode == 0, err
+    assert proc.returncode == 143, err  # 128 + SIGTERM, after the summary (issue 15)
     assert "stopped: SIGTERM" in err
     rec = Recording(out)
     rec.scan()
