@@ -362,8 +362,9 @@ def main() -> int:
                  f"per station-second, UDP JSON {u0.cpu_per_station * 1e3:.2f} -> "
                  f"{u1.cpu_per_station * 1e3:.2f}.")
     lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-             f"{os.cpu_count()} cores, load average {load:.1f} when it started: other "
-             "work on the machine, the figures are to be rerun on a quiet one). One station "
+             f"{os.cpu_count()} cores, load average {load:.1f} when it started"
+             + (": other work on the machine, the figures are to be rerun on a quiet one"
+                if load > (os.cpu_count() or 1) else "") + "). One station "
              f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
              "counted channels (the \"sent\" and \"not counted\" columns).", "",
              "| N | transport | sent | not counted 2 s after | counted/s | p50 ms | p99 ms "
