@@ -184,6 +184,17 @@ def decode(key_expr: str | None, payload: bytes) -> Envelope:
                     float(wall), d["msg"])
 
 
+def query_params(text: str) -> dict[str, str]:
+    """A Zenoh query's parameters (``k=v;k2=v2``) as a dict; untrusted, so a part without
+    ``=`` is a key with an empty value and empty keys are dropped."""
+    out = {}
+    for part in text.split(";"):
+        k, _, v = part.partition("=")
+        if k:
+            out[k.strip()] = v.strip()
+    return out
+
+
 __all__ = ["CHANNELS", "FORMAT", "QUERIES", "RECORDED", "ROOT", "SCHEMAS", "VERSION",
            "Envelope", "PayloadError", "alive_key", "check_name", "decode", "key",
-           "parse_key", "query_key", "station_prefix"]
+           "parse_key", "query_key", "query_params", "station_prefix"]

@@ -34,15 +34,6 @@ GLOVE_SILENT_S = 0.5  # no sample for this long: the glove is silent (monitor's 
 HISTORY_CHUNK = 200 * 1024  # bytes of envelopes per history reply (under MAX_PAYLOAD)
 
 
-def _parse_params(text: str) -> dict[str, str]:
-    out = {}
-    for part in text.split(";"):
-        k, _, v = part.partition("=")
-        if k:
-            out[k.strip()] = v.strip()
-    return out
-
-
 class StationPublisher:
     """Publish a session under ``ergoglove/<site>/<station>/...`` on ``zsession``.
 
@@ -231,7 +222,7 @@ class StationPublisher:
 
         def answer(q: Any) -> None:
             try:
-                params = _parse_params(str(q.parameters))
+                params = p.query_params(str(q.parameters))
                 for chunk in self.reply_chunks(what, params):
                     q.reply(k, chunk)  # always our own key: the ACL allows only that
             except (ValueError, TypeError) as e:

@@ -37,15 +37,6 @@ def storage_key(site: str, what: str) -> str:
     return f"{p.ROOT}/{site}/{STORAGE_CHUNK}/{what}"
 
 
-def _params(text: str) -> dict[str, str]:
-    out = {}
-    for part in text.split(";"):
-        k, _, v = part.partition("=")
-        if k:
-            out[k.strip()] = v.strip()
-    return out
-
-
 class FleetStorage:
     def __init__(self, zsession: Any, site: str, *, keep_s: float = KEEP_S,
                  max_bytes: int = MAX_BYTES, channels: tuple[str, ...] | None = None,
@@ -125,7 +116,7 @@ class FleetStorage:
 
         def answer(q: Any) -> None:
             try:
-                for chunk in self.reply_chunks(what, _params(str(q.parameters))):
+                for chunk in self.reply_chunks(what, p.query_params(str(q.parameters))):
                     q.reply(k, chunk)
             except (ValueError, TypeError, KeyError) as e:
                 q.reply_err(f"{what}: {e}".encode())
