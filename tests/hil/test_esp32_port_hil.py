@@ -70,9 +70,13 @@ def test_can_through_slcan(tmp_path: Path) -> None:
             assert got.hand.valid
             ident = dev.identify()
             assert ident.node_id == 1 and ident.board_name == "esp32"
-            offs = Offsets.from_bytes(bytes(range(40, 62)))
-            dev.write_offsets("hand", offs)
-            assert dev.read_offsets("hand") == offs
+            # Many segmented round trips: each WRITE_OFFSETS is six frames in a burst, which
+            # the host layer once parsed out of order when an SLCAN answer re-entered its
+            # reader (about 1 command in 12 lost or NACKed BAD_VALUE 3)
+            for k in range(12):
+                offs = Offsets.from_bytes(bytes((40 + k + i) % 256 for i in range(22)))
+                dev.write_offsets("hand", offs)
+                assert dev.read_offsets("hand") == offs, k
         finally:
             stream.close()
         assert t.counters.malformed == 0

@@ -128,6 +128,7 @@ std::vector<twai_message_t> g_can_rx;
 size_t g_can_rx_cap = 5;
 uint32_t g_filter_code, g_filter_mask = 0xFFFFFFFFu;
 void slcan_input(const uint8_t *data, size_t n);
+void flush_tx();
 int g_fd = -1;
 int g_slave = -1;
 const char *g_link;
@@ -152,6 +153,20 @@ void pump_serial()
             g_rx.insert(g_rx.end(), buf, buf + n);
         }
     }
+    flush_tx();
+}
+
+/* Write what the UART has queued. Never reads: host_send (an SLCAN answer, sent while
+ * slcan_input is still parsing a read) must not re-enter the reader, which took bytes that
+ * came later ahead of the rest of the outer read and cut the line being parsed short -
+ * WRITE_OFFSETS segments arrived out of order or were lost (1 run in 12 of the SLCAN HIL). */
+void flush_tx()
+{
+    if (g_fd < 0) {
+        g_tx.clear();
+        return;
+    }
+    ssize_t n;
     while (!g_tx.empty()) {
         n = ::write(g_fd, g_tx.data(), g_tx.size());
         if (n <= 0) {
@@ -662,7 +677,7 @@ static uint32_t g_twai_sent;
 static void host_send(const char *text)
 {
     g_tx.insert(g_tx.end(), text, text + strlen(text));
-    pump_serial();
+    flush_tx();
 }
 
 namespace {
