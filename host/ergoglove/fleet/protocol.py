@@ -195,6 +195,21 @@ def query_params(text: str) -> dict[str, str]:
     return out
 
 
+def json_array_chunks(items: list[bytes], limit: int) -> list[bytes]:
+    """Encoded JSON values as JSON arrays of at most ``limit`` bytes each (one value over it
+    goes alone); always at least one array, so an empty history is one ``[]`` reply."""
+    chunks, cur, size = [], [], 0
+    for d in items:
+        if cur and size + len(d) > limit:
+            chunks.append(b"[" + b",".join(cur) + b"]")
+            cur, size = [], 0
+        cur.append(d)
+        size += len(d) + 1
+    chunks.append(b"[" + b",".join(cur) + b"]")
+    return chunks
+
+
 __all__ = ["CHANNELS", "FORMAT", "QUERIES", "RECORDED", "ROOT", "SCHEMAS", "VERSION",
-           "Envelope", "PayloadError", "alive_key", "check_name", "decode", "key",
+           "Envelope", "PayloadError", "alive_key", "check_name", "decode",
+           "json_array_chunks", "key",
            "parse_key", "query_key", "query_params", "station_prefix"]

@@ -248,15 +248,7 @@ class StationPublisher:
             with self._lock:
                 since = self.wall() - seconds
                 items = [d for w, c, d in self._history if w >= since and c in chans]
-            chunks, cur, size = [], [], 0
-            for d in items:
-                if cur and size + len(d) > HISTORY_CHUNK:
-                    chunks.append(b"[" + b",".join(cur) + b"]")
-                    cur, size = [], 0
-                cur.append(d)
-                size += len(d) + 1
-            chunks.append(b"[" + b",".join(cur) + b"]")
-            return chunks
+            return p.json_array_chunks(items, HISTORY_CHUNK)
         raise ValueError(f"unknown query {what!r}")
 
     # ------------------------------------------------------------------ end

@@ -139,15 +139,7 @@ class FleetStorage:
             since = self.wall() - seconds
             items = [d for w, c, d in self.boots.get((station, boot), ()) if w >= since
                      and c in chans]
-        chunks, cur, size = [], [], 0
-        for d in items:
-            if cur and size + len(d) > REPLY_CHUNK:
-                chunks.append(b"[" + b",".join(cur) + b"]")
-                cur, size = [], 0
-            cur.append(d)
-            size += len(d) + 1
-        chunks.append(b"[" + b",".join(cur) + b"]")
-        return chunks
+        return p.json_array_chunks(items, REPLY_CHUNK)
 
     def close(self) -> None:
         for x in (*self._subs, *self._queryables):

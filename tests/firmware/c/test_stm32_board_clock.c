@@ -33,16 +33,7 @@ void eg_glove_can_rx(eg_glove_t *g, uint16_t id, const uint8_t *data, uint8_t dl
     (void)g, (void)id, (void)data, (void)dlc;
 }
 
-static int g_checks;
-static int g_failures;
-#define CHECK(cond)                                                                \
-    do {                                                                           \
-        g_checks++;                                                                \
-        if (!(cond)) {                                                             \
-            g_failures++;                                                          \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                          \
-    } while (0)
+#include "check.h"
 
 static void check_i2c_timed_for(const i2c_regs_t *r, uint32_t pclk_hz)
 {

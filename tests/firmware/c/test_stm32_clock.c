@@ -27,16 +27,7 @@ void Default_Handler(void);
 static int g_default_calls;
 void Default_Handler(void) { g_default_calls++; } /* a reset, on the board */
 
-static int g_checks;
-static int g_failures;
-#define CHECK(cond)                                                                \
-    do {                                                                           \
-        g_checks++;                                                                \
-        if (!(cond)) {                                                             \
-            g_failures++;                                                          \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                          \
-    } while (0)
+#include "check.h"
 
 #define CFGR_PRESCALERS 0xFCF0u /* HPRE, PPRE1, PPRE2 */
 #define SWS_HSI 0u

@@ -14,16 +14,7 @@
 #include "ring.h"
 #include "usart.h"
 
-static int g_checks;
-static int g_failures;
-#define CHECK(cond)                                                                \
-    do {                                                                           \
-        g_checks++;                                                                \
-        if (!(cond)) {                                                             \
-            g_failures++;                                                          \
-            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                          \
-    } while (0)
+#include "check.h"
 
 /* ---- bxCAN ---- */
 
