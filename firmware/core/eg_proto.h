@@ -100,7 +100,7 @@ typedef struct {
 #define EG_CLOCK_NOT_REPORTED 0u /* a host build / a board that does not say */
 #define EG_CLOCK_HSE 1u          /* the crystal, through the PLL */
 #define EG_CLOCK_HSI 2u          /* the internal RC oscillator by configuration */
-#define EG_CLOCK_HSI_HSE_FAILED 3u /* on HSI because the crystal did not start */
+#define EG_CLOCK_HSI_HSE_FAILED 3u /* on HSI: the crystal did not start, or the CSS saw it stop */
 
 typedef struct {
     uint32_t uptime_ms;

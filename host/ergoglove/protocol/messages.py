@@ -161,7 +161,7 @@ class ClockSource(enum.IntEnum):
     NOT_REPORTED = 0
     HSE = 1
     HSI = 2
-    HSI_HSE_FAILED = 3
+    HSI_HSE_FAILED = 3  # did not start, or stopped while running (CSS)
 
 
 @dataclass(frozen=True, slots=True)
