@@ -19,17 +19,24 @@ import dataclasses
 import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numpy as np
 import numpy.typing as npt
 
 from .assistant import Assistant, AssistantConfig, Decision
 from .ergonomics.arms import ArmChoice, BothArmsFrame, BothArmsScorer, parse_arm_choice
 from .ergonomics.calibration import PersonCalibration
 from .ergonomics.filters import OneEuroConfig
-from .ergonomics.scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
+from .ergonomics.scoring import (
+    DEFAULT_SMOOTHING,
+    ArmFrame,
+    GloveRow,
+    ScoringConfig,
+    StreamScorer,
+)
 from .stream.clock import ClockEstimator
 from .stream.types import GloveSample
 
@@ -218,6 +225,19 @@ class PipelineCounters:
     last_rejection: str = ""
 
 
+# Fewest samples of a read chunk for which prepare_samples pays (numpy's ~1 us per call
+# against ~5 us of per-sample float work; bench/bench_decoder.py --chunk).
+CHUNK_MIN_SAMPLES = 4
+
+
+@dataclass(frozen=True)
+class PreparedSamples:
+    """A read chunk's glove samples with their stateless scoring inputs computed at
+    once (``rows[i]``: ``StreamScorer.prepare_gloves`` of the i-th sample)."""
+
+    rows: list[GloveRow | None]
+
+
 class Pipeline:
     """Glove + skeleton -> :class:`Step` (ArmFrame and Decision or None).
 
@@ -307,14 +327,47 @@ class Pipeline:
             return self._both_step("glove", both)
         return self._step("glove", frame)
 
-    def push_sample(self, sample: GloveSample) -> tuple[float, Step | None]:
+    def push_sample(self, sample: GloveSample, prepared: PreparedSamples | None = None,
+                    i: int = 0) -> tuple[float, Step | None]:
         """A decoded sample: its device time mapped to the session clock, then scored if
-        both sensors are valid. Returns (session time, step or None)."""
+        both sensors are valid. Returns (session time, step or None).
+
+        ``prepared``: :meth:`prepare_samples` of the read chunk holding ``sample`` as its
+        ``i``-th: the same outputs, with the chunk's glove kernels run once for all."""
         t = self.glove_clock(sample.t_us * 1e-6, sample.host_time)
         if not (sample.hand.valid and sample.forearm.valid):
             self.counters.invalid_glove += 1
             return t, None
-        return t, self.push_glove(t, sample.hand.quat, sample.forearm.quat)
+        if prepared is None:
+            return t, self.push_glove(t, sample.hand.quat, sample.forearm.quat)
+        try:
+            row = prepared.rows[i]
+            if self.arms is not None:
+                both = self.arms.push_glove_prepared(t, row, sample.hand.quat,
+                                                     sample.forearm.quat)
+            else:
+                frame = self.scorer.push_glove_prepared(t, row, sample.hand.quat,
+                                                        sample.forearm.quat)
+        except ValueError as e:
+            self._reject(f"glove at {t}: {e}")
+            return t, None
+        self.counters.glove += 1
+        if self.arms is not None:
+            return t, self._both_step("glove", both)
+        return t, self._step("glove", frame)
+
+    def prepare_samples(self, samples: Sequence[GloveSample]) -> PreparedSamples | None:
+        """The stateless glove work of a read chunk's samples (quaternion checks, wrist
+        angles), done for the whole chunk at once; push them in order with
+        ``push_sample(s, prepared, i)``, anything else (skeletons, robot_done) may come
+        in between.  ``None`` below :data:`CHUNK_MIN_SAMPLES` samples, where per-sample
+        floats cost less than numpy's per-call overhead: a live read of one or two
+        samples is not slowed.  Not a second implementation: ``StreamScorer.
+        prepare_gloves`` runs push_glove's own scalar.py functions on columns."""
+        if len(samples) < CHUNK_MIN_SAMPLES:
+            return None
+        q = np.array([(s.hand.quat, s.forearm.quat) for s in samples], dtype=np.float64)
+        return PreparedSamples(self.scorer.prepare_gloves(q[:, 0], q[:, 1]))
 
     def device_restarted(self) -> None:
         """The glove rebooted (its clock starts over)."""
@@ -345,5 +398,6 @@ class Pipeline:
         self.assistant.cancel(decision_id)
 
 
-__all__ = ["GloveClock", "Pipeline", "PipelineConfig", "PipelineCounters", "Step",
+__all__ = ["CHUNK_MIN_SAMPLES", "GloveClock", "Pipeline", "PipelineConfig",
+           "PipelineCounters", "PreparedSamples", "Step",
            "config_to_json", "dataclass_from_json"]

@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from .calibration import PersonCalibration
 from .filters import OneEuroConfig
-from .scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
+from .scoring import DEFAULT_SMOOTHING, ArmFrame, GloveRow, ScoringConfig, StreamScorer
 from .skeleton import JOINT_INDEX, Arm, Skeleton
 
 ArmChoice = Literal["left", "right", "both", "auto"]
@@ -157,6 +157,16 @@ class BothArmsScorer:
     def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
                    ) -> BothArmsFrame:
         g = self._scorers[self.glove_arm].push_glove(t, q_hand, q_forearm)
+        return self._with_other_arm(t, g)
+
+    def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
+                            q_forearm: npt.ArrayLike) -> BothArmsFrame:
+        """:meth:`push_glove` from a row of ``StreamScorer.prepare_gloves`` (of the glove
+        arm's scorer): a read chunk's glove kernels run once for the chunk."""
+        g = self._scorers[self.glove_arm].push_glove_prepared(t, row, q_hand, q_forearm)
+        return self._with_other_arm(t, g)
+
+    def _with_other_arm(self, t: float, g: ArmFrame) -> BothArmsFrame:
         # The other arm, at the glove's instant (its camera data ages as usual).
         o_arm: Arm = "left" if self.glove_arm == "right" else "right"
         o = self._scorers[o_arm]._compose(float(t))  # its camera data, aged to this instant

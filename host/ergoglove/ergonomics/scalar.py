@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from . import quat
 from .angles import SAGITTAL_DEFINED_MIN_RATIO
@@ -146,13 +147,30 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
     return _unit(w, x, y, z, name)
 
 
+def _norm4(w: T, x: T, y: T, z: T, sqrt: Callable[[T], T]) -> T:
+    """|q| of floats or of columns (unit_rows): the same operations either way."""
+    return sqrt(w * w + x * x + y * y + z * z)  # type: ignore[operator]
+
+
 def _unit(w: float, x: float, y: float, z: float, name: str) -> Quat:
     if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
         raise ValueError(f"{name} contains NaN or infinite components")
-    n = _sqrt(w * w + x * x + y * y + z * z)
+    n = _norm4(w, x, y, z, _sqrt)
     if abs(n - 1.0) > _UNIT_TOL:
         raise ValueError(f"{name} is not a unit quaternion (norm off by {abs(n - 1.0):.3g})")
     return (w / n, x / n, y / n, z / n)
+
+
+def unit_rows(q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
+                                                   npt.NDArray[np.bool_]]:
+    """:func:`unit_quaternion` of N quaternions (N, 4) at once: (normalised rows, which
+    rows pass).  A row that fails is to be taken through ``unit_quaternion`` for its
+    error; the rows that pass equal it bit for bit (same operations, see ``_norm4``)."""
+    w, x, y, z = q.T
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        n = _norm4(w, x, y, z, np.sqrt)
+        ok = np.isfinite(q).all(axis=1) & ~(np.abs(n - 1.0) > _UNIT_TOL)
+        return q / n[:, None], ok
 
 
 def qmul(a: Quat, b: Quat) -> Quat:
@@ -186,6 +204,18 @@ def _as_quat(a: object) -> Quat:
     return (w, x, y, z)
 
 
+def _clip_unit(v: float) -> float:
+    """v clipped to [-1, 1] (NaN to 1.0, as the comparisons fall)."""
+    v = v if v < 1.0 else 1.0
+    return -1.0 if v < -1.0 else v
+
+
+def _clip_unit_array(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """:func:`_clip_unit` elementwise (the same comparisons, NaN included)."""
+    v = np.where(v < 1.0, v, 1.0)
+    return np.where(v < -1.0, -1.0, v)
+
+
 class ScalarWrist:
     """A :class:`~.wrist.WristModel` with its constant quaternions precomputed."""
 
@@ -203,15 +233,35 @@ class ScalarWrist:
 
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
         """WristModel.angles: (flexion, deviation, twist) in degrees."""
+        fw, fx, fy, fz = q_forearm
+        hw, hx, hy, hz = q_hand
+        return self._angles(fw, fx, fy, fz, hw, hx, hy, hz, _atan2, _asin, _degrees,
+                            _clip_unit)
+
+    def angles_many(self, q_hand: npt.NDArray[np.float64], q_forearm: npt.NDArray[np.float64]
+                    ) -> tuple[npt.NDArray[np.float64], ...]:
+        """:meth:`angles` of N samples at once ((N, 4) each): a read chunk of the glove.
+
+        The same function body on columns instead of floats: IEEE +, -, * and numpy's
+        arctan2/arcsin/degrees (libm's, elementwise) give the same bits, so a chunk
+        scored this way equals its samples scored one by one (tests/host/
+        test_chunk_path.py) and there is no second copy of the formula to keep in step.
+        """
+        f, h = q_forearm.T, q_hand.T
+        return self._angles(f[0], f[1], f[2], f[3], h[0], h[1], h[2], h[3], np.arctan2,
+                            np.arcsin, np.degrees, _clip_unit_array)
+
+    def _angles(self, fw: T, fx: T, fy: T, fz: T, hw: T, hx: T, hy: T, hz: T,
+                atan2: Callable[[T, T], T], asin: Callable[[T], T],
+                degrees: Callable[[T], T], clip_unit: Callable[[T], T]) -> tuple[T, T, T]:
         # The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), written
         # out (a call each cost more than its arithmetic); same operations, same order.
-        fw, fx, fy, fz = q_forearm
-        fx, fy, fz = -fx, -fy, -fz
-        hw, hx, hy, hz = q_hand
-        aw = fw * hw - fx * hx - fy * hy - fz * hz
-        ax = fw * hx + fx * hw + fy * hz - fz * hy
-        ay = fw * hy - fx * hz + fy * hw + fz * hx
-        az = fw * hz + fx * hy - fy * hx + fz * hw
+        # Floats or arrays alike (see angles_many).
+        fx, fy, fz = -fx, -fy, -fz  # type: ignore[operator]
+        aw = fw * hw - fx * hx - fy * hy - fz * hz  # type: ignore[operator]
+        ax = fw * hx + fx * hw + fy * hz - fz * hy  # type: ignore[operator]
+        ay = fw * hy - fx * hz + fy * hw + fz * hx  # type: ignore[operator]
+        az = fw * hz + fx * hy - fy * hx + fz * hw  # type: ignore[operator]
         bw, bx, by, bz = self._ref_conj
         cw = bw * aw - bx * ax - by * ay - bz * az
         cx = bw * ax + bx * aw + by * az - bz * ay
@@ -233,12 +283,10 @@ class ScalarWrist:
         r20 = 2 * (x * z - w * y)
         r21 = 2 * (y * z + w * x)
         r22 = 1 - 2 * (x * x + y * y)
-        sb = r21 if r21 < 1.0 else 1.0
-        if sb < -1.0:
-            sb = -1.0
+        sb = clip_unit(r21)
         s = self._s
-        return (_degrees(_atan2(-r01, r11)), s * _degrees(_asin(sb)),
-                s * _degrees(_atan2(-r20, r22)))
+        return (degrees(atan2(-r01, r11)), s * degrees(asin(sb)),  # type: ignore[return-value]
+                s * degrees(atan2(-r20, r22)))
 
     def forearm_distal_world(self, q_forearm: Quat) -> Vec:
         """WristModel.forearm_distal_world: unit elbow -> wrist in the IMU world."""

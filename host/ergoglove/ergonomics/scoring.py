@@ -810,6 +810,11 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
 
 
+# One glove sample's stateless inputs to the stream scorer: the normalised forearm
+# quaternion and the wrist angles (flexion, deviation, twist) in degrees.
+GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
+
+
 class StreamScorer:
     """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
 
@@ -914,8 +919,41 @@ class StreamScorer:
         qf = sc.unit_quaternion(q_forearm, "q_forearm")
         if qh is None or qf is None:
             raise ValueError("push one glove sample at a time")
+        return self._glove(t, qf, self._wrist.angles(qh, qf))
+
+    def prepare_gloves(self, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
+                       ) -> list[GloveRow | None]:
+        """The stateless part of :meth:`push_glove` (quaternions checked and normalised,
+        wrist angles) for a read chunk's N samples at once ((N, 4) each), to be pushed in
+        order with :meth:`push_glove_prepared`.  The same scalar.py functions run on
+        columns instead of floats (``unit_rows``, ``ScalarWrist.angles_many``), so each
+        row equals what ``push_glove`` computes for that sample, bit for bit; ``None``
+        for a row ``push_glove`` would refuse (pushing it raises that same error)."""
+        qh = np.asarray(q_hand, dtype=np.float64)
+        qf = np.asarray(q_forearm, dtype=np.float64)
+        if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
+            raise ValueError(f"q_hand {qh.shape} and q_forearm {qf.shape}: expected (N, 4)")
+        uh, ok_h = sc.unit_rows(qh)
+        uf, ok_f = sc.unit_rows(qf)
+        with np.errstate(invalid="ignore"):
+            fl, de, tw = self._wrist.angles_many(uh, uf)
+        angles = zip(fl.tolist(), de.tolist(), tw.tolist(), strict=True)
+        return [((q[0], q[1], q[2], q[3]), a) if ok else None
+                for q, a, ok in zip(uf.tolist(), angles, (ok_h & ok_f).tolist(), strict=True)]
+
+    def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
+                            q_forearm: npt.ArrayLike) -> ArmFrame:
+        """:meth:`push_glove` with its stateless part from :meth:`prepare_gloves` (``row``;
+        ``q_hand``/``q_forearm`` are that sample's, for the error of a refused row)."""
+        if row is None:
+            return self.push_glove(t, q_hand, q_forearm)  # raises push_glove's own error
+        t = _next_time("glove", t, self._glove_t)
+        return self._glove(t, row[0], row[1])
+
+    def _glove(self, t: float, qf: sc.Quat, wrist_angles: tuple[float, float, float]
+               ) -> ArmFrame:
         self._glove_t, self._qf = t, qf
-        self._wrist_angles = self._wrist.angles(qh, qf)
+        self._wrist_angles = wrist_angles
         return self._compose(t)
 
     def _arm_angles(self, p: list[float]) -> tuple[list[float], bool, float, float]:

@@ -139,14 +139,22 @@ class Session:
             if self.sink is not None:
                 self.sink.raw(t, data)
             steps: list[Step] = []
-            for item in self.decoder.feed(data, t):
+            items = self.decoder.feed(data, t)
+            # The read's glove kernels at once (the same outputs as one by one); each
+            # sample is still pushed, emitted and recorded before the next, so a callback
+            # that completes or cancels a decision acts where it did.
+            samples = [s for s in items if not isinstance(s, Identify)]
+            prepared = self.pipeline.prepare_samples(samples)
+            i = 0
+            for item in items:
                 if isinstance(item, Identify):
                     self.pipeline.device_restarted()
                     continue
                 self.counters.samples += 1
                 if self.counters.samples > 1:  # the first sample has nothing to miss
                     self.counters.gaps += getattr(item, "gap", 0)
-                tp, step = self.pipeline.push_sample(item)
+                tp, step = self.pipeline.push_sample(item, prepared, i)
+                i += 1
                 if self.sink is not None:
                     self.sink.sample(item, tp)
                 if step is not None:
