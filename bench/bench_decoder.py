@@ -40,6 +40,9 @@ from ergoglove.protocol.framing import FrameDecoder  # noqa: E402
 from ergoglove.stream import SampleTracker  # noqa: E402
 
 LINK = 921600 / 10 / 32  # 8N1, 32 wire bytes per SAMPLE
+# What the chain figures include (decode_to_decision).
+CHAIN = ("receiver, tracker, read-chunk glove kernels, glove clock, scorer, assistant; "
+         "30 Hz camera frames beside the 100 Hz glove")
 
 
 def quats(n: int) -> list[tuple[tuple[float, ...], tuple[float, ...]]]:
@@ -167,12 +170,18 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
     return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
 
 
-def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) -> int:
-    """Bytes in -> decision: Receiver, tracker, Pipeline.push_sample (glove clock,
-    StreamScorer, Assistant.update), a camera frame every 1/30 s of device time, and a
-    robot that completes each move at once (so the assistant keeps deciding).
+def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False,
+                       chunked: bool = True) -> int:
+    """Bytes in -> decision, as a live Session does per read: Receiver, tracker,
+    Pipeline.prepare_samples (the read's glove kernels at once), Pipeline.push_sample
+    (glove clock, StreamScorer, Assistant.update) per sample, a camera frame every 1/30 s
+    of device time pushed between the samples it falls between (a live session's camera
+    runs at 30 Hz beside the glove's 100 Hz), and a robot that completes each move at
+    once (so the assistant keeps deciding).
     ``reference``: the scorer scores every sample afresh instead of reusing the last
-    score while none of its inputs changed (same outputs: tests/host/test_hot_path.py)."""
+    score while none of its inputs changed (same outputs: tests/host/test_hot_path.py);
+    ``chunked=False``: every sample through the per-sample path (same outputs:
+    tests/host/test_chunk_path.py)."""
     from ergoglove.pipeline import Pipeline
 
     cal, sk = setup  # type: ignore[misc]
@@ -183,13 +192,14 @@ def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False) 
     n = 0
     next_sk = 0.0
     for c in cs:
-        for m in rx.feed(c):
-            g = tr.add(m, m.t_us * 1e-6)  # type: ignore[union-attr]
+        gs = [tr.add(m, m.t_us * 1e-6) for m in rx.feed(c)]  # type: ignore[union-attr]
+        prep = pipe.prepare_samples(gs) if chunked else None
+        for i, g in enumerate(gs):
             if g.t_us * 1e-6 >= next_sk:
                 pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
                                             camera=sk.camera))
                 next_sk += 1 / 30
-            _, step = pipe.push_sample(g)
+            _, step = pipe.push_sample(g, prep, i)
             if step is not None and step.decision is not None:
                 pipe.robot_done(step.decision.id)
             n += 1
@@ -203,7 +213,7 @@ STAGES = ("receiver", "tracker", "camera frames (30 Hz)", "glove clock",
 
 def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
     """decode_to_decision cut after its first ``stages`` STAGES (all six: the same work
-    as push_sample, its parts called one by one)."""
+    as push_sample with a prepared read, its parts called one by one)."""
     from ergoglove.pipeline import Pipeline
 
     cal, sk = setup  # type: ignore[misc]
@@ -213,11 +223,14 @@ def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
     n = 0
     next_sk = 0.0
     for c in cs:
-        for m in rx.feed(c):
+        ms = rx.feed(c)
+        if stages < 2:
+            n += len(ms)
+            continue
+        gs = [tr.add(m, m.t_us * 1e-6) for m in ms]  # type: ignore[union-attr]
+        prep = pipe.prepare_samples(gs) if stages >= 5 else None
+        for i, g in enumerate(gs):
             n += 1
-            if stages < 2:
-                continue
-            g = tr.add(m, m.t_us * 1e-6)  # type: ignore[union-attr]
             if stages < 3:
                 continue
             if g.t_us * 1e-6 >= next_sk:
@@ -229,7 +242,8 @@ def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
             t = pipe.glove_clock(g.t_us * 1e-6, g.host_time)
             if stages < 5:
                 continue
-            frame = pipe.scorer.push_glove(t, g.hand.quat, g.forearm.quat)
+            frame = pipe.scorer.push_glove_prepared(t, None if prep is None else prep.rows[i],
+                                                    g.hand.quat, g.forearm.quat)
             if stages < 6:
                 continue
             step = pipe._step("glove", frame)
@@ -287,6 +301,8 @@ def main() -> int:
                       max(1, a.repeat // 2))
     chain_ref = best_rate(lambda cs: decode_to_decision(cs, setup, reference=True),
                           chain_cs, n_chain, max(1, a.repeat // 2))
+    chain_one = best_rate(lambda cs: decode_to_decision(cs, setup, chunked=False),
+                          chain_cs, n_chain, max(1, a.repeat // 2))
     cmd = "python bench/bench_decoder.py"
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
@@ -297,11 +313,14 @@ def main() -> int:
                "COBS + CRC + version, no objects (FrameDecoder)", framing, "higher", cmd),
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
-        Figure("host chain bytes -> decision (receiver, tracker, scorer, assistant)", chain,
+        Figure(f"host chain bytes -> decision ({CHAIN})", chain,
                "samples/s", "the same chain scoring every sample afresh (no score reuse)",
                chain_ref, "higher", cmd),
-        Figure("host chain bytes -> decision, against the goal of issue 18", chain,
-               "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
+        Figure(f"host chain bytes -> decision ({CHAIN}), read chunks against one by one",
+               chain, "samples/s", "the same chain, every sample through push_sample alone "
+               "(no prepare_samples)", chain_one, "higher", cmd),
+        Figure(f"host chain bytes -> decision ({CHAIN}), against the goal of issue 18",
+               chain, "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
         Figure("host decoder + bookkeeping against a full 921600-baud link", full,

@@ -225,9 +225,12 @@ class PipelineCounters:
     last_rejection: str = ""
 
 
-# Fewest samples of a read chunk for which prepare_samples pays (numpy's ~1 us per call
-# against ~5 us of per-sample float work; bench/bench_decoder.py --chunk).
-CHUNK_MIN_SAMPLES = 4
+# Fewest samples of a read chunk for which prepare_samples pays: its ~170 numpy calls
+# cost ~200 us a chunk on the 2-core CI machine against ~3 us a sample of float work
+# saved (they break even at ~64 samples, 2 KiB; measured with the chunk sizes of
+# bench/bench_decoder.py --chunk).  A live read at 100 Hz holds one or two samples and
+# keeps the per-sample path: its latency is unchanged; backlogs and replays gain.
+CHUNK_MIN_SAMPLES = 64
 
 
 @dataclass(frozen=True)
@@ -361,9 +364,9 @@ class Pipeline:
         angles), done for the whole chunk at once; push them in order with
         ``push_sample(s, prepared, i)``, anything else (skeletons, robot_done) may come
         in between.  ``None`` below :data:`CHUNK_MIN_SAMPLES` samples, where per-sample
-        floats cost less than numpy's per-call overhead: a live read of one or two
-        samples is not slowed.  Not a second implementation: ``StreamScorer.
-        prepare_gloves`` runs push_glove's own scalar.py functions on columns."""
+        floats cost less than numpy's per-call overhead.  Not a second implementation:
+        ``StreamScorer.prepare_gloves`` runs push_glove's own scalar.py functions on
+        columns."""
         if len(samples) < CHUNK_MIN_SAMPLES:
             return None
         q = np.array([(s.hand.quat, s.forearm.quat) for s in samples], dtype=np.float64)

@@ -64,17 +64,18 @@ def _stream(seconds: float = 12.0) -> tuple[bytes, list[tuple[float, Any]]]:
     return bytes(data), skeletons
 
 
-def _run(data: bytes, skeletons: list[tuple[float, Any]], chunk: int, prepared: bool
-         ) -> list[object]:
+def _run(data: bytes, skeletons: list[tuple[float, Any]], chunk: int, prepared: bool,
+         arm: Any = None) -> tuple[list[object], int]:
     """Reads of ``chunk`` bytes (each stamped with the device time its last sample was
     taken + 2 ms); the skeletons due before a sample pushed just before it, inside the
     read as outside; every decision completed at once (so the assistant keeps deciding).
-    Returns every output: steps, session times, counters, rejections."""
+    Returns every output (steps, session times, counters, rejections) and how many
+    reads were prepared."""
     cal, _ = rec_synth.calibration()
-    pipe = Pipeline(cal)
+    pipe = Pipeline(cal, arm=arm)
     rx, tr = Receiver(synchronised=True), SampleTracker()
     out: list[object] = []
-    k = 0
+    k = n_prepared = 0
 
     def emit(step: Step | None) -> None:
         out.append(_fields(step))
@@ -88,6 +89,7 @@ def _run(data: bytes, skeletons: list[tuple[float, Any]], chunk: int, prepared: 
             t_read = max(t_read, ((msgs[-1].t_us - T0) % (1 << 32)) * 1e-6 + 0.002)
         samples = [tr.add(m, t_read) for m in msgs]
         prep = pipe.prepare_samples(samples) if prepared else None
+        n_prepared += prep is not None
         for i, g in enumerate(samples):
             while k < len(skeletons) and skeletons[k][0] <= ((g.t_us - T0) * 1e-6 + 0.002):
                 emit(pipe.push_skeleton(skeletons[k][1]))
@@ -98,25 +100,29 @@ def _run(data: bytes, skeletons: list[tuple[float, Any]], chunk: int, prepared: 
     c = pipe.counters
     out.append((c.glove, c.skeleton, c.invalid_glove, c.rejected, c.decisions,
                 c.last_rejection, rx.counters.as_dict(), tr.stats()))
-    return out
+    return out, n_prepared
 
 
 @pytest.fixture(scope="module")
 def stream() -> tuple[bytes, list[tuple[float, Any]], list[object]]:
     data, skeletons = _stream()
-    return data, skeletons, _run(data, skeletons, 32, prepared=False)
+    return data, skeletons, _run(data, skeletons, 32, prepared=False)[0]
 
 
 @pytest.mark.parametrize("chunk", [1, 33, 200, 1024, 4096, 65536])
-def test_chunk_path_equals_sample_by_sample(stream: Any, chunk: int) -> None:
+def test_chunk_path_equals_sample_by_sample(stream: Any, chunk: int,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    # every read of 2 samples or more prepared (the default waits for 64): the equality
+    # must hold whatever the threshold
+    monkeypatch.setattr(pipeline_mod, "CHUNK_MIN_SAMPLES", 2)
     data, skeletons, ref = stream
-    one = _run(data, skeletons, chunk, prepared=False)
-    got = _run(data, skeletons, chunk, prepared=True)
+    one, _ = _run(data, skeletons, chunk, prepared=False)
+    got, n_prepared = _run(data, skeletons, chunk, prepared=True)
+    if chunk >= 64:  # reads of 2 samples or more: most are prepared
+        assert n_prepared > len(data) // chunk // 2
     assert len(got) == len(one) > 1500
     for i, (a, b) in enumerate(zip(got, one, strict=True)):
         assert _same(a, b), (chunk, i, a, b)
-    if chunk >= 200:  # the reads hold enough samples for the chunk path to be taken
-        assert len(data) // chunk < 3 * len(data) // 32
     # the same samples scored, whatever the read size (only the reads' host times differ)
     assert got[-1][:4] == ref[-1][:4]  # type: ignore[index]
     counters = got[-1]
@@ -125,6 +131,17 @@ def test_chunk_path_equals_sample_by_sample(stream: Any, chunk: int) -> None:
         assert counters[4] > 3  # decisions  # type: ignore[index]
     st = counters[7]  # type: ignore[index]
     assert st.gaps > 0 and st.restarts == 0
+
+
+def test_chunk_path_equals_sample_by_sample_both_arms(stream: Any) -> None:
+    """Both arms scored (``--arm both``): the glove arm's frames come from the prepared
+    rows, the other arm's from its camera data, the same either way."""
+    data, skeletons, _ = stream
+    one, _ = _run(data, skeletons, 4096, prepared=False, arm="both")
+    got, n_prepared = _run(data, skeletons, 4096, prepared=True, arm="both")
+    assert n_prepared >= len(data) // 4096 and len(got) == len(one) > 1500
+    for i, (a, b) in enumerate(zip(got, one, strict=True)):
+        assert _same(a, b), (i, a, b)
 
 
 def test_the_stream_exercises_what_it_claims(stream: Any) -> None:
@@ -204,9 +221,10 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
 
 def test_session_reads_take_the_chunk_path_with_the_same_outputs(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    """Session.raw, one read per chunk: chunk path (default) against one by one (the
-    chunk path switched off), steps and counters equal; a callback that completes the
-    decision inside the read acts before the read's next sample."""
+    """Session.raw, reads of 4 KiB (128 samples: the default threshold takes the chunk
+    path) against one by one (the chunk path switched off), steps and counters equal; a
+    callback that completes the decision inside the read acts before the read's next
+    sample."""
     data, skeletons = _stream(8.0)
     cal, _ = rec_synth.calibration()
 
