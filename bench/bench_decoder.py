@@ -40,6 +40,8 @@ from ergoglove.protocol.framing import FrameDecoder  # noqa: E402
 from ergoglove.stream import SampleTracker  # noqa: E402
 
 LINK = 921600 / 10 / 32  # 8N1, 32 wire bytes per SAMPLE
+# --arm: the pipeline's arm choice (None: the calibration's arm alone, main's default).
+ARM: str | None = None
 # What the chain figures include (decode_to_decision).
 CHAIN = ("receiver, tracker, read-chunk glove kernels, glove clock, scorer, assistant; "
          "30 Hz camera frames beside the 100 Hz glove")
@@ -185,7 +187,9 @@ def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False,
     from ergoglove.pipeline import Pipeline
 
     cal, sk = setup  # type: ignore[misc]
-    pipe = Pipeline(cal)
+    pipe = Pipeline(cal, arm=ARM)
+    for arm in ("right", "left") if pipe.arms is not None else ():
+        pipe.arms.scorer(arm).reuse_scores = not reference  # type: ignore[arg-type]
     pipe.scorer.reuse_scores = not reference
     rx = Receiver(synchronised=True)
     tr = SampleTracker()
@@ -284,7 +288,11 @@ def main() -> int:
     ap.add_argument("--chunk", type=int, default=4096, help="bytes per read (default 4096)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--arm", default=None, help="the chain's arm choice (default: none, "
+                    "the calibration's arm alone; 'both' scores both arms)")
     a = ap.parse_args()
+    global ARM
+    ARM = a.arm
     qs = quats(a.samples)
     bin_cs = chunks(binary_stream(qs), a.chunk)
     txt = text_stream(qs)
@@ -303,7 +311,8 @@ def main() -> int:
                           chain_cs, n_chain, max(1, a.repeat // 2))
     chain_one = best_rate(lambda cs: decode_to_decision(cs, setup, chunked=False),
                           chain_cs, n_chain, max(1, a.repeat // 2))
-    cmd = "python bench/bench_decoder.py"
+    cmd = "python bench/bench_decoder.py" + (f" --arm {ARM}" if ARM else "")
+    chain_what = CHAIN + (f"; --arm {ARM}" if ARM else "")
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
     figures = [
@@ -313,13 +322,13 @@ def main() -> int:
                "COBS + CRC + version, no objects (FrameDecoder)", framing, "higher", cmd),
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
-        Figure(f"host chain bytes -> decision ({CHAIN})", chain,
+        Figure(f"host chain bytes -> decision ({chain_what})", chain,
                "samples/s", "the same chain scoring every sample afresh (no score reuse)",
                chain_ref, "higher", cmd),
-        Figure(f"host chain bytes -> decision ({CHAIN}), read chunks against one by one",
+        Figure(f"host chain bytes -> decision ({chain_what}), read chunks against one by one",
                chain, "samples/s", "the same chain, every sample through push_sample alone "
                "(no prepare_samples)", chain_one, "higher", cmd),
-        Figure(f"host chain bytes -> decision ({CHAIN}), against the goal of issue 18",
+        Figure(f"host chain bytes -> decision ({chain_what}), against the goal of issue 18",
                chain, "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
@@ -335,7 +344,8 @@ def main() -> int:
     print("host chain, us per glove sample (process time; each stage the difference of "
           "the chain cut after it): " + ", ".join(
               f"{name} {us:.1f}" for name, us in zip(STAGES, parts, strict=True))
-          + f"; sum {sum(parts):.1f} (1e5 samples/s is 10 us)")
+          + f"; sum {sum(parts):.1f} (1e5 samples/s is 10 us); without the camera frames "
+          f"{sum(parts) - parts[2]:.1f} (the breakdown scores one arm, whatever --arm)")
     return 0
 
 
