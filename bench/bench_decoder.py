@@ -200,8 +200,12 @@ def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False,
         prep = pipe.prepare_samples(gs) if chunked else None
         for i, g in enumerate(gs):
             if g.t_us * 1e-6 >= next_sk:
-                pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
-                                            camera=sk.camera))
+                step = pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
+                                                   camera=sk.camera))
+                # a camera frame decides too: completed as well, or every later sample
+                # would take the assistant's "executing" early return
+                if step is not None and step.decision is not None:
+                    pipe.robot_done(step.decision.id)
                 next_sk += 1 / 30
             _, step = pipe.push_sample(g, prep, i)
             if step is not None and step.decision is not None:
@@ -238,8 +242,10 @@ def chain_upto(cs: list[bytes], setup: object, stages: int) -> int:
             if stages < 3:
                 continue
             if g.t_us * 1e-6 >= next_sk:
-                pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
-                                            camera=sk.camera))
+                step = pipe.push_skeleton(type(sk)(sk.positions, timestamp=g.t_us * 1e-6,
+                                                   camera=sk.camera))
+                if step is not None and step.decision is not None:
+                    pipe.robot_done(step.decision.id)
                 next_sk += 1 / 30
             if stages < 4:
                 continue

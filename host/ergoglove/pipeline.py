@@ -30,6 +30,7 @@ from .assistant import Assistant, AssistantConfig, Decision
 from .ergonomics.arms import ArmChoice, BothArmsFrame, BothArmsScorer, parse_arm_choice
 from .ergonomics.calibration import PersonCalibration
 from .ergonomics.filters import OneEuroConfig
+from .ergonomics.scalar import frozen_builder
 from .ergonomics.scoring import (
     DEFAULT_SMOOTHING,
     ArmFrame,
@@ -61,6 +62,11 @@ class Step:
     @property
     def t(self) -> float:
         return self.frame.t
+
+
+# Step(...) without the frozen __init__'s per-field object.__setattr__ (one per input:
+# ~1 us of a glove sample); the same object (scalar.frozen_builder).
+_new_step = frozen_builder(Step)
 
 
 # --------------------------------------------------------------------------- config
@@ -290,7 +296,7 @@ class Pipeline:
         decision = self.assistant.update(frame)
         if decision is not None:
             self.counters.decisions += 1
-        step = Step(kind, frame, decision, self.assistant.status)
+        step = _new_step(kind, frame, decision, self.assistant.status, None)
         self.last_step = step
         return step
 
@@ -306,7 +312,7 @@ class Pipeline:
         decision = a.update(frame)
         if decision is not None:
             self.counters.decisions += 1
-        step = Step(kind, frame, decision, a.status, both)
+        step = _new_step(kind, frame, decision, a.status, both)
         self.last_step = step
         return step
 

@@ -273,8 +273,11 @@ def test_field_orders_and_tables_are_shared() -> None:
 def test_frozen_builder_equals_the_constructor() -> None:
     build = scalar.frozen_builder(WristAngles)
     assert build(1.0, 2.0, 3.0) == WristAngles(1.0, 2.0, 3.0)  # type: ignore[arg-type]
-    with pytest.raises(ValueError):
+    with pytest.raises(TypeError):  # a missing field, as with the constructor
         build(1.0, 2.0)
+    with pytest.raises(TypeError):
+        WristAngles(1.0, 2.0)  # type: ignore[call-arg]
+    assert list(vars(build(1.0, 2.0, 3.0))) == ["flexion", "deviation", "twist"]
     with pytest.raises(TypeError):
         scalar.frozen_builder(Skeleton)  # has __post_init__
 
