@@ -261,3 +261,23 @@ def test_session_reads_take_the_chunk_path_with_the_same_outputs(
     for i, (a, b) in enumerate(zip(chunked, one, strict=True)):
         assert _same(a, b), (i, a, b)
     assert sum(1 for f in chunked if isinstance(f, tuple) and f[-1] is not None) > 1
+
+
+def test_the_throughput_bench_chain_keeps_deciding(monkeypatch: pytest.MonkeyPatch) -> None:
+    """bench_decoder's chain completes every decision, a camera frame's too, so the
+    assistant keeps working (not the 'executing' early return) in both of its paths."""
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.syspath_prepend(str(root / "bench"))
+    import bench_decoder
+
+    done: list[int] = []
+    real = Pipeline.robot_done
+    monkeypatch.setattr(Pipeline, "robot_done",
+                        lambda self, i: (done.append(i), real(self, i))[1])
+    cs, setup = bench_decoder.chain_inputs(500, 4096)
+    counts = []
+    for chunked in (True, False):
+        done.clear()
+        assert bench_decoder.decode_to_decision(cs, setup, chunked=chunked) == 500
+        counts.append(len(done))
+    assert counts[0] == counts[1] >= 3  # one a transient (1 s) or so over 5 s
