@@ -41,6 +41,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import orjson
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "host"))
@@ -254,7 +256,7 @@ def stage_costs(timeline: _Timeline, seconds: float) -> dict[str, float]:
             fn()
         return 1e6 * (time.thread_time() - t0) / (reps * len(envs))
 
-    parse = per(lambda: [json.loads(e) for e in envs])
+    parse = per(lambda: [orjson.loads(e) for e in envs])
     decode = per(lambda: [p.decode(k, e) for k, e in zip(keys, envs, strict=True)])
     decoded = [p.decode(k, e) for k, e in zip(keys, envs, strict=True)]
 

@@ -88,6 +88,39 @@ def replay_into(station: Any, calls: Any, pace: float = 0.0) -> None:
             time.sleep(pace)
 
 
+class FakePub:
+    def __init__(self, out: list[bytes]) -> None:
+        self.out = out
+
+    def put(self, data: bytes) -> None:
+        self.out.append(data)
+
+    def undeclare(self) -> None:
+        pass
+
+
+class FakeZ:
+    """Enough of a zenoh.Session for a StationPublisher that goes nowhere."""
+
+    def __init__(self) -> None:
+        self.out: list[bytes] = []
+
+    def declare_publisher(self, key: str, **kw: object) -> FakePub:
+        return FakePub(self.out)
+
+    def declare_queryable(self, key: str, cb: object) -> FakePub:
+        return FakePub([])
+
+    def liveliness(self) -> FakeZ:
+        return self
+
+    def declare_token(self, key: str) -> FakePub:
+        return FakePub([])
+
+    def is_closed(self) -> bool:
+        return False
+
+
 def run_cli(argv: list[str]) -> tuple[int, str, str]:
     from ergoglove.cli import main
     out, err = io.StringIO(), io.StringIO()

@@ -8,50 +8,17 @@ import random
 import time
 
 import pytest
-from fleet_helpers import Capture, session_calls
+from fleet_helpers import Capture, FakeZ, session_calls
 
 from ergoglove.fleet import protocol as p
 from ergoglove.fleet.ledger import Ledger, RangeSet, Shifts
 from ergoglove.fleet.station import StationPublisher
 
 
-class _FakePub:
-    def __init__(self, out: list[bytes]) -> None:
-        self.out = out
-
-    def put(self, data: bytes) -> None:
-        self.out.append(data)
-
-    def undeclare(self) -> None:
-        pass
-
-
-class _FakeZ:
-    """Enough of a zenoh.Session for a StationPublisher that goes nowhere."""
-
-    def __init__(self) -> None:
-        self.out: list[bytes] = []
-
-    def declare_publisher(self, key: str, **kw: object) -> _FakePub:
-        return _FakePub(self.out)
-
-    def declare_queryable(self, key: str, cb: object) -> _FakePub:
-        return _FakePub([])
-
-    def liveliness(self) -> _FakeZ:
-        return self
-
-    def declare_token(self, key: str) -> _FakePub:
-        return _FakePub([])
-
-    def is_closed(self) -> bool:
-        return False
-
-
 @pytest.fixture(scope="module")
 def envelopes() -> list[p.Envelope]:
     """A real session's messages as a station encodes them."""
-    z = _FakeZ()
+    z = FakeZ()
     s = StationPublisher(z, "plant", "s1", worker="w1")
     s._stop.set()  # no status/fault thread: only the session's messages
     for name, a, kw in session_calls():
@@ -122,6 +89,12 @@ def test_shifts() -> None:
     # 10:00 UTC is 05:00 at UTC-5: still the night shift that began yesterday 18:00
     assert Shifts((6, 18), utc_offset_h=-5).label(day + 10 * 3600) == "2026-12-15T18"
     assert time.gmtime(day).tm_hour == 0
+    # the label is kept per local hour: the same as computed afresh, at any offset
+    rng = random.Random(7)
+    for sh in (Shifts(), Shifts((0, 8, 16), 5.5), Shifts((7,), -3.25)):
+        for _ in range(3000):
+            w = day + rng.uniform(-40 * 86400, 40 * 86400)
+            assert sh.label(w) == sh._label(w), (sh, w)
 
 
 def test_decode_refuses() -> None:

@@ -57,6 +57,10 @@ class RangeSet:
 
     def add(self, v: int) -> bool:
         """Add ``v``; False if it was already there."""
+        hi = self._hi
+        if hi and v == hi[-1] + 1:  # the next number in order: the common case
+            hi[-1] = v
+            return True
         if v in self:
             return False
         self._merge_range(v, v)
@@ -77,6 +81,9 @@ class RangeSet:
         return [[lo, h] for lo, h in zip(self._lo, self._hi, strict=True)]
 
 
+_LABELS: dict[tuple[tuple[int, ...], float], dict[float, str]] = {}
+
+
 @dataclass(frozen=True)
 class Shifts:
     """Shift boundaries: the hours (UTC + ``utc_offset_h``) at which a shift starts."""
@@ -86,6 +93,18 @@ class Shifts:
 
     def label(self, wall: float) -> str:
         """The shift ``wall`` falls in, named by its start: "2026-12-16T06"."""
+        # Shifts start on whole local hours: one label per local hour, kept (the
+        # ledger asks for every scored frame, 100 a second).
+        hour = (wall + self.utc_offset_h * 3600.0) // 3600.0
+        cache = _LABELS.setdefault((self.starts_h, self.utc_offset_h), {})
+        got = cache.get(hour)
+        if got is None:
+            if len(cache) > 4096:
+                cache.clear()
+            got = cache[hour] = self._label(hour * 3600.0 - self.utc_offset_h * 3600.0)
+        return got
+
+    def _label(self, wall: float) -> str:
         local = wall + self.utc_offset_h * 3600.0
         tm = time.gmtime(local)
         day0 = calendar.timegm((tm.tm_year, tm.tm_mon, tm.tm_mday, 0, 0, 0))

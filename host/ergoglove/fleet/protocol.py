@@ -18,13 +18,16 @@ raises :class:`PayloadError` (one line) otherwise.
 from __future__ import annotations
 
 import json
-import math
 import re
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import orjson
+
 from ..recording import schema as rs
+from .schemacheck import compile_schema
 
 FORMAT = "ergoglove-fleet"
 VERSION = 1
@@ -64,6 +67,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {c: rs.SCHEMAS[t] for c, t in RECORDED.item
 SCHEMAS["status"] = STATUS_SCHEMA
 SCHEMAS["fault"] = FAULT_SCHEMA
 CHANNELS = tuple(SCHEMAS)
+# Each channel's schema compiled once (fleet/schemacheck.py): the verdict of the
+# generic walk at a fraction of its cost; the walk still gives the reason of a refusal.
+_CHECKS = {c: compile_schema(s, f"check_{c}") for c, s in SCHEMAS.items()}
 
 # Queries a station answers, under ergoglove/<site>/<station>/query/<what>. Not "@":
 # Zenoh wildcards do not match chunks starting with "@", and the fleet asks with "*".
@@ -71,7 +77,13 @@ QUERIES = ("identity", "settings", "calibration", "history", "ledger")
 
 _ENVELOPE_KEYS = {"format", "v", "site", "station", "worker", "boot", "channel", "seq",
                   "wall", "msg"}
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")
+# Names already checked: a site has a few hundred (its stations, workers, boots), each
+# seen in every message; a str that matched once matches again. Bounded: forgotten
+# (and checked again) past the maximum, so a flood of new names costs only the check.
+_good_names: set[str] = set()
+_GOOD_NAMES_MAX = 8192
+_MAXF = sys.float_info.max  # a wall beyond it is not finite (inf, or an int too large)
 
 
 class PayloadError(ValueError):
@@ -131,8 +143,16 @@ class Envelope:
         return json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False).encode()
 
 
-def _reject_constant(c: str) -> Any:
-    raise PayloadError(f"{c} is not JSON")
+def _envelope_error(d: Mapping[str, Any]) -> None:
+    """The one-line reason an envelope's keys, format or version are wrong."""
+    if d.get("format") != FORMAT:
+        raise PayloadError(f"format {str(d.get('format'))[:40]!r} is not {FORMAT!r}")
+    if d.get("v") != VERSION or type(d.get("v")) is not int:
+        raise PayloadError(f"version {str(d.get('v'))[:20]!r} is not {VERSION}")
+    missing = _ENVELOPE_KEYS - set(d)
+    if missing:
+        raise PayloadError(f"envelope lacks {sorted(missing)}")
+    raise PayloadError(f"envelope has unknown keys {sorted(set(d) - _ENVELOPE_KEYS)[:5]}")
 
 
 def decode(key_expr: str | None, payload: bytes) -> Envelope:
@@ -141,45 +161,49 @@ def decode(key_expr: str | None, payload: bytes) -> Envelope:
     if len(payload) > MAX_PAYLOAD:
         raise PayloadError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
     try:
-        d = json.loads(payload, parse_constant=_reject_constant)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        # orjson: strict JSON (no NaN/Infinity, no number that is infinite as a double,
+        # valid UTF-8 without lone surrogates) at a third of json.loads's cost
+        d = orjson.loads(payload)
+    except orjson.JSONDecodeError as e:
         raise PayloadError(f"not JSON: {e}") from None
     if not isinstance(d, Mapping):
         raise PayloadError("not a JSON object")
-    if d.get("format") != FORMAT:
-        raise PayloadError(f"format {str(d.get('format'))[:40]!r} is not {FORMAT!r}")
-    if d.get("v") != VERSION:
-        raise PayloadError(f"version {str(d.get('v'))[:20]!r} is not {VERSION}")
-    missing = _ENVELOPE_KEYS - set(d)
-    if missing:
-        raise PayloadError(f"envelope lacks {sorted(missing)}")
-    extra = set(d) - _ENVELOPE_KEYS
-    if extra:
-        raise PayloadError(f"envelope has unknown keys {sorted(extra)[:5]}")
+    if d.keys() != _ENVELOPE_KEYS or d["format"] != FORMAT or d["v"] != VERSION \
+            or type(d["v"]) is not int:
+        _envelope_error(d)  # raises, naming what is wrong
     for k in ("site", "station", "worker", "boot", "channel"):
-        if k == "worker" and d[k] == "":
+        x = d[k]
+        if type(x) is str and x in _good_names:
+            continue
+        if k == "worker" and x == "":
             continue  # a station that was not told who works at it
-        if not isinstance(d[k], str) or not _NAME.match(d[k]):
-            raise PayloadError(f"envelope {k} {str(d[k])[:40]!r} is not a name")
+        if not isinstance(x, str) or not _NAME.match(x):
+            raise PayloadError(f"envelope {k} {str(x)[:40]!r} is not a name")
+        if len(_good_names) >= _GOOD_NAMES_MAX:
+            _good_names.clear()
+        _good_names.add(x)
     seq, wall = d["seq"], d["wall"]
-    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2**63:
+    if type(seq) is not int or not 0 <= seq < 2**63:
         raise PayloadError(f"seq {str(seq)[:30]!r} is not a count")
-    if (isinstance(wall, bool) or not isinstance(wall, int | float)
-            or not math.isfinite(wall)):
+    if (type(wall) is not float and type(wall) is not int) or not -_MAXF <= wall <= _MAXF:
         raise PayloadError(f"wall {str(wall)[:30]!r} is not a time")
     channel = d["channel"]
     if channel not in SCHEMAS:
         raise PayloadError(f"unknown channel {channel!r}")
-    if key_expr is not None:
-        site, station, kch = parse_key(key_expr)
-        # Whoever may write a key may write only that station's messages there.
-        if (site, station, kch) != (d["site"], d["station"], channel):
-            raise PayloadError(f"envelope {d['site']}/{d['station']}/{channel} published "
-                               f"under another station's key {key_expr}")
-    try:
-        rs.validate(d["msg"], SCHEMAS[channel], channel)
-    except rs.SchemaError as e:
-        raise PayloadError(str(e)) from None
+    # Whoever may write a key may write only that station's messages there.
+    if key_expr is not None and key_expr != f"{ROOT}/{d['site']}/{d['station']}/{channel}":
+        parse_key(key_expr)  # a key that is no data key says so
+        raise PayloadError(f"envelope {d['site']}/{d['station']}/{channel} published "
+                           f"under another station's key {key_expr}")
+    if not _CHECKS[channel](d["msg"]):
+        try:
+            rs.validate(d["msg"], SCHEMAS[channel], channel)
+        except rs.SchemaError as e:
+            raise PayloadError(str(e)) from None
+        except OverflowError:  # an integer beyond any float: the walk cannot compare it
+            raise PayloadError(f"{channel}: a number is out of range") from None
+        # the two disagree: a bug, and the message is refused rather than trusted
+        raise PayloadError(f"{channel}: refused by the compiled schema check")
     return Envelope(d["site"], d["station"], d["worker"], d["boot"], channel, seq,
                     float(wall), d["msg"])
 
