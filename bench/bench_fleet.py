@@ -30,7 +30,9 @@ publishers cannot keep the pace, the achieved rate is what is reported.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import multiprocessing
 import os
 import socket
 import statistics
@@ -56,6 +58,7 @@ from ergoglove.fleet.ledger import Ledger  # noqa: E402
 from ergoglove.fleet.service import COUNTED  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.recording import Session, codec  # noqa: E402
+from ergoglove.recording import schema as rs  # noqa: E402
 
 SITE = "bench"
 MAX_SESSIONS = 10
@@ -114,15 +117,14 @@ def _envelope(station: str, boot: str, channel: str, seq: int, wall: float,
             + b',"msg":' + msg + b"}")
 
 
-def _publish(timeline: _Timeline, n: int, seconds: float,
+def _publish(items: list[tuple[float, str, bytes]], stations: range, seconds: float,
              send: Callable[[int, str, str, bytes], None],
              only: tuple[str, ...] | None = None) -> tuple[int, float]:
-    """Pace every station through the timeline; returns (counted messages sent,
-    elapsed). ``only``: the channels sent at all (default every one)."""
-    names = [f"st{i:03d}" for i in range(n)]
-    seqs = [dict.fromkeys(p.CHANNELS, 0) for _ in range(n)]
-    items = [it for it in timeline.items if it[0] <= seconds
-             and (only is None or it[1] in only)]
+    """Pace ``stations`` through the timeline; returns (counted messages sent, elapsed).
+    ``only``: the channels sent at all (default every one)."""
+    names = {k: f"st{k:03d}" for k in stations}
+    seqs = {k: dict.fromkeys(p.CHANNELS, 0) for k in stations}
+    items = [it for it in items if it[0] <= seconds and (only is None or it[1] in only)]
     start = time.time()
     sent = 0
     i = 0
@@ -135,7 +137,7 @@ def _publish(timeline: _Timeline, n: int, seconds: float,
         j = i
         while j < len(items) and start + items[j][0] <= now:  # everything due now
             _, channel, msg = items[j]
-            for k in range(n):
+            for k in stations:
                 seq = seqs[k][channel]
                 seqs[k][channel] = seq + 1
                 send(k, names[k], channel, _envelope(names[k], "b" + names[k], channel, seq,
@@ -144,6 +146,97 @@ def _publish(timeline: _Timeline, n: int, seconds: float,
             j += 1
         i = j
     return sent, time.time() - start
+
+
+def _stations_process(conn: Any, transport: str, where: str, stations: range,
+                      seconds: float, items: list[tuple[float, str, bytes]]) -> None:
+    """A process of simulated stations (real stations are other machines: they do not
+    share the fleet's interpreter lock). Both ends stamp and read ``time.time()``, the
+    machine's one real-time clock. Sends (sent, elapsed, put CPU, process CPU)."""
+    socks: list[socket.socket] = []
+    sessions: list[Any] = []
+    pub_cpu = [0.0]
+    if transport == "zenoh":
+        import zenoh
+
+        from ergoglove.fleet.zconfig import make_config
+
+        sessions = [zenoh.open(make_config(connect=[where]))
+                    for _ in range(min(len(stations), MAX_SESSIONS))]
+        block = zenoh.CongestionControl.BLOCK
+        pubs = {k: {c: sessions[k % len(sessions)].declare_publisher(
+            p.key(SITE, f"st{k:03d}", c), congestion_control=block) for c in p.CHANNELS}
+            for k in stations}
+
+        def send(k: int, name: str, ch: str, data: bytes) -> None:
+            t0 = time.thread_time()
+            pubs[k][ch].put(data)
+            pub_cpu[0] += time.thread_time() - t0
+        only = None
+        time.sleep(1.0)  # links and the fleet's subscriptions in place
+    else:
+        host, port = where.rsplit(":", 1)
+        addr = (host, int(port))
+        socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                 for _ in range(min(len(stations), MAX_SESSIONS))]
+
+        def send(k: int, name: str, ch: str, data: bytes) -> None:
+            t0 = time.thread_time()
+            socks[k % len(socks)].sendto(data, addr)
+            pub_cpu[0] += time.thread_time() - t0
+        only = COUNTED  # a feed built for the fleet would not send what nobody reads
+    conn.send("ready")
+    conn.recv()  # go
+    cpu0 = _cpu()
+    sent, elapsed = _publish(items, stations, seconds, send, only)
+    conn.send((sent, elapsed, pub_cpu[0], _cpu() - cpu0))
+    conn.recv()  # the receiver has counted: links may close
+    for z in sessions:
+        z.close()
+    for s_ in socks:
+        s_.close()
+
+
+class _Stations:
+    """``procs`` processes sharing ``n`` stations: start, :meth:`go`, :meth:`finish`
+    (their summed figures), :meth:`close`."""
+
+    def __init__(self, transport: str, where: str, timeline: _Timeline, n: int,
+                 seconds: float, procs: int) -> None:
+        ctx = multiprocessing.get_context("spawn")  # no fork of a process with Zenoh in
+        procs = max(1, min(procs, n))
+        self.conns, self.procs = [], []
+        for i in range(procs):
+            part = range(n * i // procs, n * (i + 1) // procs)
+            a, b = ctx.Pipe()
+            pr = ctx.Process(target=_stations_process, daemon=True,
+                             args=(b, transport, where, part, seconds, timeline.items))
+            pr.start()
+            self.conns.append(a)
+            self.procs.append(pr)
+        for c in self.conns:
+            if not c.poll(60):
+                raise SystemExit("bench: a stations process did not start")
+            c.recv()
+
+    def go(self) -> None:
+        for c in self.conns:
+            c.send("go")
+
+    def finish(self) -> tuple[int, float, float, float]:
+        """(sent, elapsed, put CPU s, stations' process CPU s)"""
+        res = [c.recv() for c in self.conns]
+        return (sum(r[0] for r in res), max(r[1] for r in res), sum(r[2] for r in res),
+                sum(r[3] for r in res))
+
+    def close(self) -> None:
+        for c in self.conns:
+            with contextlib.suppress(OSError):
+                c.send("bye")
+        for pr in self.procs:
+            pr.join(10)
+            if pr.is_alive():
+                pr.kill()
 
 
 def replace_block_in(path: Path, begin: str, end: str, body: str) -> None:
@@ -171,25 +264,33 @@ def _cpu() -> float:
 
 class _Result:
     def __init__(self, sent: int, counted: int, elapsed: float, lat: list[float],
-                 cpu: float, rss_kib: int, n: int, seconds: float,
-                 pub_cpu: float = float("nan"), rx_cpu: float = float("nan")) -> None:
+                 cpu: float, rss_kib: int, n: int, seconds: float, stations_cpu: float,
+                 pub_cpu: float, rx_cpu: float = float("nan")) -> None:
         self.sent, self.counted, self.elapsed = sent, counted, elapsed
-        # CPU seconds per second of run: the whole process, the publishers' put calls,
-        # the fleet's receive callbacks (decode + ledger, on Zenoh's threads)
+        # CPU seconds per second of run: the fleet's process, its receive callbacks
+        # (decode + ledger, on Zenoh's threads), the stations' processes, their puts
         self.cpu_per_s = cpu / elapsed if elapsed > 0 else float("nan")
-        self.pub_per_s = pub_cpu / elapsed if elapsed > 0 else float("nan")
         self.rx_per_s = rx_cpu / elapsed if elapsed > 0 else float("nan")
+        self.stations_per_s = stations_cpu / elapsed if elapsed > 0 else float("nan")
+        self.pub_per_s = pub_cpu / elapsed if elapsed > 0 else float("nan")
         self.lost = sent - counted
         lat = sorted(lat)
         self.p50_ms = 1e3 * statistics.median(lat) if lat else float("nan")
         self.p99_ms = 1e3 * lat[min(len(lat) - 1, int(0.99 * len(lat)))] if lat else float(
             "nan")
         self.throughput = counted / elapsed if elapsed > 0 else 0.0
-        self.cpu_per_station = cpu / (n * seconds)
+        self.cpu_per_station = cpu / (n * seconds)  # the receiving side's
+        self.stations_cpu_per_station = stations_cpu / (n * seconds)
         self.rss_mib = rss_kib / 1024
 
 
-def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
+def _wait_counted(counted: Callable[[], int], sent: int) -> None:
+    deadline = time.time() + 2.0
+    while counted() < sent and time.time() < deadline:
+        time.sleep(0.01)
+
+
+def run_zenoh(timeline: _Timeline, n: int, seconds: float, procs: int) -> _Result:
     import zenoh
 
     from ergoglove.fleet.service import FleetService
@@ -213,31 +314,20 @@ def run_zenoh(timeline: _Timeline, n: int, seconds: float) -> _Result:
     fleet = _Timed(fz, SITE, recover=False)
     lat: list[float] = []
     fleet.on_update = lambda env: lat.append(time.time() - env.wall)
-    sessions = [zenoh.open(make_config(connect=[ep])) for _ in range(min(n, MAX_SESSIONS))]
-    block = zenoh.CongestionControl.BLOCK
-    pubs = [{c: sessions[k % len(sessions)].declare_publisher(
-        p.key(SITE, f"st{k:03d}", c), congestion_control=block) for c in p.CHANNELS}
-        for k in range(n)]
-    time.sleep(1.0)  # links and subscriptions in place
-    rss0, cpu0 = _rss_kib(), _cpu()
-    pub_cpu = [0.0]
-
-    def put(k: int, name: str, ch: str, data: bytes) -> None:
-        t0 = time.thread_time()  # the publishing thread is this one
-        pubs[k][ch].put(data)
-        pub_cpu[0] += time.thread_time() - t0
-
-    rx_cpu.clear()
-    sent, elapsed = _publish(timeline, n, seconds, put)
-    deadline = time.time() + 2.0
-    while fleet.received < sent and time.time() < deadline:
-        time.sleep(0.01)
-    cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
-    counted = fleet.received
-    fleet.close()
-    for z in [*sessions, fz]:
-        z.close()
-    return _Result(sent, counted, elapsed, lat, cpu, rss, n, seconds, pub_cpu[0],
+    stations = _Stations("zenoh", ep, timeline, n, seconds, procs)
+    try:
+        rss0, cpu0 = _rss_kib(), _cpu()
+        rx_cpu.clear()
+        stations.go()
+        sent, elapsed, pub_cpu, st_cpu = stations.finish()
+        _wait_counted(lambda: fleet.received, sent)
+        cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
+        counted = fleet.received
+    finally:
+        stations.close()
+        fleet.close()
+        fz.close()
+    return _Result(sent, counted, elapsed, lat, cpu, rss, n, seconds, st_cpu, pub_cpu,
                    sum(rx_cpu))
 
 
@@ -259,21 +349,23 @@ def stage_costs(timeline: _Timeline, seconds: float) -> dict[str, float]:
     parse = per(lambda: [orjson.loads(e) for e in envs])
     decode = per(lambda: [p.decode(k, e) for k, e in zip(keys, envs, strict=True)])
     decoded = [p.decode(k, e) for k, e in zip(keys, envs, strict=True)]
+    msgs = [(e.channel, e.msg) for e in decoded]
+    walk = per(lambda: [rs.validate(m, p.SCHEMAS[c], c) for c, m in msgs])
 
     def ledger() -> None:
         led = Ledger(SITE, "st000", "bst000", "w")
         for e in decoded:
             led.add(e)
     return {"json_parse_us": parse, "decode_us": decode, "schema_us": decode - parse,
-            "ledger_us": per(ledger)}
+            "ledger_us": per(ledger), "walk_us": walk}
 
 
-def run_udp(timeline: _Timeline, n: int, seconds: float) -> _Result:
+def run_udp(timeline: _Timeline, n: int, seconds: float, procs: int) -> _Result:
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     rx.bind(("127.0.0.1", 0))
     rx.settimeout(0.1)
-    addr = rx.getsockname()
+    host, port = rx.getsockname()
     ledgers: dict[tuple[str, str], Ledger] = {}
     lat: list[float] = []
     counted = [0]
@@ -301,23 +393,19 @@ def run_udp(timeline: _Timeline, n: int, seconds: float) -> _Result:
 
     th = threading.Thread(target=receive, daemon=True)
     th.start()
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-             for _ in range(min(n, MAX_SESSIONS))]
-    rss0, cpu0 = _rss_kib(), _cpu()
-    sent, elapsed = _publish(timeline, n, seconds,
-                             lambda k, name, ch, data: socks[k % len(socks)].sendto(data,
-                                                                                    addr),
-                             only=COUNTED)
-    deadline = time.time() + 2.0
-    while counted[0] < sent and time.time() < deadline:
-        time.sleep(0.01)
-    cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
-    stop.set()
-    th.join()
-    rx.close()
-    for s in socks:
-        s.close()
-    return _Result(sent, counted[0], elapsed, lat, cpu, rss, n, seconds)
+    stations = _Stations("udp", f"{host}:{port}", timeline, n, seconds, procs)
+    try:
+        rss0, cpu0 = _rss_kib(), _cpu()
+        stations.go()
+        sent, elapsed, pub_cpu, st_cpu = stations.finish()
+        _wait_counted(lambda: counted[0], sent)
+        cpu, rss = _cpu() - cpu0, _rss_kib() - rss0
+    finally:
+        stations.close()
+        stop.set()
+        th.join()
+        rx.close()
+    return _Result(sent, counted[0], elapsed, lat, cpu, rss, n, seconds, st_cpu, pub_cpu)
 
 
 def main() -> int:
@@ -326,10 +414,12 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--json", default=None)
     ap.add_argument("--no-doc", action="store_true", help="do not rewrite docs/fleet.md")
+    ap.add_argument("--station-procs", type=int, default=1,
+                    help="processes the simulated stations are spread over (default 1)")
     a = ap.parse_args()
     ns = [int(x) for x in a.stations.split(",")]
-    if not ns or min(ns) < 1 or not a.seconds > 0:
-        raise SystemExit("--stations: positive counts; --seconds > 0")
+    if not ns or min(ns) < 1 or not a.seconds > 0 or a.station_procs < 1:
+        raise SystemExit("--stations: positive counts; --seconds > 0; --station-procs >= 1")
     timeline = _Timeline(a.seconds + 0.5)
     per_station = sum(1 for t, _, _ in timeline.items if t <= a.seconds) / a.seconds
     counted = sum(1 for t, c, _ in timeline.items if t <= a.seconds and c in COUNTED
@@ -338,10 +428,11 @@ def main() -> int:
     costs = stage_costs(timeline, a.seconds)
     rows = []
     figures = []
-    cmd = f"{CMD} --stations {a.stations} --seconds {a.seconds:g}"
+    cmd = f"{CMD} --stations {a.stations} --seconds {a.seconds:g}" + (
+        f" --station-procs {a.station_procs}" if a.station_procs != 1 else "")
     for n in ns:
-        z = run_zenoh(timeline, n, a.seconds)
-        u = run_udp(timeline, n, a.seconds)
+        z = run_zenoh(timeline, n, a.seconds, a.station_procs)
+        u = run_udp(timeline, n, a.seconds, a.station_procs)
         rows.append((n, z, u))
         print(f"N={n}: zenoh {z.throughput:,.0f} msg/s p99 {z.p99_ms:.2f} ms lost {z.lost} "
               f"cpu/station {z.cpu_per_station:.4f}; udp {u.throughput:,.0f} msg/s p99 "
@@ -370,27 +461,32 @@ def main() -> int:
              f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
              "counted channels (the \"sent\" and \"not counted\" columns).", "",
              "| N | transport | sent | not counted 2 s after | counted/s | p50 ms | p99 ms "
-             "| CPU s per station-s | RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|"]
+             "| fleet CPU s per station-s | stations' CPU s per station-s | "
+             "fleet RSS growth MiB |", "|---|---|---|---|---|---|---|---|---|---|"]
     for n, z, u in rows:
         for name, r in (("Zenoh", z), ("UDP JSON", u)):
             lines.append(f"| {n} | {name} | {r.sent} | {r.lost} | {r.throughput:,.0f} | "
                          f"{r.p50_ms:.2f} | {r.p99_ms:.2f} | {r.cpu_per_station:.4f} | "
-                         f"{r.rss_mib:.1f} |")
+                         f"{r.stations_cpu_per_station:.4f} | {r.rss_mib:.1f} |")
     if slope:
         lines += ["", slope]
     lines += ["", "Where the time goes (Zenoh; CPU seconds per second of run, of the 2 cores "
-              "and one Python interpreter lock): the publishers' `put` calls, the fleet's "
-              "receive callbacks (decode, schema check, ledger), and the rest of the process "
-              "(Zenoh's own threads, pacing). Per counted message, measured alone in the same "
-              f"run: JSON parse {costs['json_parse_us']:.0f} us, schema check "
-              f"{costs['schema_us']:.0f} us, ledger {costs['ledger_us']:.0f} us.", "",
-              "| N | process CPU/s | put CPU/s | receive CPU/s | rest | receive demand at "
-              "the alone cost, CPU/s | p99 ms |", "|---|---|---|---|---|---|---|"]
+              "shared by the fleet's process and the stations'): the fleet's process, its "
+              "receive callbacks (decode, schema check, ledger) and the rest of it (Zenoh's "
+              "own threads), the stations' processes and their `put` calls. Per counted "
+              f"message, measured alone in the same run: JSON parse "
+              f"{costs['json_parse_us']:.1f} us, envelope and schema check "
+              f"{costs['schema_us']:.1f} us, ledger {costs['ledger_us']:.1f} us (the generic "
+              f"schema walk it replaces: {costs['walk_us']:.1f} us).", "",
+              "| N | fleet CPU/s | receive CPU/s | rest of the fleet | receive demand at "
+              "the alone cost, CPU/s | stations CPU/s | put CPU/s | p99 ms |",
+              "|---|---|---|---|---|---|---|---|"]
     for n, z, _ in rows:
         demand = n * counted * (costs["decode_us"] + costs["ledger_us"]) * 1e-6
-        rest = z.cpu_per_s - z.pub_per_s - z.rx_per_s
-        lines.append(f"| {n} | {z.cpu_per_s:.2f} | {z.pub_per_s:.2f} | {z.rx_per_s:.2f} | "
-                     f"{rest:.2f} | {demand:.2f} | {z.p99_ms:.2f} |")
+        rest = z.cpu_per_s - z.rx_per_s
+        lines.append(f"| {n} | {z.cpu_per_s:.2f} | {z.rx_per_s:.2f} | {rest:.2f} | "
+                     f"{demand:.2f} | {z.stations_per_s:.2f} | {z.pub_per_s:.2f} | "
+                     f"{z.p99_ms:.2f} |")
     if not a.no_doc:
         replace_block_in(ROOT / "docs" / "fleet.md", "<!-- fleet-bench:begin -->",
                          "<!-- fleet-bench:end -->", "\n".join(lines))

@@ -30,6 +30,8 @@ from . import protocol as p
 from .ledger import LEVELS, Ledger, Shifts, add_levels
 
 RECOVER_TIMEOUT_S = 2.0
+FIFO_DEPTH = 8192  # samples queued before Zenoh's reader waits for us
+DRAINED = ("rula",)  # the channels read from a FIFO (the rest: callbacks)
 # What the counts are made of. The 100 Hz samples, skeleton frames and angles are for
 # whoever wants them (a live view, a recording with --all-channels): Zenoh does not
 # send a key nobody subscribes to, so by default they never leave the station.
@@ -113,9 +115,29 @@ class FleetService:
             raise ValueError(f"unknown channels {sorted(unknown)}")
         self.channels = tuple(channels)
         # One subscriber per channel: a key of no channel is not subscribed to, so it
-        # never reaches the service.
-        self._subs = [zsession.declare_subscriber(f"{p.ROOT}/{site}/*/{c}", self._on_sample)
-                      for c in self.channels]
+        # never reaches the service. The scored frames (``rula``: 100 a second per
+        # station, nearly all the traffic) go into a FIFO that one thread of ours
+        # drains, not to a callback: a callback takes the interpreter lock on one of
+        # Zenoh's reader threads for every message, and with many links those threads
+        # hand the lock to each other at every message (bench/bench_fleet.py). A full
+        # FIFO blocks Zenoh's reader: back-pressure to the stations (they put with
+        # BLOCK), no loss. The few other messages keep their callbacks.
+        import zenoh
+
+        self._subs = []
+        self._drains = []
+        for c in self.channels:
+            k = f"{p.ROOT}/{site}/*/{c}"
+            if c in DRAINED:
+                sub = zsession.declare_subscriber(k, zenoh.handlers.FifoChannel(FIFO_DEPTH))
+                self._drains.append(threading.Thread(
+                    target=self._drain, args=(sub.handler,), name=f"fleet-rx-{c}",
+                    daemon=True))
+            else:
+                sub = zsession.declare_subscriber(k, self._on_sample)
+            self._subs.append(sub)
+        for th in self._drains:
+            th.start()
         self._live = zsession.liveliness().declare_subscriber(
             f"{p.ROOT}/{site}/*/alive", self._on_alive, history=True)
         self._thread = threading.Thread(target=self._watch, name="fleet-watch", daemon=True)
@@ -127,6 +149,21 @@ class FleetService:
             self.bad += 1
             self.bad_reasons[why.split(":")[0][:60]] += 1
             self.last_bad = why[:200]
+
+    def _drain(self, handler: Any) -> None:
+        """Hand every sample of one subscriber's FIFO to :meth:`_on_sample`, until the
+        subscriber is undeclared (Zenoh closes the FIFO) or the session closes."""
+        while True:
+            try:
+                sample = handler.recv()  # blocks without the interpreter lock
+            except Exception:  # closed: the service or the session is stopping
+                return
+            while sample is not None:
+                self._on_sample(sample)
+                try:
+                    sample = handler.try_recv()  # what queued meanwhile, without waiting
+                except Exception:
+                    return
 
     def _on_sample(self, sample: Any) -> None:
         try:
@@ -453,6 +490,8 @@ class FleetService:
         for s in (*self._subs, self._live):
             with contextlib.suppress(Exception):  # the session may be closed already
                 s.undeclare()
+        for th in self._drains:  # their FIFOs are closed now: they end
+            th.join(timeout=1.0)
 
 
 def totals_by_name(totals: list[Totals]) -> Mapping[str, Totals]:
