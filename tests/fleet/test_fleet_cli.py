@@ -55,11 +55,6 @@ def test_fleet_run_prints_totals_and_records(fleet_run: tuple[dict, Path]) -> No
 def test_fleet_storage_runs_and_refuses_what_it_cannot_do(tmp_path: Path) -> None:
     rc, _, err = _run(["fleet", "--storage", "--keep", "0"])
     assert rc == 1 and "--keep must be > 0" in err
-    users = tmp_path / "users.txt"
-    users.write_text("s1:pw\n")
-    rc, _, err = _run(["fleet", "--storage", "--users", str(users), "--user", "fleet",
-                       "--password-file", str(users)])
-    assert rc == 1 and "access control on the storage router" in err
     rc, _, err = _run(["fleet", "--storage", "--listen", endpoint(free_port()),
                        "--duration", "0.3", "--interval", "0.1"])
     assert rc == 0 and "0 station boots" in err

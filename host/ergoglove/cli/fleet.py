@@ -56,6 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                         "gets back what it keeps, also of stations that are gone")
     p.add_argument("--keep", type=float, default=8 * 3600.0, metavar="S",
                    help="--storage: keep each station's messages S s (default 8 h)")
+    p.add_argument("--fleet-user", default="fleet", metavar="USER[,USER]",
+                   help="--storage --users: the users of the fleet services, who may read "
+                        "the whole site through the router (default fleet); every other "
+                        "user of --users is a station")
     p.add_argument("--summarize", metavar="FILE.mcap",
                    help="print a plant summary (Markdown) of a fleet recording and exit")
     p.add_argument("--json", action="store_true",
@@ -166,10 +170,23 @@ def _storage(a: argparse.Namespace) -> int:
 
     if not a.keep > 0:
         raise CliError("--keep must be > 0")
-    if a.users:
-        raise CliError("--storage with --users: access control on the storage router is "
-                       "not supported yet (docs/fleet.md)")
     security = security_from_args(a, a.site)
+    if a.users:
+        # The router holds the access control: stations and fleet services are all its
+        # clients (docs/fleet.md, "Security").
+        import dataclasses
+
+        from ..fleet.zconfig import read_dictionary
+        fleet_users = tuple(u for u in a.fleet_user.split(",") if u.strip())
+        known = read_dictionary(a.users)  # read once already: a bad file is refused above
+        unknown = [u for u in fleet_users if u not in known]
+        if not fleet_users or unknown:
+            raise CliError(f"--fleet-user {a.fleet_user!r}: not a user of --users "
+                           f"{a.users}")
+        security = dataclasses.replace(
+            security, acl_fleet_users=fleet_users,
+            acl_stations={u: st for u, st in security.acl_stations.items()
+                          if u not in fleet_users})
     z = open_zenoh(listen=a.listen or [DEFAULT_ENDPOINT], connect=a.connect,
                    security=security, site=a.site, mode="router")
     storage = FleetStorage(z, a.site, keep_s=a.keep)

@@ -12,7 +12,9 @@ Security (docs/fleet.md, "Security"), all Zenoh's own:
   dictionary file, each station its own user (by convention its station name);
 * access control on the fleet (:func:`station_acl`): a station's user may put only under
   ``ergoglove/<site>/<its name>/**``; everything else it sends is dropped by Zenoh at
-  the fleet's ingress, before the application sees it.
+  the fleet's ingress, before the application sees it. With the site's storage router
+  in between, the router applies the same rule (:func:`router_acl`), and lets the
+  fleet services' users read the site.
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ class Security:
     tls_cert: str = ""
     tls_key: str = ""
     acl_stations: Mapping[str, str] = field(default_factory=dict)  # user -> station
+    # The storage's router (``fleet --storage``): the users of fleet services, who may
+    # read the whole site through it. Empty: the fleet's own session holds the ACL.
+    acl_fleet_users: tuple[str, ...] = ()
 
 
 def _ok_endpoint(ep: str) -> str:
@@ -68,6 +73,36 @@ def station_acl(site: str, stations: Mapping[str, str]) -> dict[str, Any]:
         policies.append({"rules": ["fleet-asks", rid], "subjects": [sid]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
+
+
+def router_acl(site: str, stations: Mapping[str, str],
+               fleet_users: Iterable[str]) -> dict[str, Any]:
+    """The ``access_control`` of the site's router (``fleet --storage``), where stations
+    and fleet services are all remote clients: a station's user, as at the fleet, may
+    publish, reply and hold a token only under its own station's keys, and receives only
+    the subscriptions and queries of the site; a fleet service's user may subscribe to
+    and query the site, and receives what the stations and the storage send. A forged
+    put is dropped at the router's ingress, so the storage (in the router) never hears
+    it and no fleet service gets it; default deny."""
+    acl = station_acl(site, stations)
+    fleet_users = sorted(set(fleet_users))
+    if not fleet_users:
+        raise ValueError("the router's access control needs the fleet services' users")
+    clash = set(fleet_users) & set(stations)
+    if clash:
+        raise ValueError(f"users {sorted(clash)} are both a station and a fleet service")
+    site_keys = [f"{ROOT}/{site}/**"]
+    acl["rules"] += [
+        {"id": "fleet-reads", "permission": "allow", "flows": ["ingress"],
+         "messages": ["declare_subscriber", "query", "declare_liveliness_subscriber",
+                      "liveliness_query"], "key_exprs": site_keys},
+        {"id": "fleet-hears", "permission": "allow", "flows": ["egress"],
+         "messages": ["put", "delete", "reply", "liveliness_token", "declare_queryable"],
+         "key_exprs": site_keys}]
+    acl["subjects"].append({"id": "fleet-services", "usernames": fleet_users})
+    acl["policies"].append({"rules": ["fleet-reads", "fleet-hears"],
+                            "subjects": ["fleet-services"]})
+    return acl
 
 
 def read_dictionary(path: str | Path) -> dict[str, str]:
@@ -121,11 +156,14 @@ def make_config(*, listen: Sequence[str] = (), connect: Sequence[str] = (),
                     "connect_certificate": sec.tls_cert, "connect_private_key": sec.tls_key,
                     "enable_mtls": True}
         ins("transport/link/tls", json.dumps(tls))
-    if sec.acl_stations:
+    if sec.acl_fleet_users:
+        ins("access_control", json.dumps(router_acl(site, sec.acl_stations,
+                                                    sec.acl_fleet_users)))
+    elif sec.acl_stations:
         ins("access_control", json.dumps(station_acl(site, sec.acl_stations)))
     for k, v in extra:
         ins(k, json.dumps(v))
     return c
 
 
-__all__ = ["Security", "make_config", "read_dictionary", "station_acl"]
+__all__ = ["Security", "make_config", "read_dictionary", "router_acl", "station_acl"]
