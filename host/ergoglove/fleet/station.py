@@ -90,6 +90,9 @@ class StationPublisher:
         self._history: collections.deque[tuple[float, str, bytes]] = collections.deque()
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._closed = False  # set under _lock by close(): no put after it
+        self.put_errors = 0
+        self.last_put_error = ""
         import zenoh
 
         # BLOCK, not Zenoh's default DROP for puts: a full queue to a slow fleet waits
@@ -108,6 +111,10 @@ class StationPublisher:
 
     # ------------------------------------------------------------------ publishing
     def publish(self, channel: str, msg: dict[str, Any]) -> p.Envelope:
+        """Number, keep (ledger, history) and put one message. A put that fails (the
+        session closing, a link gone) loses nothing the fleet can ask back: the message
+        is in the history and the ledger, and the session goes on (counted in
+        ``put_errors``). After :meth:`close` nothing is put any more."""
         with self._lock:
             seq = self._seq[channel]
             self._seq[channel] = seq + 1
@@ -120,8 +127,16 @@ class StationPublisher:
             while h and h[0][0] < env.wall - self.history_s:
                 h.popleft()
             self.published += 1
-            # Under the lock: the order on the wire is the order of the seq numbers.
-            self._pubs[channel].put(data)
+            if self._closed:
+                return env
+            # Under the lock: the order on the wire is the order of the seq numbers, and
+            # close() undeclares no publisher while a put is in it (Zenoh refuses with
+            # "Already borrowed").
+            try:
+                self._pubs[channel].put(data)
+            except Exception as e:  # zenoh.ZError, RuntimeError from the binding
+                self.put_errors += 1
+                self.last_put_error = f"{type(e).__name__}: {e}"[:200]
         return env
 
     # ------------------------------------------------------------------ Sink
@@ -253,21 +268,25 @@ class StationPublisher:
 
     # ------------------------------------------------------------------ end
     def close(self, reason: str = "stopped") -> None:
-        """Say why the session ended, then leave (the token goes with it)."""
+        """Say why the session ended, then leave (the token goes with it). Safe while
+        other threads still publish (a session thread that has not stopped yet) and
+        when the fleet or the link vanished meanwhile: what comes after is kept in the
+        history, not put; a publisher or a queryable Zenoh cannot undeclare any more
+        (its session closed) is left to the session's close."""
         if self._stop.is_set():
             return
         self._stop.set()
         self._thread.join(timeout=1.0)
         self.ended = reason
-        try:
-            self._fault("session_ended", True, reason)
-            self.publish("status", self.status())
-        finally:
-            self._token.undeclare()
-            for qa in self._queryables:
-                qa.undeclare()
-            for pub in self._pubs.values():
-                pub.undeclare()
+        self._fault("session_ended", True, reason)
+        self.publish("status", self.status())
+        with self._lock:
+            self._closed = True  # no put from now on: the undeclares below are alone
+        for x in (self._token, *self._queryables, *self._pubs.values()):
+            try:
+                x.undeclare()
+            except Exception as e:  # the session closed under us: nothing to undeclare
+                self.last_put_error = f"undeclare: {type(e).__name__}: {e}"[:200]
 
 
 _CHANNEL_OF = {t: c for c, t in p.RECORDED.items()}
