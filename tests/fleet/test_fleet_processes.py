@@ -59,6 +59,16 @@ def test_killed_station_reported_within_2s_and_stations_never_mix() -> None:
             assert {led.station for led in st.boots.values()} == {name}
         assert fleet.bad == 0
         assert fleet.station_totals()[1].gaps == 0
+        # The fleet vanishes while line-2 streams (its session and links close mid-put);
+        # line-2 keeps its session, and Ctrl-C ends it the CLI's way: 130, no traceback
+        # (its close used to fail with Zenoh's "Already borrowed" and exit 1).
+        fleet.close()
+        fz.close()
+        time.sleep(0.5)
+        procs[1].send_signal(signal.SIGINT)
+        _, err = procs[1].communicate(timeout=15)
+        assert procs[1].returncode == 130, err.decode()[-2000:]
+        assert b"Traceback" not in err and b"Already borrowed" not in err
     finally:
         for pr in procs:
             if pr.poll() is None:

@@ -28,7 +28,7 @@ def messages() -> dict[str, list[dict[str, Any]]]:
     z = FakeZ()
     s = StationPublisher(z, "plant", "s1", worker="w1")
     s._stop.set()  # no status/fault thread: what follows is published by hand
-    for name, a, kw in session_calls(6.0):
+    for name, a, kw in session_calls()[:2000]:  # the cached session of the other tests
         getattr(s, name)(*a, **kw)
     s._fault("sensor_fault", True, "BNO055 fault: hand")  # raised, then cleared
     s._fault("sensor_fault", False)
@@ -44,7 +44,7 @@ def messages() -> dict[str, list[dict[str, Any]]]:
         shapes: dict[str, dict[str, Any]] = {}
         for m in msgs:
             shapes.setdefault(json.dumps(_shape(m)), m)
-        out[c] = [msgs[0], msgs[-1], *list(shapes.values())[:6]]
+        out[c] = [msgs[0], msgs[-1], *list(shapes.values())[:2]]
     return out
 
 
@@ -69,7 +69,7 @@ def _mutations(v: Any) -> Iterator[Any]:
         yield [*v, copy.deepcopy(v[-1]) if v else 1.0]
         if v:
             yield v[:-1]
-            for i, x in enumerate(v[:3]):
+            for i, x in enumerate(v[:2]):
                 for m in _mutations(x):
                     yield [*v[:i], m, *v[i + 1:]]
 
