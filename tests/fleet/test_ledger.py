@@ -3,6 +3,7 @@ the envelope's checks."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 import time
@@ -142,3 +143,27 @@ def test_killed_fleet_recording_still_summarises(tmp_path) -> None:
     (tmp_path / "x.mcap").write_bytes(b"not mcap")
     with pytest.raises(SummaryError):
         last_totals(tmp_path / "x.mcap")
+
+
+def test_rolling_window_and_shift_split(envelopes: list[p.Envelope]) -> None:
+    """30 min of glove frames (0.5 s apart on the session clock, 1 s apart on the wall),
+    AL1 for the first 15 min and AL3 after, across the 06:00 shift change: the window is
+    the last 10 min at its 10 s resolution, the shifts split at the change."""
+    base = next(e for e in envelopes if e.channel == "rula" and e.msg["kind"] == "glove")
+    day = 1_797_379_200  # 2026-12-16T00:00Z
+    w0 = day + 6 * 3600 - 900
+    led = Ledger("plant", "s1", "b", "w")
+    for i in range(1800):
+        msg = {**base.msg, "t": 0.5 * i, "valid": True,
+               "scores": {**base.msg["scores"], "action_level": 1 if i < 900 else 3}}
+        assert led.add(dataclasses.replace(base, seq=i, wall=float(w0 + i), msg=msg))
+    now = float(w0 + 1799)
+    # intervals end at walls w0+1 .. w0+1799; the window keeps buckets from w0+1190 on
+    assert led.window(now, 600.0) == pytest.approx([0, 0, 0, 610 * 0.5, 0])
+    assert led.level_s == pytest.approx([0, 900 * 0.5, 0, 899 * 0.5, 0])
+    assert led.by_shift["2026-12-15T22"] == pytest.approx([0, 899 * 0.5, 0, 0, 0])
+    assert led.by_shift["2026-12-16T06"] == pytest.approx([0, 0.5, 0, 899 * 0.5, 0])
+    led.prune(now, 700.0)  # what is older than the window's reach is forgotten...
+    assert led.window(now, 600.0) == pytest.approx([0, 0, 0, 610 * 0.5, 0])
+    assert sum(led.window(now, 1e9)) < sum(led.level_s)  # ...but not the totals
+    assert led.level_s == pytest.approx([0, 900 * 0.5, 0, 899 * 0.5, 0])
