@@ -6,14 +6,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import threading
+from pathlib import Path
 from typing import Any
 
 import pytest
 from fleet_helpers import (
     FakeZ,
+    endpoint,
     fleet_session,
     free_port,
     replay_into,
+    run_cli,
     session_calls,
     station_session,
     wait_until,
@@ -26,6 +31,7 @@ from ergoglove.fleet.station import GLOVE_SILENT_S, StationPublisher
 from ergoglove.fleet.view import render
 
 SITE = "plant"
+GLOVE_SIM = Path(__file__).resolve().parents[2] / "build" / "glove-sim"
 _FAULT_FLAG = 0x02  # SPEC: SENSOR flags bit 1, the BNO055 reported a fault
 
 
@@ -183,4 +189,39 @@ def test_terminal_view_shows_each_station_and_worker() -> None:
     assert " 50%  50%   0%   0% (1.0 min)" in lines["a"]
     assert "  0%   0%  50%  50% (2.0 min)" in lines["a"]
     assert "4 (3)" in lines["a"] and "│ 7 " in lines["a"]
+
+
+
+@pytest.mark.skipif(not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
+                    reason="needs build/glove-sim (make glove-sim)")
+def test_station_drives_a_robot_as_monitor_does_and_publishes_its_answers() -> None:
+    port = free_port()
+    fz = fleet_session(port)
+    fleet = FleetService(fz, SITE)
+    robot: list[p.Envelope] = []
+    fleet.on_update = lambda env: robot.append(env) if env.channel == "robot" else None
+    out: list[tuple[int, str, str]] = []
+    try:
+        th = threading.Thread(target=lambda: out.append(run_cli(
+            ["station", "-q", "--name", "rb-1", "--connect", endpoint(port), "--port",
+             "glove-sim", "--skeleton", "sim", "--robot", "baxter-sim", "--duration", "4"])))
+        th.start()
+        th.join(60)
+        rc, _, err = out[0]
+        assert rc == 0, err
+        assert wait_until(lambda: "rb-1" in fleet.stations and fleet.stations["rb-1"].boots)
+        led = next(iter(fleet.stations["rb-1"].boots.values()))
+        assert led.decisions >= 1
+        # each decision: the command, the robot's answer and its completion, from the
+        # simulated Baxter (not the --robot-done-after stand-in)
+        kinds = [e.msg["kind"] for e in robot]
+        assert not any(e.msg["simulated"] for e in robot)
+        assert kinds.count("command") == led.decisions and "result" in kinds, kinds
+        assert f"robot: {led.decisions} commands, {led.decisions} accepted" in err
+        rc, _, err = run_cli(["station", "--name", "rb-2", "--port", "loop://", "--robot",
+                              "baxter", "--connect", endpoint(port)])
+        assert rc == 1 and err.count("\n") == 1 and "--robot must be" in err
+    finally:
+        fleet.close()
+        fz.close()
 

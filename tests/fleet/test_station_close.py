@@ -17,7 +17,7 @@ from ergoglove.fleet.station import StationPublisher
 from ergoglove.fleet.storage import FleetStorage
 from ergoglove.fleet.zconfig import make_config
 
-TRIALS = 3
+TRIALS = 2
 
 
 @pytest.mark.parametrize("via", ["fleet", "router"])

@@ -118,6 +118,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--robot-done-after", type=float, default=2.0, metavar="S",
                    help="with no robot attached, count a decision carried out S s after "
                         "it (as monitor does; default 2)")
+    p.add_argument("--robot", metavar="SPEC",
+                   help="attach a robot, as monitor does: baxter-sim, or "
+                        "rosbridge://HOST:9090 for a real Baxter; its commands and answers "
+                        "are published on robot (default: none)")
     p.add_argument("--history", type=float, default=300.0, metavar="S",
                    help="seconds of messages kept for the history query (default 300)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
@@ -174,12 +178,20 @@ def run(a: argparse.Namespace) -> int:
     kwargs: dict[str, Any] = {}
     if conf is not None:
         kwargs = {"scoring": conf.scoring_config(), "assistant": conf.assistant_config()}
-    z = open_zenoh(listen=[], connect=a.connect or [DEFAULT_ENDPOINT], security=security,
-                   mode="client" if a.via_router else "peer",
-                   site=a.site)
+    from .monitor import _close_robot, _make_robot
+    robot = _make_robot(a.robot) if a.robot is not None else None  # a bad spec: one line
+    try:
+        z = open_zenoh(listen=[], connect=a.connect or [DEFAULT_ENDPOINT],
+                       security=security, mode="client" if a.via_router else "peer",
+                       site=a.site)
+    except BaseException:
+        if robot is not None:
+            _close_robot(robot)
+        raise
     sim = None
     port = a.port
-    transport = skeletons = station = None
+    transport = skeletons = station = link = None
+    link_open = False
     try:
         if port == "glove-sim":
             sim = SimGlove()
@@ -192,16 +204,27 @@ def run(a: argparse.Namespace) -> int:
         station = StationPublisher(
             z, a.site, a.name, worker=worker, history_s=a.history,
             identity={"glove_port": a.port, "skeleton_source": skeleton or "",
-                      "calibration_source": str(cal_file) or "nominal"},
+                      "calibration_source": str(cal_file) or "nominal",
+                      "robot": a.robot or ""},
             settings={"pipeline": pipeline.config.to_json(),
-                      "robot_done_after_s": a.robot_done_after},
+                      "robot_done_after_s": a.robot_done_after if robot is None
+                      else None},
             calibration=config_to_json(cal),
             counters=lambda: holder["session"].decoder.counters if "session" in holder
             else {},
             skeleton_error=lambda: holder["rec"].stats.skeleton_error if "rec" in holder
             else "")
-        session = Session(pipeline, station, robot_done_after=a.robot_done_after)
+        session = Session(pipeline, station,
+                          robot_done_after=a.robot_done_after if robot is None else None)
         holder["session"] = session
+        if robot is not None:
+            from ..robot.live import RobotLink
+
+            # the robot's commands and answers reach the station through the session
+            link = RobotLink(robot, session, threshold=pipeline.config.assistant.threshold)
+            session.on_step = link.on_step
+            link.start()
+            link_open = True
         rec = LiveRecorder(session, transport, skeletons=skeletons, duration=a.duration)
         holder["rec"] = rec
         failure: list[BaseException] = []
@@ -234,11 +257,22 @@ def run(a: argparse.Namespace) -> int:
         reason = rec.stats.reason or "stopped"
         if failure:
             reason = f"error: {failure[0]}"
+        if link is not None:
+            link_open = False
+            link.close()  # stops the robot's motion before the station says it ended
+            print(f"station {a.name}: {link.summary()}", file=sys.stderr)
         station.close(reason)
+        if link is not None and link.error is not None:
+            raise CliError(f"robot {a.robot} failed: {link.error}")
         if failure:
             raise CliError(f"reading {a.port} failed: {failure[0]}")
         time.sleep(0.1)  # let the last status leave before the session closes
     finally:
+        if link is not None:
+            if link_open:
+                link.close()
+        elif robot is not None:
+            _close_robot(robot)
         if station is not None:
             station.close("stopped")
         if transport is not None:
