@@ -1,7 +1,7 @@
 """Many stations into one fleet service: Zenoh vs plain UDP JSON, in the same run.
 
     python bench/bench_fleet.py [--stations 1,10,50,200] [--seconds 5] [--json FILE]
-                                [--no-doc]
+                                [--no-doc] [--station-procs K]
 
 Each simulated station publishes what a real station publishes for a real session (the
 synthetic session of tests/recording: 100 Hz glove samples, 30 Hz skeleton frames, the
@@ -9,8 +9,10 @@ angles and RULA of every scored frame, decisions, robot events), paced at the se
 own rate, each message in the fleet envelope (docs/fleet.md) with its own station name,
 boot and sequence numbers. The receiving side does the same work in both cases: decode
 and check every envelope of the channels the fleet counts (``fleet.service.COUNTED``:
-RULA, decisions, robot, fault, status) and count it in the station's ledger. Zenoh:
-stations publish every channel on up to 10 Zenoh peer sessions connected over
+RULA, decisions, robot, fault, status) and count it in the station's ledger. The
+stations run in their own process (K of them with ``--station-procs K``): real stations
+are other machines and do not share the fleet's interpreter lock. Zenoh: stations
+publish every channel on up to 10 Zenoh peer sessions per process connected over
 tcp/127.0.0.1 to the fleet service's session (``FleetService``, the real one); Zenoh
 sends a key only where it is subscribed, so the samples, skeleton frames and angles cost
 the station a put and never cross the link. Baseline: the same envelope bytes as UDP
@@ -18,13 +20,14 @@ datagrams on 127.0.0.1 (the transport of the existing skeleton feed), one socket
 sending session, into one receiving socket; its stations send only the counted
 channels (a feed built for the fleet would not send what nobody reads).
 
-Measured, on one clock (both ends are in this process, ``time.time``): throughput
-(messages counted per second), p99 latency from a message's publish to the moment the
-fleet has counted it, messages not counted 2 s after the last publish (lost, or still
-queued behind a receiver that cannot keep up: both fail "no message lost"), CPU
-seconds of the whole process per station-second, and the resident memory it grew by.
-Publishing and receiving share this process's 2 cores and Python's GIL: when the
-publishers cannot keep the pace, the achieved rate is what is reported.
+Measured, on one clock (``time.time``, the machine's real-time clock, read by the
+stations' processes and the fleet's alike): throughput (messages counted per second),
+p99 latency from a message's publish to the moment the fleet has counted it, messages
+not counted 2 s after the last publish (lost, or still queued behind a receiver that
+cannot keep up: both fail "no message lost"), CPU seconds of the receiving process and
+of the stations' processes per station-second, and the resident memory the receiver
+grew by. Stations and fleet share the machine's 2 cores: when the stations cannot keep
+the pace, the achieved rate is what is reported.
 """
 
 from __future__ import annotations
