@@ -6,6 +6,7 @@ any float, an array one item longer or shorter)."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 from collections.abc import Iterator
 from typing import Any
@@ -102,7 +103,10 @@ def test_decode_refuses_what_json_loads_would_let_through() -> None:
     env = p.Envelope("plant", "s1", "w1", "b1", "fault", 3, 1.0,
                      {"t": 1.0, "kind": "sensor_fault", "active": True, "detail": "x"})
     good = env.encode()
-    assert p.decode(p.key("plant", "s1", "fault"), good) == env
+    got = p.decode(p.key("plant", "s1", "fault"), good)
+    assert got == env and repr(got) == repr(env)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        got.seq = 4  # type: ignore[misc]
     bad = {
         "NaN": good.replace(b'"t":1.0', b'"t":NaN'),
         "Infinity": good.replace(b'"t":1.0', b'"t":Infinity'),

@@ -204,8 +204,14 @@ def decode(key_expr: str | None, payload: bytes) -> Envelope:
             raise PayloadError(f"{channel}: a number is out of range") from None
         # the two disagree: a bug, and the message is refused rather than trusted
         raise PayloadError(f"{channel}: refused by the compiled schema check")
-    return Envelope(d["site"], d["station"], d["worker"], d["boot"], channel, seq,
-                    float(wall), d["msg"])
+    # The frozen dataclass's fields set as its __init__ sets them, without its
+    # object.__setattr__ per field (half of what building an Envelope costs, and this
+    # runs for every message).
+    env = object.__new__(Envelope)
+    env.__dict__.update(site=d["site"], station=d["station"], worker=d["worker"],
+                        boot=d["boot"], channel=channel, seq=seq, wall=float(wall),
+                        msg=d["msg"])
+    return env
 
 
 def query_params(text: str) -> dict[str, str]:
