@@ -457,8 +457,10 @@ def main() -> int:
                  f"{z0.cpu_per_station * 1e3:.2f} -> {z1.cpu_per_station * 1e3:.2f} ms CPU "
                  f"per station-second, UDP JSON {u0.cpu_per_station * 1e3:.2f} -> "
                  f"{u1.cpu_per_station * 1e3:.2f}.")
+    load_end = os.getloadavg()[0]  # this run's own load is in it: 1-2 on 2 cores
     lines = [f"Measured by `{cmd}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-             f"{os.cpu_count()} cores, load average {load:.1f} when it started"
+             f"{os.cpu_count()} cores, load average {load:.1f} when it started, "
+             f"{load_end:.1f} at the end"
              + (": other work on the machine, the figures are to be rerun on a quiet one"
                 if load > (os.cpu_count() or 1) else "") + "). One station "
              f"publishes {per_station:,.0f} messages/s, {counted:,.0f} of them on the "
