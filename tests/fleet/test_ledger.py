@@ -3,55 +3,23 @@ the envelope's checks."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 import time
 
 import pytest
-from fleet_helpers import Capture, session_calls
+from fleet_helpers import Capture, FakeZ, session_calls
 
 from ergoglove.fleet import protocol as p
 from ergoglove.fleet.ledger import Ledger, RangeSet, Shifts
 from ergoglove.fleet.station import StationPublisher
 
 
-class _FakePub:
-    def __init__(self, out: list[bytes]) -> None:
-        self.out = out
-
-    def put(self, data: bytes) -> None:
-        self.out.append(data)
-
-    def undeclare(self) -> None:
-        pass
-
-
-class _FakeZ:
-    """Enough of a zenoh.Session for a StationPublisher that goes nowhere."""
-
-    def __init__(self) -> None:
-        self.out: list[bytes] = []
-
-    def declare_publisher(self, key: str, **kw: object) -> _FakePub:
-        return _FakePub(self.out)
-
-    def declare_queryable(self, key: str, cb: object) -> _FakePub:
-        return _FakePub([])
-
-    def liveliness(self) -> _FakeZ:
-        return self
-
-    def declare_token(self, key: str) -> _FakePub:
-        return _FakePub([])
-
-    def is_closed(self) -> bool:
-        return False
-
-
 @pytest.fixture(scope="module")
 def envelopes() -> list[p.Envelope]:
     """A real session's messages as a station encodes them."""
-    z = _FakeZ()
+    z = FakeZ()
     s = StationPublisher(z, "plant", "s1", worker="w1")
     s._stop.set()  # no status/fault thread: only the session's messages
     for name, a, kw in session_calls():
@@ -122,6 +90,12 @@ def test_shifts() -> None:
     # 10:00 UTC is 05:00 at UTC-5: still the night shift that began yesterday 18:00
     assert Shifts((6, 18), utc_offset_h=-5).label(day + 10 * 3600) == "2026-12-15T18"
     assert time.gmtime(day).tm_hour == 0
+    # the label is kept per local hour: the same as computed afresh, at any offset
+    rng = random.Random(7)
+    for sh in (Shifts(), Shifts((0, 8, 16), 5.5), Shifts((7,), -3.25)):
+        for _ in range(3000):
+            w = day + rng.uniform(-40 * 86400, 40 * 86400)
+            assert sh.label(w) == sh._label(w), (sh, w)
 
 
 def test_decode_refuses() -> None:
@@ -169,3 +143,27 @@ def test_killed_fleet_recording_still_summarises(tmp_path) -> None:
     (tmp_path / "x.mcap").write_bytes(b"not mcap")
     with pytest.raises(SummaryError):
         last_totals(tmp_path / "x.mcap")
+
+
+def test_rolling_window_and_shift_split(envelopes: list[p.Envelope]) -> None:
+    """30 min of glove frames (0.5 s apart on the session clock, 1 s apart on the wall),
+    AL1 for the first 15 min and AL3 after, across the 06:00 shift change: the window is
+    the last 10 min at its 10 s resolution, the shifts split at the change."""
+    base = next(e for e in envelopes if e.channel == "rula" and e.msg["kind"] == "glove")
+    day = 1_797_379_200  # 2026-12-16T00:00Z
+    w0 = day + 6 * 3600 - 900
+    led = Ledger("plant", "s1", "b", "w")
+    for i in range(1800):
+        msg = {**base.msg, "t": 0.5 * i, "valid": True,
+               "scores": {**base.msg["scores"], "action_level": 1 if i < 900 else 3}}
+        assert led.add(dataclasses.replace(base, seq=i, wall=float(w0 + i), msg=msg))
+    now = float(w0 + 1799)
+    # intervals end at walls w0+1 .. w0+1799; the window keeps buckets from w0+1190 on
+    assert led.window(now, 600.0) == pytest.approx([0, 0, 0, 610 * 0.5, 0])
+    assert led.level_s == pytest.approx([0, 900 * 0.5, 0, 899 * 0.5, 0])
+    assert led.by_shift["2026-12-15T22"] == pytest.approx([0, 899 * 0.5, 0, 0, 0])
+    assert led.by_shift["2026-12-16T06"] == pytest.approx([0, 0.5, 0, 899 * 0.5, 0])
+    led.prune(now, 700.0)  # what is older than the window's reach is forgotten...
+    assert led.window(now, 600.0) == pytest.approx([0, 0, 0, 610 * 0.5, 0])
+    assert sum(led.window(now, 1e9)) < sum(led.level_s)  # ...but not the totals
+    assert led.level_s == pytest.approx([0, 900 * 0.5, 0, 899 * 0.5, 0])
