@@ -74,7 +74,9 @@ class DemoOptions:
     # settings_record: file, values, sources).
     settings: tuple[tuple[str, Any], ...] = ()
     settings_record: dict[str, Any] | None = None
-    arm: str | None = None  # --arm (docs/ergonomics.md); None: the glove's arm alone
+    # --arm, the working arm (docs/ergonomics.md): both arms scored; None: the glove's
+    # arm alone (the study's choice)
+    arm: str | None = "auto"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s >= MIN_TARGET_S):

@@ -96,7 +96,9 @@ class LoopConfig:
     # drift), scored by the one Pipeline of live, demo and replay. False: the old
     # in-process decoder with the clock known exactly (kept for comparison).
     wire: bool = True
-    # --arm (issue 12, docs/ergonomics.md): None scores the calibrated arm alone
+    # --arm (issue 12, docs/ergonomics.md): None scores the calibrated arm alone, the
+    # study's choice (its worker works with the glove's arm; the second arm would cost
+    # it ~14 % of its speed); the demo passes its --arm (default auto: both arms)
     arm: str | None = None
 
     def __post_init__(self) -> None:

@@ -41,8 +41,8 @@ class Step:
     """What one input produced: the scored frame at its time and, rarely, a decision.
 
     ``status``: the assistant's state after this frame, in words (why no decision).
-    ``both``: with an arm choice (``Pipeline(arm=...)``), both arms and the working arm
-    (``frame`` is then the working arm's); ``None`` when one arm is scored (default).
+    ``both``: both arms and the working arm (``frame`` is the working arm's); ``None``
+    when one arm is scored (``Pipeline(arm=None)``).
     """
 
     kind: StepKind
@@ -132,27 +132,39 @@ class PipelineConfig:
     scoring: ScoringConfig = field(default_factory=ScoringConfig)
     assistant: AssistantConfig = field(default_factory=AssistantConfig)
     smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING
-    # ``--arm``: None scores the calibration's arm alone (the behaviour before issue 12);
-    # left/right/auto/both score both arms and pick the working arm (ergonomics.arms).
-    arm: ArmChoice | None = None
+    # ``--arm``, the working arm (ergonomics.arms): both arms are scored in every frame
+    # and the assistant acts on the working one; ``auto`` (default, = ``both``) is the
+    # glove's arm while its data is fresh, else the more active arm; left/right fix it.
+    # None scores the calibration's arm alone: recordings made before both arms were
+    # the default (no ``arm`` in their config) replay that way, and the study opts in.
+    arm: ArmChoice | None = "auto"
+    # both arms' scores side by side in /rula and on the monitor (with an ``arm``);
+    # False only in recordings from before it was the default, where ``--arm`` other
+    # than ``both`` recorded the working arm alone
+    side_by_side: bool = True
 
     def __post_init__(self) -> None:
         if self.arm is not None:
             parse_arm_choice(self.arm)
 
     def to_json(self) -> dict[str, Any]:
-        d = {"scoring": _to_json(self.scoring), "assistant": _to_json(self.assistant),
-             "smoothing": _to_json(self.smoothing)}
-        # only when chosen: recordings without an arm choice stay as they were
-        return d if self.arm is None else d | {"arm": self.arm}
+        return {"scoring": _to_json(self.scoring), "assistant": _to_json(self.assistant),
+                "smoothing": _to_json(self.smoothing), "arm": self.arm,
+                "side_by_side": self.side_by_side}
 
     @classmethod
     def from_json(cls, d: Any) -> PipelineConfig:
         if not isinstance(d, Mapping):
             raise ValueError("pipeline config: expected an object")
-        unknown = set(d) - {"scoring", "assistant", "smoothing", "arm"}
+        unknown = set(d) - {"scoring", "assistant", "smoothing", "arm", "side_by_side"}
         if unknown:
             raise ValueError(f"pipeline config: unknown keys {sorted(unknown)}")
+        arm = None if d.get("arm") is None else parse_arm_choice(d["arm"])
+        # Older recordings: no ``arm`` = one arm; an ``arm`` without ``side_by_side``
+        # showed both arms with ``both`` only. Replay rebuilds exactly what they wrote.
+        side = d.get("side_by_side", arm == "both")
+        if not isinstance(side, bool):
+            raise ValueError(f"pipeline config: side_by_side must be true/false, got {side!r}")
         sm = d.get("smoothing", _to_json(DEFAULT_SMOOTHING))
         assistant = d.get("assistant", {})
         if isinstance(assistant, Mapping) and "hysteresis_deg" not in assistant:
@@ -163,7 +175,7 @@ class PipelineConfig:
             assistant=dataclass_from_json(AssistantConfig, assistant, "assistant"),
             smoothing=None if sm is None else dataclass_from_json(OneEuroConfig, sm,
                                                                   "smoothing"),
-            arm=None if d.get("arm") is None else parse_arm_choice(d["arm"]),
+            arm=arm, side_by_side=side,
         )
 
 
@@ -234,19 +246,22 @@ class Pipeline:
         scoring: ScoringConfig | None = None,
         assistant: AssistantConfig | None = None,
         smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
-        arm: ArmChoice | None = None,
+        arm: ArmChoice | None = "auto",
+        side_by_side: bool = True,
     ) -> None:
         self.calibration = calibration
         self.config = PipelineConfig(scoring or ScoringConfig(), assistant or AssistantConfig(),
-                                     smoothing, arm)
-        # ``arm`` chosen: both arms scored, the assistant acts on the working arm.
+                                     smoothing, arm, side_by_side)
+        # Both arms scored, the assistant acts on the working arm (``arm=None``: the
+        # calibration's arm alone).
         self.arms: BothArmsScorer | None = None
         if arm is None:
             self.scorer = StreamScorer(calibration, self.config.scoring,
                                        smoothing=self.config.smoothing)
         else:
             self.arms = BothArmsScorer(calibration, self.config.scoring, arm=arm,
-                                       smoothing=self.config.smoothing)
+                                       smoothing=self.config.smoothing,
+                                       side_by_side=side_by_side)
             self.scorer = self.arms.scorer(calibration.arm)  # the glove's arm
         self.assistant = Assistant(calibration, self.config.assistant)
         self.glove_clock = GloveClock()
@@ -256,7 +271,7 @@ class Pipeline:
     @classmethod
     def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
         return cls(calibration, config.scoring, config.assistant, config.smoothing,
-                   config.arm)
+                   config.arm, config.side_by_side)
 
     @property
     def executing(self) -> Decision | None:

@@ -252,7 +252,10 @@ def test_station_answers_queries(port: int) -> None:
 
         def ask(what: str, params: str = "") -> list[bytes]:
             sel = p.query_key(SITE, "qa-1", what) + (f"?{params}" if params else "")
-            return [r.ok.payload.to_bytes() for r in fz.get(sel, timeout=2) if r.ok]
+            # NONE: the default consolidation keeps only the last reply of a key, and a
+            # history of more than one chunk (both arms' /rula) is several replies
+            return [r.ok.payload.to_bytes() for r in fz.get(
+                sel, timeout=2, consolidation=zenoh.ConsolidationMode.NONE) if r.ok]
 
         assert wait_until(lambda: ask("identity"), 3)
         ident = json.loads(ask("identity")[0])

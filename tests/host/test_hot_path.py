@@ -86,7 +86,7 @@ def _session(seconds: float, seed: int = 7) -> Iterator[tuple[str, float, Any]]:
 
 def _run(events: list[tuple[str, float, Any]], reference: bool) -> list[Step | None]:
     cal, _ = rec_synth.calibration()
-    pipe = Pipeline(cal)
+    pipe = Pipeline(cal, arm=None)  # one scorer: its _score_frame calls are counted
     pipe.scorer.reuse_scores = not reference
     rx, tr = Receiver(synchronised=True), SampleTracker()
     out: list[Step | None] = []

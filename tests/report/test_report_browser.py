@@ -4,6 +4,7 @@ is known from the RULA worksheet by hand."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -214,7 +215,9 @@ def test_both_arms_are_reported_each_with_its_grand_score(tmp_path: Path) -> Non
     """/rula steps of two arms (as a two-arm scorer writes them, with "arm"): the report
     gives each arm its own grand score and time per action level."""
     path = tmp_path / "two.mcap"
-    w = RecordingWriter(path, rec_synth.session_info(), foxglove=False)
+    # one /rula message per arm: no working arm (arm=None), each arm its own steps
+    info = dataclasses.replace(rec_synth.session_info(), config=PipelineConfig(arm=None))
+    w = RecordingWriter(path, info, foxglove=False)
     for i in range(400):  # 4 s at 100 Hz per arm: right at grand 5 (level 3), left at 2
         t = 1000.0 + i * 0.01
         for arm, grand, level, a in (("right", 5, 3, 4), ("left", 2, 1, 2)):

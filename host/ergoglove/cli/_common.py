@@ -182,12 +182,12 @@ def pipeline_kwargs(cfg: Config) -> dict[str, object]:
     return {"scoring": cfg.scoring_config(), "assistant": cfg.assistant_config()}
 
 
-ARM_HELP = ("which arm to score (issue 12): left/right fix the working arm, auto takes "
-            "the arm that wears the glove while its data is fresh, else the more active "
-            "one over 3 s, both does the same and shows and records both arms side by "
-            "side; both arms are scored with any of them. Default: the calibration's arm "
-            "alone (without a calibration: left/right also give the glove's arm, else "
-            "person.arm of the settings)")
+ARM_HELP = ("the working arm, the one the assistant acts on (issue 12); both arms are "
+            "scored in every frame and recorded side by side whatever it is. auto "
+            "(default): the arm that wears the glove while its data is fresh, else the "
+            "more active one over 3 s; left/right fix it; both = auto. Without "
+            "--calibration, left/right also give the glove's arm, else person.arm of "
+            "the settings")
 
 
 def add_arm_arg(p: argparse.ArgumentParser) -> None:

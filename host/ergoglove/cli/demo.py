@@ -67,7 +67,7 @@ def run(a: argparse.Namespace) -> int:
                            headless=a.headless or not sys.stdout.isatty(),
                            glove_sim=a.glove_sim, foxglove=a.foxglove, robot=a.robot,
                            settings=study_settings(cfg), settings_record=settings_record(cfg),
-                           arm=a.arm)
+                           arm=a.arm or "auto")
         live = None
         if not opts.headless:
             from ..monitor.live import live_display

@@ -105,7 +105,7 @@ def run(a: argparse.Namespace) -> int:
     skeleton = a.skeleton
     if skeleton is None and conf.source_of("skeleton.source") != "default":
         skeleton = conf.skeleton.source
-    pipeline = Pipeline(cal, **pipeline_kwargs(conf), arm=a.arm)  # type: ignore[arg-type]
+    pipeline = Pipeline(cal, **pipeline_kwargs(conf), arm=a.arm or "auto")  # type: ignore[arg-type]
     robot = _make_robot(a.robot) if a.robot is not None else None
     try:
         transport = create_transport(a.port, baudrate=a.baudrate)

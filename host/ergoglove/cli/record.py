@@ -142,7 +142,7 @@ def run(a: argparse.Namespace) -> int:
     if not cal_file and not a.quiet:
         print("ergoglove record: no --calibration: scoring with nominal values",
               file=sys.stderr)
-    pipeline = Pipeline(cal, **pipeline_kwargs(cfg), arm=a.arm)  # type: ignore[arg-type]
+    pipeline = Pipeline(cal, **pipeline_kwargs(cfg), arm=a.arm or "auto")  # type: ignore[arg-type]
     info = SessionInfo(cal, pipeline.config, calibration_source=cal_source,
                        glove_port=a.port, skeleton_source=skeleton,
                        notes={"robot_done_after": a.robot_done_after,

@@ -68,7 +68,8 @@ def _with_arm(rec: object, arm: str) -> object:
         cfg = PipelineConfig.from_json(s.get("config", {}))
     except (ValueError, TypeError) as e:
         raise RecordingError(f"{rec.path}: /session config unusable: {e}") from None  # type: ignore[attr-defined]
-    return dataclasses.replace(cfg, arm=arm)
+    # re-scored the way new recordings are: both arms side by side
+    return dataclasses.replace(cfg, arm=arm, side_by_side=True)
 
 
 def run(a: argparse.Namespace) -> int:

@@ -9,7 +9,8 @@ The working arm (``arm="auto"``): the arm that wears the glove while its data is
 without it, the more active arm over the last ``window_s`` seconds - the path length of
 each wrist in the camera frame - switching only when the other arm's path is longer by
 ``switch_ratio`` (a person using both arms equally would otherwise flip every frame).
-``arm="left"``/``"right"`` fixes it; either way both arms are scored.
+``arm="left"``/``"right"`` fixes it; either way both arms are scored, and
+``both`` is ``auto`` (kept for the command lines and recordings that name it).
 """
 
 from __future__ import annotations
@@ -21,9 +22,17 @@ from typing import Literal
 
 import numpy.typing as npt
 
+from . import scalar as sc
 from .calibration import PersonCalibration
 from .filters import OneEuroConfig
-from .scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
+from .scoring import (
+    DEFAULT_SMOOTHING,
+    ArmFrame,
+    ScoringConfig,
+    StreamScorer,
+    _next_time,
+    _one_skeleton,
+)
 from .skeleton import JOINT_INDEX, Arm, Skeleton
 
 ArmChoice = Literal["left", "right", "both", "auto"]
@@ -58,7 +67,10 @@ class BothArmsFrame:
     left: ArmFrame
     working_arm: Arm
     working_reason: str  # "glove", "more active", "fixed"
-    choice: ArmChoice = "auto"  # what was asked for (``both``: both shown and recorded)
+    choice: ArmChoice = "auto"  # what was asked for
+    # both arms' scores side by side in /rula and on the monitor: always, except when
+    # replaying a recording made before that was the default (only ``--arm both`` then)
+    side_by_side: bool = True
 
     @property
     def working(self) -> ArmFrame:
@@ -82,16 +94,26 @@ class BothArmsScorer:
     def __init__(self, calibration: PersonCalibration, config: ScoringConfig | None = None,
                  *, arm: ArmChoice = "auto", window_s: float = 3.0,
                  switch_ratio: float = 1.2,
-                 smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING) -> None:
+                 smoothing: OneEuroConfig | None = DEFAULT_SMOOTHING,
+                 side_by_side: bool = True) -> None:
         parse_arm_choice(arm)
         if not (window_s > 0 and switch_ratio >= 1.0):
             raise ValueError("window_s must be > 0 and switch_ratio >= 1")
         self.choice = arm
+        self.side_by_side = bool(side_by_side)
         self.glove_arm: Arm = calibration.arm
         other = other_arm_calibration(calibration)
+        # One filter over both arms' joints (9 of each arm's 12 are the trunk's, shared):
+        # the arms' own scorers take the filtered joints (``_take_joints``).
         self._scorers = {
-            calibration.arm: StreamScorer(calibration, config, smoothing=smoothing),
-            other.arm: StreamScorer(other, config, smoothing=smoothing)}
+            calibration.arm: StreamScorer(calibration, config, smoothing=None),
+            other.arm: StreamScorer(other, config, smoothing=None)}
+        self._filter = sc.ScalarOneEuro(smoothing) if smoothing is not None else None
+        idx = {a: sc.stream_joint_indices(a) for a in ("right", "left")}
+        self._union = tuple(sorted(set(idx["right"]) | set(idx["left"])))
+        at = {k: i for i, k in enumerate(self._union)}
+        self._pick = {a: tuple(at[k] for k in idx[a]) for a in ("right", "left")}
+        self._wrist_at = {a: 3 * JOINT_INDEX[f"{a}_wrist"] for a in ("right", "left")}
         self.calibrations = {calibration.arm: calibration, other.arm: other}
         self.config = self._scorers[calibration.arm].config
         self.window_s, self.switch_ratio = float(window_s), float(switch_ratio)
@@ -110,11 +132,11 @@ class BothArmsScorer:
         """Path length (m) of the arm's wrist over the last ``window_s`` seconds."""
         return self._sums[arm]
 
-    def _track(self, sk: Skeleton, t: float) -> None:
-        p = sk.positions
+    def _track(self, flat: list[float], t: float) -> None:
+        """``flat``: the frame's positions as they came (not smoothed), one list."""
         for arm in ("left", "right"):
-            w = p[JOINT_INDEX[f"{arm}_wrist"]]
-            wt = (float(w[0]), float(w[1]), float(w[2]))
+            k = self._wrist_at[arm]
+            wt = (flat[k], flat[k + 1], flat[k + 2])
             last = self._last_wrist[arm]
             if all(math.isfinite(v) for v in wt):
                 if last is not None:
@@ -143,15 +165,22 @@ class BothArmsScorer:
 
     def _frame(self, t: float, right: ArmFrame, left: ArmFrame) -> BothArmsFrame:
         arm, why = self._working(t)
-        f = BothArmsFrame(t, right, left, arm, why, self.choice)
+        f = BothArmsFrame(t, right, left, arm, why, self.choice, self.side_by_side)
         self.latest = f
         return f
 
     def push_skeleton(self, skeleton: Skeleton) -> BothArmsFrame:
-        t = float(skeleton.timestamp)
-        r = self._scorers["right"].push_skeleton(skeleton)
-        lf = self._scorers["left"].push_skeleton(skeleton)
-        self._track(skeleton, t)
+        # StreamScorer.push_skeleton for both arms, their joints filtered together
+        rs, ls = self._scorers["right"], self._scorers["left"]
+        _one_skeleton(skeleton)
+        t = _next_time("skeleton", skeleton.timestamp, rs._skeleton_t)
+        flat = skeleton.positions.ravel().tolist()
+        x = [flat[i] for i in self._union]
+        if self._filter is not None:
+            x = self._filter(t, x)
+        r = rs._take_joints(t, [x[i] for i in self._pick["right"]], skeleton)
+        lf = ls._take_joints(t, [x[i] for i in self._pick["left"]], skeleton)
+        self._track(flat, t)
         return self._frame(t, r, lf)
 
     def push_glove(self, t: float, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike

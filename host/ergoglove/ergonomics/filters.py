@@ -9,7 +9,8 @@ derivative itself low-passed at ``d_cutoff``; ``alpha = 1 / (1 + 1 / (2 pi fc dt
 from __future__ import annotations
 
 import math
-import statistics
+from bisect import bisect_left, insort
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
@@ -151,19 +152,26 @@ class SegmentLengthLearner:
     def __init__(self, a0: float, b0: float, window: int = 150) -> None:
         if window < 1:
             raise ValueError(f"window must be >= 1, got {window}")
-        self._ua: list[float] = []
-        self._lo: list[float] = []
+        # each segment: its last measurements in arrival order, and the same sorted
+        # (the median read off it; sorting 150 values every frame cost ~3 us a segment)
+        self._ua: tuple[deque[float], list[float]] = (deque(), [])
+        self._lo: tuple[deque[float], list[float]] = (deque(), [])
         self.window = window
         self.a, self.b = float(a0), float(b0)
 
     @staticmethod
-    def _push(buf: list[float], v: float, window: int) -> float | None:
+    def _push(buf: tuple[deque[float], list[float]], v: float, window: int) -> float | None:
         if not math.isfinite(v) or v <= 0.0:
             return None
-        buf.append(v)
-        if len(buf) > window:
-            del buf[0]
-        return statistics.median(buf)
+        order, srt = buf
+        order.append(v)
+        insort(srt, v)
+        if len(order) > window:
+            del srt[bisect_left(srt, order.popleft())]
+        n = len(srt)
+        i = n // 2
+        # statistics.median's own arithmetic: the middle value, or the mean of the two
+        return srt[i] if n % 2 else (srt[i - 1] + srt[i]) / 2
 
     def update(self, upper: float, lower: float) -> tuple[float, float]:
         """Feed one frame's measured lengths (m; NaN when not seen); returns (a, b)."""

@@ -881,6 +881,12 @@ class StreamScorer:
         x = [flat[i] for i in self._idx]  # only the joints scoring reads (filter is per element)
         if self._filter is not None:
             x = self._filter(t, x)
+        return self._take_joints(t, x, skeleton)
+
+    def _take_joints(self, t: float, x: list[float], skeleton: Skeleton) -> ArmFrame:
+        """``push_skeleton`` after the filter: ``x`` the arm's stream joints, filtered,
+        at the checked time ``t`` (``arms.BothArmsScorer`` filters both arms' joints in
+        one pass: the filter is per element, so the values are the same)."""
         self._skeleton_t = t
         self._joints = x
         if self._learner is not None:

@@ -271,12 +271,12 @@ def _arm_score(fr: ArmFrame) -> str:
 
 
 def arms_text(s: MonitorState) -> str:
-    """The working arm and, with ``--arm both``, both arms' table A side by side:
+    """The working arm and both arms' table A side by side:
     "working arm right (glove)", "right 3 [working, glove] | left 2-4"."""
     b = s.both
     if b is None:
         return ""
-    if b.choice != "both":
+    if not b.side_by_side:
         return f"working arm {b.working_arm} ({b.working_reason})"
     parts = []
     for arm, fr in (("right", b.right), ("left", b.left)):
@@ -286,7 +286,7 @@ def arms_text(s: MonitorState) -> str:
 
 
 def arms_panel(s: MonitorState) -> Panel:
-    """``--arm both``: the two arms' steps side by side (the working arm marked)."""
+    """The two arms' steps side by side (the working arm marked)."""
     b = s.both
     assert b is not None
     t = Table.grid(padding=(0, 1))
@@ -314,7 +314,7 @@ def arms_panel(s: MonitorState) -> Panel:
 def card(s: MonitorState) -> Panel:
     """The arm/wrist score (table A) on the colour of its action level."""
     p = _card(s)
-    if s.both is not None and s.frame is not None:  # --arm: whose score this is
+    if s.both is not None and s.frame is not None:  # both arms: whose score this is
         cam = " (camera only)" if _camera_only(s.frame) else ""
         p.title = f"{s.frame.arm} arm score{cam}"
     return p
@@ -487,7 +487,7 @@ def _arms_rows(s: MonitorState) -> list[RenderableType]:
     b = s.both
     if b is None:
         return []
-    if b.choice == "both":
+    if b.side_by_side:
         return [arms_panel(s)]
     return [Text(arms_text(s), style="bold")]
 

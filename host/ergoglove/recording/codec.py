@@ -143,10 +143,10 @@ def rula_json(step: Step) -> dict[str, Any]:
     f: ArmFrame = step.frame
     d = {"t": f.t, "kind": step.kind, **arm_scores_json(f), "status": step.status}
     b = getattr(step, "both", None)
-    if b is not None:  # an arm choice (--arm): which arm this is and why
+    if b is not None:  # both arms scored: which one is the working arm and why
         d["arm"] = f.arm
         d["working_reason"] = b.working_reason
-        if b.choice == "both":
+        if b.side_by_side:
             d["arms"] = {"right": arm_scores_json(b.right), "left": arm_scores_json(b.left)}
     return d
 

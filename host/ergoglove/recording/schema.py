@@ -116,7 +116,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "t": _NUM, "kind": _KIND,
         **_ARM_RULA,
         "status": {"type": "string"},
-        # with an arm choice (--arm): the working arm and why; ``arms`` with --arm both
+        # both arms scored (the default): the working arm and why, ``arms`` both arms'
+        # scores (absent: one arm scored, or a recording from before ``arms`` was the
+        # default, where only --arm both wrote them)
         "arm": _ARM, "working_reason": {"type": "string",
                                         "enum": ["glove", "more active", "fixed"]},
         "arms": _obj({"right": _obj(_ARM_RULA), "left": _obj(_ARM_RULA)}),

@@ -204,8 +204,9 @@ def _camera_only(d: RecordingData) -> str:
 
 
 def _both_arms_html(d: RecordingData) -> str:
-    """``--arm`` recordings: the working arm's share and, with ``--arm both``, each
-    arm's own scores over the whole recording."""
+    """Recordings with both arms scored: the working arm's share and, where both arms
+    were recorded side by side (all new ones; before, ``--arm both`` only), each arm's
+    own scores over the whole recording."""
     if d.arm_choice is None:
         return ""
     out = (f"<p>Scored with <code>--arm {html.escape(d.arm_choice)}</code>: every step "
@@ -217,7 +218,7 @@ def _both_arms_html(d: RecordingData) -> str:
             b = d.both_arm_stats(arm)
             rows.append([arm, f"{_fmt(b['a_mean'])} .. {_fmt(b['a_max_mean'])}",
                          _fmt(b["grand_mean"]), _fmt(b["grand_max"], "", 0)])
-        out += _grid("Both arms, every step (--arm both)",
+        out += _grid("Both arms, every step",
                      ["arm", "mean table A (best .. worst)", "mean grand score",
                       "max grand score"], rows)
     return out
