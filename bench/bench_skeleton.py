@@ -5,7 +5,8 @@ rosbags' own writer, then measures, best CPU time of 5 interleaved runs:
 - baseline: rosbags' own reading and decoding of every message (``AnyReader.messages`` +
   ``deserialize``), the strongest fair alternative doing the same reading;
 - ours: ``open_source("rosbag:...")`` (reading, decoding, the Azure adapter, the
-  handedness check, world up) and ``StreamScorer.push_skeleton`` on each frame.
+  handedness check, world up) and both arms scored on each frame
+  (``BothArmsScorer.push_skeleton``, as every pipeline does by default).
 The project's own share per frame is ours minus the baseline.
 
     .venv/bin/python bench/bench_skeleton.py [--frames N] [--json bench/results.json]
@@ -27,7 +28,7 @@ from rosbags.rosbag1 import Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ergoglove.ergonomics.calibration import PersonCalibration
-from ergoglove.ergonomics.scoring import StreamScorer
+from ergoglove.ergonomics.arms import BothArmsScorer
 from ergoglove.ergonomics.sources import AZURE_KINECT_JOINTS
 from ergoglove.skeleton_sources import open_source
 
@@ -127,7 +128,7 @@ def main() -> None:
                                 forearm_mounting=(1.0, 0.0, 0.0, 0.0), source="nominal")
 
         def ours() -> int:
-            sc = StreamScorer(cal)
+            sc = BothArmsScorer(cal)
             n = 0
             for sk in open_source(f"rosbag:{path}"):
                 sc.push_skeleton(sk)
@@ -140,10 +141,10 @@ def main() -> None:
     cmd = f"bench/bench_skeleton.py --frames {a.frames} --repeat {a.repeat}"
     own = (t_ours - t_base) / a.frames * 1e3
     figures = [
-        Figure("skeleton bag: frames/s read + adapted + checked + scored",
+        Figure("skeleton bag: frames/s read + adapted + checked + both arms scored",
                a.frames / t_ours, "frames/s", "rosbags' own reading and decoding",
                a.frames / t_base, "higher", cmd),
-        Figure("skeleton bag: the project's own share per frame", own, "ms/frame",
+        Figure("skeleton bag: the project's own share per frame (both arms)", own, "ms/frame",
                "rosbags' decoding per frame", t_base / a.frames * 1e3, "lower", cmd),
     ]
     report(figures, a.json)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy.typing as npt
 
@@ -77,6 +77,9 @@ class BothArmsFrame:
         return self.right if self.working_arm == "right" else self.left
 
 
+_new_both = sc.frozen_builder(BothArmsFrame)  # its generated __init__ costs ~3 us a frame
+
+
 def other_arm_calibration(calibration: PersonCalibration) -> PersonCalibration:
     """The calibration for the arm without the glove: same person, the body's offsets
     (neck, trunk) kept, abduction and shoulder raise mirrored (``MIRRORED_OFFSETS``:
@@ -109,6 +112,9 @@ class BothArmsScorer:
             calibration.arm: StreamScorer(calibration, config, smoothing=None),
             other.arm: StreamScorer(other, config, smoothing=None)}
         self._filter = sc.ScalarOneEuro(smoothing) if smoothing is not None else None
+        self._trunk: list[Any] = [None, None]  # the trunk's angles, computed by one arm
+        for s in self._scorers.values():
+            s._trunk_share = self._trunk
         idx = {a: sc.stream_joint_indices(a) for a in ("right", "left")}
         self._union = tuple(sorted(set(idx["right"]) | set(idx["left"])))
         at = {k: i for i, k in enumerate(self._union)}
@@ -134,11 +140,12 @@ class BothArmsScorer:
 
     def _track(self, flat: list[float], t: float) -> None:
         """``flat``: the frame's positions as they came (not smoothed), one list."""
+        isf = math.isfinite
         for arm in ("left", "right"):
             k = self._wrist_at[arm]
             wt = (flat[k], flat[k + 1], flat[k + 2])
             last = self._last_wrist[arm]
-            if all(math.isfinite(v) for v in wt):
+            if isf(wt[0]) and isf(wt[1]) and isf(wt[2]):
                 if last is not None:
                     step = math.dist(wt, last)
                     self._paths[arm].append((t, step))
@@ -165,7 +172,7 @@ class BothArmsScorer:
 
     def _frame(self, t: float, right: ArmFrame, left: ArmFrame) -> BothArmsFrame:
         arm, why = self._working(t)
-        f = BothArmsFrame(t, right, left, arm, why, self.choice, self.side_by_side)
+        f = _new_both(t, right, left, arm, why, self.choice, self.side_by_side)
         self.latest = f
         return f
 
@@ -178,6 +185,7 @@ class BothArmsScorer:
         x = [flat[i] for i in self._union]
         if self._filter is not None:
             x = self._filter(t, x)
+        self._trunk[0] = None  # a new frame
         r = rs._take_joints(t, [x[i] for i in self._pick["right"]], skeleton)
         lf = ls._take_joints(t, [x[i] for i in self._pick["left"]], skeleton)
         self._track(flat, t)

@@ -39,7 +39,9 @@ _UNIT_TOL = quat.UNIT_NORM_TOLERANCE
 _atan2 = math.atan2
 _asin = math.asin
 _degrees = math.degrees
-_TWO_PI = 2.0 * np.pi  # as filters._alpha computes it
+# as filters._alpha computes it, as a Python float: a numpy scalar here made every
+# filtered coordinate, and all the arithmetic on it downstream, numpy scalars (~3x slower)
+_TWO_PI = float(2.0 * np.pi)
 
 # Joints the arm's angles read, in this order (slots HEAD ... R_EAR below).
 _STREAM_JOINT_NAMES = ("head", "neck", "torso", "left_shoulder", "right_shoulder",
@@ -336,11 +338,48 @@ ARM_ANGLE_FIELDS = (
 _DOWN: Vec = (0.0, 0.0, -1.0)
 
 
-def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
-               ) -> tuple[list[float], bool]:
+Trunk = tuple[Vec, Vec, Vec, list[float], Vec]
+
+
+def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
+    """The part of :func:`arm_angles` that is the same for both arms (it reads only the
+    shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
+    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders."""
+    r_n = joint(p, NECK)
+    r_t = joint(p, TORSO)
+    z = unit(sub(r_n, r_t))
+    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
+    across = sub(r_rs, r_ls)
+    ac = dot(across, z)
+    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
+    y = cross(z, x)
+
+    def body(v: Vec) -> Vec:
+        return (dot(x, v), dot(y, v), dot(z, v))
+
+    h = body(sub(joint(p, HEAD), r_n))
+    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
+    g = body(up)
+    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
+    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
+    deg = _degrees
+    at2 = _atan2
+    return x, y, z, [
+        deg(at2(h[1], h[2])),
+        deg(at2(h[0], h[2])),
+        deg(at2(ears[1], ears[0])),
+        deg(at2(-g[1], g[2])),
+        deg(at2(-g[0], g[2])),
+        deg(at2(-hips[1], hips[0])),
+    ], mid
+
+
+def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
+               trunk: Trunk | None = None) -> tuple[list[float], bool]:
     """angles.skeleton_angles for one frame of stream joints ``p``: the values in
     ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``. ``neck_anchor``:
-    ``angles.neck_is_anchor`` of the frame's source."""
+    ``angles.neck_is_anchor`` of the frame's source. ``trunk``: this frame's
+    :func:`trunk_angles` when already computed (for the other arm)."""
     r_n = joint(p, NECK)
     r_t = joint(p, TORSO)
     r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
@@ -353,13 +392,7 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
     alpha_c = angle_deg(sub(r_n, r_s), upper) - 90.0
     beta_s = angle_deg(fore, upper)
     beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
-    # Trunk axes (bodyframe.trunk_axes), rows x, y, z.
-    z = unit(sub(r_n, r_t))
-    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
-    across = sub(r_rs, r_ls)
-    ac = dot(across, z)
-    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y = cross(z, x)
+    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
 
     def body(v: Vec) -> Vec:
         return (dot(x, v), dot(y, v), dot(z, v))
@@ -378,11 +411,6 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
         v = body(sub(r_s, r_n))
     else:
         v = (_NAN, _NAN, _NAN)
-    h = body(sub(joint(p, HEAD), r_n))
-    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
-    g = body(up)
-    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
-    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
     deg = _degrees
     at2 = _atan2
     return [
@@ -393,12 +421,7 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
         beta_s,
         asin_deg(s * f[0], b),
         deg(at2(v[2], s * v[0])),
-        deg(at2(h[1], h[2])),
-        deg(at2(h[0], h[2])),
-        deg(at2(ears[1], ears[0])),
-        deg(at2(-g[1], g[2])),
-        deg(at2(-g[0], g[2])),
-        deg(at2(-hips[1], hips[0])),
+        *neck_trunk,
         a, b,
         s * dot(x, sub(r_h, mid)),
         s * dot(x, sub(r_s, mid)),

@@ -873,6 +873,9 @@ class StreamScorer:
         # False: score every frame afresh (the reference that tests/host/test_hot_path.py
         # and bench/bench_decoder.py compare the reuse against; same outputs).
         self.reuse_scores = True
+        # [skeleton time, scalar.trunk_angles] shared with the other arm's scorer
+        # (arms.BothArmsScorer): the trunk's part of the angles once per frame
+        self._trunk_share: list[object] | None = None
 
     def push_skeleton(self, skeleton: Skeleton) -> ArmFrame:
         _one_skeleton(skeleton)
@@ -927,7 +930,14 @@ class StreamScorer:
     def _arm_angles(self, p: list[float]) -> tuple[list[float], bool, float, float]:
         """Bone lengths enforced on ``p`` (in place), angles, offsets removed."""
         err_u, err_l = sc.enforce_bone_lengths(p, self._s, self._a, self._b)
-        ang, sag = sc.arm_angles(p, self._s, self._up, self._neck_anchor)
+        share = self._trunk_share
+        if share is None:
+            ang, sag = sc.arm_angles(p, self._s, self._up, self._neck_anchor)
+        else:
+            if share[0] != self._skeleton_t:  # the trunk reads only the shared joints
+                share[0], share[1] = self._skeleton_t, sc.trunk_angles(p, self._up)
+            ang, sag = sc.arm_angles(p, self._s, self._up, self._neck_anchor,
+                                     share[1])  # type: ignore[arg-type]
         for k, off in self._offsets:
             ang[k] -= off
         return ang, sag, err_u, err_l

@@ -418,14 +418,28 @@ def azure_kinect_slots() -> tuple[int, ...]:
 _AZURE_UP = (0.0, -1.0, 0.0)  # the depth camera's -y (its y axis points down)
 
 
-def azure_kinect_from_rows(rows: Sequence[Sequence[float]], *,
+def azure_kinect_from_rows(rows: Sequence[Sequence[float]] | Sequence[float], *,
                            timestamp: float = 0.0) -> Skeleton:
     """One frame of ``JOINTS`` rows (metres, NaN = absent) filled through
-    :func:`azure_kinect_slots` (the ROS driver's MarkerArray): what
-    :func:`from_azure_kinect` gives for it, no confidence, no handedness check (the
-    source runs its own)."""
-    return Skeleton(np.array(rows, dtype=np.float64), timestamp=timestamp,
-                    up=np.array(_AZURE_UP), camera=np.zeros(3), source="azure_kinect")
+    :func:`azure_kinect_slots` (the ROS driver's MarkerArray), or the same rows as one
+    flat list of ``3 * len(JOINTS)`` floats: what :func:`from_azure_kinect` gives for
+    it, no confidence, no handedness check (the source runs its own)."""
+    p = np.array(rows, dtype=np.float64)
+    if p.ndim == 1 and p.size == 3 * len(JOINTS):
+        p = p.reshape(len(JOINTS), 3)  # flat (a flat list converts ~3x faster)
+    if p.shape != (len(JOINTS), 3):
+        raise ValueError(f"positions must have shape ({len(JOINTS)}, 3), got {p.shape}")
+    if np.isinf(p).any():
+        raise ValueError("positions contain infinite values")
+    # Skeleton's own checks on a constant up and camera, done once (_AZURE_ROWS_FRAME):
+    # the per-frame construction cost as much as the decoding of the markers
+    return _AZURE_ROWS_FRAME._with(positions=p, timestamp=timestamp)
+
+
+_AZURE_ROWS_FRAME = Skeleton(np.zeros((len(JOINTS), 3)), up=np.array(_AZURE_UP),
+                             camera=np.zeros(3), source="azure_kinect")
+for _a in (_AZURE_ROWS_FRAME.up, _AZURE_ROWS_FRAME.camera):
+    _a.setflags(write=False)  # shared by every frame
 
 
 def from_mediapipe_world(

@@ -265,35 +265,41 @@ class RosbagSource(SkeletonSource):
     def _markers(self, messages: Iterator[tuple[Any, int, str]]
                  ) -> Iterator[tuple[Skeleton, str]]:
         njoints = len(AZURE_KINECT_JOINTS)
-        slots = azure_kinect_slots()
-        nrows = len(JOINTS)
-        nan3 = [math.nan] * 3
+        # each Azure joint's first coordinate in our flat row list (-1: not used)
+        at = [3 * k if k >= 0 else -1 for k in azure_kinect_slots()]
+        nflat = 3 * len(JOINTS)
+        nan = math.nan
         want = self.body
         last = -1
         for msg, t_ns, where in messages:
-            # Our joint rows as plain lists per body, one array per frame: numpy item
-            # writes per marker cost more than the decoding around them.
-            bodies: dict[int, list[list[float]]] = {}
+            # Our joint rows as one flat list per body, one array per frame: numpy item
+            # writes per marker cost more than the decoding around them, nested lists
+            # convert ~3x slower than a flat one.
+            bodies: dict[int, list[float]] = {}
             stamp = None
             ignored = 0
             for m in msg.markers:
                 if m.action != _MARKER_ADD:
                     continue
-                body, joint = divmod(int(m.id), 100)
+                mid = m.id  # an int (rosbags' int32); floor division as divmod's
+                body = mid // 100
+                joint = mid - 100 * body
                 if joint >= njoints or (want is not None and body != want):
                     ignored += 1
                     continue
                 rows = bodies.get(body)
                 if rows is None:
-                    rows = bodies[body] = [nan3] * nrows
+                    rows = bodies[body] = [nan] * nflat
                 if stamp is None:  # the first joint's
                     stamp = _stamp(m.header)
-                k = slots[joint]
+                k = at[joint]
                 p = m.pose.position
                 if k >= 0:
-                    rows[k] = [p.x, p.y, p.z]
+                    rows[k] = p.x
+                    rows[k + 1] = p.y
+                    rows[k + 2] = p.z
                 elif math.isinf(p.x) or math.isinf(p.y) or math.isinf(p.z):
-                    rows[0] = [math.inf] * 3  # a joint we do not use, still bad data
+                    rows[0] = math.inf  # a joint we do not use, still bad data
             if ignored:
                 with self._lock:
                     self.stats.ignored += ignored
