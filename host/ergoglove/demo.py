@@ -149,6 +149,10 @@ class DemoResult:
     failures: list[str] = field(default_factory=list)
     interrupted: str = ""
     wall_s: float = 0.0
+    # From the recording: each arm's own scores over the session (both are scored,
+    # report.RecordingData.both_arm_stats) and the seconds each was the working arm.
+    both_arms: dict[str, dict[str, float | None]] = field(default_factory=dict)
+    working_arm_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -573,6 +577,10 @@ def _report(rec_path: Path, out_dir: Path, res: DemoResult, out: IO[str]) -> Non
     from .report import load_recording, write_figures, write_report
     try:
         data = load_recording(rec_path)
+        res.both_arms = {arm: {k: (v if math.isfinite(v) else None)
+                               for k, v in data.both_arm_stats(arm).items()}
+                         for arm in sorted(data.both_arms)}
+        res.working_arm_s = data.working_arm_time()
         for name, p in write_figures(data, out_dir).items():
             res.files[name] = str(p)
         res.files["report"] = str(write_report(data, out_dir / REPORT))  # slots: recorded
@@ -599,6 +607,14 @@ def print_summary(res: DemoResult, out: IO[str]) -> None:
             mean = f"{t.mean_score:.2f}" if math.isfinite(t.mean_score) else "-"
             p(f"  target {t.target}: max {t.max_score}, final {t.final_score}, mean {mean}; "
               f"decisions: {dec}; window after {ttw}")
+    if res.both_arms:
+        def _f(v: float | None) -> str:
+            return "-" if v is None else f"{v:.2f}"
+        arms = "; ".join(
+            f"{arm} table A {_f(b['a_mean'])}..{_f(b['a_max_mean'])}, grand "
+            f"{_f(b['grand_mean'])} (working {res.working_arm_s.get(arm, 0.0):.0f} s)"
+            for arm, b in res.both_arms.items())
+        p(f"both arms (mean, best..worst where the wrist is unknown): {arms}")
     if res.decisions_by_cause:
         p("decisions per cause: " + ", ".join(f"{k}: {v}" for k, v in
                                                sorted(res.decisions_by_cause.items())))

@@ -85,6 +85,11 @@ def test_demo_runs_and_says_so(demo_run: tuple[subprocess.CompletedProcess[str],
     for name in ("recording", "rula_timeline", "action_levels", "report", "summary"):
         assert Path(s["files"][name]).is_file()
         assert s["files"][name] in p.stdout  # every path printed
+    # both arms scored (the default): the glove's right arm the working one throughout,
+    # the left (hanging, camera only) scored beside it
+    assert set(s["both_arms"]) == {"left", "right"} and "both arms (mean" in p.stdout
+    assert s["working_arm_s"]["right"] > 5 * s["working_arm_s"]["left"]
+    assert all(b["a_mean"] is not None for b in s["both_arms"].values())
 
 
 def test_demo_answers_four_different_causes(
