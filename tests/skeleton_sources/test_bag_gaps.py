@@ -121,3 +121,23 @@ def test_record_with_a_source_that_gives_no_frame_fails(tmp_path: Path, capsys) 
     line = next(ln for ln in err.splitlines() if "gave no frame" in ln)
     assert f"rosbag:{path}?body=7" in line and "ignored" in line
     assert out.exists()  # what was recorded is kept
+
+
+def test_monitor_with_a_source_that_gives_no_frame_fails(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """``monitor`` too: a skeleton source that yields nothing is an error that says why
+    (before the glove's own complaint), not a silent camera-less session."""
+    from ergoglove.cli import main
+
+    path = tmp_path / "azure.bag"
+    _azure_bag(path, n=6)
+    rc = main(["monitor", "--port", "loop://", "--skeleton", f"rosbag:{path}?body=7",
+               "--frames", "1", "--interval", "0.3"])
+    err = capsys.readouterr().err
+    assert rc == 1, err
+    line = next(ln for ln in err.splitlines() if "gave no frame" in ln)
+    assert line.startswith("ergoglove monitor: error:")
+    assert f"rosbag:{path}?body=7" in line and "ignored" in line
+    # with the body that is there: no such error
+    assert main(["monitor", "--port", "loop://", "--skeleton", f"rosbag:{path}",
+                 "--frames", "1", "--interval", "0.3"]) == 1  # no glove on loop://
+    assert "gave no frame" not in capsys.readouterr().err

@@ -76,7 +76,7 @@ def run(a: argparse.Namespace) -> int:
     from ..recording import Session
     from ..recording.recorder import LiveRecorder
     from ..transport import create_transport
-    from .record import _open_skeleton_source, nominal_calibration
+    from .record import _open_skeleton_source, no_frame_reason, nominal_calibration
 
     once = 1 if a.once else a.frames
     if once is None and not sys.stdout.isatty():
@@ -193,8 +193,14 @@ def run(a: argparse.Namespace) -> int:
     print(f"ergoglove monitor: {s.samples} samples, gaps {s.gaps}, CRC errors "
           f"{s.crc_errors}, dropped bytes {s.decoder.get('dropped_bytes', 0)}, "
           f"{s.steps} scores, {s.decisions} decisions", file=sys.stderr)
+    no_frame = skeletons is not None and session.counters.skeletons == 0
+    if no_frame:  # a wrong topic or body: say so (issue 12, point 5), as record does
+        print(f"ergoglove monitor: error: the skeleton source {skeleton} gave no frame "
+              f"({no_frame_reason(skeletons)})", file=sys.stderr)
     if interrupted:
         return interrupted_exit()
+    if no_frame:
+        return 1
     if state.samples == 0:
         raise no_data(a.port)
     return 0
