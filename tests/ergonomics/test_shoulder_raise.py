@@ -116,3 +116,20 @@ def test_monitor_says_shoulder_raise_is_not_measured() -> None:
         f = StreamScorer(_nominal(), smoothing=None).push_skeleton(sk)
         con.print(steps_panel(MonitorState(skeleton_source="x", frame=f)))
         assert ("shoulder raised: not measured" in con.export_text()) is shown
+
+
+def test_calibration_relative_shoulder_raise() -> None:
+    """Where there is a calibration, its rest value is removed (the tracker's clavicle
+    read 12 deg up at rest: no +1 then, a 15 deg shrug beyond it does fire); without
+    one the documented default applies (raised above ``shoulder_raise_deg``, 10 deg)."""
+    from dataclasses import replace
+
+    biased_rest, shrug = _azure(12.0), _azure(27.0)
+    nominal = _nominal()
+    assert StreamScorer(nominal, smoothing=None).push_skeleton(biased_rest).scores \
+        .shoulder_raised  # no calibration: 12 deg > 10 deg
+    cal = replace(nominal, angle_offsets={"shoulder_raise": 12.0}, source="calibrated")
+    rest = StreamScorer(cal, smoothing=None).push_skeleton(biased_rest).scores
+    up = StreamScorer(cal, smoothing=None).push_skeleton(shrug).scores
+    assert rest.shoulder_raise_known and not rest.shoulder_raised
+    assert up.shoulder_raised and up.upper_arm == rest.upper_arm + 1
