@@ -99,10 +99,17 @@ def unit(v: Vec) -> Vec:
 
 
 def angle_deg(u: Vec, v: Vec) -> float:
-    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector."""
-    c = norm(cross(u, v))
-    d = dot(u, v)
-    if norm(u) < 1e-9 or norm(v) < 1e-9:
+    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector.
+    ``norm(cross(u, v))``, ``dot(u, v)`` written out (the same operations in the same
+    order: the same bits; the calls cost more than the arithmetic)."""
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    c0 = u1 * v2 - u2 * v1
+    c1 = u2 * v0 - u0 * v2
+    c2 = u0 * v1 - u1 * v0
+    c = _sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    d = u0 * v0 + u1 * v1 + u2 * v2
+    if _sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-9 or _sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 1e-9:
         return _NAN
     return _degrees(_atan2(c, d))
 
@@ -354,8 +361,14 @@ def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
     x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
     y = cross(z, x)
 
-    def body(v: Vec) -> Vec:
-        return (dot(x, v), dot(y, v), dot(z, v))
+    x0, x1, x2 = x
+    y0, y1, y2 = y
+    z0, z1, z2 = z
+
+    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
+        v0, v1, v2 = v
+        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
+                z0 * v0 + z1 * v1 + z2 * v2)
 
     h = body(sub(joint(p, HEAD), r_n))
     ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
@@ -394,8 +407,14 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
     beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
     x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
 
-    def body(v: Vec) -> Vec:
-        return (dot(x, v), dot(y, v), dot(z, v))
+    x0, x1, x2 = x
+    y0, y1, y2 = y
+    z0, z1, z2 = z
+
+    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
+        v0, v1, v2 = v
+        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
+                z0 * v0 + z1 * v1 + z2 * v2)
 
     u = body(upper)
     f = body(fore)
