@@ -27,8 +27,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from ergoglove.ergonomics.calibration import PersonCalibration
 from ergoglove.ergonomics.arms import BothArmsScorer
+from ergoglove.ergonomics.calibration import PersonCalibration
 from ergoglove.ergonomics.sources import AZURE_KINECT_JOINTS
 from ergoglove.skeleton_sources import open_source
 

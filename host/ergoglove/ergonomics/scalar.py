@@ -288,13 +288,14 @@ class ScalarOneEuro:
         put, put_d = out.append, dxs.append
         isf = _isfinite
         # the same update as filters.OneEuroFilter (one division fewer per element:
-        # (x - p) * (1/dt)); appends rather than index writes, ~2x faster
+        # (x - p) * (1/dt)); appends rather than index writes, ~2x faster; ``v - v ==
+        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element
         for xi, p, d0 in zip(x, px, self._dx, strict=True):
-            if isf(p):
+            if p - p == 0.0:
                 d = d0 + a_d * ((xi - p) * inv_dt - d0)
                 a = 1.0 / (1.0 + (1.0 / (_TWO_PI * (mc + beta * abs(d)))) * inv_dt)
                 put(p + a * (xi - p))
-                put_d(d if isf(d) else 0.0)
+                put_d(d if d - d == 0.0 else 0.0)
             else:
                 # NaN before: restart this element at its new value (or stay NaN).
                 put(xi if isf(xi) else _NAN)
