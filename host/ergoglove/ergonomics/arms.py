@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, replace
+from operator import itemgetter
 from typing import Any, Literal
 
 import numpy.typing as npt
@@ -116,9 +117,11 @@ class BothArmsScorer:
         for s in self._scorers.values():
             s._trunk_share = self._trunk
         idx = {a: sc.stream_joint_indices(a) for a in ("right", "left")}
-        self._union = tuple(sorted(set(idx["right"]) | set(idx["left"])))
-        at = {k: i for i, k in enumerate(self._union)}
-        self._pick = {a: tuple(at[k] for k in idx[a]) for a in ("right", "left")}
+        union = tuple(sorted(set(idx["right"]) | set(idx["left"])))
+        at = {k: i for i, k in enumerate(union)}
+        # itemgetter: the picks in C (a list comprehension per arm cost ~1.5 us)
+        self._union = itemgetter(*union)
+        self._pick = {a: itemgetter(*(at[k] for k in idx[a])) for a in ("right", "left")}
         self._wrist_at = {a: 3 * JOINT_INDEX[f"{a}_wrist"] for a in ("right", "left")}
         self.calibrations = {calibration.arm: calibration, other.arm: other}
         self.config = self._scorers[calibration.arm].config
@@ -182,12 +185,12 @@ class BothArmsScorer:
         _one_skeleton(skeleton)
         t = _next_time("skeleton", skeleton.timestamp, rs._skeleton_t)
         flat = skeleton.positions.ravel().tolist()
-        x = [flat[i] for i in self._union]
+        x = self._union(flat)
         if self._filter is not None:
             x = self._filter(t, x)
         self._trunk[0] = None  # a new frame
-        r = rs._take_joints(t, [x[i] for i in self._pick["right"]], skeleton)
-        lf = ls._take_joints(t, [x[i] for i in self._pick["left"]], skeleton)
+        r = rs._take_joints(t, self._pick["right"](x), skeleton)
+        lf = ls._take_joints(t, self._pick["left"](x), skeleton)
         self._track(flat, t)
         return self._frame(t, r, lf)
 

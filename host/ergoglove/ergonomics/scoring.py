@@ -886,7 +886,7 @@ class StreamScorer:
             x = self._filter(t, x)
         return self._take_joints(t, x, skeleton)
 
-    def _take_joints(self, t: float, x: list[float], skeleton: Skeleton) -> ArmFrame:
+    def _take_joints(self, t: float, x: Sequence[float], skeleton: Skeleton) -> ArmFrame:
         """``push_skeleton`` after the filter: ``x`` the arm's stream joints, filtered,
         at the checked time ``t`` (``arms.BothArmsScorer`` filters both arms' joints in
         one pass: the filter is per element, so the values are the same)."""
