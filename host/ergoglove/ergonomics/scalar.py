@@ -40,7 +40,9 @@ _UNIT_TOL = quat.UNIT_NORM_TOLERANCE
 _atan2 = math.atan2
 _asin = math.asin
 _degrees = math.degrees
-_TWO_PI = 2.0 * np.pi  # as filters._alpha computes it
+# as filters._alpha computes it, as a Python float: a numpy scalar here made every
+# filtered coordinate, and all the arithmetic on it downstream, numpy scalars (~3x slower)
+_TWO_PI = float(2.0 * np.pi)
 
 # Joints the arm's angles read, in this order (slots HEAD ... R_EAR below).
 _STREAM_JOINT_NAMES = ("head", "neck", "torso", "left_shoulder", "right_shoulder",
@@ -98,10 +100,17 @@ def unit(v: Vec) -> Vec:
 
 
 def angle_deg(u: Vec, v: Vec) -> float:
-    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector."""
-    c = norm(cross(u, v))
-    d = dot(u, v)
-    if norm(u) < 1e-9 or norm(v) < 1e-9:
+    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector.
+    ``norm(cross(u, v))``, ``dot(u, v)`` written out (the same operations in the same
+    order: the same bits; the calls cost more than the arithmetic)."""
+    u0, u1, u2 = u
+    v0, v1, v2 = v
+    c0 = u1 * v2 - u2 * v1
+    c1 = u2 * v0 - u0 * v2
+    c2 = u0 * v1 - u1 * v0
+    c = _sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    d = u0 * v0 + u1 * v1 + u2 * v2
+    if _sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-9 or _sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 1e-9:
         return _NAN
     return _degrees(_atan2(c, d))
 
@@ -327,13 +336,14 @@ class ScalarOneEuro:
         put, put_d = out.append, dxs.append
         isf = _isfinite
         # the same update as filters.OneEuroFilter (one division fewer per element:
-        # (x - p) * (1/dt)); appends rather than index writes, ~2x faster
+        # (x - p) * (1/dt)); appends rather than index writes, ~2x faster; ``v - v ==
+        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element
         for xi, p, d0 in zip(x, px, self._dx, strict=True):
-            if isf(p):
+            if p - p == 0.0:
                 d = d0 + a_d * ((xi - p) * inv_dt - d0)
                 a = 1.0 / (1.0 + (1.0 / (_TWO_PI * (mc + beta * abs(d)))) * inv_dt)
                 put(p + a * (xi - p))
-                put_d(d if isf(d) else 0.0)
+                put_d(d if d - d == 0.0 else 0.0)
             else:
                 # NaN before: restart this element at its new value (or stay NaN).
                 put(xi if isf(xi) else _NAN)
@@ -384,11 +394,54 @@ ARM_ANGLE_FIELDS = (
 _DOWN: Vec = (0.0, 0.0, -1.0)
 
 
-def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
-               ) -> tuple[list[float], bool]:
+Trunk = tuple[Vec, Vec, Vec, list[float], Vec]
+
+
+def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
+    """The part of :func:`arm_angles` that is the same for both arms (it reads only the
+    shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
+    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders."""
+    r_n = joint(p, NECK)
+    r_t = joint(p, TORSO)
+    z = unit(sub(r_n, r_t))
+    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
+    across = sub(r_rs, r_ls)
+    ac = dot(across, z)
+    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
+    y = cross(z, x)
+
+    x0, x1, x2 = x
+    y0, y1, y2 = y
+    z0, z1, z2 = z
+
+    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
+        v0, v1, v2 = v
+        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
+                z0 * v0 + z1 * v1 + z2 * v2)
+
+    h = body(sub(joint(p, HEAD), r_n))
+    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
+    g = body(up)
+    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
+    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
+    deg = _degrees
+    at2 = _atan2
+    return x, y, z, [
+        deg(at2(h[1], h[2])),
+        deg(at2(h[0], h[2])),
+        deg(at2(ears[1], ears[0])),
+        deg(at2(-g[1], g[2])),
+        deg(at2(-g[0], g[2])),
+        deg(at2(-hips[1], hips[0])),
+    ], mid
+
+
+def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
+               trunk: Trunk | None = None) -> tuple[list[float], bool]:
     """angles.skeleton_angles for one frame of stream joints ``p``: the values in
     ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``. ``neck_anchor``:
-    ``angles.neck_is_anchor`` of the frame's source."""
+    ``angles.neck_is_anchor`` of the frame's source. ``trunk``: this frame's
+    :func:`trunk_angles` when already computed (for the other arm)."""
     r_n = joint(p, NECK)
     r_t = joint(p, TORSO)
     r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
@@ -401,16 +454,16 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
     alpha_c = angle_deg(sub(r_n, r_s), upper) - 90.0
     beta_s = angle_deg(fore, upper)
     beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
-    # Trunk axes (bodyframe.trunk_axes), rows x, y, z.
-    z = unit(sub(r_n, r_t))
-    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
-    across = sub(r_rs, r_ls)
-    ac = dot(across, z)
-    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y = cross(z, x)
+    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
 
-    def body(v: Vec) -> Vec:
-        return (dot(x, v), dot(y, v), dot(z, v))
+    x0, x1, x2 = x
+    y0, y1, y2 = y
+    z0, z1, z2 = z
+
+    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
+        v0, v1, v2 = v
+        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
+                z0 * v0 + z1 * v1 + z2 * v2)
 
     u = body(upper)
     f = body(fore)
@@ -426,11 +479,6 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
         v = body(sub(r_s, r_n))
     else:
         v = (_NAN, _NAN, _NAN)
-    h = body(sub(joint(p, HEAD), r_n))
-    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
-    g = body(up)
-    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
-    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
     deg = _degrees
     at2 = _atan2
     return [
@@ -441,12 +489,7 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True
         beta_s,
         asin_deg(s * f[0], b),
         deg(at2(v[2], s * v[0])),
-        deg(at2(h[1], h[2])),
-        deg(at2(h[0], h[2])),
-        deg(at2(ears[1], ears[0])),
-        deg(at2(-g[1], g[2])),
-        deg(at2(-g[0], g[2])),
-        deg(at2(-hips[1], hips[0])),
+        *neck_trunk,
         a, b,
         s * dot(x, sub(r_h, mid)),
         s * dot(x, sub(r_s, mid)),
