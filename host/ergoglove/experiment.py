@@ -35,6 +35,7 @@ from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
 from .ergonomics.scoring import ScoringConfig
 from .ergonomics.wrist import WristRulaConfig
 from .loop import ClosedLoop, LoopConfig
+from .robot.safety import IssueCode
 from .sim.study import (
     MODES,
     TARGETS,
@@ -88,6 +89,9 @@ class TargetResult:
     # Per accepted response: (cause, brought the score back into the window before any
     # other response was needed, first frame outside the window -> back in it (s)).
     outcomes: list[tuple[int, bool, float]] = field(default_factory=list)
+    # Per accepted response (as ``outcomes``): the robot's safety layer moved the box less
+    # than asked (its 0.15 m step, the workspace, a truncated path: robot/safety.py).
+    clamped: list[bool] = field(default_factory=list)
 
 
 @dataclass
@@ -96,6 +100,16 @@ class SessionResult:
     targets: list[TargetResult]
     calibration_attempts: int
     sim_time_s: float
+
+
+_CLAMPS = tuple(f"{c}" for c in (IssueCode.TRANSLATION_CLAMPED, IssueCode.ROTATION_CLAMPED,
+                                 IssueCode.WORKSPACE_CLAMPED, IssueCode.PATH_TRUNCATED,
+                                 IssueCode.DISPLACEMENT_CLAMPED))
+
+
+def _was_clamped(reasons: Sequence[str]) -> bool:
+    """Whether an accepted move was cut down by the robot (``MoveResult.reasons``)."""
+    return any(r.split(":", 1)[0] in _CLAMPS for r in reasons)
 
 
 def _time_to_window(t: FloatArray, score: npt.NDArray[np.int64], valid: npt.NDArray[np.bool_],
@@ -245,6 +259,7 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             back = math.isfinite(dt) and t_from + dt < t_next
             outcomes.append((int(r.decision.cause), back,
                              t_from + dt - r.onset_t if back else math.nan))
+        clamped = [_was_clamped(r.reasons) for r in acc]
         results.append(TargetResult(
             target=name,
             mean_score=mean,
@@ -265,6 +280,7 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
             provoked=[i + 1 for i, h in enumerate(held) if h],
             would_fire=[int(d.cause) for d in loop.would_fire[n_would0:]],
             outcomes=outcomes,
+            clamped=clamped,
         ))
     attempts = len(loop.stage_results)
     return SessionResult(spec, results, attempts, loop.t)
@@ -330,6 +346,10 @@ class StudyResult:
                 visits = [(tr.target, tr) for s in self.sessions if s.spec.mode == mode
                           for tr in s.targets]
                 outs = [o for _, tr in visits for o in tr.outcomes if o[0] == ci]
+                # the same firings split by whether the robot carried them out in full
+                full = [o[1] for _, tr in visits
+                        for o, cl in zip(tr.outcomes, tr.clamped, strict=True)
+                        if o[0] == ci and not cl]
                 lat_c = [v for s in self.sessions if s.spec.mode == mode for tr in s.targets
                          for r_c, v in zip(tr.causes, tr.all_latencies_s, strict=True)
                          if r_c == ci and math.isfinite(v)]
@@ -346,6 +366,9 @@ class StudyResult:
                     "restored": sum(1 for o in outs if o[1]),
                     "restored_fraction": _r(sum(1 for o in outs if o[1]) / len(outs))
                     if outs else None,
+                    "accepted": len(outs),
+                    "clamped": len(outs) - len(full),
+                    "restored_in_full_fraction": _r(sum(full) / len(full)) if full else None,
                     "time_to_window_s": {"median": _r(_median(times)),
                                          "p95": _r(_p95(times))},
                     "latency_s": {"median": _r(_median(lat_c)), "p95": _r(_p95(lat_c)),
@@ -514,6 +537,14 @@ def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
             rf = fired = tws = lat = "-"
         lines.append(f"| {k} {c.name.lower().replace('_', ' ')} | {at or '-'} | {wf} | "
                      f"{fired} | {rf} | {tws} | {lat} |")
+    clamps = [f"{k}: {a['clamped']} of {a['accepted']}"
+              + ("" if a["restored_in_full_fraction"] is None else
+                 f", {a['restored_in_full_fraction'] * 100:.0f} % of the rest restored")
+              for k, a in pc_a.items() if a["accepted"]]
+    if clamps:
+        lines += ["", "Responses the robot cut down (its 0.15 m step, the workspace, a "
+                  "truncated path), of those accepted, per cause: " + "; ".join(clamps)
+                  + "."]
     lines += ["", "Goals:", ""]
     for goal, measured, met in goals(s):
         lines.append(f"- {'met' if met else '**not met**'}: {goal} ({measured})")

@@ -158,6 +158,9 @@ class PipelineConfig:
         if isinstance(assistant, Mapping) and "hysteresis_deg" not in assistant:
             # Written before the assistant had hysteresis: replay with the rules of then.
             assistant = {**assistant, "hysteresis_deg": 0.0}
+        if isinstance(assistant, Mapping) and "response_rule" not in assistant:
+            # Written before the whole-arm responses: replay with the paper's formulas.
+            assistant = {**assistant, "response_rule": "paper"}
         return cls(
             scoring=dataclass_from_json(ScoringConfig, d.get("scoring", {}), "scoring"),
             assistant=dataclass_from_json(AssistantConfig, assistant, "assistant"),

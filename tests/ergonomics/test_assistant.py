@@ -133,7 +133,8 @@ def test_transient_filter_ignores_short_excursions(calibrated) -> None:  # type:
 def test_decision_after_the_transient_with_why(calibrated) -> None:  # type: ignore[no-untyped-def]
     cal, glove = calibrated
     frames = _frames(cal, glove, _step(1.0, {}, {"flexion": 40.0}), 3.0)
-    ds = _run(Assistant(cal), frames)
+    # the paper's formula (the default window rule: tests/experiment/test_window_response.py)
+    ds = _run(Assistant(cal, AssistantConfig(response_rule="paper")), frames)
     assert len(ds) == 1  # executing: nothing more until done
     d = ds[0]
     assert d.cause is Cause.UPPER_ARM_SAGITTAL

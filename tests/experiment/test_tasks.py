@@ -78,7 +78,8 @@ def test_the_assisted_run_resolves_the_cause_the_target_provokes(side: dict) -> 
     # other causes' resolution is measured by `ergoglove experiment --task full`.
     ho, ra = side["human_only"], side["robot_assisted"]
     assert {2, 4} <= set(ho.provoked) and not ho.causes  # provoked, never answered
-    assert 2 in ra.causes and 4 in ra.causes
+    # answered as 2 or 4 (the default whole-arm response answers both at once)
+    assert {2, 4} & set(ra.causes) and set(ra.causes) <= {1, 2, 3, 4}
     assert ra.outcomes and ra.outcomes[-1][1]  # the last response brought it back
     assert ra.mean_score <= 1.2 and ho.mean_score >= 2.5
 
@@ -86,18 +87,19 @@ def test_the_assisted_run_resolves_the_cause_the_target_provokes(side: dict) -> 
 def test_a_response_with_its_sign_flipped_makes_the_target_worse(
         side: dict, monkeypatch: pytest.MonkeyPatch) -> None:
     right = side["robot_assisted"]
-    real = assistant_mod.response
+    real = assistant_mod._respond  # either rule (AssistantConfig.response_rule)
 
-    def flipped(cause: Cause, *a: object, **k: object) -> Response:
-        r = real(cause, *a, **k)  # type: ignore[arg-type]
-        if cause is Cause.UPPER_ARM_CORONAL and r.translation_m is not None:
+    def flipped(c: object, cal: object, cause: Cause, *a: object) -> Response:
+        r = real(c, cal, cause, *a)  # type: ignore[arg-type]
+        side_causes = (Cause.UPPER_ARM_CORONAL, Cause.LOWER_ARM_TRANSVERSAL)
+        if cause in side_causes and r.translation_m is not None:
             tx, ty, tz = r.translation_m
             return Response(translation_m=(-tx, ty, tz))  # further out, not to the midline
         return r
 
-    monkeypatch.setattr(assistant_mod, "response", flipped)
+    monkeypatch.setattr(assistant_mod, "_respond", flipped)
     wrong = _session("side", "robot_assisted")
-    assert 2 in wrong.causes
+    assert {2, 4} & set(wrong.causes)
     assert wrong.mean_score > right.mean_score + 0.5
 
 

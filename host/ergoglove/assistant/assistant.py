@@ -30,6 +30,18 @@ Rules (paper section II.C, working note):
   is meant to lower: the proxy fired on 65-74 % of the frames of a real Azure Kinect
   recording in which the wrist crossed the midline on about 1 %.  The response is the
   paper's in both cases (from beta_t).
+- the response to causes 1-4 (``response_rule``): ``"window"`` (default) moves the
+  workpiece so that the tool's tip is where it would be with every arm angle inside the
+  window by ``response_margin_deg`` (``causes.window_response``: one forward kinematics
+  of the measured arm); ``"reference"`` does the same with the answered angle at the
+  calibration posture's value (with the other angles inside, the paper's formula);
+  ``"paper"`` is the working note's one-joint formulas (``causes.response``).  The
+  default: a one-joint move assumes the rest of the arm is at the calibration posture,
+  so a person who re-plans the whole arm to the moved target lands with another angle
+  out and a side or cross-body reach took a chain of 2-5 responses
+  (docs/experiment.md); the smallest whole-arm move also keeps the robot's motion
+  short, within its per-command bound more often.  The wrist's causes (5, 6) are the
+  paper's in every rule.
 """
 
 from __future__ import annotations
@@ -62,9 +74,13 @@ from .causes import (
     active_causes,
     active_causes_scalar,
     response,
+    window_response,
 )
 
 FloatArray = npt.NDArray[np.float64]
+
+
+RESPONSE_RULES = ("window", "reference", "paper")
 
 
 @dataclass(frozen=True)
@@ -83,12 +99,24 @@ class AssistantConfig:
     hysteresis_deg: float = 3.0
     # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
     cause4_rule: str = "worksheet"  # "worksheet" | "paper" (module doc)
+    # How causes 1-4 are answered (module doc): "window", "reference" or "paper".
+    response_rule: str = "window"
+    # The window rule aims this far inside each edge the arm's other angles must be
+    # brought back over (deg, capped at half a band), so that the worker's re-planned
+    # posture does not land on the edge the camera's jitter flips across.
+    response_margin_deg: float = 5.0
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
         if self.cause4_rule not in ("worksheet", "paper"):
             raise ValueError(f"cause4_rule must be 'worksheet' or 'paper', got "
                              f"{self.cause4_rule!r}")
+        if self.response_rule not in RESPONSE_RULES:
+            raise ValueError(f"response_rule must be one of {', '.join(RESPONSE_RULES)}, "
+                             f"got {self.response_rule!r}")
+        if not (math.isfinite(self.response_margin_deg) and self.response_margin_deg >= 0):
+            raise ValueError(f"response_margin_deg must be a finite angle >= 0, got "
+                             f"{self.response_margin_deg!r}")
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -99,6 +127,13 @@ class AssistantConfig:
     @property
     def hand_tool_length_m(self) -> float:
         return self.hand_length_m + self.tool_length_m
+
+    @property
+    def tool_lever_m(self) -> float:
+        """Wrist to the tool's tip along the hand (the whole-arm responses): a power
+        grip holds the handle at the palm's centre, about 40 % of the hand's length from
+        the wrist (the third metacarpal is ~0.44 of it), the tool reaches beyond."""
+        return 0.4 * self.hand_length_m + self.tool_length_m
 
     @property
     def hold_window(self) -> CauseThresholds:
@@ -305,10 +340,23 @@ class Assistant:
         return d
 
     def _response(self, cause: Cause, ca: CauseAngles) -> Response:
-        cal = self.calibration
-        return response(cause, ca, upper_arm_length=cal.upper_arm_length,
-                        lower_arm_length=cal.lower_arm_length,
-                        hand_tool_length=self.config.hand_tool_length_m, s=self._s)
+        return _respond(self.config, self.calibration, cause, ca, self._s)
+
+
+def _respond(c: AssistantConfig, cal: PersonCalibration, cause: Cause, ca: CauseAngles,
+             s: int) -> Response:
+    """The response to ``cause`` by ``c.response_rule`` (the stream and the offline
+    assistant share it)."""
+    if c.response_rule != "paper":
+        return window_response(cause, ca, upper_arm_length=cal.upper_arm_length,
+                               lower_arm_length=cal.lower_arm_length,
+                               hand_tool_length=c.hand_tool_length_m, s=s,
+                               window=c.window, margin_deg=c.response_margin_deg,
+                               tool_lever_m=c.tool_lever_m,
+                               to_reference=c.response_rule == "reference")
+    return response(cause, ca, upper_arm_length=cal.upper_arm_length,
+                    lower_arm_length=cal.lower_arm_length,
+                    hand_tool_length=c.hand_tool_length_m, s=s)
 
 
 # --------------------------------------------------------------------------- offline
@@ -423,9 +471,7 @@ def decide_recording(
         cai = CauseAngles(*(np.asarray(getattr(ca, f))[j] for f in
                             ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
                              "wrist_up")))
-        resp = response(cause, cai, upper_arm_length=calibration.upper_arm_length,
-                        lower_arm_length=calibration.lower_arm_length,
-                        hand_tool_length=c.hand_tool_length_m, s=s)
+        resp = _respond(c, calibration, cause, cai, s)
         sc = rec.scores
         why = Why(
             angles=_angles_dict(cai),

@@ -23,6 +23,13 @@ the welding grip) / ulnar (-) deviation.
 
 Priority: 2, 4 (coronal/transversal of upper and lower arm), then 5, 6 (wrist), then 1
 (upper arm sagittal), then 3 (lower arm sagittal).
+
+Each of the formulas above moves one joint back and assumes the rest of the arm is in
+the calibration posture (upper arm hanging, forearm horizontal and forward).
+:func:`window_response` is the whole-arm form for causes 1-4 (``AssistantConfig.
+response_rule = "window"``): the hand goes where it would be with the answered angle at
+its reference and every other arm angle inside the window, by one body-model forward
+kinematics from the measured angles and segment lengths.
 """
 
 from __future__ import annotations
@@ -180,3 +187,128 @@ def response(
         g = rad(float(angles.wrist_up))
         return Response(translation_m=(0.0, L * (1 - math.cos(g)), -L * math.sin(g)))
     raise ValueError(f"unknown cause {cause!r}")
+
+
+# --------------------------------------------------------------------------- window rule
+
+# The references the paper's responses aim for (the calibration posture, working note):
+# upper arm hanging, no abduction, elbow at 90 deg, forearm pointing forward.
+_REFERENCE_DEG = {Cause.UPPER_ARM_SAGITTAL: 0.0, Cause.UPPER_ARM_CORONAL: 0.0,
+                  Cause.LOWER_ARM_SAGITTAL: 90.0, Cause.LOWER_ARM_TRANSVERSAL: 0.0}
+
+
+def upper_arm_direction(alpha_s: float, alpha_c: float, s: int) -> FloatArray:
+    """Unit upper-arm vector (shoulder -> elbow) in the body frame from the signed angles
+    (``ergonomics.angles``: alpha_s = atan2(u_y, -u_z), alpha_c = asin(s u_x))."""
+    p, c = math.radians(alpha_s), math.radians(alpha_c)
+    return np.array([s * math.sin(c), math.cos(c) * math.sin(p), -math.cos(c) * math.cos(p)])
+
+
+def forearm_direction(elevation: float, beta_t: float, s: int) -> FloatArray:
+    """Unit forearm vector (elbow -> wrist) from its elevation above the horizontal in the
+    sagittal projection (deg, + up) and its transversal angle beta_t = asin(s f_x)."""
+    e, t = math.radians(elevation), math.radians(beta_t)
+    return np.array([s * math.sin(t), math.cos(t) * math.cos(e), math.cos(t) * math.sin(e)])
+
+
+def forearm_elevation(alpha_s: float, alpha_c: float, beta_s: float, beta_t: float) -> float:
+    """The forearm's elevation (deg) that gives elbow flexion ``beta_s`` with that upper
+    arm and ``beta_t``: u.f = sin(beta_t) sin(alpha_c) + cos(alpha_c) cos(beta_t)
+    sin(alpha_s - elevation) = cos(beta_s), on the branch where the elbow flexes
+    forwards (the forearm in front of the upper arm's line).  Unreachable flexions are
+    clipped to the nearest reachable one."""
+    r = math.radians
+    den = math.cos(r(alpha_c)) * math.cos(r(beta_t))
+    k = (math.cos(r(beta_s)) - math.sin(r(beta_t)) * math.sin(r(alpha_c))) / max(den, 1e-9)
+    return alpha_s - math.degrees(math.asin(min(1.0, max(-1.0, k))))
+
+
+def window_posture(
+    cause: Cause | None, angles: CauseAngles, window: CauseThresholds, margin_deg: float,
+) -> tuple[float, float, float, float]:
+    """The arm posture (alpha_s, alpha_c, forearm elevation, beta_t) a whole-arm
+    response aims for: ``cause``'s angle at its reference (None: no angle is singled
+    out), every other arm angle clamped into the window narrowed by ``margin_deg``
+    (``CauseThresholds.narrowed``).  The forearm keeps its direction in the body frame
+    unless its own angles must change, as the paper's upper-arm responses (1, 2) keep
+    it: moving the upper arm alone changes the elbow's flexion, which is then clamped
+    in turn."""
+    n = window.narrowed(margin_deg)
+    al_s, al_c = float(angles.alpha_s), float(angles.alpha_c)
+    be_s, be_t = float(angles.beta_s), float(angles.beta_t)
+    elev = forearm_elevation(al_s, al_c, be_s, be_t)
+    lim = n.upper_arm_sagittal_deg
+    al_s = 0.0 if cause is Cause.UPPER_ARM_SAGITTAL else min(lim, max(-lim, al_s))
+    al_c = 0.0 if cause is Cause.UPPER_ARM_CORONAL else min(n.abduction_deg, al_c)
+    lim = n.forearm_lateral_deg
+    be_t = 0.0 if cause is Cause.LOWER_ARM_TRANSVERSAL else min(lim, max(-lim, be_t))
+    u = upper_arm_direction(al_s, al_c, 1)  # u.f does not depend on the side
+    f = forearm_direction(elev, be_t, 1)
+    flex = math.degrees(math.acos(min(1.0, max(-1.0, float(u @ f)))))
+    if cause is Cause.LOWER_ARM_SAGITTAL:
+        flex_to: float | None = _REFERENCE_DEG[cause]
+    elif not n.elbow_min_deg <= flex <= n.elbow_max_deg:
+        flex_to = min(n.elbow_max_deg, max(n.elbow_min_deg, flex))
+    else:
+        flex_to = None
+    if flex_to is not None:
+        elev = forearm_elevation(al_s, al_c, flex_to, be_t)
+    return al_s, al_c, elev, be_t
+
+
+def window_response(
+    cause: Cause,
+    angles: CauseAngles,
+    *,
+    upper_arm_length: float,
+    lower_arm_length: float,
+    hand_tool_length: float,
+    s: int,
+    window: CauseThresholds,
+    margin_deg: float,
+    tool_lever_m: float = 0.0,
+    to_reference: bool = False,
+) -> Response:
+    """The whole-arm response to causes 1-4 (the wrist's, 5 and 6, are :func:`response`).
+
+    t = tip(target posture) - tip(current posture), both by the same forward kinematics
+    from the measured angles (shoulder at the origin, ``a`` = upper arm, ``b`` = lower
+    arm as calibrated, then ``tool_lever_m`` from the wrist to the tool's tip along the
+    forearm: the tip is what must stay on the target, and a tool held along the hand
+    sweeps with the forearm while the wrist is straight), the target posture from
+    :func:`window_posture`:
+
+    - ``to_reference=True``: ``cause``'s angle at its reference (the calibration
+      posture's 0, 0, 90, 0 deg the paper's formulas aim for), every other arm angle
+      clamped into the narrowed window.  Where the others need no clamping this *is*
+      the working note's formula: for 1 and 2 the elbow's displacement, the forearm
+      carried along (with the other upper-arm angle at 0, and while the carried forearm
+      leaves the elbow's flexion inside), for 3 with the
+      upper arm hanging and the forearm in the sagittal plane, for 4 with the forearm
+      horizontal - for 3 and 4 with ``b`` replaced by ``b + tool_lever_m`` (the paper
+      moves the wrist; 0 gives its formula exactly).
+    - ``to_reference=False``: no angle singled out, every arm angle clamped into the
+      window narrowed by ``margin_deg`` - the smallest move of this body model that
+      brings the whole arm inside with a margin.  For one offending angle it is the
+      formula above with that angle's target at the narrowed window's edge instead of
+      its reference.
+
+    Either way one move answers every arm angle that is out, instead of trading the
+    answered one for the next (the worker re-plans the arm after each move:
+    docs/experiment.md)."""
+    if cause not in _REFERENCE_DEG:
+        return response(cause, angles, upper_arm_length=upper_arm_length,
+                        lower_arm_length=lower_arm_length,
+                        hand_tool_length=hand_tool_length, s=s)
+    # The tip is what must stay on the target: the tool leaves the grip along the hand,
+    # and with the wrist straight (the window's wrist) it sweeps with the forearm.
+    a, b = upper_arm_length, lower_arm_length + tool_lever_m
+    al_s, al_c = float(angles.alpha_s), float(angles.alpha_c)
+    be_t = float(angles.beta_t)
+    elev = forearm_elevation(al_s, al_c, float(angles.beta_s), be_t)
+    now = a * upper_arm_direction(al_s, al_c, s) + b * forearm_direction(elev, be_t, s)
+    ts, tc, te, tt = window_posture(cause if to_reference else None, angles, window,
+                                    margin_deg)
+    to = a * upper_arm_direction(ts, tc, s) + b * forearm_direction(te, tt, s)
+    d = to - now
+    return Response(translation_m=(float(d[0]), float(d[1]), float(d[2])))
