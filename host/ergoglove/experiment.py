@@ -368,6 +368,14 @@ class StudyResult:
                     if outs else None,
                     "accepted": len(outs),
                     "clamped": len(outs) - len(full),
+                    # [accepted, restored, cut down] at each target where it fired
+                    "by_target": {name: [sum(1 for o in oc if o[0] == ci),
+                                         sum(1 for o in oc if o[0] == ci and o[1]),
+                                         sum(1 for o, cl in zip(oc, cc, strict=True)
+                                             if o[0] == ci and cl)]
+                                  for name in cfg.targets
+                                  for oc, cc in [_outcomes_at(visits, name)]
+                                  if any(o[0] == ci for o in oc)},
                     "restored_in_full_fraction": _r(sum(full) / len(full)) if full else None,
                     "time_to_window_s": {"median": _r(_median(times)),
                                          "p95": _r(_p95(times))},
@@ -395,6 +403,14 @@ class StudyResult:
         out["simulated_s"] = _r(sum(s.sim_time_s for s in self.sessions))
         out["calibration_attempts"] = sum(s.calibration_attempts for s in self.sessions)
         return out
+
+
+def _outcomes_at(visits: Sequence[tuple[str, TargetResult]], name: str
+                 ) -> tuple[list[tuple[int, bool, float]], list[bool]]:
+    """Every accepted response's outcome and clamp flag at target ``name``."""
+    oc = [o for t, tr in visits if t == name for o in tr.outcomes]
+    cc = [c for t, tr in visits if t == name for c in tr.clamped]
+    return oc, cc
 
 
 def _r(v: float) -> float | None:
@@ -544,7 +560,10 @@ def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
     if clamps:
         lines += ["", "Responses the robot cut down (its 0.15 m step, the workspace, a "
                   "truncated path), of those accepted, per cause: " + "; ".join(clamps)
-                  + "."]
+                  + ".", "", "Restored / accepted (cut down) per cause and target: "
+                  + "; ".join(f"{k}: " + ", ".join(f"{t} {n[1]}/{n[0]} ({n[2]})"
+                                                   for t, n in a["by_target"].items())
+                              for k, a in pc_a.items() if a["accepted"]) + "."]
     lines += ["", "Goals:", ""]
     for goal, measured, met in goals(s):
         lines.append(f"- {'met' if met else '**not met**'}: {goal} ({measured})")

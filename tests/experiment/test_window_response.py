@@ -229,22 +229,30 @@ def test_a_window_response_with_its_sign_flipped_makes_the_target_worse(
     assert not right and wrong
 
 
-def test_the_study_reports_which_responses_the_robot_cut_down() -> None:
-    from ergoglove.experiment import StudyResult, _was_clamped, run_session
+@pytest.fixture(scope="module")
+def low_across() -> tuple[StudyConfig, object]:
+    from ergoglove.experiment import run_session
+
+    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, seed=1, tasks=full_tasks(),
+                      targets=("low", "across"), max_adjust_s=20.0, modes=("robot_assisted",))
+    return cfg, run_session(SessionSpec(0, 0, "robot_assisted", 0, 1.79, "female"), cfg)
+
+
+def test_the_study_reports_which_responses_the_robot_cut_down(low_across: tuple) -> None:
+    from ergoglove.experiment import StudyResult, _was_clamped
 
     assert _was_clamped(("translation_clamped: |t| 0.27 m scaled to 0.150 m",))
     assert _was_clamped(("workspace_clamped: base y -0.1 -> -0.05 m",))
     assert not _was_clamped(("preempted: a newer command",)) and not _was_clamped(())
-    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, seed=1, tasks=full_tasks(),
-                      targets=("across",), max_adjust_s=20.0, modes=("robot_assisted",))
-    res = run_session(SessionSpec(0, 0, "robot_assisted", 0, 1.79, "female"), cfg)
-    tr = res.targets[0]
-    assert len(tr.clamped) == len(tr.outcomes) > 0
+    cfg, res = low_across
+    outs = [o for tr in res.targets for o in tr.outcomes]
+    clamped = [c for tr in res.targets for c in tr.clamped]
+    assert len(clamped) == len(outs) > 0 and any(clamped)  # across needs > 0.15 m
     pc = StudyResult(cfg, [res]).summary()["responses"]["robot_assisted"]["per_cause"]
-    assert sum(a["accepted"] for a in pc.values()) == len(tr.outcomes)
+    assert sum(a["accepted"] for a in pc.values()) == len(outs)
     four = pc["4"]
-    assert four["accepted"] == sum(1 for o in tr.outcomes if o[0] == 4)
-    assert four["clamped"] == sum(1 for o, c in zip(tr.outcomes, tr.clamped, strict=True)
+    assert four["accepted"] == sum(1 for o in outs if o[0] == 4)
+    assert four["clamped"] == sum(1 for o, c in zip(outs, clamped, strict=True)
                                   if o[0] == 4 and c)
 
 
@@ -255,3 +263,17 @@ def test_recordings_from_before_the_whole_arm_rule_replay_with_the_papers() -> N
                                     ).assistant.response_rule == "paper"
     now = PipelineConfig().to_json()
     assert PipelineConfig.from_json(now).assistant.response_rule == "window"
+
+
+def test_the_docs_block_splits_restoration_by_target(low_across: tuple) -> None:
+    from ergoglove.experiment import StudyResult, docs_block
+
+    cfg, res = low_across
+    pc = StudyResult(cfg, [res]).summary()["responses"]["robot_assisted"]["per_cause"]
+    for k, a in pc.items():
+        got = [sum(v[i] for v in a["by_target"].values()) for i in range(3)]
+        assert got == [a["accepted"], a["restored"], a["clamped"]], k
+    text = docs_block(StudyResult(cfg, [res]), "ergoglove experiment", 1.0)
+    assert "Restored / accepted (cut down) per cause and target: " in text
+    four = pc["4"]["by_target"]["across"]
+    assert f"across {four[1]}/{four[0]} ({four[2]})" in text
