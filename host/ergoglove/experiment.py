@@ -561,7 +561,7 @@ def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
         lines += ["", "Responses the robot cut down (its 0.15 m step, the workspace, a "
                   "truncated path), of those accepted, per cause: " + "; ".join(clamps)
                   + ".", "", "Restored / accepted (cut down) per cause and target: "
-                  + "; ".join(f"{k}: " + ", ".join(f"{t} {n[1]}/{n[0]} ({n[2]})"
+                  + "; ".join(f"{k}: " + ", ".join(f"`{t}` {n[1]}/{n[0]} ({n[2]})"
                                                    for t, n in a["by_target"].items())
                               for k, a in pc_a.items() if a["accepted"]) + "."]
     lines += ["", "Goals:", ""]

@@ -276,4 +276,4 @@ def test_the_docs_block_splits_restoration_by_target(low_across: tuple) -> None:
     text = docs_block(StudyResult(cfg, [res]), "ergoglove experiment", 1.0)
     assert "Restored / accepted (cut down) per cause and target: " in text
     four = pc["4"]["by_target"]["across"]
-    assert f"across {four[1]}/{four[0]} ({four[2]})" in text
+    assert f"`across` {four[1]}/{four[0]} ({four[2]})" in text
