@@ -277,6 +277,10 @@ class AssistantSettings:
                                      "a held cause holds until this far back inside the "
                                      "window (deg; at most half of each edge's band); "
                                      "0 = the paper's rules exactly")
+    response_rule: str = _setting("window", Choice(("window", "reference", "paper")),
+                                  "how causes 1-4 are answered: the whole arm into the "
+                                  "window, the answered angle to its reference, or the "
+                                  "paper's one-joint formulas (docs/experiment.md)")
     window: WindowSettings = _table(WindowSettings)
 
 
@@ -416,7 +420,7 @@ class Config:
             hand_length_m=self.person.hand_length_m, tool_length_m=self.person.tool_length_m,
             max_input_age_s=a.max_input_age_s,
             execution_timeout_s=a.execution_timeout_s or None,
-            hysteresis_deg=a.hysteresis_deg)
+            hysteresis_deg=a.hysteresis_deg, response_rule=a.response_rule)
 
     def scoring_config(self) -> ScoringConfig:
         from .ergonomics.scoring import ScoringConfig

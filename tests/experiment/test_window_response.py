@@ -277,3 +277,15 @@ def test_the_docs_block_splits_restoration_by_target(low_across: tuple) -> None:
     assert "Restored / accepted (cut down) per cause and target: " in text
     four = pc["4"]["by_target"]["across"]
     assert f"`across` {four[1]}/{four[0]} ({four[2]})" in text
+
+
+def test_the_rule_is_a_setting() -> None:
+    from ergoglove.config import defaults, load
+    from ergoglove.experiment import study_configs, study_settings
+
+    assert defaults().assistant_config().response_rule == "window"
+    c = load(None, env={}, overrides={"assistant.response_rule": "paper"})
+    assert c.assistant_config().response_rule == "paper"
+    assert study_configs(StudyConfig(settings=study_settings(c)))[0].response_rule == "paper"
+    with pytest.raises(ValueError, match="window, reference, paper"):
+        load(None, env={}, overrides={"assistant.response_rule": "joint"})
