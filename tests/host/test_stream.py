@@ -198,3 +198,19 @@ def test_iterator_timeout_is_a_timeout_error() -> None:
             next(stream.samples(timeout=0.05))
     finally:
         stream.close()
+
+
+def test_estimate_cache_is_the_fit() -> None:
+    """The estimate kept while only the filling bin changes is the one a fresh fit of
+    the same bins gives (a live read used to refit up to 60 bins per sample)."""
+    import numpy as np
+
+    rng = np.random.default_rng(5)
+    dev = np.cumsum(rng.uniform(0.0, 0.03, 3000))
+    host = dev + 0.2 + rng.exponential(0.005, 3000)
+    a = ClockEstimator()
+    for x, y in zip(dev.tolist(), host.tolist(), strict=True):
+        a.add(x, y)
+        got = a.estimate()
+        a._cache = None
+        assert got == a.estimate()

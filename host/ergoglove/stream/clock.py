@@ -48,7 +48,8 @@ class ClockEstimator:
             if off < bins[-1][2]:
                 bins[-1][1] = device_s
                 bins[-1][2] = off
-                self._cache = None
+                if len(bins) <= 2:  # else the fit leaves the filling bin out: unchanged
+                    self._cache = None
             return
         if bins and idx < bins[-1][0]:  # device time went backwards: a new epoch
             bins.clear()
