@@ -145,7 +145,11 @@ def study_configs(cfg: StudyConfig) -> tuple[AssistantConfig, ScoringConfig]:
     # the worksheet's positional rule would score an edge the worker cannot see (with it,
     # the worker settles 5-6 cm beyond the shoulder at the ``side`` target and the score
     # stays at 2: docs/experiment.md).
-    assistant: dict[str, Any] = {"tool_length_m": cfg.tool.length_m, "cause4_rule": "paper"}
+    # Response 6 as a tilt about the horizontal through the target: the study's worker
+    # bends the wrist to keep a drill square to a tilted face (the full set's ``bend``),
+    # which the note's translation cannot undo (docs/experiment.md, "The wrist causes").
+    assistant: dict[str, Any] = {"tool_length_m": cfg.tool.length_m, "cause4_rule": "paper",
+                                 "cause6_response": "tilt"}
     window: dict[str, Any] = {}
     scoring: dict[str, Any] = {"step2_rule": "paper"}
     wrist: dict[str, Any] = {}

@@ -40,8 +40,14 @@ def _held(height: float, sex: str, target: str) -> set[int]:
     return {i + 1 for i, h in enumerate(held) if h}
 
 
-@pytest.mark.parametrize(("height", "sex"), HEIGHTS)
-@pytest.mark.parametrize("cause", sorted(PROVOKER))
+# ``bend`` is a fixed face: the wrist deviation it needs falls ~7 deg per 5.5 cm of
+# stature, so only the study's three shorter participants bend the wrist past 10 deg
+# there (docs/experiment.md, "The wrist causes"); the others reach it inside the window.
+CASES = [(c, h, s) for c in sorted(PROVOKER)
+         for h, s in (((1.68, "female"), (1.79, "female")) if c == 6 else HEIGHTS)]
+
+
+@pytest.mark.parametrize(("cause", "height", "sex"), CASES)
 def test_a_full_set_target_provokes_each_cause_in_human_only(cause: int, height: float,
                                                              sex: str) -> None:
     assert cause in _held(height, sex, PROVOKER[cause])

@@ -54,6 +54,7 @@ from ..ergonomics.scoring import (
 )
 from ..ergonomics.skeleton import Arm, arm_sign
 from .causes import (
+    CAUSE6_RESPONSES,
     PRIORITY,
     Cause,
     CauseAngles,
@@ -83,12 +84,18 @@ class AssistantConfig:
     hysteresis_deg: float = 3.0
     # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
     cause4_rule: str = "worksheet"  # "worksheet" | "paper" (module doc)
+    # Response 6: the working note's translation, or a tilt about the horizontal through
+    # the target (causes.wrist_sagittal_tilt: a translation cannot turn a tilted face).
+    cause6_response: str = "translation"  # "translation" | "tilt"
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
         if self.cause4_rule not in ("worksheet", "paper"):
             raise ValueError(f"cause4_rule must be 'worksheet' or 'paper', got "
                              f"{self.cause4_rule!r}")
+        if self.cause6_response not in CAUSE6_RESPONSES:
+            raise ValueError(f"cause6_response must be one of {', '.join(CAUSE6_RESPONSES)}, "
+                             f"got {self.cause6_response!r}")
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -308,7 +315,8 @@ class Assistant:
         cal = self.calibration
         return response(cause, ca, upper_arm_length=cal.upper_arm_length,
                         lower_arm_length=cal.lower_arm_length,
-                        hand_tool_length=self.config.hand_tool_length_m, s=self._s)
+                        hand_tool_length=self.config.hand_tool_length_m, s=self._s,
+                        cause6=self.config.cause6_response)
 
 
 # --------------------------------------------------------------------------- offline
@@ -425,7 +433,8 @@ def decide_recording(
                              "wrist_up")))
         resp = response(cause, cai, upper_arm_length=calibration.upper_arm_length,
                         lower_arm_length=calibration.lower_arm_length,
-                        hand_tool_length=c.hand_tool_length_m, s=s)
+                        hand_tool_length=c.hand_tool_length_m, s=s,
+                        cause6=c.cause6_response)
         sc = rec.scores
         why = Why(
             angles=_angles_dict(cai),

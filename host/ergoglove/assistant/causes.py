@@ -20,6 +20,13 @@ the welding grip) / ulnar (-) deviation.
    workpiece turns by -s*flexion about +z.
 6. wrist sagittal (radial/ulnar deviation in the grip), L = hand + tool length:
                                         t = (0, L (1 - cos gamma), -L sin gamma)
+   or, as the option ``cause6="tilt"`` (``wrist_sagittal_tilt``): that translation
+   plus a tilt of the workpiece by -gamma about the horizontal axis (body x) through
+   the target, i.e. the workpiece turned by -gamma about the wrist.  The translation
+   alone moves the target to where a straight wrist puts the tool tip, which is enough
+   when the wrist bends to reach a point; when it bends to keep a tool square to a
+   tilted face (a drill, a screwdriver), a translation cannot turn the face and the
+   deviation comes back.
 
 Priority: 2, 4 (coronal/transversal of upper and lower arm), then 5, 6 (wrist), then 1
 (upper arm sagittal), then 3 (lower arm sagittal).
@@ -149,6 +156,23 @@ class Response:
     rotation_deg: float | None = None
 
 
+CAUSE6_RESPONSES: tuple[str, ...] = ("translation", "tilt")
+
+
+def wrist_sagittal_tilt(angles: CauseAngles, hand_tool_length: float) -> Response:
+    """Response 6 as the wrist's own rotation: the note's translation, plus a tilt of the
+    workpiece by -gamma about the horizontal axis (body x) through the target.  Together
+    they turn the workpiece by -gamma about the wrist: the target goes where a straight
+    wrist puts the tool tip (the translation) and its face turns square to that straight
+    tool (the tilt).  In the grip (palm parallel to the sagittal plane) radial deviation
+    gamma > 0 lifts the tool by gamma about the person's x axis; both arms alike (x points
+    to the person's right for either, radial is "up" for either hand held thumb up)."""
+    g = math.radians(float(angles.wrist_up))
+    L = hand_tool_length
+    return Response(translation_m=(0.0, L * (1 - math.cos(g)), -L * math.sin(g)),
+                    rotation_axis=(1.0, 0.0, 0.0), rotation_deg=-float(angles.wrist_up))
+
+
 def response(
     cause: Cause,
     angles: CauseAngles,
@@ -157,8 +181,10 @@ def response(
     lower_arm_length: float,
     hand_tool_length: float,
     s: int,
+    cause6: str = "translation",
 ) -> Response:
-    """The working note's response to ``cause`` for scalar angles."""
+    """The working note's response to ``cause`` for scalar angles (``cause6``:
+    "translation", the note's formula, or "tilt": :func:`wrist_sagittal_tilt`)."""
     a, b, L = upper_arm_length, lower_arm_length, hand_tool_length
     rad = math.radians
     if cause is Cause.UPPER_ARM_SAGITTAL:
@@ -177,6 +203,10 @@ def response(
         return Response(rotation_axis=(0.0, 0.0, 1.0),
                         rotation_deg=-s * float(angles.wrist_flexion))
     if cause is Cause.WRIST_SAGITTAL:
+        if cause6 == "tilt":
+            return wrist_sagittal_tilt(angles, L)
+        if cause6 != "translation":
+            raise ValueError(f"cause6 must be one of {CAUSE6_RESPONSES}, got {cause6!r}")
         g = rad(float(angles.wrist_up))
         return Response(translation_m=(0.0, L * (1 - math.cos(g)), -L * math.sin(g)))
     raise ValueError(f"unknown cause {cause!r}")

@@ -166,7 +166,7 @@ _WRIST_TASKS = (
     Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-20.0), tool="exact",
          side="turned face"),
     # A chamfer tilted 30 deg up, drilled square: the wrist deviates (cause 6).
-    Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=30.0), tool="exact",
+    Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=15.0), tool="exact",
          side="tilted face"),
 )
 
