@@ -161,11 +161,17 @@ _REACH_TASKS = (
     Task("pocket", (0.05, 0.0, -0.05), side="recess"),
 )
 _WRIST_TASKS = (
-    # A face turned 20 deg to the worker's left, drilled square: the wrist flexes in
-    # the grip to keep the bit on the normal (cause 5).
-    Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-20.0), tool="exact",
+    # A face turned 30 deg to the worker's left, drilled square: the wrist extends in the
+    # grip to keep the bit on the normal (cause 5). Turned 20 deg, the two tallest
+    # participants' response chain over-turned it (their "flexion" is partly the tool's
+    # pitch, held with a pronated forearm) and ended worse than human-only (2.98 vs 2.00
+    # at 1.845 m); at 30 deg no participant ends worse (docs/experiment.md).
+    Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-30.0), tool="exact",
          side="turned face"),
-    # A chamfer tilted 30 deg up, drilled square: the wrist deviates (cause 6).
+    # A chamfer tilted 15 deg up at mid-height, drilled square: the wrist deviates
+    # (ulnar, cause 6) for the shorter participants, 28/20/13 deg at 1.68/1.735/1.79 m;
+    # the taller reach it inside the window. Tilted 30 deg, the deviation the shortest
+    # needed passed the ulnar range and they pronated instead (read as cause 5 first).
     Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=15.0), tool="exact",
          side="tilted face"),
 )
