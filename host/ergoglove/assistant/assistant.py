@@ -84,8 +84,9 @@ class AssistantConfig:
     hysteresis_deg: float = 3.0
     # What triggers cause 4 (module doc): RULA step 2's +1, or the paper's angle proxy.
     cause4_rule: str = "worksheet"  # "worksheet" | "paper" (module doc)
-    # Response 6: the working note's translation, or a tilt about the horizontal through
-    # the target (causes.wrist_sagittal_tilt: a translation cannot turn a tilted face).
+    # Response 6: the working note's translation, or "tilt": that translation plus a tilt
+    # of -gamma about the horizontal through the target, the workpiece turned about the
+    # wrist (causes.wrist_sagittal_tilt: a translation cannot turn a tilted face).
     cause6_response: str = "translation"  # "translation" | "tilt"
 
     def __post_init__(self) -> None:
