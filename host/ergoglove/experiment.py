@@ -35,6 +35,8 @@ from .assistant.causes import Cause, CauseThresholds, active_causes_scalar
 from .ergonomics.scoring import ScoringConfig
 from .ergonomics.wrist import WristRulaConfig
 from .loop import ClosedLoop, LoopConfig
+from .robot.transforms import rotvec_from_matrix
+from .sim.arm import NEUTRAL
 from .sim.study import (
     MODES,
     TARGETS,
@@ -190,13 +192,50 @@ class _Quiet:
     since: float | None = None
 
 
+def _present(loop: ClosedLoop, assisted: bool, *, moves: int = 8) -> None:
+    """``TaskSet.present_each``: the worker lowers the tool to the working posture (in
+    the window: the assistant has nothing to answer) and, robot-assisted, the robot
+    brings the box back to its hold pose - bounded moves through the same checks and
+    planner as every response - before the next target is shown. A move the robot
+    refuses leaves the box where it is."""
+    loop.worker.adopt(loop.t, NEUTRAL, still=True)
+
+    def idle(lp: ClosedLoop) -> bool:
+        a = lp.assistant
+        return (lp.worker.settled(lp.t) and not lp.robot.is_moving()
+                and (a is None or a.executing is None))
+
+    loop.run_until(idle, loop.t + 10.0)
+    robot = loop.robot
+    home = getattr(getattr(robot, "config", None), "hold_pose", None)
+    if not assisted or home is None:
+        return
+    r_body = robot.T_base_body[:3, :3]
+    for _ in range(moves):
+        cur = robot.workpiece_pose().T_base_gripper
+        d = home @ np.linalg.inv(cur)
+        rv = rotvec_from_matrix(d[:3, :3])
+        shift = home[:3, 3] - cur[:3, 3]  # the gripper's, with the turn about the gripper
+        if np.linalg.norm(shift) < 1e-3 and np.linalg.norm(rv) < math.radians(0.2):
+            return
+        res = robot.move_workpiece(r_body.T @ shift, r_body.T @ rv,
+                                   pivot_body=robot.point_to_body(cur[:3, 3]),
+                                   stamp=robot.now())
+        if not res.accepted:
+            loop.events.append((loop.t, f"presenting the box: {'; '.join(res.reasons)}"))
+            return
+        loop.run_until(idle, loop.t + 20.0)
+
+
 def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     loop = build_session(spec, cfg)
     loop.calibrate()
     assisted = spec.mode == "robot_assisted"
     threshold = loop.config.assistant.threshold
     results: list[TargetResult] = []
-    for name in cfg.targets:
+    for k, name in enumerate(cfg.targets):
+        if k > 0 and cfg.tasks.present_each:
+            _present(loop, assisted)
         t_cue = loop.t
         n_resp0 = len(loop.responses)
         n_would0 = len(loop.would_fire)

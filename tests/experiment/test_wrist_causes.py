@@ -167,3 +167,30 @@ def test_a_wrist_response_with_its_sign_flipped_makes_the_target_worse(
     wrong = _session(target, "robot_assisted", WHO[target])
     assert int(cause) in wrong.causes
     assert wrong.mean_score > runs[(target, "robot_assisted")].mean_score + 0.5
+
+
+def test_the_full_set_presents_each_target_from_the_hold_pose() -> None:
+    # The wrist targets come last in the full set: without this the box reached them a
+    # quarter metre above its hold pose, where the previous targets' responses left it.
+    from ergoglove.experiment import _present, build_session
+
+    assert full_tasks().present_each
+    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks(), targets=("twist",))
+    loop = build_session(SessionSpec(0, 0, "robot_assisted", 0, *MEDIAN), cfg)  # type: ignore[arg-type]
+    loop.calibrate()
+    loop.advance(loop.t + 1.0)  # scored frames flowing: the loop's watchdog is satisfied
+    robot = loop.robot
+    home = robot.workpiece_pose().T_base_gripper
+    res = robot.move_workpiece([0.05, -0.08, 0.12], [0.0, 0.0, math.radians(20.0)],
+                               pivot_body=robot.workpiece_pose().targets_body["twist"].point,
+                               stamp=robot.now())
+    assert res.accepted
+    loop.run_until(lambda lp: not lp.robot.is_moving(), loop.t + 20.0)
+    moved = robot.workpiece_pose().T_base_gripper
+    assert np.linalg.norm(moved[:3, 3] - home[:3, 3]) > 0.05
+    _present(loop, assisted=True)
+    back = robot.workpiece_pose().T_base_gripper
+    assert np.linalg.norm(back[:3, 3] - home[:3, 3]) < 2e-3
+    turn = np.arccos(np.clip((np.trace(back[:3, :3].T @ home[:3, :3]) - 1) / 2, -1, 1))
+    assert math.degrees(float(turn)) < 0.5
+    assert np.allclose(loop.worker.goal, NEUTRAL)  # the tool lowered meanwhile

@@ -99,11 +99,17 @@ class Task:
 
 @dataclass(frozen=True)
 class TaskSet:
-    """The box and the targets the worker reaches in turn (in this order)."""
+    """The box and the targets the worker reaches in turn (in this order).
+
+    ``present_each``: between two targets the worker lowers the tool to the working
+    posture and, robot-assisted, the robot brings the box back to its hold pose before
+    the next one is shown (each target a new part), instead of leaving it where the last
+    target's responses put it (the paper's protocol, one box for six targets)."""
 
     name: str
     box_size: tuple[float, float, float]
     tasks: tuple[Task, ...]
+    present_each: bool = False
 
     def __post_init__(self) -> None:
         if not self.tasks:
@@ -185,7 +191,7 @@ def reach_tasks() -> TaskSet:
 def full_tasks() -> TaskSet:
     """The paper's six on the wide box, then every cause's own target."""
     return TaskSet("full", _WIDE, (*_paper_tasks(0.30, 0.06, 0.11), *_REACH_TASKS,
-                                   *_WRIST_TASKS))
+                                   *_WRIST_TASKS), present_each=True)
 
 
 TASK_SETS: dict[str, Callable[[], TaskSet]] = {
