@@ -66,6 +66,7 @@ from ..ergonomics.scoring import (
 )
 from ..ergonomics.skeleton import Arm, arm_sign
 from .causes import (
+    CAUSE6_RESPONSES,
     PRIORITY,
     Cause,
     CauseAngles,
@@ -105,6 +106,10 @@ class AssistantConfig:
     # brought back over (deg, capped at half a band), so that the worker's re-planned
     # posture does not land on the edge the camera's jitter flips across.
     response_margin_deg: float = 5.0
+    # Response 6: the working note's translation, or "tilt": that translation plus a tilt
+    # of -gamma about the horizontal through the target, the workpiece turned about the
+    # wrist (causes.wrist_sagittal_tilt: a translation cannot turn a tilted face).
+    cause6_response: str = "translation"  # "translation" | "tilt"
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
@@ -117,6 +122,9 @@ class AssistantConfig:
         if not (math.isfinite(self.response_margin_deg) and self.response_margin_deg >= 0):
             raise ValueError(f"response_margin_deg must be a finite angle >= 0, got "
                              f"{self.response_margin_deg!r}")
+        if self.cause6_response not in CAUSE6_RESPONSES:
+            raise ValueError(f"cause6_response must be one of {', '.join(CAUSE6_RESPONSES)}, "
+                             f"got {self.cause6_response!r}")
         if not isinstance(self.threshold, int) or not 1 <= self.threshold <= 9:
             raise ValueError(f"threshold must be an int score 1..9, got {self.threshold!r}")
         if self.transient_s < 0 or self.max_input_age_s <= 0:
@@ -345,9 +353,11 @@ class Assistant:
 
 def _respond(c: AssistantConfig, cal: PersonCalibration, cause: Cause, ca: CauseAngles,
              s: int) -> Response:
-    """The response to ``cause`` by ``c.response_rule`` (the stream and the offline
-    assistant share it)."""
-    if c.response_rule != "paper":
+    """The response to ``cause``: causes 1-4 by ``c.response_rule``, the wrist's (5, 6) by
+    the working note with ``c.cause6_response`` (the stream and the offline assistant
+    share it)."""
+    if c.response_rule != "paper" and cause not in (Cause.WRIST_TRANSVERSAL,
+                                                    Cause.WRIST_SAGITTAL):
         return window_response(cause, ca, upper_arm_length=cal.upper_arm_length,
                                lower_arm_length=cal.lower_arm_length,
                                hand_tool_length=c.hand_tool_length_m, s=s,
@@ -356,7 +366,8 @@ def _respond(c: AssistantConfig, cal: PersonCalibration, cause: Cause, ca: Cause
                                to_reference=c.response_rule == "reference")
     return response(cause, ca, upper_arm_length=cal.upper_arm_length,
                     lower_arm_length=cal.lower_arm_length,
-                    hand_tool_length=c.hand_tool_length_m, s=s)
+                    hand_tool_length=c.hand_tool_length_m, s=s,
+                    cause6=c.cause6_response)
 
 
 # --------------------------------------------------------------------------- offline

@@ -99,11 +99,17 @@ class Task:
 
 @dataclass(frozen=True)
 class TaskSet:
-    """The box and the targets the worker reaches in turn (in this order)."""
+    """The box and the targets the worker reaches in turn (in this order).
+
+    ``present_each``: between two targets the worker lowers the tool to the working
+    posture and, robot-assisted, the robot brings the box back to its hold pose before
+    the next one is shown (each target a new part), instead of leaving it where the last
+    target's responses put it (the paper's protocol, one box for six targets)."""
 
     name: str
     box_size: tuple[float, float, float]
     tasks: tuple[Task, ...]
+    present_each: bool = False
 
     def __post_init__(self) -> None:
         if not self.tasks:
@@ -161,12 +167,18 @@ _REACH_TASKS = (
     Task("pocket", (0.05, 0.0, -0.05), side="recess"),
 )
 _WRIST_TASKS = (
-    # A face turned 20 deg to the worker's left, drilled square: the wrist flexes in
-    # the grip to keep the bit on the normal (cause 5).
-    Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-20.0), tool="exact",
+    # A face turned 30 deg to the worker's left, drilled square: the wrist extends in the
+    # grip to keep the bit on the normal (cause 5). Turned 20 deg, the two tallest
+    # participants' response chain over-turned it (their "flexion" is partly the tool's
+    # pitch, held with a pronated forearm) and ended worse than human-only (2.98 vs 2.00
+    # at 1.845 m); at 30 deg no participant ends worse (docs/experiment.md).
+    Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-30.0), tool="exact",
          side="turned face"),
-    # A chamfer tilted 30 deg up, drilled square: the wrist deviates (cause 6).
-    Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=30.0), tool="exact",
+    # A chamfer tilted 15 deg up at mid-height, drilled square: the wrist deviates
+    # (ulnar, cause 6) for the shorter participants, 28/20/13 deg at 1.68/1.735/1.79 m;
+    # the taller reach it inside the window. Tilted 30 deg, the deviation the shortest
+    # needed passed the ulnar range and they pronated instead (read as cause 5 first).
+    Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=15.0), tool="exact",
          side="tilted face"),
 )
 
@@ -179,7 +191,7 @@ def reach_tasks() -> TaskSet:
 def full_tasks() -> TaskSet:
     """The paper's six on the wide box, then every cause's own target."""
     return TaskSet("full", _WIDE, (*_paper_tasks(0.30, 0.06, 0.11), *_REACH_TASKS,
-                                   *_WRIST_TASKS))
+                                   *_WRIST_TASKS), present_each=True)
 
 
 TASK_SETS: dict[str, Callable[[], TaskSet]] = {
