@@ -44,7 +44,7 @@ def test_fleet_run_prints_totals_and_records(fleet_run: tuple[dict, Path]) -> No
     assert sum(row["level_s"]) > 6.5, (snap["bad_reasons"], [e[1] for e in snap["events"]])
     with out.open("rb") as f:
         topics = {ch.topic for _, ch, _ in make_reader(f).iter_messages()}
-    assert {"/fleet/totals", "/fleet/bench-4/rula", "/fleet/bench-4/status"} <= topics
+    assert {"/fleet/totals", "/fleet/bench-4/levels", "/fleet/bench-4/status"} <= topics
     assert "/fleet/bench-4/samples" not in topics  # not subscribed by default
     rc, md, _ = _run(["fleet", "--summarize", str(out)])
     assert rc == 0 and "| bench-4 (w-fay) |" in md and "| w-fay |" in md

@@ -32,7 +32,7 @@ def data_counts(ledgers: list[Ledger]) -> dict[str, int]:
     out: dict[str, int] = {}
     for led in ledgers:
         for c, r in led.seen.items():
-            if c in ("rula", "decisions", "robot"):
+            if c in ("levels", "decisions", "robot"):
                 out[c] = out.get(c, 0) + len(r)
     return out
 
@@ -138,7 +138,7 @@ def test_restarted_fleet_rebuilds_its_totals(port: int, tmp_path) -> None:
         assert wait_until(lambda: "pack-7" in fleet.stations and fleet.stations["pack-7"]
                           .online)
         replay_into(s, calls[: len(calls) // 2])
-        assert wait_until(lambda: fleet.received > 500)
+        assert wait_until(lambda: fleet.received > 10)  # level runs, decisions, status
         fleet.close()
         fz.close()  # the fleet service goes down; the station keeps working
         replay_into(s, calls[len(calls) // 2:])
@@ -178,7 +178,7 @@ def test_bad_payloads_refused_counted_and_survived(port: int) -> None:
         s = StationPublisher(z, SITE, "cut-1")
         assert wait_until(lambda: "cut-1" in fleet.stations and fleet.stations["cut-1"]
                           .online)
-        k = p.key(SITE, "cut-1", "rula")
+        k = p.key(SITE, "cut-1", "levels")  # a counted channel
         good = p.Envelope(SITE, "cut-1", "", "b00", "fault", 0, 1.0,
                           {"t": 1.0, "kind": "glove_silent", "active": True, "detail": ""})
         bad = [b"\xff\xfe", b"[]", b'{"format":"ergoglove-fleet","v":2}',
@@ -186,7 +186,7 @@ def test_bad_payloads_refused_counted_and_survived(port: int) -> None:
                b"{" * 100_000,  # nesting bomb
                b" " * (p.MAX_PAYLOAD + 1),
                good.encode().replace(b'"detail":""', b'"detail":NaN'),
-               good.encode()]  # a fault envelope published on the rula key
+               good.encode()]  # a fault envelope published on the levels key
         fleet_bad0 = fleet.bad
         block = {"congestion_control": zenoh.CongestionControl.BLOCK}  # none dropped
         for payload in bad:

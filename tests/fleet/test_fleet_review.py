@@ -110,10 +110,10 @@ def test_returning_station_is_backfilled_from_its_history() -> None:
             st = fleet.stations["ret-1"]
             led = st.boots.get(s.boot)
             return 0 if led is None else sum(len(led.seen.get(c, ())) for c in (
-                "rula", "decisions", "robot"))
+                "levels", "decisions", "robot"))
 
         def own() -> int:
-            return sum(len(s.ledger.seen.get(c, ())) for c in ("rula", "decisions", "robot"))
+            return sum(len(s.ledger.seen.get(c, ())) for c in ("levels", "decisions", "robot"))
         assert wait_until(lambda: counted() == own(), 15)
         # The link is cut: the station's token goes, what it publishes meanwhile never
         # reaches the fleet, and then it comes back (the same boot).
@@ -123,7 +123,7 @@ def test_returning_station_is_backfilled_from_its_history() -> None:
         assert wait_until(lambda: not fleet.stations["ret-1"].online)
         replay_into(s, calls[400:800])
         missed = own() - counted()
-        assert missed > 100
+        assert missed > 0  # level runs and decisions (few: the runs encode ~400 frames)
         s._pubs = pubs
         s._token = z.liveliness().declare_token(p.alive_key(SITE, "ret-1"))
         replay_into(s, calls[800:])

@@ -51,12 +51,14 @@ def test_router_refuses_unauthorised_publishers(tmp_path: Path) -> None:
             s1 = StationPublisher(z1, SITE, "press-1", worker="w-anna")
             time.sleep(0.3)  # the fleet's subscriptions reach press-1 through the router
             replay_into(s1, session_calls()[:300])
+            kept = ("rula", "levels", "decisions", "robot")  # the storage keeps both counts
+            stored = sum(len(r) for c, r in s1.ledger.seen.items() if c in kept)
             own = sum(len(r) for c, r in s1.ledger.seen.items()
-                      if c in ("rula", "decisions", "robot"))
-            assert own > 100
+                      if c in ("levels", "decisions", "robot"))
+            assert stored > 100 and own > 0
             assert wait_until(lambda: sum(
                 1 for (st, _), q in storage.boots.items() if st == "press-1"
-                for _, c, _ in q if c in ("rula", "decisions", "robot")) == own, 15)
+                for _, c, _ in q if c in kept) == stored, 15)
             # press-1 writes press-2's keys with a perfectly valid envelope (the envelope
             # check would let it through): the router's access control drops it. After
             # press-1's own messages are in, and twice: a client's very first put may
@@ -73,7 +75,7 @@ def test_router_refuses_unauthorised_publishers(tmp_path: Path) -> None:
                               and s1.boot in fleet.stations["press-1"].boots, 10)
             led = fleet.stations["press-1"].boots[s1.boot]
             assert wait_until(lambda: sum(len(led.seen.get(c, ())) for c in (
-                "rula", "decisions", "robot")) == own, 15)
+                "levels", "decisions", "robot")) == own, 15)
             time.sleep(0.3)  # anything forged would have arrived by now
             assert {st for st, _ in storage.boots} == {"press-1"}
             assert "press-2" not in fleet.stations  # no data, no liveliness token

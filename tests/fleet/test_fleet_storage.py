@@ -20,12 +20,12 @@ SITE = "plant"
 
 
 def _data(led: Ledger) -> int:
-    return sum(len(r) for c, r in led.seen.items() if c in ("rula", "decisions", "robot"))
+    return sum(len(r) for c, r in led.seen.items() if c in ("levels", "decisions", "robot"))
 
 
 def _stored(storage: FleetStorage, boot: str) -> int:
     return sum(1 for (_, b), q in storage.boots.items() if b == boot for _, c, _ in q
-               if c in ("rula", "decisions", "robot"))
+               if c in ("levels", "decisions", "robot"))
 
 
 def test_late_fleet_recovers_gone_and_restarted_stations_from_the_storage() -> None:
@@ -46,12 +46,16 @@ def test_late_fleet_recovers_gone_and_restarted_stations_from_the_storage() -> N
         time.sleep(0.3)  # its link to the router up
         replay_into(gone, calls[:half])
         assert wait_until(lambda: _stored(storage, gone.boot) == _data(gone.ledger), 10)
+        gone._stop.set()  # its process dies: nothing more from it (no heartbeat)
+        gone._thread.join()
         z1.close()
         # weld-2 works a first half, restarts, works the second half and stays.
         z2, first = station("weld-2", "w-fox")
         time.sleep(0.3)
         replay_into(first, calls[:half])
         assert wait_until(lambda: _stored(storage, first.boot) == _data(first.ledger), 10)
+        first._stop.set()  # as weld-1's
+        first._thread.join()
         z2.close()
         _, again = station("weld-2", "w-fox")
         time.sleep(0.3)

@@ -40,7 +40,8 @@ def test_rangeset() -> None:
 
 
 def _totals(envs: list[p.Envelope]) -> Ledger:
-    led = Ledger("plant", "s1", envs[0].boot)
+    # the frames' count (tests/fleet/test_levels.py: the runs' count is the same)
+    led = Ledger("plant", "s1", envs[0].boot, exposure="rula")
     for e in envs:
         led.add(e)
     return led
@@ -72,7 +73,7 @@ def test_order_duplicates_and_gaps(envelopes: list[p.Envelope]) -> None:
 def test_ledger_round_trip(envelopes: list[p.Envelope]) -> None:
     half = len(envelopes) // 2
     led = _totals(envelopes[:half])
-    back = Ledger.from_json(json.loads(json.dumps(led.to_json())))
+    back = Ledger.from_json(json.loads(json.dumps(led.to_json())), exposure="rula")
     for e in envelopes:  # the rest, and the first half again
         back.add(e)
     assert back.level_s == pytest.approx(_totals(envelopes).level_s, abs=1e-9)

@@ -38,6 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--all-channels", action="store_true",
                    help="also subscribe to (and record) the samples, skeleton frames and "
                         "angles (default: only what the counts are made of)")
+    p.add_argument("--every-frame", action="store_true",
+                   help="count the time at each action level from every scored frame "
+                        "(rula, ~100/s per station) instead of its run-length encoding "
+                        "(levels: the same totals, a message per level run and a "
+                        "heartbeat a second)")
     p.add_argument("--overwrite", action="store_true", help="replace --record if it exists")
     p.add_argument("--foxglove", type=int, default=None, metavar="PORT",
                    help="serve the fleet live to Foxglove (WebSocket, 127.0.0.1:PORT; 0: any "
@@ -140,10 +145,11 @@ def run(a: argparse.Namespace) -> int:
             live.close()
         raise
     from ..fleet.protocol import CHANNELS
-    from ..fleet.service import COUNTED
+    from ..fleet.service import COUNTED, EVERY_FRAME
     fleet = FleetService(z, a.site, window_s=a.window, shifts=shifts,
                          silent_after_s=a.silent_after, recorder=recorder,
-                         channels=CHANNELS if a.all_channels else COUNTED)
+                         channels=CHANNELS if a.all_channels
+                         else EVERY_FRAME if a.every_frame else COUNTED)
     interrupted = False
     try:
         fleet.recover_all()  # the stations' own ledgers first: they cover whole boots

@@ -195,6 +195,139 @@ class Track:
         return tr
 
 
+class LevelRuns:
+    """The station's side of the ``levels`` channel: the scored frames of one kind as
+    a run-length encoding that loses nothing of what :class:`Track` integrates.
+
+    A *run* is a stretch of consecutive intervals (frame i to frame i+1, each
+    0 < dt <= ``MAX_INTERVAL_S``) that carry one level (frame i's) and whose later
+    frame's wall clock falls in one ``BUCKET_S`` bucket, so its seconds belong to one
+    rolling-window bucket and one shift (shifts start on whole local hours, bucket
+    boundaries as long as the UTC offset is a whole number of 10 s, as every time zone
+    is). ``t1 - t0`` is then exactly what :class:`Track` adds up from the frames
+    (frames in order: a station's own pipeline). :meth:`frame` returns the runs that
+    ended with this frame, :meth:`heartbeat` the open run so far, :meth:`close` the
+    open run as closed."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self.prev: tuple[float, int] | None = None  # the last frame: (t, level)
+        self.open: dict[str, Any] | None = None
+        self.runs = 0
+        self._beat: tuple[int, int] | None = None  # (run, frames) of the last heartbeat
+
+    def _msg(self, end: str) -> dict[str, Any]:
+        return {**self.open, "end": end}
+
+    def frame(self, t: float, level: int, wall: float) -> list[dict[str, Any]]:
+        out: list[dict[str, Any]] = []
+        prev, self.prev = self.prev, (t, level)
+        if prev is None:
+            return out
+        t_prev, lv_prev = prev
+        op = self.open
+        if not 0.0 < t - t_prev <= MAX_INTERVAL_S:
+            if op is not None:
+                out.append(self._msg("pause"))
+                self.open = None
+            return out
+        bucket = int(wall // BUCKET_S)
+        if op is not None and int(op["wall"] // BUCKET_S) != bucket:
+            out.append(self._msg("bucket"))
+            op = self.open = None
+        if op is None:
+            op = self.open = {"kind": self.kind, "run": self.runs, "level": lv_prev,
+                              "t0": t_prev, "t1": t, "frames": 1, "wall": wall}
+            self.runs += 1
+        else:
+            op["t1"] = t
+            op["frames"] += 1
+        if level != op["level"]:  # the run ends here: said at once, not at the next frame
+            out.append(self._msg("level"))
+            self.open = None
+        return out
+
+    def heartbeat(self) -> dict[str, Any] | None:
+        """The open run so far; None if there is none, or it has not grown since the
+        last heartbeat (a station without new frames says nothing new)."""
+        op = self.open
+        if op is None or self._beat == (op["run"], op["frames"]):
+            return None
+        self._beat = (op["run"], op["frames"])
+        return self._msg("open")
+
+    def close(self) -> dict[str, Any] | None:
+        msg = None if self.open is None else self._msg("close")
+        self.open = None
+        self.prev = None
+        return msg
+
+
+class RunTrack:
+    """The fleet's side of ``levels``: the same totals as a :class:`Track` of the
+    frames. A run is counted as it grows (its heartbeats, each the run so far) and
+    when it ends: the seconds already counted of a run are remembered, so a heartbeat
+    adds only what is new, a late or repeated heartbeat adds nothing, and the run's
+    end adds the rest; a message of a run that has ended adds nothing."""
+
+    def __init__(self, shifts: Shifts) -> None:
+        self.shifts = shifts
+        self.level_s = _zeros()
+        self.by_shift: dict[str, list[float]] = {}
+        self.buckets: dict[int, list[float]] = {}
+        self.pauses = 0
+        self.late = 0  # messages of a run that had ended
+        self.counted: dict[int, float] = {}  # open run -> its seconds counted so far
+        self.ended = RangeSet()
+
+    def add(self, m: Mapping[str, Any]) -> None:
+        run = int(m["run"])
+        if run < 0 or run in self.ended:
+            self.late += 1
+            return
+        s = float(m["t1"]) - float(m["t0"])
+        if not 0.0 <= s <= int(m["frames"]) * MAX_INTERVAL_S:  # no interval is longer
+            self.late += 1
+            return
+        before = self.counted.get(run, 0.0)
+        end = m["end"]
+        if end == "open":
+            if s <= before:
+                return
+            self.counted[run] = s
+        else:
+            self.counted.pop(run, None)
+            self.ended.add(run)
+            self.pauses += end == "pause"
+        dt = s - before
+        if dt <= 0.0:
+            return
+        lvl, wall = min(max(int(m["level"]), 0), LEVELS - 1), float(m["wall"])
+        self.level_s[lvl] += dt
+        self.by_shift.setdefault(self.shifts.label(wall), _zeros())[lvl] += dt
+        self.buckets.setdefault(int(wall // BUCKET_S), _zeros())[lvl] += dt
+
+    def to_json(self) -> dict[str, Any]:
+        return {"level_s": self.level_s, "by_shift": self.by_shift,
+                "buckets": {str(k): v for k, v in self.buckets.items()},
+                "pauses": self.pauses, "late": self.late,
+                "counted": {str(k): v for k, v in self.counted.items()},
+                "ended": self.ended.to_json()}
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, Any], shifts: Shifts) -> RunTrack:
+        tr = cls(shifts)
+        tr.level_s = _levels(d["level_s"])
+        tr.by_shift = {str(k): _levels(v) for k, v in d["by_shift"].items()}
+        tr.buckets = {int(k): _levels(v) for k, v in d["buckets"].items()}
+        tr.pauses, tr.late = int(d["pauses"]), int(d["late"])
+        tr.counted = {int(k): float(v) for k, v in d["counted"].items()}
+        if not all(math.isfinite(v) for v in tr.counted.values()):
+            raise ValueError("run seconds must be finite")
+        tr.ended = RangeSet(d["ended"])
+        return tr
+
+
 def _levels(v: Any) -> list[float]:
     out = [float(x) for x in v]
     if len(out) != LEVELS or not all(math.isfinite(x) for x in out):
@@ -208,7 +341,11 @@ class Ledger:
 
     Exposure is integrated per step kind; the time base is the glove's steps (100 Hz)
     when the station has any, else the skeleton's - never both, which would count
-    the same seconds twice."""
+    the same seconds twice. It is counted from the scored frames (``rula``: ``tracks``)
+    and from their run-length encoding (``levels``: ``runs``) apart; ``exposure`` says
+    which the totals read ("rula", "levels", or "auto": the runs if any came, else the
+    frames - a file of either kind). A station's own ledger keeps both, so a fleet of
+    either kind can start from it."""
 
     site: str
     station: str
@@ -216,6 +353,8 @@ class Ledger:
     worker: str = ""
     shifts: Shifts = field(default_factory=Shifts)
     tracks: dict[str, Track] = field(default_factory=dict)
+    exposure: str = "auto"
+    runs: dict[str, RunTrack] = field(default_factory=dict)
     decisions: int = 0
     decisions_by_cause: dict[str, int] = field(default_factory=dict)
     decisions_by_shift: dict[str, int] = field(default_factory=dict)
@@ -244,6 +383,11 @@ class Ledger:
             if tr is None:
                 tr = self.tracks[m["kind"]] = Track(self.shifts)
             tr.add(float(m["t"]), min(max(level, 0), LEVELS - 1), env.wall)
+        elif env.channel == "levels":
+            rt = self.runs.get(m["kind"])
+            if rt is None:
+                rt = self.runs[m["kind"]] = RunTrack(self.shifts)
+            rt.add(m)
         elif env.channel == "decisions":
             self.decisions += 1
             c = str(m.get("cause", ""))
@@ -264,11 +408,16 @@ class Ledger:
 
     # ------------------------------------------------------------------ reading
     @property
-    def base(self) -> Track | None:
-        g = self.tracks.get("glove")
+    def base(self) -> Track | RunTrack | None:
+        src: Mapping[str, Track | RunTrack]
+        if self.exposure == "levels" or (self.exposure == "auto" and self.runs):
+            src = self.runs
+        else:
+            src = self.tracks
+        g = src.get("glove")
         if g is not None and sum(g.level_s) > 0:
             return g
-        return self.tracks.get("skeleton", g)
+        return src.get("skeleton", g)
 
     @property
     def level_s(self) -> list[float]:
@@ -305,7 +454,7 @@ class Ledger:
 
     def prune(self, now: float, keep_s: float) -> None:
         lo = int((now - keep_s) // BUCKET_S)
-        for tr in self.tracks.values():
+        for tr in (*self.tracks.values(), *self.runs.values()):
             for k in [k for k in tr.buckets if k < lo]:
                 del tr.buckets[k]
 
@@ -314,6 +463,7 @@ class Ledger:
         return {
             "site": self.site, "station": self.station, "boot": self.boot,
             "worker": self.worker, "tracks": {k: v.to_json() for k, v in self.tracks.items()},
+            "runs": {k: v.to_json() for k, v in self.runs.items()},
             "decisions": self.decisions, "decisions_by_cause": self.decisions_by_cause,
             "decisions_by_shift": self.decisions_by_shift, "faults": self.faults,
             "faults_by_kind": self.faults_by_kind, "active_faults": sorted(self.active_faults),
@@ -322,13 +472,19 @@ class Ledger:
         }
 
     @classmethod
-    def from_json(cls, d: Mapping[str, Any], shifts: Shifts | None = None) -> Ledger:
-        """A station's ledger as it answered ``query/ledger``; ValueError if malformed."""
+    def from_json(cls, d: Mapping[str, Any], shifts: Shifts | None = None,
+                  exposure: str = "auto") -> Ledger:
+        """A station's ledger as it answered ``query/ledger``; ValueError if malformed.
+        (A ledger without ``runs``, from a station before the ``levels`` channel, has
+        none.)"""
         try:
             sh = shifts or Shifts()
-            led = cls(str(d["site"]), str(d["station"]), str(d["boot"]), str(d["worker"]), sh)
+            led = cls(str(d["site"]), str(d["station"]), str(d["boot"]), str(d["worker"]), sh,
+                      exposure=exposure)
             led.tracks = {str(k): Track.from_json(v, sh) for k, v in d["tracks"].items()
                           if k in ("glove", "skeleton")}
+            led.runs = {str(k): RunTrack.from_json(v, sh)
+                        for k, v in d.get("runs", {}).items() if k in ("glove", "skeleton")}
             led.decisions = int(d["decisions"])
             led.decisions_by_cause = {str(k): int(v)
                                       for k, v in d["decisions_by_cause"].items()}
@@ -348,5 +504,6 @@ def add_levels(a: list[float], b: list[float]) -> list[float]:
     return [x + y for x, y in zip(a, b, strict=True)]
 
 
-__all__ = ["BUCKET_S", "LEVELS", "MAX_INTERVAL_S", "Ledger", "RangeSet", "Shifts", "Track",
+__all__ = ["BUCKET_S", "LEVELS", "MAX_INTERVAL_S", "LevelRuns", "Ledger", "RangeSet",
+           "RunTrack", "Shifts", "Track",
            "add_levels"]

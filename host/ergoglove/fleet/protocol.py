@@ -63,9 +63,23 @@ FAULT_SCHEMA = rs._obj({
     "active": {"type": "boolean"}, "detail": _STR,
 }, title="ergoglove.fleet.Fault: a fault raised (active) or cleared")
 
+# How a level run ended: "open" (a heartbeat: the run so far), "level" (the next frame
+# has another level), "pause" (the next frame came after MAX_INTERVAL_S, or never),
+# "bucket" (the next interval falls in another 10 s wall bucket), "close" (the station
+# closed)
+RUN_ENDS = ("open", "level", "pause", "bucket", "close")
+
+LEVELS_SCHEMA = rs._obj({
+    "kind": {"type": "string", "enum": ["glove", "skeleton"]}, "run": _INT,
+    "level": _INT, "t0": _NUM, "t1": _NUM, "frames": _INT, "wall": _NUM,
+    "end": {"type": "string", "enum": list(RUN_ENDS)},
+}, title="ergoglove.fleet.Levels: a run of one RULA action level (run-length encoding "
+         "of the scored frames; a heartbeat carries the open run so far)")
+
 SCHEMAS: dict[str, dict[str, Any]] = {c: rs.SCHEMAS[t] for c, t in RECORDED.items()}
 SCHEMAS["status"] = STATUS_SCHEMA
 SCHEMAS["fault"] = FAULT_SCHEMA
+SCHEMAS["levels"] = LEVELS_SCHEMA
 CHANNELS = tuple(SCHEMAS)
 # Each channel's schema compiled once (fleet/schemacheck.py): the verdict of the
 # generic walk at a fraction of its cost; the walk still gives the reason of a refusal.
@@ -239,7 +253,8 @@ def json_array_chunks(items: list[bytes], limit: int) -> list[bytes]:
     return chunks
 
 
-__all__ = ["CHANNELS", "FORMAT", "QUERIES", "RECORDED", "ROOT", "SCHEMAS", "VERSION",
+__all__ = ["CHANNELS", "FORMAT", "LEVELS_SCHEMA", "QUERIES", "RUN_ENDS",
+            "RECORDED", "ROOT", "SCHEMAS", "VERSION",
            "Envelope", "PayloadError", "alive_key", "check_name", "decode",
            "json_array_chunks", "key",
            "parse_key", "query_key", "query_params", "station_prefix"]

@@ -31,11 +31,16 @@ from .ledger import LEVELS, Ledger, Shifts, add_levels
 
 RECOVER_TIMEOUT_S = 2.0
 FIFO_DEPTH = 8192  # samples queued before Zenoh's reader waits for us
-DRAINED = ("rula",)  # the channels read from a FIFO (the rest: callbacks)
-# What the counts are made of. The 100 Hz samples, skeleton frames and angles are for
-# whoever wants them (a live view, a recording with --all-channels): Zenoh does not
-# send a key nobody subscribes to, so by default they never leave the station.
-COUNTED = ("rula", "decisions", "robot", "fault", "status")
+DRAINED = ("rula", "levels")  # the channels read from a FIFO (the rest: callbacks)
+# What the counts are made of. The time at each action level comes from the run-length
+# encoding of the scored frames (``levels``: a message when a level run ends, and a
+# heartbeat a second), the same totals as counting every frame (``rula``, ~100 a second
+# per station: EVERY_FRAME, ``fleet --every-frame``). The 100 Hz samples, skeleton
+# frames, angles and (by default) the scored frames are for whoever wants them (a live
+# view, a recording with --all-channels): Zenoh does not send a key nobody subscribes
+# to, so by default they never leave the station.
+COUNTED = ("levels", "decisions", "robot", "fault", "status")
+EVERY_FRAME = ("rula", "decisions", "robot", "fault", "status")
 
 
 @dataclass
@@ -114,6 +119,9 @@ class FleetService:
         if unknown:
             raise ValueError(f"unknown channels {sorted(unknown)}")
         self.channels = tuple(channels)
+        # Which of a ledger's two exposure counts the totals read: the frames' if the
+        # service hears them (not both: the same seconds twice), else the runs'.
+        self.exposure = "rula" if "rula" in self.channels else "levels"
         # One subscriber per channel: a key of no channel is not subscribed to, so it
         # never reaches the service. The scored frames (``rula``: 100 a second per
         # station, nearly all the traffic) go into a FIFO that one thread of ours
@@ -217,7 +225,8 @@ class FleetService:
                     start_recovery = True
                 else:
                     led = st.boots[env.boot] = Ledger(self.site, env.station, env.boot,
-                                                      env.worker, self.shifts)
+                                                      env.worker, self.shifts,
+                                                      exposure=self.exposure)
             if led is not None:
                 fresh = led.add(env)
                 if fresh:
@@ -335,7 +344,7 @@ class FleetService:
         try:
             for chunk in self._get(name, "ledger"):
                 try:
-                    cand = Ledger.from_json(json.loads(chunk), self.shifts)
+                    cand = Ledger.from_json(json.loads(chunk), self.shifts, self.exposure)
                 except ValueError as e:
                     self._refuse(f"ledger of {name}: {e}")
                     continue
@@ -350,7 +359,8 @@ class FleetService:
             pending = st._pending.pop(boot, [])
             recovered = led is not None
             if led is None:
-                led = Ledger(self.site, name, boot, st.worker, self.shifts)
+                led = Ledger(self.site, name, boot, st.worker, self.shifts,
+                             exposure=self.exposure)
             st.boots[boot] = led
         done: set[tuple[str, int]] = set()
         for env in [*history, *pending]:
@@ -498,4 +508,4 @@ def totals_by_name(totals: list[Totals]) -> Mapping[str, Totals]:
     return {t.name: t for t in totals}
 
 
-__all__ = ["FleetService", "StationState", "Totals", "totals_by_name"]
+__all__ = ["COUNTED", "EVERY_FRAME", "FleetService", "StationState", "Totals", "totals_by_name"]

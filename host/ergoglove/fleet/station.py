@@ -26,10 +26,11 @@ from ..pipeline import Step
 from ..recording import codec
 from ..stream.types import GloveSample
 from . import protocol as p
-from .ledger import Ledger, Shifts
+from .ledger import Ledger, LevelRuns, Shifts
 
 STATUS_PERIOD_S = 0.5
 FAULT_TICK_S = 0.1
+LEVELS_HEARTBEAT_S = 1.0  # the open level run is published this often
 GLOVE_SILENT_S = 0.5  # no sample for this long: the glove is silent (monitor's rule too)
 HISTORY_CHUNK = 200 * 1024  # bytes of envelopes per history reply (under MAX_PAYLOAD)
 
@@ -89,6 +90,10 @@ class StationPublisher:
         self._seq: dict[str, int] = collections.defaultdict(int)
         self._history: collections.deque[tuple[float, str, bytes]] = collections.deque()
         self._lock = threading.Lock()
+        # The level runs of the scored frames (the ``levels`` channel), per kind; its own
+        # lock, taken before _lock, so a heartbeat and a frame's run end keep their order.
+        self._runs: dict[str, LevelRuns] = {}
+        self._runs_lock = threading.Lock()
         self._stop = threading.Event()
         self._closed = False  # set under _lock by close(): no put after it
         self.put_errors = 0
@@ -169,7 +174,27 @@ class StationPublisher:
         if step.decision is not None:
             self.decisions += 1
         for topic, msg in codec.step_messages(step):
-            self.publish(_CHANNEL_OF[topic], msg)
+            channel = _CHANNEL_OF[topic]
+            if channel != "rula":
+                self.publish(channel, msg)
+                continue
+            with self._runs_lock:
+                env = self.publish(channel, msg)
+                runs = self._runs.get(msg["kind"])
+                if runs is None:
+                    runs = self._runs[msg["kind"]] = LevelRuns(msg["kind"])
+                level = int(msg["scores"].get("action_level", 0)) if msg["valid"] else 0
+                for run in runs.frame(float(msg["t"]), min(max(level, 0), 4), env.wall):
+                    self.publish("levels", run)
+
+    def levels_heartbeat(self, close: bool = False) -> None:
+        """Publish every open level run so far (``close``: as closed, the session is
+        ending)."""
+        with self._runs_lock:
+            for runs in self._runs.values():
+                run = runs.close() if close else runs.heartbeat()
+                if run is not None:
+                    self.publish("levels", run)
 
     def robot(self, t: float, kind: str, decision_id: int | None, *, command: Any = None,
               result: Any = None, simulated: bool = False) -> None:
@@ -220,12 +245,16 @@ class StationPublisher:
 
     def _watch(self) -> None:
         next_status = self.mono()
+        next_levels = self.mono() + LEVELS_HEARTBEAT_S
         while not self._stop.wait(FAULT_TICK_S):
             try:
                 self.check_faults()
                 if self.mono() >= next_status:
                     next_status += STATUS_PERIOD_S
                     self.publish("status", self.status())
+                if self.mono() >= next_levels:
+                    next_levels += LEVELS_HEARTBEAT_S
+                    self.levels_heartbeat()
             except Exception:  # a closed Zenoh session (stopping, or closed under us)
                 if self._stop.is_set() or self.z.is_closed():
                     return
@@ -278,6 +307,7 @@ class StationPublisher:
         self._stop.set()
         self._thread.join(timeout=1.0)
         self.ended = reason
+        self.levels_heartbeat(close=True)
         self._fault("session_ended", True, reason)
         self.publish("status", self.status())
         with self._lock:

@@ -5,10 +5,11 @@ A Zenoh storage is a subscriber that keeps what it hears plus a queryable that a
 from it (zenohd's storage manager). This one runs in ``ergoglove fleet --storage``, a
 Zenoh *router* session the stations and the fleet service both connect to, so it hears
 everything and routes between them whichever of them comes and goes. It keeps the
-counted channels (``service.COUNTED``) of every station boot for ``keep_s`` (a shift by
-default), at most ``max_bytes`` (the oldest go first), checks every message as the fleet
-does (refused and counted: a storage must not hand forged data to the fleet), and
-answers under ``ergoglove/<site>/_storage/`` (``_`` starts no station name):
+counted channels (``service.COUNTED`` and ``EVERY_FRAME``) of every station boot for
+``keep_s`` (a shift by default), at most ``max_bytes`` (the oldest go first), checks
+every message as the fleet does (refused and counted: a storage must not hand forged
+data to the fleet), and answers under ``ergoglove/<site>/_storage/`` (``_`` starts no
+station name):
 
 - ``boots``: a JSON array of ``{station, boot, worker, first_wall, last_wall, messages}``;
 - ``history?station=S;boot=B[;seconds=N][;channels=a,b]``: that boot's envelopes as JSON
@@ -41,13 +42,14 @@ class FleetStorage:
     def __init__(self, zsession: Any, site: str, *, keep_s: float = KEEP_S,
                  max_bytes: int = MAX_BYTES, channels: tuple[str, ...] | None = None,
                  wall: Callable[[], float] = time.time) -> None:
-        from .service import COUNTED
+        from .service import COUNTED, EVERY_FRAME
 
         self.site = p.check_name("site", site)
         self.keep_s = keep_s
         self.max_bytes = max_bytes
         self.wall = wall
-        self.channels = tuple(channels or COUNTED)
+        # both ways of counting: a fleet service of either kind backfills from it
+        self.channels = tuple(channels or dict.fromkeys((*COUNTED, *EVERY_FRAME)))
         # (station, boot) -> deque of (wall, channel, bytes); insertion order = arrival
         self.boots: dict[tuple[str, str], collections.deque[tuple[float, str, bytes]]] = {}
         self.workers: dict[tuple[str, str], str] = {}
