@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 from pathlib import Path
 
 from fleet_helpers import endpoint, free_port
@@ -50,6 +51,13 @@ def test_fleet_run_prints_totals_and_records(fleet_run: tuple[dict, Path]) -> No
     assert rc == 0 and "| bench-4 (w-fay) |" in md and "| w-fay |" in md
     rc, _, err = _run(["fleet", "--summarize", str(out.parent / "none.mcap")])
     assert rc == 1 and "cannot open" in err
+
+
+def test_fleet_counts_levels_unless_every_frame() -> None:
+    for flags, counts in (([], "levels"), (["--every-frame"], "rula")):
+        rc, out, _ = _run(["fleet", "--listen", endpoint(free_port()), "--duration", "0.2",
+                           "--interval", "0.1", "--json", *flags])
+        assert rc == 0 and json.loads(out[out.rindex("\n{"):])["counts"] == counts, flags
 
 
 def test_fleet_storage_runs_and_refuses_what_it_cannot_do(tmp_path: Path) -> None:

@@ -490,6 +490,7 @@ class FleetService:
                 self.wall()), "window_s": self.window_s,
                 "stations": [t.to_json() for t in self.station_totals()],
                 "workers": [t.to_json() for t in self.worker_totals()],
+                "counts": self.exposure,  # time at level from "levels" or "rula"
                 "received": self.received, "bad": self.bad,
                 "bad_reasons": dict(self.bad_reasons), "last_bad": self.last_bad,
                 "events": list(self.events)[-20:], "events_total": self.events_total}
