@@ -59,7 +59,7 @@ from common import Figure, report  # noqa: E402
 from ergoglove.fleet import protocol as p  # noqa: E402
 from ergoglove.fleet.ledger import Ledger, LevelRuns  # noqa: E402
 from ergoglove.fleet.service import COUNTED, EVERY_FRAME  # noqa: E402
-from ergoglove.fleet.station import LEVELS_HEARTBEAT_S  # noqa: E402
+from ergoglove.fleet.station import EXPRESS, LEVELS_HEARTBEAT_S  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.recording import Session, codec  # noqa: E402
 from ergoglove.recording import schema as rs  # noqa: E402
@@ -191,7 +191,8 @@ def _stations_process(conn: Any, transport: str, where: str, stations: range,
                     for _ in range(min(len(stations), MAX_SESSIONS))]
         block = zenoh.CongestionControl.BLOCK
         pubs = {k: {c: sessions[k % len(sessions)].declare_publisher(
-            p.key(SITE, f"st{k:03d}", c), congestion_control=block) for c in p.CHANNELS}
+            p.key(SITE, f"st{k:03d}", c), congestion_control=block,
+            express=c in EXPRESS) for c in p.CHANNELS}  # as StationPublisher declares them
             for k in stations}
 
         def send(k: int, name: str, ch: str, data: bytes) -> None:

@@ -30,6 +30,7 @@ from .ledger import Ledger, LevelRuns, Shifts
 
 STATUS_PERIOD_S = 0.5
 FAULT_TICK_S = 0.1
+EXPRESS = ("levels", "decisions", "robot", "fault", "status")  # sparse: never batched
 LEVELS_HEARTBEAT_S = 1.0  # the open level run is published this often
 GLOVE_SILENT_S = 0.5  # no sample for this long: the glove is silent (monitor's rule too)
 HISTORY_CHUNK = 200 * 1024  # bytes of envelopes per history reply (under MAX_PAYLOAD)
@@ -102,10 +103,12 @@ class StationPublisher:
 
         # BLOCK, not Zenoh's default DROP for puts: a full queue to a slow fleet waits
         # rather than losing what the counts are made of (the session thread is not the
-        # glove's reader: the transport buffers meanwhile).
+        # glove's reader: the transport buffers meanwhile). The few messages a second
+        # the fleet counts by default go ``express`` (Zenoh sends them at once instead of
+        # batching them with others); the 100 Hz channels are batched.
         self._pubs = {c: zsession.declare_publisher(
-            p.key(site, station, c), congestion_control=zenoh.CongestionControl.BLOCK)
-            for c in p.CHANNELS}
+            p.key(site, station, c), congestion_control=zenoh.CongestionControl.BLOCK,
+            express=c in EXPRESS) for c in p.CHANNELS}
         self._queryables = [
             zsession.declare_queryable(p.query_key(site, station, w), self._answer(w))
             for w in p.QUERIES]
