@@ -141,35 +141,41 @@ def _envelope(station: str, boot: str, channel: str, seq: int, wall: float,
             + b',"msg":' + msg + b"}")
 
 
+def phase(k: int) -> float:
+    """Station ``k``'s session starts this long after the run's start: real stations do
+    not run in lock-step, so their heartbeats and level changes do not all come in one
+    burst (spread over one heartbeat period, the golden ratio's way)."""
+    return (k * 0.6180339887) % 1.0 * LEVELS_HEARTBEAT_S
+
+
 def _publish(items: list[tuple[float, str, bytes]], stations: range, seconds: float,
              send: Callable[[int, str, str, bytes], None], counted: tuple[str, ...],
              only: tuple[str, ...] | None = None) -> tuple[int, float, float]:
-    """Pace ``stations`` through the timeline; returns (messages sent on the
-    ``counted`` channels, elapsed, start). ``only``: the channels sent at all (default
-    every one)."""
+    """Pace ``stations`` through the timeline, each from its own :func:`phase`; returns
+    (messages sent on the ``counted`` channels, elapsed, start). ``only``: the channels
+    sent at all (default every one)."""
     names = {k: f"st{k:03d}" for k in stations}
     seqs = {k: dict.fromkeys(p.CHANNELS, 0) for k in stations}
     items = [it for it in items if it[0] <= seconds and (only is None or it[1] in only)]
+    sched = sorted((off + phase(k), k, n) for k in stations
+                   for n, (off, _, _) in enumerate(items))
     start = time.time()
     sent = 0
     i = 0
-    while i < len(items):
-        due = start + items[i][0]
-        delay = due - time.time()
+    while i < len(sched):
+        delay = start + sched[i][0] - time.time()
         if delay > 0:
             time.sleep(delay)
         now = time.time()
-        j = i
-        while j < len(items) and start + items[j][0] <= now:  # everything due now
-            _, channel, msg = items[j]
-            for k in stations:
-                seq = seqs[k][channel]
-                seqs[k][channel] = seq + 1
-                send(k, names[k], channel, _envelope(names[k], "b" + names[k], channel, seq,
-                                                     time.time(), msg))
-                sent += channel in counted
-            j += 1
-        i = j
+        while i < len(sched) and start + sched[i][0] <= now:  # everything due now
+            _, k, n = sched[i]
+            _, channel, msg = items[n]
+            seq = seqs[k][channel]
+            seqs[k][channel] = seq + 1
+            send(k, names[k], channel, _envelope(names[k], "b" + names[k], channel, seq,
+                                                 time.time(), msg))
+            sent += channel in counted
+            i += 1
     return sent, time.time() - start, start
 
 
@@ -258,7 +264,7 @@ class _Stations:
         """(sent, elapsed, put CPU s, stations' process CPU s)"""
         res = [c.recv() for c in self.conns]
         for part, r in zip(self.parts, res, strict=True):
-            self.starts.update(dict.fromkeys(part, r[4]))
+            self.starts.update({k: r[4] + phase(k) for k in part})
         return (sum(r[0] for r in res), max(r[1] for r in res), sum(r[2] for r in res),
                 sum(r[3] for r in res))
 
