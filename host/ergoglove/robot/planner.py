@@ -3,14 +3,16 @@
 ``plan_workpiece_move`` turns one bounded command (base frame: translation, rotation about
 a pivot) into a joint trajectory, in this order:
 
-1. the translation is shortened per axis so the goal stays in the workspace
-   (``workspace_clamped``; refused ``outside_workspace`` if a rotation takes it out);
-2. translation and rotation are scaled down together until no workpiece point gets
+1. translation and rotation are scaled down together until no workpiece point gets
    further than ``max_translation_m`` from its start anywhere along the path
    (``displacement_clamped``): a rotation about a far pivot is bounded like a translation;
+2. the translation is shortened per axis so the goal stays in the workspace
+   (``workspace_clamped``; refused ``outside_workspace`` if the rotation takes it out),
+   and bounded again if that shortening let a point sweep further;
 3. the straight screw path is cut into waypoints ``path_step_m`` / ``path_step_rad``
-   apart, each solved by IK seeded from the previous one, each checked for reachability,
-   joint jumps and the workspace; the path is cut at the first failure
+   apart (and no workpiece point more than ``path_step_m`` between two), each solved by
+   IK seeded from the previous one, each checked for reachability, joint jumps and the
+   workspace; the path is cut at the first failure
    (``path_truncated``; refused when nothing is left);
 4. each segment is timed on the path the arm really follows between waypoints (joints
    interpolated linearly, sampled ``SUBSAMPLES`` times per segment through the exact FK,
@@ -37,6 +39,7 @@ from .safety import (
     apply_rigid_motion,
     bound_point_displacement,
     clamp_translation_to_box,
+    max_point_displacement,
 )
 from .transforms import FloatArray, make_transform, matrix_from_rotvec
 from .workpiece import Workpiece
@@ -172,14 +175,9 @@ def plan_workpiece_move(
     t0 = kin.fk(q_start)
     pts0 = workpiece.points(t0)
     lo, hi = cfg.workspace_lo, cfg.workspace_hi
-    rotated = apply_rigid_motion(pts0, rotvec_base, pivot_base, np.zeros(3))
-    t_base, why = clamp_translation_to_box(rotated, translation_base, lo, hi)
-    if t_base is None:
-        out.refused = True
-        out.issues.append(SafetyIssue(IssueCode.OUTSIDE_WORKSPACE, why))
-        return out
-    if why:
-        out.issues.append(SafetyIssue(IssueCode.WORKSPACE_CLAMPED, why))
+    # The displacement bound first: a turn about a far pivot that the bound shrinks is
+    # judged against the workspace at its bounded size, not refused at its full size.
+    t_base = np.asarray(translation_base, dtype=float)
     rv_base = np.asarray(rotvec_base, dtype=float)
     f, before = bound_point_displacement(pts0, t_base, rv_base, pivot_base,
                                          cfg.max_translation_m)
@@ -189,12 +187,37 @@ def plan_workpiece_move(
             IssueCode.DISPLACEMENT_CLAMPED,
             f"a workpiece point would move {before:.3f} m > {cfg.max_translation_m:.3f} m "
             f"(far pivot?); move scaled to {f:.0%}"))
+    # Then the workspace: shortening the translation only ever reduces the displacement.
+    rotated = apply_rigid_motion(pts0, rv_base, pivot_base, np.zeros(3))
+    t_clamped, why = clamp_translation_to_box(rotated, t_base, lo, hi)
+    if t_clamped is None:
+        out.refused = True
+        out.issues.append(SafetyIssue(IssueCode.OUTSIDE_WORKSPACE, why))
+        return out
+    if why:
+        out.issues.append(SafetyIssue(IssueCode.WORKSPACE_CLAMPED, why))
+    t_base = t_clamped
+    # A translation that partly cancelled the rotation's sweep, once shortened, can let a
+    # point sweep further: bound again (the waypoints below check the workspace anyway).
+    f2, before2 = bound_point_displacement(pts0, t_base, rv_base, pivot_base,
+                                           cfg.max_translation_m)
+    if f2 < 1.0:
+        t_base, rv_base = t_base * f2, rv_base * f2
+        out.issues.append(SafetyIssue(
+            IssueCode.DISPLACEMENT_CLAMPED,
+            f"after the workspace clamp a workpiece point would move {before2:.3f} m; "
+            f"move scaled to {f2:.0%}"))
 
     dist, angle = float(np.linalg.norm(t_base)), float(np.linalg.norm(rv_base))
     if dist < 1e-12 and angle < 1e-12:
         out.fraction = 1.0  # nothing to do is not a failure
         return out
-    n = max(1, math.ceil(dist / cfg.path_step_m), math.ceil(angle / cfg.path_step_rad))
+    # Waypoints no further apart than path_step_m for *every* workpiece point: about a far
+    # pivot the far corner moves angle x lever arm, and waypoints spaced by the angle
+    # alone left 16 mm chords whose joint-interpolated path the sub-samples timed short.
+    swept = max_point_displacement(pts0, t_base, rv_base, pivot_base)
+    n = max(1, math.ceil(dist / cfg.path_step_m), math.ceil(angle / cfg.path_step_rad),
+            math.ceil(swept / cfg.path_step_m))
     q_prev = np.asarray(q_start, dtype=float).copy()
     qs, times = [q_prev], [0.0]
     reason, code = "", IssueCode.UNREACHABLE
