@@ -49,11 +49,13 @@ import numpy as np
 import numpy.typing as npt
 
 from .assistant import Assistant, AssistantConfig, Decision
+from .assistant.causes import PRIORITY, Cause, active_causes_scalar
 from .ergonomics.calibration import CalibrationProcedure, PersonCalibration, StageResult
 from .ergonomics.filters import OneEuroConfig
 from .ergonomics.scoring import DEFAULT_SMOOTHING, ArmFrame, ScoringConfig, StreamScorer
 from .ergonomics.skeleton import Skeleton
 from .robot.interface import MoveResult, MoveState, RobotInterface
+from .robot.safety import IssueCode
 from .sim.arm import NEUTRAL
 from .sim.reach import ToolNormal
 from .sim.sensors import GloveReading, SensorSuite, UdpGloveLink
@@ -69,7 +71,18 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-__all__ = ["FIRST_MOTION_RAD", "ClosedLoop", "LoopConfig", "ResponseRecord"]
+__all__ = ["CHAIN_MAX_STEPS", "FIRST_MOTION_RAD", "ClosedLoop", "LoopConfig",
+           "ResponseRecord"]
+
+# One decision's response is carried out as a chain of bounded moves (the robot bounds
+# each to 0.15 m): at most this many. A response is below ~0.5 m and 90 deg, so 8 steps of
+# 0.15 m cover it with room; a chain that has not converged by then is cut (reported).
+CHAIN_MAX_STEPS = 8
+# Clamps by which the robot only bounds the size of one step: the rest can follow in a
+# further, freshly checked step. A workspace clamp or a cut path ends the chain.
+_STEP_BOUNDS = frozenset({IssueCode.DISPLACEMENT_CLAMPED, IssueCode.TRANSLATION_CLAMPED,
+                          IssueCode.ROTATION_CLAMPED})
+_CHAIN_ENDS = frozenset({IssueCode.WORKSPACE_CLAMPED, IssueCode.PATH_TRUNCATED})
 
 # A joint that moved this far has moved (0.1 mrad: far below a response's motion, above
 # the IK's settling jitter of a holding arm).
@@ -131,6 +144,7 @@ class ResponseRecord:
     t_first_motion: float | None = None  # robot time a joint first moved (see loop doc)
     t_done: float | None = None
     outcome: str = "pending"  # done | stopped | refused | watchdog | pending
+    steps: int = 1  # bounded moves the robot made of it (see ``CHAIN_MAX_STEPS``)
 
     @property
     def latency_s(self) -> float:
@@ -148,6 +162,39 @@ class _Frames:
     score: list[int] = field(default_factory=list)
     valid: list[bool] = field(default_factory=list)
     problems: list[int] = field(default_factory=list)
+
+
+@dataclass
+class _Chain:
+    """What is left of a decision's response after the steps so far (body frame)."""
+
+    decision: Decision
+    record: ResponseRecord
+    target: str | None  # the worker's target when it was issued
+    at_target: bool  # the rotation's pivot: that target as it is now; False: box centre
+    translation: FloatArray  # still to do
+    rotvec: FloatArray  # still to do (one axis: the steps' turns add up)
+    reasons: list[str] = field(default_factory=list)  # every step's, in order
+
+
+def _chain_stop_reason(frame: ArmFrame | None, d: Decision, config: AssistantConfig
+                       ) -> str | None:
+    """Why the next step of ``d``'s response must not be sent on ``frame`` (None: it may):
+    NaN or implausible angles, or a cause that did not hold when ``d`` was issued."""
+    if frame is None or not frame.valid:
+        return "no valid frame"
+    a, w = frame.angles, frame.wrist
+    vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
+            float(a["elbow_flexion"]), float(a["forearm_lateral"]),
+            float(w.flexion), float(w.sagittal_up))
+    if not all(math.isfinite(v) and abs(v) <= 360.0 for v in vals[:4]):
+        return f"implausible arm angles {vals[:4]}"
+    active = active_causes_scalar(*vals, config.window)
+    new = [c for c in PRIORITY if active[int(c) - 1] and c != d.cause
+           and c not in d.why.active_causes]
+    if new:
+        return "a new cause: " + ", ".join(Cause(c).name for c in new)
+    return None
 
 
 class ClosedLoop:
@@ -184,6 +231,8 @@ class ClosedLoop:
         self._latest_glove: GloveReading | None = None
         self._pushed_glove_t = -math.inf
         self._last_valid_t = -math.inf
+        self._last_frame: ArmFrame | None = None
+        self._chain: _Chain | None = None
         self._target_dirty = True
         self._wall0: float | None = None
         self._calib_sink: CalibrationProcedure | None = None
@@ -323,6 +372,9 @@ class ClosedLoop:
             return
         rec = self.responses[-1] if self.responses else None
         state = self.robot.state
+        if state == MoveState.DONE and self._next_step(a.executing):
+            return
+        self._chain = None
         if rec is not None and rec.decision.id == a.executing.id and rec.t_done is None:
             rec.t_done = self.t
             rec.outcome = "done" if state == MoveState.DONE else "stopped"
@@ -676,6 +728,7 @@ class ClosedLoop:
         if self.config.show_score:
             thr = self.assistant.config.threshold if self.assistant is not None else 2
             self.robot.display_score(frame.arm_score if frame.valid else None, threshold=thr)
+        self._last_frame = frame
         if frame.valid:
             self._last_valid_t = frame.t
             # feeds the robot's own data watchdog, at its next control tick
@@ -726,13 +779,84 @@ class ClosedLoop:
             self.events.append((self.t, f"refused decision {d.id}: {'; '.join(res.reasons)}"))
             return
         self._target_dirty = True
+        self._chain = self._chain_after(
+            _Chain(d, rec, self.target, pivot is not None, t,
+                   np.zeros(3) if rot is None else rot), res)
         if not self.robot.is_moving():
+            self._chain = None
             rec.t_first_motion = rec.t_done = self.t  # nothing to move: done at once
             rec.outcome = "done"
             self._finish(d.id, cancel=False)
         else:
             self._awaiting_motion = rec
             self._q_at_command = q_cmd
+
+    @staticmethod
+    def _chain_after(chain: _Chain, res: MoveResult) -> _Chain | None:
+        """The chain after one accepted step ``res``: None when the response is done or
+        the robot cut it for a reason a further step cannot mend (workspace, path)."""
+        chain.translation = chain.translation - np.asarray(res.translation_body, float)
+        chain.rotvec = chain.rotvec - np.asarray(res.rotation_body, float)
+        chain.reasons.extend(res.reasons)
+        codes = {i.code for i in res.issues}
+        if codes & _CHAIN_ENDS or not codes & _STEP_BOUNDS:
+            return None
+        if float(np.linalg.norm(chain.translation)) < 1e-3 and \
+                float(np.linalg.norm(chain.rotvec)) < math.radians(0.2):
+            return None
+        return chain
+
+    def _next_step(self, d: Decision) -> bool:
+        """The robot finished one step of ``d``: send the next one, checked afresh by the
+        robot's safety layer, on the newest valid data. True when a step is under way;
+        False when the response is over (in full, cut, or stopped: see the record)."""
+        chain = self._chain
+        if chain is None or chain.decision.id != d.id:
+            return False
+        rec = chain.record
+        age = self._robot_t() - self._last_valid_t
+        why = None
+        if age > self.config.watchdog_s:
+            why = f"data {age:.2f} s old"
+        elif self.target != chain.target:
+            why = "the target changed"
+        elif rec.steps >= CHAIN_MAX_STEPS:
+            why = f"{CHAIN_MAX_STEPS} steps"
+        else:
+            why = _chain_stop_reason(self._last_frame, d, self.assistant.config
+                                     if self.assistant is not None else AssistantConfig())
+        if why is not None:
+            rec.reasons = (*chain.reasons, f"chain_stopped: after {rec.steps} steps: {why}")
+            self.events.append((self.t, f"decision {d.id}: response stopped after "
+                                f"{rec.steps} steps: {why}"))
+            return False
+        rot = chain.rotvec if float(np.linalg.norm(chain.rotvec)) > 1e-12 else None
+        pivot = (None if rot is None or not chain.at_target or chain.target is None
+                 else self.robot.workpiece_pose().targets_body[chain.target].point)
+        stamp = min(self._last_valid_t, self._robot_t()) + self._robot_t0
+        res = self.robot.move_workpiece(chain.translation, rot, pivot_body=pivot,
+                                        stamp=stamp)
+        if self.session is not None:
+            self.session.robot_command(self.t, d.id, command={
+                "translation_body": chain.translation, "rotation_body": rot,
+                "pivot_body": pivot, "stamp": stamp - self._robot_t0}, result=res)
+        if not res.accepted:
+            rec.reasons = (*chain.reasons, *res.reasons)
+            self.events.append((self.t, f"decision {d.id}: step {rec.steps + 1} refused: "
+                                f"{'; '.join(res.reasons)}"))
+            return False
+        rec.steps += 1
+        rec.translation_body = rec.translation_body + res.translation_body
+        rec.rotation_body = rec.rotation_body + res.rotation_body
+        rec.planned_duration_s += res.planned_duration_s
+        nxt = self._chain_after(chain, res)
+        # The record tells what became of the response as a whole: in full, the step
+        # bounds it met are not a cut; cut, every step's reasons stay.
+        full = nxt is None and not ({i.code for i in res.issues} & _CHAIN_ENDS)
+        rec.reasons = ((f"chained: carried out in full in {rec.steps} bounded steps",)
+                       if full else tuple(chain.reasons))
+        self._chain = nxt
+        return self.robot.is_moving()
 
     def _watchdog(self) -> None:
         if not self.robot.is_moving() or self._calib_sink is not None:

@@ -1,0 +1,216 @@
+"""One decision's response carried out in full as a chain of bounded moves (issue 14):
+every step is a ``move_workpiece`` the robot judges afresh (0.15 m per step, workspace,
+speeds, data age), and the chain stops on stale data, a new cause, or a step the
+workspace cuts - reported, never silently truncated."""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType, SimpleNamespace
+
+import numpy as np
+import pytest
+from robot_sim_helpers import BoundsMonitor
+
+from ergoglove.assistant import AssistantConfig, Decision
+from ergoglove.assistant.assistant import Why
+from ergoglove.assistant.causes import Cause, Response
+from ergoglove.experiment import SessionSpec, StudyConfig, build_session
+from ergoglove.loop import CHAIN_MAX_STEPS, ClosedLoop
+from ergoglove.robot import BaxterRobot
+from ergoglove.robot.planner import plan_workpiece_move
+from ergoglove.robot.safety import IssueCode, SafetyConfig
+
+
+class OneDecision:
+    """The assistant's side the loop uses while one decision executes."""
+
+    def __init__(self, d: Decision) -> None:
+        self.config = AssistantConfig()
+        self.executing: Decision | None = d
+        self.activation_onset = d.t
+        self.ended: str | None = None
+
+    def done(self, decision_id: int) -> None:
+        self.executing, self.ended = None, "done"
+
+    def cancel(self, decision_id: int) -> None:
+        self.executing, self.ended = None, "cancel"
+
+
+def frame(**angles: float) -> SimpleNamespace:
+    a = {"upper_arm_flexion": 40.0, "upper_arm_abduction": 0.0, "elbow_flexion": 90.0,
+         "forearm_lateral": 0.0} | angles
+    return SimpleNamespace(valid=True, angles=a, wrist=SimpleNamespace(flexion=0.0,
+                                                                       sagittal_up=0.0))
+
+
+def decision(t: float, translation: tuple[float, float, float],
+             axis: tuple[float, float, float] | None = None,
+             deg: float | None = None) -> Decision:
+    why = Why(angles=MappingProxyType({}), scores=MappingProxyType({}), arm_score=3,
+              threshold=2, persisted_s=1.0, active_causes=(Cause.UPPER_ARM_SAGITTAL,))
+    return Decision(1, t, "right", Cause.UPPER_ARM_SAGITTAL,  # type: ignore[arg-type]
+                    Response(translation, axis, deg), why)
+
+
+@pytest.fixture()
+def loop() -> ClosedLoop:
+    sim = build_session(SessionSpec(0, 0, "robot_assisted", 0, 1.75, "male"),  # type: ignore[arg-type]
+                        StudyConfig(participants=1, trials=1, seed=3))
+    return ClosedLoop(BaxterRobot(), sim.sensors, sim.config)
+
+
+class Run:
+    """Drive the loop's robot side as frames arrive every 20 ms; records every command
+    the robot was sent and checks every bound at every control step."""
+
+    def __init__(self, loop: ClosedLoop, d: Decision) -> None:
+        self.loop, self.d = loop, d
+        self.a = OneDecision(d)
+        loop.assistant = self.a  # type: ignore[assignment]
+        loop.target = None
+        self.robot: BaxterRobot = loop.robot  # type: ignore[assignment]
+        self.mon = BoundsMonitor(self.robot)
+        self.sent: list = []
+        move = self.robot.move_workpiece
+
+        def spy(*args, **kw):  # type: ignore[no-untyped-def]
+            res = move(*args, **kw)
+            self.sent.append(res)
+            self.mon.command(res)
+            return res
+
+        self.robot.move_workpiece = spy  # type: ignore[method-assign]
+        step = self.robot.step
+
+        def checked(dt: float) -> None:
+            step(dt)
+            self.mon.check(dt)
+
+        self.robot.step = checked  # type: ignore[method-assign]
+        self.feed()
+
+    def feed(self, f: SimpleNamespace | None = None) -> None:
+        lp = self.loop
+        lp._last_valid_t = lp.t
+        lp._keepalive.append(lp.t)
+        lp._last_frame = f or frame()  # type: ignore[assignment]
+
+    def until_done(self, *, feed=lambda run: run.feed(), limit_s: float = 30.0) -> None:
+        lp = self.loop
+        lp._command(self.d)
+        t_end = lp.t + limit_s
+        while self.a.executing is not None:
+            assert lp.t < t_end, "the response did not end"
+            feed(self)
+            lp._step_robot_to(lp.t + 0.02)
+
+    @property
+    def record(self):  # type: ignore[no-untyped-def]
+        return self.loop.responses[-1]
+
+
+def test_a_response_longer_than_one_step_is_carried_out_in_full_in_checked_steps(
+        loop: ClosedLoop) -> None:
+    want = np.array([0.2, 0.0, 0.2]) * 0.40 / math.hypot(0.2, 0.2)  # 0.40 m
+    run = Run(loop, decision(loop.t, tuple(want)))
+    box0 = run.robot.workpiece_pose().T_body_box[:3, 3]
+    run.until_done()
+    rec = run.record
+    assert run.a.ended == "done" and rec.outcome == "done"
+    assert rec.steps == len(run.sent) == 3  # 0.15 + 0.15 + 0.10 m
+    assert all(r.accepted for r in run.sent)
+    for r in run.sent:  # each step bounded on its own
+        assert float(np.linalg.norm(r.translation_body)) <= 0.15 + 1e-9
+    assert run.sent[0].has(IssueCode.TRANSLATION_CLAMPED)
+    moved = run.robot.workpiece_pose().T_body_box[:3, 3] - box0
+    assert np.allclose(moved, want, atol=2e-3), moved
+    assert np.allclose(rec.translation_body, want, atol=1e-6)
+    assert rec.reasons == ("chained: carried out in full in 3 bounded steps",)
+    run.mon.assert_within_bounds()  # speeds, links, per-step displacement, workspace
+
+
+def test_a_turn_beyond_one_steps_rotation_bound_is_finished_in_a_second_step(
+        loop: ClosedLoop) -> None:
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), -45.0))
+    r0 = run.robot.workpiece_pose().T_body_box[:3, :3]
+    run.until_done()
+    assert run.record.steps >= 2 and run.record.outcome == "done"
+    assert run.sent[0].has(IssueCode.ROTATION_CLAMPED) or \
+        run.sent[0].has(IssueCode.DISPLACEMENT_CLAMPED)
+    r1 = run.robot.workpiece_pose().T_body_box[:3, :3]
+    turned = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(r1 @ r0.T) - 1) / 2))))
+    assert turned == pytest.approx(45.0, abs=0.5)
+    run.mon.assert_within_bounds()
+
+
+def test_a_step_that_would_leave_the_workspace_is_clamped_and_ends_the_chain(
+        loop: ClosedLoop) -> None:
+    run = Run(loop, decision(loop.t, (0.60, 0.0, 0.0)))  # body x = base +y, to 0.75 m
+    run.until_done()
+    rec = run.record
+    assert run.sent[-1].has(IssueCode.WORKSPACE_CLAMPED)
+    assert not any(r.has(IssueCode.WORKSPACE_CLAMPED) for r in run.sent[:-1])
+    assert 0.35 < rec.translation_body[0] < 0.60 - 0.1  # cut, and said so
+    assert any(r.startswith("workspace_clamped") for r in rec.reasons)
+    run.mon.assert_within_bounds()
+
+
+def test_stale_data_between_steps_stops_the_chain(loop: ClosedLoop) -> None:
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.40)))
+    t_stop: list[float] = []
+
+    def scored_frames_stop(r: Run) -> None:
+        # the robot's own keepalive goes on (it would stop a move itself); the scored
+        # frames stop 0.5 s before the first step ends
+        first = r.sent[0]
+        if r.loop.t < first.planned_duration_s - 0.5:
+            r.feed()
+        else:
+            t_stop.append(r.loop.t)
+            r.robot.keepalive(r.robot.now())
+
+    run.until_done(feed=scored_frames_stop)
+    rec = run.record
+    assert t_stop and rec.steps == 1 and len(run.sent) == 1
+    assert any("chain_stopped" in r and "old" in r for r in rec.reasons), rec.reasons
+    assert any(r.startswith("translation_clamped") for r in rec.reasons)  # cut: counted so
+
+
+def test_a_new_cause_between_steps_stops_the_chain(loop: ClosedLoop) -> None:
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.40)))
+    run.until_done(feed=lambda r: r.feed(frame(upper_arm_abduction=35.0)))
+    rec = run.record
+    assert rec.steps == 1
+    assert any("a new cause: UPPER_ARM_CORONAL" in r for r in rec.reasons), rec.reasons
+
+
+def test_nan_angles_between_steps_stop_the_chain(loop: ClosedLoop) -> None:
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.40)))
+    run.until_done(feed=lambda r: r.feed(frame(elbow_flexion=math.nan)))
+    assert run.record.steps == 1
+    assert any("implausible" in r for r in run.record.reasons)
+
+
+def test_the_chain_is_bounded_in_steps() -> None:
+    assert 2 <= CHAIN_MAX_STEPS <= 10
+
+
+def test_a_far_pivot_turn_is_bounded_before_the_workspace_judges_it() -> None:
+    """A turn whose full size would take the box out of the workspace, but which the
+    0.15 m displacement bound shrinks to a move that stays inside, is carried out bounded
+    (it was refused ``outside_workspace`` when the workspace was judged first)."""
+    robot = BaxterRobot()
+    kin, q = robot.limb.kinematics, robot.limb.q
+    pts = robot.workpiece.points(kin.fk(q))
+    margin = 0.17  # > 0.15: any bounded move stays inside
+    cfg = SafetyConfig(workspace_min=tuple(pts.min(0) - margin),
+                       workspace_max=tuple(pts.max(0) + margin))
+    pivot = pts.mean(0) + np.array([0.0, 0.7, 0.0])  # 0.7 m to the side, like a far edge
+    rv = np.array([0.0, 0.0, math.radians(30.0)])  # full size: the box swings ~0.35 m
+    plan = plan_workpiece_move(kin, q, robot.workpiece, cfg, np.zeros(3), rv, pivot)
+    codes = {i.code for i in plan.issues}
+    assert not plan.refused, plan.issues
+    assert IssueCode.DISPLACEMENT_CLAMPED in codes and plan.fraction == 1.0
+    assert 0.0 < float(np.linalg.norm(plan.rotvec_base)) < math.radians(30.0)
