@@ -77,7 +77,7 @@ __all__ = ["CHAIN_MAX_STEPS", "FIRST_MOTION_RAD", "ClosedLoop", "LoopConfig",
 # One decision's response is carried out as a chain of bounded moves (the robot bounds
 # each to 0.15 m): at most this many. A response is below ~0.5 m and 90 deg, so 8 steps of
 # 0.15 m cover it with room; a chain that has not converged by then is cut (reported).
-CHAIN_MAX_STEPS = 8
+CHAIN_MAX_STEPS = 8  # LoopConfig.chain_max_steps' default
 # Clamps by which the robot only bounds the size of one step: the rest can follow in a
 # further, freshly checked step. A workspace clamp or a cut path ends the chain.
 _STEP_BOUNDS = frozenset({IssueCode.DISPLACEMENT_CLAMPED, IssueCode.TRANSLATION_CLAMPED,
@@ -113,12 +113,19 @@ class LoopConfig:
     # study's choice (its worker works with the glove's arm; the second arm would cost
     # it ~14 % of its speed); the demo passes its --arm (default auto: both arms)
     arm: str | None = None
+    # One decision's response as a chain of bounded steps (see ``CHAIN_MAX_STEPS``): 1 is
+    # one move per decision, whatever the robot cut. ``chain_rotations``: turns too (the
+    # wrist's causes 5 and 6), else translations only.
+    chain_max_steps: int = CHAIN_MAX_STEPS
+    chain_rotations: bool = False
 
     def __post_init__(self) -> None:
         if not (0.001 <= self.dt_s <= 0.05):
             raise ValueError("dt_s must be 1..50 ms")
         if not (self.dt_s <= self.block_s <= 0.5):
             raise ValueError("block_s must be between dt_s and 0.5 s")
+        if not 1 <= self.chain_max_steps <= 20:
+            raise ValueError("chain_max_steps must be 1..20")
         if self.score_at not in ("camera", "glove"):
             raise ValueError("score_at must be 'camera' or 'glove'")
         if self.watchdog_s <= 0 or self.calibration_hold_s <= 0 or self.calibration_attempts < 1:
@@ -779,7 +786,9 @@ class ClosedLoop:
             self.events.append((self.t, f"refused decision {d.id}: {'; '.join(res.reasons)}"))
             return
         self._target_dirty = True
-        self._chain = self._chain_after(
+        chained = self.config.chain_max_steps > 1 and (rot is None
+                                                       or self.config.chain_rotations)
+        self._chain = None if not chained else self._chain_after(
             _Chain(d, rec, self.target, pivot is not None, t,
                    np.zeros(3) if rot is None else rot), res)
         if not self.robot.is_moving():
@@ -820,8 +829,8 @@ class ClosedLoop:
             why = f"data {age:.2f} s old"
         elif self.target != chain.target:
             why = "the target changed"
-        elif rec.steps >= CHAIN_MAX_STEPS:
-            why = f"{CHAIN_MAX_STEPS} steps"
+        elif rec.steps >= self.config.chain_max_steps:
+            why = f"{self.config.chain_max_steps} steps"
         else:
             why = _chain_stop_reason(self._last_frame, d, self.assistant.config
                                      if self.assistant is not None else AssistantConfig())

@@ -5,6 +5,7 @@ workspace cuts - reported, never silently truncated."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import MappingProxyType, SimpleNamespace
 
@@ -54,11 +55,15 @@ def decision(t: float, translation: tuple[float, float, float],
                     Response(translation, axis, deg), why)
 
 
-@pytest.fixture()
-def loop() -> ClosedLoop:
+def make_loop(**config: object) -> ClosedLoop:
     sim = build_session(SessionSpec(0, 0, "robot_assisted", 0, 1.75, "male"),  # type: ignore[arg-type]
                         StudyConfig(participants=1, trials=1, seed=3))
-    return ClosedLoop(BaxterRobot(), sim.sensors, sim.config)
+    return ClosedLoop(BaxterRobot(), sim.sensors, dataclasses.replace(sim.config, **config))
+
+
+@pytest.fixture()
+def loop() -> ClosedLoop:
+    return make_loop()
 
 
 class Run:
@@ -131,8 +136,8 @@ def test_a_response_longer_than_one_step_is_carried_out_in_full_in_checked_steps
     run.mon.assert_within_bounds()  # speeds, links, per-step displacement, workspace
 
 
-def test_a_turn_beyond_one_steps_rotation_bound_is_finished_in_a_second_step(
-        loop: ClosedLoop) -> None:
+def test_a_turn_beyond_one_steps_rotation_bound_is_finished_in_a_second_step() -> None:
+    loop = make_loop(chain_rotations=True)
     run = Run(loop, decision(loop.t, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), -45.0))
     r0 = run.robot.workpiece_pose().T_body_box[:3, :3]
     run.until_done()
@@ -195,6 +200,21 @@ def test_nan_angles_between_steps_stop_the_chain(loop: ClosedLoop) -> None:
 
 def test_the_chain_is_bounded_in_steps() -> None:
     assert 2 <= CHAIN_MAX_STEPS <= 10
+    loop = make_loop(chain_max_steps=2)
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.40)))
+    run.until_done()
+    assert run.record.steps == 2 and any("2 steps" in r for r in run.record.reasons)
+    with pytest.raises(ValueError, match="chain_max_steps"):
+        make_loop(chain_max_steps=0)
+
+
+def test_by_default_a_turn_is_one_move_per_decision(loop: ClosedLoop) -> None:
+    """Turns are not chained by default: carried out in full, the wrist's turns and tilts
+    made the full set's ``bend`` worse (docs/robot.md)."""
+    run = Run(loop, decision(loop.t, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), -45.0))
+    run.until_done()
+    assert run.record.steps == 1 and len(run.sent) == 1
+    assert run.sent[0].has(IssueCode.ROTATION_CLAMPED)  # cut, and counted as cut
 
 
 def test_a_far_pivot_turn_is_bounded_before_the_workspace_judges_it() -> None:
