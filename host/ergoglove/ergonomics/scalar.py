@@ -436,63 +436,90 @@ def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
     ], mid
 
 
+def _angle6(u0: float, u1: float, u2: float, v0: float, v1: float, v2: float) -> float:
+    """:func:`angle_deg` of (u0, u1, u2), (v0, v1, v2): the same operations, without
+    the tuples (arm_angles builds none of its vectors)."""
+    c0 = u1 * v2 - u2 * v1
+    c1 = u2 * v0 - u0 * v2
+    c2 = u0 * v1 - u1 * v0
+    c = _sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    d = u0 * v0 + u1 * v1 + u2 * v2
+    if _sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-9 or _sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 1e-9:
+        return _NAN
+    return _degrees(_atan2(c, d))
+
+
 def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
                trunk: Trunk | None = None) -> tuple[list[float], bool]:
     """angles.skeleton_angles for one frame of stream joints ``p``: the values in
     ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``. ``neck_anchor``:
     ``angles.neck_is_anchor`` of the frame's source. ``trunk``: this frame's
-    :func:`trunk_angles` when already computed (for the other arm)."""
-    r_n = joint(p, NECK)
-    r_t = joint(p, TORSO)
-    r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
-    r_e = joint(p, ELBOW)
-    r_h = joint(p, WRIST)
-    upper = sub(r_e, r_s)
-    fore = sub(r_h, r_e)
-    # Paper's formulas (angles.paper_arm_angles).
-    alpha_s = angle_deg(sub(r_t, r_n), upper)
-    alpha_c = angle_deg(sub(r_n, r_s), upper) - 90.0
-    beta_s = angle_deg(fore, upper)
-    beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
-    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
+    :func:`trunk_angles` when already computed (for the other arm).
 
+    Every vector is written out as three floats (``sub``, ``dot``, ``body`` and
+    ``angle_deg`` inlined: with both arms scored per frame, their calls and tuples were
+    a third of the scorer's time); the same operations in the same order, the same bits.
+    """
+    k = 3 * NECK
+    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * TORSO
+    t0, t1, t2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * (R_SHOULDER if s > 0 else L_SHOULDER)
+    s0, s1, s2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * ELBOW
+    e0, e1, e2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * WRIST
+    h0, h1, h2 = p[k], p[k + 1], p[k + 2]
+    up0, up1, up2 = e0 - s0, e1 - s1, e2 - s2  # upper arm
+    fo0, fo1, fo2 = h0 - e0, h1 - e1, h2 - e2  # forearm
+    # Paper's formulas (angles.paper_arm_angles).
+    ang = _angle6
+    alpha_s = ang(t0 - n0, t1 - n1, t2 - n2, up0, up1, up2)
+    alpha_c = ang(n0 - s0, n1 - s1, n2 - s2, up0, up1, up2) - 90.0
+    beta_s = ang(fo0, fo1, fo2, up0, up1, up2)
+    beta_t = 90.0 - ang(s0 - n0, s1 - n1, s2 - n2, fo0, fo1, fo2)
+    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
     x0, x1, x2 = x
     y0, y1, y2 = y
     z0, z1, z2 = z
-
-    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
-        v0, v1, v2 = v
-        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
-                z0 * v0 + z1 * v1 + z2 * v2)
-
-    u = body(upper)
-    f = body(fore)
-    a = norm(u)
-    b = norm(f)
-    hyp = math.hypot(u[1], u[2])
+    # body(v) = (dot(x, v), dot(y, v), dot(z, v))
+    u0 = x0 * up0 + x1 * up1 + x2 * up2
+    u1 = y0 * up0 + y1 * up1 + y2 * up2
+    u2 = z0 * up0 + z1 * up1 + z2 * up2
+    f0 = x0 * fo0 + x1 * fo1 + x2 * fo2
+    f1 = y0 * fo0 + y1 * fo1 + y2 * fo2
+    f2 = z0 * fo0 + z1 * fo1 + z2 * fo2
+    a = _sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    b = _sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    hyp = math.hypot(u1, u2)
     # numpy: hyp / 0 = inf >= ratio, 0 / 0 = NaN -> False; NaN stays False.
     sag = hyp > 0.0 if a == 0.0 else hyp / a >= SAGITTAL_DEFINED_MIN_RATIO
     # angles.shoulder_anchor: the clavicle, else the neck where it is on the shoulder line
-    if finite_joint(p, CLAVICLE):
-        v = body(sub(r_s, joint(p, CLAVICLE)))
+    k = 3 * CLAVICLE
+    c0, c1, c2 = p[k], p[k + 1], p[k + 2]
+    if _isfinite(c0) and _isfinite(c1) and _isfinite(c2):
+        w0, w1, w2 = s0 - c0, s1 - c1, s2 - c2
     elif neck_anchor:
-        v = body(sub(r_s, r_n))
+        w0, w1, w2 = s0 - n0, s1 - n1, s2 - n2
     else:
-        v = (_NAN, _NAN, _NAN)
+        w0 = w1 = w2 = _NAN
+    v0 = x0 * w0 + x1 * w1 + x2 * w2
+    v2 = z0 * w0 + z1 * w1 + z2 * w2
     deg = _degrees
     at2 = _atan2
+    m0, m1, m2 = mid
     return [
         alpha_s, alpha_c, beta_s, beta_t,
-        deg(at2(u[1], -u[2])),
-        asin_deg(s * u[0], a),
-        angle_deg(u, _DOWN),
+        deg(at2(u1, -u2)),
+        asin_deg(s * u0, a),
+        ang(u0, u1, u2, 0.0, 0.0, -1.0),  # the angle to _DOWN
         beta_s,
-        asin_deg(s * f[0], b),
-        deg(at2(v[2], s * v[0])),
+        asin_deg(s * f0, b),
+        deg(at2(v2, s * v0)),
         *neck_trunk,
         a, b,
-        s * dot(x, sub(r_h, mid)),
-        s * dot(x, sub(r_s, mid)),
+        s * (x0 * (h0 - m0) + x1 * (h1 - m1) + x2 * (h2 - m2)),
+        s * (x0 * (s0 - m0) + x1 * (s1 - m1) + x2 * (s2 - m2)),
     ], sag
 
 
