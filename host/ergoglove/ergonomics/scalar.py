@@ -400,39 +400,58 @@ Trunk = tuple[Vec, Vec, Vec, list[float], Vec]
 def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
     """The part of :func:`arm_angles` that is the same for both arms (it reads only the
     shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
-    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders."""
-    r_n = joint(p, NECK)
-    r_t = joint(p, TORSO)
-    z = unit(sub(r_n, r_t))
-    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
-    across = sub(r_rs, r_ls)
-    ac = dot(across, z)
-    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y = cross(z, x)
-
-    x0, x1, x2 = x
-    y0, y1, y2 = y
-    z0, z1, z2 = z
-
-    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
-        v0, v1, v2 = v
-        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
-                z0 * v0 + z1 * v1 + z2 * v2)
-
-    h = body(sub(joint(p, HEAD), r_n))
-    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
-    g = body(up)
-    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
-    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
+    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders.
+    Written out on floats as :func:`arm_angles` is (same operations, same order)."""
+    k = 3 * NECK
+    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * TORSO
+    a0, a1, a2 = n0 - p[k], n1 - p[k + 1], n2 - p[k + 2]
+    m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)  # unit(r_n - r_t)
+    if m > 1e-9:
+        z0, z1, z2 = a0 / m, a1 / m, a2 / m
+    else:
+        z0 = z1 = z2 = _NAN
+    k = 3 * R_SHOULDER
+    r0, r1, r2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * L_SHOULDER
+    l0, l1, l2 = p[k], p[k + 1], p[k + 2]
+    a0, a1, a2 = r0 - l0, r1 - l1, r2 - l2  # across
+    ac = a0 * z0 + a1 * z1 + a2 * z2
+    a0, a1, a2 = a0 - ac * z0, a1 - ac * z1, a2 - ac * z2
+    m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if m > 1e-9:
+        x0, x1, x2 = a0 / m, a1 / m, a2 / m
+    else:
+        x0 = x1 = x2 = _NAN
+    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # cross(z, x)
+    # body(v) = (dot(x, v), dot(y, v), dot(z, v)), only the components read
+    k = 3 * HEAD
+    v0, v1, v2 = p[k] - n0, p[k + 1] - n1, p[k + 2] - n2
+    h0 = x0 * v0 + x1 * v1 + x2 * v2
+    h1 = y0 * v0 + y1 * v1 + y2 * v2
+    h2 = z0 * v0 + z1 * v1 + z2 * v2
+    k, j = 3 * R_EAR, 3 * L_EAR
+    v0, v1, v2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]
+    e0 = x0 * v0 + x1 * v1 + x2 * v2
+    e1 = y0 * v0 + y1 * v1 + y2 * v2
+    v0, v1, v2 = up
+    g0 = x0 * v0 + x1 * v1 + x2 * v2
+    g1 = y0 * v0 + y1 * v1 + y2 * v2
+    g2 = z0 * v0 + z1 * v1 + z2 * v2
+    k, j = 3 * R_HIP, 3 * L_HIP
+    v0, v1, v2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]
+    i0 = x0 * v0 + x1 * v1 + x2 * v2
+    i1 = y0 * v0 + y1 * v1 + y2 * v2
+    mid = ((r0 + l0) * 0.5, (r1 + l1) * 0.5, (r2 + l2) * 0.5)
     deg = _degrees
     at2 = _atan2
-    return x, y, z, [
-        deg(at2(h[1], h[2])),
-        deg(at2(h[0], h[2])),
-        deg(at2(ears[1], ears[0])),
-        deg(at2(-g[1], g[2])),
-        deg(at2(-g[0], g[2])),
-        deg(at2(-hips[1], hips[0])),
+    return (x0, x1, x2), (y0, y1, y2), (z0, z1, z2), [
+        deg(at2(h1, h2)),
+        deg(at2(h0, h2)),
+        deg(at2(e1, e0)),
+        deg(at2(-g1, g2)),
+        deg(at2(-g0, g2)),
+        deg(at2(-i1, i0)),
     ], mid
 
 
