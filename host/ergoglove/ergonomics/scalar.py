@@ -335,14 +335,17 @@ class ScalarOneEuro:
         dxs: list[float] = []
         put, put_d = out.append, dxs.append
         isf = _isfinite
+        two_pi = _TWO_PI
         # the same update as filters.OneEuroFilter (one division fewer per element:
         # (x - p) * (1/dt)); appends rather than index writes, ~2x faster; ``v - v ==
-        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element
+        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element;
+        # x - p once (the same value both times it is used)
         for xi, p, d0 in zip(x, px, self._dx, strict=True):
             if p - p == 0.0:
-                d = d0 + a_d * ((xi - p) * inv_dt - d0)
-                a = 1.0 / (1.0 + (1.0 / (_TWO_PI * (mc + beta * abs(d)))) * inv_dt)
-                put(p + a * (xi - p))
+                step = xi - p
+                d = d0 + a_d * (step * inv_dt - d0)
+                a = 1.0 / (1.0 + (1.0 / (two_pi * (mc + beta * abs(d)))) * inv_dt)
+                put(p + a * step)
                 put_d(d if d - d == 0.0 else 0.0)
             else:
                 # NaN before: restart this element at its new value (or stay NaN).
@@ -357,18 +360,25 @@ class ScalarOneEuro:
 
 def enforce_bone_lengths(p: list[float], s: int, a: float, b: float) -> tuple[float, float]:
     """filters.enforce_bone_lengths on the stream joint list ``p`` of arm ``s`` (in place:
-    elbow and wrist moved).  Returns the relative errors (upper, lower) before."""
-    sh = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
-    e = p[3 * ELBOW: 3 * ELBOW + 3]
-    w = p[3 * WRIST: 3 * WRIST + 3]
-    up = (e[0] - sh[0], e[1] - sh[1], e[2] - sh[2])
-    fo = (w[0] - e[0], w[1] - e[1], w[2] - e[2])
-    nu = norm(up)
-    nf = norm(fo)
-    el = (sh[0] + div(a * up[0], nu), sh[1] + div(a * up[1], nu), sh[2] + div(a * up[2], nu))
-    p[3 * WRIST: 3 * WRIST + 3] = (el[0] + div(b * fo[0], nf), el[1] + div(b * fo[1], nf),
-                                   el[2] + div(b * fo[2], nf))
-    p[3 * ELBOW: 3 * ELBOW + 3] = el
+    elbow and wrist moved).  Returns the relative errors (upper, lower) before.
+    On floats, as :func:`arm_angles` (same operations, same order)."""
+    k = 3 * (R_SHOULDER if s > 0 else L_SHOULDER)
+    s0, s1, s2 = p[k], p[k + 1], p[k + 2]
+    ke, kw = 3 * ELBOW, 3 * WRIST
+    e0, e1, e2 = p[ke], p[ke + 1], p[ke + 2]
+    u0, u1, u2 = e0 - s0, e1 - s1, e2 - s2
+    f0, f1, f2 = p[kw] - e0, p[kw + 1] - e1, p[kw + 2] - e2
+    nu = _sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    nf = _sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    if nu != 0.0:  # div's numpy result for a zero length (inf or NaN)
+        l0, l1, l2 = s0 + a * u0 / nu, s1 + a * u1 / nu, s2 + a * u2 / nu
+    else:
+        l0, l1, l2 = s0 + div(a * u0, nu), s1 + div(a * u1, nu), s2 + div(a * u2, nu)
+    if nf != 0.0:
+        p[kw: kw + 3] = (l0 + b * f0 / nf, l1 + b * f1 / nf, l2 + b * f2 / nf)
+    else:
+        p[kw: kw + 3] = (l0 + div(b * f0, nf), l1 + div(b * f1, nf), l2 + div(b * f2, nf))
+    p[ke: ke + 3] = (l0, l1, l2)
     return nu / a - 1.0, nf / b - 1.0
 
 

@@ -663,6 +663,10 @@ _isfinite = math.isfinite
 _NAN = math.nan
 _NAN_ANGLE_VALUES = [_NAN] * len(sc.ARM_ANGLE_FIELDS)
 _NAN_ANGLES_PROXY = MappingProxyType(dict.fromkeys(sc.ARM_ANGLE_FIELDS, _NAN))
+# The wrist of a frame without glove data (NaN), shared read-only by all such frames.
+_NO_GLOVE_WRIST = _new_wrist(*(np.asarray(_NAN) for _ in range(3)))
+for _a in (_NO_GLOVE_WRIST.flexion, _NO_GLOVE_WRIST.deviation, _NO_GLOVE_WRIST.twist):
+    _a.setflags(write=False)
 
 
 class _FrameRules:
@@ -1052,7 +1056,8 @@ class StreamScorer:
             self._last_score = (arm_inputs, prob, key, scores, problems)
         frame = _new_frame(
             t, self.arm, sk_t, glove_t, angles,
-            _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)),
+            _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)) if glove_t is not None
+            else _NO_GLOVE_WRIST,  # the arm without the glove: every frame
             scores, _problem(problems), wrist_from_imu, err_u, err_l,
         )
         self.latest = frame
