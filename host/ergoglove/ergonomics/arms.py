@@ -34,6 +34,7 @@ from .scoring import (
     StreamScorer,
     _next_time,
     _one_skeleton,
+    skeleton_flags,
 )
 from .skeleton import JOINT_INDEX, Arm, Skeleton
 
@@ -190,8 +191,9 @@ class BothArmsScorer:
         if self._filter is not None:
             x = self._filter(t, x)
         self._trunk[0] = None  # a new frame
-        r = rs._take_joints(t, self._pick["right"](x), skeleton)
-        lf = ls._take_joints(t, self._pick["left"](x), skeleton)
+        flags = skeleton_flags(skeleton)  # read once for both arms
+        r = rs._take_joints(t, self._pick["right"](x), skeleton, flags)
+        lf = ls._take_joints(t, self._pick["left"](x), skeleton, flags)
         self._track(flat, t)
         return self._frame(t, r, lf)
 

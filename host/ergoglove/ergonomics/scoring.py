@@ -660,6 +660,7 @@ _new_scores = sc.frozen_builder(RulaScores)
 _new_frame = sc.frozen_builder(ArmFrame)
 _new_wrist = sc.frozen_builder(WristAngles)
 _isfinite = math.isfinite
+_sqrt = math.sqrt
 _NAN = math.nan
 _NAN_ANGLE_VALUES = [_NAN] * len(sc.ARM_ANGLE_FIELDS)
 _NAN_ANGLES_PROXY = MappingProxyType(dict.fromkeys(sc.ARM_ANGLE_FIELDS, _NAN))
@@ -814,6 +815,16 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
 
 
+# What the scorer reads of a skeleton frame besides its joints: up, mirrored, and
+# whether its neck anchors the shoulder raise (angles.neck_is_anchor).
+SkeletonFlags = tuple[tuple[float, float, float], bool, bool]
+
+
+def skeleton_flags(skeleton: Skeleton) -> SkeletonFlags:
+    up = skeleton.up.tolist()
+    return (up[0], up[1], up[2]), bool(skeleton.mirrored), neck_is_anchor(skeleton.source)
+
+
 # One glove sample's stateless inputs to the stream scorer: the normalised forearm
 # quaternion and the wrist angles (flexion, deviation, twist) in degrees.
 GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
@@ -895,21 +906,24 @@ class StreamScorer:
             x = self._filter(t, x)
         return self._take_joints(t, x, skeleton)
 
-    def _take_joints(self, t: float, x: Sequence[float], skeleton: Skeleton) -> ArmFrame:
+    def _take_joints(self, t: float, x: Sequence[float], skeleton: Skeleton,
+                     frame: SkeletonFlags | None = None) -> ArmFrame:
         """``push_skeleton`` after the filter: ``x`` the arm's stream joints, filtered,
         at the checked time ``t`` (``arms.BothArmsScorer`` filters both arms' joints in
-        one pass: the filter is per element, so the values are the same)."""
+        one pass: the filter is per element, so the values are the same; and reads the
+        frame's :func:`skeleton_flags` once for both arms: ``frame``)."""
         self._skeleton_t = t
         self._joints = x
         if self._learner is not None:
-            e = sc.joint(x, sc.ELBOW)
-            self._a, self._b = self._learner.update(
-                sc.norm(sc.sub(e, sc.joint(x, self._sh))),
-                sc.norm(sc.sub(sc.joint(x, sc.WRIST), e)))
-        up = skeleton.up.tolist()
-        self._up = (up[0], up[1], up[2])
-        self._mirrored = bool(skeleton.mirrored)
-        self._neck_anchor = neck_is_anchor(skeleton.source)
+            # sc.norm(sc.sub(...)) of the upper arm and the forearm, written out
+            k, j, w = 3 * sc.ELBOW, 3 * self._sh, 3 * sc.WRIST
+            e0, e1, e2 = x[k], x[k + 1], x[k + 2]
+            u0, u1, u2 = e0 - x[j], e1 - x[j + 1], e2 - x[j + 2]
+            f0, f1, f2 = x[w] - e0, x[w + 1] - e1, x[w + 2] - e2
+            self._a, self._b = self._learner.update(_sqrt(u0 * u0 + u1 * u1 + u2 * u2),
+                                                    _sqrt(f0 * f0 + f1 * f1 + f2 * f2))
+        self._up, self._mirrored, self._neck_anchor = (
+            skeleton_flags(skeleton) if frame is None else frame)
         self._arm = None
         if self._alignment is None:
             self._alignment = HeadingAlignment(camera_up=skeleton.up)
