@@ -40,6 +40,7 @@ MediaPipe Pose, 33 world landmarks:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Literal
@@ -48,6 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .bodyframe import trunk_axes
+from .scalar import div as _div
 from .skeleton import JOINT_INDEX, JOINTS, FloatArray, MirroredSkeletonError, Skeleton
 
 HandednessPolicy = Literal["raise", "swap", "unmirror", "flag", "off"]
@@ -176,35 +178,52 @@ def handedness_evidence(skeleton: Skeleton) -> FloatArray:
 
 
 _JI = JOINT_INDEX
+(_J_NECK, _J_TORSO, _J_RSH, _J_LSH, _J_LEAR, _J_REAR, _J_NOSE, _J_LTOE, _J_LANKLE, _J_RTOE,
+ _J_RANKLE) = (JOINT_INDEX[n] for n in (
+    "neck", "torso", "right_shoulder", "left_shoulder", "left_ear", "right_ear", "nose",
+    "left_toe", "left_ankle", "right_toe", "right_ankle"))
+_sqrt = math.sqrt
 
 
 def _evidence_one(skeleton: Skeleton) -> float:
     """:func:`handedness_evidence` of one frame on plain floats (the stream path reads
     every frame through it); the same formulas in the same order, and
-    ``test_handedness_scalar_agrees`` holds them together."""
-    from . import scalar as sc
-
-    p = skeleton.positions.tolist()  # rows of [x, y, z]
-    J = _JI
-
-    z = sc.unit(sc.sub(p[J["neck"]], p[J["torso"]]))
-    across = sc.sub(p[J["right_shoulder"]], p[J["left_shoulder"]])
-    ac = sc.dot(across, z)
-    x = sc.unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y0, y1, y2 = sc.cross(z, x)
-    num = den = 0.0
-    cues: list[tuple[tuple[float, float, float], float]] = []
+    ``test_handedness_scalar_agrees`` holds them together.  Vectors written out as
+    floats (scalar.arm_angles' way: the calls and tuples cost more than the arithmetic)."""
+    p = skeleton.positions.ravel().tolist()
+    k = 3 * _J_NECK
+    j = 3 * _J_TORSO
+    t0, t1, t2 = p[j], p[j + 1], p[j + 2]
+    a0, a1, a2 = p[k] - t0, p[k + 1] - t1, p[k + 2] - t2
+    n = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)  # scalar.unit
+    if n > 1e-9:
+        z0, z1, z2 = a0 / n, a1 / n, a2 / n
+    else:
+        z0 = z1 = z2 = math.nan
+    k, j = 3 * _J_RSH, 3 * _J_LSH
+    a0, a1, a2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]  # across
+    ac = a0 * z0 + a1 * z1 + a2 * z2
+    a0, a1, a2 = a0 - ac * z0, a1 - ac * z1, a2 - ac * z2
+    n = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if n > 1e-9:
+        x0, x1, x2 = a0 / n, a1 / n, a2 / n
+    else:
+        x0 = x1 = x2 = math.nan
+    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # cross(z, x)
+    cues: list[tuple[float, float, float, float]] = []
     if skeleton.camera is not None:
         cam = skeleton.camera.tolist()
-        t = p[J["torso"]]
-        cues.append(((cam[0] - t[0], cam[1] - t[1], cam[2] - t[2]), 1.0))
-    le, re, no = p[J["left_ear"]], p[J["right_ear"]], p[J["nose"]]
-    cues.append(((no[0] - 0.5 * (le[0] + re[0]), no[1] - 0.5 * (le[1] + re[1]),
-                  no[2] - 0.5 * (le[2] + re[2])), 1.0))
-    cues.append((sc.sub(p[J["left_toe"]], p[J["left_ankle"]]), 0.5))
-    cues.append((sc.sub(p[J["right_toe"]], p[J["right_ankle"]]), 0.5))
-    for d, w in cues:
-        c = sc.div(y0 * d[0] + y1 * d[1] + y2 * d[2], sc.norm(d))
+        cues.append((cam[0] - t0, cam[1] - t1, cam[2] - t2, 1.0))
+    k, j, i = 3 * _J_LEAR, 3 * _J_REAR, 3 * _J_NOSE
+    cues.append((p[i] - 0.5 * (p[k] + p[j]), p[i + 1] - 0.5 * (p[k + 1] + p[j + 1]),
+                 p[i + 2] - 0.5 * (p[k + 2] + p[j + 2]), 1.0))
+    k, j = 3 * _J_LTOE, 3 * _J_LANKLE
+    cues.append((p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2], 0.5))
+    k, j = 3 * _J_RTOE, 3 * _J_RANKLE
+    cues.append((p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2], 0.5))
+    num = den = 0.0
+    for d0, d1, d2, w in cues:
+        c = _div(y0 * d0 + y1 * d1 + y2 * d2, _sqrt(d0 * d0 + d1 * d1 + d2 * d2))
         if c != c:
             continue
         num += w * (0.0 if abs(c) <= 0.2 else (1.0 if c > 0 else -1.0))
