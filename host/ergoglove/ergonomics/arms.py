@@ -146,19 +146,22 @@ class BothArmsScorer:
     def _track(self, flat: list[float], t: float) -> None:
         """``flat``: the frame's positions as they came (not smoothed), one list."""
         isf = math.isfinite
+        lasts, sums = self._last_wrist, self._sums
+        since = t - self.window_s
         for arm in ("left", "right"):
             k = self._wrist_at[arm]
-            wt = (flat[k], flat[k + 1], flat[k + 2])
-            last = self._last_wrist[arm]
-            if isf(wt[0]) and isf(wt[1]) and isf(wt[2]):
+            w0, w1, w2 = flat[k], flat[k + 1], flat[k + 2]
+            q = self._paths[arm]
+            if isf(w0) and isf(w1) and isf(w2):
+                wt = (w0, w1, w2)
+                last = lasts[arm]
                 if last is not None:
                     step = math.dist(wt, last)
-                    self._paths[arm].append((t, step))
-                    self._sums[arm] += step
-                self._last_wrist[arm] = wt
-            q = self._paths[arm]
-            while q and q[0][0] <= t - self.window_s:
-                self._sums[arm] -= q.popleft()[1]
+                    q.append((t, step))
+                    sums[arm] += step
+                lasts[arm] = wt
+            while q and q[0][0] <= since:
+                sums[arm] -= q.popleft()[1]
 
     def _working(self, t: float) -> tuple[Arm, str]:
         if self.choice in ("left", "right"):
