@@ -335,14 +335,17 @@ class ScalarOneEuro:
         dxs: list[float] = []
         put, put_d = out.append, dxs.append
         isf = _isfinite
+        two_pi = _TWO_PI
         # the same update as filters.OneEuroFilter (one division fewer per element:
         # (x - p) * (1/dt)); appends rather than index writes, ~2x faster; ``v - v ==
-        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element
+        # 0.0`` is isfinite(v) (NaN and inf give NaN) without a call per element;
+        # x - p once (the same value both times it is used)
         for xi, p, d0 in zip(x, px, self._dx, strict=True):
             if p - p == 0.0:
-                d = d0 + a_d * ((xi - p) * inv_dt - d0)
-                a = 1.0 / (1.0 + (1.0 / (_TWO_PI * (mc + beta * abs(d)))) * inv_dt)
-                put(p + a * (xi - p))
+                step = xi - p
+                d = d0 + a_d * (step * inv_dt - d0)
+                a = 1.0 / (1.0 + (1.0 / (two_pi * (mc + beta * abs(d)))) * inv_dt)
+                put(p + a * step)
                 put_d(d if d - d == 0.0 else 0.0)
             else:
                 # NaN before: restart this element at its new value (or stay NaN).
@@ -357,18 +360,25 @@ class ScalarOneEuro:
 
 def enforce_bone_lengths(p: list[float], s: int, a: float, b: float) -> tuple[float, float]:
     """filters.enforce_bone_lengths on the stream joint list ``p`` of arm ``s`` (in place:
-    elbow and wrist moved).  Returns the relative errors (upper, lower) before."""
-    sh = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
-    e = p[3 * ELBOW: 3 * ELBOW + 3]
-    w = p[3 * WRIST: 3 * WRIST + 3]
-    up = (e[0] - sh[0], e[1] - sh[1], e[2] - sh[2])
-    fo = (w[0] - e[0], w[1] - e[1], w[2] - e[2])
-    nu = norm(up)
-    nf = norm(fo)
-    el = (sh[0] + div(a * up[0], nu), sh[1] + div(a * up[1], nu), sh[2] + div(a * up[2], nu))
-    p[3 * WRIST: 3 * WRIST + 3] = (el[0] + div(b * fo[0], nf), el[1] + div(b * fo[1], nf),
-                                   el[2] + div(b * fo[2], nf))
-    p[3 * ELBOW: 3 * ELBOW + 3] = el
+    elbow and wrist moved).  Returns the relative errors (upper, lower) before.
+    On floats, as :func:`arm_angles` (same operations, same order)."""
+    k = 3 * (R_SHOULDER if s > 0 else L_SHOULDER)
+    s0, s1, s2 = p[k], p[k + 1], p[k + 2]
+    ke, kw = 3 * ELBOW, 3 * WRIST
+    e0, e1, e2 = p[ke], p[ke + 1], p[ke + 2]
+    u0, u1, u2 = e0 - s0, e1 - s1, e2 - s2
+    f0, f1, f2 = p[kw] - e0, p[kw + 1] - e1, p[kw + 2] - e2
+    nu = _sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    nf = _sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    if nu != 0.0:  # div's numpy result for a zero length (inf or NaN)
+        l0, l1, l2 = s0 + a * u0 / nu, s1 + a * u1 / nu, s2 + a * u2 / nu
+    else:
+        l0, l1, l2 = s0 + div(a * u0, nu), s1 + div(a * u1, nu), s2 + div(a * u2, nu)
+    if nf != 0.0:
+        p[kw: kw + 3] = (l0 + b * f0 / nf, l1 + b * f1 / nf, l2 + b * f2 / nf)
+    else:
+        p[kw: kw + 3] = (l0 + div(b * f0, nf), l1 + div(b * f1, nf), l2 + div(b * f2, nf))
+    p[ke: ke + 3] = (l0, l1, l2)
     return nu / a - 1.0, nf / b - 1.0
 
 
@@ -400,40 +410,72 @@ Trunk = tuple[Vec, Vec, Vec, list[float], Vec]
 def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
     """The part of :func:`arm_angles` that is the same for both arms (it reads only the
     shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
-    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders."""
-    r_n = joint(p, NECK)
-    r_t = joint(p, TORSO)
-    z = unit(sub(r_n, r_t))
-    r_rs, r_ls = joint(p, R_SHOULDER), joint(p, L_SHOULDER)
-    across = sub(r_rs, r_ls)
-    ac = dot(across, z)
-    x = unit((across[0] - ac * z[0], across[1] - ac * z[1], across[2] - ac * z[2]))
-    y = cross(z, x)
-
-    x0, x1, x2 = x
-    y0, y1, y2 = y
-    z0, z1, z2 = z
-
-    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
-        v0, v1, v2 = v
-        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
-                z0 * v0 + z1 * v1 + z2 * v2)
-
-    h = body(sub(joint(p, HEAD), r_n))
-    ears = body(sub(joint(p, R_EAR), joint(p, L_EAR)))
-    g = body(up)
-    hips = body(sub(joint(p, R_HIP), joint(p, L_HIP)))
-    mid = ((r_rs[0] + r_ls[0]) * 0.5, (r_rs[1] + r_ls[1]) * 0.5, (r_rs[2] + r_ls[2]) * 0.5)
+    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders.
+    Written out on floats as :func:`arm_angles` is (same operations, same order)."""
+    k = 3 * NECK
+    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * TORSO
+    a0, a1, a2 = n0 - p[k], n1 - p[k + 1], n2 - p[k + 2]
+    m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)  # unit(r_n - r_t)
+    if m > 1e-9:
+        z0, z1, z2 = a0 / m, a1 / m, a2 / m
+    else:
+        z0 = z1 = z2 = _NAN
+    k = 3 * R_SHOULDER
+    r0, r1, r2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * L_SHOULDER
+    l0, l1, l2 = p[k], p[k + 1], p[k + 2]
+    a0, a1, a2 = r0 - l0, r1 - l1, r2 - l2  # across
+    ac = a0 * z0 + a1 * z1 + a2 * z2
+    a0, a1, a2 = a0 - ac * z0, a1 - ac * z1, a2 - ac * z2
+    m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    if m > 1e-9:
+        x0, x1, x2 = a0 / m, a1 / m, a2 / m
+    else:
+        x0 = x1 = x2 = _NAN
+    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # cross(z, x)
+    # body(v) = (dot(x, v), dot(y, v), dot(z, v)), only the components read
+    k = 3 * HEAD
+    v0, v1, v2 = p[k] - n0, p[k + 1] - n1, p[k + 2] - n2
+    h0 = x0 * v0 + x1 * v1 + x2 * v2
+    h1 = y0 * v0 + y1 * v1 + y2 * v2
+    h2 = z0 * v0 + z1 * v1 + z2 * v2
+    k, j = 3 * R_EAR, 3 * L_EAR
+    v0, v1, v2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]
+    e0 = x0 * v0 + x1 * v1 + x2 * v2
+    e1 = y0 * v0 + y1 * v1 + y2 * v2
+    v0, v1, v2 = up
+    g0 = x0 * v0 + x1 * v1 + x2 * v2
+    g1 = y0 * v0 + y1 * v1 + y2 * v2
+    g2 = z0 * v0 + z1 * v1 + z2 * v2
+    k, j = 3 * R_HIP, 3 * L_HIP
+    v0, v1, v2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]
+    i0 = x0 * v0 + x1 * v1 + x2 * v2
+    i1 = y0 * v0 + y1 * v1 + y2 * v2
+    mid = ((r0 + l0) * 0.5, (r1 + l1) * 0.5, (r2 + l2) * 0.5)
     deg = _degrees
     at2 = _atan2
-    return x, y, z, [
-        deg(at2(h[1], h[2])),
-        deg(at2(h[0], h[2])),
-        deg(at2(ears[1], ears[0])),
-        deg(at2(-g[1], g[2])),
-        deg(at2(-g[0], g[2])),
-        deg(at2(-hips[1], hips[0])),
+    return (x0, x1, x2), (y0, y1, y2), (z0, z1, z2), [
+        deg(at2(h1, h2)),
+        deg(at2(h0, h2)),
+        deg(at2(e1, e0)),
+        deg(at2(-g1, g2)),
+        deg(at2(-g0, g2)),
+        deg(at2(-i1, i0)),
     ], mid
+
+
+def _angle6(u0: float, u1: float, u2: float, v0: float, v1: float, v2: float) -> float:
+    """:func:`angle_deg` of (u0, u1, u2), (v0, v1, v2): the same operations, without
+    the tuples (arm_angles builds none of its vectors)."""
+    c0 = u1 * v2 - u2 * v1
+    c1 = u2 * v0 - u0 * v2
+    c2 = u0 * v1 - u1 * v0
+    c = _sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    d = u0 * v0 + u1 * v1 + u2 * v2
+    if _sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-9 or _sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 1e-9:
+        return _NAN
+    return _degrees(_atan2(c, d))
 
 
 def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
@@ -441,58 +483,72 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
     """angles.skeleton_angles for one frame of stream joints ``p``: the values in
     ``ARM_ANGLE_FIELDS`` order, and ``sagittal_defined``. ``neck_anchor``:
     ``angles.neck_is_anchor`` of the frame's source. ``trunk``: this frame's
-    :func:`trunk_angles` when already computed (for the other arm)."""
-    r_n = joint(p, NECK)
-    r_t = joint(p, TORSO)
-    r_s = joint(p, R_SHOULDER if s > 0 else L_SHOULDER)
-    r_e = joint(p, ELBOW)
-    r_h = joint(p, WRIST)
-    upper = sub(r_e, r_s)
-    fore = sub(r_h, r_e)
-    # Paper's formulas (angles.paper_arm_angles).
-    alpha_s = angle_deg(sub(r_t, r_n), upper)
-    alpha_c = angle_deg(sub(r_n, r_s), upper) - 90.0
-    beta_s = angle_deg(fore, upper)
-    beta_t = 90.0 - angle_deg(sub(r_s, r_n), fore)
-    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
+    :func:`trunk_angles` when already computed (for the other arm).
 
+    Every vector is written out as three floats (``sub``, ``dot``, ``body`` and
+    ``angle_deg`` inlined: with both arms scored per frame, their calls and tuples were
+    a third of the scorer's time); the same operations in the same order, the same bits.
+    """
+    k = 3 * NECK
+    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * TORSO
+    t0, t1, t2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * (R_SHOULDER if s > 0 else L_SHOULDER)
+    s0, s1, s2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * ELBOW
+    e0, e1, e2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * WRIST
+    h0, h1, h2 = p[k], p[k + 1], p[k + 2]
+    up0, up1, up2 = e0 - s0, e1 - s1, e2 - s2  # upper arm
+    fo0, fo1, fo2 = h0 - e0, h1 - e1, h2 - e2  # forearm
+    # Paper's formulas (angles.paper_arm_angles).
+    ang = _angle6
+    alpha_s = ang(t0 - n0, t1 - n1, t2 - n2, up0, up1, up2)
+    alpha_c = ang(n0 - s0, n1 - s1, n2 - s2, up0, up1, up2) - 90.0
+    beta_s = ang(fo0, fo1, fo2, up0, up1, up2)
+    beta_t = 90.0 - ang(s0 - n0, s1 - n1, s2 - n2, fo0, fo1, fo2)
+    x, y, z, neck_trunk, mid = trunk if trunk is not None else trunk_angles(p, up)
     x0, x1, x2 = x
     y0, y1, y2 = y
     z0, z1, z2 = z
-
-    def body(v: Vec) -> Vec:  # (dot(x, v), dot(y, v), dot(z, v)) written out
-        v0, v1, v2 = v
-        return (x0 * v0 + x1 * v1 + x2 * v2, y0 * v0 + y1 * v1 + y2 * v2,
-                z0 * v0 + z1 * v1 + z2 * v2)
-
-    u = body(upper)
-    f = body(fore)
-    a = norm(u)
-    b = norm(f)
-    hyp = math.hypot(u[1], u[2])
+    # body(v) = (dot(x, v), dot(y, v), dot(z, v))
+    u0 = x0 * up0 + x1 * up1 + x2 * up2
+    u1 = y0 * up0 + y1 * up1 + y2 * up2
+    u2 = z0 * up0 + z1 * up1 + z2 * up2
+    f0 = x0 * fo0 + x1 * fo1 + x2 * fo2
+    f1 = y0 * fo0 + y1 * fo1 + y2 * fo2
+    f2 = z0 * fo0 + z1 * fo1 + z2 * fo2
+    a = _sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    b = _sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    hyp = math.hypot(u1, u2)
     # numpy: hyp / 0 = inf >= ratio, 0 / 0 = NaN -> False; NaN stays False.
     sag = hyp > 0.0 if a == 0.0 else hyp / a >= SAGITTAL_DEFINED_MIN_RATIO
     # angles.shoulder_anchor: the clavicle, else the neck where it is on the shoulder line
-    if finite_joint(p, CLAVICLE):
-        v = body(sub(r_s, joint(p, CLAVICLE)))
+    k = 3 * CLAVICLE
+    c0, c1, c2 = p[k], p[k + 1], p[k + 2]
+    if _isfinite(c0) and _isfinite(c1) and _isfinite(c2):
+        w0, w1, w2 = s0 - c0, s1 - c1, s2 - c2
     elif neck_anchor:
-        v = body(sub(r_s, r_n))
+        w0, w1, w2 = s0 - n0, s1 - n1, s2 - n2
     else:
-        v = (_NAN, _NAN, _NAN)
+        w0 = w1 = w2 = _NAN
+    v0 = x0 * w0 + x1 * w1 + x2 * w2
+    v2 = z0 * w0 + z1 * w1 + z2 * w2
     deg = _degrees
     at2 = _atan2
+    m0, m1, m2 = mid
     return [
         alpha_s, alpha_c, beta_s, beta_t,
-        deg(at2(u[1], -u[2])),
-        asin_deg(s * u[0], a),
-        angle_deg(u, _DOWN),
+        deg(at2(u1, -u2)),
+        asin_deg(s * u0, a),
+        ang(u0, u1, u2, 0.0, 0.0, -1.0),  # the angle to _DOWN
         beta_s,
-        asin_deg(s * f[0], b),
-        deg(at2(v[2], s * v[0])),
+        asin_deg(s * f0, b),
+        deg(at2(v2, s * v0)),
         *neck_trunk,
         a, b,
-        s * dot(x, sub(r_h, mid)),
-        s * dot(x, sub(r_s, mid)),
+        s * (x0 * (h0 - m0) + x1 * (h1 - m1) + x2 * (h2 - m2)),
+        s * (x0 * (s0 - m0) + x1 * (s1 - m1) + x2 * (s2 - m2)),
     ], sag
 
 
