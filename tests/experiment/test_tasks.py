@@ -28,7 +28,9 @@ HEIGHTS = ((1.68, "female"), (1.90, "male"))
 PROVOKER = {1: "pocket", 2: "side", 3: "low", 4: "across", 5: "twist", 6: "bend"}
 
 
-def _held(height: float, sex: str, target: str) -> set[int]:
+def _held(height: float, sex: str, target: str, *, reached: bool = True) -> set[int]:
+    """The causes the worker's own posture holds at ``target`` (true angles); with
+    ``reached`` the reach solver must have got there."""
     cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks())
     sc = build_scene(SessionSpec(0, 0, "human_only", 0, height, sex), cfg)  # type: ignore[arg-type]
     sc.show_target(0.0, target)
@@ -36,7 +38,8 @@ def _held(height: float, sex: str, target: str) -> set[int]:
     held = active_causes_scalar(ts.upper_arm_flexion, ts.upper_arm_abduction,
                                 ts.elbow_flexion, ts.forearm_lateral, ts.wrist_flexion,
                                 ts.wrist_deviation, CauseThresholds())
-    assert sc.worker.last_reach is not None and sc.worker.last_reach.reached
+    if reached:
+        assert sc.worker.last_reach is not None and sc.worker.last_reach.reached
     return {i + 1 for i, h in enumerate(held) if h}
 
 

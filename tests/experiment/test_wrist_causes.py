@@ -8,23 +8,21 @@ import math
 
 import numpy as np
 import pytest
+from test_tasks import _held as held_at
 
 from ergoglove.assistant import AssistantConfig
 from ergoglove.assistant import assistant as assistant_mod
 from ergoglove.assistant.causes import (
     Cause,
     CauseAngles,
-    CauseThresholds,
     Response,
-    active_causes_scalar,
     response,
 )
 from ergoglove.experiment import StudyConfig, TargetResult, run_session
 from ergoglove.loop import ClosedLoop
 from ergoglove.robot.transforms import matrix_from_rotvec
 from ergoglove.sim.arm import NEUTRAL
-from ergoglove.sim.study import SessionSpec, build_scene, full_tasks
-from ergoglove.sim.truth import true_score
+from ergoglove.sim.study import SessionSpec, full_tasks
 
 SHORTEST = (1.68, "female")
 TALLEST = (1.90, "male")
@@ -70,14 +68,7 @@ def test_the_cause6_response_is_a_checked_choice() -> None:
 
 
 def _held(height: float, sex: str, target: str) -> set[int]:
-    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks())
-    sc = build_scene(SessionSpec(0, 0, "human_only", 0, height, sex), cfg)  # type: ignore[arg-type]
-    sc.show_target(0.0, target)
-    ts = true_score(sc.worker.geometry, sc.worker.goal)
-    held = active_causes_scalar(ts.upper_arm_flexion, ts.upper_arm_abduction,
-                                ts.elbow_flexion, ts.forearm_lateral, ts.wrist_flexion,
-                                ts.wrist_deviation, CauseThresholds())
-    return {i + 1 for i, h in enumerate(held) if h}
+    return held_at(height, sex, target, reached=False)
 
 
 @pytest.mark.parametrize(("target", "cause", "who"), [

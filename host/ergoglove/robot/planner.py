@@ -179,14 +179,17 @@ def plan_workpiece_move(
     # judged against the workspace at its bounded size, not refused at its full size.
     t_base = np.asarray(translation_base, dtype=float)
     rv_base = np.asarray(rotvec_base, dtype=float)
-    f, before = bound_point_displacement(pts0, t_base, rv_base, pivot_base,
-                                         cfg.max_translation_m)
-    if f < 1.0:
-        t_base, rv_base = t_base * f, rv_base * f
-        out.issues.append(SafetyIssue(
-            IssueCode.DISPLACEMENT_CLAMPED,
-            f"a workpiece point would move {before:.3f} m > {cfg.max_translation_m:.3f} m "
-            f"(far pivot?); move scaled to {f:.0%}"))
+    def bound(t: np.ndarray, rv: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+        f, before = bound_point_displacement(pts0, t, rv, pivot_base, cfg.max_translation_m)
+        if f < 1.0:
+            out.issues.append(SafetyIssue(
+                IssueCode.DISPLACEMENT_CLAMPED,
+                f"{what} a workpiece point would move {before:.3f} m > "
+                f"{cfg.max_translation_m:.3f} m (far pivot?); move scaled to {f:.0%}"))
+            return t * f, rv * f
+        return t, rv
+
+    t_base, rv_base = bound(t_base, rv_base, "as asked")
     # Then the workspace: shortening the translation only ever reduces the displacement.
     rotated = apply_rigid_motion(pts0, rv_base, pivot_base, np.zeros(3))
     t_clamped, why = clamp_translation_to_box(rotated, t_base, lo, hi)
@@ -199,14 +202,7 @@ def plan_workpiece_move(
     t_base = t_clamped
     # A translation that partly cancelled the rotation's sweep, once shortened, can let a
     # point sweep further: bound again (the waypoints below check the workspace anyway).
-    f2, before2 = bound_point_displacement(pts0, t_base, rv_base, pivot_base,
-                                           cfg.max_translation_m)
-    if f2 < 1.0:
-        t_base, rv_base = t_base * f2, rv_base * f2
-        out.issues.append(SafetyIssue(
-            IssueCode.DISPLACEMENT_CLAMPED,
-            f"after the workspace clamp a workpiece point would move {before2:.3f} m; "
-            f"move scaled to {f2:.0%}"))
+    t_base, rv_base = bound(t_base, rv_base, "after the workspace clamp")
 
     dist, angle = float(np.linalg.norm(t_base)), float(np.linalg.norm(rv_base))
     if dist < 1e-12 and angle < 1e-12:
