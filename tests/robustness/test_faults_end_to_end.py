@@ -167,8 +167,8 @@ def session_of(cap: Capture) -> Run:
     samples: list[tuple[float, GloveSample]] = []
     push = pipe.push_sample
 
-    def spy(s: GloveSample):  # type: ignore[no-untyped-def]
-        t, step = push(s)
+    def spy(s: GloveSample, *chunk: object):  # type: ignore[no-untyped-def]
+        t, step = push(s, *chunk)  # a read's chunk path passes (prepared, index)
         samples.append((t, s))
         return t, step
 
