@@ -65,7 +65,11 @@ class Fixed(SkeletonSource):
 
 
 def test_sim_is_registered_from_outside() -> None:
+    from ergoglove.skeleton_sources import registry
+
     assert "sim" in schemes()
+    # put back after: ergoglove.sim registers "sim" once, when it is first imported
+    original = registry._BACKENDS.get("sim")
 
     def factory(target: str, o: Options, handedness: str) -> SkeletonSource:
         return Fixed(o.spec, o.integer("frames", 3) or 0, handedness)
@@ -80,6 +84,9 @@ def test_sim_is_registered_from_outside() -> None:
             register_backend("sim", factory)
     finally:
         unregister_backend("sim")
+        if original is not None:
+            register_backend("sim", original)
+    assert registry._BACKENDS.get("sim") is original
 
 
 @pytest.mark.parametrize("provider, message", [
