@@ -127,3 +127,12 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         rc = main(argv)
     return rc, out.getvalue(), err.getvalue()
+
+
+def close_all(*services: Any, sessions: list[Any]) -> None:
+    """Close ``services`` (storages, fleets) in order, then the Zenoh ``sessions`` they
+    were opened on, newest first (a session closed under a live service warns)."""
+    for s in services:
+        s.close()
+    for z in reversed(sessions):
+        z.close()

@@ -12,7 +12,15 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from fleet_helpers import endpoint, free_port, replay_into, run_cli, session_calls, wait_until
+from fleet_helpers import (
+    close_all,
+    endpoint,
+    free_port,
+    replay_into,
+    run_cli,
+    session_calls,
+    wait_until,
+)
 
 from ergoglove.fleet import protocol as p
 from ergoglove.fleet.service import FleetService
@@ -88,9 +96,7 @@ def test_router_refuses_unauthorised_publishers(tmp_path: Path) -> None:
         finally:
             fleet.close()
     finally:
-        storage.close()
-        for z in reversed(opened):
-            z.close()
+        close_all(storage, sessions=opened)
 
 
 def test_router_acl_rules() -> None:

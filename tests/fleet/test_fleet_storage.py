@@ -8,7 +8,7 @@ import time
 
 import pytest
 import zenoh
-from fleet_helpers import endpoint, free_port, replay_into, session_calls, wait_until
+from fleet_helpers import close_all, endpoint, free_port, replay_into, session_calls, wait_until
 
 from ergoglove.fleet.ledger import Ledger
 from ergoglove.fleet.service import FleetService
@@ -88,9 +88,7 @@ def test_late_fleet_recovers_gone_and_restarted_stations_from_the_storage() -> N
         finally:
             fleet.close()
     finally:
-        storage.close()
-        for z in reversed(opened):
-            z.close()
+        close_all(storage, sessions=opened)
 
 
 def test_storage_refuses_forged_messages_and_forgets_old_ones() -> None:

@@ -407,25 +407,21 @@ _DOWN: Vec = (0.0, 0.0, -1.0)
 Trunk = tuple[Vec, Vec, Vec, list[float], Vec]
 
 
-def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
-    """The part of :func:`arm_angles` that is the same for both arms (it reads only the
-    shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
-    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders.
-    Written out on floats as :func:`arm_angles` is (same operations, same order)."""
-    k = 3 * NECK
-    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
-    k = 3 * TORSO
-    a0, a1, a2 = n0 - p[k], n1 - p[k + 1], n2 - p[k + 2]
+def flat_trunk_axes(p: Sequence[float], neck: int, torso: int, r_shoulder: int,
+                    l_shoulder: int) -> tuple[Vec, Vec, Vec]:
+    """bodyframe.trunk_axes on a flat joint list (x, y, z of joint i at 3i..3i+2),
+    written out on floats (one call a frame; tuples and calls per vector cost more
+    than the arithmetic): z = unit(neck - torso), x = the shoulders' line made
+    orthogonal to z, y = z x x; NaN axes where a length is ~0."""
+    k, j = 3 * neck, 3 * torso
+    a0, a1, a2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]
     m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)  # unit(r_n - r_t)
     if m > 1e-9:
         z0, z1, z2 = a0 / m, a1 / m, a2 / m
     else:
         z0 = z1 = z2 = _NAN
-    k = 3 * R_SHOULDER
-    r0, r1, r2 = p[k], p[k + 1], p[k + 2]
-    k = 3 * L_SHOULDER
-    l0, l1, l2 = p[k], p[k + 1], p[k + 2]
-    a0, a1, a2 = r0 - l0, r1 - l1, r2 - l2  # across
+    k, j = 3 * r_shoulder, 3 * l_shoulder
+    a0, a1, a2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]  # across
     ac = a0 * z0 + a1 * z1 + a2 * z2
     a0, a1, a2 = a0 - ac * z0, a1 - ac * z1, a2 - ac * z2
     m = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)
@@ -433,7 +429,22 @@ def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
         x0, x1, x2 = a0 / m, a1 / m, a2 / m
     else:
         x0 = x1 = x2 = _NAN
-    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # cross(z, x)
+    return (x0, x1, x2), (z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0), (z0, z1, z2)
+
+
+def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
+    """The part of :func:`arm_angles` that is the same for both arms (it reads only the
+    shared joints): the trunk axes x, y, z (bodyframe.trunk_axes), the neck and trunk
+    angles in ``ARM_ANGLE_FIELDS`` order, and the mid-point of the shoulders.
+    Written out on floats as :func:`arm_angles` is (same operations, same order)."""
+    (x0, x1, x2), (y0, y1, y2), (z0, z1, z2) = flat_trunk_axes(
+        p, NECK, TORSO, R_SHOULDER, L_SHOULDER)
+    k = 3 * NECK
+    n0, n1, n2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * R_SHOULDER
+    r0, r1, r2 = p[k], p[k + 1], p[k + 2]
+    k = 3 * L_SHOULDER
+    l0, l1, l2 = p[k], p[k + 1], p[k + 2]
     # body(v) = (dot(x, v), dot(y, v), dot(z, v)), only the components read
     k = 3 * HEAD
     v0, v1, v2 = p[k] - n0, p[k + 1] - n1, p[k + 2] - n2

@@ -50,6 +50,7 @@ import numpy.typing as npt
 
 from .bodyframe import trunk_axes
 from .scalar import div as _div
+from .scalar import flat_trunk_axes as _flat_trunk_axes
 from .skeleton import JOINT_INDEX, JOINTS, FloatArray, MirroredSkeletonError, Skeleton
 
 HandednessPolicy = Literal["raise", "swap", "unmirror", "flag", "off"]
@@ -191,25 +192,9 @@ def _evidence_one(skeleton: Skeleton) -> float:
     ``test_handedness_scalar_agrees`` holds them together.  Vectors written out as
     floats (scalar.arm_angles' way: the calls and tuples cost more than the arithmetic)."""
     p = skeleton.positions.ravel().tolist()
-    k = 3 * _J_NECK
+    _, (y0, y1, y2), _ = _flat_trunk_axes(p, _J_NECK, _J_TORSO, _J_RSH, _J_LSH)
     j = 3 * _J_TORSO
     t0, t1, t2 = p[j], p[j + 1], p[j + 2]
-    a0, a1, a2 = p[k] - t0, p[k + 1] - t1, p[k + 2] - t2
-    n = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)  # scalar.unit
-    if n > 1e-9:
-        z0, z1, z2 = a0 / n, a1 / n, a2 / n
-    else:
-        z0 = z1 = z2 = math.nan
-    k, j = 3 * _J_RSH, 3 * _J_LSH
-    a0, a1, a2 = p[k] - p[j], p[k + 1] - p[j + 1], p[k + 2] - p[j + 2]  # across
-    ac = a0 * z0 + a1 * z1 + a2 * z2
-    a0, a1, a2 = a0 - ac * z0, a1 - ac * z1, a2 - ac * z2
-    n = _sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    if n > 1e-9:
-        x0, x1, x2 = a0 / n, a1 / n, a2 / n
-    else:
-        x0 = x1 = x2 = math.nan
-    y0, y1, y2 = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # cross(z, x)
     cues: list[tuple[float, float, float, float]] = []
     if skeleton.camera is not None:
         cam = skeleton.camera.tolist()
