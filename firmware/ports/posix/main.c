@@ -31,6 +31,8 @@
 #define MAX_FAULTS 32
 #define TXQ_CAP 65536u /* per queue, like a generous UART DMA buffer */
 #define MAX_GLOVES 8  /* on one simulated CAN bus (--slcan --gloves N) */
+/* more than the SAMPLE queue can hold: a frame is longer than 16 bytes with its length */
+#define TX_PENDING_CAP (TXQ_CAP / 16u)
 
 typedef struct {
     unsigned sensor;
@@ -67,6 +69,7 @@ typedef struct app {
     double noise;
     const char *motion_path[EG_SENSORS];
     const char *truth_path;
+    const char *tx_log_path; /* --tx-log: when each SAMPLE was made and written */
     long motion_udp_port; /* -1: none; 0: any free port */
     int udp_fd;
     const char *store_dir;
@@ -86,6 +89,14 @@ typedef struct app {
     eg_txq_t txq; /* SAMPLEs first (eg_txq.h); a full queue drops the frame */
     uint8_t txq_samples[TXQ_CAP], txq_others[TXQ_CAP];
     FILE *truth;
+    FILE *tx_log;
+    /* SAMPLE frames queued but not yet fully written, oldest first (--tx-log). SAMPLEs
+     * leave the queue in order (eg_txq.h), so the head is the frame on the wire. */
+    struct { uint16_t seq; uint32_t t_us; uint64_t made_us; } tx_pending[TX_PENDING_CAP];
+    size_t tx_head, tx_len;
+    bool tx_made;         /* on_sample saw a sample whose frame out_write has not queued */
+    uint16_t made_seq;
+    uint32_t made_t_us;
     eg_clock_t clock;
     glove_t gl[MAX_GLOVES];
     unsigned n_gloves;
@@ -110,6 +121,14 @@ static uint64_t elapsed_us(const app_t *a)
            (uint64_t)((now.tv_nsec - a->start.tv_nsec) / 1000);
 }
 
+/* CLOCK_MONOTONIC in microseconds, whole: Python's time.monotonic() * 1e6 (--tx-log). */
+static uint64_t monotonic_us(void)
+{
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    return (uint64_t)now.tv_sec * 1000000u + (uint64_t)now.tv_nsec / 1000u;
+}
+
 static uint32_t clock_now_us(void *ctx)
 {
     const app_t *a = ctx;
@@ -127,11 +146,28 @@ static void stall(void *ctx, uint32_t us)
 
 /* ---- output: a transmit buffer drained to the fd -------------------------------------------- */
 
+static void flush_tx(app_t *a);
+
 static bool out_write(void *ctx, const uint8_t *data, size_t len)
 {
     app_t *a = ctx;
     /* the link is down or the host does not read: drop the frame */
-    return a->out_fd >= 0 && eg_txq_put_frame(&a->txq, data, len);
+    const bool queued = a->out_fd >= 0 && eg_txq_put_frame(&a->txq, data, len);
+    if (a->tx_made && eg_txq_is_sample(data, len)) {
+        a->tx_made = false;
+        if (queued && a->tx_log != NULL && a->tx_len < TX_PENDING_CAP) {
+            size_t i = (a->tx_head + a->tx_len++) % TX_PENDING_CAP;
+            a->tx_pending[i].seq = a->made_seq;
+            a->tx_pending[i].t_us = a->made_t_us;
+            a->tx_pending[i].made_us = monotonic_us();
+        }
+    }
+    /* Out at once, as a board's UART starts sending a queued frame from its interrupt:
+     * not after the rest of the poll (the 1 Hz STATUS reads took up to 3 ms). */
+    if (queued) {
+        flush_tx(a);
+    }
+    return queued;
 }
 
 /* SLCAN text keeps its order (one queue) */
@@ -150,14 +186,30 @@ static bool discard(void *ctx, const uint8_t *data, size_t len)
 
 static size_t fd_write(void *ctx, const uint8_t *data, size_t len)
 {
-    ssize_t n = write(*(const int *)ctx, data, len); /* EAGAIN: again when writable */
+    app_t *a = ctx;
+    /* Called by eg_txq_drain with the frame on the wire in txq.cur / cur_left (the bytes
+     * of it still to go): a SAMPLE whose last byte this write takes is handed to the link
+     * now. Stamped before the call too: a write to a pty wakes its reader, which may run
+     * before this process does again. */
+    const bool last = a->tx_len > 0 && a->txq.cur == EG_TXQ_SAMPLES && len >= a->txq.cur_left;
+    const uint64_t before = last ? monotonic_us() : 0u;
+    ssize_t n = write(a->out_fd, data, len); /* EAGAIN: again when writable */
+    if (last && n > 0 && (size_t)n >= a->txq.cur_left) {
+        const uint64_t after = monotonic_us();
+        const size_t i = a->tx_head;
+        fprintf(a->tx_log, "%u %u %llu %llu %llu\n", (unsigned)a->tx_pending[i].seq,
+                (unsigned)a->tx_pending[i].t_us, (unsigned long long)a->tx_pending[i].made_us,
+                (unsigned long long)before, (unsigned long long)after);
+        a->tx_head = (a->tx_head + 1u) % TX_PENDING_CAP;
+        a->tx_len--;
+    }
     return n > 0 ? (size_t)n : 0u;
 }
 
 static void flush_tx(app_t *a)
 {
     if (a->out_fd >= 0) {
-        (void)eg_txq_drain(&a->txq, fd_write, &a->out_fd);
+        (void)eg_txq_drain(&a->txq, fd_write, a);
     }
 }
 
@@ -222,6 +274,11 @@ static void on_sample(void *ctx, const eg_sample_t *s)
 {
     glove_t *gl = ctx;
     app_t *a = gl->app;
+    if (gl->index == 0) { /* its frame comes to out_write next (eg_glove.c, sample) */
+        a->tx_made = true;
+        a->made_seq = s->seq;
+        a->made_t_us = s->t_us;
+    }
     if (a->truth == NULL || gl->index != 0) {
         return;
     }
@@ -286,6 +343,7 @@ static void close_pty(app_t *a)
     }
     a->in_fd = a->out_fd = a->slave_fd = -1;
     eg_txq_init(&a->txq, a->txq_samples, TXQ_CAP, a->txq_others, TXQ_CAP); /* whatever was in flight is lost with the cable */
+    a->tx_head = a->tx_len = 0; /* and never written: not in --tx-log */
     if (a->link != NULL) {
         unlink(a->link);
     }
@@ -318,6 +376,9 @@ static void usage(FILE *f)
         "                        127.0.0.1:PORT, text 'hw hx hy hz fw fx fy fz' (PORT 0: a\n"
         "                        free port, printed on the second line of stdout)\n"
         "  --truth FILE          write 'seq t_us hw hx hy hz fw fx fy fz' per sample\n"
+        "  --tx-log FILE         write 'seq t_us made_us write_us returned_us' per SAMPLE\n"
+        "                        sent: its frame queued, the write() of its last byte\n"
+        "                        called and returned (CLOCK_MONOTONIC microseconds, whole)\n"
         "  --store DIR           keep saved offsets in DIR (default: in memory)\n"
         "  --duration S          exit after S seconds\n"
         "  --board NAME          board name in IDENTIFY (default glove-sim)\n"
@@ -410,7 +471,7 @@ static int parse_args(app_t *a, int argc, char **argv)
 {
     enum { O_PTY = 1, O_LINK, O_RATE, O_SEQ0, O_T0, O_SEED, O_NOISE, O_MH, O_MF, O_FAULT,
            O_DROP, O_TRUTH, O_STORE, O_DUR, O_BOARD, O_NODE, O_STRETCH, O_HELP, O_SLCAN,
-           O_GLOVES, O_UDP, O_PARENT, O_MONO, O_TSEED };
+           O_GLOVES, O_UDP, O_PARENT, O_MONO, O_TSEED, O_TXLOG };
     static const struct option opts[] = {
         {"pty", no_argument, 0, O_PTY}, {"link", required_argument, 0, O_LINK},
         {"rate", required_argument, 0, O_RATE}, {"seq0", required_argument, 0, O_SEQ0},
@@ -427,6 +488,7 @@ static int parse_args(app_t *a, int argc, char **argv)
         {"die-with-parent", no_argument, 0, O_PARENT}, {"gloves", required_argument, 0, O_GLOVES},
         {"clock-monotonic", no_argument, 0, O_MONO},
         {"timing-seed", required_argument, 0, O_TSEED},
+        {"tx-log", required_argument, 0, O_TXLOG},
         {0, 0, 0, 0},
     };
     int c;
@@ -479,6 +541,7 @@ static int parse_args(app_t *a, int argc, char **argv)
             break;
         }
         case O_TRUTH: a->truth_path = optarg; break;
+        case O_TXLOG: a->tx_log_path = optarg; break;
         case O_MONO: a->clock_monotonic = true; break;
         case O_STORE: a->store_dir = optarg; break;
         case O_DUR:
@@ -839,6 +902,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "glove-sim: cannot write --truth %s: %s\n", a->truth_path, strerror(errno));
         return 2;
     }
+    if (a->tx_log_path != NULL && (a->tx_log = fopen(a->tx_log_path, "w")) == NULL) {
+        fprintf(stderr, "glove-sim: cannot write --tx-log %s: %s\n", a->tx_log_path,
+                strerror(errno));
+        return 2;
+    }
     for (unsigned k = 0; k < a->n_gloves; k++) {
         a->gl[k].app = a;
         a->gl[k].index = k;
@@ -946,6 +1014,9 @@ int main(int argc, char **argv)
     }
     if (a->truth != NULL) {
         fclose(a->truth);
+    }
+    if (a->tx_log != NULL) {
+        fclose(a->tx_log);
     }
     if (a->use_pty && a->link != NULL) {
         unlink(a->link);

@@ -34,6 +34,9 @@ class Transport(abc.ABC):
         self.on_connect: Callable[[], None] | None = None
         self.on_disconnect: Callable[[BaseException | None], None] | None = None
         self.connects = 0  # successful (re)connections since open
+        #: time.monotonic() at which the oldest bytes the last read() returned came in
+        #: from the OS (a backend with a read thread stamps them there); None if unknown
+        self.last_rx_time: float | None = None
 
     @abc.abstractmethod
     def open(self) -> None:

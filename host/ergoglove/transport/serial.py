@@ -13,6 +13,7 @@ import collections
 import contextlib
 import errno
 import os
+import select
 import threading
 import time
 from typing import Any
@@ -22,6 +23,8 @@ import serial  # pyserial
 from .base import NotConnectedError, Transport, TransportError
 
 DEFAULT_BAUDRATE = 921600
+#: bytes taken from the OS per read: more than a read chunk of the fastest link holds
+READ_SIZE = 65536
 
 
 class PortInUseError(TransportError):
@@ -104,7 +107,8 @@ class SerialTransport(Transport):
         self.stale_max_s = stale_max_s
         self._serial_kwargs = serial_kwargs
         self._port: serial.SerialBase | None = None
-        self._items: collections.deque[bytes | _Event] = collections.deque()
+        # bytes with the monotonic time the read thread took them from the OS
+        self._items: collections.deque[tuple[float, bytes] | _Event] = collections.deque()
         self._buffered = 0
         self._cv = threading.Condition()
         self._wlock = threading.Lock()
@@ -174,10 +178,11 @@ class SerialTransport(Transport):
                 if isinstance(item, _Event):
                     self._items.popleft()
                 else:
+                    self.last_rx_time = item[0]  # the oldest of the bytes returned
                     chunks = []
                     while self._items and not isinstance(self._items[0], _Event):
-                        chunks.append(self._items.popleft())
-                    data = b"".join(chunks)  # type: ignore[arg-type]
+                        chunks.append(self._items.popleft()[1])  # type: ignore[index]
+                    data = b"".join(chunks)
                     self._buffered -= len(data)
                     return data
             # events are reported outside the lock, in order with the bytes
@@ -243,15 +248,53 @@ class SerialTransport(Transport):
             with contextlib.suppress(Exception):
                 port.close()
 
-    def _push(self, item: bytes | _Event) -> None:
+    def _push(self, item: bytes | _Event, t: float = 0.0) -> None:
         with self._cv:
             if isinstance(item, bytes):
                 if self._buffered + len(item) > self.max_buffer:
                     self.overflow_bytes += len(item)
                     return
                 self._buffered += len(item)
-            self._items.append(item)
+                self._items.append((t, item))
+            else:
+                self._items.append(item)
             self._cv.notify_all()
+
+    def _read_available(self, port: serial.SerialBase) -> tuple[bytes, float]:
+        """What the port holds, waiting up to ``poll_interval`` for the first byte, with
+        the time it came in. A POSIX port takes one select and one read: pyserial's
+        read(1), in_waiting and read(n) cost two of each and an ioctl per chunk, ~0.1 ms
+        of this thread before the bytes can be handed on (docs/reliability.md). Other
+        ports (socket://, loop://, Windows) go through pyserial as they are."""
+        fd = getattr(port, "fd", None)
+        abort = getattr(port, "pipe_abort_read_r", None)  # what cancel_read() writes to
+        if not isinstance(fd, int) or not isinstance(abort, int):
+            data = port.read(1)
+            t = time.monotonic()
+            if data:
+                waiting = port.in_waiting
+                if waiting:
+                    data += port.read(waiting)
+            return data, t
+        try:
+            ready, _, _ = select.select([fd, abort], [], [], self.poll_interval)
+            if abort in ready:
+                os.read(abort, 1000)
+                return b"", time.monotonic()
+            if not ready:
+                return b"", time.monotonic()
+            data = os.read(fd, READ_SIZE)
+        except BlockingIOError:
+            return b"", time.monotonic()
+        except InterruptedError:
+            return b"", time.monotonic()
+        except OSError as e:  # a pty whose other side closed: EIO, as pyserial reports it
+            raise serial.SerialException(f"read failed: {e}") from e
+        t = time.monotonic()
+        if not data:  # what a vanished USB device does (pyserial's own check)
+            raise serial.SerialException("device reports readiness to read but returned no "
+                                         "data (device disconnected?)")
+        return data, t
 
     def _run(self) -> None:
         backoff = self.backoff_initial
@@ -274,11 +317,7 @@ class SerialTransport(Transport):
                     self._port = port
                 self._push(_Event("connect"))
             try:
-                data = port.read(1)
-                if data:
-                    waiting = port.in_waiting
-                    if waiting:
-                        data += port.read(waiting)
+                data, t = self._read_available(port)
             except Exception as e:  # pyserial raises several types on a vanished port
                 if self._closing.is_set():
                     break
@@ -293,4 +332,4 @@ class SerialTransport(Transport):
                     break
                 continue
             if data:
-                self._push(data)
+                self._push(data, t)
