@@ -53,12 +53,22 @@ class GloveStream:
     stream is *stale*; stale callbacks get ``True`` on entering and ``False`` on leaving
     that state, checked every ``poll_interval`` even when no bytes arrive. Later layers
     stop the robot on ``True``.
+
+    ``in_read_thread``: a transport with a read thread of its own (``SerialTransport``)
+    hands each chunk to the stream there (:meth:`Transport.set_data_handler`), and the
+    samples are decoded and the callbacks called on that thread; the stream's own thread
+    then only watches for staleness and the end. Waking a second thread for every chunk
+    cost a median 0.07 ms and, on a busy machine, a p99 of several (docs/reliability.md,
+    "Latency"). Other transports, or ``False``: the stream's thread reads and decodes.
     """
 
     def __init__(self, transport: Transport, *, stale_after: float = 0.1,
                  synchronised: bool = False, poll_interval: float = 0.01,
-                 rate_window_s: float = 1.0, clock_window_s: float = 30.0) -> None:
+                 rate_window_s: float = 1.0, clock_window_s: float = 30.0,
+                 in_read_thread: bool = True) -> None:
         self.transport = transport
+        self.in_read_thread = in_read_thread
+        self._direct = False  # decoding on the transport's read thread (start())
         self.stale_after = stale_after
         self.poll_interval = poll_interval
         self.receiver = Receiver(synchronised=synchronised)
@@ -82,6 +92,7 @@ class GloveStream:
         if synchronised:
             self._synced.set()
         self._stale_state: bool | None = None
+        self._stale_lock = threading.Lock()  # checked on the read and the watch thread
         self._started_at = 0.0
         transport.on_connect = self._on_connect
 
@@ -89,10 +100,19 @@ class GloveStream:
     def start(self) -> GloveStream:
         if self._thread is not None:
             return self
-        if not self.transport.is_open:
-            self.transport.open()
         self._started_at = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="glove-stream", daemon=True)
+        if not self.transport.is_open:
+            self._direct = (self.in_read_thread
+                            and self.transport.set_data_handler(self._on_bytes))
+            try:
+                self.transport.open()
+            except BaseException:
+                if self._direct:
+                    self.transport.set_data_handler(None)
+                    self._direct = False
+                raise
+        self._thread = threading.Thread(target=self._watch if self._direct else self._run,
+                                        name="glove-stream", daemon=True)
         self._thread.start()
         return self
 
@@ -282,16 +302,38 @@ class GloveStream:
                     continue
                 now = time.monotonic()
                 if data:
-                    self.bytes_received += len(data)
-                    for msg in self.receiver.feed(data):
-                        self._dispatch(msg, now)
-                    if not self._synced.is_set() and self.receiver.synchronised:
-                        self._synced.set()
+                    self._feed(data, now)
                 elif self.transport.exhausted or not self.transport.is_open:
                     break
                 self._check_stale(now)
         finally:
             self._finish()
+
+    def _on_bytes(self, rx_time: float, data: bytes) -> None:
+        """A chunk, on the transport's read thread (``in_read_thread``)."""
+        if self._stop.is_set():
+            return
+        now = time.monotonic()
+        self._feed(data, now)
+        self._check_stale(now)
+
+    def _watch(self) -> None:
+        """The stream's thread when the transport's read thread decodes: staleness every
+        ``poll_interval`` (a silent link is stale on time) and the end of the link."""
+        try:
+            while not self._stop.wait(self.poll_interval):
+                if not self.transport.is_open:
+                    break
+                self._check_stale(time.monotonic())
+        finally:
+            self._finish()
+
+    def _feed(self, data: bytes, now: float) -> None:
+        self.bytes_received += len(data)
+        for msg in self.receiver.feed(data):
+            self._dispatch(msg, now)
+        if not self._synced.is_set() and self.receiver.synchronised:
+            self._synced.set()
 
     def _finish(self) -> None:
         if self._ended.is_set():
@@ -332,12 +374,14 @@ class GloveStream:
             log.exception("stream callback %r failed", fn)
 
     def _check_stale(self, now: float) -> None:
-        stale = self.is_stale(now)
-        if stale == self._stale_state:
-            return
-        if self._stale_state is None and stale and now - self._started_at < self.stale_after:
-            return  # give a fresh stream its first stale_after before crying
-        self._stale_state = stale
+        with self._stale_lock:  # the state changes once; the callbacks run outside it
+            stale = self.is_stale(now)
+            if stale == self._stale_state:
+                return
+            if (self._stale_state is None and stale
+                    and now - self._started_at < self.stale_after):
+                return  # give a fresh stream its first stale_after before crying
+            self._stale_state = stale
         with self._lock:
             cbs = list(self._stale_cbs)
         for cb in cbs:

@@ -15,6 +15,9 @@ import threading
 from collections.abc import Callable
 from types import TracebackType
 
+#: ``handler(rx_time, data)``: bytes as the backend's read thread took them from the OS
+DataHandler = Callable[[float, bytes], None]
+
 
 class TransportError(Exception):
     """A transport could not be opened or used (bad URL, port missing, closed)."""
@@ -64,6 +67,15 @@ class Transport(abc.ABC):
     def connected(self) -> bool:
         """The link is up now."""
         return self.is_open
+
+    def set_data_handler(self, handler: DataHandler | None) -> bool:
+        """Have the backend's own read thread call ``handler(rx_time, data)`` with every
+        chunk as it comes in (``on_connect`` / ``on_disconnect`` in order with them), in
+        place of buffering it for :meth:`read`: the bytes reach their consumer without a
+        second thread waking up for them. Set it before :meth:`open`; while it is set,
+        :meth:`read` returns nothing. False: the backend has no read thread of its own
+        (the caller reads, as before)."""
+        return False
 
     @property
     def exhausted(self) -> bool:

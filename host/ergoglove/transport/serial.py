@@ -12,6 +12,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import errno
+import logging
 import os
 import select
 import threading
@@ -20,7 +21,9 @@ from typing import Any
 
 import serial  # pyserial
 
-from .base import NotConnectedError, Transport, TransportError
+from .base import DataHandler, NotConnectedError, Transport, TransportError
+
+log = logging.getLogger(__name__)
 
 DEFAULT_BAUDRATE = 921600
 #: bytes taken from the OS per read: more than a read chunk of the fastest link holds
@@ -85,6 +88,11 @@ class SerialTransport(Transport):
     USB device's or glove-sim's own transmit buffer): while more than
     ``stale_burst_bytes`` arrive per ``stale_window_s`` - a glove at 100 Hz sends ~70 B
     in 20 ms - the input is old (at most ``stale_max_s`` is spent on it).
+
+    :meth:`set_data_handler`: the read thread hands each chunk to its consumer itself
+    (``GloveStream`` decides on it there); the bounded buffer is then not used: a
+    consumer slower than the link leaves the bytes in the OS, then the device drops
+    frames (the glove counts them, the host sees the sequence gap).
     """
 
     def __init__(self, url: str, baudrate: int = DEFAULT_BAUDRATE, *, reconnect: bool = True,
@@ -115,6 +123,8 @@ class SerialTransport(Transport):
         self._closing = threading.Event()
         self._thread: threading.Thread | None = None
         self._open = False
+        self._handler: DataHandler | None = None
+        self.handler_errors = 0
         self.overflow_bytes = 0
         self.stale_bytes = 0
         self.disconnects = 0
@@ -161,6 +171,12 @@ class SerialTransport(Transport):
     @property
     def connected(self) -> bool:
         return self._open and self._port is not None
+
+    def set_data_handler(self, handler: DataHandler | None) -> bool:
+        if self._open:
+            raise TransportError(f"{self.url}: set the data handler before open()")
+        self._handler = handler
+        return True
 
     # ------------------------------------------------------------------ I/O
     def read(self, timeout: float | None = None) -> bytes:
@@ -249,6 +265,9 @@ class SerialTransport(Transport):
                 port.close()
 
     def _push(self, item: bytes | _Event, t: float = 0.0) -> None:
+        if self._handler is not None:
+            self._hand_over(self._handler, item, t)
+            return
         with self._cv:
             if isinstance(item, bytes):
                 if self._buffered + len(item) > self.max_buffer:
@@ -295,6 +314,21 @@ class SerialTransport(Transport):
             raise serial.SerialException("device reports readiness to read but returned no "
                                          "data (device disconnected?)")
         return data, t
+
+    def _hand_over(self, handler: DataHandler, item: bytes | _Event, t: float) -> None:
+        """The consumer's work, on this thread: an exception is counted and logged, it
+        must not end the reading (or the reconnecting) of the link."""
+        try:
+            if isinstance(item, bytes):
+                self.last_rx_time = t
+                handler(t, item)
+            elif item.kind == "connect":
+                self._notify_connect()
+            else:
+                self._notify_disconnect(item.exc)
+        except Exception:
+            self.handler_errors += 1
+            log.exception("%s: data handler failed", self.url)
 
     def _run(self) -> None:
         backoff = self.backoff_initial
