@@ -1,20 +1,24 @@
 #!/usr/bin/env python3
 """End-to-end latency: a SAMPLE -> the assistant has decided on it, over the pty, exact.
 
-Host path measured: SerialTransport read thread -> Receiver -> GloveStream -> callback ->
-Pipeline.push_sample (glove clock, StreamScorer, Assistant.update) -> verdict, with a
-camera skeleton pushed every 1/30 s so the assistant evaluates real frames. The decider
-plays a robot that completes every move at once (``Pipeline.robot_done``), so decisions
-keep being made and every sample takes the assistant's full path, not the early return
-of "executing".
+Host path measured: SerialTransport read thread -> Receiver -> GloveStream -> callback (on
+that thread) -> Pipeline.push_sample (glove clock, StreamScorer, Assistant.update) ->
+verdict, with a camera skeleton pushed every 1/30 s on the same thread, before the
+sample it arrives with (as the live loops do), so the assistant evaluates real frames.
+The decider plays a robot that completes every move at once (``Pipeline.robot_done``),
+so decisions keep being made and every sample takes the assistant's full path, not the
+early return of "executing".
 
 Method, one clock, nothing subtracted, figures from the first sample with both sensors
 valid, median / p99 / max:
-- glove-sim (``--clock-monotonic``: t_us is the host's CLOCK_MONOTONIC): decided - t_us
-  (the sample's time in the firmware), and the host-added part, decided - the time the
-  bytes were handed to the stream;
+- glove-sim (``--clock-monotonic``: t_us is the host's CLOCK_MONOTONIC; ``--tx-log``: when
+  it queued and wrote each frame): frame written (write() called with its last byte) ->
+  decided, and the host-added part, bytes read by the transport's thread -> decided,
+  each also against the goals of issue 18 (p99 < 1.5 ms and < 0.5 ms); the breakdown
+  per stage (bench/latency_stages.py) printed and written into the results file, with
+  the machine's load;
 - baseline (same run, same host path): a Python writer puts the frames on a pty at 100 Hz,
-  stamping each write: decided - written, and its host-added part likewise;
+  stamping each write: written -> decided, and its host-added part likewise;
 - ``--qemu``: the STM32F405 image under QEMU (its clock is QEMU's, not the host's, so only
   the host-added part is exact and only that is reported).
 
@@ -26,7 +30,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import statistics
 import sys
 import tempfile
 import threading
@@ -51,13 +54,16 @@ from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.protocol import Flag, SampleSensor  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
 from ergoglove.transport import SerialTransport  # noqa: E402
+from latency_stages import (  # noqa: E402
+    Stamps,
+    breakdown,
+    load,
+    print_breakdown,
+    read_tx_log,
+    summary_ms,
+)
 
 POSE = {"abduction": 35.0, "elbow": 90.0}
-
-
-def pct(xs: list[float], p: float) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(p / 100 * len(s)))]
 
 
 class Decider:
@@ -68,8 +74,8 @@ class Decider:
         self.pipe = Pipeline(cal)
         self._sk = synth.skeleton(timestamp=0.0, arm="right", **POSE)
         self._next_sk = 0.0
-        # (decided, raw t_us, seq, bytes handed to the stream)
-        self.out: list[tuple[float, int, int, float]] = []
+        self.transport: SerialTransport | None = None  # its last_rx_time: when read
+        self.out: list[Stamps] = []
         self.decisions = 0
         self.lock = threading.Lock()
 
@@ -92,14 +98,17 @@ class Decider:
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
         if not self.out and not (s.hand.valid and s.forearm.valid):
             return  # the sensors still booting: figures start at the first valid sample
+        assert self.transport is not None and self.transport.last_rx_time is not None
         with self.lock:
-            self.out.append((decided, s.raw.t_us, s.seq, s.host_time))
+            self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
+                                   s.host_time, decided))
 
 
 def stream_on(port: str, seconds: float, synchronised: bool = True,
               before: Callable[[], None] | None = None) -> Decider:
     d = Decider()
-    stream = GloveStream(SerialTransport(port), synchronised=synchronised)
+    d.transport = SerialTransport(port)
+    stream = GloveStream(d.transport, synchronised=synchronised)
     stream.add_sample_callback(d.on_sample)
     stream.start()
     try:
@@ -111,23 +120,13 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
     return d
 
 
-T_MOD = 1 << 32
-
-
-def device_time(t_us: int, host_now: float) -> float:
-    """Host-clock time of a 32-bit CLOCK_MONOTONIC microsecond stamp before ``host_now``."""
-    now_us = int(host_now * 1e6)
-    return (now_us - ((now_us - t_us) % T_MOD)) * 1e-6
-
-
-def exact_latency(d: Decider) -> tuple[list[float], list[float]]:
-    """(t_us -> decided, handed to the stream -> decided) per sample, seconds."""
+def host_added(d: Decider) -> list[float]:
+    """Bytes read by the transport's thread -> decided, per sample, seconds."""
     with d.lock:
         rows = list(d.out)
     if not rows:
         raise SystemExit("no valid samples received")
-    return ([t - device_time(tu, t) for t, tu, _, _ in rows],
-            [t - h for t, _, _, h in rows])
+    return [r.done - r.rx for r in rows]
 
 
 def baseline(seconds: float) -> tuple[list[float], list[float]]:
@@ -139,7 +138,8 @@ def baseline(seconds: float) -> tuple[list[float], list[float]]:
     qh, qf = d.quats()
     blk_h = SampleSensor(qh, 0xFF, Flag.VALID)  # type: ignore[arg-type]
     blk_f = SampleSensor(qf, 0xFF, Flag.VALID)  # type: ignore[arg-type]
-    stream = GloveStream(SerialTransport(os.ttyname(slave)), synchronised=False)
+    d.transport = SerialTransport(os.ttyname(slave))
+    stream = GloveStream(d.transport, synchronised=False)
     stream.add_sample_callback(d.on_sample)
     stream.start()
     try:
@@ -150,12 +150,12 @@ def baseline(seconds: float) -> tuple[list[float], list[float]]:
         os.close(master)
         os.close(slave)
     with d.lock:
-        rows = [(t, seq, h) for t, _, seq, h in d.out if seq in written]
-    return [t - written[seq] for t, seq, _ in rows], [t - h for t, _, h in rows]
+        rows = [r for r in d.out if r.seq in written]
+    return [r.done - written[r.seq] for r in rows], [r.done - r.rx for r in rows]
 
 
 @contextlib.contextmanager
-def glove_sim() -> Iterator[str]:
+def glove_sim(tx_log: Path) -> Iterator[str]:
     with tempfile.TemporaryDirectory() as tmp:
         d = Decider()
         args = []
@@ -164,7 +164,7 @@ def glove_sim() -> Iterator[str]:
             line = " ".join(f"{v / 16384:.9f}" for v in q)
             f.write_text(f"0 {line}\n100000 {line}\n")
             args += [f"--motion-{name}", str(f)]
-        with SimGlove([*args, "--clock-monotonic"]) as sim:
+        with SimGlove([*args, "--clock-monotonic", "--tx-log", str(tx_log)]) as sim:
             yield sim.port
 
 
@@ -196,10 +196,6 @@ def qemu() -> Iterator[str]:
             g.stop()
 
 
-def summary(xs: list[float]) -> tuple[float, float, float]:
-    return 1e3 * statistics.median(xs), 1e3 * pct(xs, 99), 1e3 * max(xs)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
@@ -207,36 +203,56 @@ def main() -> int:
     ap.add_argument("--no-qemu", action="store_true", help=argparse.SUPPRESS)  # the old default
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
+    load_before = load()
     b_tot, b_host = baseline(a.seconds)
-    with glove_sim() as port:
-        d = stream_on(port, a.seconds + 1.5)
-    s_tot, s_host = exact_latency(d)
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "tx.log"
+        with glove_sim(log) as port:
+            d = stream_on(port, a.seconds + 1.5)
+            during = load()
+        with d.lock:
+            parts = breakdown(list(d.out), read_tx_log(log))  # glove-sim has exited
+    if not parts["frame written -> done"]:
+        raise SystemExit("no received sample is in glove-sim's --tx-log")
+    load_after = load()
+    table = print_breakdown(f"breakdown over {len(parts['frame written -> done'])} glove-sim "
+                            "samples, 'done' = the assistant decided", parts, load_before,
+                            load_after)
+    s_tot, s_host = table["frame written -> done"], \
+        table["host-added: read by the transport -> done"]
+    b, bh = summary_ms(b_tot), summary_ms(b_host)
     cmd = "python bench/bench_e2e.py"
     base = "a Python writer on the same pty and host path, write -> decision (exact)"
-    what = "end to end, glove-sim sample (t_us) -> assistant decision (exact, one clock)"
-    figures = []
-    for stat, i in (("median", 0), ("p99", 1), ("max", 2)):
-        figures.append(Figure(f"{what}, {stat}", summary(s_tot)[i], "ms", f"{base}, {stat}",
-                              summary(b_tot)[i], "lower", cmd))
-    figures.append(Figure(
-        "end to end, host-added (bytes handed to the stream -> decision), glove-sim, p99",
-        summary(s_host)[1], "ms", "the same for the Python writer's frames, p99",
-        summary(b_host)[1], "lower", cmd))
+    what = "end to end, glove-sim frame written -> assistant decision (exact, one clock)"
+    host = "end to end, host-added (bytes read by the transport -> decision), glove-sim"
+    key = {"median": "median_ms", "p99": "p99_ms", "max": "max_ms"}
+    figures = [Figure(f"{what}, {stat}", s_tot[k], "ms", f"{base}, {stat}", b[k], "lower",
+                      cmd) for stat, k in key.items()]
+    figures += [
+        Figure(f"{host}, p99", s_host["p99_ms"], "ms",
+               "the same for the Python writer's frames, p99", bh["p99_ms"], "lower", cmd),
+        Figure(f"{what}, p99, against the goal of issue 18", s_tot["p99_ms"], "ms",
+               "goal of issue 18", 1.5, "lower", cmd),
+        Figure(f"{host}, p99, against the goal of issue 18", s_host["p99_ms"], "ms",
+               "goal of issue 18", 0.5, "lower", cmd),
+    ]
     if a.qemu:
         with qemu() as port:
             dq = stream_on(port, a.seconds + 1.5)
-        _, q_host = exact_latency(dq)
+        q_host = summary_ms(host_added(dq))
         figures.append(Figure(
-            "end to end, host-added (bytes handed to the stream -> decision), STM32F405 "
-            "image under QEMU, p99", summary(q_host)[1], "ms",
-            "the same for the Python writer's frames, p99", summary(b_host)[1], "lower", cmd))
-    report(figures, str(a.json) if a.json else None)
-    print(f"glove-sim: {len(s_tot)} samples, {d.decisions} decisions (each move completed "
-          "at once); median / p99 / max ms: sample -> decision "
-          + " / ".join(f"{v:.3f}" for v in summary(s_tot)) + "; of it the host "
-          + " / ".join(f"{v:.3f}" for v in summary(s_host)) + "; baseline write -> decision "
-          + " / ".join(f"{v:.3f}" for v in summary(b_tot)) + ", its host part "
-          + " / ".join(f"{v:.3f}" for v in summary(b_host)))
+            "end to end, host-added (bytes read by the transport -> decision), STM32F405 "
+            "image under QEMU, p99", q_host["p99_ms"], "ms",
+            "the same for the Python writer's frames, p99", bh["p99_ms"], "lower", cmd))
+    text = f"{load_before} before, {during} during the glove-sim run, {load_after} after"
+    details = {f.name: {"load": os.getloadavg()[0], "load_text": text} for f in figures}
+    for f in figures[-2:] if not a.qemu else figures[-3:-1]:
+        details[f.name]["breakdown_ms"] = table
+    report(figures, str(a.json) if a.json else None, details)
+    print(f"glove-sim: {len(d.out)} samples, {d.decisions} decisions (each move completed "
+          "at once); baseline write -> decision "
+          + " / ".join(f"{b[k]:.3f}" for k in key.values()) + " ms, its host part "
+          + " / ".join(f"{bh[k]:.3f}" for k in key.values()) + f" ms ({load_after})")
     return 0
 
 

@@ -38,14 +38,20 @@ class Figure:
                 f"{self.baseline_value:,.4g} {self.unit})")
 
 
-def report(figures: list[Figure], json_path: str | None) -> None:
+def report(figures: list[Figure], json_path: str | None,
+           details: dict[str, dict] | None = None) -> None:
+    """Print the figures and add them to ``json_path``; ``details``: more fields for a
+    figure's record by name (a latency breakdown, the machine's load), which the README
+    table leaves out except ``load``."""
+    details = details or {}
     for f in figures:
-        print(f.line())
+        print(f.line() + (f"  [load {details[f.name]['load']:.2f}]"
+                          if "load" in details.get(f.name, {}) else ""))
     if json_path:
         path = Path(json_path)
         data = json.loads(path.read_text()) if path.exists() else {}
         for f in figures:
-            data[f.name] = asdict(f) | {"ratio": f.ratio}
+            data[f.name] = asdict(f) | {"ratio": f.ratio} | details.get(f.name, {})
         path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 

@@ -30,7 +30,9 @@ def table(results: dict, when: str) -> str:
              "|---|---|---|---|---|"]
     for name in sorted(results):
         r = results[name]
-        lines.append(f"| {name} | {r['value']:,.4g} {r['unit']} | {r['baseline']}: "
+        # a figure measured on a shared machine says how loaded it was (bench_latency)
+        load = f" (load {r['load']:.2f})" if "load" in r else ""
+        lines.append(f"| {name} | {r['value']:,.4g} {r['unit']}{load} | {r['baseline']}: "
                      f"{r['baseline_value']:,.4g} {r['unit']} | {r['ratio']:.2f}× "
                      f"({'lower' if r['better'] == 'lower' else 'higher'} is better) | "
                      f"`{r['command']}` |")
