@@ -10,9 +10,7 @@ import time
 import tty
 from pathlib import Path
 
-import pytest
-
-from ergoglove.transport import SerialTransport, TransportError
+from ergoglove.transport import SerialTransport
 
 
 class Collector:
@@ -102,13 +100,28 @@ def test_a_failing_handler_is_counted_and_the_next_bytes_still_come() -> None:
         os.close(s)
 
 
-def test_the_handler_must_be_set_before_open() -> None:
+def test_a_handler_set_on_an_open_port_gets_the_buffered_bytes_first() -> None:
+    """Set while bytes wait for read(): they go to the handler first, then the new ones,
+    in order; unset, read() gets the bytes again."""
     m, s, path = pty_pair()
     t = SerialTransport(path)
     t.open()
     try:
-        with pytest.raises(TransportError, match="before open"):
-            t.set_data_handler(lambda _t, _d: None)
+        os.write(m, b"waiting;")
+        deadline = time.monotonic() + 5
+        while t._buffered < 8 and time.monotonic() < deadline:  # noqa: SLF001 - in the buffer
+            time.sleep(0.01)
+        c = Collector()
+        t.set_data_handler(c.data)
+        os.write(m, b"then")
+        assert c.wait(lambda: c.bytes() == b"waiting;then"), c.bytes()
+        assert t.read(0.05) == b""
+        t.set_data_handler(None)
+        os.write(m, b"read")
+        got = b""
+        while len(got) < 4 and time.monotonic() < deadline + 5:
+            got += t.read(0.05)
+        assert got == b"read" and c.bytes() == b"waiting;then"
     finally:
         t.close()
         os.close(m)

@@ -1,7 +1,10 @@
 """Recording from live inputs: a glove transport and, optionally, a skeleton source.
 
-One thread does everything that touches the session (reading the glove, stamping and
-feeding skeleton frames), so the order in the file is the order of processing. A live
+What touches the session (the glove's bytes, stamping and feeding skeleton frames) is
+done under one lock, each input stamped inside it, so the order in the file is the order
+of processing and of time. The glove's bytes are fed on the transport's own read thread
+where it has one (``Transport.set_data_handler``: no second thread woken per chunk, as
+``GloveStream`` does), else by the recording thread's reads. A live
 skeleton source is read on a helper thread and its frames stamped with the session
 clock on arrival (the source's own time is kept as ``source_time``); a finite one (a
 file) is paced by its own timestamps from the start of the recording.
@@ -112,16 +115,19 @@ class LiveRecorder:
 
     def __init__(self, session: Session, transport: Transport, *, skeletons: Any = None,
                  duration: float | None = None, clock: Clock = time.monotonic,
-                 read_timeout: float = 0.01) -> None:
+                 read_timeout: float = 0.01, in_read_thread: bool = True) -> None:
         self.session = session
         self.transport = transport
         self.skeleton_source = skeletons
         self.duration = duration
         self.clock = clock
         self.read_timeout = read_timeout
+        self.in_read_thread = in_read_thread
         self.stats = RecordStats()
         self._stop = threading.Event()
         self._last_skeleton_t = -math.inf
+        self._lock = threading.Lock()  # one input at a time, stamped inside it
+        self._feed: Any = None
 
     def stop(self, reason: str = "stopped") -> None:
         if not self.stats.reason:
@@ -136,41 +142,64 @@ class LiveRecorder:
             self.session.skeleton(dataclasses.replace(sk, timestamp=t),
                                   source_time=float(sk.timestamp))
 
+    def _take(self, data: bytes) -> float:
+        """One step, atomic: the skeleton frames due, then ``data`` (if any), at now."""
+        with self._lock:
+            now = self.clock()
+            if self._feed is not None:
+                self._skeletons(self._feed, now)
+            if data:
+                self.stats.bytes += len(data)
+                self.session.raw(now, data)
+            return now
+
+    def _on_bytes(self, rx_time: float, data: bytes) -> None:
+        """The glove's bytes, on the transport's read thread."""
+        if not self._stop.is_set():
+            self._take(data)
+
     def run(self) -> RecordStats:
         tr = self.transport
         seen = []
 
         def on_connect() -> None:
             seen.append(True)
-            self.session.connect(self.clock())
+            with self._lock:
+                self.session.connect(self.clock())
 
         tr.on_connect = on_connect
         if not tr.is_open:
             tr.open()
         if not seen:  # opened by the caller, or a backend that does not report it
-            self.session.connect(self.clock())
+            with self._lock:
+                self.session.connect(self.clock())
         start = self.clock()
-        feed: Any = None
-        if self.skeleton_source is not None:
-            src = self.skeleton_source
-            src.open()
-            feed = (_LiveSkeletons(src, self.clock) if getattr(src, "live", False)
-                    else _PacedSkeletons(src, start))
+        direct = False
         try:
+            if self.skeleton_source is not None:
+                src = self.skeleton_source
+                src.open()
+                self._feed = (_LiveSkeletons(src, self.clock) if getattr(src, "live", False)
+                              else _PacedSkeletons(src, start))
+            # after the connect: what the link buffered meanwhile comes first, behind it
+            direct = self.in_read_thread and tr.set_data_handler(self._on_bytes)
             while not self._stop.is_set():
-                data = tr.read(self.read_timeout)
-                now = self.clock()
-                if feed is not None:
-                    self._skeletons(feed, now)
-                if data:
-                    self.stats.bytes += len(data)
-                    self.session.raw(now, data)
-                elif tr.exhausted:
-                    self.stop("end of input")
+                if direct:
+                    self._stop.wait(self.read_timeout)  # the bytes come on their own
+                    now = self._take(b"")
+                else:
+                    data = tr.read(self.read_timeout)
+                    now = self._take(data)
+                    if not data and tr.exhausted:
+                        self.stop("end of input")
                 if self.duration is not None and now - start >= self.duration:
                     self.stop("duration reached")
         finally:
-            self.stats.duration_s = self.clock() - start
+            if direct:
+                tr.set_data_handler(None)  # the caller reads it again (record: IDENTIFY)
+            with self._lock:
+                self.stats.duration_s = self.clock() - start
+                feed, self._feed = self._feed, None
             if feed is not None:
                 feed.stop()
                 self.stats.skeleton_error = feed.error

@@ -101,9 +101,8 @@ class GloveStream:
         if self._thread is not None:
             return self
         self._started_at = time.monotonic()
+        self._direct = self.in_read_thread and self.transport.set_data_handler(self._on_bytes)
         if not self.transport.is_open:
-            self._direct = (self.in_read_thread
-                            and self.transport.set_data_handler(self._on_bytes))
             try:
                 self.transport.open()
             except BaseException:

@@ -124,6 +124,7 @@ class SerialTransport(Transport):
         self._thread: threading.Thread | None = None
         self._open = False
         self._handler: DataHandler | None = None
+        self._hand_lock = threading.Lock()  # one handler call at a time, in byte order
         self.handler_errors = 0
         self.overflow_bytes = 0
         self.stale_bytes = 0
@@ -173,9 +174,22 @@ class SerialTransport(Transport):
         return self._open and self._port is not None
 
     def set_data_handler(self, handler: DataHandler | None) -> bool:
-        if self._open:
-            raise TransportError(f"{self.url}: set the data handler before open()")
-        self._handler = handler
+        """Also on an open port: what was buffered for :meth:`read` goes to the handler
+        first (on this thread, before the read thread's next chunk); ``None`` buffers
+        for :meth:`read` again from the next chunk on."""
+        with self._hand_lock:
+            with self._cv:
+                self._handler = handler
+                if handler is None:
+                    return True
+                pending = list(self._items)
+                self._items.clear()
+                self._buffered = 0
+            for item in pending:
+                if isinstance(item, _Event):
+                    self._hand_over(handler, item, 0.0)
+                else:
+                    self._hand_over(handler, item[1], item[0])
         return True
 
     # ------------------------------------------------------------------ I/O
@@ -265,19 +279,24 @@ class SerialTransport(Transport):
                 port.close()
 
     def _push(self, item: bytes | _Event, t: float = 0.0) -> None:
-        if self._handler is not None:
-            self._hand_over(self._handler, item, t)
-            return
         with self._cv:
-            if isinstance(item, bytes):
+            handler = self._handler
+            if handler is None and isinstance(item, bytes):
                 if self._buffered + len(item) > self.max_buffer:
                     self.overflow_bytes += len(item)
                     return
                 self._buffered += len(item)
                 self._items.append((t, item))
-            else:
-                self._items.append(item)
-            self._cv.notify_all()
+            elif handler is None:
+                self._items.append(item)  # type: ignore[arg-type]
+            if handler is None:
+                self._cv.notify_all()
+                return
+        with self._hand_lock:  # after a setter's delivery of what was buffered
+            if self._handler is handler:
+                self._hand_over(handler, item, t)
+                return
+        self._push(item, t)  # the handler changed meanwhile: as it is now
 
     def _read_available(self, port: serial.SerialBase) -> tuple[bytes, float]:
         """What the port holds, waiting up to ``poll_interval`` for the first byte, with
