@@ -91,9 +91,36 @@ def images_hw(results: dict) -> str:
         f"{_b(results, IMG.format(qemu, 'RAM'))} |"])
 
 
+LAT_CALLBACK = "glove-sim frame written -> host callback latency (exact, one clock), p99"
+LAT_E2E = ("end to end, glove-sim frame written -> assistant decision (exact, one clock), p99, "
+           "against the goal of issue 18")
+
+
+def latency_breakdown(results: dict) -> str:
+    """docs/reliability.md: bench_latency's and bench_e2e's stages, with their load."""
+    from latency_stages import STAGES  # bench/ is on the path of every bench script
+
+    runs = [("sample callback", results.get(LAT_CALLBACK, {})),
+            ("assistant decision", results.get(LAT_E2E, {}))]
+    lines = ["| stage | " + " | ".join(f"to the {w}: median / p99 / max" for w, _ in runs)
+             + " |", "|---|---|---|"]
+    for stage in STAGES:
+        cells = []
+        for _, r in runs:
+            b = r.get("breakdown_ms", {}).get(stage)
+            cells.append("not measured" if b is None else
+                         f"{b['median_ms']:.3f} / {b['p99_ms']:.3f} / {b['max_ms']:.3f} ms")
+        lines.append(f"| {stage} | " + " | ".join(cells) + " |")
+    for what, r in runs:
+        if "load_text" in r:
+            lines.append(f"\nTo the {what}: {r['load_text']}.")
+    return "\n".join(lines)
+
+
 BLOCKS: tuple[tuple[str, str, Callable[[dict], str]], ...] = (
     ("README.md", "IMAGES", images_readme),
     ("hw/README.md", "IMAGES", images_hw),
+    ("docs/reliability.md", "LATENCY", latency_breakdown),
 )
 
 

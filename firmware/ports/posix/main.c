@@ -163,7 +163,7 @@ static bool out_write(void *ctx, const uint8_t *data, size_t len)
         }
     }
     /* Out at once, as a board's UART starts sending a queued frame from its interrupt:
-     * not after the rest of the poll (the 1 Hz STATUS reads took up to 3 ms). */
+     * not after the rest of the poll (a SAMPLE waited behind the 1 Hz STATUS reads). */
     if (queued) {
         flush_tx(a);
     }

@@ -58,8 +58,9 @@ class GloveStream:
     hands each chunk to the stream there (:meth:`Transport.set_data_handler`), and the
     samples are decoded and the callbacks called on that thread; the stream's own thread
     then only watches for staleness and the end. Waking a second thread for every chunk
-    cost a median 0.07 ms and, on a busy machine, a p99 of several (docs/reliability.md,
-    "Latency"). Other transports, or ``False``: the stream's thread reads and decodes.
+    was the largest tail of frame received -> decision on a busy machine
+    (docs/reliability.md, "Latency"). Other transports, or ``False``: the stream's
+    thread reads and decodes.
     """
 
     def __init__(self, transport: Transport, *, stale_after: float = 0.1,

@@ -301,9 +301,9 @@ class SerialTransport(Transport):
     def _read_available(self, port: serial.SerialBase) -> tuple[bytes, float]:
         """What the port holds, waiting up to ``poll_interval`` for the first byte, with
         the time it came in. A POSIX port takes one select and one read: pyserial's
-        read(1), in_waiting and read(n) cost two of each and an ioctl per chunk, ~0.1 ms
-        of this thread before the bytes can be handed on (docs/reliability.md). Other
-        ports (socket://, loop://, Windows) go through pyserial as they are."""
+        read(1), in_waiting and read(n) cost two of each and an ioctl per chunk, time of
+        this thread before the bytes can be handed on (docs/reliability.md, "Latency").
+        Other ports (socket://, loop://, Windows) go through pyserial as they are."""
         fd = getattr(port, "fd", None)
         abort = getattr(port, "pipe_abort_read_r", None)  # what cancel_read() writes to
         if not isinstance(fd, int) or not isinstance(abort, int):
