@@ -4,7 +4,9 @@
 Host path measured: SerialTransport read thread -> Receiver -> GloveStream -> callback (on
 that thread) -> Pipeline.push_sample (glove clock, StreamScorer, Assistant.update) ->
 verdict, with a camera skeleton pushed every 1/30 s on the same thread, before the
-sample it arrives with (as the live loops do), so the assistant evaluates real frames.
+sample it arrives with (as the live loops do), so the assistant evaluates real frames;
+the frame object is built when the camera takes it, outside the timed path, as a
+skeleton source builds its frames on its own thread.
 The decider plays a robot that completes every move at once (``Pipeline.robot_done``),
 so decisions keep being made and every sample takes the assistant's full path, not the
 early return of "executing".
@@ -38,6 +40,7 @@ import tty
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "host"))
@@ -74,6 +77,7 @@ class Decider:
         self.pipe = Pipeline(cal)
         self._sk = synth.skeleton(timestamp=0.0, arm="right", **POSE)
         self._next_sk = 0.0
+        self._frame: Any = None  # the camera's next frame, pushed once its time has come
         self.transport: SerialTransport | None = None  # its last_rx_time: when read
         self.out: list[Stamps] = []
         self.decisions = 0
@@ -86,13 +90,16 @@ class Decider:
 
     def on_sample(self, s: GloveSample) -> None:
         now = time.monotonic()
-        if now >= self._next_sk:  # the camera, at 30 Hz on the host clock
-            sk = type(self._sk)(self._sk.positions, timestamp=now, camera=self._sk.camera)
+        taken = now >= self._next_sk
+        if taken and self._frame is not None:  # the camera's frame has come: in first
             with contextlib.suppress(ValueError):
-                self.pipe.push_skeleton(sk)
-            self._next_sk = now + 1 / 30
+                self.pipe.push_skeleton(self._frame)
         _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
+        if taken:  # the camera's next frame, at 30 Hz on the host clock, built as a source
+            self._next_sk = now + 1 / 30  # builds it: on its own time, not the pipeline's
+            self._frame = type(self._sk)(self._sk.positions, timestamp=self._next_sk,
+                                         camera=self._sk.camera)
         if step is not None and step.decision is not None:
             self.decisions += 1
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
