@@ -78,6 +78,7 @@ class Decider:
         self._sk = synth.skeleton(timestamp=0.0, arm="right", **POSE)
         self._next_sk = 0.0
         self._frame: Any = None  # the camera's next frame, pushed once its time has come
+        self._pushed: Any = None
         self.transport: SerialTransport | None = None  # its last_rx_time: when read
         self.out: list[Stamps] = []
         self.decisions = 0
@@ -91,9 +92,10 @@ class Decider:
     def on_sample(self, s: GloveSample) -> None:
         now = time.monotonic()
         taken = now >= self._next_sk
-        if taken and self._frame is not None:  # the camera's frame has come: in first
+        self._pushed = self._frame if taken else None
+        if self._pushed is not None:  # the camera's frame has come: in first
             with contextlib.suppress(ValueError):
-                self.pipe.push_skeleton(self._frame)
+                self.pipe.push_skeleton(self._pushed)
         _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
         if taken:  # the camera's next frame, at 30 Hz on the host clock, built as a source
@@ -108,7 +110,8 @@ class Decider:
         assert self.transport is not None and self.transport.last_rx_time is not None
         with self.lock:
             self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
-                                   s.host_time, decided))
+                                   s.host_time, decided,
+                                   behind_frame=taken and self._pushed is not None))
 
 
 def stream_on(port: str, seconds: float, synchronised: bool = True,

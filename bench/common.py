@@ -98,13 +98,13 @@ LAT_E2E = ("end to end, glove-sim frame written -> assistant decision (exact, on
 
 def latency_breakdown(results: dict) -> str:
     """docs/reliability.md: bench_latency's and bench_e2e's stages, with their load."""
-    from latency_stages import STAGES  # bench/ is on the path of every bench script
+    from latency_stages import SPLITS, STAGES  # bench/ is on the path of every bench script
 
     runs = [("sample callback", results.get(LAT_CALLBACK, {})),
             ("assistant decision", results.get(LAT_E2E, {}))]
     lines = ["| stage | " + " | ".join(f"to the {w}: median / p99 / max" for w, _ in runs)
              + " |", "|---|---|---|"]
-    for stage in STAGES:
+    for stage in (*STAGES, *SPLITS):
         cells = []
         for _, r in runs:
             b = r.get("breakdown_ms", {}).get(stage)

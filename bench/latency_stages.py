@@ -29,6 +29,11 @@ STAGES = {
     "frame written -> done": ("write", "done"),
     "sample (t_us) -> done": ("t", "done"),
 }
+#: host-added, split by what else the consumer did first (bench_e2e: a camera frame)
+SPLITS = {
+    "host-added, samples with a camera frame pushed before them": True,
+    "host-added, samples alone": False,
+}
 
 
 def pct(xs: list[float], p: float) -> float:
@@ -65,14 +70,18 @@ class Stamps:
     rx: float
     handed: float
     done: float
+    behind_frame: bool | None = None  # a camera frame was pushed first (None: no camera)
 
 
 def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]]
               ) -> dict[str, list[float]]:
     """Per stage, the seconds of every sample found in the log. A seq the log lacks, or
     whose t_us differs (the 16-bit seq wrapped onto another sample), is left out."""
-    out: dict[str, list[float]] = {k: [] for k in STAGES}
+    out: dict[str, list[float]] = {k: [] for k in (*STAGES, *SPLITS)}
     for r in rows:
+        for name, behind in SPLITS.items():
+            if r.behind_frame is behind:
+                out[name].append(r.done - r.rx)
         entry = log.get(r.seq)
         if entry is None or entry[0] != r.t_us:
             continue
