@@ -188,6 +188,7 @@ class _QemuOptions:
     truth: bool = False
     store: Path | None = None
     seed: int | None = None
+    timing_seed: int | None = None  # the datasheet's typical chip timings
 
 
 @contextlib.contextmanager
