@@ -241,6 +241,14 @@ def _present(loop: ClosedLoop, assisted: bool, *, moves: int = 8) -> None:
         loop.run_until(idle, loop.t + 20.0)
 
 
+def _hold_part(loop: ClosedLoop, cfg: StudyConfig, name: str) -> None:
+    """Each target a new part (``present_each``): the robot holds the part ``name`` is on
+    (``Task.part``; the task set's box when it has none) at the same grip."""
+    hold_part = getattr(loop.robot, "hold_part", None)
+    if hold_part is not None:
+        hold_part(cfg.layout.workpiece(cfg.tasks, name))
+
+
 def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     loop = build_session(spec, cfg)
     loop.calibrate()
@@ -250,6 +258,8 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     for k, name in enumerate(cfg.targets):
         if k > 0 and cfg.tasks.present_each:
             _present(loop, assisted)
+        if cfg.tasks.present_each:
+            _hold_part(loop, cfg, name)
         t_cue = loop.t
         n_resp0 = len(loop.responses)
         n_would0 = len(loop.would_fire)

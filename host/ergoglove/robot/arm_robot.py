@@ -79,6 +79,19 @@ class HoldingArmRobot(RobotInterface):
         if np.any(pts < lo) or np.any(pts > hi):
             raise ValueError("the workpiece at the hold pose is not inside the workspace")
 
+    def hold_part(self, workpiece: Workpiece) -> None:
+        """Hold another part at the same grip (a cell that presents each task on its own
+        part swaps them between tasks). Only while the arm holds still, and the part must
+        be inside the workspace where the arm is (ValueError; the old part is kept)."""
+        if self.is_moving():
+            raise ValueError("cannot change the part while moving")
+        old, self.workpiece = self.workpiece, workpiece
+        try:
+            self._check_in_workspace()
+        except ValueError:
+            self.workpiece = old
+            raise
+
     def _trajectory_target(self, dt: float) -> FloatArray | None:
         """Advance the running trajectory by ``dt`` (robot time): the joint target, or
         None when nothing runs. The watchdog is checked first."""

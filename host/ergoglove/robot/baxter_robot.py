@@ -49,6 +49,10 @@ class BaxterConfig:
     # <side>_hand -> endpoint (m): the URDF's gripper base by default; a real arm with
     # Rethink's electric gripper: ELECTRIC_GRIPPER_OFFSET_Z (the hold pose is of this frame)
     tool_offset_z: float = GRIPPER_OFFSET_Z
+    # IK seed for the holding arm at the hold pose (None: NEUTRAL_POSE). Seven joints reach
+    # a pose in a family of configurations; the seed picks one (e.g. the wrist flipped,
+    # w0 +- pi, w1 negated, w2 +- pi, to keep w1 away from its -1.5708 limit).
+    hold_seed: tuple[float, ...] | None = None
 
 
 class BaxterRobot(HoldingArmRobot):
@@ -60,8 +64,11 @@ class BaxterRobot(HoldingArmRobot):
         hold = check_rigid_transform(cfg.hold_pose, "hold_pose")
         if cfg.holding_arm not in ("left", "right"):
             raise ValueError(f"holding_arm must be 'left' or 'right', not {cfg.holding_arm!r}")
+        seed = NEUTRAL_POSE if cfg.hold_seed is None else np.asarray(cfg.hold_seed, float)
+        if seed.shape != (7,) or not np.all(np.isfinite(seed)):
+            raise ValueError("hold_seed must be 7 finite joint angles (rad)")
         sol = ArmKinematics(cfg.holding_arm, cfg.tool_offset_z).ik(
-            hold, seed=NEUTRAL_POSE, tol_position=1e-6, tol_orientation=1e-6)
+            hold, seed=seed, tol_position=1e-6, tol_orientation=1e-6)
         if not sol.success:
             raise ValueError(f"hold pose unreachable for the {cfg.holding_arm} arm: {sol.reason}")
         # The setup places the holding arm at the hold pose before the session starts;

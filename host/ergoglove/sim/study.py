@@ -80,6 +80,10 @@ class Task:
     normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
     tool: ToolHold = "soft"
     side: str = ""  # a short description for tables ("lower", "out to the side", ...)
+    # The part this target is on, when it is not the task set's box: its size (m, box
+    # frame; as deep as the box, its face where the box's face is, centred on the same
+    # grip), presented alone (``TaskSet.present_each``). None: the task set's box.
+    part: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.name or len(self.name) > 16 or not self.name.replace("-", "").isalnum():
@@ -95,6 +99,9 @@ class Task:
             raise ValueError(f"task {self.name}: the normal must not be zero")
         if self.tool not in ("soft", "exact"):
             raise ValueError(f"task {self.name}: tool must be soft or exact, not {self.tool!r}")
+        if self.part is not None and (len(self.part) != 3 or not all(
+                isinstance(v, int | float) and 0.05 <= v <= 1.0 for v in self.part)):
+            raise ValueError(f"task {self.name}: part sides must be 0.05..1.0 m")
 
 
 @dataclass(frozen=True)
@@ -110,6 +117,9 @@ class TaskSet:
     box_size: tuple[float, float, float]
     tasks: tuple[Task, ...]
     present_each: bool = False
+    # The holding arm's configuration at the hold pose, as an IK seed (rad, s0..w2; None:
+    # Baxter's neutral pose, which leaves w1 6 deg from its -1.5708 limit).
+    hold_seed: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if not self.tasks:
@@ -166,6 +176,16 @@ _REACH_TASKS = (
     # A recess 10 cm into the face: the upper arm reaches forward past 20 deg (cause 1).
     Task("pocket", (0.05, 0.0, -0.05), side="recess"),
 )
+# The wrist targets' parts: a 0.30 m cube on a fixture, gripped where the box is (its
+# face where the box's face is, so every participant reaches the same point and normal).
+# Turned about the target, the 0.80 m box's far corner swept 0.26 m per 30 deg (bounded
+# to 0.15 m per command, and into the workspace's base x <= 1.20 m): the cube's 0.17 m.
+_FIXTURE = (0.30, 0.30, 0.30)
+# The full set's arm configuration at the hold: the wrist flipped (w0 - pi, w1 negated,
+# w2 - pi from the neutral-seeded solution), the same gripper pose with every joint >= 30
+# deg from its limits, where the neutral-seeded one has w1 6 deg from -1.5708 and a
+# 30 deg turn puts it on the limit (every later step of that part then fails its IK).
+_WRIST_FLIPPED = (-0.04, 0.37, -0.90, 1.91, -2.46, 1.45, -2.01)
 _WRIST_TASKS = (
     # A face turned 30 deg to the worker's left, drilled square: the wrist extends in the
     # grip to keep the bit on the normal (cause 5). Turned 20 deg, the two tallest
@@ -173,13 +193,13 @@ _WRIST_TASKS = (
     # pitch, held with a pronated forearm) and ended worse than human-only (2.98 vs 2.00
     # at 1.845 m); at 30 deg no participant ends worse (docs/experiment.md).
     Task("twist", (0.15, 0.0, 0.11), _face_normal(turn_deg=-30.0), tool="exact",
-         side="turned face"),
+         side="turned face", part=_FIXTURE),
     # A chamfer tilted 15 deg up at mid-height, drilled square: the wrist deviates
     # (ulnar, cause 6) for the shorter participants, 28/20/13 deg at 1.68/1.735/1.79 m;
     # the taller reach it inside the window. Tilted 30 deg, the deviation the shortest
     # needed passed the ulnar range and they pronated instead (read as cause 5 first).
     Task("bend", (0.15, 0.0, 0.05), _face_normal(tilt_deg=15.0), tool="exact",
-         side="tilted face"),
+         side="tilted face", part=_FIXTURE),
 )
 
 
@@ -191,7 +211,8 @@ def reach_tasks() -> TaskSet:
 def full_tasks() -> TaskSet:
     """The paper's six on the wide box, then every cause's own target."""
     return TaskSet("full", _WIDE, (*_paper_tasks(0.30, 0.06, 0.11), *_REACH_TASKS,
-                                   *_WRIST_TASKS), present_each=True)
+                                   *_WRIST_TASKS), present_each=True,
+                   hold_seed=_WRIST_FLIPPED)
 
 
 TASK_SETS: dict[str, Callable[[], TaskSet]] = {
@@ -246,12 +267,17 @@ class StudyLayout:
         t[:3, 3] = self.hold_xyz
         return t
 
-    def workpiece(self, tasks: TaskSet | None = None) -> Workpiece:
+    def workpiece(self, tasks: TaskSet | None = None, task: str | None = None) -> Workpiece:
         """The box rigid in the gripper: edges along the base axes at the hold pose, its
-        robot-side face at the gripper, the targets of ``tasks`` (default: the paper's)."""
+        robot-side face at the gripper, the targets of ``tasks`` (default: the paper's).
+        ``task``: what the robot holds while that target is presented - its own part
+        (``Task.part``: that size, that target only) if it has one, else the box."""
         ts = tasks if tasks is not None else paper_tasks()
+        size, tasks_on = ts.box_size, ts.tasks
+        if task is not None and ts.task(task).part is not None:
+            size, tasks_on = ts.task(task).part, (ts.task(task),)  # type: ignore[assignment]
         hold = self.hold_pose()
-        sx = ts.box_size[0]
+        sx = size[0]
         if abs(sx - self.box_depth_m) > 1e-9:
             raise ValueError(f"task set {ts.name}: the box must be {self.box_depth_m} m deep "
                              "(the floor mark is measured from its face)")
@@ -259,8 +285,8 @@ class StudyLayout:
         t_base_box = np.eye(4)
         t_base_box[:3, 3] = centre
         t_gripper_box = np.linalg.inv(hold) @ t_base_box
-        targets = {t.name: (t.point, t.normal) for t in ts.tasks}
-        return Workpiece.from_box_frame(ts.box_size, t_gripper_box, targets)
+        targets = {t.name: (t.point, t.normal) for t in tasks_on}
+        return Workpiece.from_box_frame(size, t_gripper_box, targets)
 
     def shoulder_base(self, p: Person) -> FloatArray:
         """The working shoulder of a participant standing on the mark."""
@@ -380,7 +406,7 @@ def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
     t_wb = placement(yaw, shoulder)
     # The robot's human-to-robot transform: the floor mark and this person's shoulder.
     robot = BaxterRobot(BaxterConfig(T_base_body=body_to_base(yaw, shoulder),
-                                     hold_pose=lay.hold_pose(),
+                                     hold_pose=lay.hold_pose(), hold_seed=cfg.tasks.hold_seed,
                                      workpiece=lay.workpiece(cfg.tasks)))
     mode_i = MODES.index(spec.mode)
     rng_session = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 1])
