@@ -202,7 +202,11 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
     # The paper's one-joint responses: the demo shows each cause answered in turn, where
     # the whole-arm default answers every arm cause that is out with one move
     # (AssistantConfig.response_rule, docs/experiment.md).
-    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks(),
+    # The demo keeps one box for every target (it does not present each on a part of its
+    # own, as the study does), held as before: from Baxter's neutral-seeded arm (with the
+    # study's flipped wrist its twist never settled in the window).
+    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed,
+                      tasks=dataclasses.replace(full_tasks(), hold_seed=None),
                       settings=(("assistant.response_rule", "paper"), *opts.settings))
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
