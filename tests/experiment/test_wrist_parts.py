@@ -135,3 +135,44 @@ def test_a_part_is_changed_only_while_still_and_inside_the_workspace() -> None:
     assert res.accepted and robot.is_moving()
     with pytest.raises(ValueError, match="moving"):
         robot.hold_part(box)
+
+
+@pytest.fixture(scope="module")
+def shortest_at_twist():  # noqa: ANN201
+    # One robot-assisted session at ``twist`` for the study's shortest participant, from
+    # the working posture (as test_wrist_causes.py: the full study reaches it after the
+    # other targets, not from the calibration's hanging arm).
+    from test_wrist_causes import _session
+
+    from ergoglove.loop import ClosedLoop
+    from ergoglove.sim.arm import NEUTRAL
+
+    real = ClosedLoop.start_scoring
+
+    def start_scoring(self: ClosedLoop, *a: object, **k: object) -> object:
+        self.worker.adopt(self.t, NEUTRAL, still=True)
+        self.advance(max(self.t, self.worker.moving_until()) + 0.5)
+        return real(self, *a, **k)  # type: ignore[arg-type]
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(ClosedLoop, "start_scoring", start_scoring)
+    try:
+        return _session("twist", "robot_assisted", (1.68, "male"))
+    finally:
+        mp.undo()
+
+
+def test_the_shortest_participants_wrist_responses_are_carried_out(shortest_at_twist) -> None:  # noqa: ANN001
+    # Before the parts and the flipped wrist: the turn put w1 on its limit and the tilt
+    # (6) and elbow (3) responses that followed were refused at the first waypoint.
+    ra = shortest_at_twist
+    assert 5 in ra.causes and ra.refused == 0, ra.causes
+    assert ra.outcomes[-1][1]  # the last response brought the score back
+    assert ra.mean_score <= 1.2 and ra.true_mean <= 1.2
+
+
+@pytest.mark.parametrize("seed", [(0.0,) * 6, (0.0, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0)])
+def test_a_bad_hold_seed_is_one_clear_error(seed: tuple) -> None:
+    from ergoglove.robot.baxter_robot import BaxterConfig
+    with pytest.raises(ValueError, match="hold_seed"):
+        BaxterRobot(BaxterConfig(hold_seed=seed))
