@@ -12,6 +12,8 @@ import enum
 import struct
 from dataclasses import dataclass
 
+import numpy as np
+
 from .framing import encode_frame, wire
 
 
@@ -80,7 +82,15 @@ class SampleSensor:
     flags: int
 
 
-_SAMPLE = struct.Struct("<HI4hBB4hBB")
+# One SAMPLE body layout (SPEC 3.1) for both readers: ``struct`` for one body, the numpy
+# dtype for a block of bodies (parse_samples), so the two cannot disagree on a field.
+SAMPLE_LAYOUT = (("seq", "H"), ("t_us", "I"),
+                 ("hand_quat", "4h"), ("hand_calib", "B"), ("hand_flags", "B"),
+                 ("forearm_quat", "4h"), ("forearm_calib", "B"), ("forearm_flags", "B"))
+_SAMPLE = struct.Struct("<" + "".join(code for _, code in SAMPLE_LAYOUT))
+SAMPLE_DTYPE = np.dtype([(name, "<" + code[-1], (int(code[:-1]),)) if len(code) > 1
+                         else (name, "<" + code) for name, code in SAMPLE_LAYOUT])
+assert SAMPLE_DTYPE.itemsize == _SAMPLE.size
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,6 +142,21 @@ def parse_sample(body: bytes) -> Sample:
     _S_T(o, t_us)
     _S_SENSORS(o, (_sensor((hw, hx, hy, hz), hc, hf), _sensor((fw, fx, fy, fz), fc, ff)))
     return o
+
+
+def parse_samples(bodies: list[bytes]) -> np.ndarray:
+    """SAMPLE bodies (each already checked to hold ``SAMPLE_BODY_LEN`` bytes, as
+    parse_sample checks) as one ``SAMPLE_DTYPE`` array: the block path's fields, read by
+    one ``np.frombuffer`` instead of an object per sample. A longer body's extra bytes
+    are ignored, as parse_sample ignores them (SPEC 1.3)."""
+    if any(len(b) != SAMPLE_BODY_LEN for b in bodies):
+        bodies = [b[:SAMPLE_BODY_LEN] for b in bodies]
+    return np.frombuffer(b"".join(bodies), dtype=SAMPLE_DTYPE)
+
+
+def sample_from_row(row: np.void) -> Sample:
+    """One row of a :func:`parse_samples` block as the Sample parse_sample gives."""
+    return parse_sample(row.tobytes())
 
 
 # --------------------------------------------------------------------------- STATUS

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .framing import DecoderCounters, FrameDecoder
-from .messages import PARSERS, MalformedError, Message
+from .messages import PARSERS, SAMPLE_BODY_LEN, MalformedError, Message, MsgType, parse_samples
+
+_SAMPLE_TYPE = int(MsgType.SAMPLE)
 
 
 class Receiver:
@@ -52,3 +56,38 @@ class Receiver:
             counters.frames += 1  # rule 8
             out.append(msg)
         return out
+
+    def feed_block(self, data: bytes | bytearray | memoryview
+                   ) -> tuple[np.ndarray, list[tuple[int, Message]]]:
+        """:meth:`feed` for a block path: the read's SAMPLEs as one ``SAMPLE_DTYPE``
+        array (no object per sample), the other messages as ``(k, message)`` with ``k``
+        the number of samples before it in the read.  The same frames, the same rules
+        and the same counters as :meth:`feed` (the framing is the same call; a SAMPLE
+        body is checked for its length as parse_sample checks it)."""
+        bodies: list[bytes] = []
+        others: list[tuple[int, Message]] = []
+        parsers = self._parsers
+        counters = self.counters
+        for ftype, body, n in self._frames.feed(data):
+            if ftype == _SAMPLE_TYPE:
+                if len(body) < SAMPLE_BODY_LEN:  # rule 7, parse_sample's check
+                    counters.malformed += 1
+                    counters.dropped_bytes += n
+                    continue
+                counters.frames += 1
+                bodies.append(body)
+                continue
+            parse = parsers.get(ftype)
+            if parse is None:  # rule 6
+                counters.unknown_type += 1
+                counters.dropped_bytes += n
+                continue
+            try:
+                msg = parse(body)
+            except MalformedError:  # rule 7
+                counters.malformed += 1
+                counters.dropped_bytes += n
+                continue
+            counters.frames += 1  # rule 8
+            others.append((len(bodies), msg))
+        return parse_samples(bodies), others

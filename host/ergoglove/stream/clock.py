@@ -12,6 +12,8 @@ from __future__ import annotations
 import collections
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True, slots=True)
 class ClockEstimate:
@@ -57,6 +59,24 @@ class ClockEstimator:
         while bins and bins[0][0] < idx - self.window_s / self.bin_s:
             bins.popleft()
         self._cache = None
+
+    def add_many(self, device_s: np.ndarray, host_s: np.ndarray) -> None:
+        """:meth:`add` of each pair in order, without a call per pair: of a run of pairs
+        in one bin only the first with the run's least ``host - device`` can change the
+        bins (add keeps a bin's minimum, the first on a tie), so add is called with that
+        pair alone - the same calls' end state, one call per bin instead of per sample.
+        ``device_s`` must not go backwards (the tracker resets at a restart first)."""
+        n = len(device_s)
+        if not n:
+            return
+        off = host_s - device_s
+        idx = np.floor_divide(device_s, self.bin_s)  # numpy's float // is Python's
+        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
+        ends = np.r_[starts[1:], n]
+        add = self.add
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
+            add(float(device_s[j]), float(host_s[j]))
 
     def estimate(self) -> ClockEstimate | None:
         if self._cache is not None:

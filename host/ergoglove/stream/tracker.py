@@ -9,7 +9,9 @@ from __future__ import annotations
 import collections
 from dataclasses import dataclass
 
-from ..protocol.messages import QUAT_ONE, Flag, Sample
+import numpy as np
+
+from ..protocol.messages import QUAT_ONE, Flag, Sample, sample_from_row
 from .clock import ClockEstimate, ClockEstimator
 from .types import GloveSample, SensorReading
 
@@ -23,6 +25,8 @@ _RESET_SEEN = int(Flag.RESET_SEEN)
 # Built through the slot descriptors, as protocol.messages.parse_sample does (same
 # classes and values, without the frozen __init__'s per-field object.__setattr__).
 _new = object.__new__
+_EMPTY_I = np.zeros(0, np.int64)
+_EMPTY_Q = np.zeros((0, 4))
 _R_SET = tuple(getattr(SensorReading, f).__set__ for f in ("quat", "calib_stat", "flags"))
 _G_SET = tuple(getattr(GloveSample, f).__set__ for f in (
     "seq", "index", "t_us", "host_time", "hand", "forearm", "gap", "raw"))
@@ -51,6 +55,37 @@ def _glove_sample(seq: int, index: int, t_us: int, host_time: float, hand: Senso
     s_gap(o, gap)
     s_raw(o, raw)
     return o
+
+
+@dataclass(frozen=True, slots=True)
+class SampleColumns:
+    """A block of tracked samples as columns (:meth:`SampleTracker.add_block`): what
+    ``add`` gives per sample, without an object per sample.  ``hand_quat`` /
+    ``forearm_quat``: (n, 4) floats, raw / 16384; ``*_flags``/``*_calib``: as on the
+    wire; ``index``/``t_us`` unwrapped; ``gap``: samples missing just before each.
+    :meth:`sample` builds the i-th GloveSample for a consumer that wants objects."""
+
+    rows: np.ndarray  # the SAMPLE_DTYPE block, as received
+    index: np.ndarray
+    t_us: np.ndarray
+    gap: np.ndarray
+    host_time: float
+    hand_quat: np.ndarray
+    forearm_quat: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def sample(self, i: int) -> GloveSample:
+        r = self.rows[i]
+        hq, fq = self.hand_quat[i].tolist(), self.forearm_quat[i].tolist()
+        return _glove_sample(
+            int(r["seq"]), int(self.index[i]), int(self.t_us[i]), self.host_time,
+            _reading((hq[0], hq[1], hq[2], hq[3]), int(r["hand_calib"]),
+                     int(r["hand_flags"])),
+            _reading((fq[0], fq[1], fq[2], fq[3]), int(r["forearm_calib"]),
+                     int(r["forearm_flags"])),
+            int(self.gap[i]), sample_from_row(r))
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,6 +198,92 @@ class SampleTracker:
         g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
         self.last = g
         return g
+
+    def add_block(self, rows: np.ndarray, host_time: float) -> SampleColumns:
+        """:meth:`add` of every row of a ``SAMPLE_DTYPE`` block (Receiver.feed_block)
+        received at ``host_time``, in order, with the same state and counters after it
+        and the same values per sample, as columns (tests/host/test_block_path.py).
+        The rules are add's, written on arrays: a restart (seq back by more than half
+        its range, or t_us back) starts unwrapping afresh; seq steps give gaps and
+        duplicates; t_us wraps add 2^32.  Restarts split the block into segments; the
+        clock fit, rates and last-valid times follow the segments."""
+        n = len(rows)
+        if not n:  # most reads of a few bytes: no numpy calls for nothing
+            return SampleColumns(rows, _EMPTY_I, _EMPTY_I, _EMPTY_I, host_time, _EMPTY_Q,
+                                 _EMPTY_Q)
+        seq = rows["seq"].astype(np.int64)
+        t = rows["t_us"].astype(np.int64)
+        prev_seq = np.empty(n, np.int64)
+        prev_t = np.empty(n, np.int64)
+        prev_seq[1:], prev_t[1:] = seq[:-1], t[:-1]
+        has_prev = np.ones(n, bool)
+        if n and self._last_t is not None:
+            prev_seq[0], prev_t[0] = self._last_seq, self._last_t
+        elif n:
+            has_prev[0] = False
+        dseq = (seq - prev_seq) % SEQ_MOD
+        back = ((t - prev_t) % T_MOD >= T_MOD // 2) | (dseq >= SEQ_MOD // 2)
+        restart = has_prev & back
+        start = restart | ~has_prev  # a segment starts afresh: index = seq, no t base
+        go_on = ~start
+        # index: seq at a segment's start, then + dseq; t_us: + 2^32 at each wrap
+        step = np.where(go_on, dseq, 0)
+        wrap = go_on & (t < prev_t)
+        seg = np.cumsum(start)  # 0: the samples continuing the tracker's last segment
+        first = np.flatnonzero(start)
+        base_i = np.r_[self._index, seq[first]]
+        base_w = np.r_[0, np.cumsum(wrap)[first] - wrap[first]]
+        base_s = np.r_[0, np.cumsum(step)[first] - step[first]]
+        base_tb = np.r_[self._t_base, np.zeros(len(first), np.int64)]
+        index = base_i[seg] + np.cumsum(step) - base_s[seg]
+        t_us = t + base_tb[seg] + T_MOD * (np.cumsum(wrap) - base_w[seg])
+        gap = np.where(go_on & (dseq > 0), dseq - 1, 0)
+        self.duplicates += int(np.count_nonzero(go_on & (dseq == 0)))
+        self.gaps += int(gap.sum())
+        self.gap_events += int(np.count_nonzero(gap))
+        hf = rows["hand_flags"]
+        ff = rows["forearm_flags"]
+        hv, fv = (hf & _VALID) != 0, (ff & _VALID) != 0
+        self.valid[0] += int(np.count_nonzero(hv))
+        self.valid[1] += int(np.count_nonzero(fv))
+        self.resets_seen[0] += int(np.count_nonzero(hf & _RESET_SEEN))
+        self.resets_seen[1] += int(np.count_nonzero(ff & _RESET_SEEN))
+        if n:
+            if hv.any():
+                self.last_valid_host[0] = host_time
+            if fv.any():
+                self.last_valid_host[1] = host_time
+            # each segment in turn: a restart resets the clock fit and the rates
+            seg_starts = np.r_[0, first[first > 0]] if first.size else np.r_[0]
+            seg_ends = np.r_[seg_starts[1:], n]
+            for a, b in zip(seg_starts.tolist(), seg_ends.tolist(), strict=True):
+                if start[a]:
+                    if has_prev[a]:
+                        self._last_seq = int(prev_seq[a])  # what add() would hold
+                        self.device_restarted()
+                    self._first_t_us = int(t_us[a])
+                elif self._first_t_us is None:
+                    self._first_t_us = int(t_us[a])
+                dev = t_us[a:b] * 1e-6
+                self.clock.add_many(dev, np.full(b - a, host_time))
+                # add() appends every valid t_us and pops those at or before the
+                # horizon of each sample: with t_us not decreasing, what is left is
+                # the appended ones after the last sample's horizon
+                horizon = int(t_us[b - 1]) - int(self.rate_window_s * 1e6)
+                for d, v in zip(self._valid_times, (hv, fv), strict=True):
+                    d.extend(t_us[a:b][v[a:b]].tolist())
+                    while d and d[0] <= horizon:
+                        d.popleft()
+            self._last_seq = int(seq[-1])
+            self._last_t = int(t[-1])
+            self._index = int(index[-1])
+            self._t_base = int(t_us[-1] - t[-1])
+        self.received += n
+        cols = SampleColumns(rows, index, t_us, gap, host_time,
+                             rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE)
+        if n:
+            self.last = cols.sample(n - 1)
+        return cols
 
     def rate(self, sensor: int) -> float:
         """Valid samples per second of device time over the last ``rate_window_s``

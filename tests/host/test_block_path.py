@@ -1,0 +1,143 @@
+"""The block path of the decoder and the tracker (Receiver.feed_block ->
+SampleTracker.add_block: a read's samples as numpy columns, no object per sample) gives
+exactly what feed + add give one sample at a time, for reads of 1 byte to 64 KiB: every
+sample's values (built from the columns on demand), the receiver's counters, the other
+messages and where they fall between the samples, and the tracker's state after each
+read that gave a message (stats, rates, clock fit, last sample).  The stream has seq
+and t_us wraps, gaps, duplicates (seq and t_us repeated), device restarts (seq and t_us
+back), corrupted bytes, a malformed SAMPLE, unknown frame types, STATUS frames between
+samples, and samples with a sensor not VALID or RESET_SEEN."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ergoglove.protocol import MsgType, Sample, SampleSensor, encode_message, encode_wire
+from ergoglove.protocol.messages import Flag, parse_samples, sample_from_row
+from ergoglove.protocol.receiver import Receiver
+from ergoglove.stream.clock import ClockEstimator
+from ergoglove.stream.tracker import SampleTracker
+
+
+def _wire() -> bytes:
+    parts: list[bytes] = []
+    rng = np.random.default_rng(7)
+    seq, t = 65_300, (1 << 32) - 3_000_000  # both wrap
+    for i in range(4000):
+        hf = int(Flag.VALID) if i % 97 != 3 else 0
+        ff = int(Flag.VALID) | (int(Flag.RESET_SEEN) if i % 501 == 7 else 0)
+        h = SampleSensor(tuple(int(v) for v in rng.integers(-16384, 16384, 4)), 0xFF, hf)  # type: ignore[arg-type]
+        f = SampleSensor(tuple(int(v) for v in rng.integers(-16384, 16384, 4)), 0x3C, ff)  # type: ignore[arg-type]
+        parts.append(encode_message(Sample(seq & 0xFFFF, t & 0xFFFFFFFF, (h, f))))
+        if i % 311 == 0:
+            parts.append(encode_wire(MsgType.STATUS, bytes(35)))
+        if i % 401 == 0:
+            parts.append(encode_wire(0x6F, b"unknown"))
+        if i % 457 == 0:
+            parts.append(encode_wire(MsgType.SAMPLE, bytes(20)))  # malformed
+        # mostly 10 ms steps; gaps, duplicates, and two restarts
+        seq += 1 + (3 if i % 173 == 0 else 0) - (1 if i % 229 == 0 else 0)
+        t += 10_000 if i % 229 else 0  # a duplicate repeats its time too
+        if i in (1500, 2900):
+            seq, t = 5, 40_000 + i  # the device rebooted
+    data = bytearray(b"".join(parts))
+    for k in rng.choice(len(data), size=30, replace=False):
+        data[k] ^= 0x5A
+    return bytes(data)
+
+
+def _state(tr: SampleTracker) -> tuple[object, ...]:
+    return (tr.stats(), tr.rate(0), tr.rate(1), tr.clock_estimate(), tr.last,
+            tuple(tuple(d) for d in tr._valid_times), tuple(tr.last_valid_host),
+            tr._first_t_us, tr._index, tr._t_base)
+
+
+def _one_by_one(data: bytes, chunk: int) -> list[object]:
+    rx, tr = Receiver(synchronised=True), SampleTracker()
+    out: list[object] = []
+    for k, a in enumerate(range(0, len(data), chunk)):
+        host = 0.01 * k + 0.002
+        ms = rx.feed(data[a: a + chunk])
+        for m in ms:
+            out.append(tr.add(m, host) if isinstance(m, Sample) else m)
+        if ms or a + chunk >= len(data):
+            out.append((rx.counters.as_dict(), _state(tr)))
+    return out
+
+
+def _block(data: bytes, chunk: int) -> list[object]:
+    rx, tr = Receiver(synchronised=True), SampleTracker()
+    out: list[object] = []
+    for k, a in enumerate(range(0, len(data), chunk)):
+        host = 0.01 * k + 0.002
+        rows, others = rx.feed_block(data[a: a + chunk])
+        cols = tr.add_block(rows, host)
+        j = 0
+        for i in range(len(cols) + 1):
+            while j < len(others) and others[j][0] == i:
+                out.append(others[j][1])
+                j += 1
+            if i < len(cols):
+                out.append(cols.sample(i))
+        if len(cols) or others or a + chunk >= len(data):
+            out.append((rx.counters.as_dict(), _state(tr)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def wire() -> bytes:
+    return _wire()
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 32, 300, 4096, 65536])
+def test_block_path_equals_sample_by_sample(wire: bytes, chunk: int) -> None:
+    if chunk < 64:  # a read per sample or less: the first restart is enough (shorter)
+        wire = wire[: len(wire) * 2 // 5]
+    one, block = _one_by_one(wire, chunk), _block(wire, chunk)
+    assert len(block) == len(one)
+    for i, (a, b) in enumerate(zip(block, one, strict=True)):
+        assert a == b, (chunk, i, a, b)
+    counters, state = one[-1]  # type: ignore[misc]
+    st = state[0]
+    assert st.restarts == (1 if chunk < 64 else 2) and st.gaps > 0 and st.duplicates > 0
+    assert counters["crc_errors"] > 0 and counters["malformed"] > 0
+    assert counters["unknown_type"] > 0
+
+
+def test_block_columns_are_the_samples_values(wire: bytes) -> None:
+    """The columns themselves (what a block consumer reads, not only the objects built
+    from them) hold add()'s values."""
+    rx, tr = Receiver(synchronised=True), SampleTracker()
+    ref = [tr.add(m, 1.0) for m in rx.feed(wire) if isinstance(m, Sample)]
+    rows, _ = Receiver(synchronised=True).feed_block(wire)
+    cols = SampleTracker().add_block(rows, 1.0)
+    assert cols.t_us.tolist() == [g.t_us for g in ref]
+    assert cols.index.tolist() == [g.index for g in ref]
+    assert cols.gap.tolist() == [g.gap for g in ref]
+    assert cols.hand_quat.tolist() == [list(g.hand.quat) for g in ref]
+    assert cols.forearm_quat.tolist() == [list(g.forearm.quat) for g in ref]
+
+
+def test_parse_samples_is_parse_sample() -> None:
+    """One layout for both readers: every field of a block row is parse_sample's (a
+    longer body's extra bytes ignored by both)."""
+    s = Sample(65535, 0xFFFFFFFF, (SampleSensor((-16384, 16383, -1, 0), 0xFF, 0x81),
+                                   SampleSensor((1, -2, 3, -4), 0x3C, 0x01)))
+    body = s.body()
+    rows = parse_samples([body, body + b"\x01\x02"])
+    assert [sample_from_row(r) for r in rows] == [s, s]
+
+
+def test_clock_add_many_is_add_in_order() -> None:
+    rng = np.random.default_rng(3)
+    dev = np.cumsum(rng.uniform(0.0, 0.02, 5000))
+    dev[100:110] = dev[100]  # repeated device times: ties of the minimum
+    host = dev + 0.3 + rng.exponential(0.004, 5000)
+    a, b = ClockEstimator(), ClockEstimator()
+    for x, y in zip(dev.tolist(), host.tolist(), strict=True):
+        a.add(x, y)
+    for lo in range(0, 5000, 777):
+        b.add_many(dev[lo: lo + 777], host[lo: lo + 777])
+    assert [list(x) for x in a._bins] == [list(x) for x in b._bins]
+    assert a.estimate() == b.estimate()
