@@ -146,6 +146,19 @@ def decode_and_track(cs: list[bytes]) -> int:
     return n
 
 
+def decode_and_track_block(cs: list[bytes]) -> int:
+    """decode_and_track on the block path: Receiver.feed_block + SampleTracker.add_block
+    (the same values and state, as columns: tests/host/test_block_path.py)."""
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    now = time.monotonic
+    for c in cs:
+        rows, _ = rx.feed_block(c)
+        n += len(tr.add_block(rows, now()))
+    return n
+
+
 def check_same(txt_cs: list[bytes], bin_cs: list[bytes]) -> None:
     """Both decoders give the same Samples (quaternions within the text's 4 decimals:
     1e-4 is 1.6 LSB of 2^-14)."""
@@ -308,6 +321,7 @@ def main() -> int:
     framing = best_rate(frame_only, bin_cs, a.samples, a.repeat)
     dec = best_rate(decode_binary, bin_cs, a.samples, a.repeat)
     full = best_rate(decode_and_track, bin_cs, a.samples, a.repeat)
+    block = best_rate(decode_and_track_block, bin_cs, a.samples, a.repeat)
     check_same(txt_cs, bin_cs)
     n_chain = min(a.samples, 20_000)  # ~30 us per sample: fewer suffice
     chain_cs, setup = chain_inputs(n_chain, a.chunk)
@@ -328,6 +342,10 @@ def main() -> int:
                "COBS + CRC + version, no objects (FrameDecoder)", framing, "higher", cmd),
         Figure("host decoder + stream bookkeeping throughput", full, "samples/s",
                f"{text_base} + the same bookkeeping", base_track, "higher", cmd),
+        Figure("host decoder + stream bookkeeping, block path (a read's samples as "
+               "columns, no per-sample objects)", block, "samples/s",
+               "the same, an object per sample (Receiver.feed + SampleTracker.add)", full,
+               "higher", cmd),
         Figure(f"host chain bytes -> decision ({chain_what})", chain,
                "samples/s", "the same chain scoring every sample afresh (no score reuse)",
                chain_ref, "higher", cmd),
