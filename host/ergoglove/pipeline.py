@@ -220,6 +220,49 @@ class GloveClock:
         self._est.reset()
         self._last_device = None
 
+    def many(self, device_s: npt.NDArray[np.float64], host_s: npt.NDArray[np.float64]
+             ) -> npt.NDArray[np.float64]:
+        """``[self(d, h) for d, h in zip(device_s, host_s)]`` as an array, the same bits.
+        The estimate can change only when a sample opens a new bin (with more than two
+        bins the fit leaves the filling bin out), so per bin the first sample goes
+        through ``__call__`` and the rest share its estimate: ClockEstimator.add_many,
+        ClockEstimate.device_to_host on the column (the same operations in the same
+        order), the forced increase written out only where it acts.  While the fit has
+        two bins or fewer, or where device time goes back, every sample takes
+        ``__call__``."""
+        n = len(device_s)
+        out = np.empty(n)
+        est = self._est
+        idx = np.floor_divide(device_s, est.bin_s)
+        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]]).tolist()
+        call = self.__call__
+        for a, b in zip(starts, [*starts[1:], n], strict=True):
+            out[a] = call(float(device_s[a]), float(host_s[a]))
+            if b - a == 1:
+                continue
+            dev = device_s[a + 1: b]
+            fit = est.estimate()
+            if len(est._bins) <= 2 or fit is None or bool((np.diff(device_s[a:b]) < 0).any()):
+                for j in range(a + 1, b):
+                    out[j] = call(float(device_s[j]), float(host_s[j]))
+                continue
+            est.add_many(dev, host_s[a + 1: b])
+            t = fit.device_to_host(dev)  # type: ignore[arg-type]
+            last = self._last
+            assert last is not None
+            if t[0] <= last or bool((np.diff(t) <= 0).any()):
+                step = self.min_step_s
+                tl = t.tolist()
+                for j, tj in enumerate(tl):
+                    if tj <= last:
+                        tj = last + step
+                    tl[j] = last = tj
+                t = np.array(tl)
+            out[a + 1: b] = t
+            self._last = float(t[-1])
+            self._last_device = float(dev[-1])
+        return out
+
     def __call__(self, device_s: float, host_s: float) -> float:
         if self._last_device is not None and device_s < self._last_device:
             self._est.reset()  # the tracker saw a restart the caller did not report

@@ -141,3 +141,44 @@ def test_clock_add_many_is_add_in_order() -> None:
         b.add_many(dev[lo: lo + 777], host[lo: lo + 777])
     assert [list(x) for x in a._bins] == [list(x) for x in b._bins]
     assert a.estimate() == b.estimate()
+
+
+def test_estimate_cache_is_the_fit() -> None:
+    """The estimate kept while only the filling bin changes is the one a fresh fit of
+    the same bins gives."""
+    rng = np.random.default_rng(5)
+    dev = np.cumsum(rng.uniform(0.0, 0.03, 3000))
+    host = dev + 0.2 + rng.exponential(0.005, 3000)
+    a = ClockEstimator()
+    for x, y in zip(dev.tolist(), host.tolist(), strict=True):
+        a.add(x, y)
+        got = a.estimate()
+        a._cache = None
+        assert got == a.estimate()
+
+
+@pytest.mark.parametrize("per_read", [1, 3, 40, 700])
+def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
+    """GloveClock.many over a read's samples gives the bits of calling it per sample:
+    reads of one host time, USB-like jitter, drift, device restarts (time back, by 35 s
+    and by 5 ms), times the forced increase moves (host time back)."""
+    from ergoglove.pipeline import GloveClock
+
+    rng = np.random.default_rng(per_read)
+    n = 6000
+    dev = (np.arange(n) * 10_000 + 3_000_000) * 1e-6
+    host = dev * (1 + 40e-6) + 100.0 + rng.exponential(0.003, n)  # host time goes on
+    dev[4000:] -= 35.0  # the device restarted: its clock back
+    dev[5000:] -= 0.015  # and again, back by 5 ms: inside one bin
+    reads = np.arange(n) // per_read
+    host = np.maximum.reduceat(host, np.r_[0, np.flatnonzero(np.diff(reads)) + 1])[reads]
+    host[2000:2100] -= 0.5  # the host's stamps step back: the forced increase acts
+    one, many = GloveClock(), GloveClock()
+    ref = [one(d, h) for d, h in zip(dev.tolist(), host.tolist(), strict=True)]
+    got: list[float] = []
+    for lo in range(0, n, per_read):
+        got += many.many(dev[lo: lo + per_read], host[lo: lo + per_read]).tolist()
+    assert got == ref
+    forced = np.diff(ref) < 2e-6
+    assert 0 < forced.sum() < n  # the forced increase acts, not everywhere
+    assert (one._last, one._last_device) == (many._last, many._last_device)
