@@ -38,8 +38,12 @@ from .ergonomics.scoring import (
     ScoringConfig,
     StreamScorer,
 )
+from .protocol.messages import Flag
 from .stream.clock import ClockEstimator
+from .stream.tracker import SampleColumns
 from .stream.types import GloveSample
+
+_VALID = int(Flag.VALID)
 
 StepKind = Literal["glove", "skeleton"]
 
@@ -232,6 +236,8 @@ class GloveClock:
         ``__call__``."""
         n = len(device_s)
         out = np.empty(n)
+        if not n:
+            return out
         est = self._est
         idx = np.floor_divide(device_s, est.bin_s)
         starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]]).tolist()
@@ -303,6 +309,18 @@ class PreparedSamples:
     once (``rows[i]``: ``StreamScorer.prepare_gloves`` of the i-th sample)."""
 
     rows: list[GloveRow | None]
+
+
+@dataclass(frozen=True)
+class PreparedBlock:
+    """A block of tracked samples prepared by :meth:`Pipeline.prepare_block`: session
+    times, validity, the glove kernels' rows (``None`` for a short block) and the
+    columns they came from."""
+
+    times: list[float]
+    valid: list[bool]
+    rows: list[GloveRow | None] | None
+    cols: SampleColumns
 
 
 class Pipeline:
@@ -405,26 +423,60 @@ class Pipeline:
         ``prepared``: :meth:`prepare_samples` of the read chunk holding ``sample`` as its
         ``i``-th: the same outputs, with the chunk's glove kernels run once for all."""
         t = self.glove_clock(sample.t_us * 1e-6, sample.host_time)
-        if not (sample.hand.valid and sample.forearm.valid):
+        valid = sample.hand.valid and sample.forearm.valid
+        return t, self._push_timed(t, valid, None if prepared is None else prepared.rows[i],
+                                   sample.hand.quat, sample.forearm.quat)
+
+    def prepare_block(self, cols: SampleColumns) -> PreparedBlock:
+        """A block of tracked samples (SampleTracker.add_block) ready to push with
+        :meth:`push_block_sample`, no GloveSample objects: their session times at once
+        (``GloveClock.many``, the bits of one call per sample), which are valid, and
+        for a block of :data:`CHUNK_MIN_SAMPLES` or more the glove kernels
+        (``prepare_gloves``, as :meth:`prepare_samples`).  The clock runs ahead of the
+        pushes: only glove samples and :meth:`device_restarted` move it, so a block
+        holding an IDENTIFY is prepared in two parts."""
+        rows = cols.rows
+        times = self.glove_clock.many(cols.t_us * 1e-6, np.full(len(rows), cols.host_time))
+        valid = (((rows["hand_flags"] & _VALID) != 0)
+                 & ((rows["forearm_flags"] & _VALID) != 0)).tolist()
+        prepared = (self.scorer.prepare_gloves(cols.hand_quat, cols.forearm_quat)
+                    if len(rows) >= CHUNK_MIN_SAMPLES else None)
+        return PreparedBlock(times.tolist(), valid, prepared, cols)
+
+    def push_block_sample(self, block: PreparedBlock, i: int) -> tuple[float, Step | None]:
+        """:meth:`push_sample` of the block's ``i``-th sample (the same outputs: tests/host/
+        test_block_path.py); push them in order, anything else may come between."""
+        t = block.times[i]
+        if not block.valid[i]:
+            return t, self._push_timed(t, False, None, None, None)
+        row = None if block.rows is None else block.rows[i]
+        if row is not None:  # the quaternions serve only push_glove's refusal
+            return t, self._push_timed(t, True, row, None, None)
+        c = block.cols  # push_glove's own floats, as GloveSample's tuples hold them
+        return t, self._push_timed(t, True, None, tuple(c.hand_quat[i].tolist()),
+                                   tuple(c.forearm_quat[i].tolist()))
+
+    def _push_timed(self, t: float, valid: bool, row: GloveRow | None,
+                    q_hand: Any, q_forearm: Any) -> Step | None:
+        """The one stateful part of a glove sample after its clock, for both entries:
+        not valid -> counted; no prepared row -> push_glove; else the prepared row."""
+        if not valid:
             self.counters.invalid_glove += 1
-            return t, None
-        if prepared is None:
-            return t, self.push_glove(t, sample.hand.quat, sample.forearm.quat)
+            return None
+        if row is None:
+            return self.push_glove(t, q_hand, q_forearm)
         try:
-            row = prepared.rows[i]
             if self.arms is not None:
-                both = self.arms.push_glove_prepared(t, row, sample.hand.quat,
-                                                     sample.forearm.quat)
+                both = self.arms.push_glove_prepared(t, row, q_hand, q_forearm)
             else:
-                frame = self.scorer.push_glove_prepared(t, row, sample.hand.quat,
-                                                        sample.forearm.quat)
+                frame = self.scorer.push_glove_prepared(t, row, q_hand, q_forearm)
         except ValueError as e:
             self._reject(f"glove at {t}: {e}")
-            return t, None
+            return None
         self.counters.glove += 1
         if self.arms is not None:
-            return t, self._both_step("glove", both)
-        return t, self._step("glove", frame)
+            return self._both_step("glove", both)
+        return self._step("glove", frame)
 
     def prepare_samples(self, samples: Sequence[GloveSample]) -> PreparedSamples | None:
         """The stateless glove work of a read chunk's samples (quaternion checks, wrist
@@ -469,5 +521,5 @@ class Pipeline:
 
 
 __all__ = ["CHUNK_MIN_SAMPLES", "GloveClock", "Pipeline", "PipelineConfig",
-           "PipelineCounters", "PreparedSamples", "Step",
+           "PipelineCounters", "PreparedBlock", "PreparedSamples", "Step",
            "config_to_json", "dataclass_from_json"]

@@ -10,14 +10,32 @@ samples, and samples with a sensor not VALID or RESET_SEEN."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 
-from ergoglove.protocol import MsgType, Sample, SampleSensor, encode_message, encode_wire
-from ergoglove.protocol.messages import Flag, parse_samples, sample_from_row
-from ergoglove.protocol.receiver import Receiver
-from ergoglove.stream.clock import ClockEstimator
-from ergoglove.stream.tracker import SampleTracker
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recording"))
+import rec_synth  # noqa: E402
+from test_chunk_path import T0, _run, _stream  # noqa: E402
+from test_hot_path import _fields, _same  # noqa: E402
+
+from ergoglove import pipeline as pipeline_mod  # noqa: E402
+from ergoglove.pipeline import Pipeline, Step  # noqa: E402
+from ergoglove.protocol import (  # noqa: E402
+    MsgType,
+    Sample,
+    SampleSensor,
+    encode_message,
+    encode_wire,
+)
+from ergoglove.protocol.messages import Flag, parse_samples, sample_from_row  # noqa: E402
+from ergoglove.protocol.receiver import Receiver  # noqa: E402
+from ergoglove.stream.clock import ClockEstimator  # noqa: E402
+from ergoglove.stream.tracker import SampleTracker  # noqa: E402
 
 
 def _wire() -> bytes:
@@ -182,3 +200,75 @@ def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
     forced = np.diff(ref) < 2e-6
     assert 0 < forced.sum() < n  # the forced increase acts, not everywhere
     assert (one._last, one._last_device) == (many._last, many._last_device)
+
+
+# ----------------------------------------------------------------- the pipeline's block
+
+def _run_block(data: bytes, skeletons: list[tuple[float, Any]], chunk: int,
+               arm: Any = None) -> list[object]:
+    """test_chunk_path._run on the block path: feed_block, add_block, prepare_block,
+    push_block_sample, the same reads, host times, skeletons and completions."""
+    cal, _ = rec_synth.calibration()
+    pipe = Pipeline(cal, arm=arm)
+    rx, tr = Receiver(synchronised=True), SampleTracker()
+    out: list[object] = []
+    k = 0
+
+    def emit(step: Step | None) -> None:
+        out.append(_fields(step))
+        if step is not None and step.decision is not None:
+            pipe.robot_done(step.decision.id)
+
+    t_read = 0.0
+    for a in range(0, len(data), chunk):
+        rows, _ = rx.feed_block(data[a: a + chunk])
+        if len(rows):
+            t_read = max(t_read, ((int(rows["t_us"][-1]) - T0) % (1 << 32)) * 1e-6 + 0.002)
+        cols = tr.add_block(rows, t_read)
+        block = pipe.prepare_block(cols)
+        for i in range(len(cols)):
+            t_us = int(cols.t_us[i])
+            while k < len(skeletons) and skeletons[k][0] <= ((t_us - T0) * 1e-6 + 0.002):
+                emit(pipe.push_skeleton(skeletons[k][1]))
+                k += 1
+            ts, step = pipe.push_block_sample(block, i)
+            out.append(ts)
+            emit(step)
+    c = pipe.counters
+    out.append((c.glove, c.skeleton, c.invalid_glove, c.rejected, c.decisions,
+                c.last_rejection, rx.counters.as_dict(), tr.stats()))
+    return out
+
+
+@pytest.fixture(scope="module")
+def scored() -> tuple[bytes, list[tuple[float, Any]]]:
+    return _stream()
+
+
+@pytest.mark.parametrize("chunk", [1, 33, 1024, 4096, 65536])
+def test_pipeline_block_equals_sample_by_sample(scored: Any, chunk: int,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every step, session time, counter and rejection of the block path equals the
+    per-sample path's (test_chunk_path's stream: RULA bands, camera dropouts, stale
+    glove, gaps, wraps, corruption, sensors not VALID, refused quaternions), with the
+    glove kernels on for blocks of 2 samples or more."""
+    monkeypatch.setattr(pipeline_mod, "CHUNK_MIN_SAMPLES", 2)
+    data, skeletons = scored
+    if chunk < 32:
+        data = data[: len(data) // 4]
+    one, _ = _run(data, skeletons, chunk, prepared=False)
+    got = _run_block(data, skeletons, chunk)
+    assert len(got) == len(one) > 300
+    for i, (a, b) in enumerate(zip(got, one, strict=True)):
+        assert _same(a, b), (chunk, i, a, b)
+    counters = got[-1]
+    assert counters[2] > 0 and counters[3] > 0  # type: ignore[index]
+
+
+def test_pipeline_block_equals_sample_by_sample_both_arms(scored: Any) -> None:
+    data, skeletons = scored
+    one, _ = _run(data, skeletons, 4096, prepared=False, arm="both")
+    got = _run_block(data, skeletons, 4096, arm="both")
+    assert len(got) == len(one)
+    for i, (a, b) in enumerate(zip(got, one, strict=True)):
+        assert _same(a, b), (i, a, b)
