@@ -185,6 +185,48 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
     return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
 
 
+def decode_to_decision_block(cs: list[bytes], setup: object, stop: int = 9) -> int:
+    """decode_to_decision on the block path (the same outputs: tests/host/
+    test_block_path.py): Receiver.feed_block, SampleTracker.add_block,
+    Pipeline.prepare_block (session times, validity, glove kernels on the columns),
+    then per sample push_block_sample (scorer, assistant; a Step per sample, no
+    Sample/GloveSample objects) with the camera frames between.  ``stop``: cut after
+    decoding (1), tracking (2), preparing (3): the breakdown of the block path."""
+    from ergoglove.pipeline import Pipeline
+
+    cal, sk = setup  # type: ignore[misc]
+    pipe = Pipeline(cal, arm=ARM)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    next_sk = 0.0
+    for c in cs:
+        rows, _ = rx.feed_block(c)
+        if stop < 2:
+            n += len(rows)
+            continue
+        cols = tr.add_block(rows, float(rows["t_us"][-1]) * 1e-6 if len(rows) else 0.0)
+        if stop < 3:
+            n += len(cols)
+            continue
+        block = pipe.prepare_block(cols)
+        if stop < 4:
+            n += len(cols)
+            continue
+        for i, t_us in enumerate(cols.t_us.tolist()):
+            if t_us * 1e-6 >= next_sk:
+                step = pipe.push_skeleton(type(sk)(sk.positions, timestamp=t_us * 1e-6,
+                                                   camera=sk.camera))
+                if step is not None and step.decision is not None:
+                    pipe.robot_done(step.decision.id)
+                next_sk += 1 / 30
+            _, step = pipe.push_block_sample(block, i)
+            if step is not None and step.decision is not None:
+                pipe.robot_done(step.decision.id)
+            n += 1
+    return n
+
+
 def decode_to_decision(cs: list[bytes], setup: object, reference: bool = False,
                        chunked: bool = True) -> int:
     """Bytes in -> decision, as a live Session does per read: Receiver, tracker,
@@ -331,6 +373,10 @@ def main() -> int:
                           chain_cs, n_chain, max(1, a.repeat // 2))
     chain_one = best_rate(lambda cs: decode_to_decision(cs, setup, chunked=False),
                           chain_cs, n_chain, max(1, a.repeat // 2))
+    chain_block = best_rate(lambda cs: decode_to_decision_block(cs, setup), chain_cs,
+                            n_chain, max(1, a.repeat // 2))
+    block_parts = [1e6 / best_rate(lambda cs, k=k: decode_to_decision_block(cs, setup, k),
+                                   chain_cs, n_chain, a.repeat) for k in (1, 2, 3)]
     cmd = "python bench/bench_decoder.py" + (f" --arm {ARM}" if ARM else "")
     chain_what = CHAIN + (f"; --arm {ARM}" if ARM else "")
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
@@ -352,6 +398,13 @@ def main() -> int:
         Figure(f"host chain bytes -> decision ({chain_what}), read chunks against one by one",
                chain, "samples/s", "the same chain, every sample through push_sample alone "
                "(no prepare_samples)", chain_one, "higher", cmd),
+        Figure(f"host chain bytes -> decision, block path, no per-sample objects but a "
+               f"Step ({chain_what})", chain_block, "samples/s",
+               "the same chain, an object per sample (Sample, GloveSample; push_sample)",
+               chain, "higher", cmd),
+        Figure(f"host chain bytes -> decision, block path, no per-sample objects but a "
+               f"Step ({chain_what}), against the goal of issue 18", chain_block,
+               "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure(f"host chain bytes -> decision ({chain_what}), against the goal of issue 18",
                chain, "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
@@ -370,6 +423,12 @@ def main() -> int:
               f"{name} {us:.1f}" for name, us in zip(STAGES, parts, strict=True))
           + f"; sum {sum(parts):.1f} (1e5 samples/s is 10 us); without the camera frames "
           f"{sum(parts) - parts[2]:.1f} (the breakdown scores one arm, whatever --arm)")
+    dec_b, trk_b, prep_b = (block_parts[0], block_parts[1] - block_parts[0],
+                            block_parts[2] - block_parts[1])
+    print(f"block path, us per glove sample: feed_block {dec_b:.1f}, add_block {trk_b:.1f}, "
+          f"prepare_block (glove clock, kernels) {prep_b:.1f}, the rest (camera frames, "
+          f"scorer, assistant, Step; per sample) {1e6 / chain_block - block_parts[2]:.1f}; "
+          f"sum {1e6 / chain_block:.1f}" + (f" (--arm {ARM})" if ARM else ""))
     return 0
 
 
