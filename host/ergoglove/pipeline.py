@@ -39,7 +39,7 @@ from .ergonomics.scoring import (
     StreamScorer,
 )
 from .protocol.messages import Flag
-from .stream.clock import ClockEstimator
+from .stream.clock import ClockEstimator, run_starts
 from .stream.tracker import SampleColumns
 from .stream.types import GloveSample
 
@@ -240,7 +240,7 @@ class GloveClock:
             return out
         est = self._est
         idx = np.floor_divide(device_s, est.bin_s)
-        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]]).tolist()
+        starts = run_starts(idx)
         call = self.__call__
         for a, b in zip(starts, [*starts[1:], n], strict=True):
             out[a] = call(float(device_s[a]), float(host_s[a]))

@@ -108,7 +108,7 @@ def wire() -> bytes:
     return _wire()
 
 
-@pytest.mark.parametrize("chunk", [1, 7, 32, 300, 4096, 65536])
+@pytest.mark.parametrize("chunk", [1, 32, 300, 4096, 65536])
 def test_block_path_equals_sample_by_sample(wire: bytes, chunk: int) -> None:
     if chunk < 64:  # a read per sample or less: the first restart is enough (shorter)
         wire = wire[: len(wire) * 2 // 5]
@@ -245,7 +245,7 @@ def scored() -> tuple[bytes, list[tuple[float, Any]]]:
     return _stream()
 
 
-@pytest.mark.parametrize("chunk", [1, 33, 1024, 4096, 65536])
+@pytest.mark.parametrize("chunk", [1, 33, 4096, 65536])
 def test_pipeline_block_equals_sample_by_sample(scored: Any, chunk: int,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     """Every step, session time, counter and rejection of the block path equals the

@@ -149,9 +149,10 @@ def parse_samples(bodies: list[bytes]) -> np.ndarray:
     parse_sample checks) as one ``SAMPLE_DTYPE`` array: the block path's fields, read by
     one ``np.frombuffer`` instead of an object per sample. A longer body's extra bytes
     are ignored, as parse_sample ignores them (SPEC 1.3)."""
-    if any(len(b) != SAMPLE_BODY_LEN for b in bodies):
-        bodies = [b[:SAMPLE_BODY_LEN] for b in bodies]
-    return np.frombuffer(b"".join(bodies), dtype=SAMPLE_DTYPE)
+    joined = b"".join(bodies)
+    if len(joined) != len(bodies) * SAMPLE_BODY_LEN:  # a longer body among them
+        joined = b"".join(b[:SAMPLE_BODY_LEN] for b in bodies)
+    return np.frombuffer(joined, dtype=SAMPLE_DTYPE)
 
 
 def sample_from_row(row: np.void) -> Sample:

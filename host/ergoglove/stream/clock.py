@@ -15,6 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def run_starts(x: np.ndarray) -> list[int]:
+    """Where each run of equal values of ``x`` starts (0 first; ``x`` not empty).
+    Without np.r_, whose indexing machinery cost more than the block's arithmetic."""
+    return [0, *(np.flatnonzero(x[1:] != x[:-1]) + 1).tolist()]
+
+
 @dataclass(frozen=True, slots=True)
 class ClockEstimate:
     offset_s: float  # host_time - device_time at ``ref_device_s``
@@ -71,10 +77,9 @@ class ClockEstimator:
             return
         off = host_s - device_s
         idx = np.floor_divide(device_s, self.bin_s)  # numpy's float // is Python's
-        starts = np.flatnonzero(np.r_[True, idx[1:] != idx[:-1]])
-        ends = np.r_[starts[1:], n]
+        starts = run_starts(idx)
         add = self.add
-        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        for a, b in zip(starts, [*starts[1:], n], strict=True):
             j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
             add(float(device_s[j]), float(host_s[j]))
 

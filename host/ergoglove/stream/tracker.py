@@ -229,14 +229,20 @@ class SampleTracker:
         # index: seq at a segment's start, then + dseq; t_us: + 2^32 at each wrap
         step = np.where(go_on, dseq, 0)
         wrap = go_on & (t < prev_t)
-        seg = np.cumsum(start)  # 0: the samples continuing the tracker's last segment
         first = np.flatnonzero(start)
-        base_i = np.r_[self._index, seq[first]]
-        base_w = np.r_[0, np.cumsum(wrap)[first] - wrap[first]]
-        base_s = np.r_[0, np.cumsum(step)[first] - step[first]]
-        base_tb = np.r_[self._t_base, np.zeros(len(first), np.int64)]
-        index = base_i[seg] + np.cumsum(step) - base_s[seg]
-        t_us = t + base_tb[seg] + T_MOD * (np.cumsum(wrap) - base_w[seg])
+        cs, cw = np.cumsum(step), np.cumsum(wrap)
+        if first.size:
+            seg = np.cumsum(start)  # 0: the samples continuing the tracker's segment
+            cat = np.concatenate
+            base_i = cat(([self._index], seq[first]))
+            base_w = cat(([0], cw[first] - wrap[first]))
+            base_s = cat(([0], cs[first] - step[first]))
+            base_tb = cat(([self._t_base], np.zeros(len(first), np.int64)))
+            index = base_i[seg] + cs - base_s[seg]
+            t_us = t + base_tb[seg] + T_MOD * (cw - base_w[seg])
+        else:  # the usual block: one segment, continuing
+            index = self._index + cs
+            t_us = t + self._t_base + T_MOD * cw
         gap = np.where(go_on & (dseq > 0), dseq - 1, 0)
         self.duplicates += int(np.count_nonzero(go_on & (dseq == 0)))
         self.gaps += int(gap.sum())
@@ -254,9 +260,8 @@ class SampleTracker:
             if fv.any():
                 self.last_valid_host[1] = host_time
             # each segment in turn: a restart resets the clock fit and the rates
-            seg_starts = np.r_[0, first[first > 0]] if first.size else np.r_[0]
-            seg_ends = np.r_[seg_starts[1:], n]
-            for a, b in zip(seg_starts.tolist(), seg_ends.tolist(), strict=True):
+            seg_starts = [0, *first[first > 0].tolist()]
+            for a, b in zip(seg_starts, [*seg_starts[1:], n], strict=True):
                 if start[a]:
                     if has_prev[a]:
                         self._last_seq = int(prev_seq[a])  # what add() would hold
