@@ -205,7 +205,8 @@ def decode_to_decision_block(cs: list[bytes], setup: object, stop: int = 9) -> i
         if stop < 2:
             n += len(rows)
             continue
-        cols = tr.add_block(rows, float(rows["t_us"][-1]) * 1e-6 if len(rows) else 0.0)
+        # each sample received at its device time, as decode_to_decision stamps them
+        cols = tr.add_block(rows, rows["t_us"] * 1e-6)
         if stop < 3:
             n += len(cols)
             continue

@@ -436,7 +436,7 @@ class Pipeline:
         pushes: only glove samples and :meth:`device_restarted` move it, so a block
         holding an IDENTIFY is prepared in two parts."""
         rows = cols.rows
-        times = self.glove_clock.many(cols.t_us * 1e-6, np.full(len(rows), cols.host_time))
+        times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
         valid = (((rows["hand_flags"] & _VALID) != 0)
                  & ((rows["forearm_flags"] & _VALID) != 0)).tolist()
         prepared = (self.scorer.prepare_gloves(cols.hand_quat, cols.forearm_quat)

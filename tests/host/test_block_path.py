@@ -125,11 +125,23 @@ def test_block_path_equals_sample_by_sample(wire: bytes, chunk: int) -> None:
 
 def test_block_columns_are_the_samples_values(wire: bytes) -> None:
     """The columns themselves (what a block consumer reads, not only the objects built
-    from them) hold add()'s values."""
+    from them) hold add()'s values; with a receive time per sample too."""
     rx, tr = Receiver(synchronised=True), SampleTracker()
-    ref = [tr.add(m, 1.0) for m in rx.feed(wire) if isinstance(m, Sample)]
+    ms = [m for m in rx.feed(wire) if isinstance(m, Sample)]
+    host = 5.0 + 0.01 * np.arange(len(ms)) + np.where(np.arange(len(ms)) % 3, 0.004, 0.0)
+    ref = [tr.add(m, h) for m, h in zip(ms, host.tolist(), strict=True)]
     rows, _ = Receiver(synchronised=True).feed_block(wire)
-    cols = SampleTracker().add_block(rows, 1.0)
+    tb = SampleTracker()
+    cols = tb.add_block(rows, host)
+    assert [cols.sample(i) for i in range(len(cols))] == ref
+    assert _state(tb) == _state(tr)
+    # a block ending on a hand not VALID: its last valid time is an earlier sample's
+    k = int(np.flatnonzero((rows["hand_flags"] & int(Flag.VALID)) == 0)[0]) + 1
+    ta, tb = SampleTracker(), SampleTracker()
+    for m, h in zip(ms[:k], host[:k].tolist(), strict=True):
+        ta.add(m, h)
+    tb.add_block(rows[:k], host[:k])
+    assert _state(tb) == _state(ta)
     assert cols.t_us.tolist() == [g.t_us for g in ref]
     assert cols.index.tolist() == [g.index for g in ref]
     assert cols.gap.tolist() == [g.gap for g in ref]

@@ -265,7 +265,8 @@ def test_session_reads_take_the_chunk_path_with_the_same_outputs(
 
 def test_the_throughput_bench_chain_keeps_deciding(monkeypatch: pytest.MonkeyPatch) -> None:
     """bench_decoder's chain completes every decision, a camera frame's too, so the
-    assistant keeps working (not the 'executing' early return) in both of its paths."""
+    assistant keeps working (not the 'executing' early return) in all three of its paths
+    (read chunks, one by one, the block path)."""
     root = Path(__file__).resolve().parents[2]
     monkeypatch.syspath_prepend(str(root / "bench"))
     import bench_decoder
@@ -280,4 +281,7 @@ def test_the_throughput_bench_chain_keeps_deciding(monkeypatch: pytest.MonkeyPat
         done.clear()
         assert bench_decoder.decode_to_decision(cs, setup, chunked=chunked) == 500
         counts.append(len(done))
-    assert counts[0] == counts[1] >= 3  # one a transient (1 s) or so over 5 s
+    done.clear()  # the block path's chain too (decode_to_decision_block)
+    assert bench_decoder.decode_to_decision_block(cs, setup) == 500
+    counts.append(len(done))
+    assert counts[0] == counts[1] == counts[2] >= 3  # one a transient (1 s) or so over 5 s

@@ -69,18 +69,26 @@ class SampleColumns:
     index: np.ndarray
     t_us: np.ndarray
     gap: np.ndarray
-    host_time: float
+    host_time: float | np.ndarray  # the read's, or one per sample
     hand_quat: np.ndarray
     forearm_quat: np.ndarray
 
     def __len__(self) -> int:
         return len(self.rows)
 
+    def host_at(self, i: int) -> float:
+        h = self.host_time
+        return h if isinstance(h, float) else float(h[i])
+
+    def host_times(self) -> np.ndarray:
+        h = self.host_time
+        return np.full(len(self.rows), h) if isinstance(h, float) else h
+
     def sample(self, i: int) -> GloveSample:
         r = self.rows[i]
         hq, fq = self.hand_quat[i].tolist(), self.forearm_quat[i].tolist()
         return _glove_sample(
-            int(r["seq"]), int(self.index[i]), int(self.t_us[i]), self.host_time,
+            int(r["seq"]), int(self.index[i]), int(self.t_us[i]), self.host_at(i),
             _reading((hq[0], hq[1], hq[2], hq[3]), int(r["hand_calib"]),
                      int(r["hand_flags"])),
             _reading((fq[0], fq[1], fq[2], fq[3]), int(r["forearm_calib"]),
@@ -199,14 +207,19 @@ class SampleTracker:
         self.last = g
         return g
 
-    def add_block(self, rows: np.ndarray, host_time: float) -> SampleColumns:
+    def add_block(self, rows: np.ndarray, host_time: float | np.ndarray) -> SampleColumns:
         """:meth:`add` of every row of a ``SAMPLE_DTYPE`` block (Receiver.feed_block)
         received at ``host_time``, in order, with the same state and counters after it
         and the same values per sample, as columns (tests/host/test_block_path.py).
         The rules are add's, written on arrays: a restart (seq back by more than half
         its range, or t_us back) starts unwrapping afresh; seq steps give gaps and
         duplicates; t_us wraps add 2^32.  Restarts split the block into segments; the
-        clock fit, rates and last-valid times follow the segments."""
+        clock fit, rates and last-valid times follow the segments.  ``host_time``: the
+        read's receive time, or one per sample (an array of ``len(rows)`` floats)."""
+        if np.ndim(host_time) == 0:
+            host_time = float(host_time)
+        else:
+            host_time = np.asarray(host_time, dtype=np.float64)
         n = len(rows)
         if not n:  # most reads of a few bytes: no numpy calls for nothing
             return SampleColumns(rows, _EMPTY_I, _EMPTY_I, _EMPTY_I, host_time, _EMPTY_Q,
@@ -255,10 +268,10 @@ class SampleTracker:
         self.resets_seen[0] += int(np.count_nonzero(hf & _RESET_SEEN))
         self.resets_seen[1] += int(np.count_nonzero(ff & _RESET_SEEN))
         if n:
-            if hv.any():
-                self.last_valid_host[0] = host_time
-            if fv.any():
-                self.last_valid_host[1] = host_time
+            for k, v in enumerate((hv, fv)):
+                if v.any():  # the last valid sample's receive time
+                    self.last_valid_host[k] = (host_time if isinstance(host_time, float)
+                                               else float(host_time[np.flatnonzero(v)[-1]]))
             # each segment in turn: a restart resets the clock fit and the rates
             seg_starts = [0, *first[first > 0].tolist()]
             for a, b in zip(seg_starts, [*seg_starts[1:], n], strict=True):
@@ -270,7 +283,8 @@ class SampleTracker:
                 elif self._first_t_us is None:
                     self._first_t_us = int(t_us[a])
                 dev = t_us[a:b] * 1e-6
-                self.clock.add_many(dev, np.full(b - a, host_time))
+                self.clock.add_many(dev, np.full(b - a, host_time)
+                                    if isinstance(host_time, float) else host_time[a:b])
                 # add() appends every valid t_us and pops those at or before the
                 # horizon of each sample: with t_us not decreasing, what is left is
                 # the appended ones after the last sample's horizon
