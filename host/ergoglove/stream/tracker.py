@@ -7,6 +7,7 @@ times are passed in, so tests drive it with synthetic clocks.
 from __future__ import annotations
 
 import collections
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,8 +147,12 @@ class SampleTracker:
         for d in self._valid_times:
             d.clear()
 
-    def add(self, s: Sample, host_time: float) -> GloveSample:
-        seq, t = s.seq, s.t_us
+    def _unwrap(self, seq: int, t: int) -> tuple[int, int]:
+        """The tracker's rule for one sample's ``seq``/``t_us`` (the only copy: ``add``
+        and ``add_block``'s irregular rows call it): a restart (seq back by more than
+        half its range, or t_us back) starts unwrapping afresh; a seq step gives a gap
+        or a duplicate; a t_us wrap adds 2^32.  Returns (gap, unwrapped t_us); the
+        index is ``self._index``."""
         gap = 0
         if self._last_t is not None:
             dt = (t - self._last_t) % T_MOD
@@ -174,33 +179,50 @@ class SampleTracker:
         t_us = self._t_base + t
         if self._first_t_us is None:
             self._first_t_us = t_us
+        return gap, t_us
+
+    def _account(self, last_t_us: int, hand_t: Sequence[int], fore_t: Sequence[int],
+                 hand_host: float | None, fore_host: float | None, hand_resets: int,
+                 fore_resets: int) -> None:
+        """The rates' and validity's bookkeeping of consecutive samples of one segment
+        (t_us not decreasing), the only copy (``add`` gives one sample, ``add_block`` a
+        run): ``*_t`` the valid samples' t_us per sensor, ``*_host`` the receive time of
+        the last valid one, ``*_resets`` how many carried RESET_SEEN.  Appending each
+        sample and popping at its horizon leaves what popping once at the last
+        sample's horizon leaves (the deques are sorted)."""
+        horizon = last_t_us - int(self.rate_window_s * 1e6)
+        dh, df = self._valid_times
+        if hand_t:
+            self.valid[0] += len(hand_t)
+            self.last_valid_host[0] = hand_host
+            dh.extend(hand_t)
+        if fore_t:
+            self.valid[1] += len(fore_t)
+            self.last_valid_host[1] = fore_host
+            df.extend(fore_t)
+        if hand_resets:
+            self.resets_seen[0] += hand_resets
+        if fore_resets:
+            self.resets_seen[1] += fore_resets
+        while dh and dh[0] <= horizon:
+            dh.popleft()
+        while df and df[0] <= horizon:
+            df.popleft()
+
+    def add(self, s: Sample, host_time: float) -> GloveSample:
+        seq = s.seq
+        gap, t_us = self._unwrap(seq, s.t_us)
         h, f = s.sensors
         hq, fq = h.quat, f.quat
         hand = _reading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
                         h.calib_stat, h.flags)
         fore = _reading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
                         f.calib_stat, f.flags)
-        horizon = t_us - int(self.rate_window_s * 1e6)
-        # The two sensors written out: a loop over (index, flags) pairs cost a fifth of add().
         hf, ff = h.flags, f.flags
-        dh, df = self._valid_times
-        if hf & _VALID:
-            self.valid[0] += 1
-            self.last_valid_host[0] = host_time
-            dh.append(t_us)
-        if ff & _VALID:
-            self.valid[1] += 1
-            self.last_valid_host[1] = host_time
-            df.append(t_us)
-        if (hf | ff) & _RESET_SEEN:
-            if hf & _RESET_SEEN:
-                self.resets_seen[0] += 1
-            if ff & _RESET_SEEN:
-                self.resets_seen[1] += 1
-        while dh and dh[0] <= horizon:
-            dh.popleft()
-        while df and df[0] <= horizon:
-            df.popleft()
+        one = (t_us,)
+        self._account(t_us, one if hf & _VALID else (), one if ff & _VALID else (),
+                      host_time, host_time, 1 if hf & _RESET_SEEN else 0,
+                      1 if ff & _RESET_SEEN else 0)
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
         g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
@@ -211,98 +233,80 @@ class SampleTracker:
         """:meth:`add` of every row of a ``SAMPLE_DTYPE`` block (Receiver.feed_block)
         received at ``host_time``, in order, with the same state and counters after it
         and the same values per sample, as columns (tests/host/test_block_path.py).
-        The rules are add's, written on arrays: a restart (seq back by more than half
-        its range, or t_us back) starts unwrapping afresh; seq steps give gaps and
-        duplicates; t_us wraps add 2^32.  Restarts split the block into segments; the
-        clock fit, rates and last-valid times follow the segments.  ``host_time``: the
-        read's receive time, or one per sample (an array of ``len(rows)`` floats)."""
+        One implementation: a row that is not the regular case (seq + 1, t_us forward by
+        less than half its range) goes through add's own :meth:`_unwrap`; between two
+        such rows the regular ones take _unwrap's arithmetic for that case (index + 1,
+        the same t_us base) on the column, then :meth:`_account` and the clock fit
+        (``ClockEstimator.add_many``) for the run.  ``host_time``: the read's receive
+        time, or one per sample (an array of ``len(rows)`` floats)."""
         if np.ndim(host_time) == 0:
             host_time = float(host_time)
+            hosts = None
         else:
-            host_time = np.asarray(host_time, dtype=np.float64)
+            host_time = hosts = np.asarray(host_time, dtype=np.float64)
         n = len(rows)
         if not n:  # most reads of a few bytes: no numpy calls for nothing
             return SampleColumns(rows, _EMPTY_I, _EMPTY_I, _EMPTY_I, host_time, _EMPTY_Q,
                                  _EMPTY_Q)
         seq = rows["seq"].astype(np.int64)
         t = rows["t_us"].astype(np.int64)
-        prev_seq = np.empty(n, np.int64)
-        prev_t = np.empty(n, np.int64)
-        prev_seq[1:], prev_t[1:] = seq[:-1], t[:-1]
-        has_prev = np.ones(n, bool)
-        if n and self._last_t is not None:
-            prev_seq[0], prev_t[0] = self._last_seq, self._last_t
-        elif n:
-            has_prev[0] = False
-        dseq = (seq - prev_seq) % SEQ_MOD
-        back = ((t - prev_t) % T_MOD >= T_MOD // 2) | (dseq >= SEQ_MOD // 2)
-        restart = has_prev & back
-        start = restart | ~has_prev  # a segment starts afresh: index = seq, no t base
-        go_on = ~start
-        # index: seq at a segment's start, then + dseq; t_us: + 2^32 at each wrap
-        step = np.where(go_on, dseq, 0)
-        wrap = go_on & (t < prev_t)
-        first = np.flatnonzero(start)
-        cs, cw = np.cumsum(step), np.cumsum(wrap)
-        if first.size:
-            seg = np.cumsum(start)  # 0: the samples continuing the tracker's segment
-            cat = np.concatenate
-            base_i = cat(([self._index], seq[first]))
-            base_w = cat(([0], cw[first] - wrap[first]))
-            base_s = cat(([0], cs[first] - step[first]))
-            base_tb = cat(([self._t_base], np.zeros(len(first), np.int64)))
-            index = base_i[seg] + cs - base_s[seg]
-            t_us = t + base_tb[seg] + T_MOD * (cw - base_w[seg])
-        else:  # the usual block: one segment, continuing
-            index = self._index + cs
-            t_us = t + self._t_base + T_MOD * cw
-        gap = np.where(go_on & (dseq > 0), dseq - 1, 0)
-        self.duplicates += int(np.count_nonzero(go_on & (dseq == 0)))
-        self.gaps += int(gap.sum())
-        self.gap_events += int(np.count_nonzero(gap))
+        # regular: seq + 1 and t_us forward, no wrap (the rows _unwrap only counts on)
+        regular = np.empty(n, bool)
+        regular[1:] = (((seq[1:] - seq[:-1]) % SEQ_MOD == 1) & (t[1:] >= t[:-1])
+                       & (t[1:] - t[:-1] < T_MOD // 2))
+        lt = self._last_t
+        regular[0] = (lt is not None and (int(seq[0]) - self._last_seq) % SEQ_MOD == 1
+                      and lt <= int(t[0]) < lt + T_MOD // 2)
+        index = np.empty(n, np.int64)
+        t_us = np.empty(n, np.int64)
+        gap = np.zeros(n, np.int64)
         hf = rows["hand_flags"]
         ff = rows["forearm_flags"]
         hv, fv = (hf & _VALID) != 0, (ff & _VALID) != 0
-        self.valid[0] += int(np.count_nonzero(hv))
-        self.valid[1] += int(np.count_nonzero(fv))
-        self.resets_seen[0] += int(np.count_nonzero(hf & _RESET_SEEN))
-        self.resets_seen[1] += int(np.count_nonzero(ff & _RESET_SEEN))
-        if n:
-            for k, v in enumerate((hv, fv)):
-                if v.any():  # the last valid sample's receive time
-                    self.last_valid_host[k] = (host_time if isinstance(host_time, float)
-                                               else float(host_time[np.flatnonzero(v)[-1]]))
-            # each segment in turn: a restart resets the clock fit and the rates
-            seg_starts = [0, *first[first > 0].tolist()]
-            for a, b in zip(seg_starts, [*seg_starts[1:], n], strict=True):
-                if start[a]:
-                    if has_prev[a]:
-                        self._last_seq = int(prev_seq[a])  # what add() would hold
-                        self.device_restarted()
-                    self._first_t_us = int(t_us[a])
-                elif self._first_t_us is None:
-                    self._first_t_us = int(t_us[a])
-                dev = t_us[a:b] * 1e-6
-                self.clock.add_many(dev, np.full(b - a, host_time)
-                                    if isinstance(host_time, float) else host_time[a:b])
-                # add() appends every valid t_us and pops those at or before the
-                # horizon of each sample: with t_us not decreasing, what is left is
-                # the appended ones after the last sample's horizon
-                horizon = int(t_us[b - 1]) - int(self.rate_window_s * 1e6)
-                for d, v in zip(self._valid_times, (hv, fv), strict=True):
-                    d.extend(t_us[a:b][v[a:b]].tolist())
-                    while d and d[0] <= horizon:
-                        d.popleft()
-            self._last_seq = int(seq[-1])
-            self._last_t = int(t[-1])
-            self._index = int(index[-1])
-            self._t_base = int(t_us[-1] - t[-1])
+        hr, fr = (hf & _RESET_SEEN) != 0, (ff & _RESET_SEEN) != 0
+        odd = np.flatnonzero(~regular).tolist()
+        seq_l = seq.tolist() if odd else None
+        t_l = t.tolist() if odd else None
+        bounds = [*odd, n] if odd and odd[0] == 0 else [0, *odd, n]
+        for a, b in zip(bounds, bounds[1:], strict=False):
+            first = a
+            if not regular[a]:
+                assert seq_l is not None and t_l is not None
+                gap[a], t_us[a] = self._unwrap(seq_l[a], t_l[a])
+                index[a] = self._index
+                a += 1
+            if a < b:  # _unwrap on a regular row: index + dseq (= 1), t_us = base + t
+                i0 = self._index + 1
+                index[a:b] = np.arange(i0, i0 + b - a)
+                t_us[a:b] = t[a:b] + self._t_base
+                self._index = i0 + b - a - 1
+                self._last_seq = int(seq[b - 1])
+                self._last_t = int(t[b - 1])
+            # before the next odd row's _unwrap, which may restart (clear the rates)
+            self._account_run(t_us, hv, fv, hr, fr, hosts, host_time, first, b)
         self.received += n
         cols = SampleColumns(rows, index, t_us, gap, host_time,
                              rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE)
-        if n:
-            self.last = cols.sample(n - 1)
+        self.last = cols.sample(n - 1)
         return cols
+
+    def _account_run(self, t_us: np.ndarray, hv: np.ndarray, fv: np.ndarray,
+                     hr: np.ndarray, fr: np.ndarray, hosts: np.ndarray | None,
+                     host_time: float | np.ndarray, a: int, b: int) -> None:
+        """:meth:`_account` and the clock fit of rows ``a:b`` of a block (one segment)."""
+        ts = t_us[a:b]
+        h, f = hv[a:b], fv[a:b]
+        if hosts is None:
+            hh = fh = host_time
+            self.clock.add_many(ts * 1e-6, np.full(b - a, host_time))
+        else:
+            hosts_r = hosts[a:b]
+            nh, nf = np.flatnonzero(h), np.flatnonzero(f)
+            hh = float(hosts_r[nh[-1]]) if nh.size else None
+            fh = float(hosts_r[nf[-1]]) if nf.size else None
+            self.clock.add_many(ts * 1e-6, hosts_r)
+        self._account(int(ts[-1]), ts[h].tolist(), ts[f].tolist(), hh, fh,  # type: ignore[arg-type]
+                      int(np.count_nonzero(hr[a:b])), int(np.count_nonzero(fr[a:b])))
 
     def rate(self, sensor: int) -> float:
         """Valid samples per second of device time over the last ``rate_window_s``
