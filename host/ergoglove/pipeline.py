@@ -15,6 +15,7 @@ receive times are inputs too, and recorded).
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import types
@@ -34,10 +35,12 @@ from .ergonomics.scalar import frozen_builder
 from .ergonomics.scoring import (
     DEFAULT_SMOOTHING,
     ArmFrame,
+    GloveColumns,
     GloveRow,
     ScoringConfig,
     StreamScorer,
 )
+from .ergonomics.wrist import WristAngles
 from .protocol.messages import Flag
 from .stream.clock import ClockEstimator, run_starts
 from .stream.tracker import SampleColumns
@@ -314,13 +317,81 @@ class PreparedSamples:
 @dataclass(frozen=True)
 class PreparedBlock:
     """A block of tracked samples prepared by :meth:`Pipeline.prepare_block`: session
-    times, validity, the glove kernels' rows (``None`` for a short block) and the
+    times, validity, the glove kernels' columns (``None`` for a short block) and the
     columns they came from."""
 
     times: list[float]
     valid: list[bool]
-    rows: list[GloveRow | None] | None
+    glove: GloveColumns | None
     cols: SampleColumns
+    # push_block's run codes, computed at its first call (the scorer's and the
+    # assistant's readings of the wrist; -1 where a sample is not scored)
+    _codes: list[tuple[list[int], list[int]]] = field(default_factory=list)
+
+
+@dataclass
+class BlockSteps:
+    """What :meth:`Pipeline.push_block` made of samples ``start..end-1`` of a block,
+    without an object per sample: their session times, the decisions with the
+    sample each came from, how many samples went through the pipeline one by one
+    (``pushed``; the others were alike to the sample before them).  :meth:`step`
+    builds the Step a sample gave, for a consumer that asks."""
+
+    block: PreparedBlock
+    start: int
+    end: int = 0
+    pushed: int = 0
+    decisions: list[tuple[int, Decision]] = field(default_factory=list)
+    # each sample pushed: its Step (or None); each run of samples alike to one pushed
+    # before it: (first, end, that sample)
+    _steps: dict[int, Step | None] = field(default_factory=dict)
+    _alike: list[tuple[int, int, int]] = field(default_factory=list)
+
+    @property
+    def times(self) -> list[float]:
+        return self.block.times[self.start: self.end]
+
+    def step(self, i: int) -> Step | None:
+        """The Step sample ``i`` of the block gave (as push_block_sample gives it)."""
+        if not self.start <= i < self.end:
+            raise IndexError(f"sample {i} is not in {self.start}..{self.end - 1}")
+        if i in self._steps:
+            return self._steps[i]
+        k = bisect.bisect_right(self._alike, (i, math.inf, 0)) - 1
+        a, b, src = self._alike[k]
+        assert a <= i < b
+        like = self._steps[src]
+        assert like is not None and self.block.glove is not None
+        return _alike_step(like, self.block.times[i], self.block.glove, i)
+
+    def arm_scores(self) -> npt.NDArray[np.int64]:
+        """RULA table A (the working arm's) per sample, -1 where none was scored."""
+        out = np.full(self.end - self.start, -1, np.int64)
+        for i, st in self._steps.items():
+            if st is not None:
+                out[i - self.start] = st.frame.scores.posture_a
+        for a, b, src in self._alike:
+            out[a - self.start: b - self.start] = out[src - self.start]
+        return out
+
+
+def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
+    """The Step of a glove sample alike to the one that gave ``like`` (the same
+    scores, problems, status; push_block's runs): that frame at ``t`` with sample
+    ``i``'s wrist, as the scorer would build it."""
+    def glove_arm(f: ArmFrame) -> ArmFrame:
+        return dataclasses.replace(f, t=t, glove_time=t, wrist=WristAngles(
+            np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])))
+
+    both = like.both
+    if both is None:
+        return dataclasses.replace(like, frame=glove_arm(like.frame))
+    r, left = both.right, both.left
+    r = glove_arm(r) if r.glove_time is not None else dataclasses.replace(r, t=t)
+    left = glove_arm(left) if left.glove_time is not None else dataclasses.replace(left, t=t)
+    nb = dataclasses.replace(both, t=t, right=r, left=left)
+    return dataclasses.replace(like, frame=r if like.frame.arm == "right" else left,
+                               both=nb)
 
 
 class Pipeline:
@@ -439,7 +510,7 @@ class Pipeline:
         times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
         valid = (((rows["hand_flags"] & _VALID) != 0)
                  & ((rows["forearm_flags"] & _VALID) != 0)).tolist()
-        prepared = (self.scorer.prepare_gloves(cols.hand_quat, cols.forearm_quat)
+        prepared = (self.scorer.prepare_glove_columns(cols.hand_quat, cols.forearm_quat)
                     if len(rows) >= CHUNK_MIN_SAMPLES else None)
         return PreparedBlock(times.tolist(), valid, prepared, cols)
 
@@ -449,12 +520,90 @@ class Pipeline:
         t = block.times[i]
         if not block.valid[i]:
             return t, self._push_timed(t, False, None, None, None)
-        row = None if block.rows is None else block.rows[i]
+        row = None if block.glove is None else block.glove.row(i)
         if row is not None:  # the quaternions serve only push_glove's refusal
             return t, self._push_timed(t, True, row, None, None)
         c = block.cols  # push_glove's own floats, as GloveSample's tuples hold them
         return t, self._push_timed(t, True, None, tuple(c.hand_quat[i].tolist()),
                                    tuple(c.forearm_quat[i].tolist()))
+
+    def push_block(self, block: PreparedBlock, start: int = 0, end: int | None = None
+                   ) -> BlockSteps:
+        """:meth:`push_block_sample` of samples ``start..end-1`` in order, nothing
+        between them, up to and including the first that gives a decision (the
+        result's ``end``: the caller acts on it - ``robot_done`` - and goes on from
+        there).  Exactly the same decisions at the same samples and the same state after
+        it (tests/host/test_block_path.py), without an object per sample: a sample goes
+        through push_block_sample when it may change anything; a run of samples alike
+        to the one pushed before them (the same wrist codes - all the scorer and the
+        assistant read of its wrist - the same skeleton staleness, no timer of the
+        assistant's due: ``Assistant.quiet_until``, and the scorers reusing their
+        score) is counted, its last one pushed.  Short blocks (no glove columns) go
+        one by one."""
+        n = len(block.times)
+        end = n if end is None else end
+        out = BlockSteps(block, start)
+        codes = self._block_codes(block)
+        steps = out._steps
+        i = start
+        while i < end:
+            _, step = self.push_block_sample(block, i)
+            steps[i] = step
+            out.pushed += 1
+            i += 1
+            if step is None:
+                continue
+            if step.decision is not None:
+                out.decisions.append((i - 1, step.decision))
+                break
+            if codes is None or i >= end:
+                continue
+            j = self._alike_end(block, codes, i - 1, end)
+            if j - 1 > i:  # i..j-2 alike to i-1; j-1 pushed (the state after the run)
+                out._alike.append((i, j - 1, i - 1))
+                self.counters.glove += j - 1 - i
+                i = j - 1
+        out.end = i
+        return out
+
+    def _block_codes(self, block: PreparedBlock) -> tuple[list[int], list[int]] | None:
+        """(code per sample, where the codes change) for push_block's runs."""
+        g = block.glove
+        if g is None:
+            return None
+        if not block._codes:
+            wk = self.scorer.wrist_keys(g)
+            ac = self.assistant.wrist_codes(g.flexion, np.negative(g.deviation)).tolist()
+            code = [k * 16 + c if k >= 0 and v else -1
+                    for k, c, v in zip(wk, ac, block.valid, strict=True)]
+            arr = np.array(code)
+            breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
+            block._codes.append((code, breaks))
+        return block._codes[0]
+
+    def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],
+                   s: int, end: int) -> int:
+        """The first sample after ``s`` (at most ``end``) that may not be alike to
+        sample ``s``, just pushed."""
+        code, breaks = codes
+        if code[s] < 0:
+            return s + 1
+        scorers = (self.scorer,) if self.arms is None else (
+            self.arms.scorer("right"), self.arms.scorer("left"))
+        for sc_ in scorers:
+            last = sc_._last_score
+            if not sc_.reuse_scores or last is None or last[0] is None:
+                return s + 1  # scoring afresh, or the keep-alive (depends on the sample)
+        times = block.times
+        k = bisect.bisect_right(breaks, s)
+        j = breaks[k] if k < len(breaks) else len(code)
+        j = min(j, end, bisect.bisect_left(times, self.assistant.quiet_until(), s + 1, end))
+        sk_t = self.scorer._skeleton_t
+        if sk_t is not None and j > s + 1:
+            age = self.scorer._rules.skeleton_age
+            if not times[s] - sk_t > age:  # _compose's test; it turns once, at most
+                j = bisect.bisect_left(times, True, s + 1, j, key=lambda x: x - sk_t > age)
+        return j
 
     def _push_timed(self, t: float, valid: bool, row: GloveRow | None,
                     q_hand: Any, q_forearm: Any) -> Step | None:
@@ -520,6 +669,6 @@ class Pipeline:
         self.assistant.cancel(decision_id)
 
 
-__all__ = ["CHUNK_MIN_SAMPLES", "GloveClock", "Pipeline", "PipelineConfig",
+__all__ = ["CHUNK_MIN_SAMPLES", "BlockSteps", "GloveClock", "Pipeline", "PipelineConfig",
            "PipelineCounters", "PreparedBlock", "PreparedSamples", "Step",
            "config_to_json", "dataclass_from_json"]

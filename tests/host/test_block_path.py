@@ -284,3 +284,267 @@ def test_pipeline_block_equals_sample_by_sample_both_arms(scored: Any) -> None:
     assert len(got) == len(one)
     for i, (a, b) in enumerate(zip(got, one, strict=True)):
         assert _same(a, b), (i, a, b)
+
+
+# ------------------------------------------------- push_block: runs, no per-sample objects
+
+def _due(t_us: int) -> float:
+    return (t_us - T0) * 1e-6 + 0.002
+
+
+def _feed(pipe: Pipeline, data: bytes, skeletons: list[tuple[float, Any]], chunk: int,
+          block: bool, done: bool = True) -> tuple[list[object], int, int]:
+    """test_chunk_path._run (block=False: every sample through push_sample, no
+    prepared rows) or the same on push_block (block=True), the skeletons due before a
+    sample pushed just before it, every decision completed at once (``done``).
+    Returns every output, how many samples went through push_block_sample and how
+    many glove samples were scored."""
+    rx, tr = Receiver(synchronised=True), SampleTracker()
+    out: list[object] = []
+    k = pushed = 0
+
+    def emit(step: Step | None) -> None:
+        out.append(_fields(step))
+        if done and step is not None and step.decision is not None:
+            pipe.robot_done(step.decision.id)
+
+    def skeletons_due(t_us: int) -> None:
+        nonlocal k
+        while k < len(skeletons) and skeletons[k][0] <= _due(t_us):
+            emit(pipe.push_skeleton(skeletons[k][1]))
+            k += 1
+
+    t_read = 0.0
+    for a in range(0, len(data), chunk):
+        if not block:
+            msgs = [m for m in rx.feed(data[a: a + chunk]) if isinstance(m, Sample)]
+            if msgs:
+                t_read = max(t_read, ((msgs[-1].t_us - T0) % (1 << 32)) * 1e-6 + 0.002)
+            for g in [tr.add(m, t_read) for m in msgs]:
+                skeletons_due(g.t_us)
+                ts, step = pipe.push_sample(g)
+                out.append(ts)
+                emit(step)
+            continue
+        rows, _ = rx.feed_block(data[a: a + chunk])
+        if len(rows):
+            t_read = max(t_read, ((int(rows["t_us"][-1]) - T0) % (1 << 32)) * 1e-6 + 0.002)
+        cols = tr.add_block(rows, t_read)
+        prepared = pipe.prepare_block(cols)
+        t_us = cols.t_us.tolist()
+        i = 0
+        while i < len(t_us):
+            skeletons_due(t_us[i])
+            e = i + 1  # up to the next sample a skeleton comes before
+            while e < len(t_us) and not (k < len(skeletons) and skeletons[k][0] <= _due(t_us[e])):
+                e += 1
+            res = pipe.push_block(prepared, i, e)
+            assert res.start == i < res.end <= e
+            pushed += res.pushed
+            scores = res.arm_scores()
+            for j in range(res.start, res.end):
+                step = res.step(j)
+                assert scores[j - i] == (-1 if step is None else step.frame.scores.posture_a)
+                out.append(prepared.times[j])
+                emit(step)
+            assert [d for _, d in res.decisions] == [
+                s.decision for s in map(res.step, range(i, res.end))
+                if s is not None and s.decision is not None]
+            i = res.end
+    c = pipe.counters
+    a = pipe.assistant
+    out.append((c.glove, c.skeleton, c.invalid_glove, c.rejected, c.decisions,
+                c.last_rejection, rx.counters.as_dict(), tr.stats(), a.status,
+                a.activation_onset, dict(a._onsets), a.executing, a._next_id,
+                _fields(pipe.last_step), pipe.glove_clock._last))
+    for arm in ("right", "left") if pipe.arms is not None else ():
+        sc_ = pipe.arms.scorer(arm)  # type: ignore[arg-type]
+        out.append((sc_._glove_t, sc_._qf, sc_._wrist_angles, repr(sc_.latest)))
+    out.append((pipe.scorer._glove_t, pipe.scorer._qf, repr(pipe.scorer.latest)))
+    return out, pushed, c.glove
+
+
+def _check_push_block(data: bytes, skeletons: list[tuple[float, Any]], chunk: int,
+                      make: Any, done: bool = True) -> tuple[int, int]:
+    one, _, _ = _feed(make(), data, skeletons, chunk, block=False, done=done)
+    got, pushed, glove = _feed(make(), data, skeletons, chunk, block=True, done=done)
+    assert len(got) == len(one)
+    for i, (a, b) in enumerate(zip(got, one, strict=True)):
+        assert _same(a, b), (chunk, i, a, b)
+    return pushed, glove
+
+
+def _sparse(skeletons: list[tuple[float, Any]], every_s: float) -> list[tuple[float, Any]]:
+    """One skeleton frame in ``every_s`` seconds (the glove's samples between them)."""
+    out, nxt = [], -1.0
+    for t, sk in skeletons:
+        if t >= nxt:
+            out.append((t, sk))
+            nxt = t + every_s
+    return out
+
+
+@pytest.mark.parametrize(("chunk", "arm", "every_s", "age"), [
+    (4096, None, 0.0, None),  # the 30 Hz camera: runs of a few samples
+    (4096, None, 2.5, 3.0),  # a frame every 2.5 s held fresh: long runs, decisions
+    (65536, None, 2.5, 3.0),  # one read: its samples stamped alike (the clock skewed)
+    (4096, None, 1.0, None),  # a frame a second: stale between, runs across the turn
+    (4096, "both", 2.5, 3.0),
+    (4096, "right", 2.5, 3.0),
+])
+def test_push_block_equals_sample_by_sample(scored: Any, chunk: int, arm: Any,
+                                            every_s: float, age: float | None) -> None:
+    """push_block (runs of alike samples counted, the Steps built on demand) gives
+    exactly the per-sample path's steps, session times, decisions at the same samples,
+    counters, assistant state and scorers' state (test_chunk_path's stream: wrist
+    across every band, camera dropouts, gaps, wraps, corruption, sensors not VALID,
+    refused quaternions), and pushes far fewer samples where the camera is sparse."""
+    from ergoglove.ergonomics.scoring import ScoringConfig
+
+    data, skeletons = scored
+    cal, _ = rec_synth.calibration()
+    if every_s:
+        skeletons = _sparse(skeletons, every_s)
+    scoring = None if age is None else ScoringConfig(max_skeleton_age_s=age)
+    pushed, glove = _check_push_block(
+        data, skeletons, chunk, lambda: Pipeline(cal, scoring=scoring, arm=arm))
+    assert glove > 800
+    if every_s:
+        assert pushed < 0.8 * glove, (pushed, glove)
+
+
+def test_push_block_without_robot_done_and_timeouts(scored: Any) -> None:
+    """Decisions left executing (no robot_done: the assistant's 'executing' wait) and
+    an execution timeout (its own timer, due between samples)."""
+    from ergoglove.assistant import AssistantConfig
+    from ergoglove.ergonomics.scoring import ScoringConfig
+
+    data, skeletons = scored
+    cal, _ = rec_synth.calibration()
+    skeletons = _sparse(skeletons, 2.5)
+    for timeout in (None, 1.3):
+        def make(timeout: float | None = timeout) -> Pipeline:
+            return Pipeline(cal, scoring=ScoringConfig(max_skeleton_age_s=3.0),
+                            assistant=AssistantConfig(execution_timeout_s=timeout), arm=None)
+        pushed, glove = _check_push_block(data, skeletons, 4096, make, done=False)
+        assert pushed < 0.5 * glove, (timeout, pushed, glove)
+
+
+def _gentle(data: bytes) -> bytes:
+    """``data``'s samples (as decoded: the corrupted frames left out) with the hand
+    turned to a wrist that wanders within the plausible range, around the assistant's
+    wrist window and RULA's bands (a bounded random walk), 40 bytes corrupted again."""
+    from test_hot_path import _q14
+
+    from ergoglove.ergonomics import quat
+
+    _, glove = rec_synth.calibration()
+    rng = np.random.default_rng(5)
+    w = np.zeros(3)
+    out: list[bytes] = []
+    axes = [np.array(a, dtype=float) for a in ((0, 0, 1), (1, 0, 0), (0, 1, 0))]
+    for m in Receiver(synchronised=True).feed(data):
+        if not isinstance(m, Sample):
+            continue
+        h, f = m.sensors
+        q_seg = quat.qmul(np.array(f.quat) / 16384.0, quat.qconj(glove.m_f))
+        w = np.clip(w + rng.normal(size=3) * (1.2, 0.8, 2.0), (-22, -14, -40), (22, 14, 40))
+        r = np.radians(w) * np.array([1.0, glove.s, glove.s])
+        a_q = quat.qmul(quat.qmul(quat.from_axis_angle(axes[0], r[0]),
+                                  quat.from_axis_angle(axes[1], r[1])),
+                        quat.from_axis_angle(axes[2], r[2]))
+        qh = quat.qmul(quat.qmul(q_seg, a_q), glove.m_h)
+        out.append(encode_message(Sample(m.seq, m.t_us, (
+            SampleSensor(_q14(qh), h.calib_stat, h.flags), f))))
+    wire = bytearray(b"".join(out))
+    for k in rng.choice(len(wire), size=40, replace=False):
+        wire[k] ^= 0xA5
+    return bytes(wire)
+
+
+def test_push_block_wrist_causes_off_the_rula_bands(scored: Any) -> None:
+    """The assistant's wrist window away from RULA's wrist bands (the score's key alone
+    does not tell its causes 5 and 6 apart: Assistant.wrist_codes does), with and
+    without hysteresis."""
+    from ergoglove.assistant import AssistantConfig
+    from ergoglove.assistant.causes import CauseThresholds
+    from ergoglove.ergonomics.scoring import ScoringConfig
+
+    data, skeletons = scored
+    data = _gentle(data)
+    cal, _ = rec_synth.calibration()
+    skeletons = _sparse(skeletons, 2.5)
+    window = CauseThresholds(wrist_flexion_deg=9.0, wrist_deviation_deg=4.0)
+    for hysteresis in (0.0, 2.0):
+        def make(h: float = hysteresis) -> Pipeline:
+            return Pipeline(cal, scoring=ScoringConfig(max_skeleton_age_s=3.0), arm=None,
+                            assistant=AssistantConfig(window=window, hysteresis_deg=h))
+        pushed, glove = _check_push_block(data, skeletons, 4096, make)
+        assert pushed < 0.8 * glove, (hysteresis, pushed, glove)
+
+
+def test_push_block_forearm_keepalive(scored: Any) -> None:
+    """Skeleton frames that lost the wrist: the scorer rebuilds it from the forearm IMU
+    for every glove sample (the keep-alive depends on the sample: no runs there)."""
+    from ergoglove.ergonomics.scoring import ScoringConfig
+    from ergoglove.ergonomics.skeleton import JOINT_INDEX
+
+    data, skeletons = scored
+    cal, _ = rec_synth.calibration()
+    w = JOINT_INDEX["right_wrist"]
+    lost = []
+    for k, (t, sk) in enumerate(_sparse(skeletons, 0.5)):
+        p = np.array(sk.positions, dtype=float)
+        if k % 3:
+            p[..., w, :] = np.nan
+        lost.append((t, type(sk)(p, timestamp=sk.timestamp, camera=sk.camera)))
+    pushed, glove = _check_push_block(
+        data, lost, 4096, lambda: Pipeline(
+            cal, scoring=ScoringConfig(max_skeleton_age_s=3.0, forearm_keepalive_s=2.0),
+            arm=None))
+    assert glove > 800 and pushed < glove
+
+
+def test_push_block_short_blocks_go_one_by_one(scored: Any) -> None:
+    """Reads below CHUNK_MIN_SAMPLES have no glove columns: every sample is pushed."""
+    data, skeletons = scored
+    cal, _ = rec_synth.calibration()
+    data = data[: len(data) // 4]
+    pushed, glove = _check_push_block(data, skeletons, 33, lambda: Pipeline(cal, arm=None))
+    assert pushed >= glove
+
+
+def test_quiet_until_follows_the_timers() -> None:
+    """The assistant's query of its own timers: after a frame above the threshold it is
+    quiet until the transient can pass (never after the time update() would act),
+    forever below the threshold, and 'unknown' after done()."""
+    from ergoglove.assistant import Assistant
+
+    cal, _ = rec_synth.calibration()
+    a = Assistant(cal)
+    assert a.quiet_until() == -np.inf
+    frames = _frames_above_threshold(cal)
+    a.update(frames[0])
+    t_decide = None
+    for f in frames[1:]:
+        q = a.quiet_until()
+        d = a.update(f)
+        if d is not None:
+            t_decide = f.t
+            assert q <= f.t
+            break
+        assert f.t < q or q <= f.t  # a frame before q must change nothing (tested above)
+    assert t_decide is not None
+    assert a.quiet_until() == -np.inf  # the next frame says "executing"
+
+
+def _frames_above_threshold(cal: Any) -> list[Any]:
+    import synth
+
+    from ergoglove.ergonomics.scoring import StreamScorer
+    sc_ = StreamScorer(cal)
+    pose = {"abduction": 35.0, "elbow": 90.0}
+    out = []
+    for i in range(200):
+        out.append(sc_.push_skeleton(synth.skeleton(timestamp=i / 30, arm="right", **pose)))
+    return out

@@ -196,6 +196,9 @@ _INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1
 _WRIST_PROBLEMS_INT = int(WRIST_PROBLEMS)
 _NAN = math.nan
 _CAUSES = tuple(Cause)  # enum iteration per frame is slow
+# quiet_until()'s lead on a timer: far above the rounding of ``t - onset`` (1e-10 s at
+# a day's session time), far below a sample's spacing (10 ms at 100 Hz)
+_QUIET_MARGIN_S = 1e-6
 
 
 @functools.lru_cache(maxsize=256)
@@ -220,6 +223,9 @@ class Assistant:
         self._executing: Decision | None = None
         self._next_id = 1
         self.status = "idle"
+        # quiet_until(): the data time before which update() on frames of the last
+        # frame's inputs changes nothing (set by each update, by its own timers)
+        self._quiet = -math.inf
 
     @property
     def activation_onset(self) -> float | None:
@@ -257,6 +263,21 @@ class Assistant:
         self._onsets.clear()
         self._activation_onset = None
         self.status = status
+        self._quiet = -math.inf  # done(), cancel(), switch_arm(): not the last update's
+
+    def quiet_until(self) -> float:
+        """The assistant's own timers, read: for frames with the same inputs as the
+        last :meth:`update`'s frame (everything it reads but ``t``: problems, angles,
+        wrist, scores, arm) at increasing times ``t`` below the returned data time,
+        update() returns None and changes nothing, ``status`` included (``inf``: not
+        by itself; ``-inf``: unknown, call update).  A little early rather than late
+        (1 us before the timer's own test could pass, whatever its rounding), so a
+        caller that calls update() again from that time on gets every decision where
+        update() alone would make it (Pipeline.push_block)."""
+        return self._quiet
+
+    def _quiet_at(self, timer_t: float) -> None:
+        self._quiet = timer_t - _QUIET_MARGIN_S
 
     def update(self, frame: ArmFrame, now: float | None = None) -> Decision | None:
         """Feed one scored frame; ``now`` is the current time on the frames' clock
@@ -272,13 +293,18 @@ class Assistant:
                 self._reset("previous response timed out")
             else:
                 self.status = f"executing decision {self._executing.id}"
+                if timeout is None:
+                    self._quiet = math.inf
+                else:
+                    self._quiet_at(self._executing.t + timeout)
                 return None
         if now - frame.t > c.max_input_age_s:
             self._reset(f"stale input ({now - frame.t:.3f} s old)")
-            return None
+            return None  # -inf: the age's text changes with ``now``
         bad = int(frame.problems) & _INPUT_PROBLEMS_INT
         if bad:
             self._reset(_bad_input_status(bad))
+            self._quiet = math.inf
             return None
         # Plain floats per frame (numpy on six scalars cost more than the rest together).
         a, w = frame.angles, frame.wrist
@@ -292,6 +318,7 @@ class Assistant:
         isf = math.isfinite
         if not (isf(vals[0]) and isf(vals[1]) and isf(vals[2]) and isf(vals[3])):
             self._reset("no decision from NaN angles")
+            self._quiet = math.inf
             return None
         active = active_causes_scalar(*vals, c.window)
         held = active_causes_scalar(*vals, self._hold) if c.hysteresis_deg else active
@@ -313,19 +340,26 @@ class Assistant:
         elif c.hysteresis_deg and self._activation_onset is not None and onsets:
             self.status = (f"arm score {score} dipped below threshold {c.threshold}; "
                            "a cause still holds within the hysteresis band")
+            self._quiet = math.inf
             return None
         else:
             self._activation_onset = None
             self.status = f"arm score {score} below threshold {c.threshold}"
+            self._quiet = math.inf
             return None
         if t - self._activation_onset < c.transient_s:
             self.status = "arm score above threshold, waiting out the transient"
+            self._quiet_at(self._activation_onset + c.transient_s)
             return None
         for cause in PRIORITY:
             onset = self._onsets.get(cause)
             if onset is not None and t - onset >= c.transient_s:
                 return self._issue(frame, cause, CauseAngles(*vals), t - onset)  # type: ignore[arg-type]
         self.status = "above threshold but no cause has persisted (or none is actionable)"
+        if onsets:
+            self._quiet_at(min(onsets.values()) + c.transient_s)
+        else:
+            self._quiet = math.inf
         return None
 
     def _issue(self, frame: ArmFrame, cause: Cause, ca: CauseAngles, held: float) -> Decision:
@@ -345,7 +379,22 @@ class Assistant:
         self._next_id += 1
         self._executing = d
         self.status = f"issued decision {d.id}: {cause.name}"
+        self._quiet = -math.inf  # the next frame says "executing"
         return d
+
+    def wrist_codes(self, flexion: npt.ArrayLike, sagittal_up: npt.ArrayLike
+                    ) -> npt.NDArray[np.int64]:
+        """What :meth:`update` reads of a column of wrist angles, as one code per
+        frame: its cause tests of causes 5 and 6 (active, and held within the
+        hysteresis), by causes.active_causes (active_causes_scalar's comparisons on
+        columns).  Frames whose codes and other inputs are equal are alike to it."""
+        fl = np.asarray(flexion, dtype=np.float64)
+        up = np.asarray(sagittal_up, dtype=np.float64)
+        nan = np.full(fl.shape, _NAN)
+        ca = CauseAngles(nan, nan, nan, nan, fl, up)
+        act = active_causes(ca, self.config.window)[..., 4:]
+        held = active_causes(ca, self._hold)[..., 4:] if self.config.hysteresis_deg else act
+        return act[..., 0] + 2 * act[..., 1] + 4 * held[..., 0] + 8 * held[..., 1]
 
     def _response(self, cause: Cause, ca: CauseAngles) -> Response:
         return _respond(self.config, self.calibration, cause, ca, self._s)

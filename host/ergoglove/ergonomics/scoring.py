@@ -830,6 +830,32 @@ def skeleton_flags(skeleton: Skeleton) -> SkeletonFlags:
 GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
 
 
+@dataclass(frozen=True, slots=True)
+class GloveColumns:
+    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
+    (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
+    ``ok``: False where push_glove would refuse the sample)."""
+
+    forearm: list[list[float]]
+    flexion: list[float]
+    deviation: list[float]
+    twist: list[float]
+    ok: list[bool]
+
+    def row(self, i: int) -> GloveRow | None:
+        """The i-th row of :meth:`StreamScorer.prepare_gloves` (the same floats)."""
+        if not self.ok[i]:
+            return None
+        q = self.forearm[i]
+        return (q[0], q[1], q[2], q[3]), (self.flexion[i], self.deviation[i], self.twist[i])
+
+    def rows(self) -> list[GloveRow | None]:
+        return [((q[0], q[1], q[2], q[3]), a) if ok else None
+                for q, a, ok in zip(self.forearm, zip(self.flexion, self.deviation,
+                                                      self.twist, strict=True),
+                                    self.ok, strict=True)]
+
+
 class StreamScorer:
     """Scores one arm in real time from skeleton frames (~30 Hz) and glove samples (~100 Hz).
 
@@ -956,6 +982,11 @@ class StreamScorer:
         columns instead of floats (``unit_rows``, ``ScalarWrist.angles_many``), so each
         row equals what ``push_glove`` computes for that sample, bit for bit; ``None``
         for a row ``push_glove`` would refuse (pushing it raises that same error)."""
+        return self.prepare_glove_columns(q_hand, q_forearm).rows()
+
+    def prepare_glove_columns(self, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
+                              ) -> GloveColumns:
+        """:meth:`prepare_gloves` as columns (its rows on demand: GloveColumns.row)."""
         qh = np.asarray(q_hand, dtype=np.float64)
         qf = np.asarray(q_forearm, dtype=np.float64)
         if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
@@ -964,9 +995,21 @@ class StreamScorer:
         uf, ok_f = sc.unit_rows(qf)
         with np.errstate(invalid="ignore"):
             fl, de, tw = self._wrist.angles_many(uh, uf)
-        angles = zip(fl.tolist(), de.tolist(), tw.tolist(), strict=True)
-        return [((q[0], q[1], q[2], q[3]), a) if ok else None
-                for q, a, ok in zip(uf.tolist(), angles, (ok_h & ok_f).tolist(), strict=True)]
+        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(),
+                            (ok_h & ok_f).tolist())
+
+    def wrist_keys(self, g: GloveColumns) -> list[int]:
+        """One int per row of :meth:`prepare_glove_columns` standing for
+        :func:`_wrist_key` of its wrist angles (all the score reads of them; -1 for a
+        refused row): glove samples with equal codes and equal other inputs score the
+        same (Pipeline.push_block's runs).  The key of a glove that is present (a
+        glove sample's own frame: its age is 0)."""
+        r = self._rules
+        key = _wrist_key
+        ids: dict[tuple[bool, ...], int] = {}
+        get = ids.setdefault
+        return [get(key(f, d, w, r, 0), len(ids)) if ok else -1
+                for f, d, w, ok in zip(g.flexion, g.deviation, g.twist, g.ok, strict=True)]
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
