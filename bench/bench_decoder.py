@@ -29,6 +29,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "host"))
 sys.path.insert(0, str(ROOT / "tests" / "recording"))
@@ -183,6 +185,98 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
     wire = b"".join(encode_message(Sample(i & 0xFFFF, (i * 10_000) & 0xFFFFFFFF, (sh, sf)))
                     for i in range(n))
     return chunks(wire, chunk), (cal, synth.skeleton(timestamp=0.0, arm="right", **pose))
+
+
+# The glove stream's chain (issue 18 point 4: Receiver + tracker + scorer + assistant):
+# one camera frame at the start, the arms held from it (a skeleton age limit longer
+# than the run), the wrist moving: flexion swinging +-12 deg over 4 s, deviation
+# +-6 deg over 7 s, with 0.3 deg of noise (it crosses RULA's neutral band and the
+# assistant's wrist window, so the runs of alike samples are those of a moving wrist).
+GLOVE_CHAIN = ("glove stream: receiver, tracker, glove clock, scorer, assistant; one "
+               "camera frame at the start, the arms held from it, the wrist moving")
+HOLD_S = 1e6
+
+
+def glove_chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
+    import rec_synth
+    import synth
+
+    cal, glove = rec_synth.calibration()
+    pose = {"abduction": 35.0, "elbow": 90.0}
+    pts = synth.body_points(arm="right", **pose)
+    rng = np.random.default_rng(18)
+    wire = []
+    for i in range(n):
+        t = i / 100
+        qh, qf = glove.for_pose(pts, "right",
+                                flexion=12 * math.sin(2 * math.pi * t / 4)
+                                + 0.3 * float(rng.normal()),
+                                deviation=6 * math.sin(2 * math.pi * t / 7)
+                                + 0.3 * float(rng.normal()))
+        sh = SampleSensor(tuple(round(float(v) * 16384) for v in qh), 0xFF, 1)  # type: ignore[arg-type]
+        sf = SampleSensor(tuple(round(float(v) * 16384) for v in qf), 0xFF, 1)  # type: ignore[arg-type]
+        wire.append(encode_message(Sample(i & 0xFFFF, (i * 10_000) & 0xFFFFFFFF, (sh, sf))))
+    return chunks(b"".join(wire), chunk), (cal, synth.skeleton(timestamp=0.0, arm="right",
+                                                               **pose))
+
+
+def _glove_pipeline(setup: object) -> object:
+    from ergoglove.ergonomics.scoring import ScoringConfig
+    from ergoglove.pipeline import Pipeline
+
+    cal, sk = setup  # type: ignore[misc]
+    pipe = Pipeline(cal, scoring=ScoringConfig(max_skeleton_age_s=HOLD_S), arm=ARM)
+    pipe.push_skeleton(type(sk)(sk.positions, timestamp=-0.001, camera=sk.camera))
+    return pipe
+
+
+def glove_chain(cs: list[bytes], setup: object, mode: str = "columns",
+                decisions: list[float] | None = None) -> int:
+    """Bytes -> decision on the glove stream (GLOVE_CHAIN), each sample received at
+    its device time, the robot completing each move at once.  ``mode``: "columns" -
+    feed_block, add_block, prepare_block, Pipeline.push_block (no per-sample objects:
+    the result's columns and decisions); "steps" - the same with a Step per sample
+    (push_block_sample, the block path before push_block); "objects" - Receiver.feed,
+    SampleTracker.add, prepare_samples, push_sample (a Sample, a GloveSample and a Step
+    per sample).  ``decisions``: gets the decisions' times (the modes agree)."""
+    pipe = _glove_pipeline(setup)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = 0
+    for c in cs:
+        if mode == "objects":
+            gs = [tr.add(m, m.t_us * 1e-6) for m in rx.feed(c)]  # type: ignore[union-attr]
+            prep = pipe.prepare_samples(gs)  # type: ignore[attr-defined]
+            for i, g in enumerate(gs):
+                _, step = pipe.push_sample(g, prep, i)  # type: ignore[attr-defined]
+                if step is not None and step.decision is not None:
+                    pipe.robot_done(step.decision.id)  # type: ignore[attr-defined]
+                    if decisions is not None:
+                        decisions.append(step.decision.t)
+            n += len(gs)
+            continue
+        rows, _ = rx.feed_block(c)
+        cols = tr.add_block(rows, rows["t_us"] * 1e-6)
+        block = pipe.prepare_block(cols)  # type: ignore[attr-defined]
+        m = len(cols)
+        if mode == "steps":
+            for i in range(m):
+                _, step = pipe.push_block_sample(block, i)  # type: ignore[attr-defined]
+                if step is not None and step.decision is not None:
+                    pipe.robot_done(step.decision.id)  # type: ignore[attr-defined]
+                    if decisions is not None:
+                        decisions.append(step.decision.t)
+        else:
+            i = 0
+            while i < m:
+                res = pipe.push_block(block, i)  # type: ignore[attr-defined]
+                for _, d in res.decisions:
+                    pipe.robot_done(d.id)  # type: ignore[attr-defined]
+                    if decisions is not None:
+                        decisions.append(d.t)
+                i = res.end
+        n += m
+    return n
 
 
 def decode_to_decision_block(cs: list[bytes], setup: object, stop: int = 9) -> int:

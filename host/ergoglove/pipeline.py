@@ -538,8 +538,10 @@ class Pipeline:
         to the one pushed before them (the same wrist codes - all the scorer and the
         assistant read of its wrist - the same skeleton staleness, no timer of the
         assistant's due: ``Assistant.quiet_until``, and the scorers reusing their
-        score) is counted, its last one pushed.  Short blocks (no glove columns) go
-        one by one."""
+        score) is counted, and the sample after it pushed (it sets every state the run
+        would have: the glove's, the frames', the assistant's none) or, at the end or
+        before a sample that is not scored, the run's last.  Short blocks (no glove
+        columns) go one by one."""
         n = len(block.times)
         end = n if end is None else end
         out = BlockSteps(block, start)
@@ -559,10 +561,13 @@ class Pipeline:
             if codes is None or i >= end:
                 continue
             j = self._alike_end(block, codes, i - 1, end)
-            if j - 1 > i:  # i..j-2 alike to i-1; j-1 pushed (the state after the run)
-                out._alike.append((i, j - 1, i - 1))
-                self.counters.glove += j - 1 - i
-                i = j - 1
+            if j == end or codes[0][j] < 0:
+                j -= 1  # the run's last is pushed: the state after it (nothing follows
+                # in this call, or what follows is not scored and sets nothing)
+            if j > i:  # i..j-1 alike to i-1; j, pushed next, sets all they would have
+                out._alike.append((i, j, i - 1))
+                self.counters.glove += j - i
+                i = j
         out.end = i
         return out
 

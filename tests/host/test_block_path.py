@@ -548,3 +548,26 @@ def _frames_above_threshold(cal: Any) -> list[Any]:
     for i in range(200):
         out.append(sc_.push_skeleton(synth.skeleton(timestamp=i / 30, arm="right", **pose)))
     return out
+
+
+def test_wrist_key_codes_are_the_wrist_key() -> None:
+    """The column form of the scorer's wrist key: equal codes exactly where the keys
+    are equal, on RULA's band edges and the plausible range's, NaN and beyond."""
+    from ergoglove.ergonomics import scoring
+    from ergoglove.ergonomics.scoring import ScoringConfig
+
+    r = scoring._FrameRules(ScoringConfig())
+    edges = [0.0, r.w_neutral, -r.w_neutral, 15.0, -15.0, r.w_dev, -r.w_dev, r.w_end,
+             -r.w_end, r.wf_lo, r.wf_hi, r.wd_lo, r.wd_hi, r.wt_abs, -r.wt_abs, np.nan,
+             np.inf]
+    edges += [np.nextafter(e, d) for e in edges[:15] for d in (-np.inf, np.inf)]
+    rng = np.random.default_rng(3)
+    pick = rng.choice(np.array(edges + list(rng.uniform(-120, 120, 40))), size=(6000, 3))
+    codes = scoring.wrist_key_codes(pick[:, 0], pick[:, 1], pick[:, 2], r).tolist()
+    keys = [scoring._wrist_key(a, b, c, r, 0) for a, b, c in pick.tolist()]
+    by_key: dict[object, int] = {}
+    by_code: dict[int, object] = {}
+    for k, c in zip(keys, codes, strict=True):
+        assert by_key.setdefault(k, c) == c, (k, c)
+        assert by_code.setdefault(c, k) == k, (k, c)
+    assert len(by_key) >= 10

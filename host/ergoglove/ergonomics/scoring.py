@@ -815,6 +815,23 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
 
 
+def wrist_key_codes(wf: npt.NDArray[np.float64], wd: npt.NDArray[np.float64],
+                    wt: npt.NDArray[np.float64], r: _FrameRules) -> npt.NDArray[np.int64]:
+    """:func:`_wrist_key` of a column of wrist angles (a glove that is present), as
+    ints: equal codes for equal keys and only for them (``tests/host/
+    test_block_path.py`` holds the two together on the band edges, NaN, out of range).
+    The same comparisons on columns, RULA's step 3 by ``rula.wrist_score_array``."""
+    with np.errstate(invalid="ignore"):
+        implausible = ((wf < r.wf_lo) | (wf > r.wf_hi) | (wd < r.wd_lo) | (wd > r.wd_hi)
+                       | (np.abs(wt) > r.wt_abs)
+                       | ~(np.isfinite(wf) & np.isfinite(wd) & np.isfinite(wt)))
+        w_dev = np.abs(wd) > r.w_dev
+        w_flex = np.where(implausible | (np.abs(wf) <= r.w_neutral), 0.0, wf)
+        w_end = np.abs(wt) > r.w_end
+    step = rula.wrist_score_array(w_flex, w_dev)
+    return np.where(implausible, 0, 8 + 4 * step + 2 * w_dev + w_end)
+
+
 # What the scorer reads of a skeleton frame besides its joints: up, mirrored, and
 # whether its neck anchors the shoulder raise (angles.neck_is_anchor).
 SkeletonFlags = tuple[tuple[float, float, float], bool, bool]
@@ -1000,16 +1017,12 @@ class StreamScorer:
 
     def wrist_keys(self, g: GloveColumns) -> list[int]:
         """One int per row of :meth:`prepare_glove_columns` standing for
-        :func:`_wrist_key` of its wrist angles (all the score reads of them; -1 for a
+        :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
         refused row): glove samples with equal codes and equal other inputs score the
-        same (Pipeline.push_block's runs).  The key of a glove that is present (a
-        glove sample's own frame: its age is 0)."""
-        r = self._rules
-        key = _wrist_key
-        ids: dict[tuple[bool, ...], int] = {}
-        get = ids.setdefault
-        return [get(key(f, d, w, r, 0), len(ids)) if ok else -1
-                for f, d, w, ok in zip(g.flexion, g.deviation, g.twist, g.ok, strict=True)]
+        same (Pipeline.push_block's runs)."""
+        codes = wrist_key_codes(np.array(g.flexion), np.array(g.deviation),
+                                np.array(g.twist), self._rules)
+        return np.where(g.ok, codes, -1).tolist()
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
