@@ -74,6 +74,7 @@ from .causes import (
     Response,
     active_causes,
     active_causes_scalar,
+    active_wrist_causes,
     response,
     window_response,
 )
@@ -386,15 +387,13 @@ class Assistant:
                     ) -> npt.NDArray[np.int64]:
         """What :meth:`update` reads of a column of wrist angles, as one code per
         frame: its cause tests of causes 5 and 6 (active, and held within the
-        hysteresis), by causes.active_causes (active_causes_scalar's comparisons on
-        columns).  Frames whose codes and other inputs are equal are alike to it."""
+        hysteresis), by causes.active_wrist_causes (active_causes' own columns for
+        them).  Frames whose codes and other inputs are equal are alike to it."""
         fl = np.asarray(flexion, dtype=np.float64)
         up = np.asarray(sagittal_up, dtype=np.float64)
-        nan = np.full(fl.shape, _NAN)
-        ca = CauseAngles(nan, nan, nan, nan, fl, up)
-        act = active_causes(ca, self.config.window)[..., 4:]
-        held = active_causes(ca, self._hold)[..., 4:] if self.config.hysteresis_deg else act
-        return act[..., 0] + 2 * act[..., 1] + 4 * held[..., 0] + 8 * held[..., 1]
+        act = active_wrist_causes(fl, up, self.config.window)
+        held = active_wrist_causes(fl, up, self._hold) if self.config.hysteresis_deg else act
+        return act[0] + 2 * act[1] + 4 * held[0] + 8 * held[1]
 
     def _response(self, cause: Cause, ca: CauseAngles) -> Response:
         return _respond(self.config, self.calibration, cause, ca, self._s)

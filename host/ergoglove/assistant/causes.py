@@ -126,11 +126,19 @@ def active_causes(angles: CauseAngles, th: CauseThresholds) -> BoolArray:
             (np.asarray(angles.beta_s) < th.elbow_min_deg)
             | (np.asarray(angles.beta_s) > th.elbow_max_deg),
             np.abs(angles.beta_t) > th.forearm_lateral_deg,
-            np.abs(angles.wrist_flexion) > th.wrist_flexion_deg,
-            np.abs(angles.wrist_up) > th.wrist_deviation_deg,
+            *active_wrist_causes(angles.wrist_flexion, angles.wrist_up, th),
         ]
     shape = np.broadcast_shapes(*(np.shape(c) for c in cols))
     return np.stack([np.broadcast_to(c, shape) for c in cols], axis=-1)
+
+
+def active_wrist_causes(wrist_flexion: npt.ArrayLike, wrist_up: npt.ArrayLike,
+                        th: CauseThresholds) -> tuple[BoolArray, BoolArray]:
+    """Causes 5 and 6 of :func:`active_causes` (its last two columns) alone, for a
+    column of wrist angles (Assistant.wrist_codes)."""
+    with np.errstate(invalid="ignore"):
+        return (np.abs(wrist_flexion) > th.wrist_flexion_deg,
+                np.abs(wrist_up) > th.wrist_deviation_deg)
 
 
 def active_causes_scalar(
