@@ -13,9 +13,14 @@ no objects: what building the samples costs), (b) receiver + stream bookkeeping
 (unwrapping, gaps, clock fit, rates: what a GloveStream does per sample) against the
 text decoder + the same bookkeeping, and the share of one core needed for a 921600-baud
 link full of SAMPLE frames (2880 samples/s, SPEC 5), and (c) the whole host chain, bytes
--> decision (receiver, tracker, glove clock, StreamScorer, Assistant), against the same
-chain with the scorer scoring every sample afresh (its reference path, same outputs) and
-against the goal of issue 18 (1e5 samples/s on one core).
+-> decision (receiver, tracker, glove clock, StreamScorer, Assistant): (c1) on the glove
+stream alone (issue 18 point 4; GLOVE_CHAIN) on the block path with no per-sample
+objects (Pipeline.push_block) against the same chain with an object per sample and
+against the block path with a Step per sample, and against the goal of issue 18 (1e5
+samples/s on one core); (c2) with 30 Hz camera frames beside the glove, as a live
+session runs (both arms' skeleton scoring per frame: no per-frame scorer reaches 1e5
+glove samples/s there), against the same chain scoring every sample afresh (its
+reference path, same outputs), one sample at a time, and the goal.
 
     python bench/bench_decoder.py [--samples N] [--chunk BYTES] [--json PATH]
 """
@@ -195,6 +200,7 @@ def chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
 GLOVE_CHAIN = ("glove stream: receiver, tracker, glove clock, scorer, assistant; one "
                "camera frame at the start, the arms held from it, the wrist moving")
 HOLD_S = 1e6
+BIG_READ = 65536
 
 
 def glove_chain_inputs(n: int, chunk: int) -> tuple[list[bytes], object]:
@@ -277,6 +283,56 @@ def glove_chain(cs: list[bytes], setup: object, mode: str = "columns",
                 i = res.end
         n += m
     return n
+
+
+GLOVE_STAGES = ("feed_block", "add_block", "prepare_block (glove clock, kernels)",
+                "run codes (wrist keys, assistant's wrist codes)",
+                "push_block (pushes, runs, decisions)")
+
+
+def glove_chain_upto(cs: list[bytes], setup: object, stages: int) -> tuple[int, int]:
+    """glove_chain's columns mode cut after its first ``stages`` GLOVE_STAGES; returns
+    (samples, samples pushed one by one)."""
+    pipe = _glove_pipeline(setup)
+    rx = Receiver(synchronised=True)
+    tr = SampleTracker()
+    n = pushed = 0
+    for c in cs:
+        rows, _ = rx.feed_block(c)
+        n += len(rows)
+        if stages < 2:
+            continue
+        cols = tr.add_block(rows, rows["t_us"] * 1e-6)
+        if stages < 3:
+            continue
+        block = pipe.prepare_block(cols)  # type: ignore[attr-defined]
+        if stages < 4:
+            continue
+        pipe._block_codes(block)  # type: ignore[attr-defined]
+        if stages < 5:
+            continue
+        i = 0
+        while i < len(cols):
+            res = pipe.push_block(block, i)  # type: ignore[attr-defined]
+            for _, d in res.decisions:
+                pipe.robot_done(d.id)  # type: ignore[attr-defined]
+            pushed += res.pushed
+            i = res.end
+    return n, pushed
+
+
+def glove_breakdown(cs: list[bytes], setup: object, repeat: int) -> tuple[list[float], float]:
+    """Microseconds per sample of each GLOVE_STAGES (as :func:`breakdown`) and the
+    share of samples push_block pushed one by one."""
+    best = [0.0] + [math.inf] * len(GLOVE_STAGES)
+    share = 0.0
+    for _ in range(repeat):
+        for k in range(1, len(GLOVE_STAGES) + 1):
+            t0 = time.process_time()
+            n, pushed = glove_chain_upto(cs, setup, k)
+            best[k] = min(best[k], (time.process_time() - t0) / n * 1e6)
+            share = pushed / n
+    return [b - a for a, b in zip(best, best[1:], strict=False)], share
 
 
 def decode_to_decision_block(cs: list[bytes], setup: object, stop: int = 9) -> int:
@@ -472,11 +528,51 @@ def main() -> int:
                             n_chain, max(1, a.repeat // 2))
     block_parts = [1e6 / best_rate(lambda cs, k=k: decode_to_decision_block(cs, setup, k),
                                    chain_cs, n_chain, a.repeat) for k in (1, 2, 3)]
+    # The glove stream's chain (issue 18 point 4), its three forms measured in turn
+    # each round; they must make the same decisions at the same samples.
+    g_cs, g_setup = glove_chain_inputs(n_chain, a.chunk)
+    seen: dict[str, list[float]] = {m: [] for m in ("columns", "steps", "objects")}
+    for m, d in seen.items():
+        glove_chain(g_cs, g_setup, m, d)
+    assert seen["columns"] == seen["steps"] == seen["objects"] and seen["columns"], seen
+    g_rate = {m: 0.0 for m in seen}
+    for _ in range(max(1, a.repeat // 2)):
+        for m in g_rate:
+            g_rate[m] = max(g_rate[m], best_rate(lambda cs, m=m: glove_chain(cs, g_setup, m),
+                                                 g_cs, n_chain, 1))
+    # the same stream in 64 KiB reads (a backlog, a replay's file reads): the per-read
+    # numpy calls spread over 16x more samples
+    big_cs = chunks(b"".join(g_cs), BIG_READ)
+    g_big = {m: 0.0 for m in ("columns", "objects")}
+    for _ in range(max(1, a.repeat // 2)):
+        for m in g_big:
+            g_big[m] = max(g_big[m], best_rate(lambda cs, m=m: glove_chain(cs, g_setup, m),
+                                               big_cs, n_chain, 1))
+    g_what = GLOVE_CHAIN + (f"; --arm {ARM}" if ARM else "")
+    g_name = ("host chain bytes -> decision, glove stream, block path, no per-sample "
+              f"objects ({g_what})")
     cmd = "python bench/bench_decoder.py" + (f" --arm {ARM}" if ARM else "")
     chain_what = CHAIN + (f"; --arm {ARM}" if ARM else "")
     text_base = (f"text decoder, same typed Samples ({len(txt) / a.samples:.0f} B/sample "
                  "lines)")
     figures = [
+        Figure(g_name, g_rate["columns"], "samples/s", "the same chain, an object per sample "
+               "(Receiver.feed, SampleTracker.add, Sample, GloveSample, push_sample, a Step)",
+               g_rate["objects"], "higher", cmd),
+        Figure(f"{g_name}, against a Step per sample", g_rate["columns"], "samples/s",
+               "the same chain on the block path with a Step per sample "
+               "(push_block_sample)", g_rate["steps"], "higher", cmd),
+        Figure(f"{g_name}, against the goal of issue 18", g_rate["columns"], "samples/s",
+               "goal of issue 18 (one core)", 1e5, "higher", cmd),
+        Figure(f"{g_name}, {BIG_READ // 1024} KiB reads", g_big["columns"], "samples/s",
+               "the same chain and reads, an object per sample", g_big["objects"], "higher",
+               cmd),
+        Figure(f"{g_name}, {BIG_READ // 1024} KiB reads, against the goal of issue 18",
+               g_big["columns"], "samples/s", "goal of issue 18 (one core)", 1e5, "higher",
+               cmd),
+        Figure(f"host chain bytes -> decision, glove stream, an object per sample "
+               f"({g_what}), against the goal of issue 18", g_rate["objects"], "samples/s",
+               "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure(f"host decoder throughput (COBS {COBS_IMPL}, CRC, typed samples)", dec,
                "samples/s", text_base, base, "higher", cmd),
         Figure("host decoder throughput, against its framing alone", dec, "samples/s",
@@ -487,20 +583,22 @@ def main() -> int:
                "columns, no per-sample objects)", block, "samples/s",
                "the same, an object per sample (Receiver.feed + SampleTracker.add)", full,
                "higher", cmd),
-        Figure(f"host chain bytes -> decision ({chain_what})", chain,
+        Figure(f"host chain bytes -> decision, glove + camera ({chain_what})", chain,
                "samples/s", "the same chain scoring every sample afresh (no score reuse)",
                chain_ref, "higher", cmd),
-        Figure(f"host chain bytes -> decision ({chain_what}), read chunks against one by one",
+        Figure(f"host chain bytes -> decision, glove + camera ({chain_what}), read chunks "
+               "against one by one",
                chain, "samples/s", "the same chain, every sample through push_sample alone "
                "(no prepare_samples)", chain_one, "higher", cmd),
-        Figure(f"host chain bytes -> decision, block path, no per-sample objects but a "
-               f"Step ({chain_what})", chain_block, "samples/s",
+        Figure(f"host chain bytes -> decision, glove + camera, block path with a Step "
+               f"per sample ({chain_what})", chain_block, "samples/s",
                "the same chain, an object per sample (Sample, GloveSample; push_sample)",
                chain, "higher", cmd),
-        Figure(f"host chain bytes -> decision, block path, no per-sample objects but a "
-               f"Step ({chain_what}), against the goal of issue 18", chain_block,
+        Figure(f"host chain bytes -> decision, glove + camera, block path with a Step "
+               f"per sample ({chain_what}), against the goal of issue 18", chain_block,
                "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
-        Figure(f"host chain bytes -> decision ({chain_what}), against the goal of issue 18",
+        Figure(f"host chain bytes -> decision, glove + camera ({chain_what}), against the "
+               "goal of issue 18",
                chain, "samples/s", "goal of issue 18 (one core)", 1e5, "higher", cmd),
         Figure("host decoder throughput against a full 921600-baud link", dec, "samples/s",
                "921600 baud 8N1 full of 32-byte SAMPLE frames", LINK, "higher", cmd),
@@ -512,6 +610,11 @@ def main() -> int:
                "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
+    g_parts, g_share = glove_breakdown(g_cs, g_setup, a.repeat)
+    print("glove stream chain, block path, us per glove sample: " + ", ".join(
+        f"{name} {us:.1f}" for name, us in zip(GLOVE_STAGES, g_parts, strict=True))
+        + f"; sum {sum(g_parts):.1f} (1e5 samples/s is 10 us); {100 * g_share:.1f} % of "
+        "the samples pushed one by one")
     parts = breakdown(chain_cs, setup, n_chain, a.repeat)
     print("host chain, us per glove sample (process time; each stage the difference of "
           "the chain cut after it): " + ", ".join(

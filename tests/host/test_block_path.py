@@ -571,3 +571,23 @@ def test_wrist_key_codes_are_the_wrist_key() -> None:
         assert by_key.setdefault(k, c) == c, (k, c)
         assert by_code.setdefault(c, k) == k, (k, c)
     assert len(by_key) >= 10
+
+
+def test_the_glove_chain_bench_keeps_deciding_alike(monkeypatch: pytest.MonkeyPatch) -> None:
+    """bench_decoder's glove-stream chain makes the same decisions at the same times in
+    its three forms (columns, a Step per sample, objects), several of them (the robot
+    completes each), and the columns form pushes a small share of the samples."""
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.syspath_prepend(str(root / "bench"))
+    import bench_decoder
+
+    cs, setup = bench_decoder.glove_chain_inputs(800, 4096)
+    seen = {}
+    for mode in ("columns", "steps", "objects"):
+        d: list[float] = []
+        assert bench_decoder.glove_chain(cs, setup, mode, d) == 800
+        seen[mode] = d
+    assert seen["columns"] == seen["steps"] == seen["objects"]
+    assert len(seen["columns"]) >= 4  # a transient (1 s) or so each, over 8 s
+    n, pushed = bench_decoder.glove_chain_upto(cs, setup, len(bench_decoder.GLOVE_STAGES))
+    assert n == 800 and pushed < 0.4 * n, pushed
