@@ -269,7 +269,8 @@ class Assistant:
     def quiet_until(self) -> float:
         """The assistant's own timers, read: for frames with the same inputs as the
         last :meth:`update`'s frame (everything it reads but ``t``: problems, angles,
-        wrist, scores, arm) at increasing times ``t`` below the returned data time,
+        wrist, scores, arm; ``now`` left to default to ``t``, as the pipeline calls it)
+        at increasing times ``t`` below the returned data time,
         update() returns None and changes nothing, ``status`` included (``inf``: not
         by itself; ``-inf``: unknown, call update).  A little early rather than late
         (1 us before the timer's own test could pass, whatever its rounding), so a
