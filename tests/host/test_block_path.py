@@ -515,9 +515,9 @@ def test_push_block_short_blocks_go_one_by_one(scored: Any) -> None:
 
 
 def test_quiet_until_follows_the_timers() -> None:
-    """The assistant's query of its own timers: after a frame above the threshold it is
-    quiet until the transient can pass (never after the time update() would act),
-    forever below the threshold, and 'unknown' after done()."""
+    """The assistant's query of its own timers: every frame before the time it gives
+    changes nothing (no decision, the same status), the decision comes at or after
+    it; 'unknown' (-inf) before any frame and after a decision."""
     from ergoglove.assistant import Assistant
 
     cal, _ = rec_synth.calibration()
@@ -525,16 +525,21 @@ def test_quiet_until_follows_the_timers() -> None:
     assert a.quiet_until() == -np.inf
     frames = _frames_above_threshold(cal)
     a.update(frames[0])
-    t_decide = None
+    status, q = a.status, a.quiet_until()
+    quiet = finite = 0
     for f in frames[1:]:
-        q = a.quiet_until()
         d = a.update(f)
+        if f.t < q:
+            quiet += 1
+            assert d is None and a.status == status, (f.t, q)
         if d is not None:
-            t_decide = f.t
-            assert q <= f.t
+            assert q <= f.t < q + 0.1  # within a frame (1/30 s) of the transient's end
             break
-        assert f.t < q or q <= f.t  # a frame before q must change nothing (tested above)
-    assert t_decide is not None
+        status, q = a.status, a.quiet_until()
+        finite += np.isfinite(q)
+    else:
+        raise AssertionError("no decision")
+    assert quiet > 20 and finite > 20
     assert a.quiet_until() == -np.inf  # the next frame says "executing"
 
 
