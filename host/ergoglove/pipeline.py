@@ -578,12 +578,10 @@ class Pipeline:
             return None
         if not block._codes:
             wk = self.scorer.wrist_keys(g)
-            ac = self.assistant.wrist_codes(g.flexion, np.negative(g.deviation)).tolist()
-            code = [k * 16 + c if k >= 0 and v else -1
-                    for k, c, v in zip(wk, ac, block.valid, strict=True)]
-            arr = np.array(code)
+            ac = self.assistant.wrist_codes(g.flexion, np.negative(g.deviation))
+            arr = np.where((wk >= 0) & np.array(block.valid), wk * 16 + ac, -1)
             breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
-            block._codes.append((code, breaks))
+            block._codes.append((arr.tolist(), breaks))
         return block._codes[0]
 
     def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],

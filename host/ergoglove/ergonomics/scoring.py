@@ -1015,14 +1015,14 @@ class StreamScorer:
         return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(),
                             (ok_h & ok_f).tolist())
 
-    def wrist_keys(self, g: GloveColumns) -> list[int]:
+    def wrist_keys(self, g: GloveColumns) -> npt.NDArray[np.int64]:
         """One int per row of :meth:`prepare_glove_columns` standing for
         :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
         refused row): glove samples with equal codes and equal other inputs score the
         same (Pipeline.push_block's runs)."""
         codes = wrist_key_codes(np.array(g.flexion), np.array(g.deviation),
                                 np.array(g.twist), self._rules)
-        return np.where(g.ok, codes, -1).tolist()
+        return np.where(g.ok, codes, -1)
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
