@@ -413,7 +413,7 @@ def test_push_block_equals_sample_by_sample(scored: Any, chunk: int, arm: Any,
         assert pushed < 0.8 * glove, (pushed, glove)
 
 
-def test_push_block_without_robot_done_and_timeouts(scored: Any) -> None:
+def test_push_block_executing_without_robot_done_and_expiring(scored: Any) -> None:
     """Decisions left executing (no robot_done: the assistant's 'executing' wait) and
     an execution timeout (its own timer, due between samples)."""
     from ergoglove.assistant import AssistantConfig
