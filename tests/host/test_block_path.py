@@ -10,6 +10,7 @@ samples, and samples with a sensor not VALID or RESET_SEEN."""
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 from typing import Any
@@ -305,6 +306,11 @@ def _feed(pipe: Pipeline, data: bytes, skeletons: list[tuple[float, Any]], chunk
 
     def emit(step: Step | None) -> None:
         out.append(_fields(step))
+        if step is not None and step.both is not None:  # both arms' frames too
+            b = step.both
+            out.append((b.t, b.working_arm, b.working_reason, b.choice, b.side_by_side,
+                        *(_fields(dataclasses.replace(step, frame=f)) for f in (b.right,
+                                                                                 b.left))))
         if done and step is not None and step.decision is not None:
             pipe.robot_done(step.decision.id)
 
