@@ -244,6 +244,8 @@ class GloveClock:
         est = self._est
         idx = np.floor_divide(device_s, est.bin_s)
         starts = run_starts(idx)
+        back = (np.flatnonzero(device_s[1:] < device_s[:-1]) + 1).tolist()  # back at k
+        off = host_s - device_s
         call = self.__call__
         for a, b in zip(starts, [*starts[1:], n], strict=True):
             out[a] = call(float(device_s[a]), float(host_s[a]))
@@ -251,11 +253,12 @@ class GloveClock:
                 continue
             dev = device_s[a + 1: b]
             fit = est.estimate()
-            if len(est._bins) <= 2 or fit is None or bool((np.diff(device_s[a:b]) < 0).any()):
+            k = bisect.bisect_right(back, a)
+            if len(est._bins) <= 2 or fit is None or (k < len(back) and back[k] < b):
                 for j in range(a + 1, b):
                     out[j] = call(float(device_s[j]), float(host_s[j]))
                 continue
-            est.add_many(dev, host_s[a + 1: b])
+            est.add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
             t = fit.device_to_host(dev)  # type: ignore[arg-type]
             last = self._last
             assert last is not None

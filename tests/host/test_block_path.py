@@ -201,6 +201,10 @@ def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
     host = dev * (1 + 40e-6) + 100.0 + rng.exponential(0.003, n)  # host time goes on
     dev[4000:] -= 35.0  # the device restarted: its clock back
     dev[5000:] -= 0.015  # and again, back by 5 ms: inside one bin
+    # back by 2 ms at a bin's second sample (its first ~5 ms into the bin)
+    k = next(i for i in range(5200, n) if dev[i] // 0.5 != dev[i - 1] // 0.5
+             and dev[i] % 0.5 >= 0.004)
+    dev[k + 1:] -= 0.012
     reads = np.arange(n) // per_read
     host = np.maximum.reduceat(host, np.r_[0, np.flatnonzero(np.diff(reads)) + 1])[reads]
     host[2000:2100] -= 0.5  # the host's stamps step back: the forced increase acts

@@ -78,10 +78,14 @@ class ClockEstimator:
         off = host_s - device_s
         idx = np.floor_divide(device_s, self.bin_s)  # numpy's float // is Python's
         starts = run_starts(idx)
-        add = self.add
         for a, b in zip(starts, [*starts[1:], n], strict=True):
-            j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
-            add(float(device_s[j]), float(host_s[j]))
+            self.add_min(device_s, host_s, off, a, b)
+
+    def add_min(self, device_s: np.ndarray, host_s: np.ndarray, off: np.ndarray, a: int,
+                b: int) -> None:
+        """add_many of pairs ``a:b``, all in one bin (``off``: host - device)."""
+        j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
+        self.add(float(device_s[j]), float(host_s[j]))
 
     def estimate(self) -> ClockEstimate | None:
         if self._cache is not None:
