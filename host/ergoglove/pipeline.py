@@ -327,6 +327,7 @@ class PreparedBlock:
     valid: list[bool]
     glove: GloveColumns | None
     cols: SampleColumns
+    valid_array: npt.NDArray[np.bool_] | None = None  # ``valid`` as the array it came from
     # push_block's run codes, computed at its first call (the scorer's and the
     # assistant's readings of the wrist; -1 where a sample is not scored)
     _codes: list[tuple[list[int], list[int]]] = field(default_factory=list)
@@ -512,10 +513,10 @@ class Pipeline:
         rows = cols.rows
         times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
         valid = (((rows["hand_flags"] & _VALID) != 0)
-                 & ((rows["forearm_flags"] & _VALID) != 0)).tolist()
+                 & ((rows["forearm_flags"] & _VALID) != 0))
         prepared = (self.scorer.prepare_glove_columns(cols.hand_quat, cols.forearm_quat)
                     if len(rows) >= CHUNK_MIN_SAMPLES else None)
-        return PreparedBlock(times.tolist(), valid, prepared, cols)
+        return PreparedBlock(times.tolist(), valid.tolist(), prepared, cols, valid)
 
     def push_block_sample(self, block: PreparedBlock, i: int) -> tuple[float, Step | None]:
         """:meth:`push_sample` of the block's ``i``-th sample (the same outputs: tests/host/
@@ -581,8 +582,10 @@ class Pipeline:
             return None
         if not block._codes:
             wk = self.scorer.wrist_keys(g)
-            ac = self.assistant.wrist_codes(g.flexion, np.negative(g.deviation))
-            arr = np.where((wk >= 0) & np.array(block.valid), wk * 16 + ac, -1)
+            fl, de, _, _ = g.arrays
+            ac = self.assistant.wrist_codes(fl, np.negative(de))
+            valid = block.valid_array if block.valid_array is not None else block.valid
+            arr = np.where((wk >= 0) & valid, wk * 16 + ac, -1)
             breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
             block._codes.append((arr.tolist(), breaks))
         return block._codes[0]

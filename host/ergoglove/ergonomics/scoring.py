@@ -851,13 +851,17 @@ GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
 class GloveColumns:
     """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
     (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
-    ``ok``: False where push_glove would refuse the sample)."""
+    ``ok``: False where push_glove would refuse the sample; ``arrays``: the wrist
+    angles and ``ok`` as the arrays they came from, for the column readers - wrist_keys,
+    Assistant.wrist_codes - which would otherwise turn the lists back into arrays)."""
 
     forearm: list[list[float]]
     flexion: list[float]
     deviation: list[float]
     twist: list[float]
     ok: list[bool]
+    arrays: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                  npt.NDArray[np.float64], npt.NDArray[np.bool_]]
 
     def row(self, i: int) -> GloveRow | None:
         """The i-th row of :meth:`StreamScorer.prepare_gloves` (the same floats)."""
@@ -1008,21 +1012,22 @@ class StreamScorer:
         qf = np.asarray(q_forearm, dtype=np.float64)
         if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
             raise ValueError(f"q_hand {qh.shape} and q_forearm {qf.shape}: expected (N, 4)")
-        uh, ok_h = sc.unit_rows(qh)
-        uf, ok_f = sc.unit_rows(qf)
+        n = len(qh)  # both sensors' rows through one unit_rows (row by row: the same)
+        u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
+        uh, uf = u[:n], u[n:]
         with np.errstate(invalid="ignore"):
             fl, de, tw = self._wrist.angles_many(uh, uf)
-        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(),
-                            (ok_h & ok_f).tolist())
+        ok = ok_hf[:n] & ok_hf[n:]
+        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(), ok.tolist(),
+                            (fl, de, tw, ok))
 
     def wrist_keys(self, g: GloveColumns) -> npt.NDArray[np.int64]:
         """One int per row of :meth:`prepare_glove_columns` standing for
         :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
         refused row): glove samples with equal codes and equal other inputs score the
         same (Pipeline.push_block's runs)."""
-        codes = wrist_key_codes(np.array(g.flexion), np.array(g.deviation),
-                                np.array(g.twist), self._rules)
-        return np.where(g.ok, codes, -1)
+        fl, de, tw, ok = g.arrays
+        return np.where(ok, wrist_key_codes(fl, de, tw, self._rules), -1)
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
