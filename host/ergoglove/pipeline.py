@@ -262,7 +262,10 @@ class GloveClock:
             t = fit.device_to_host(dev)  # type: ignore[arg-type]
             last = self._last
             assert last is not None
-            if t[0] <= last or bool((np.diff(t) <= 0).any()):
+            # a linear map of increasing times: only t[0] can fall back, the rest only
+            # by rounding near a -1e6 ppm drift; t[1:] <= t[:-1] wherever diff(t) <= 0
+            # (no np.diff call per bin), and the loop, __call__'s own rule, decides
+            if t[0] <= last or bool((t[1:] <= t[:-1]).any()):
                 step = self.min_step_s
                 tl = t.tolist()
                 for j, tj in enumerate(tl):
