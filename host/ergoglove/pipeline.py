@@ -15,6 +15,7 @@ receive times are inputs too, and recorded).
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import types
@@ -34,12 +35,18 @@ from .ergonomics.scalar import frozen_builder
 from .ergonomics.scoring import (
     DEFAULT_SMOOTHING,
     ArmFrame,
+    GloveColumns,
     GloveRow,
     ScoringConfig,
     StreamScorer,
 )
-from .stream.clock import ClockEstimator
+from .ergonomics.wrist import WristAngles
+from .protocol.messages import Flag
+from .stream.clock import ClockEstimator, run_starts
+from .stream.tracker import SampleColumns
 from .stream.types import GloveSample
+
+_VALID = int(Flag.VALID)
 
 StepKind = Literal["glove", "skeleton"]
 
@@ -220,6 +227,57 @@ class GloveClock:
         self._est.reset()
         self._last_device = None
 
+    def many(self, device_s: npt.NDArray[np.float64], host_s: npt.NDArray[np.float64]
+             ) -> npt.NDArray[np.float64]:
+        """``[self(d, h) for d, h in zip(device_s, host_s)]`` as an array, the same bits.
+        The estimate can change only when a sample opens a new bin (with more than two
+        bins the fit leaves the filling bin out), so per bin the first sample goes
+        through ``__call__`` and the rest share its estimate: ClockEstimator.add_many,
+        ClockEstimate.device_to_host on the column (the same operations in the same
+        order), the forced increase written out only where it acts.  While the fit has
+        two bins or fewer, or where device time goes back, every sample takes
+        ``__call__``."""
+        n = len(device_s)
+        out = np.empty(n)
+        if not n:
+            return out
+        est = self._est
+        idx = np.floor_divide(device_s, est.bin_s)
+        starts = run_starts(idx)
+        back = (np.flatnonzero(device_s[1:] < device_s[:-1]) + 1).tolist()  # back at k
+        off = host_s - device_s
+        call = self.__call__
+        for a, b in zip(starts, [*starts[1:], n], strict=True):
+            out[a] = call(float(device_s[a]), float(host_s[a]))
+            if b - a == 1:
+                continue
+            dev = device_s[a + 1: b]
+            fit = est.estimate()
+            k = bisect.bisect_right(back, a)
+            if len(est._bins) <= 2 or fit is None or (k < len(back) and back[k] < b):
+                for j in range(a + 1, b):
+                    out[j] = call(float(device_s[j]), float(host_s[j]))
+                continue
+            est.add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
+            t = fit.device_to_host(dev)  # type: ignore[arg-type]
+            last = self._last
+            assert last is not None
+            # a linear map of increasing times: only t[0] can fall back, the rest only
+            # by rounding near a -1e6 ppm drift; t[1:] <= t[:-1] wherever diff(t) <= 0
+            # (no np.diff call per bin), and the loop, __call__'s own rule, decides
+            if t[0] <= last or bool((t[1:] <= t[:-1]).any()):
+                step = self.min_step_s
+                tl = t.tolist()
+                for j, tj in enumerate(tl):
+                    if tj <= last:
+                        tj = last + step
+                    tl[j] = last = tj
+                t = np.array(tl)
+            out[a + 1: b] = t
+            self._last = float(t[-1])
+            self._last_device = float(dev[-1])
+        return out
+
     def __call__(self, device_s: float, host_s: float) -> float:
         if self._last_device is not None and device_s < self._last_device:
             self._est.reset()  # the tracker saw a restart the caller did not report
@@ -260,6 +318,87 @@ class PreparedSamples:
     once (``rows[i]``: ``StreamScorer.prepare_gloves`` of the i-th sample)."""
 
     rows: list[GloveRow | None]
+
+
+@dataclass(frozen=True)
+class PreparedBlock:
+    """A block of tracked samples prepared by :meth:`Pipeline.prepare_block`: session
+    times, validity, the glove kernels' columns (``None`` for a short block) and the
+    columns they came from."""
+
+    times: list[float]
+    valid: list[bool]
+    glove: GloveColumns | None
+    cols: SampleColumns
+    valid_array: npt.NDArray[np.bool_] | None = None  # ``valid`` as the array it came from
+    # push_block's run codes, computed at its first call (the scorer's and the
+    # assistant's readings of the wrist; -1 where a sample is not scored)
+    _codes: list[tuple[list[int], list[int]]] = field(default_factory=list)
+
+
+@dataclass
+class BlockSteps:
+    """What :meth:`Pipeline.push_block` made of samples ``start..end-1`` of a block,
+    without an object per sample: their session times, the decisions with the
+    sample each came from, how many samples went through the pipeline one by one
+    (``pushed``; the others were alike to the sample before them).  :meth:`step`
+    builds the Step a sample gave, for a consumer that asks."""
+
+    block: PreparedBlock
+    start: int
+    end: int = 0
+    pushed: int = 0
+    decisions: list[tuple[int, Decision]] = field(default_factory=list)
+    # each sample pushed: its Step (or None); each run of samples alike to one pushed
+    # before it: (first, end, that sample)
+    _steps: dict[int, Step | None] = field(default_factory=dict)
+    _alike: list[tuple[int, int, int]] = field(default_factory=list)
+
+    @property
+    def times(self) -> list[float]:
+        return self.block.times[self.start: self.end]
+
+    def step(self, i: int) -> Step | None:
+        """The Step sample ``i`` of the block gave (as push_block_sample gives it)."""
+        if not self.start <= i < self.end:
+            raise IndexError(f"sample {i} is not in {self.start}..{self.end - 1}")
+        if i in self._steps:
+            return self._steps[i]
+        k = bisect.bisect_right(self._alike, (i, math.inf, 0)) - 1
+        a, b, src = self._alike[k]
+        assert a <= i < b
+        like = self._steps[src]
+        assert like is not None and self.block.glove is not None
+        return _alike_step(like, self.block.times[i], self.block.glove, i)
+
+    def arm_scores(self) -> npt.NDArray[np.int64]:
+        """RULA table A (the working arm's) per sample, -1 where none was scored."""
+        out = np.full(self.end - self.start, -1, np.int64)
+        for i, st in self._steps.items():
+            if st is not None:
+                out[i - self.start] = st.frame.scores.posture_a
+        for a, b, src in self._alike:
+            out[a - self.start: b - self.start] = out[src - self.start]
+        return out
+
+
+def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
+    """The Step of a glove sample alike to the one that gave ``like`` (the same
+    scores, problems, status; push_block's runs): that frame at ``t`` with sample
+    ``i``'s wrist, as the scorer would build it."""
+    def glove_arm(f: ArmFrame) -> ArmFrame:
+        return dataclasses.replace(f, t=t, glove_time=t, wrist=WristAngles(
+            np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])))
+
+    both = like.both
+    if both is None:
+        return dataclasses.replace(like, frame=glove_arm(like.frame))
+    r, left = both.right, both.left
+    r = glove_arm(r) if r.glove_time is not None else dataclasses.replace(r, t=t)
+    left = glove_arm(left) if left.glove_time is not None else dataclasses.replace(left, t=t)
+    nb = dataclasses.replace(both, t=t, right=r, left=left)
+    return dataclasses.replace(like, frame=r if like.frame.arm == "right" else left,
+                               both=nb)
 
 
 class Pipeline:
@@ -362,26 +501,143 @@ class Pipeline:
         ``prepared``: :meth:`prepare_samples` of the read chunk holding ``sample`` as its
         ``i``-th: the same outputs, with the chunk's glove kernels run once for all."""
         t = self.glove_clock(sample.t_us * 1e-6, sample.host_time)
-        if not (sample.hand.valid and sample.forearm.valid):
+        valid = sample.hand.valid and sample.forearm.valid
+        return t, self._push_timed(t, valid, None if prepared is None else prepared.rows[i],
+                                   sample.hand.quat, sample.forearm.quat)
+
+    def prepare_block(self, cols: SampleColumns) -> PreparedBlock:
+        """A block of tracked samples (SampleTracker.add_block) ready to push with
+        :meth:`push_block_sample`, no GloveSample objects: their session times at once
+        (``GloveClock.many``, the bits of one call per sample), which are valid, and
+        for a block of :data:`CHUNK_MIN_SAMPLES` or more the glove kernels
+        (``prepare_gloves``, as :meth:`prepare_samples`).  The clock runs ahead of the
+        pushes: only glove samples and :meth:`device_restarted` move it, so a block
+        holding an IDENTIFY is prepared in two parts."""
+        rows = cols.rows
+        times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
+        valid = (((rows["hand_flags"] & _VALID) != 0)
+                 & ((rows["forearm_flags"] & _VALID) != 0))
+        prepared = (self.scorer.prepare_glove_columns(cols.hand_quat, cols.forearm_quat)
+                    if len(rows) >= CHUNK_MIN_SAMPLES else None)
+        return PreparedBlock(times.tolist(), valid.tolist(), prepared, cols, valid)
+
+    def push_block_sample(self, block: PreparedBlock, i: int) -> tuple[float, Step | None]:
+        """:meth:`push_sample` of the block's ``i``-th sample (the same outputs: tests/host/
+        test_block_path.py); push them in order, anything else may come between."""
+        t = block.times[i]
+        if not block.valid[i]:
+            return t, self._push_timed(t, False, None, None, None)
+        row = None if block.glove is None else block.glove.row(i)
+        if row is not None:  # the quaternions serve only push_glove's refusal
+            return t, self._push_timed(t, True, row, None, None)
+        c = block.cols  # push_glove's own floats, as GloveSample's tuples hold them
+        return t, self._push_timed(t, True, None, tuple(c.hand_quat[i].tolist()),
+                                   tuple(c.forearm_quat[i].tolist()))
+
+    def push_block(self, block: PreparedBlock, start: int = 0, end: int | None = None
+                   ) -> BlockSteps:
+        """:meth:`push_block_sample` of samples ``start..end-1`` in order, nothing
+        between them, up to and including the first that gives a decision (the
+        result's ``end``: the caller acts on it - ``robot_done`` - and goes on from
+        there).  Exactly the same decisions at the same samples and the same state after
+        it (tests/host/test_block_path.py), without an object per sample: a sample goes
+        through push_block_sample when it may change anything; a run of samples alike
+        to the one pushed before them (the same wrist codes - all the scorer and the
+        assistant read of its wrist - the same skeleton staleness, no timer of the
+        assistant's due: ``Assistant.quiet_until``, and the scorers reusing their
+        score) is counted, and the sample after it pushed (it sets every state the run
+        would have: the glove's, the frames', the assistant's none) or, at the end or
+        before a sample that is not scored, the run's last.  Short blocks (no glove
+        columns) go one by one."""
+        n = len(block.times)
+        end = n if end is None else end
+        out = BlockSteps(block, start)
+        codes = self._block_codes(block)
+        steps = out._steps
+        i = start
+        while i < end:
+            _, step = self.push_block_sample(block, i)
+            steps[i] = step
+            out.pushed += 1
+            i += 1
+            if step is None:
+                continue
+            if step.decision is not None:
+                out.decisions.append((i - 1, step.decision))
+                break
+            if codes is None or i >= end:
+                continue
+            j = self._alike_end(block, codes, i - 1, end)
+            if j == end or codes[0][j] < 0:
+                j -= 1  # the run's last is pushed: the state after it (nothing follows
+                # in this call, or what follows is not scored and sets nothing)
+            if j > i:  # i..j-1 alike to i-1; j, pushed next, sets all they would have
+                out._alike.append((i, j, i - 1))
+                self.counters.glove += j - i
+                i = j
+        out.end = i
+        return out
+
+    def _block_codes(self, block: PreparedBlock) -> tuple[list[int], list[int]] | None:
+        """(code per sample, where the codes change) for push_block's runs."""
+        g = block.glove
+        if g is None:
+            return None
+        if not block._codes:
+            wk = self.scorer.wrist_keys(g)
+            fl, de, _, _ = g.arrays
+            ac = self.assistant.wrist_codes(fl, np.negative(de))
+            valid = block.valid_array if block.valid_array is not None else block.valid
+            arr = np.where((wk >= 0) & valid, wk * 16 + ac, -1)
+            breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
+            block._codes.append((arr.tolist(), breaks))
+        return block._codes[0]
+
+    def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],
+                   s: int, end: int) -> int:
+        """The first sample after ``s`` (at most ``end``) that may not be alike to
+        sample ``s``, just pushed."""
+        code, breaks = codes
+        if code[s] < 0:
+            return s + 1
+        scorers = (self.scorer,) if self.arms is None else (
+            self.arms.scorer("right"), self.arms.scorer("left"))
+        for sc_ in scorers:
+            last = sc_._last_score
+            if not sc_.reuse_scores or last is None or last[0] is None:
+                return s + 1  # scoring afresh, or the keep-alive (depends on the sample)
+        times = block.times
+        k = bisect.bisect_right(breaks, s)
+        j = breaks[k] if k < len(breaks) else len(code)
+        j = min(j, end, bisect.bisect_left(times, self.assistant.quiet_until(), s + 1, end))
+        sk_t = self.scorer._skeleton_t
+        if sk_t is not None and j > s + 1:
+            age = self.scorer._rules.skeleton_age
+            if not times[s] - sk_t > age:  # _compose's test; it turns once, at most
+                j = bisect.bisect_left(times, True, s + 1, j, key=lambda x: x - sk_t > age)
+        return j
+
+    def _push_timed(self, t: float, valid: bool, row: GloveRow | None,
+                    q_hand: Any, q_forearm: Any) -> Step | None:
+        """The one stateful part of a glove sample after its clock, for both entries:
+        not valid -> counted; no prepared row -> push_glove; else the prepared row."""
+        if not valid:
             self.counters.invalid_glove += 1
-            return t, None
-        if prepared is None:
-            return t, self.push_glove(t, sample.hand.quat, sample.forearm.quat)
+            return None
+        if row is None:
+            return self.push_glove(t, q_hand, q_forearm)
         try:
-            row = prepared.rows[i]
             if self.arms is not None:
-                both = self.arms.push_glove_prepared(t, row, sample.hand.quat,
-                                                     sample.forearm.quat)
+                both = self.arms.push_glove_prepared(t, row, q_hand, q_forearm)
             else:
-                frame = self.scorer.push_glove_prepared(t, row, sample.hand.quat,
-                                                        sample.forearm.quat)
+                frame = self.scorer.push_glove_prepared(t, row, q_hand, q_forearm)
         except ValueError as e:
             self._reject(f"glove at {t}: {e}")
-            return t, None
+            return None
         self.counters.glove += 1
         if self.arms is not None:
-            return t, self._both_step("glove", both)
-        return t, self._step("glove", frame)
+            return self._both_step("glove", both)
+        return self._step("glove", frame)
 
     def prepare_samples(self, samples: Sequence[GloveSample]) -> PreparedSamples | None:
         """The stateless glove work of a read chunk's samples (quaternion checks, wrist
@@ -425,6 +681,6 @@ class Pipeline:
         self.assistant.cancel(decision_id)
 
 
-__all__ = ["CHUNK_MIN_SAMPLES", "GloveClock", "Pipeline", "PipelineConfig",
-           "PipelineCounters", "PreparedSamples", "Step",
+__all__ = ["CHUNK_MIN_SAMPLES", "BlockSteps", "GloveClock", "Pipeline", "PipelineConfig",
+           "PipelineCounters", "PreparedBlock", "PreparedSamples", "Step",
            "config_to_json", "dataclass_from_json"]

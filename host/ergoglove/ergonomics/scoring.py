@@ -815,6 +815,23 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
 
 
+def wrist_key_codes(wf: npt.NDArray[np.float64], wd: npt.NDArray[np.float64],
+                    wt: npt.NDArray[np.float64], r: _FrameRules) -> npt.NDArray[np.int64]:
+    """:func:`_wrist_key` of a column of wrist angles (a glove that is present), as
+    ints: equal codes for equal keys and only for them (``tests/host/
+    test_block_path.py`` holds the two together on the band edges, NaN, out of range).
+    The same comparisons on columns, RULA's step 3 by ``rula.wrist_score_array``."""
+    with np.errstate(invalid="ignore"):
+        implausible = ((wf < r.wf_lo) | (wf > r.wf_hi) | (wd < r.wd_lo) | (wd > r.wd_hi)
+                       | (np.abs(wt) > r.wt_abs)
+                       | ~(np.isfinite(wf) & np.isfinite(wd) & np.isfinite(wt)))
+        w_dev = np.abs(wd) > r.w_dev
+        w_flex = np.where(implausible | (np.abs(wf) <= r.w_neutral), 0.0, wf)
+        w_end = np.abs(wt) > r.w_end
+    step = rula.wrist_score_array(w_flex, w_dev)
+    return np.where(implausible, 0, 8 + 4 * step + 2 * w_dev + w_end)
+
+
 # What the scorer reads of a skeleton frame besides its joints: up, mirrored, and
 # whether its neck anchors the shoulder raise (angles.neck_is_anchor).
 SkeletonFlags = tuple[tuple[float, float, float], bool, bool]
@@ -828,6 +845,36 @@ def skeleton_flags(skeleton: Skeleton) -> SkeletonFlags:
 # One glove sample's stateless inputs to the stream scorer: the normalised forearm
 # quaternion and the wrist angles (flexion, deviation, twist) in degrees.
 GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
+
+
+@dataclass(frozen=True, slots=True)
+class GloveColumns:
+    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
+    (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
+    ``ok``: False where push_glove would refuse the sample; ``arrays``: the wrist
+    angles and ``ok`` as the arrays they came from, for the column readers - wrist_keys,
+    Assistant.wrist_codes - which would otherwise turn the lists back into arrays)."""
+
+    forearm: list[list[float]]
+    flexion: list[float]
+    deviation: list[float]
+    twist: list[float]
+    ok: list[bool]
+    arrays: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                  npt.NDArray[np.float64], npt.NDArray[np.bool_]]
+
+    def row(self, i: int) -> GloveRow | None:
+        """The i-th row of :meth:`StreamScorer.prepare_gloves` (the same floats)."""
+        if not self.ok[i]:
+            return None
+        q = self.forearm[i]
+        return (q[0], q[1], q[2], q[3]), (self.flexion[i], self.deviation[i], self.twist[i])
+
+    def rows(self) -> list[GloveRow | None]:
+        return [((q[0], q[1], q[2], q[3]), a) if ok else None
+                for q, a, ok in zip(self.forearm, zip(self.flexion, self.deviation,
+                                                      self.twist, strict=True),
+                                    self.ok, strict=True)]
 
 
 class StreamScorer:
@@ -956,17 +1003,31 @@ class StreamScorer:
         columns instead of floats (``unit_rows``, ``ScalarWrist.angles_many``), so each
         row equals what ``push_glove`` computes for that sample, bit for bit; ``None``
         for a row ``push_glove`` would refuse (pushing it raises that same error)."""
+        return self.prepare_glove_columns(q_hand, q_forearm).rows()
+
+    def prepare_glove_columns(self, q_hand: npt.ArrayLike, q_forearm: npt.ArrayLike
+                              ) -> GloveColumns:
+        """:meth:`prepare_gloves` as columns (its rows on demand: GloveColumns.row)."""
         qh = np.asarray(q_hand, dtype=np.float64)
         qf = np.asarray(q_forearm, dtype=np.float64)
         if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
             raise ValueError(f"q_hand {qh.shape} and q_forearm {qf.shape}: expected (N, 4)")
-        uh, ok_h = sc.unit_rows(qh)
-        uf, ok_f = sc.unit_rows(qf)
+        n = len(qh)  # both sensors' rows through one unit_rows (row by row: the same)
+        u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
+        uh, uf = u[:n], u[n:]
         with np.errstate(invalid="ignore"):
             fl, de, tw = self._wrist.angles_many(uh, uf)
-        angles = zip(fl.tolist(), de.tolist(), tw.tolist(), strict=True)
-        return [((q[0], q[1], q[2], q[3]), a) if ok else None
-                for q, a, ok in zip(uf.tolist(), angles, (ok_h & ok_f).tolist(), strict=True)]
+        ok = ok_hf[:n] & ok_hf[n:]
+        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(), ok.tolist(),
+                            (fl, de, tw, ok))
+
+    def wrist_keys(self, g: GloveColumns) -> npt.NDArray[np.int64]:
+        """One int per row of :meth:`prepare_glove_columns` standing for
+        :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
+        refused row): glove samples with equal codes and equal other inputs score the
+        same (Pipeline.push_block's runs)."""
+        fl, de, tw, ok = g.arrays
+        return np.where(ok, wrist_key_codes(fl, de, tw, self._rules), -1)
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:

@@ -12,6 +12,14 @@ from __future__ import annotations
 import collections
 from dataclasses import dataclass
 
+import numpy as np
+
+
+def run_starts(x: np.ndarray) -> list[int]:
+    """Where each run of equal values of ``x`` starts (0 first; ``x`` not empty).
+    Without np.r_, whose indexing machinery cost more than the block's arithmetic."""
+    return [0, *(np.flatnonzero(x[1:] != x[:-1]) + 1).tolist()]
+
 
 @dataclass(frozen=True, slots=True)
 class ClockEstimate:
@@ -57,6 +65,27 @@ class ClockEstimator:
         while bins and bins[0][0] < idx - self.window_s / self.bin_s:
             bins.popleft()
         self._cache = None
+
+    def add_many(self, device_s: np.ndarray, host_s: np.ndarray) -> None:
+        """:meth:`add` of each pair in order, without a call per pair: of a run of pairs
+        in one bin only the first with the run's least ``host - device`` can change the
+        bins (add keeps a bin's minimum, the first on a tie), so add is called with that
+        pair alone - the same calls' end state, one call per bin instead of per sample.
+        ``device_s`` must not go backwards (the tracker resets at a restart first)."""
+        n = len(device_s)
+        if not n:
+            return
+        off = host_s - device_s
+        idx = np.floor_divide(device_s, self.bin_s)  # numpy's float // is Python's
+        starts = run_starts(idx)
+        for a, b in zip(starts, [*starts[1:], n], strict=True):
+            self.add_min(device_s, host_s, off, a, b)
+
+    def add_min(self, device_s: np.ndarray, host_s: np.ndarray, off: np.ndarray, a: int,
+                b: int) -> None:
+        """add_many of pairs ``a:b``, all in one bin (``off``: host - device)."""
+        j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
+        self.add(float(device_s[j]), float(host_s[j]))
 
     def estimate(self) -> ClockEstimate | None:
         if self._cache is not None:

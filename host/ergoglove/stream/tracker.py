@@ -7,9 +7,12 @@ times are passed in, so tests drive it with synthetic clocks.
 from __future__ import annotations
 
 import collections
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..protocol.messages import QUAT_ONE, Flag, Sample
+import numpy as np
+
+from ..protocol.messages import QUAT_ONE, Flag, Sample, sample_from_row
 from .clock import ClockEstimate, ClockEstimator
 from .types import GloveSample, SensorReading
 
@@ -23,6 +26,8 @@ _RESET_SEEN = int(Flag.RESET_SEEN)
 # Built through the slot descriptors, as protocol.messages.parse_sample does (same
 # classes and values, without the frozen __init__'s per-field object.__setattr__).
 _new = object.__new__
+_EMPTY_I = np.zeros(0, np.int64)
+_EMPTY_Q = np.zeros((0, 4))
 _R_SET = tuple(getattr(SensorReading, f).__set__ for f in ("quat", "calib_stat", "flags"))
 _G_SET = tuple(getattr(GloveSample, f).__set__ for f in (
     "seq", "index", "t_us", "host_time", "hand", "forearm", "gap", "raw"))
@@ -51,6 +56,45 @@ def _glove_sample(seq: int, index: int, t_us: int, host_time: float, hand: Senso
     s_gap(o, gap)
     s_raw(o, raw)
     return o
+
+
+@dataclass(frozen=True, slots=True)
+class SampleColumns:
+    """A block of tracked samples as columns (:meth:`SampleTracker.add_block`): what
+    ``add`` gives per sample, without an object per sample.  ``hand_quat`` /
+    ``forearm_quat``: (n, 4) floats, raw / 16384; ``*_flags``/``*_calib``: as on the
+    wire; ``index``/``t_us`` unwrapped; ``gap``: samples missing just before each.
+    :meth:`sample` builds the i-th GloveSample for a consumer that wants objects."""
+
+    rows: np.ndarray  # the SAMPLE_DTYPE block, as received
+    index: np.ndarray
+    t_us: np.ndarray
+    gap: np.ndarray
+    host_time: float | np.ndarray  # the read's, or one per sample
+    hand_quat: np.ndarray
+    forearm_quat: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def host_at(self, i: int) -> float:
+        h = self.host_time
+        return h if isinstance(h, float) else float(h[i])
+
+    def host_times(self) -> np.ndarray:
+        h = self.host_time
+        return np.full(len(self.rows), h) if isinstance(h, float) else h
+
+    def sample(self, i: int) -> GloveSample:
+        r = self.rows[i]
+        hq, fq = self.hand_quat[i].tolist(), self.forearm_quat[i].tolist()
+        return _glove_sample(
+            int(r["seq"]), int(self.index[i]), int(self.t_us[i]), self.host_at(i),
+            _reading((hq[0], hq[1], hq[2], hq[3]), int(r["hand_calib"]),
+                     int(r["hand_flags"])),
+            _reading((fq[0], fq[1], fq[2], fq[3]), int(r["forearm_calib"]),
+                     int(r["forearm_flags"])),
+            int(self.gap[i]), sample_from_row(r))
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,8 +147,12 @@ class SampleTracker:
         for d in self._valid_times:
             d.clear()
 
-    def add(self, s: Sample, host_time: float) -> GloveSample:
-        seq, t = s.seq, s.t_us
+    def _unwrap(self, seq: int, t: int) -> tuple[int, int]:
+        """The tracker's rule for one sample's ``seq``/``t_us`` (the only copy: ``add``
+        and ``add_block``'s irregular rows call it): a restart (seq back by more than
+        half its range, or t_us back) starts unwrapping afresh; a seq step gives a gap
+        or a duplicate; a t_us wrap adds 2^32.  Returns (gap, unwrapped t_us); the
+        index is ``self._index``."""
         gap = 0
         if self._last_t is not None:
             dt = (t - self._last_t) % T_MOD
@@ -131,38 +179,134 @@ class SampleTracker:
         t_us = self._t_base + t
         if self._first_t_us is None:
             self._first_t_us = t_us
+        return gap, t_us
+
+    def _account(self, last_t_us: int, hand_t: Sequence[int], fore_t: Sequence[int],
+                 hand_host: float | None, fore_host: float | None, hand_resets: int,
+                 fore_resets: int) -> None:
+        """The rates' and validity's bookkeeping of consecutive samples of one segment
+        (t_us not decreasing), the only copy (``add`` gives one sample, ``add_block`` a
+        run): ``*_t`` the valid samples' t_us per sensor, ``*_host`` the receive time of
+        the last valid one, ``*_resets`` how many carried RESET_SEEN.  Appending each
+        sample and popping at its horizon leaves what popping once at the last
+        sample's horizon leaves (the deques are sorted)."""
+        horizon = last_t_us - int(self.rate_window_s * 1e6)
+        dh, df = self._valid_times
+        if hand_t:
+            self.valid[0] += len(hand_t)
+            self.last_valid_host[0] = hand_host
+            dh.extend(hand_t)
+        if fore_t:
+            self.valid[1] += len(fore_t)
+            self.last_valid_host[1] = fore_host
+            df.extend(fore_t)
+        if hand_resets:
+            self.resets_seen[0] += hand_resets
+        if fore_resets:
+            self.resets_seen[1] += fore_resets
+        while dh and dh[0] <= horizon:
+            dh.popleft()
+        while df and df[0] <= horizon:
+            df.popleft()
+
+    def add(self, s: Sample, host_time: float) -> GloveSample:
+        seq = s.seq
+        gap, t_us = self._unwrap(seq, s.t_us)
         h, f = s.sensors
         hq, fq = h.quat, f.quat
         hand = _reading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
                         h.calib_stat, h.flags)
         fore = _reading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
                         f.calib_stat, f.flags)
-        horizon = t_us - int(self.rate_window_s * 1e6)
-        # The two sensors written out: a loop over (index, flags) pairs cost a fifth of add().
         hf, ff = h.flags, f.flags
-        dh, df = self._valid_times
-        if hf & _VALID:
-            self.valid[0] += 1
-            self.last_valid_host[0] = host_time
-            dh.append(t_us)
-        if ff & _VALID:
-            self.valid[1] += 1
-            self.last_valid_host[1] = host_time
-            df.append(t_us)
-        if (hf | ff) & _RESET_SEEN:
-            if hf & _RESET_SEEN:
-                self.resets_seen[0] += 1
-            if ff & _RESET_SEEN:
-                self.resets_seen[1] += 1
-        while dh and dh[0] <= horizon:
-            dh.popleft()
-        while df and df[0] <= horizon:
-            df.popleft()
+        one = (t_us,)
+        self._account(t_us, one if hf & _VALID else (), one if ff & _VALID else (),
+                      host_time, host_time, 1 if hf & _RESET_SEEN else 0,
+                      1 if ff & _RESET_SEEN else 0)
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
         g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
         self.last = g
         return g
+
+    def add_block(self, rows: np.ndarray, host_time: float | np.ndarray) -> SampleColumns:
+        """:meth:`add` of every row of a ``SAMPLE_DTYPE`` block (Receiver.feed_block)
+        received at ``host_time``, in order, with the same state and counters after it
+        and the same values per sample, as columns (tests/host/test_block_path.py).
+        One implementation: a row that is not the regular case (seq + 1, t_us forward by
+        less than half its range) goes through add's own :meth:`_unwrap`; between two
+        such rows the regular ones take _unwrap's arithmetic for that case (index + 1,
+        the same t_us base) on the column, then :meth:`_account` and the clock fit
+        (``ClockEstimator.add_many``) for the run.  ``host_time``: the read's receive
+        time, or one per sample (an array of ``len(rows)`` floats)."""
+        if np.ndim(host_time) == 0:
+            host_time = float(host_time)
+            hosts = None
+        else:
+            host_time = hosts = np.asarray(host_time, dtype=np.float64)
+        n = len(rows)
+        if not n:  # most reads of a few bytes: no numpy calls for nothing
+            return SampleColumns(rows, _EMPTY_I, _EMPTY_I, _EMPTY_I, host_time, _EMPTY_Q,
+                                 _EMPTY_Q)
+        seq = rows["seq"].astype(np.int64)
+        t = rows["t_us"].astype(np.int64)
+        # regular: seq + 1 and t_us forward, no wrap (the rows _unwrap only counts on)
+        regular = np.empty(n, bool)
+        regular[1:] = (((seq[1:] - seq[:-1]) % SEQ_MOD == 1) & (t[1:] >= t[:-1])
+                       & (t[1:] - t[:-1] < T_MOD // 2))
+        lt = self._last_t
+        regular[0] = (lt is not None and (int(seq[0]) - self._last_seq) % SEQ_MOD == 1
+                      and lt <= int(t[0]) < lt + T_MOD // 2)
+        index = np.empty(n, np.int64)
+        t_us = np.empty(n, np.int64)
+        gap = np.zeros(n, np.int64)
+        hf = rows["hand_flags"]
+        ff = rows["forearm_flags"]
+        hv, fv = (hf & _VALID) != 0, (ff & _VALID) != 0
+        hr, fr = (hf & _RESET_SEEN) != 0, (ff & _RESET_SEEN) != 0
+        odd = np.flatnonzero(~regular).tolist()
+        seq_l = seq.tolist() if odd else None
+        t_l = t.tolist() if odd else None
+        bounds = [*odd, n] if odd and odd[0] == 0 else [0, *odd, n]
+        for a, b in zip(bounds, bounds[1:], strict=False):
+            first = a
+            if not regular[a]:
+                assert seq_l is not None and t_l is not None
+                gap[a], t_us[a] = self._unwrap(seq_l[a], t_l[a])
+                index[a] = self._index
+                a += 1
+            if a < b:  # _unwrap on a regular row: index + dseq (= 1), t_us = base + t
+                i0 = self._index + 1
+                index[a:b] = np.arange(i0, i0 + b - a)
+                t_us[a:b] = t[a:b] + self._t_base
+                self._index = i0 + b - a - 1
+                self._last_seq = int(seq[b - 1])
+                self._last_t = int(t[b - 1])
+            # before the next odd row's _unwrap, which may restart (clear the rates)
+            self._account_run(t_us, hv, fv, hr, fr, hosts, host_time, first, b)
+        self.received += n
+        cols = SampleColumns(rows, index, t_us, gap, host_time,
+                             rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE)
+        self.last = cols.sample(n - 1)
+        return cols
+
+    def _account_run(self, t_us: np.ndarray, hv: np.ndarray, fv: np.ndarray,
+                     hr: np.ndarray, fr: np.ndarray, hosts: np.ndarray | None,
+                     host_time: float | np.ndarray, a: int, b: int) -> None:
+        """:meth:`_account` and the clock fit of rows ``a:b`` of a block (one segment)."""
+        ts = t_us[a:b]
+        h, f = hv[a:b], fv[a:b]
+        if hosts is None:
+            hh = fh = host_time
+            self.clock.add_many(ts * 1e-6, np.full(b - a, host_time))
+        else:
+            hosts_r = hosts[a:b]
+            nh, nf = np.flatnonzero(h), np.flatnonzero(f)
+            hh = float(hosts_r[nh[-1]]) if nh.size else None
+            fh = float(hosts_r[nf[-1]]) if nf.size else None
+            self.clock.add_many(ts * 1e-6, hosts_r)
+        self._account(int(ts[-1]), ts[h].tolist(), ts[f].tolist(), hh, fh,  # type: ignore[arg-type]
+                      int(np.count_nonzero(hr[a:b])), int(np.count_nonzero(fr[a:b])))
 
     def rate(self, sensor: int) -> float:
         """Valid samples per second of device time over the last ``rate_window_s``
