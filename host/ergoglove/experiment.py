@@ -206,12 +206,15 @@ class _Quiet:
     since: float | None = None
 
 
-def _present(loop: ClosedLoop, assisted: bool, *, moves: int = 8) -> None:
+def _present(loop: ClosedLoop, assisted: bool, *, moves: int = 8,
+             home: FloatArray | None = None) -> None:
     """``TaskSet.present_each``: the worker lowers the tool to the working posture (in
-    the window: the assistant has nothing to answer) and, robot-assisted, the robot
-    brings the box back to its hold pose - bounded moves through the same checks and
-    planner as every response - before the next target is shown. A move the robot
-    refuses leaves the box where it is."""
+    the window: the assistant has nothing to answer) and the robot brings the box to
+    ``home`` (default: its hold pose; a target's own: ``StudyLayout.hold_pose(task)``) -
+    bounded moves through the same checks and planner as every response - before the
+    next target is shown. Human-only it moves only to a part's own hold pose (the box
+    stays still while a target is worked on). A move the robot refuses leaves the box
+    where it is."""
     loop.worker.adopt(loop.t, NEUTRAL, still=True)
 
     def idle(lp: ClosedLoop) -> bool:
@@ -221,9 +224,10 @@ def _present(loop: ClosedLoop, assisted: bool, *, moves: int = 8) -> None:
 
     loop.run_until(idle, loop.t + 10.0)
     robot = loop.robot
-    home = getattr(getattr(robot, "config", None), "hold_pose", None)
-    if not assisted or home is None:
-        return
+    if home is None:
+        home = getattr(getattr(robot, "config", None), "hold_pose", None)
+        if not assisted or home is None:
+            return
     r_body = robot.T_base_body[:3, :3]
     for _ in range(moves):
         cur = robot.workpiece_pose().T_base_gripper
@@ -248,8 +252,11 @@ def run_session(spec: SessionSpec, cfg: StudyConfig) -> SessionResult:
     threshold = loop.config.assistant.threshold
     results: list[TargetResult] = []
     for k, name in enumerate(cfg.targets):
-        if k > 0 and cfg.tasks.present_each:
-            _present(loop, assisted)
+        if cfg.tasks.present_each:
+            # The first target too: the calibration ends with the arm hanging straight,
+            # outside the window, and a decision on the reach from there aims at a
+            # posture on its way (docs/experiment.md, "The responses to causes 1-4").
+            _present(loop, assisted, home=cfg.layout.hold_pose(cfg.tasks.task(name)))
         t_cue = loop.t
         n_resp0 = len(loop.responses)
         n_would0 = len(loop.would_fire)

@@ -31,7 +31,7 @@ PROVOKER = {1: "pocket", 2: "side", 3: "low", 4: "across", 5: "twist", 6: "bend"
 def _held(height: float, sex: str, target: str, *, reached: bool = True) -> set[int]:
     """The causes the worker's own posture holds at ``target`` (true angles); with
     ``reached`` the reach solver must have got there."""
-    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks())
+    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks(), targets=(target,))
     sc = build_scene(SessionSpec(0, 0, "human_only", 0, height, sex), cfg)  # type: ignore[arg-type]
     sc.show_target(0.0, target)
     ts = true_score(sc.worker.geometry, sc.worker.goal)

@@ -120,15 +120,28 @@ def test_an_upper_arm_response_carries_the_forearm_along_as_the_paper_does(
     assert got == pytest.approx(_paper(cause, ca), abs=1e-12)
 
 
-def test_the_window_aim_stops_at_the_narrowed_edge() -> None:
-    # One offending angle: the paper's formula with the narrowed edge as its target.
+def test_the_window_aim_stops_at_the_narrowed_edge_for_the_upper_arm() -> None:
+    # One offending upper-arm angle: aimed at the narrowed edge (15 deg flexion, 5 deg
+    # abduction), not at hanging as the reference rule does.
+    for cause, ca, aim in ((Cause.UPPER_ARM_SAGITTAL, _ca(alpha_s=40.0), (15.0, 0.0)),
+                           (Cause.UPPER_ARM_CORONAL, _ca(alpha_c=25.0), (0.0, 5.0))):
+        assert window_posture(None, ca, W, 5.0)[:2] == pytest.approx(aim)
+        assert window_posture(cause, ca, W, 5.0)[:2] == pytest.approx((0.0, 0.0))
+        assert np.linalg.norm(_win(cause, ca)) < np.linalg.norm(
+            _win(cause, ca, to_reference=True)) - 0.02
+
+
+def test_the_window_rule_aims_the_lower_arm_at_its_reference() -> None:
+    # One offending lower-arm angle: the paper's formula (its reference as the target);
+    # aimed at the narrowed edge (65 and -5 deg) the re-planning worker gave several
+    # degrees back (causes.WINDOW_TO_REFERENCE).
     r = math.radians
     t = _win(Cause.LOWER_ARM_SAGITTAL, _ca(beta_s=40.0))
-    assert t == pytest.approx((0.0, B * (math.sin(r(65)) - math.sin(r(40))),
-                               B * (math.cos(r(40)) - math.cos(r(65)))), abs=1e-12)
+    assert t == pytest.approx((0.0, B * (1.0 - math.sin(r(40))), B * math.cos(r(40))),
+                              abs=1e-12)
     t = _win(Cause.LOWER_ARM_TRANSVERSAL, _ca(beta_t=-25.0), s=-1)
-    assert t == pytest.approx((-B * (math.sin(r(-5)) - math.sin(r(-25))),
-                               B * (math.cos(r(5)) - math.cos(r(25))), 0.0), abs=1e-12)
+    assert t == pytest.approx((B * math.sin(r(-25)), B * (1.0 - math.cos(r(25))), 0.0),
+                              abs=1e-12)
 
 
 def test_every_arm_angle_lands_inside_the_narrowed_window() -> None:
@@ -168,7 +181,7 @@ def _one_response(target: str, height: float, sex: str, rule: str,
     priority from the posture's angles; the robot moves the box by it (the whole move:
     its 0.15 m step is the loop's, not the rule's) and the worker re-plans. Returns the
     answered cause and the arm causes held afterwards."""
-    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks())
+    cfg = StudyConfig(participants=1, trials=1, tasks=full_tasks(), targets=(target,))
     sc = build_scene(SessionSpec(0, 0, "robot_assisted", 0, height, sex), cfg)  # type: ignore[arg-type]
     sc.show_target(0.0, target)
     w, g = sc.worker, sc.worker.geometry

@@ -227,6 +227,19 @@ _REFERENCE_DEG = {Cause.UPPER_ARM_SAGITTAL: 0.0, Cause.UPPER_ARM_CORONAL: 0.0,
                   Cause.LOWER_ARM_SAGITTAL: 90.0, Cause.LOWER_ARM_TRANSVERSAL: 0.0}
 
 
+# The window rule's answered angle, for the lower arm's causes, is aimed at its reference
+# (elbow 90 deg, forearm pointing forward) rather than at the narrowed edge: the worker
+# re-plans the whole arm to the moved target and relaxes the upper arm towards hanging
+# as well (the load's lever), which the body model keeps where it was, and that gives
+# several degrees of the forearm's correction back (measured at the full set's
+# `across`: aimed at -5 deg, the forearm settled at -11 deg while the adduction went from
+# -11 to -3 deg; docs/experiment.md). The upper arm's own causes keep the edge: aimed at
+# hanging or no abduction the box moves further and the forearm follows it out (cause 4
+# then fired after cause 2 at the full set's `bend`).
+WINDOW_TO_REFERENCE: frozenset[Cause] = frozenset({Cause.LOWER_ARM_SAGITTAL,
+                                                   Cause.LOWER_ARM_TRANSVERSAL})
+
+
 def upper_arm_direction(alpha_s: float, alpha_c: float, s: int) -> FloatArray:
     """Unit upper-arm vector (shoulder -> elbow) in the body frame from the signed angles
     (``ergonomics.angles``: alpha_s = atan2(u_y, -u_z), alpha_c = asin(s u_x))."""
@@ -337,8 +350,8 @@ def window_response(
     be_t = float(angles.beta_t)
     elev = forearm_elevation(al_s, al_c, float(angles.beta_s), be_t)
     now = a * upper_arm_direction(al_s, al_c, s) + b * forearm_direction(elev, be_t, s)
-    ts, tc, te, tt = window_posture(cause if to_reference else None, angles, window,
-                                    margin_deg)
+    aim = to_reference or cause in WINDOW_TO_REFERENCE
+    ts, tc, te, tt = window_posture(cause if aim else None, angles, window, margin_deg)
     to = a * upper_arm_direction(ts, tc, s) + b * forearm_direction(te, tt, s)
     d = to - now
     return Response(translation_m=(float(d[0]), float(d[1]), float(d[2])))

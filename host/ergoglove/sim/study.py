@@ -80,6 +80,11 @@ class Task:
     normal: tuple[float, float, float] = (1.0, 0.0, 0.0)
     tool: ToolHold = "soft"
     side: str = ""  # a short description for tables ("lower", "out to the side", ...)
+    # Where the robot presents this target's part (``TaskSet.present_each``): the gripper
+    # this far from the layout's hold position (m, base axes, which are the box's at the
+    # hold pose). A cell is laid out so that the robot has travel where the responses
+    # to the target go: see ``_REACH_TASKS``.
+    hold_shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not self.name or len(self.name) > 16 or not self.name.replace("-", "").isalnum():
@@ -95,6 +100,10 @@ class Task:
             raise ValueError(f"task {self.name}: the normal must not be zero")
         if self.tool not in ("soft", "exact"):
             raise ValueError(f"task {self.name}: tool must be soft or exact, not {self.tool!r}")
+        sh = self.hold_shift
+        if len(sh) != 3 or not all(isinstance(v, int | float) and math.isfinite(v)
+                                   and abs(v) <= 0.5 for v in sh):
+            raise ValueError(f"task {self.name}: hold_shift needs 3 numbers within 0.5 m")
 
 
 @dataclass(frozen=True)
@@ -156,11 +165,18 @@ def paper_tasks() -> TaskSet:
 # chosen from the worker model's own least-discomfort reaches (sim/reach.py) over the
 # study's heights (1.68..1.90 m): see docs/experiment.md for the angles they lead to.
 _WIDE = (0.30, 0.80, 0.30)
+# The side and cross-body parts are presented off-centre (``hold_shift``), each target
+# where it was on the centred box (base y 0.45 and -0.15, 0.30 m right and left of the
+# shoulder): their responses move the box towards the midline and the opposite way by
+# 0.2-0.4 m, and the centred 0.80 m box has 0.20 m of the workspace's 1.20 m each side.
+_SIDE_SHIFT = 0.19  # 0.39 m of travel towards the worker's midline, 0.01 m beyond
 _REACH_TASKS = (
     # Beside the working shoulder: the arm goes out to the side (abduction, cause 2).
-    Task("side", (0.15, 0.30, 0.0), side="out to the side"),
+    Task("side", (0.15, 0.30 - _SIDE_SHIFT, 0.0), side="out to the side",
+         hold_shift=(0.0, _SIDE_SHIFT, 0.0)),
     # Across the body: the forearm crosses the midline (the worksheet's +1; cause 4).
-    Task("across", (0.15, -0.30, 0.11), side="across the body"),
+    Task("across", (0.15, -0.30 + _SIDE_SHIFT, 0.11), side="across the body",
+         hold_shift=(0.0, -_SIDE_SHIFT, 0.0)),
     # Low and close: the forearm drops, the elbow opens below 60 deg (cause 3).
     Task("low", (0.15, 0.0, -0.13), side="low"),
     # A recess 10 cm into the face: the upper arm reaches forward past 20 deg (cause 1).
@@ -185,7 +201,7 @@ _WRIST_TASKS = (
 
 def reach_tasks() -> TaskSet:
     """Targets beside, across, below and into the box: the arm's causes (1-4)."""
-    return TaskSet("reach", _WIDE, _REACH_TASKS)
+    return TaskSet("reach", _WIDE, _REACH_TASKS, present_each=True)
 
 
 def full_tasks() -> TaskSet:
@@ -241,9 +257,12 @@ class StudyLayout:
     reach_m: float = 0.54  # floor mark: shoulder this far from the face (comfortable reach
     # of the average participant: forearm + grip + tool)
 
-    def hold_pose(self) -> FloatArray:
+    def hold_pose(self, task: Task | None = None) -> FloatArray:
+        """The gripper's pose holding the box (for ``task``'s part: ``Task.hold_shift``)."""
         t = DEFAULT_HOLD_POSE.copy()
         t[:3, 3] = self.hold_xyz
+        if task is not None:
+            t[:3, 3] += task.hold_shift
         return t
 
     def workpiece(self, tasks: TaskSet | None = None) -> Workpiece:
@@ -371,7 +390,8 @@ class Scene:
 
 
 def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
-    """The session's world, seeded from ``(seed, participant, mode, trial)``."""
+    """The session's world, seeded from ``(seed, participant, mode, trial)``; the robot
+    holds the part of the session's first target (``Task.hold_shift``)."""
     lay = cfg.layout
     who = person(spec.height_m, spec.sex, cfg.handedness,  # type: ignore[arg-type]
                  name=f"p{spec.participant + 1:02d}", tool=cfg.tool)
@@ -380,7 +400,7 @@ def build_scene(spec: SessionSpec, cfg: StudyConfig) -> Scene:
     t_wb = placement(yaw, shoulder)
     # The robot's human-to-robot transform: the floor mark and this person's shoulder.
     robot = BaxterRobot(BaxterConfig(T_base_body=body_to_base(yaw, shoulder),
-                                     hold_pose=lay.hold_pose(),
+                                     hold_pose=lay.hold_pose(cfg.tasks.task(cfg.targets[0])),
                                      workpiece=lay.workpiece(cfg.tasks)))
     mode_i = MODES.index(spec.mode)
     rng_session = np.random.default_rng([cfg.seed, spec.participant, mode_i, spec.trial, 1])
