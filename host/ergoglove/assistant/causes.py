@@ -227,15 +227,17 @@ _REFERENCE_DEG = {Cause.UPPER_ARM_SAGITTAL: 0.0, Cause.UPPER_ARM_CORONAL: 0.0,
                   Cause.LOWER_ARM_SAGITTAL: 90.0, Cause.LOWER_ARM_TRANSVERSAL: 0.0}
 
 
-# The window rule's answered angle, for the lower arm's causes, is aimed at its reference
-# (elbow 90 deg, forearm pointing forward) rather than at the narrowed edge: the worker
+# The window rule answering a lower-arm cause (3, 4) aims every lower-arm angle that must
+# come back at its reference (elbow 90 deg, forearm pointing forward) rather than at the
+# narrowed edge: the worker
 # re-plans the whole arm to the moved target and relaxes the upper arm towards hanging
 # as well (the load's lever), which the body model keeps where it was, and that gives
 # several degrees of the forearm's correction back (measured at the full set's
 # `across`: aimed at -5 deg, the forearm settled at -11 deg while the adduction went from
-# -11 to -3 deg; docs/experiment.md). The upper arm's own causes keep the edge: aimed at
-# hanging or no abduction the box moves further and the forearm follows it out (cause 4
-# then fired after cause 2 at the full set's `bend`).
+# -11 to -3 deg; docs/experiment.md). Answering the upper arm's causes (1, 2) every angle
+# keeps the edge: aimed at hanging, no abduction or the lower arm's references, the box
+# moves further and the arm follows it out (at the full set's `bend` cause 2 then fired
+# 81 times in 3 trials, none restoring, and the target rose from 1.1 to 1.6).
 WINDOW_TO_REFERENCE: frozenset[Cause] = frozenset({Cause.LOWER_ARM_SAGITTAL,
                                                    Cause.LOWER_ARM_TRANSVERSAL})
 
@@ -357,7 +359,8 @@ def window_response(
     now = a * upper_arm_direction(al_s, al_c, s) + b * forearm_direction(elev, be_t, s)
     ts, tc, te, tt = window_posture(
         cause if to_reference else None, angles, window, margin_deg,
-        out_to_reference=frozenset() if to_reference else WINDOW_TO_REFERENCE)
+        out_to_reference=WINDOW_TO_REFERENCE if not to_reference
+        and cause in WINDOW_TO_REFERENCE else frozenset())
     to = a * upper_arm_direction(ts, tc, s) + b * forearm_direction(te, tt, s)
     d = to - now
     return Response(translation_m=(float(d[0]), float(d[1]), float(d[2])))
