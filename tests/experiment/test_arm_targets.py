@@ -5,8 +5,20 @@ robot's envelope (docs/experiment.md, "The responses to causes 1-4")."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from ergoglove.assistant.causes import (
+    WINDOW_TO_REFERENCE,
+    Cause,
+    CauseAngles,
+    CauseThresholds,
+    forearm_direction,
+    forearm_elevation,
+    upper_arm_direction,
+    window_posture,
+    window_response,
+)
 from ergoglove.experiment import run_session
 from ergoglove.robot.safety import SafetyConfig
 from ergoglove.sim.study import SessionSpec, StudyConfig, StudyLayout, full_tasks
@@ -57,3 +69,26 @@ def test_the_side_parts_are_presented_inside_the_workspace_with_travel() -> None
         assert travel > 0.35, (name, travel)
         assert y + task.point[1] == pytest.approx(lay.hold_xyz[1] + (0.30 if towards < 0
                                                                      else -0.30))
+
+
+def _tip(posture: tuple[float, float, float, float], a: float, b: float) -> np.ndarray:
+    al_s, al_c, elev, be_t = posture
+    return a * upper_arm_direction(al_s, al_c, 1) + b * forearm_direction(elev, be_t, 1)
+
+
+def test_the_lower_arm_goes_to_its_reference_only_when_a_lower_arm_cause_is_answered(
+        ) -> None:
+    # Abducted, forearm out and elbow open at once (the side target's posture): answering
+    # the forearm (4) brings the elbow to 90 deg as well; answering the abduction (2)
+    # keeps every angle at the narrowed edge (the elbow to 65 deg).
+    a, b, w = 0.31, 0.26, CauseThresholds()
+    ca = CauseAngles(12.0, 14.0, 50.0, 25.0, 0.0, 0.0)  # type: ignore[arg-type]
+    now = _tip((12.0, 14.0, forearm_elevation(12.0, 14.0, 50.0, 25.0), 25.0), a, b)
+    edge = window_posture(None, ca, w, 5.0)
+    ref = window_posture(None, ca, w, 5.0, out_to_reference=WINDOW_TO_REFERENCE)
+    assert ref[3] == 0.0 and abs(edge[3]) == pytest.approx(5.0)
+    for cause, aim in ((Cause.UPPER_ARM_CORONAL, edge), (Cause.LOWER_ARM_TRANSVERSAL, ref)):
+        r = window_response(cause, ca, upper_arm_length=a, lower_arm_length=b,
+                            hand_tool_length=0.39, s=1, window=w, margin_deg=5.0)
+        assert np.asarray(r.translation_m) == pytest.approx(_tip(aim, a, b) - now, abs=1e-9)
+    assert np.linalg.norm(_tip(ref, a, b) - _tip(edge, a, b)) > 0.03
