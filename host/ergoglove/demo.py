@@ -202,7 +202,8 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
     # The paper's one-joint responses: the demo shows each cause answered in turn, where
     # the whole-arm default answers every arm cause that is out with one move
     # (AssistantConfig.response_rule, docs/experiment.md).
-    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks(),
+    # One box for the demo's targets, each where its own part would present it.
+    cfg = StudyConfig(participants=1, trials=1, seed=opts.seed, tasks=full_tasks().centred(),
                       settings=(("assistant.response_rule", "paper"), *opts.settings))
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)

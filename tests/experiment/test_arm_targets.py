@@ -92,3 +92,17 @@ def test_the_lower_arm_goes_to_its_reference_only_when_a_lower_arm_cause_is_answ
                             hand_tool_length=0.39, s=1, window=w, margin_deg=5.0)
         assert np.asarray(r.translation_m) == pytest.approx(_tip(aim, a, b) - now, abs=1e-9)
     assert np.linalg.norm(_tip(ref, a, b) - _tip(edge, a, b)) > 0.03
+
+
+def test_a_session_on_one_box_keeps_each_target_where_its_part_puts_it() -> None:
+    # The demo does not present each part: on its one centred box the side and
+    # cross-body targets are where their own parts present them (0.30 m beside the
+    # shoulder's line), not 0.19 m nearer the middle.
+    lay, full = StudyLayout(), full_tasks()
+    one = full.centred()
+    assert not one.present_each and full.present_each
+    for name in full.names:
+        presented = lay.hold_pose(full.task(name))[:3, 3] + full.task(name).point
+        assert lay.hold_pose(one.task(name))[:3, 3] + one.task(name).point == \
+            pytest.approx(presented, abs=1e-12)
+    assert one.task("side").point[1] == pytest.approx(0.30)

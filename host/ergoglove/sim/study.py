@@ -18,6 +18,7 @@ faces (``robot.workpiece.study_box``) were not used.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -132,6 +133,16 @@ class TaskSet:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(t.name for t in self.tasks)
+
+    def centred(self) -> TaskSet:
+        """The same targets on one box at the layout's hold pose, not presented each (a
+        session that leaves the box where its responses put it, as the demo): every
+        ``hold_shift`` folded into its target's point, so each target is where it is
+        when its own part is presented."""
+        tasks = tuple(dataclasses.replace(
+            t, point=tuple(p + d for p, d in zip(t.point, t.hold_shift, strict=True)),
+            hold_shift=(0.0, 0.0, 0.0)) for t in self.tasks)
+        return dataclasses.replace(self, tasks=tasks, present_each=False)
 
     def task(self, name: str) -> Task:
         for t in self.tasks:
