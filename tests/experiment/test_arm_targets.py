@@ -5,6 +5,8 @@ robot's envelope (docs/experiment.md, "The responses to causes 1-4")."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -33,7 +35,7 @@ ORDER = ("pocket", "side", "low", "across")
 
 @pytest.fixture(scope="module")
 def assisted() -> dict[float, dict[str, object]]:
-    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, tasks=full_tasks(),
+    cfg = StudyConfig(participants=1, trials=1, hold_s=6.0, tasks=full_tasks(),
                       targets=ORDER, modes=("robot_assisted",))
     out: dict[float, dict[str, object]] = {}
     for height, sex in HEIGHTS:
@@ -52,6 +54,18 @@ def test_the_assisted_run_resolves_each_arm_cause_at_its_target(
     assert tr.refused == 0, tr.causes
     assert all(back for _, back, _ in tr.outcomes), tr.outcomes
     assert tr.mean_score <= 1.2 and tr.true_mean <= 1.2
+
+
+def test_one_response_brings_the_forearm_back_across_the_body() -> None:
+    # The study's second participant (1.735 m) at `across`: aimed at the narrowed edge
+    # (-5 deg) the forearm settled at -11 deg and a second response was needed; aimed at
+    # its reference (causes.WINDOW_TO_REFERENCE) the first one restores the window.
+    cfg = StudyConfig(participants=1, trials=1, hold_s=6.0, tasks=full_tasks(),
+                      targets=("across",), modes=("robot_assisted",))
+    tr = run_session(SessionSpec(0, 1, "robot_assisted", 0, 1.735, "male"), cfg).targets[0]
+    assert tr.causes and tr.causes[0] == 4
+    assert tr.outcomes[0][1], tr.outcomes  # the first response brought it back
+    assert tr.refused == 0 and all(back for _, back, _ in tr.outcomes)
 
 
 def test_the_side_parts_are_presented_inside_the_workspace_with_travel() -> None:
@@ -76,22 +90,25 @@ def _tip(posture: tuple[float, float, float, float], a: float, b: float) -> np.n
     return a * upper_arm_direction(al_s, al_c, 1) + b * forearm_direction(elev, be_t, 1)
 
 
-def test_the_lower_arm_goes_to_its_reference_only_when_a_lower_arm_cause_is_answered(
-        ) -> None:
+def test_only_the_answered_lower_arm_angle_goes_to_its_reference() -> None:
     # Abducted, forearm out and elbow open at once (the side target's posture): answering
-    # the forearm (4) brings the elbow to 90 deg as well; answering the abduction (2)
-    # keeps every angle at the narrowed edge (the elbow to 65 deg).
+    # the forearm (4) brings it to 0 deg, the elbow to the narrowed edge (65 deg);
+    # answering the abduction (2) keeps every angle at the narrowed edge.
     a, b, w = 0.31, 0.26, CauseThresholds()
     ca = CauseAngles(12.0, 14.0, 50.0, 25.0, 0.0, 0.0)  # type: ignore[arg-type]
     now = _tip((12.0, 14.0, forearm_elevation(12.0, 14.0, 50.0, 25.0), 25.0), a, b)
     edge = window_posture(None, ca, w, 5.0)
-    ref = window_posture(None, ca, w, 5.0, out_to_reference=WINDOW_TO_REFERENCE)
+    ref = window_posture(Cause.LOWER_ARM_TRANSVERSAL, ca, w, 5.0)
     assert ref[3] == 0.0 and abs(edge[3]) == pytest.approx(5.0)
+    assert Cause.LOWER_ARM_TRANSVERSAL in WINDOW_TO_REFERENCE
+    assert Cause.UPPER_ARM_CORONAL not in WINDOW_TO_REFERENCE
     for cause, aim in ((Cause.UPPER_ARM_CORONAL, edge), (Cause.LOWER_ARM_TRANSVERSAL, ref)):
         r = window_response(cause, ca, upper_arm_length=a, lower_arm_length=b,
                             hand_tool_length=0.39, s=1, window=w, margin_deg=5.0)
         assert np.asarray(r.translation_m) == pytest.approx(_tip(aim, a, b) - now, abs=1e-9)
-    assert np.linalg.norm(_tip(ref, a, b) - _tip(edge, a, b)) > 0.03
+        u = upper_arm_direction(aim[0], aim[1], 1)
+        f = forearm_direction(aim[2], aim[3], 1)
+        assert math.degrees(math.acos(float(u @ f))) == pytest.approx(65.0, abs=1e-6)
 
 
 def test_a_session_on_one_box_keeps_each_target_where_its_part_puts_it() -> None:

@@ -227,17 +227,16 @@ _REFERENCE_DEG = {Cause.UPPER_ARM_SAGITTAL: 0.0, Cause.UPPER_ARM_CORONAL: 0.0,
                   Cause.LOWER_ARM_SAGITTAL: 90.0, Cause.LOWER_ARM_TRANSVERSAL: 0.0}
 
 
-# The window rule answering a lower-arm cause (3, 4) aims every lower-arm angle that must
-# come back at its reference (elbow 90 deg, forearm pointing forward) rather than at the
-# narrowed edge: the worker
+# The window rule aims the answered angle of a lower-arm cause (3, 4) at its reference
+# (elbow 90 deg, forearm pointing forward) rather than at the narrowed edge: the worker
 # re-plans the whole arm to the moved target and relaxes the upper arm towards hanging
 # as well (the load's lever), which the body model keeps where it was, and that gives
 # several degrees of the forearm's correction back (measured at the full set's
 # `across`: aimed at -5 deg, the forearm settled at -11 deg while the adduction went from
-# -11 to -3 deg; docs/experiment.md). Answering the upper arm's causes (1, 2) every angle
-# keeps the edge: aimed at hanging, no abduction or the lower arm's references, the box
-# moves further and the arm follows it out (at the full set's `bend` cause 2 then fired
-# 81 times in 3 trials, none restoring, and the target rose from 1.1 to 1.6).
+# -11 to -3 deg; docs/experiment.md). Every other angle keeps the edge: aimed at hanging,
+# no abduction or the other lower-arm reference too, the box moves further and the arm
+# follows it out (at the full set's `bend`, 3 trials, cause 2 then fired 55-81 times, not
+# 28, and the target rose from 1.1 to 1.3-1.6).
 WINDOW_TO_REFERENCE: frozenset[Cause] = frozenset({Cause.LOWER_ARM_SAGITTAL,
                                                    Cause.LOWER_ARM_TRANSVERSAL})
 
@@ -270,7 +269,6 @@ def forearm_elevation(alpha_s: float, alpha_c: float, beta_s: float, beta_t: flo
 
 def window_posture(
     cause: Cause | None, angles: CauseAngles, window: CauseThresholds, margin_deg: float,
-    *, out_to_reference: frozenset[Cause] = frozenset(),
 ) -> tuple[float, float, float, float]:
     """The arm posture (alpha_s, alpha_c, forearm elevation, beta_t) a whole-arm
     response aims for: ``cause``'s angle at its reference (None: no angle is singled
@@ -278,10 +276,8 @@ def window_posture(
     (``CauseThresholds.narrowed``).  The forearm keeps its direction in the body frame
     unless its own angles must change, as the paper's upper-arm responses (1, 2) keep
     it: moving the upper arm alone changes the elbow's flexion, which is then clamped
-    in turn. The angles of ``out_to_reference``'s causes that must be brought back go
-    to their reference instead of the narrowed edge (``WINDOW_TO_REFERENCE``)."""
+    in turn."""
     n = window.narrowed(margin_deg)
-    ref = out_to_reference
     al_s, al_c = float(angles.alpha_s), float(angles.alpha_c)
     be_s, be_t = float(angles.beta_s), float(angles.beta_t)
     elev = forearm_elevation(al_s, al_c, be_s, be_t)
@@ -289,15 +285,13 @@ def window_posture(
     al_s = 0.0 if cause is Cause.UPPER_ARM_SAGITTAL else min(lim, max(-lim, al_s))
     al_c = 0.0 if cause is Cause.UPPER_ARM_CORONAL else min(n.abduction_deg, al_c)
     lim = n.forearm_lateral_deg
-    be_t = 0.0 if cause is Cause.LOWER_ARM_TRANSVERSAL or (
-        Cause.LOWER_ARM_TRANSVERSAL in ref and abs(be_t) > lim) else min(lim, max(-lim, be_t))
+    be_t = 0.0 if cause is Cause.LOWER_ARM_TRANSVERSAL else min(lim, max(-lim, be_t))
     u = upper_arm_direction(al_s, al_c, 1)  # u.f does not depend on the side
     f = forearm_direction(elev, be_t, 1)
     flex = math.degrees(math.acos(min(1.0, max(-1.0, float(u @ f)))))
-    out = not n.elbow_min_deg <= flex <= n.elbow_max_deg
-    if cause is Cause.LOWER_ARM_SAGITTAL or (out and Cause.LOWER_ARM_SAGITTAL in ref):
-        flex_to: float | None = _REFERENCE_DEG[Cause.LOWER_ARM_SAGITTAL]
-    elif out:
+    if cause is Cause.LOWER_ARM_SAGITTAL:
+        flex_to: float | None = _REFERENCE_DEG[cause]
+    elif not n.elbow_min_deg <= flex <= n.elbow_max_deg:
         flex_to = min(n.elbow_max_deg, max(n.elbow_min_deg, flex))
     else:
         flex_to = None
@@ -357,10 +351,8 @@ def window_response(
     be_t = float(angles.beta_t)
     elev = forearm_elevation(al_s, al_c, float(angles.beta_s), be_t)
     now = a * upper_arm_direction(al_s, al_c, s) + b * forearm_direction(elev, be_t, s)
-    ts, tc, te, tt = window_posture(
-        cause if to_reference else None, angles, window, margin_deg,
-        out_to_reference=WINDOW_TO_REFERENCE if not to_reference
-        and cause in WINDOW_TO_REFERENCE else frozenset())
+    aim = to_reference or cause in WINDOW_TO_REFERENCE
+    ts, tc, te, tt = window_posture(cause if aim else None, angles, window, margin_deg)
     to = a * upper_arm_direction(ts, tc, s) + b * forearm_direction(te, tt, s)
     d = to - now
     return Response(translation_m=(float(d[0]), float(d[1]), float(d[2])))
