@@ -233,10 +233,9 @@ _REFERENCE_DEG = {Cause.UPPER_ARM_SAGITTAL: 0.0, Cause.UPPER_ARM_CORONAL: 0.0,
 # as well (the load's lever), which the body model keeps where it was, and that gives
 # several degrees of the forearm's correction back (measured at the full set's
 # `across`: aimed at -5 deg, the forearm settled at -11 deg while the adduction went from
-# -11 to -3 deg; docs/experiment.md). Every other angle keeps the edge: aimed at hanging,
-# no abduction or the other lower-arm reference too, the box moves further and the arm
-# follows it out (at the full set's `bend`, 3 trials, cause 2 then fired 55-81 times, not
-# 28, and the target rose from 1.1 to 1.3-1.6).
+# -11 to -3 deg; docs/experiment.md). Every other angle keeps the edge: with every
+# lower-arm angle that is out at its reference, whatever the cause answered, the full
+# set's `bend` rose to 1.59 assisted (3 trials; 1.22 with this rule, 1.13 before it).
 WINDOW_TO_REFERENCE: frozenset[Cause] = frozenset({Cause.LOWER_ARM_SAGITTAL,
                                                    Cause.LOWER_ARM_TRANSVERSAL})
 
