@@ -246,8 +246,12 @@ def test_a_window_response_with_its_sign_flipped_makes_the_target_worse(
 def low_across() -> tuple[StudyConfig, object]:
     from ergoglove.experiment import run_session
 
-    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, seed=1, tasks=full_tasks(),
-                      targets=("low", "across"), max_adjust_s=20.0, modes=("robot_assisted",))
+    # One box, not presented each (TaskSet.centred, as the demo): the box stays where
+    # `low`'s responses put it, and `across` then needs more than the robot's 0.15 m
+    # step and its workspace allow - the case whose bookkeeping this checks.
+    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, seed=1,
+                      tasks=full_tasks().centred(), targets=("low", "across"),
+                      max_adjust_s=20.0, modes=("robot_assisted",))
     return cfg, run_session(SessionSpec(0, 0, "robot_assisted", 0, 1.79, "female"), cfg)
 
 
