@@ -39,23 +39,30 @@ class Receiver:
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Message]:
         out: list[Message] = []
-        parsers = self._parsers
-        counters = self.counters
+        parse = self._parse
         for ftype, body, n in self._frames.feed(data):
-            parse = parsers.get(ftype)
-            if parse is None:  # rule 6
-                counters.unknown_type += 1
-                counters.dropped_bytes += n
-                continue
-            try:
-                msg = parse(body)
-            except MalformedError:  # rule 7
-                counters.malformed += 1
-                counters.dropped_bytes += n
-                continue
-            counters.frames += 1  # rule 8
-            out.append(msg)
+            msg = parse(ftype, body, n)
+            if msg is not None:
+                out.append(msg)
         return out
+
+    def _parse(self, ftype: int, body: bytes, n: int) -> Message | None:
+        """One validated frame's message, or None with the frame counted as dropped
+        (SPEC rules 6-8; ``n``: the frame's bytes on the wire)."""
+        parse = self._parsers.get(ftype)
+        counters = self.counters
+        if parse is None:  # rule 6
+            counters.unknown_type += 1
+            counters.dropped_bytes += n
+            return None
+        try:
+            msg = parse(body)
+        except MalformedError:  # rule 7
+            counters.malformed += 1
+            counters.dropped_bytes += n
+            return None
+        counters.frames += 1  # rule 8
+        return msg
 
     def feed_block(self, data: bytes | bytearray | memoryview
                    ) -> tuple[np.ndarray, list[tuple[int, Message]]]:
@@ -66,7 +73,6 @@ class Receiver:
         body is checked for its length as parse_sample checks it)."""
         bodies: list[bytes] = []
         others: list[tuple[int, Message]] = []
-        parsers = self._parsers
         counters = self.counters
         for ftype, body, n in self._frames.feed(data):
             if ftype == _SAMPLE_TYPE:
@@ -77,17 +83,7 @@ class Receiver:
                 counters.frames += 1
                 bodies.append(body)
                 continue
-            parse = parsers.get(ftype)
-            if parse is None:  # rule 6
-                counters.unknown_type += 1
-                counters.dropped_bytes += n
-                continue
-            try:
-                msg = parse(body)
-            except MalformedError:  # rule 7
-                counters.malformed += 1
-                counters.dropped_bytes += n
-                continue
-            counters.frames += 1  # rule 8
-            others.append((len(bodies), msg))
+            msg = self._parse(ftype, body, n)
+            if msg is not None:
+                others.append((len(bodies), msg))
         return parse_samples(bodies), others
