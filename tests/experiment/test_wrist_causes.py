@@ -4,7 +4,9 @@ flipped makes the target worse (docs/experiment.md, "The wrist causes")."""
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -84,12 +86,12 @@ def test_each_wrist_target_holds_its_cause_first(target: str, cause: int,
     assert held <= {cause, 1, 3} if cause == 5 else held == {cause}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _from_the_working_posture():  # noqa: ANN202
-    # In the full study the wrist targets follow other targets; a one-target session
-    # would start them from the calibration's hanging arm, which the assistant scores
-    # (cause 3, elbow straight) and answers half-way through the first reach. Here the
-    # worker takes the working posture again before scoring starts.
+@contextlib.contextmanager
+def from_the_working_posture() -> Iterator[None]:
+    """In the full study the wrist targets follow other targets; a one-target session
+    would start them from the calibration's hanging arm, which the assistant scores
+    (cause 3, elbow straight) and answers half-way through the first reach. Inside
+    this, the worker takes the working posture again before scoring starts."""
     real = ClosedLoop.start_scoring
 
     def start_scoring(self: ClosedLoop, *a: object, **k: object) -> object:
@@ -99,8 +101,16 @@ def _from_the_working_posture():  # noqa: ANN202
 
     mp = pytest.MonkeyPatch()
     mp.setattr(ClosedLoop, "start_scoring", start_scoring)
-    yield
-    mp.undo()
+    try:
+        yield
+    finally:
+        mp.undo()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _from_the_working_posture() -> Iterator[None]:
+    with from_the_working_posture():
+        yield
 
 
 def _session(target: str, mode: str, who: tuple[float, str] = SHORTEST) -> TargetResult:

@@ -142,24 +142,10 @@ def shortest_at_twist():  # noqa: ANN201
     # One robot-assisted session at ``twist`` for the study's shortest participant, from
     # the working posture (as test_wrist_causes.py: the full study reaches it after the
     # other targets, not from the calibration's hanging arm).
-    from test_wrist_causes import _session
+    from test_wrist_causes import _session, from_the_working_posture
 
-    from ergoglove.loop import ClosedLoop
-    from ergoglove.sim.arm import NEUTRAL
-
-    real = ClosedLoop.start_scoring
-
-    def start_scoring(self: ClosedLoop, *a: object, **k: object) -> object:
-        self.worker.adopt(self.t, NEUTRAL, still=True)
-        self.advance(max(self.t, self.worker.moving_until()) + 0.5)
-        return real(self, *a, **k)  # type: ignore[arg-type]
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(ClosedLoop, "start_scoring", start_scoring)
-    try:
+    with from_the_working_posture():
         return _session("twist", "robot_assisted", (1.68, "male"))
-    finally:
-        mp.undo()
 
 
 def test_the_shortest_participants_wrist_responses_are_carried_out(shortest_at_twist) -> None:  # noqa: ANN001

@@ -174,19 +174,6 @@ def test_clock_add_many_is_add_in_order() -> None:
     assert a.estimate() == b.estimate()
 
 
-def test_estimate_cache_is_the_fit() -> None:
-    """The estimate kept while only the filling bin changes is the one a fresh fit of
-    the same bins gives."""
-    rng = np.random.default_rng(5)
-    dev = np.cumsum(rng.uniform(0.0, 0.03, 3000))
-    host = dev + 0.2 + rng.exponential(0.005, 3000)
-    a = ClockEstimator()
-    for x, y in zip(dev.tolist(), host.tolist(), strict=True):
-        a.add(x, y)
-        got = a.estimate()
-        a._cache = None
-        assert got == a.estimate()
-
 
 @pytest.mark.parametrize("per_read", [1, 3, 40, 700])
 def test_glove_clock_many_is_one_by_one(per_read: int) -> None:

@@ -99,21 +99,6 @@ def unit(v: Vec) -> Vec:
     return (_NAN, _NAN, _NAN)
 
 
-def angle_deg(u: Vec, v: Vec) -> float:
-    """angles._angle_deg: unsigned angle, atan2 form; NaN for a zero vector.
-    ``norm(cross(u, v))``, ``dot(u, v)`` written out (the same operations in the same
-    order: the same bits; the calls cost more than the arithmetic)."""
-    u0, u1, u2 = u
-    v0, v1, v2 = v
-    c0 = u1 * v2 - u2 * v1
-    c1 = u2 * v0 - u0 * v2
-    c2 = u0 * v1 - u1 * v0
-    c = _sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-    d = u0 * v0 + u1 * v1 + u2 * v2
-    if _sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-9 or _sqrt(v0 * v0 + v1 * v1 + v2 * v2) < 1e-9:
-        return _NAN
-    return _degrees(_atan2(c, d))
-
 
 def asin_deg(num: float, den: float) -> float:
     """angles._asin_deg: asin of the clipped ratio, degrees."""
@@ -477,8 +462,10 @@ def trunk_angles(p: Sequence[float], up: Vec) -> Trunk:
 
 
 def _angle6(u0: float, u1: float, u2: float, v0: float, v1: float, v2: float) -> float:
-    """:func:`angle_deg` of (u0, u1, u2), (v0, v1, v2): the same operations, without
-    the tuples (arm_angles builds none of its vectors)."""
+    """angles._angle_deg of (u0, u1, u2), (v0, v1, v2): unsigned angle, atan2 form,
+    degrees; NaN for a zero vector. ``norm(cross(u, v))``, ``dot(u, v)`` written out (the
+    same operations in the same order: the same bits), without tuples (arm_angles builds
+    none of its vectors)."""
     c0 = u1 * v2 - u2 * v1
     c1 = u2 * v0 - u0 * v2
     c2 = u0 * v1 - u1 * v0
@@ -497,7 +484,7 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
     :func:`trunk_angles` when already computed (for the other arm).
 
     Every vector is written out as three floats (``sub``, ``dot``, ``body`` and
-    ``angle_deg`` inlined: with both arms scored per frame, their calls and tuples were
+    ``_angle6`` inlined: with both arms scored per frame, their calls and tuples were
     a third of the scorer's time); the same operations in the same order, the same bits.
     """
     k = 3 * NECK
