@@ -1,4 +1,4 @@
-"""Thousands of samples at 100 Hz across the seq and clock wraps, against ground truth."""
+"""A stream at 100 Hz across the seq and clock wraps, against ground truth."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ from hil_helpers import StartGlove, open_device, seq_gaps, wait_until
 
 from ergoglove.protocol import QUAT_ONE
 
-N_SAMPLES = 2000
-SEQ0 = 65536 - 800  # seq wraps after 8 s
-T0_US = (1 << 32) - 11_000_000  # the device clock wraps after 11 s
+# Both wraps come once both BNO055s are fused (at most 1.76 s, docs/bno055-model.md), with
+# seconds of valid samples on each side; waiting longer in real time only costs CI time.
+N_SAMPLES = 800
+SEQ0 = 65536 - 300  # seq wraps after 3 s
+T0_US = (1 << 32) - 5_000_000  # the device clock wraps after 5 s
 
 
 def test_long_stream_across_wraps_matches_truth(start_glove: StartGlove) -> None:
