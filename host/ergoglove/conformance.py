@@ -27,6 +27,10 @@ T_SAMPLE, T_STATUS, T_IDENTIFY, T_ACK, T_NACK = 1, 2, 3, 4, 5
 C_IDENTIFY, C_START, C_STOP, C_SET_RATE, C_SET_PLACEMENT = 0x81, 0x82, 0x83, 0x84, 0x85
 C_READ_OFFSETS, C_WRITE_OFFSETS, C_SAVE_OFFSETS, C_RESET_SENSOR = 0x86, 0x87, 0x88, 0x89
 C_GET_STATUS = 0x8A
+#: commands that change the device's state: the checks after them give it ``linger``
+#: seconds to show it (a query, or a command NACKed, changes nothing to wait for)
+C_CHANGES_STATE = frozenset({C_START, C_STOP, C_SET_RATE, C_SET_PLACEMENT, C_WRITE_OFFSETS,
+                             C_SAVE_OFFSETS, C_RESET_SENSOR})
 E_BAD_FRAME, E_BAD_VERSION, E_UNKNOWN_COMMAND, E_BAD_LENGTH, E_BAD_VALUE = 1, 2, 3, 4, 5
 VALID, FAULT, RESET_SEEN, CONFIGURING = 1, 2, 4, 8
 ENCODED_MAX = 258
@@ -183,9 +187,11 @@ class Link:
         self._ser.write(data)
         self._ser.flush()
 
-    def since(self, i: int, ftype: int | None = None) -> list[Frame]:
+    def since(self, i: int, ftype: int | None = None, until: int | None = None
+              ) -> list[Frame]:
+        """Frames from mark ``i`` (to mark ``until``), of type ``ftype`` if given."""
         with self._lock:
-            fs = self.frames[i:]
+            fs = self.frames[i:until]
         return [f for f in fs if ftype is None or f.type == ftype]
 
     def mark(self) -> int:
@@ -203,7 +209,7 @@ class Link:
 
 @dataclass
 class Answer:
-    frames: list[Frame]  # every ACK/NACK with the token, within the window
+    frames: list[Frame]  # the ACK/NACKs with the token when ask() returned
 
     @property
     def first(self) -> Frame | None:
@@ -258,6 +264,7 @@ class Conformance:
         self.results: list[Result] = []
         self._token = 0
         self.answers: list[tuple[str, Answer]] = []
+        self._asked: list[tuple[int, int]] = []  # (token, mark) of each ask, in order
 
     # -- helpers ---------------------------------------------------------------------
     def token(self) -> int:
@@ -265,10 +272,15 @@ class Conformance:
         return self._token
 
     def ask(self, what: str, raw: bytes, token: int, timeout: float | None = None,
-            linger: float = 0.15) -> Answer:
+            linger: float = 0.15, settle: bool = False) -> Answer:
         """Send ``raw`` (already on-wire bytes, with a lone 0x00 first as section 1.3 asks
-        of hosts) and collect every ACK/NACK carrying ``token`` until ``linger`` seconds
-        after the first one, to see that there is exactly one (section 4)."""
+        of hosts) and wait for the first ACK/NACK carrying ``token``. Whether it was the
+        only one (section 4) is judged by ``answer_checks``: for a host token (1-255,
+        unique until it comes round again) over everything received until it is used
+        again or the run ends; for token 0 (BAD_FRAME, which any bad frame may draw)
+        here, until ``linger`` seconds after the first - which also paces the bad frames
+        below the device's NACK rate limit (section 3.5). ``settle``: wait ``linger``
+        after the answer all the same (a state change to show)."""
         i = self.link.mark()
         self.link.send(b"\x00" + raw)
 
@@ -276,17 +288,33 @@ class Conformance:
             return [f for f in self.link.since(i) if f.type in (T_ACK, T_NACK)
                     and len(f.body) >= 1 and f.body[0] == token]
         self.link.wait(lambda: bool(mine()), timeout or self.timeout)
-        if mine():
+        if mine() and (token == 0 or settle):
             time.sleep(linger)
         a = Answer(mine())
         self.answers.append((what, a))
+        self._asked.append((token, i))
         return a
+
+    def answer_counts(self, linger: float = 0.15) -> list[int]:
+        """Per ask, how many ACK/NACKs carried its token (see ``ask``), ``linger``
+        seconds after the last ask."""
+        time.sleep(linger)
+        counts = []
+        for k, ((_, a), (token, i)) in enumerate(zip(self.answers, self._asked, strict=True)):
+            if token == 0:
+                counts.append(len(a.frames))
+                continue
+            end = next((j for t, j in self._asked[k + 1:] if t == token), None)
+            counts.append(sum(1 for f in self.link.since(i, until=end)
+                              if f.type in (T_ACK, T_NACK) and len(f.body) >= 1
+                              and f.body[0] == token))
+        return counts
 
     def command(self, cmd: int, params: bytes = b"", timeout: float | None = None,
                 version: int = 1) -> tuple[int, Answer]:
         t = self.token()
         return t, self.ask(f"0x{cmd:02X}", wire(frame(cmd, bytes([t]) + params, version)), t,
-                           timeout)
+                           timeout, settle=cmd in C_CHANGES_STATE)
 
     def check(self, section: str, name: str, ok: bool | None, detail: str = "") -> bool:
         self.results.append(Result(section, name, ok, detail))
@@ -595,7 +623,8 @@ class Conformance:
                    ok and d == 200 - n, f"+{d}, want {200 - n}")
 
     def answer_checks(self) -> None:
-        many = [(w, len(a.frames)) for w, a in self.answers if len(a.frames) > 1]
+        many = [(w, n) for (w, _), n in zip(self.answers, self.answer_counts(), strict=True)
+                if n > 1]
         none = [w for w, a in self.answers if not a.frames]
         self.check("4", "every command answered by exactly one ACK or NACK",
                    not many and not none, f"{len(self.answers)} commands; >1: {many[:3]}, "
