@@ -100,8 +100,7 @@ $(PHOTOS)/.stamp: | venv
 # Two passes, one summary (tests/run_passes.py): the wall-clock-bound tests alone, the rest
 # on $(JOBS) xdist workers. The STM32 images are built first (where the ARM toolchain is:
 # elsewhere their tests skip, saying so), so no two workers build them at once.
-test-py: venv glove-sim glove-sim-esp32 test-photos \
-	$(if $(shell command -v arm-none-eabi-gcc 2>/dev/null),firmware-stm32)
+test-py: venv glove-sim glove-sim-esp32 test-photos $(STM32_IF_TOOLCHAIN)
 	$(PY) tests/run_passes.py -j $(JOBS) -q --durations=25
 
 # The rosbridge fault-timing tests (100 ms to stop on disable/e-stop/silence/drop, the
@@ -129,7 +128,15 @@ test-package: venv glove-sim
 lint: venv
 	$(VENV)/bin/ruff check host tests bench protocol/tools
 
-test: test-c fuzz test-py lint
+# pip fills the venv (~70 s on a clean clone, mostly downloads; first, so that it starts at
+# once) while the C part (ASan build and tests, the fuzz smoke, the STM32 images) runs in
+# the other job slot; then the Python passes run alone, as their timing pass needs. Output
+# is kept per target (--output-sync).
+STM32_IF_TOOLCHAIN = $(if $(shell command -v arm-none-eabi-gcc 2>/dev/null),firmware-stm32)
+test:
+	$(MAKE) --no-print-directory -j$(JOBS) --output-sync=target venv test-photos test-c fuzz \
+	    $(STM32_IF_TOOLCHAIN)
+	$(MAKE) --no-print-directory test-py lint
 
 demo: venv glove-sim
 	$(PY) -m ergoglove.cli demo --headless --out demo-out
