@@ -58,9 +58,6 @@ TIMING_TESTS = (
     "test_skeleton_sim_is_a_simulated_person_who_follows_the_instructions",
     # `record -d 1` must hold 0.8-1.3 s of glove data (0.50 s seen with -n 2 under load)
     "cli/test_settings_everywhere.py::test_record_uses_and_writes_the_variable",
-    # sleeps 5 s, then expects the demo to have started glove-sim by then (failed under
-    # load with -n 2)
-    "demo/test_demo_cli.py::test_demo_interrupted_cleans_up",
 )
 #: tests a rule marks that run on a simulated clock only (checked by reading them): they
 #: would cost serial time, and their file's module fixtures would be built in both passes

@@ -188,18 +188,31 @@ def test_demo_interrupted_cleans_up(tmp_path: Path, sig: str) -> None:
     """Ctrl-C / SIGTERM mid-session (here: during the calibration, before the recording
     starts): exit 128 + the signal (130, 143, as a shell expects), glove-sim gone, the
     summary written."""
+    import selectors
     import signal
     import time
 
     p = subprocess.Popen([sys.executable, "-m", "ergoglove.cli", "demo", "--headless",
                           "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    time.sleep(5.0)
+    # the signal comes once the headless progress says the calibration runs (its first
+    # line a second after glove-sim is up), not after a guessed time
+    seen: list[str] = []
+    with selectors.DefaultSelector() as sel:
+        assert p.stdout is not None
+        sel.register(p.stdout, selectors.EVENT_READ)
+        give_up = time.monotonic() + 60
+        while not any("] calibration: " in ln for ln in seen) and p.poll() is None:
+            if not sel.select(timeout=max(0.0, give_up - time.monotonic())):
+                break
+            seen.append(p.stdout.readline())
+    assert any("] calibration: " in ln for ln in seen), "".join(seen)
     children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True,
                               text=True).stdout.split()
     assert children, "glove-sim should be running under the demo"
     p.send_signal(getattr(signal, sig))
     out, err = p.communicate(timeout=20)
+    out = "".join(seen) + out
     assert p.returncode == 128 + int(getattr(signal, sig)), (out[-2000:], err[-2000:])
     assert "interrupted" in out
     for pid in children:
