@@ -129,13 +129,14 @@ lint: venv
 	$(VENV)/bin/ruff check host tests bench protocol/tools
 
 # pip fills the venv (~70 s on a clean clone, mostly downloads; first, so that it starts at
-# once) while the C part (ASan build and tests, the fuzz smoke, the STM32 images) runs in
-# the other job slot; then the Python passes run alone, as their timing pass needs. Output
-# is kept per target (--output-sync).
+# once) while the C part (ASan build and tests, the fuzz smoke, the STM32 images, glove-sim;
+# not glove-sim-esp32, which shares glove-sim's build directory) runs in the other job
+# slot; then the Python passes run alone, as their timing pass needs. Output is kept per
+# target (--output-sync).
 STM32_IF_TOOLCHAIN = $(if $(shell command -v arm-none-eabi-gcc 2>/dev/null),firmware-stm32)
 test:
 	$(MAKE) --no-print-directory -j$(JOBS) --output-sync=target venv test-photos test-c fuzz \
-	    $(STM32_IF_TOOLCHAIN)
+	    $(STM32_IF_TOOLCHAIN) glove-sim
 	$(MAKE) --no-print-directory test-py lint
 
 demo: venv glove-sim
