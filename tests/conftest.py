@@ -68,6 +68,10 @@ NOT_TIMING = (
     # "< 10 s" tells a refusal up front from one after a wait (BNO timeout 120 s, skeleton
     # 5 s); the refusal itself takes ~1 s of one core, so a second worker cannot reach 10 s
     "calibrate/test_calibrate_cli.py::test_mistakes_are_one_line_before_anything_happens",
+    # "second" is the second reader of a port, not a time: refused at open; the only clock
+    # is a 20 s guard while the first one opens it
+    "cli/test_nothing_lost.py::test_a_second_reader_is_told_who_has_the_port",
+    "host/test_transport.py::test_a_second_reader_of_a_device_is_refused_with_the_holder",
 )
 #: words of a test's name that mean a wall-clock bound
 TIMING_WORDS = frozenset({
