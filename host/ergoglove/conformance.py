@@ -383,6 +383,7 @@ class Conformance:
         # stopped it, so start it (START is idempotent) and then watch.
         self.command(C_START)
         i = self.link.mark()
+        self._streaming_since = (i, time.monotonic())  # status_checks' window starts here
         time.sleep(1.2)
         s = self.samples(i)
         self.check("3.1", "SAMPLEs arrive while streaming", len(s) > 50, f"{len(s)} in 1.2 s")
@@ -426,8 +427,10 @@ class Conformance:
                        f"chip 0x{res[k]:02X} placement {res[k + 3]}")
 
     def status_checks(self) -> None:
-        i = self.link.mark()
-        time.sleep(2.2)
+        # 2.2 s of STATUS while streaming: from the stream checks' start (a second of it
+        # already passed there), else from now
+        i, t0 = getattr(self, "_streaming_since", (self.link.mark(), time.monotonic()))
+        time.sleep(max(0.0, t0 + 2.2 - time.monotonic()))
         st = self.link.since(i, T_STATUS)
         ts = [f.t for f in st]
         ivs = [b - a for a, b in zip(ts, ts[1:], strict=False)]
