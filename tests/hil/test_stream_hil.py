@@ -14,7 +14,9 @@ from ergoglove.protocol import QUAT_ONE
 
 # Both wraps come once both BNO055s are fused (at most 1.76 s, docs/bno055-model.md), with
 # seconds of valid samples on each side; waiting longer in real time only costs CI time.
-N_SAMPLES = 800
+# 12 s, not the 8 s the wraps need: the skip allowance is a share (len // 200), and 8 s
+# tolerated too few scheduler stalls on a loaded machine (1 run in 8 failed at load 5).
+N_SAMPLES = 1200
 SEQ0 = 65536 - 300  # seq wraps after 3 s
 T0_US = (1 << 32) - 5_000_000  # the device clock wraps after 5 s
 
