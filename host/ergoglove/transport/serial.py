@@ -22,6 +22,7 @@ from typing import Any
 import serial  # pyserial
 
 from .base import DataHandler, NotConnectedError, Transport, TransportError
+from .switch import READ_THREAD_SWITCH_INTERVAL, SwitchInterval
 
 log = logging.getLogger(__name__)
 
@@ -93,6 +94,10 @@ class SerialTransport(Transport):
     (``GloveStream`` decides on it there); the bounded buffer is then not used: a
     consumer slower than the link leaves the bytes in the OS, then the device drops
     frames (the glove counts them, the host sees the sequence gap).
+
+    ``switch_interval``: while the read thread runs, the interpreter's thread switch
+    interval is at most this (:mod:`.switch`: a thread woken with bytes otherwise waits
+    up to 5 ms for the GIL while another thread computes); ``None`` leaves it alone.
     """
 
     def __init__(self, url: str, baudrate: int = DEFAULT_BAUDRATE, *, reconnect: bool = True,
@@ -100,6 +105,7 @@ class SerialTransport(Transport):
                  max_buffer: int = 8 << 20, poll_interval: float = 0.05,
                  discard_stale: bool = True, stale_burst_bytes: int = 512,
                  stale_window_s: float = 0.02, stale_max_s: float = 1.0,
+                 switch_interval: float | None = READ_THREAD_SWITCH_INTERVAL,
                  **serial_kwargs: Any) -> None:
         super().__init__()
         self.url = url
@@ -114,6 +120,7 @@ class SerialTransport(Transport):
         self.stale_window_s = stale_window_s
         self.stale_max_s = stale_max_s
         self._serial_kwargs = serial_kwargs
+        self._switch = None if switch_interval is None else SwitchInterval(switch_interval)
         self._port: serial.SerialBase | None = None
         # bytes with the monotonic time the read thread took them from the OS
         self._items: collections.deque[tuple[float, bytes] | _Event] = collections.deque()
@@ -145,12 +152,15 @@ class SerialTransport(Transport):
         self._closing.clear()
         self._open = True
         self._push(_Event("connect"))
+        if self._switch is not None:
+            self._switch.hold()
         self._thread = threading.Thread(target=self._run, name=f"serial-rx {self.url}",
                                         daemon=True)
         self._thread.start()
 
     def close(self) -> None:
         if not self._open:
+            self._release_switch()  # a read thread that ended by itself
             return
         self._open = False
         self._closing.set()
@@ -161,9 +171,14 @@ class SerialTransport(Transport):
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
         self._thread = None
+        self._release_switch()
         self._close_port()
         with self._cv:
             self._cv.notify_all()
+
+    def _release_switch(self) -> None:
+        if self._switch is not None:
+            self._switch.release()
 
     @property
     def is_open(self) -> bool:
@@ -380,6 +395,7 @@ class SerialTransport(Transport):
                 self._push(_Event("disconnect", e))
                 if not self.reconnect:
                     self._open = False
+                    self._release_switch()
                     with self._cv:
                         self._cv.notify_all()
                     break

@@ -1,0 +1,71 @@
+"""The interpreter's thread switch interval while a read thread decides on live bytes.
+
+CPython lets a thread that waits for the GIL take it only after the holder has run for
+``sys.getswitchinterval()`` (5 ms by default, docs.python.org/3/library/sys.html
+#sys.setswitchinterval). A read thread woken by the OS with a glove frame therefore waits
+up to 5 ms while any other Python thread computes (the monitor's drawing, a skeleton
+source, the recording's flusher): measured with one busy thread beside the e2e bench,
+write -> read took a median of 5.25 ms at the default and 0.29 ms at 0.1 ms
+(docs/reliability.md, "Latency"). While at least one read thread runs the interval is
+lowered to :data:`READ_THREAD_SWITCH_INTERVAL`; the last one to stop restores what was
+there. A switch is only forced while some thread waits for the GIL, so an otherwise idle
+process pays nothing for it.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+
+#: seconds; well under issue 18's 0.5 ms host-added goal
+READ_THREAD_SWITCH_INTERVAL = 1e-4
+
+_lock = threading.Lock()
+_holders = 0
+_saved: float | None = None
+_set: float | None = None
+
+
+class SwitchInterval:
+    """One holder of the lowered interval: :meth:`hold` / :meth:`release`, each at most
+    once in effect (a second call is a no-op), so a transport's open and close can pair
+    them without counting."""
+
+    def __init__(self, interval: float = READ_THREAD_SWITCH_INTERVAL) -> None:
+        self.interval = interval
+        self.held = False
+
+    def hold(self) -> None:
+        global _holders, _saved, _set
+        with _lock:
+            if self.held:
+                return
+            self.held = True
+            if _holders == 0:
+                _saved = sys.getswitchinterval()
+                _set = min(_saved, self.interval)
+                sys.setswitchinterval(_set)
+            elif _set is not None and self.interval < _set:
+                _set = self.interval
+                sys.setswitchinterval(_set)
+            _holders += 1
+
+    def release(self) -> None:
+        global _holders, _saved, _set
+        with _lock:
+            if not self.held:
+                return
+            self.held = False
+            _holders -= 1
+            if _holders == 0:
+                # someone else changed it meanwhile: theirs stands
+                if _saved is not None and _set is not None and \
+                        abs(sys.getswitchinterval() - _set) < 1e-9:
+                    sys.setswitchinterval(_saved)
+                _saved = _set = None
+
+
+def holders() -> int:
+    """How many read threads hold the lowered interval now (for tests and status)."""
+    with _lock:
+        return _holders
