@@ -5,9 +5,12 @@ done under one lock, each input stamped inside it, so the order in the file is t
 of processing and of time. The glove's bytes are fed on the transport's own read thread
 where it has one (``Transport.set_data_handler``: no second thread woken per chunk, as
 ``GloveStream`` does), else by the recording thread's reads. A live
-skeleton source is read on a helper thread and its frames stamped with the session
-clock on arrival (the source's own time is kept as ``source_time``); a finite one (a
-file) is paced by its own timestamps from the start of the recording.
+skeleton source is read on a helper thread and each frame stamped with the session
+clock and fed to the session there, on arrival (the source's own time is kept as
+``source_time``): its scoring (both arms, ~0.3 ms) is done before the glove bytes that
+come after it, not on the read thread in front of them (docs/reliability.md,
+"Latency"); a finite one (a file) is paced by its own timestamps from the start of the
+recording.
 """
 
 from __future__ import annotations
@@ -38,11 +41,14 @@ class RecordStats:
 
 
 class _LiveSkeletons:
-    """Frames of a live source, stamped on arrival, handed over to the recording thread."""
+    """Frames of a live source: ``deliver(frame)`` on this thread as each arrives (it
+    stamps and feeds it); without one, stamped on arrival and queued for :meth:`take`."""
 
-    def __init__(self, source: Any, clock: Clock) -> None:
+    def __init__(self, source: Any, clock: Clock,
+                 deliver: Callable[[Skeleton], None] | None = None) -> None:
         self.source = source
         self.clock = clock
+        self.deliver = deliver
         self.q: collections.deque[tuple[float, Skeleton]] = collections.deque(maxlen=1000)
         self.error: str = ""
         self._stop = threading.Event()
@@ -53,7 +59,9 @@ class _LiveSkeletons:
         try:
             while not self._stop.is_set():
                 sk = self.source.recv(0.1)
-                if sk is not None:
+                if sk is not None and self.deliver is not None:
+                    self.deliver(sk)
+                elif sk is not None:
                     self.q.append((self.clock(), sk))
                 elif self.source.ended:
                     return
@@ -136,11 +144,22 @@ class LiveRecorder:
 
     def _skeletons(self, feed: Any, until: float) -> None:
         for t, sk in feed.take(until):
-            if t <= self._last_skeleton_t:  # two frames in one clock tick: keep order
-                t = self._last_skeleton_t + 1e-6
-            self._last_skeleton_t = t
-            self.session.skeleton(dataclasses.replace(sk, timestamp=t),
-                                  source_time=float(sk.timestamp))
+            self._skeleton(t, sk)
+
+    def _skeleton(self, t: float, sk: Skeleton) -> None:
+        if t <= self._last_skeleton_t:  # two frames in one clock tick: keep order
+            t = self._last_skeleton_t + 1e-6
+        self._last_skeleton_t = t
+        self.session.skeleton(dataclasses.replace(sk, timestamp=t),
+                              source_time=float(sk.timestamp))
+
+    def _on_frame(self, sk: Skeleton) -> None:
+        """A live source's frame, on its thread, stamped and fed at once: the glove's
+        bytes after it find it scored (they wait only if they come during it)."""
+        with self._lock:
+            if self._feed is None or self._stop.is_set():
+                return  # the recording is over: the session is not fed any more
+            self._skeleton(self.clock(), sk)
 
     def _take(self, data: bytes) -> float:
         """One step, atomic: the skeleton frames due, then ``data`` (if any), at now."""
@@ -179,8 +198,10 @@ class LiveRecorder:
             if self.skeleton_source is not None:
                 src = self.skeleton_source
                 src.open()
-                self._feed = (_LiveSkeletons(src, self.clock) if getattr(src, "live", False)
-                              else _PacedSkeletons(src, start))
+                with self._lock:  # its first frame may come before this returns
+                    self._feed = (_LiveSkeletons(src, self.clock, self._on_frame)
+                                  if getattr(src, "live", False)
+                                  else _PacedSkeletons(src, start))
             # after the connect: what the link buffered meanwhile comes first, behind it
             direct = self.in_read_thread and tr.set_data_handler(self._on_bytes)
             while not self._stop.is_set():
