@@ -106,6 +106,27 @@ def test_released_when_the_read_thread_ends_by_itself_and_none_leaves_it_alone()
         os.close(s)
 
 
+def test_the_first_read_thread_freezes_the_start_up_objects_once() -> None:
+    import gc
+
+    gc.unfreeze()
+    sw._frozen = False  # as in a fresh process
+    kept = [[] for _ in range(100)]  # start-up objects, tracked by the collector
+    m, s, path = pty_pair()
+    t = SerialTransport(path)
+    t.open()
+    try:
+        frozen = gc.get_freeze_count()
+        assert frozen >= len(kept)
+        assert sw.freeze_start_up() is False  # once per process
+        assert gc.get_freeze_count() == frozen
+    finally:
+        t.close()
+        os.close(m)
+        os.close(s)
+        gc.unfreeze()  # the rest of the test process collects as it did
+
+
 def test_an_interval_changed_meanwhile_by_someone_else_stands() -> None:
     m, s, path = pty_pair()
     t = SerialTransport(path)

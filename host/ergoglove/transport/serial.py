@@ -22,7 +22,7 @@ from typing import Any
 import serial  # pyserial
 
 from .base import DataHandler, NotConnectedError, Transport, TransportError
-from .switch import READ_THREAD_SWITCH_INTERVAL, SwitchInterval
+from .switch import READ_THREAD_SWITCH_INTERVAL, SwitchInterval, freeze_start_up
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +97,9 @@ class SerialTransport(Transport):
 
     ``switch_interval``: while the read thread runs, the interpreter's thread switch
     interval is at most this (:mod:`.switch`: a thread woken with bytes otherwise waits
-    up to 5 ms for the GIL while another thread computes); ``None`` leaves it alone.
+    up to 5 ms for the GIL while another thread computes), and the first such open in
+    the process freezes the start-up objects out of the collector's full collections
+    (:func:`.switch.freeze_start_up`); ``None`` leaves the interpreter alone.
     """
 
     def __init__(self, url: str, baudrate: int = DEFAULT_BAUDRATE, *, reconnect: bool = True,
@@ -153,6 +155,7 @@ class SerialTransport(Transport):
         self._open = True
         self._push(_Event("connect"))
         if self._switch is not None:
+            freeze_start_up()
             self._switch.hold()
         self._thread = threading.Thread(target=self._run, name=f"serial-rx {self.url}",
                                         daemon=True)

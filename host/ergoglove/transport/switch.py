@@ -1,4 +1,5 @@
-"""The interpreter's thread switch interval while a read thread decides on live bytes.
+"""The interpreter's settings while a read thread decides on live bytes: the thread
+switch interval, and the collector's start-up objects.
 
 CPython lets a thread that waits for the GIL take it only after the holder has run for
 ``sys.getswitchinterval()`` (5 ms by default, docs.python.org/3/library/sys.html
@@ -10,10 +11,18 @@ write -> read took a median of 5.25 ms at the default and 0.29 ms at 0.1 ms
 lowered to :data:`READ_THREAD_SWITCH_INTERVAL`; the last one to stop restores what was
 there. A switch is only forced while some thread waits for the GIL, so an otherwise idle
 process pays nothing for it.
+
+A full (generation 2) collection walks every object the process holds - numpy, the
+modules, the pipeline: 37 000 objects, 70 ms on the loaded 2-core machine, 0.25 ms
+once they are frozen - on whichever thread allocates at that moment, the read thread
+most often. :func:`freeze_start_up` collects once and freezes what is there
+(``gc.freeze``, docs.python.org/3/library/gc.html#gc.freeze) when the first live read
+thread starts, once per process: later garbage is collected as before.
 """
 
 from __future__ import annotations
 
+import gc
 import sys
 import threading
 
@@ -69,3 +78,19 @@ def holders() -> int:
     """How many read threads hold the lowered interval now (for tests and status)."""
     with _lock:
         return _holders
+
+
+_frozen = False
+
+
+def freeze_start_up() -> bool:
+    """Once per process: collect, then move every object left into the collector's
+    permanent generation. True if this call did it."""
+    global _frozen
+    with _lock:
+        if _frozen:
+            return False
+        _frozen = True
+    gc.collect()
+    gc.freeze()
+    return True
