@@ -5,19 +5,18 @@ CPython lets a thread that waits for the GIL take it only after the holder has r
 ``sys.getswitchinterval()`` (5 ms by default, docs.python.org/3/library/sys.html
 #sys.setswitchinterval). A read thread woken by the OS with a glove frame therefore waits
 up to 5 ms while any other Python thread computes (the monitor's drawing, a skeleton
-source, the recording's flusher): measured with one busy thread beside the e2e bench,
-write -> read took a median of 5.25 ms at the default and 0.29 ms at 0.1 ms
-(docs/reliability.md, "Latency"). While at least one read thread runs the interval is
-lowered to :data:`READ_THREAD_SWITCH_INTERVAL`; the last one to stop restores what was
-there. A switch is only forced while some thread waits for the GIL, so an otherwise idle
-process pays nothing for it.
+source, the recording's flusher): bench_e2e measures it beside a drawing thread at both
+intervals (docs/reliability.md, "Latency"). While at least one read thread runs the
+interval is lowered to :data:`READ_THREAD_SWITCH_INTERVAL`; the last one to stop
+restores what was there. A switch is only forced while some thread waits for the GIL,
+so an otherwise idle process pays nothing for it.
 
 A full (generation 2) collection walks every object the process holds - numpy, the
-modules, the pipeline: 37 000 objects, 70 ms on the loaded 2-core machine, 0.25 ms
-once they are frozen - on whichever thread allocates at that moment, the read thread
-most often. :func:`freeze_start_up` collects once and freezes what is there
-(``gc.freeze``, docs.python.org/3/library/gc.html#gc.freeze) when the first live read
-thread starts, once per process: later garbage is collected as before.
+modules, the pipeline, tens of thousands - on whichever thread allocates at that
+moment, the read thread most often; frozen, they are skipped. :func:`freeze_start_up`
+collects once and freezes what is there (``gc.freeze``,
+docs.python.org/3/library/gc.html#gc.freeze) when the first live read thread starts,
+once per process: later garbage is collected as before.
 """
 
 from __future__ import annotations
