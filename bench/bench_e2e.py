@@ -3,10 +3,12 @@
 
 Host path measured: SerialTransport read thread -> Receiver -> GloveStream -> callback (on
 that thread) -> Pipeline.push_sample (glove clock, StreamScorer, Assistant.update) ->
-verdict, with a camera skeleton pushed every 1/30 s on the same thread, before the
-sample it arrives with (as the live loops do), so the assistant evaluates real frames;
-the frame object is built when the camera takes it, outside the timed path, as a
-skeleton source builds its frames on its own thread.
+verdict, with a camera skeleton every 1/30 s fed to the same pipeline on the camera's
+own thread as it arrives, under the lock the glove's samples take (as LiveRecorder
+feeds a live source's frames), so the assistant evaluates real frames; the samples that
+came while a frame was being scored (they waited for the lock) are split from the
+others. ``--camera inline``: the old place, the frame pushed on the read thread in front
+of the sample it came before, for comparison.
 The decider plays a robot that completes every move at once (``Pipeline.robot_done``),
 so decisions keep being made and every sample takes the assistant's full path, not the
 early return of "executing".
@@ -18,7 +20,11 @@ valid, median / p99 / max:
   decided, and the host-added part, bytes read by the transport's thread -> decided,
   each also against the goals of issue 18 (p99 < 1.5 ms and < 0.5 ms); the breakdown
   per stage (bench/latency_stages.py) printed and written into the results file, with
-  the machine's load;
+  the machine's load; beside it the pty's floor (bench/c/pty_floor.c, no Python), the
+  garbage collector's pauses during the run and the samples they fell in, the same
+  path run again beside a thread drawing 5 ms in every 50 ms at Python's default switch
+  interval and at the read thread's (transport/switch.py), and again with the camera
+  frame in its old place (``--camera inline``);
 - baseline (same run, same host path): a Python writer puts the frames on a pty at 100 Hz,
   stamping each write: written -> decided, and its host-added part likewise;
 - ``--qemu``: the STM32F405 image under QEMU (its clock is QEMU's, not the host's, so only
@@ -57,11 +63,17 @@ from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.protocol import Flag, SampleSensor  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
 from ergoglove.transport import SerialTransport  # noqa: E402
+from ergoglove.transport.switch import READ_THREAD_SWITCH_INTERVAL  # noqa: E402
 from latency_stages import (  # noqa: E402
+    DRAWING,
+    FLOOR,
+    INLINE,
     Stamps,
     breakdown,
+    gc_pauses,
     load,
     print_breakdown,
+    pty_floor,
     read_tx_log,
     summary_ms,
 )
@@ -72,7 +84,8 @@ POSE = {"abduction": 35.0, "elbow": 90.0}
 class Decider:
     """The host's path behind the stream: pipeline + assistant, one verdict per sample."""
 
-    def __init__(self) -> None:
+    def __init__(self, camera: str = "thread") -> None:
+        self.camera = camera
         cal, self._glove = rec_synth.calibration()
         self.pipe = Pipeline(cal)
         self._sk = synth.skeleton(timestamp=0.0, arm="right", **POSE)
@@ -82,14 +95,78 @@ class Decider:
         self.transport: SerialTransport | None = None  # its last_rx_time: when read
         self.out: list[Stamps] = []
         self.decisions = 0
-        self.lock = threading.Lock()
+        self.frames = 0
+        self.lock = threading.Lock()  # the stamps
+        self.pipe_lock = threading.Lock()  # the pipeline: one input at a time
+        self._stop = threading.Event()
+        self._camera: threading.Thread | None = None
 
     def quats(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         qh, qf = self._glove.for_pose(synth.body_points(arm="right", **POSE), "right")
         return (tuple(round(float(v) * 16384) for v in qh),
                 tuple(round(float(v) * 16384) for v in qf))
 
+    def start_camera(self) -> None:
+        if self.camera == "thread":
+            self._camera = threading.Thread(target=self._camera_run, name="camera",
+                                            daemon=True)
+            self._camera.start()
+
+    def stop_camera(self) -> None:
+        self._stop.set()
+        if self._camera is not None:
+            self._camera.join(2.0)
+
+    def _camera_run(self) -> None:
+        """A frame every 1/30 s, built on this thread as a source builds it, stamped and
+        fed at once under the pipeline's lock (LiveRecorder._on_frame)."""
+        t_next = time.monotonic()
+        while not self._stop.wait(max(0.0, t_next - time.monotonic())):
+            frame = type(self._sk)(self._sk.positions, timestamp=0.0, camera=self._sk.camera)
+            with self.pipe_lock:
+                frame = type(frame)(frame.positions, timestamp=time.monotonic(),
+                                    camera=frame.camera)
+                self._push_frame(frame)
+            t_next += 1 / 30
+
+    def _push_frame(self, frame: Any) -> None:
+        step = None
+        with contextlib.suppress(ValueError):
+            step = self.pipe.push_skeleton(frame)
+        self.frames += 1
+        if step is not None and step.decision is not None:
+            self.decisions += 1
+            self.pipe.robot_done(step.decision.id)
+
     def on_sample(self, s: GloveSample) -> None:
+        if self.camera == "thread":
+            self._on_sample_camera_thread(s)
+        else:
+            self._on_sample_inline(s)
+
+    def _on_sample_camera_thread(self, s: GloveSample) -> None:
+        held = not self.pipe_lock.acquire(blocking=False)  # a frame is being scored
+        if held:
+            self.pipe_lock.acquire()
+        try:
+            _, step = self.pipe.push_sample(s)  # scored, then the assistant decides
+            decided = time.monotonic()
+            if step is not None and step.decision is not None:
+                self.decisions += 1
+                self.pipe.robot_done(step.decision.id)  # the move is done: decide again
+        finally:
+            self.pipe_lock.release()
+        self._stamp(s, decided, held)
+
+    def _stamp(self, s: GloveSample, decided: float, behind: bool) -> None:
+        if not self.out and not (s.hand.valid and s.forearm.valid):
+            return  # the sensors still booting: figures start at the first valid sample
+        assert self.transport is not None and self.transport.last_rx_time is not None
+        with self.lock:
+            self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
+                                   s.host_time, decided, behind_frame=behind))
+
+    def _on_sample_inline(self, s: GloveSample) -> None:
         now = time.monotonic()
         taken = now >= self._next_sk
         self._pushed = self._frame if taken else None
@@ -105,27 +182,43 @@ class Decider:
         if step is not None and step.decision is not None:
             self.decisions += 1
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
-        if not self.out and not (s.hand.valid and s.forearm.valid):
-            return  # the sensors still booting: figures start at the first valid sample
-        assert self.transport is not None and self.transport.last_rx_time is not None
-        with self.lock:
-            self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
-                                   s.host_time, decided,
-                                   behind_frame=taken and self._pushed is not None))
+        self._stamp(s, decided, taken and self._pushed is not None)
+
+
+#: the thread beside the host path in the switch-interval rows: a monitor's drawing
+DRAW_MS, DRAW_EVERY_MS = 5.0, 50.0
+
+
+def _drawing(stop: threading.Event) -> None:
+    """Pure Python for DRAW_MS in every DRAW_EVERY_MS, holding the GIL as a view's
+    rendering does (rich's layout of the monitor)."""
+    while not stop.wait((DRAW_EVERY_MS - DRAW_MS) * 1e-3):
+        end, x = time.perf_counter() + DRAW_MS * 1e-3, 0
+        while time.perf_counter() < end:
+            x += 1
 
 
 def stream_on(port: str, seconds: float, synchronised: bool = True,
-              before: Callable[[], None] | None = None) -> Decider:
-    d = Decider()
-    d.transport = SerialTransport(port)
+              before: Callable[[], None] | None = None, camera: str = "thread",
+              switch_interval: float = READ_THREAD_SWITCH_INTERVAL,
+              drawing: bool = False) -> Decider:
+    d = Decider(camera)
+    d.transport = SerialTransport(port, switch_interval=switch_interval)
     stream = GloveStream(d.transport, synchronised=synchronised)
     stream.add_sample_callback(d.on_sample)
     stream.start()
+    d.start_camera()
+    draw = threading.Thread(target=_drawing, args=(d._stop,), name="drawing", daemon=True)
+    if drawing:
+        draw.start()
     try:
         if before is not None:
             before()
         time.sleep(seconds)
     finally:
+        d.stop_camera()
+        if drawing:
+            draw.join(2.0)
         stream.close()
     return d
 
@@ -139,12 +232,12 @@ def host_added(d: Decider) -> list[float]:
     return [r.done - r.rx for r in rows]
 
 
-def baseline(seconds: float) -> tuple[list[float], list[float]]:
+def baseline(seconds: float, camera: str = "thread") -> tuple[list[float], list[float]]:
     """Exact: a Python writer on a pty, stamping each write; the same host path."""
     master, slave = os.openpty()
     tty.setraw(slave)
     written: dict[int, float] = {}
-    d = Decider()
+    d = Decider(camera)
     qh, qf = d.quats()
     blk_h = SampleSensor(qh, 0xFF, Flag.VALID)  # type: ignore[arg-type]
     blk_f = SampleSensor(qf, 0xFF, Flag.VALID)  # type: ignore[arg-type]
@@ -152,10 +245,12 @@ def baseline(seconds: float) -> tuple[list[float], list[float]]:
     stream = GloveStream(d.transport, synchronised=False)
     stream.add_sample_callback(d.on_sample)
     stream.start()
+    d.start_camera()
     try:
         time.sleep(0.2)
         write_paced_samples(master, seconds, blk_h, blk_f, written)
     finally:
+        d.stop_camera()
         stream.close()
         os.close(master)
         os.close(slave)
@@ -213,16 +308,34 @@ def main() -> int:
     ap.add_argument("--qemu", action="store_true", help="also the STM32F405 image (host part)")
     ap.add_argument("--no-qemu", action="store_true", help=argparse.SUPPRESS)  # the old default
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--camera", choices=("thread", "inline"), default="thread",
+                    help="where the camera frames are scored (inline: the old place)")
     a = ap.parse_args()
     load_before = load()
-    b_tot, b_host = baseline(a.seconds)
+    b_tot, b_host = baseline(a.seconds, a.camera)
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "tx.log"
-        with glove_sim(log) as port:
-            d = stream_on(port, a.seconds + 1.5)
+        with glove_sim(log) as port, gc_pauses() as gcs:
+            d = stream_on(port, a.seconds + 1.5, camera=a.camera)
             during = load()
         with d.lock:
             parts = breakdown(list(d.out), read_tx_log(log))  # glove-sim has exited
+            gcs.add_to(parts, list(d.out))
+    parts[FLOOR] = pty_floor(a.seconds)
+    for interval, rows in DRAWING.items():  # the GIL: a drawing thread beside the path
+        with tempfile.TemporaryDirectory() as tmp:
+            with glove_sim(Path(tmp) / "tx.log") as port:
+                dd = stream_on(port, min(a.seconds, 5.0) + 1.5, camera=a.camera,
+                               switch_interval=interval, drawing=True)
+            drawn = breakdown(list(dd.out), read_tx_log(Path(tmp) / "tx.log"))
+        for row, stage in zip(rows, ("frame written -> done",
+                                     "host-added: read by the transport -> done"),
+                              strict=True):
+            parts[row] = drawn[stage]
+    if a.camera == "thread":  # the camera frame's old place, for comparison
+        with tempfile.TemporaryDirectory() as tmp, glove_sim(Path(tmp) / "tx.log") as port:
+            di = stream_on(port, min(a.seconds, 5.0) + 1.5, camera="inline")
+        parts[INLINE] = [r.done - r.rx for r in di.out if r.behind_frame]
     if not parts["frame written -> done"]:
         raise SystemExit("no received sample is in glove-sim's --tx-log")
     load_after = load()
@@ -260,8 +373,10 @@ def main() -> int:
     for f in figures[-2:] if not a.qemu else figures[-3:-1]:
         details[f.name]["breakdown_ms"] = table
     report(figures, str(a.json) if a.json else None, details)
+    gens = [sum(g == k for _, _, g in gcs.pauses) for k in range(3)]
     print(f"glove-sim: {len(d.out)} samples, {d.decisions} decisions (each move completed "
-          "at once); baseline write -> decision "
+          f"at once), {d.frames} camera frames, garbage collections by generation {gens}; "
+          "baseline write -> decision "
           + " / ".join(f"{b[k]:.3f}" for k in key.values()) + " ms, its host part "
           + " / ".join(f"{bh[k]:.3f}" for k in key.values()) + f" ms ({load_after})")
     return 0

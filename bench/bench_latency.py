@@ -12,7 +12,8 @@ from the first one with both sensors valid, median / p99 / max:
   for the Python writer's frames;
 - the breakdown (bench/latency_stages.py): sensor reads in the firmware, glove-sim's
   queue, the pty and scheduling, the read thread, decode and dispatch; printed and
-  written into the results file with the machine's load.
+  written into the results file with the machine's load; beside it the pty's floor (a
+  C writer -> a C reader, bench/c/pty_floor.c) and the garbage collector's pauses.
 
 Baseline (same run, same host path, exact): a Python writer puts SAMPLE frames on a pty at
 100 Hz, stamping each write. GET_STATUS round trip (written -> ACK delivered to the
@@ -42,10 +43,13 @@ from ergoglove.protocol import SampleSensor  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
 from ergoglove.transport import SerialTransport  # noqa: E402
 from latency_stages import (  # noqa: E402
+    FLOOR,
     Stamps,
     breakdown,
+    gc_pauses,
     load,
     print_breakdown,
+    pty_floor,
     read_tx_log,
     summary_ms,
 )
@@ -143,9 +147,10 @@ def glove_sim(seconds: float) -> tuple[dict[str, list[float]], list[float], str]
                 got.append(Stamps(s.seq, s.raw.t_us, transport.last_rx_time, s.host_time, t))
 
             stream.add_sample_callback(on_sample)
-            stream.start()
-            dev = Device(stream, timeout=1.0)
-            time.sleep(seconds)
+            with gc_pauses() as gcs:
+                stream.start()
+                dev = Device(stream, timeout=1.0)
+                time.sleep(seconds)
             during = load()
             rtts = []
             for _ in range(200):
@@ -157,6 +162,7 @@ def glove_sim(seconds: float) -> tuple[dict[str, list[float]], list[float], str]
         if not got:
             raise SystemExit("glove-sim delivered no valid sample")
         parts = breakdown(got, read_tx_log(log))  # complete once glove-sim has exited
+        gcs.add_to(parts, got)
     if not parts["frame written -> done"]:
         raise SystemExit("no received sample is in glove-sim's --tx-log")
     return parts, rtts, during
@@ -171,6 +177,7 @@ def main() -> int:
     b_lat, b_host = baseline(a.seconds)
     b, bh = summary_ms(b_lat), summary_ms(b_host)
     parts, rtt, during = glove_sim(a.seconds)
+    parts[FLOOR] = pty_floor(a.seconds)
     r = summary_ms(rtt)
     br = summary_ms(baseline_rtt())
     load_after = load()

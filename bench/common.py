@@ -98,18 +98,20 @@ LAT_E2E = ("end to end, glove-sim frame written -> assistant decision (exact, on
 
 def latency_breakdown(results: dict) -> str:
     """docs/reliability.md: bench_latency's and bench_e2e's stages, with their load."""
-    from latency_stages import SPLITS, STAGES  # bench/ is on the path of every bench script
+    from latency_stages import EXTRA, SPLITS, STAGES  # bench/ is on every bench's path
 
     runs = [("sample callback", results.get(LAT_CALLBACK, {})),
             ("assistant decision", results.get(LAT_E2E, {}))]
     lines = ["| stage | " + " | ".join(f"to the {w}: median / p99 / max" for w, _ in runs)
              + " |", "|---|---|---|"]
-    for stage in (*STAGES, *SPLITS):
+    for stage in (*STAGES, *SPLITS, *EXTRA):
         cells = []
         for _, r in runs:
             b = r.get("breakdown_ms", {}).get(stage)
-            cells.append("not measured" if b is None else
-                         f"{b['median_ms']:.3f} / {b['p99_ms']:.3f} / {b['max_ms']:.3f} ms")
+            cells.append("not measured" if b is None else "none (0 samples)"
+                         if not b.get("n", 1) or "median_ms" not in b else
+                         f"{b['median_ms']:.3f} / {b['p99_ms']:.3f} / {b['max_ms']:.3f} ms"
+                         f" ({b['n']})")
         lines.append(f"| {stage} | " + " | ".join(cells) + " |")
     for what, r in runs:
         if "load_text" in r:

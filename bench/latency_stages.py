@@ -11,12 +11,18 @@ subtracted; every figure is from the first sample with both sensors valid.
 
 from __future__ import annotations
 
+import gc
 import os
 import statistics
-from dataclasses import dataclass
+import subprocess
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 T_MOD = 1 << 32
+ROOT = Path(__file__).resolve().parents[1]
 
 #: stage name -> (from, to) of the stamps of one sample, in order along the path
 STAGES = {
@@ -29,11 +35,28 @@ STAGES = {
     "frame written -> done": ("write", "done"),
     "sample (t_us) -> done": ("t", "done"),
 }
-#: host-added, split by what else the consumer did first (bench_e2e: a camera frame)
+#: host-added, split by what else the consumer did first (bench_e2e: a camera frame was
+#: being scored on the camera's thread when the sample came, so it waited for it)
 SPLITS = {
-    "host-added, samples with a camera frame pushed before them": True,
+    "host-added, samples that came while a camera frame was scored": True,
     "host-added, samples alone": False,
 }
+#: measured beside the stages, not of the same samples
+FLOOR = "floor: a C writer -> a C reader blocked in read() on a pty (no Python)"
+GC = "garbage collector pauses during the run (any thread)"
+GC_HIT = "host-added, samples a garbage collection fell within"
+#: bench_e2e again beside a thread computing 5 ms in every 50 ms (a monitor's drawing),
+#: at Python's default switch interval and at the one a read thread sets
+DRAWING = {
+    interval: (f"frame written -> done beside a drawing thread, switch interval {what}",
+               f"host-added beside a drawing thread, switch interval {what}")
+    for interval, what in ((5e-3, "5 ms (Python's default)"),
+                           (1e-4, "0.1 ms (transport/switch.py)"))}
+#: bench_e2e again with the camera frame scored on the read thread in front of the
+#: glove sample it came before (``--camera inline``, the place it had before issue 18)
+INLINE = ("host-added, samples with a camera frame scored in front of them on the read "
+          "thread (the old place)")
+EXTRA = (FLOOR, GC, GC_HIT, INLINE, *(row for rows in DRAWING.values() for row in rows))
 
 
 def pct(xs: list[float], p: float) -> float:
@@ -70,7 +93,7 @@ class Stamps:
     rx: float
     handed: float
     done: float
-    behind_frame: bool | None = None  # a camera frame was pushed first (None: no camera)
+    behind_frame: bool | None = None  # a camera frame held it (None: no camera)
 
 
 def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]]
@@ -93,6 +116,54 @@ def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]
     return out
 
 
+def pty_floor(seconds: float, period_us: int = 10_000) -> list[float]:
+    """write() -> read() returned, seconds, of bench/c/pty_floor.c (built here with cc)
+    at the glove's 100 Hz: what the pty and the scheduler cost with no Python at all."""
+    exe = ROOT / "build" / "bench" / "pty_floor"
+    src = ROOT / "bench" / "c" / "pty_floor.c"
+    if not exe.exists() or exe.stat().st_mtime < src.stat().st_mtime:
+        exe.parent.mkdir(parents=True, exist_ok=True)
+        subprocess.run(["cc", "-std=c11", "-O2", "-Wall", "-o", str(exe), str(src), "-lutil"],
+                       check=True)
+    n = max(1, int(seconds * 1e6 / period_us))
+    out = subprocess.run([str(exe), str(n), str(period_us)], capture_output=True, text=True,
+                         check=True, timeout=seconds + 30).stdout
+    return [int(line.split()[1]) * 1e-9 for line in out.splitlines()]
+
+
+@dataclass
+class GcPauses:
+    """Every collection while it is installed: (start, end, generation), monotonic."""
+
+    pauses: list[tuple[float, float, int]] = field(default_factory=list)
+    _t0: float = 0.0
+
+    def _cb(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.monotonic()
+        else:
+            self.pauses.append((self._t0, time.monotonic(), info["generation"]))
+
+    def within(self, rows: list[Stamps]) -> list[float]:
+        """Host-added of the samples whose read -> done held a collection."""
+        return [r.done - r.rx for r in rows
+                if any(r.rx <= b and a <= r.done for a, b, _ in self.pauses)]
+
+    def add_to(self, parts: dict[str, list[float]], rows: list[Stamps]) -> None:
+        parts[GC] = [b - a for a, b, _ in self.pauses]
+        parts[GC_HIT] = self.within(rows)
+
+
+@contextmanager
+def gc_pauses() -> Iterator[GcPauses]:
+    g = GcPauses()
+    gc.callbacks.append(g._cb)
+    try:
+        yield g
+    finally:
+        gc.callbacks.remove(g._cb)
+
+
 def load() -> str:
     """The machine's load average, for beside every figure (the bench is not alone)."""
     one, five, fifteen = os.getloadavg()
@@ -101,12 +172,15 @@ def load() -> str:
 
 def print_breakdown(title: str, parts: dict[str, list[float]], load_before: str,
                     load_after: str) -> dict[str, dict[str, float]]:
-    print(f"{title} ({load_before} before, {load_after} after), median / p99 / max ms:")
+    print(f"{title} ({load_before} before, {load_after} after), median / p99 / max ms (n):")
     table = {}
     for name, xs in parts.items():
-        if not xs:
+        if not xs:  # measured, and no sample was such: said so, not "not measured"
+            table[name] = {"n": 0}
+            print(f"  {name:66s} none")
             continue
         s = summary_ms(xs)
         table[name] = s
-        print(f"  {name:58s} {s['median_ms']:7.3f} / {s['p99_ms']:7.3f} / {s['max_ms']:7.3f}")
+        print(f"  {name:66s} {s['median_ms']:7.3f} / {s['p99_ms']:7.3f} / {s['max_ms']:7.3f}"
+              f" ({len(xs)})")
     return table
