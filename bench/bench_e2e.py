@@ -24,7 +24,8 @@ valid, median / p99 / max:
   garbage collector's pauses during the run and the samples they fell in, the same
   path run again beside a thread drawing 5 ms in every 50 ms at Python's default switch
   interval and at the read thread's (transport/switch.py), and again with the camera
-  frame in its old place (``--camera inline``);
+  frame in its old place (``--camera inline``), and the host path alone in this
+  process (no pty), frames handed to it back to back and one per 10 ms, no camera;
 - baseline (same run, same host path): a Python writer puts the frames on a pty at 100 Hz,
   stamping each write: written -> decided, and its host-added part likewise;
 - ``--qemu``: the STM32F405 image under QEMU (its clock is QEMU's, not the host's, so only
@@ -60,14 +61,17 @@ import synth  # noqa: E402
 from common import Figure, report, write_paced_samples  # noqa: E402
 from ergoglove.cli.sim_glove import SimGlove  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
-from ergoglove.protocol import Flag, SampleSensor  # noqa: E402
+from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
-from ergoglove.transport import SerialTransport  # noqa: E402
+from ergoglove.transport import SerialTransport, Transport  # noqa: E402
+from ergoglove.transport.base import DataHandler  # noqa: E402
 from ergoglove.transport.switch import READ_THREAD_SWITCH_INTERVAL  # noqa: E402
 from latency_stages import (  # noqa: E402
     DRAWING,
     FLOOR,
+    HOT,
     INLINE,
+    SPACED,
     Stamps,
     breakdown,
     gc_pauses,
@@ -223,6 +227,66 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
     return d
 
 
+class _Handed(Transport):
+    """No link: the bench hands the frames to the stream's data handler itself, as the
+    read thread would, on this thread."""
+
+    url = "in-process"
+    handler: DataHandler | None = None
+
+    def open(self) -> None:
+        pass
+
+    def read(self, timeout: float | None = None) -> bytes:
+        return b""
+
+    def write(self, data: bytes) -> None:
+        pass
+
+    def close(self) -> None:
+        self.handler = None
+
+    @property
+    def is_open(self) -> bool:
+        return True
+
+    def set_data_handler(self, handler: DataHandler | None) -> bool:
+        self.handler = handler
+        return True
+
+
+def in_process(n: int, gap_s: float) -> list[float]:
+    """The host path alone, no pty, no other process: frames handed to the stream's data
+    handler one after another (``gap_s`` = 0: back to back, the caches warm) or one per
+    ``gap_s`` (as the glove sends them: the process sleeps between, other processes run),
+    no camera; bytes handed -> decided, seconds."""
+    d = Decider("inline")
+    d._next_sk = float("inf")  # no camera frame: the glove's path alone
+    qh, qf = d.quats()
+    blk_h = SampleSensor(qh, 0xFF, Flag.VALID)  # type: ignore[arg-type]
+    blk_f = SampleSensor(qf, 0xFF, Flag.VALID)  # type: ignore[arg-type]
+    tr = _Handed()
+    d.transport = tr  # type: ignore[assignment]
+    stream = GloveStream(tr, synchronised=True)
+    stream.add_sample_callback(d.on_sample)
+    stream.start()
+    warm = 200
+    try:
+        for i in range(warm + n):
+            if gap_s:
+                time.sleep(gap_s)
+            frame = encode_message(Sample(i, i * 10_000, (blk_h, blk_f)))
+            handler = tr.handler
+            assert handler is not None
+            t = time.monotonic()
+            tr.last_rx_time = t
+            handler(t, frame)
+    finally:
+        stream.close()
+    with d.lock:
+        return [r.done - r.rx for r in d.out[warm:]]
+
+
 def host_added(d: Decider) -> list[float]:
     """Bytes read by the transport's thread -> decided, per sample, seconds."""
     with d.lock:
@@ -332,6 +396,8 @@ def main() -> int:
                                      "host-added: read by the transport -> done"),
                               strict=True):
             parts[row] = drawn[stage]
+    parts[HOT] = in_process(2000, 0.0)
+    parts[SPACED] = in_process(300, 0.01)
     if a.camera == "thread":  # the camera frame's old place, for comparison
         with tempfile.TemporaryDirectory() as tmp, glove_sim(Path(tmp) / "tx.log") as port:
             di = stream_on(port, min(a.seconds, 5.0) + 1.5, camera="inline")

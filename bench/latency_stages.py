@@ -56,7 +56,12 @@ DRAWING = {
 #: glove sample it came before (``--camera inline``, the place it had before issue 18)
 INLINE = ("host-added, samples with a camera frame scored in front of them on the read "
           "thread (the old place)")
-EXTRA = (FLOOR, GC, GC_HIT, INLINE, *(row for rows in DRAWING.values() for row in rows))
+#: bench_e2e's host path alone, in process, no pty and no camera: what the same work
+#: costs with the caches warm, and at the glove's pace (the process sleeps between)
+HOT = "host path alone, handed -> decided, back to back (in process, no pty)"
+SPACED = "host path alone, handed -> decided, one per 10 ms (in process, no pty)"
+EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED,
+         *(row for rows in DRAWING.values() for row in rows))
 
 
 def pct(xs: list[float], p: float) -> float:
