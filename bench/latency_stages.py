@@ -105,9 +105,10 @@ def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]
               ) -> dict[str, list[float]]:
     """Per stage, the seconds of every sample found in the log. A seq the log lacks, or
     whose t_us differs (the 16-bit seq wrapped onto another sample), is left out."""
-    out: dict[str, list[float]] = {k: [] for k in (*STAGES, *SPLITS)}
+    camera = any(r.behind_frame is not None for r in rows)  # else the splits are not
+    out: dict[str, list[float]] = {k: [] for k in (*STAGES, *(SPLITS if camera else ()))}
     for r in rows:
-        for name, behind in SPLITS.items():
+        for name, behind in SPLITS.items() if camera else ():
             if r.behind_frame is behind:
                 out[name].append(r.done - r.rx)
         entry = log.get(r.seq)
