@@ -7,7 +7,7 @@ where it has one (``Transport.set_data_handler``: no second thread woken per chu
 ``GloveStream`` does), else by the recording thread's reads. A live
 skeleton source is read on a helper thread and each frame stamped with the session
 clock and fed to the session there, on arrival (the source's own time is kept as
-``source_time``): its scoring (both arms, ~0.3 ms) is done before the glove bytes that
+``source_time``): its scoring (both arms) is done before the glove bytes that
 come after it, not on the read thread in front of them (docs/reliability.md,
 "Latency"); a finite one (a file) is paced by its own timestamps from the start of the
 recording.
