@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import collections
 import os
+import sys
 import threading
 import time
 import tty
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message
@@ -114,3 +116,57 @@ def test_the_frame_is_fed_on_its_own_thread_on_arrival_before_the_glove_bytes() 
         transport.close()
         os.close(m)
         os.close(s)
+
+
+def test_live_frames_on_their_thread_record_a_session_that_replays_exactly(
+        tmp_path: Path) -> None:
+    """The glove's bytes over a pty on the read thread, a live camera's frames on the
+    source's thread, both at their own pace: the recording replays exactly (every score
+    and decision the live session made is the one its inputs, in file order, give)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recording"))
+    import rec_synth  # type: ignore[import-not-found]
+
+    from ergoglove.pipeline import Pipeline
+    from ergoglove.recording import Session
+    from ergoglove.recording.replay import replay
+    from ergoglove.recording.writer import RecordingWriter, SessionInfo
+
+    cal, _ = rec_synth.calibration()
+    out = tmp_path / "live.mcap"
+    pipeline = Pipeline(cal)
+    writer = RecordingWriter(out, SessionInfo(cal, pipeline.config))
+    session = Session(pipeline, writer, robot_done_after=0.3)
+    m, s = os.openpty()
+    tty.setraw(s)
+    transport = SerialTransport(os.ttyname(s))
+    transport.open()
+    src = LiveSource()
+    rec = LiveRecorder(session, transport, skeletons=src)
+    worker = threading.Thread(target=rec.run, name="recording", daemon=True)
+    worker.start()
+    try:
+        time.sleep(0.1)
+        t0 = time.monotonic()
+        frames = 0
+        for kind, t, x in rec_synth.events(1.0, t0=0.0):
+            time.sleep(max(0.0, t0 + t - time.monotonic()))
+            if kind == "raw":
+                os.write(m, x)
+            else:
+                src.push(x)
+                frames += 1
+        deadline = time.monotonic() + 10  # a loaded machine: every frame fed first
+        while session.counters.skeletons < frames and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.05)
+    finally:
+        rec.stop()
+        worker.join(5)
+        transport.close()
+        os.close(m)
+        os.close(s)
+    writer.close()
+    assert session.counters.skeletons == frames and session.counters.samples >= 60
+    r = replay(out)
+    assert r.exact, r.first_mismatches
+    assert r.decisions == session.counters.decisions
