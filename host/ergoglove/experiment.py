@@ -164,8 +164,11 @@ def study_configs(cfg: StudyConfig) -> tuple[AssistantConfig, ScoringConfig]:
     # Response 6 as a tilt about the horizontal through the target: the study's worker
     # bends the wrist to keep a drill square to a tilted face (the full set's ``bend``),
     # which the note's translation cannot undo (docs/experiment.md, "The wrist causes").
+    # Response 5 about the wrist's own flexion axis, which the forearm's roll (the
+    # glove's forearm IMU) tilts: the study's shorter participants pronate the forearm
+    # at ``twist`` and ``bend``, and a turn about the vertical left their tool lifted.
     assistant: dict[str, Any] = {"tool_length_m": cfg.tool.length_m, "cause4_rule": "paper",
-                                 "cause6_response": "tilt"}
+                                 "cause6_response": "tilt", "cause5_axis": "forearm"}
     window: dict[str, Any] = {}
     scoring: dict[str, Any] = {"step2_rule": "paper"}
     wrist: dict[str, Any] = {}

@@ -14,6 +14,7 @@ from test_tasks import _held as held_at
 
 from ergoglove.assistant import AssistantConfig
 from ergoglove.assistant import assistant as assistant_mod
+from ergoglove.assistant import causes as causes_mod
 from ergoglove.assistant.causes import (
     Cause,
     CauseAngles,
@@ -113,8 +114,9 @@ def _from_the_working_posture() -> Iterator[None]:
         yield
 
 
-def _session(target: str, mode: str, who: tuple[float, str] = SHORTEST) -> TargetResult:
-    cfg = StudyConfig(participants=1, trials=1, hold_s=3.0, seed=1, tasks=full_tasks(),
+def _session(target: str, mode: str, who: tuple[float, str] = SHORTEST,
+             hold_s: float = 3.0) -> TargetResult:
+    cfg = StudyConfig(participants=1, trials=1, hold_s=hold_s, seed=1, tasks=full_tasks(),
                       targets=(target,), max_adjust_s=20.0)
     return run_session(SessionSpec(0, 0, mode, 0, *who), cfg).targets[0]  # type: ignore[arg-type]
 
@@ -147,17 +149,24 @@ def test_the_assistant_names_the_wrist_cause_and_the_robot_resolves_it(
     assert ra.mean_score <= 1.2 and ra.true_mean <= 1.2
 
 
+def _flip(r: Response) -> Response:
+    t = None if r.translation_m is None else tuple(-v for v in r.translation_m)
+    deg = None if r.rotation_deg is None else -r.rotation_deg
+    return Response(translation_m=t, rotation_axis=r.rotation_axis, rotation_deg=deg)
+
+
 def _flipped(which: Cause):  # noqa: ANN202
     real = assistant_mod.response
 
     def flipped(cause: Cause, *a: object, **k: object) -> Response:
         r = real(cause, *a, **k)  # type: ignore[arg-type]
-        if cause is not which:
-            return r
-        t = None if r.translation_m is None else tuple(-v for v in r.translation_m)
-        deg = None if r.rotation_deg is None else -r.rotation_deg
-        return Response(translation_m=t, rotation_axis=r.rotation_axis, rotation_deg=deg)
+        return _flip(r) if cause is which else r
     return flipped
+
+
+def _flipped_turn(*a: object, **k: object) -> Response:
+    # response 5 about the forearm's axis (the study's cause5_axis), flipped
+    return _flip(causes_mod.wrist_transversal_turn(*a, **k))  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize(("target", "cause"), [("twist", Cause.WRIST_TRANSVERSAL),
@@ -165,9 +174,17 @@ def _flipped(which: Cause):  # noqa: ANN202
 def test_a_wrist_response_with_its_sign_flipped_makes_the_target_worse(
         runs: dict, monkeypatch: pytest.MonkeyPatch, target: str, cause: Cause) -> None:
     monkeypatch.setattr(assistant_mod, "response", _flipped(cause))
+    if cause is Cause.WRIST_TRANSVERSAL:
+        monkeypatch.setattr(assistant_mod, "wrist_transversal_turn", _flipped_turn)
     wrong = _session(target, "robot_assisted", WHO[target])
-    assert int(cause) in wrong.causes
-    assert wrong.mean_score > runs[(target, "robot_assisted")].mean_score + 0.5
+    right = runs[(target, "robot_assisted")]
+    own = [back for c, back, _ in wrong.outcomes if c == int(cause)]
+    assert own and not any(own), wrong.outcomes  # it never brings the score back
+    # At bend the other causes' responses (cause 5 about the forearm's own axis among
+    # them) win part of it back after the flipped tilts: 1.43 against 1.11 measured.
+    margin = {"twist": 0.5, "bend": 0.25}[target]
+    assert wrong.mean_score > right.mean_score + margin
+    assert wrong.true_mean > right.true_mean
 
 
 def test_the_full_set_presents_each_target_from_the_hold_pose() -> None:

@@ -144,8 +144,10 @@ def shortest_at_twist():  # noqa: ANN201
     # other targets, not from the calibration's hanging arm).
     from test_wrist_causes import _session, from_the_working_posture
 
+    # A 6 s hold: a last small turn late in a 3 s one has no second left to show the
+    # window back (the restoration's 1 s).
     with from_the_working_posture():
-        return _session("twist", "robot_assisted", (1.68, "male"))
+        return _session("twist", "robot_assisted", (1.68, "male"), hold_s=6.0)
 
 
 def test_the_shortest_participants_wrist_responses_are_carried_out(shortest_at_twist) -> None:  # noqa: ANN001
@@ -154,6 +156,10 @@ def test_the_shortest_participants_wrist_responses_are_carried_out(shortest_at_t
     ra = shortest_at_twist
     assert 5 in ra.causes and ra.refused == 0, ra.causes
     assert ra.outcomes[-1][1]  # the last response brought the score back
+    # every turn about the wrist's own flexion axis (the forearm pronated 45 deg tilts
+    # it; test_wrist_axis.py) brings it back: the first one about the vertical did not,
+    # its tool left lifted, and a tilt (6) had to follow (cause5_axis="vertical")
+    assert set(ra.causes) == {5} and all(back for _, back, _ in ra.outcomes), ra.outcomes
     assert ra.mean_score <= 1.2 and ra.true_mean <= 1.2
 
 

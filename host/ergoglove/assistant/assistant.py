@@ -65,7 +65,9 @@ from ..ergonomics.scoring import (
     describe,
 )
 from ..ergonomics.skeleton import Arm, arm_sign
+from ..ergonomics.wrist import WristModel
 from .causes import (
+    CAUSE5_AXES,
     CAUSE6_RESPONSES,
     PRIORITY,
     Cause,
@@ -77,6 +79,8 @@ from .causes import (
     active_wrist_causes,
     response,
     window_response,
+    wrist_flexion_axis,
+    wrist_transversal_turn,
 )
 
 FloatArray = npt.NDArray[np.float64]
@@ -111,6 +115,10 @@ class AssistantConfig:
     # of -gamma about the horizontal through the target, the workpiece turned about the
     # wrist (causes.wrist_sagittal_tilt: a translation cannot turn a tilted face).
     cause6_response: str = "translation"  # "translation" | "tilt"
+    # Response 5's axis: the note's vertical (the welding grip's thumb-up forearm), or
+    # "forearm": the wrist's own flexion axis, tilted by the forearm's roll as the
+    # glove's forearm IMU measures it (causes.wrist_flexion_axis).
+    cause5_axis: str = "vertical"  # "vertical" | "forearm"
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
@@ -123,6 +131,9 @@ class AssistantConfig:
         if not (math.isfinite(self.response_margin_deg) and self.response_margin_deg >= 0):
             raise ValueError(f"response_margin_deg must be a finite angle >= 0, got "
                              f"{self.response_margin_deg!r}")
+        if self.cause5_axis not in CAUSE5_AXES:
+            raise ValueError(f"cause5_axis must be one of {', '.join(CAUSE5_AXES)}, "
+                             f"got {self.cause5_axis!r}")
         if self.cause6_response not in CAUSE6_RESPONSES:
             raise ValueError(f"cause6_response must be one of {', '.join(CAUSE6_RESPONSES)}, "
                              f"got {self.cause6_response!r}")
@@ -221,6 +232,7 @@ class Assistant:
         self._activation_onset: float | None = None
         self._hold = self.config.hold_window
         self._worksheet4 = self.config.cause4_rule == "worksheet"
+        self._wrist_model: WristModel | None = None  # response 5's forearm axis, lazily
         self._executing: Decision | None = None
         self._next_id = 1
         self.status = "idle"
@@ -258,6 +270,7 @@ class Assistant:
         self.calibration = calibration
         self.arm = calibration.arm
         self._s = arm_sign(self.arm)
+        self._wrist_model = None
         self._reset(f"working arm now {self.arm}")
 
     def _reset(self, status: str) -> None:
@@ -365,7 +378,7 @@ class Assistant:
         return None
 
     def _issue(self, frame: ArmFrame, cause: Cause, ca: CauseAngles, held: float) -> Decision:
-        resp = self._response(cause, ca)
+        resp = self._response(cause, ca, frame)
         sc = frame.scores
         why = Why(
             angles=_angles_dict(ca),
@@ -396,15 +409,27 @@ class Assistant:
         held = active_wrist_causes(fl, up, self._hold) if self.config.hysteresis_deg else act
         return act[0] + 2 * act[1] + 4 * held[0] + 8 * held[1]
 
-    def _response(self, cause: Cause, ca: CauseAngles) -> Response:
-        return _respond(self.config, self.calibration, cause, ca, self._s)
+    def _response(self, cause: Cause, ca: CauseAngles, frame: ArmFrame | None = None
+                  ) -> Response:
+        up = None
+        if (cause is Cause.WRIST_TRANSVERSAL and self.config.cause5_axis == "forearm"
+                and frame is not None and frame.forearm_quaternion is not None):
+            if self._wrist_model is None:
+                self._wrist_model = self.calibration.wrist_model()
+            up = self._wrist_model.forearm_up(frame.forearm_quaternion)
+        return _respond(self.config, self.calibration, cause, ca, self._s, up)
 
 
 def _respond(c: AssistantConfig, cal: PersonCalibration, cause: Cause, ca: CauseAngles,
-             s: int) -> Response:
+             s: int, forearm_up: FloatArray | None = None) -> Response:
     """The response to ``cause``: causes 1-4 by ``c.response_rule``, the wrist's (5, 6) by
     the working note with ``c.cause6_response`` (the stream and the offline assistant
-    share it)."""
+    share it); cause 5 about the wrist's flexion axis when ``c.cause5_axis`` is
+    "forearm" and the frame had the glove's forearm (``forearm_up``, the forearm's roll;
+    else the note's vertical)."""
+    if cause is Cause.WRIST_TRANSVERSAL and c.cause5_axis == "forearm":
+        axis = None if forearm_up is None else wrist_flexion_axis(ca, forearm_up, s)
+        return wrist_transversal_turn(ca, axis, s)
     if c.response_rule != "paper" and cause not in (Cause.WRIST_TRANSVERSAL,
                                                     Cause.WRIST_SAGITTAL):
         return window_response(cause, ca, upper_arm_length=cal.upper_arm_length,

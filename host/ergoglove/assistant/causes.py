@@ -172,6 +172,45 @@ class Response:
 
 
 CAUSE6_RESPONSES: tuple[str, ...] = ("translation", "tilt")
+CAUSE5_AXES: tuple[str, ...] = ("vertical", "forearm")
+
+
+def wrist_flexion_axis(angles: CauseAngles, forearm_up: npt.ArrayLike, s: int
+                       ) -> tuple[float, float, float] | None:
+    """The wrist's flexion axis (the forearm segment's Z, ISB) in the body frame, from
+    the forearm's direction (the camera's arm angles) and its roll about that direction
+    (``forearm_up``: world up in the forearm segment's axes, ``WristModel.forearm_up``;
+    the glove's forearm IMU, heading-free).  In the welding grip (thumb up) it is
+    ``s * z``, the note's vertical; a pronated forearm tilts it, and a flexion (or
+    extension) of the wrist then turns the hand about that tilted axis, partly lifting
+    or lowering the tool rather than turning it about the vertical.  None where the
+    forearm points (nearly) straight up or down and its roll is not defined."""
+    elev = forearm_elevation(float(angles.alpha_s), float(angles.alpha_c),
+                             float(angles.beta_s), float(angles.beta_t))
+    y = -forearm_direction(elev, float(angles.beta_t), s)  # segment Y: proximal
+    up_seg = np.asarray(forearm_up, dtype=np.float64).reshape(3)
+    e1 = np.array([0.0, 0.0, 1.0]) - y[2] * y  # up, square to the forearm
+    n1, n2 = float(np.linalg.norm(e1)), math.hypot(float(up_seg[0]), float(up_seg[2]))
+    if not (n1 > 0.1 and n2 > 0.1) or not np.all(np.isfinite(up_seg)):
+        return None
+    e1 /= n1
+    e2 = np.cross(y, e1)
+    # up = (a X + c Z) * n in the segment's X-Z plane; with X = Y x Z (ISB's Z = X x Y):
+    # e1 = a X + c Z and Y x e1 = c X - a Z, so Z = c e1 - a e2.
+    a, c = float(up_seg[0]) / n2, float(up_seg[2]) / n2
+    z = c * e1 - a * e2
+    return float(z[0]), float(z[1]), float(z[2])
+
+
+def wrist_transversal_turn(angles: CauseAngles, axis: tuple[float, float, float] | None,
+                           s: int) -> Response:
+    """Response 5: turn the workpiece about the wrist's flexion axis through the target
+    by the wrist's flexion, the other way.  ``axis`` None: the note's vertical
+    (``s * z``, the welding grip's thumb-up forearm)."""
+    if axis is None:
+        return Response(rotation_axis=(0.0, 0.0, 1.0),
+                        rotation_deg=-s * float(angles.wrist_flexion))
+    return Response(rotation_axis=axis, rotation_deg=-float(angles.wrist_flexion))
 
 
 def wrist_sagittal_tilt(angles: CauseAngles, hand_tool_length: float) -> Response:

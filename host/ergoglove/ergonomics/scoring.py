@@ -421,6 +421,10 @@ class ArmFrame:
     wrist_from_imu: bool
     upper_arm_length_error: float
     lower_arm_length_error: float
+    # The glove sample's forearm quaternion (unit, w x y z; None without the glove):
+    # the forearm's roll, which the wrist angles do not hold, for the wrist responses'
+    # axes (WristModel.forearm_up, assistant.causes.wrist_flexion_axis).
+    forearm_quaternion: Sequence[float] | None = None
 
     @property
     def valid(self) -> bool:
@@ -599,6 +603,8 @@ class ReferenceStreamScorer:
             wrist_from_imu=wrist_from_imu,
             upper_arm_length_error=err_u,
             lower_arm_length_error=err_l,
+            forearm_quaternion=None if self._glove is None else tuple(
+                float(x) for x in np.asarray(self._glove[2]).ravel()),  # type: ignore[arg-type]
         )
         self.latest = frame
         return frame
@@ -1134,6 +1140,7 @@ class StreamScorer:
             _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)) if glove_t is not None
             else _NO_GLOVE_WRIST,  # the arm without the glove: every frame
             scores, _problem(problems), wrist_from_imu, err_u, err_l,
+            self._qf if glove_t is not None else None,
         )
         self.latest = frame
         return frame

@@ -171,6 +171,17 @@ class WristModel:
         s = arm_sign(self.arm)
         return WristAngles(flexion=alpha, deviation=s * beta, twist=s * gamma)
 
+    def forearm_up(self, q_forearm: npt.ArrayLike) -> FloatArray:
+        """World up (gravity's opposite) in the forearm *segment's* axes (X palmar, Y
+        proximal, Z the flexion axis), (..., 3).  Heading-free: the IMU's yaw does not
+        enter.  Its X and Z components give the forearm's roll about its long axis,
+        which the wrist angles (hand relative to forearm) do not hold: in the
+        calibration posture (thumb up) it is (0, 0, s)."""
+        q = quat.as_quaternions(q_forearm, "q_forearm")
+        up_sensor = quat.qrotate(quat.qconj(q), np.broadcast_to(WORLD_UP, q.shape[:-1] + (3,)))
+        m = self.forearm_mounting
+        return quat.qrotate(np.broadcast_to(m, up_sensor.shape[:-1] + (4,)), up_sensor)
+
     def forearm_distal_world(self, q_forearm: npt.ArrayLike) -> FloatArray:
         """Unit vector elbow -> wrist in the IMU world frame, (..., 3)."""
         q = quat.as_quaternions(q_forearm, "q_forearm")
