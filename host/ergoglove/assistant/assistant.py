@@ -42,6 +42,10 @@ Rules (paper section II.C, working note):
   (docs/experiment.md); the smallest whole-arm move also keeps the robot's motion
   short, within its per-command bound more often.  The wrist's causes (5, 6) are the
   paper's in every rule.
+- response 5's axis (``cause5_axis``): ``"vertical"`` (default) is the note's turn about
+  the vertical; ``"forearm"`` (the study's) turns about the wrist's own flexion axis,
+  which the forearm's roll tilts (the glove's forearm IMU, ``ArmFrame.
+  forearm_quaternion``; ``causes.wrist_flexion_axis``), the vertical where it is unknown.
 """
 
 from __future__ import annotations

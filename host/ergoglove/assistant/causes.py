@@ -17,7 +17,9 @@ the welding grip) / ulnar (-) deviation.
    vertical axis (body z) through the target by the wrist angle in the opposite
    direction.  In the grip the hand turns by +s*flexion about z (flexion of the right
    hand swings the fingers to the left, counter-clockwise seen from above), so the
-   workpiece turns by -s*flexion about +z.
+   workpiece turns by -s*flexion about +z.  That holds with the thumb up; a pronated
+   forearm tilts the flexion axis, and the option ``cause5_axis="forearm"``
+   (``wrist_flexion_axis``, ``wrist_transversal_turn``) turns about the tilted axis.
 6. wrist sagittal (radial/ulnar deviation in the grip), L = hand + tool length:
                                         t = (0, L (1 - cos gamma), -L sin gamma)
    or, as the option ``cause6="tilt"`` (``wrist_sagittal_tilt``): that translation
