@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from ..ergonomics.skeleton import Skeleton
-from ..pipeline import Pipeline, Step
+from ..pipeline import CHUNK_MIN_SAMPLES, Pipeline, Step
 from ..protocol import Ack, Cmd, Identify, MalformedError, Receiver, Sample, Status
-from ..stream.tracker import SampleTracker
+from ..stream.tracker import SampleColumns, SampleTracker
 from ..stream.types import GloveSample
 
 
@@ -66,19 +66,45 @@ class GloveDecoder:
         for msg in self.receiver.feed(data):
             if isinstance(msg, Sample):
                 out.append(self.tracker.add(msg, host_time))
-            elif isinstance(msg, Identify):
-                restarted = self.identify is not None
-                self.identify = msg
-                if restarted:
-                    self.tracker.device_restarted()
-                    out.append(msg)
-            elif isinstance(msg, Status):
-                self.status = msg
-            elif isinstance(msg, Ack) and msg.command == Cmd.IDENTIFY:
-                # an answer, not an announcement: no restart (the device was asked)
-                with contextlib.suppress(MalformedError):
-                    self.answered = msg.identify()
+            elif self._message(msg):
+                out.append(msg)  # type: ignore[arg-type]
         return out
+
+    def feed_block(self, data: bytes, host_time: float) -> list[SampleColumns | Identify]:
+        """:meth:`feed` as columns (Receiver.feed_block, SampleTracker.add_block: the
+        same samples, state and counters, tests/host/test_session_block.py): the read's
+        samples as one SampleColumns per run between the IDENTIFYs that restart the
+        device, those IDENTIFYs between them."""
+        self.bytes += len(data)
+        rows, others = self.receiver.feed_block(data)
+        out: list[SampleColumns | Identify] = []
+        a = 0
+        for k, msg in others:  # each message after the k samples before it
+            if k > a and isinstance(msg, Identify):
+                out.append(self.tracker.add_block(rows[a:k], host_time))
+                a = k
+            if self._message(msg):
+                out.append(msg)  # type: ignore[arg-type]
+        if a < len(rows):
+            out.append(self.tracker.add_block(rows[a:], host_time))
+        return out
+
+    def _message(self, msg: object) -> bool:
+        """A message that is not a SAMPLE (feed's and feed_block's one rule): True for an
+        IDENTIFY that restarts the device (the tracker restarted)."""
+        if isinstance(msg, Identify):
+            restarted = self.identify is not None
+            self.identify = msg
+            if restarted:
+                self.tracker.device_restarted()
+            return restarted
+        if isinstance(msg, Status):
+            self.status = msg
+        elif isinstance(msg, Ack) and msg.command == Cmd.IDENTIFY:
+            # an answer, not an announcement: no restart (the device was asked)
+            with contextlib.suppress(MalformedError):
+                self.answered = msg.identify()
+        return False
 
     @property
     def counters(self) -> dict[str, int]:
@@ -86,6 +112,11 @@ class GloveDecoder:
 
 
 StepCallback = Callable[[Step], None]
+
+# CHUNK_MIN_SAMPLES SAMPLE frames on the wire (32 bytes each: a 30-byte frame, COBS's
+# overhead byte, the delimiter): a shorter read holds fewer samples than the block
+# path's per-read numpy calls pay for, and takes the per-sample path.
+BLOCK_MIN_BYTES = CHUNK_MIN_SAMPLES * 32
 
 
 @dataclass
@@ -119,6 +150,9 @@ class Session:
         self.counters = SessionCounters()
         self.last_t: float | None = None
         self._lock = threading.RLock()
+        # reads of this many bytes or more (CHUNK_MIN_SAMPLES SAMPLE frames: a backlog,
+        # a file) take the block path; a live read of a sample or two does not
+        self.block_min_bytes = BLOCK_MIN_BYTES
 
     # ------------------------------------------------------------------ inputs
     def connect(self, t: float) -> None:
@@ -138,6 +172,10 @@ class Session:
             self.counters.raw_chunks += 1
             if self.sink is not None:
                 self.sink.raw(t, data)
+            if len(data) >= self.block_min_bytes:
+                steps = self._raw_block(t, data)
+                self.last_t = t
+                return steps
             steps: list[Step] = []
             items = self.decoder.feed(data, t)
             # The read's glove kernels at once (the same outputs as one by one); each
@@ -162,6 +200,43 @@ class Session:
                     steps.append(step)
             self.last_t = t
             return steps
+
+    def _raw_block(self, t: float, data: bytes) -> list[Step]:
+        """:meth:`raw`'s work on the block path (GloveDecoder.feed_block,
+        Pipeline.prepare_block, Pipeline.push_block): the same samples, steps and
+        decisions in the same order to the sink and ``on_step``, built from the columns
+        (SampleColumns.sample, BlockSteps.step), with the samples alike to the one
+        before them not pushed through the scorer.  push_block runs ahead of the
+        emission up to the next decision, which ends its call: a callback acting on a
+        step's decision (the robot link, the loop: done or cancel) acts where it would
+        one by one, and while a decision executes (a callback may complete or cancel it)
+        the samples go one at a time.  What a callback reads of the pipeline's other
+        state (counters, last_step) may be ahead by the samples of that run."""
+        steps: list[Step] = []
+        pipe = self.pipeline
+        c = self.counters
+        sink, emit = self.sink, self._emit
+        for part in self.decoder.feed_block(data, t):
+            if isinstance(part, Identify):
+                pipe.device_restarted()
+                continue
+            block = pipe.prepare_block(part)
+            n = len(part)
+            i = 0
+            while i < n:
+                res = pipe.push_block(block, i, i + 1 if pipe.executing is not None else n)
+                for j in range(i, res.end):
+                    c.samples += 1
+                    if c.samples > 1:  # the first sample has nothing to miss
+                        c.gaps += int(part.gap[j])
+                    if sink is not None:
+                        sink.sample(part.sample(j), block.times[j])
+                    step = res.step(j)
+                    if step is not None:
+                        emit(step)
+                        steps.append(step)
+                i = res.end
+        return steps
 
     def glove(self, t: float, q_hand: Any, q_forearm: Any) -> Step | None:
         """A glove sample already decoded and timed (recordings without /glove/raw)."""
