@@ -31,7 +31,7 @@ from .assistant import Assistant, AssistantConfig, Decision
 from .ergonomics.arms import ArmChoice, BothArmsFrame, BothArmsScorer, parse_arm_choice
 from .ergonomics.calibration import PersonCalibration
 from .ergonomics.filters import OneEuroConfig
-from .ergonomics.scalar import frozen_builder
+from .ergonomics.scalar import frozen_builder, frozen_replace
 from .ergonomics.scoring import (
     DEFAULT_SMOOTHING,
     ArmFrame,
@@ -385,20 +385,20 @@ class BlockSteps:
 def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
     """The Step of a glove sample alike to the one that gave ``like`` (the same
     scores, problems, status; push_block's runs): that frame at ``t`` with sample
-    ``i``'s wrist, as the scorer would build it."""
+    ``i``'s wrist, as the scorer would build it (``frozen_replace``: dataclasses.replace
+    at a fraction of its cost, the same objects)."""
     def glove_arm(f: ArmFrame) -> ArmFrame:
-        return dataclasses.replace(f, t=t, glove_time=t, wrist=WristAngles(
+        return frozen_replace(f, t=t, glove_time=t, wrist=WristAngles(
             np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])))
 
     both = like.both
     if both is None:
-        return dataclasses.replace(like, frame=glove_arm(like.frame))
+        return frozen_replace(like, frame=glove_arm(like.frame))
     r, left = both.right, both.left
-    r = glove_arm(r) if r.glove_time is not None else dataclasses.replace(r, t=t)
-    left = glove_arm(left) if left.glove_time is not None else dataclasses.replace(left, t=t)
-    nb = dataclasses.replace(both, t=t, right=r, left=left)
-    return dataclasses.replace(like, frame=r if like.frame.arm == "right" else left,
-                               both=nb)
+    r = glove_arm(r) if r.glove_time is not None else frozen_replace(r, t=t)
+    left = glove_arm(left) if left.glove_time is not None else frozen_replace(left, t=t)
+    nb = frozen_replace(both, t=t, right=r, left=left)
+    return frozen_replace(like, frame=r if like.frame.arm == "right" else left, both=nb)
 
 
 class Pipeline:

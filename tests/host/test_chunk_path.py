@@ -222,8 +222,9 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
 def test_session_reads_take_the_chunk_path_with_the_same_outputs(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Session.raw's per-sample branch, reads of 4 KiB (128 samples: the default
-    threshold takes the chunk path) against one by one (the chunk path switched off), steps and counters equal,
-    with a callback that completes each decision as it is emitted."""
+    threshold takes the chunk path) against one by one (the chunk path switched off),
+    steps and counters equal, with a callback that completes each decision as it is
+    emitted."""
     data, skeletons = _stream(8.0)
     cal, _ = rec_synth.calibration()
 

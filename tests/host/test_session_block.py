@@ -188,3 +188,22 @@ def test_recording_is_the_same_either_way(stream: Any, tmp_path: Path) -> None:
                      if m.topic != "/session_end"])
     assert len(recs[0]) == len(recs[1]) > 800
     assert recs[0] == recs[1]
+
+
+def test_frozen_replace_is_dataclasses_replace(stream: Any) -> None:
+    """The Steps on demand copy frames with scalar.frozen_replace: the same object as
+    dataclasses.replace builds, and the same refusal of a field that does not exist."""
+    import dataclasses
+
+    from ergoglove.ergonomics.scalar import frozen_replace
+
+    data, skeletons = stream
+    cal, _ = rec_synth.calibration()
+    pipe = Pipeline(cal, arm="both")
+    st = next(x for x in (pipe.push_skeleton(sk) for _, sk in skeletons) if x is not None)
+    for obj, kw in ((st, {"status": "x"}), (st.frame, {"t": 1.5, "glove_time": 1.5}),
+                    (st.both, {"t": 2.0, "right": st.frame})):
+        assert repr(frozen_replace(obj, **kw)) == repr(dataclasses.replace(obj, **kw))
+        assert repr(obj) != repr(frozen_replace(obj, **kw))
+    with pytest.raises(TypeError, match="no fields"):
+        frozen_replace(st, nope=1)

@@ -553,6 +553,24 @@ def arm_angles(p: Sequence[float], s: int, up: Vec, neck_anchor: bool = True,
 # --------------------------------------------------------------------------- records
 
 
+def frozen_replace(obj: T, **changes: object) -> T:
+    """``dataclasses.replace(obj, **changes)`` for a frozen, non-slots dataclass
+    without ``__post_init__`` (what :func:`frozen_builder` builds): the same object,
+    its instance dict copied and the changes stored, without the generated
+    ``__init__``'s per-field ``object.__setattr__`` (Pipeline's Steps on demand)."""
+    cls = type(obj)
+    if hasattr(cls, "__post_init__") or hasattr(cls, "__slots__"):
+        raise TypeError(f"{cls.__name__} needs dataclasses.replace")
+    unknown = changes.keys() - obj.__dict__.keys()
+    if unknown:
+        raise TypeError(f"{cls.__name__} has no fields {sorted(unknown)}")
+    o = object.__new__(cls)
+    d = o.__dict__
+    d.update(obj.__dict__)
+    d.update(changes)
+    return o
+
+
 def frozen_builder(cls: type[T]) -> Callable[..., T]:
     """A positional constructor for a frozen (non-slots) dataclass that skips the
     per-field ``object.__setattr__`` of the generated ``__init__`` (~3x faster for 20

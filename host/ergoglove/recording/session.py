@@ -225,12 +225,15 @@ class Session:
             i = 0
             while i < n:
                 res = pipe.push_block(block, i, i + 1 if pipe.executing is not None else n)
-                for j in range(i, res.end):
+                e = res.end
+                gs = part.samples(i, e) if sink is not None else None
+                gaps = part.gap[i:e].tolist()
+                for j in range(i, e):
                     c.samples += 1
                     if c.samples > 1:  # the first sample has nothing to miss
-                        c.gaps += int(part.gap[j])
-                    if sink is not None:
-                        sink.sample(part.sample(j), block.times[j])
+                        c.gaps += gaps[j - i]
+                    if gs is not None:
+                        sink.sample(gs[j - i], block.times[j])  # type: ignore[union-attr]
                     step = res.step(j)
                     if step is not None:
                         emit(step)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..protocol.messages import QUAT_ONE, Flag, Sample, sample_from_row
+from ..protocol.messages import QUAT_ONE, SAMPLE_DTYPE, Flag, Sample, parse_sample
 from .clock import ClockEstimate, ClockEstimator
 from .types import GloveSample, SensorReading
 
@@ -86,15 +86,28 @@ class SampleColumns:
         return np.full(len(self.rows), h) if isinstance(h, float) else h
 
     def sample(self, i: int) -> GloveSample:
-        r = self.rows[i]
-        hq, fq = self.hand_quat[i].tolist(), self.forearm_quat[i].tolist()
-        return _glove_sample(
-            int(r["seq"]), int(self.index[i]), int(self.t_us[i]), self.host_at(i),
-            _reading((hq[0], hq[1], hq[2], hq[3]), int(r["hand_calib"]),
-                     int(r["hand_flags"])),
-            _reading((fq[0], fq[1], fq[2], fq[3]), int(r["forearm_calib"]),
-                     int(r["forearm_flags"])),
-            int(self.gap[i]), sample_from_row(r))
+        return self.samples(i, i + 1)[0]
+
+    def samples(self, a: int = 0, b: int | None = None) -> list[GloveSample]:
+        """The GloveSamples of rows ``a..b-1``, as ``add`` gives them: each row's Sample
+        parsed from its bytes (sample_from_row), the rest from the columns."""
+        b = len(self.rows) if b is None else b
+        body = self.rows[a:b].tobytes()
+        size = SAMPLE_DTYPE.itemsize
+        h = self.host_time
+        hosts = [h] * (b - a) if isinstance(h, float) else h[a:b].tolist()
+        out = []
+        for k, (index, t_us, gap, host, hq, fq) in enumerate(zip(
+                self.index[a:b].tolist(), self.t_us[a:b].tolist(), self.gap[a:b].tolist(),
+                hosts, self.hand_quat[a:b].tolist(), self.forearm_quat[a:b].tolist(),
+                strict=True)):
+            raw = parse_sample(body[k * size: (k + 1) * size])
+            sh, sf = raw.sensors
+            out.append(_glove_sample(
+                raw.seq, index, t_us, host,
+                _reading((hq[0], hq[1], hq[2], hq[3]), sh.calib_stat, sh.flags),
+                _reading((fq[0], fq[1], fq[2], fq[3]), sf.calib_stat, sf.flags), gap, raw))
+        return out
 
 
 @dataclass(frozen=True, slots=True)
