@@ -285,6 +285,49 @@ def glove_chain(cs: list[bytes], setup: object, mode: str = "columns",
     return n
 
 
+class _CountingSink:
+    """A Session sink that takes every record and keeps a count (the recording
+    writer's own cost is bench_replay's)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+
+    def raw(self, t: float, data: bytes, event: str = "data") -> None:
+        self.n += 1
+
+    def sample(self, s: object, t: float | None) -> None:
+        self.n += 1
+
+    def skeleton(self, sk: object, source_time: float | None = None) -> None:
+        self.n += 1
+
+    def step(self, step: object) -> None:
+        self.n += 1
+
+    def robot(self, *a: object, **kw: object) -> None:
+        self.n += 1
+
+
+def session_chain(cs: list[bytes], setup: object, block: bool) -> int:
+    """glove_chain through a recording.Session (what record, the monitor and the live
+    loop run), its sink taking every sample and step, each read received at the device
+    time it ends at, the session's robot completing each move at the next read:
+    ``block`` - Session.raw's block path for reads of CHUNK_MIN_SAMPLES frames or more
+    (the default); else every read through its per-sample path (the same records:
+    tests/host/test_session_block.py)."""
+    from ergoglove.recording.session import Session
+
+    sess = Session(_glove_pipeline(setup), _CountingSink(), robot_done_after=0.0,  # type: ignore[arg-type]
+                   synchronised=True)
+    if not block:
+        sess.block_min_bytes = 1 << 62
+    t = 0.0
+    for c in cs:
+        t += len(c) / 32 * 0.01
+        sess.raw(t, c)
+    return sess.counters.samples
+
+
 GLOVE_STAGES = ("feed_block", "add_block", "prepare_block (glove clock, kernels)",
                 "run codes (wrist keys, assistant's wrist codes)",
                 "push_block (pushes, runs, decisions)")
@@ -548,6 +591,12 @@ def main() -> int:
         for m in g_big:
             g_big[m] = max(g_big[m], best_rate(lambda cs, m=m: glove_chain(cs, g_setup, m),
                                                big_cs, n_chain, 1))
+    # the same chain through a Session with a sink (every sample and step recorded)
+    s_rate = {m: 0.0 for m in (True, False)}
+    for _ in range(max(1, a.repeat // 2)):
+        for m in s_rate:
+            s_rate[m] = max(s_rate[m], best_rate(lambda cs, m=m: session_chain(cs, g_setup, m),
+                                                 g_cs, n_chain, 1))
     g_what = GLOVE_CHAIN + (f"; --arm {ARM}" if ARM else "")
     g_name = ("host chain bytes -> decision, glove stream, block path, no per-sample "
               f"objects ({g_what})")
@@ -570,6 +619,10 @@ def main() -> int:
         Figure(f"{g_name}, {BIG_READ // 1024} KiB reads, against the goal of issue 18",
                g_big["columns"], "samples/s", "goal of issue 18 (one core)", 1e5, "higher",
                cmd),
+        Figure(f"Session.raw bytes -> decision, glove stream, {a.chunk} B reads, a sink "
+               f"taking every sample and step, block path ({g_what})", s_rate[True],
+               "samples/s", "the same Session and reads, every read through its "
+               "per-sample path", s_rate[False], "higher", cmd),
         Figure(f"host chain bytes -> decision, glove stream, an object per sample "
                f"({g_what}), against the goal of issue 18", g_rate["objects"], "samples/s",
                "goal of issue 18 (one core)", 1e5, "higher", cmd),

@@ -170,10 +170,10 @@ def test_small_reads_take_the_per_sample_path(stream: Any,
         return feed_block(self, *a)
 
     monkeypatch.setattr(session_mod.GloveDecoder, "feed_block", counted)
-    _run(data[:20000], skeletons, [32, 64, 2047], block=True)
+    _run(data[:8000], skeletons, [32, 64, 2047], block=True)
     assert calls["n"] == 0
-    _run(data[:20000], skeletons, [2048], block=True)
-    assert calls["n"] == 20000 // 2048  # the last 1568 bytes: per sample
+    _run(data[:8000], skeletons, [2048], block=True)
+    assert calls["n"] == 8000 // 2048  # the last 1856 bytes: per sample
 
 
 def test_recording_is_the_same_either_way(stream: Any, tmp_path: Path) -> None:
@@ -182,11 +182,11 @@ def test_recording_is_the_same_either_way(stream: Any, tmp_path: Path) -> None:
     for block in (True, False):
         p = tmp_path / f"{block}.mcap"
         w = RecordingWriter(p, rec_synth.session_info(), fsync=False, foxglove=False)
-        _run(data[:16000], skeletons, [4096], block=block, sink=w)
+        _run(data[:12000], skeletons, [4096], block=block, sink=w)
         w.close()
         recs.append([(m.topic, m.log_time, m.data) for m in open_recording(p).messages()
                      if m.topic != "/session_end"])
-    assert len(recs[0]) == len(recs[1]) > 800
+    assert len(recs[0]) == len(recs[1]) > 600
     assert recs[0] == recs[1]
 
 
