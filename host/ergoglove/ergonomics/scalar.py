@@ -210,10 +210,46 @@ def _clip_unit_array(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return np.where(v < -1.0, -1.0, v)
 
 
+# The Hamilton product p (x) q as _angles writes it out: component r is the sum, in
+# order k = 0..3, of _HAM_SIGN[r][k] * p[k] * q[_HAM_IDX[r][k]].
+_HAM_IDX = ((0, 1, 2, 3), (1, 0, 3, 2), (2, 3, 0, 1), (3, 2, 1, 0))
+_HAM_SIGN = ((1.0, -1.0, -1.0, -1.0), (1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, 1.0),
+             (1.0, 1.0, -1.0, 1.0))
+# A (4, N) quaternion column array indexed with this gives its (k, r, N) q-operands.
+_HAM_IDX_T = np.array(_HAM_IDX, dtype=np.intp).T
+
+
+def _hamilton_coefficients(p: Quat | None, q: Quat | None) -> npt.NDArray[np.float64]:
+    """(k, r, 1) factors of p (x) q's terms: the term's sign times the constant
+    operand's entry (p[k], or q[_HAM_IDX[r][k]]), or the sign alone.  A sign times an
+    IEEE product is exact and x - y is x + (-y), so each sum has the bits of the
+    written-out product."""
+    c = np.empty((4, 4, 1))
+    for r in range(4):
+        for k in range(4):
+            v = _HAM_SIGN[r][k]
+            if p is not None:
+                v *= p[k]
+            elif q is not None:
+                v *= q[_HAM_IDX[r][k]]
+            c[k, r, 0] = v
+    return c
+
+
+_HAM_SIGNS = _hamilton_coefficients(None, None)
+
+
+def _add_terms(t: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(k, r, N) terms -> (r, N): t[0] + t[1] + t[2] + t[3], left to right (a reduce
+    over the outer axis adds its rows one after another)."""
+    return np.add.reduce(t, axis=0)
+
+
 class ScalarWrist:
     """A :class:`~.wrist.WristModel` with its constant quaternions precomputed."""
 
-    __slots__ = ("_distal_sensor", "_m_h", "_m_h_conj", "_ref_conj", "_s")
+    __slots__ = ("_distal_sensor", "_ham_m_h", "_ham_m_h_conj", "_ham_ref_conj",
+                 "_m_h", "_m_h_conj", "_ref_conj", "_s")
 
     def __init__(self, model: WristModel) -> None:
         ref = model.reference
@@ -224,6 +260,10 @@ class ScalarWrist:
         d = quat.qrotate(quat.qconj(model.forearm_mounting), np.array([0.0, -1.0, 0.0]))
         self._distal_sensor: Vec = (float(d[0]), float(d[1]), float(d[2]))
         self._s = arm_sign(model.arm)
+        # angles_many's per-term factors of its four products (_hamilton_coefficients).
+        self._ham_ref_conj = _hamilton_coefficients(self._ref_conj, None)
+        self._ham_m_h = _hamilton_coefficients(self._m_h, None)
+        self._ham_m_h_conj = _hamilton_coefficients(None, self._m_h_conj)
 
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
         """WristModel.angles: (flexion, deviation, twist) in degrees."""
@@ -236,21 +276,30 @@ class ScalarWrist:
                     ) -> tuple[npt.NDArray[np.float64], ...]:
         """:meth:`angles` of N samples at once ((N, 4) each): a read chunk of the glove.
 
-        The same function body on columns instead of floats: IEEE +, -, * and numpy's
-        arctan2/arcsin/degrees (libm's, elementwise) give the same bits, so a chunk
-        scored this way equals its samples scored one by one (tests/host/
-        test_chunk_path.py) and there is no second copy of the formula to keep in step.
+        Each of :meth:`_angles`' four quaternion products is computed stacked (one
+        (4, 4, N) array of its 16 terms) instead of 28 column operations: every term is
+        the same IEEE product with its sign folded in (exact), and the terms are summed
+        in the written-out order (``_add_terms``), so the bits are those of
+        :meth:`angles` and a chunk scored this way equals its samples scored one by one
+        (tests/host/test_chunk_path.py).  The matrix entries and angles are
+        :meth:`_euler`, shared with the scalar path.
         """
         f, h = q_forearm.T, q_hand.T
-        return self._angles(f[0], f[1], f[2], f[3], h[0], h[1], h[2], h[3], np.arctan2,
-                            np.arcsin, np.degrees, _clip_unit_array)
+        fc = np.empty_like(f)  # conj(f) negated as _angles does it (a NaN's sign flips too)
+        fc[0] = f[0]
+        np.negative(f[1:], out=fc[1:])
+        a = _add_terms(fc[:, None, :] * (h[_HAM_IDX_T] * _HAM_SIGNS))  # conj(f) (x) h
+        a = _add_terms(a[_HAM_IDX_T] * self._ham_ref_conj)  # ref* (x) a
+        a = _add_terms(a[_HAM_IDX_T] * self._ham_m_h)  # m_h (x) a
+        w, x, y, z = _add_terms(a[:, None, :] * self._ham_m_h_conj)  # a (x) m_h*
+        return self._euler(w, x, y, z, np.arctan2, np.arcsin, np.degrees, _clip_unit_array)
 
     def _angles(self, fw: T, fx: T, fy: T, fz: T, hw: T, hx: T, hy: T, hz: T,
                 atan2: Callable[[T, T], T], asin: Callable[[T], T],
                 degrees: Callable[[T], T], clip_unit: Callable[[T], T]) -> tuple[T, T, T]:
         # The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), written
         # out (a call each cost more than its arithmetic); same operations, same order.
-        # Floats or arrays alike (see angles_many).
+        # angles_many computes the same products stacked.
         fx, fy, fz = -fx, -fy, -fz  # type: ignore[operator]
         aw = fw * hw - fx * hx - fy * hy - fz * hz  # type: ignore[operator]
         ax = fw * hx + fx * hw + fy * hz - fz * hy  # type: ignore[operator]
@@ -271,6 +320,11 @@ class ScalarWrist:
         x = aw * bx + ax * bw + ay * bz - az * by
         y = aw * by - ax * bz + ay * bw + az * bx
         z = aw * bz + ax * by - ay * bx + az * bw
+        return self._euler(w, x, y, z, atan2, asin, degrees, clip_unit)
+
+    def _euler(self, w: T, x: T, y: T, z: T, atan2: Callable[[T, T], T],
+               asin: Callable[[T], T], degrees: Callable[[T], T],
+               clip_unit: Callable[[T], T]) -> tuple[T, T, T]:
         # Only the five matrix entries jcs_angles reads (quat.to_matrix).
         r01 = 2 * (x * y - w * z)
         r11 = 1 - 2 * (x * x + z * z)
