@@ -529,8 +529,12 @@ def run_study(cfg: StudyConfig, *, jobs: int | None = None,
                 progress(done, len(specs), r)
     else:
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        # The longest sessions first (the assisted ones: the robot's moves and the
+        # settling after them), so that no process is left with a long one at the end
+        # while the others idle; the results are put back in session order.
+        order = sorted(specs, key=lambda s: (s.mode != "robot_assisted", s.index))
         with ctx.Pool(n_jobs) as pool:
-            for r in pool.imap_unordered(_run_indexed, [(s, cfg) for s in specs]):
+            for r in pool.imap_unordered(_run_indexed, [(s, cfg) for s in order]):
                 results[r.spec.index] = r
                 done += 1
                 if progress:

@@ -337,6 +337,24 @@ def _from_indexed(a: FloatArray, names: Sequence[str], to_joint: Mapping[str, st
     return check_handedness(sk, handedness)
 
 
+_OPENNI_ROWS = np.array([JOINT_INDEX[_OPENNI_TO_JOINT[f]] for f in OPENNI_FRAMES], dtype=np.intp)
+
+
+def _openni_one(frames: Mapping[str, npt.ArrayLike], suffix: str) -> FloatArray | None:
+    """One frame's joint rows (every translation a 3-vector) in one copy, as a live
+    tracker's stream delivers them (the loop below costs ~20 us a frame); None for
+    anything else (batches, bad shapes: the loop's checks and messages)."""
+    try:
+        a = np.array([frames[f + suffix] for f in OPENNI_FRAMES], dtype=np.float64)
+    except (ValueError, TypeError):
+        return None
+    if a.shape != (len(OPENNI_FRAMES), 3):
+        return None
+    p = _empty(())
+    p[_OPENNI_ROWS] = a
+    return p
+
+
 def from_openni(
     frames: Mapping[str, npt.ArrayLike],
     *,
@@ -354,13 +372,15 @@ def from_openni(
     missing = [f for f in OPENNI_FRAMES if f + suffix not in frames]
     if missing:
         raise KeyError(f"openni: missing frames {[m + suffix for m in missing]}")
-    first = np.asarray(frames[OPENNI_FRAMES[0] + suffix], dtype=np.float64)
-    p = _empty(first.shape[:-1])
-    for f in OPENNI_FRAMES:
-        xyz = np.asarray(frames[f + suffix], dtype=np.float64)
-        if xyz.shape != first.shape or xyz.shape[-1] != 3:
-            raise ValueError(f"openni: frame {f + suffix!r} has shape {xyz.shape}")
-        _put(p, _OPENNI_TO_JOINT[f], xyz)
+    p = _openni_one(frames, suffix)
+    if p is None:
+        first = np.asarray(frames[OPENNI_FRAMES[0] + suffix], dtype=np.float64)
+        p = _empty(first.shape[:-1])
+        for f in OPENNI_FRAMES:
+            xyz = np.asarray(frames[f + suffix], dtype=np.float64)
+            if xyz.shape != first.shape or xyz.shape[-1] != 3:
+                raise ValueError(f"openni: frame {f + suffix!r} has shape {xyz.shape}")
+            _put(p, _OPENNI_TO_JOINT[f], xyz)
     _put(p, "pelvis", 0.5 * (p[..., JOINTS.index("left_hip"), :]
                              + p[..., JOINTS.index("right_hip"), :]))
     sk = Skeleton(p, timestamp=timestamp, up=np.array([0.0, 0.0, 1.0]),

@@ -70,19 +70,25 @@ for _a in (LOWER_LIMITS, UPPER_LIMITS, NEUTRAL):
 _R0 = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
+# (from a flat tuple: nested lists cost a quarter more to convert, and the reach
+# solver's inner loop builds seven of these per posture)
 def _rx(a: float) -> FloatArray:
     c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    return np.array((1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)).reshape(3, 3)
 
 
 def _ry(a: float) -> FloatArray:
     c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array((c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)).reshape(3, 3)
 
 
 def _rz(a: float) -> FloatArray:
     c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array((c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)).reshape(3, 3)
+
+
+_X = np.array([1.0, 0.0, 0.0])
+_ZERO = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -135,7 +141,7 @@ def cross_t(a: FloatArray, b: FloatArray) -> FloatArray:
 def forward(geom: ArmGeometry, q: npt.ArrayLike) -> ArmPose:
     """Forward kinematics of posture ``q`` (7 angles, rad)."""
     qa = np.asarray(q, dtype=np.float64)
-    f, ab, rot, el, pr, wf, wd = (float(v) for v in qa)
+    f, ab, rot, el, pr, wf, wd = qa.tolist()
     s = geom.s
     r1 = _rx(f)
     r2 = r1 @ _ry(-s * ab)
@@ -145,13 +151,13 @@ def forward(geom: ArmGeometry, q: npt.ArrayLike) -> ArmPose:
     r_fa = r_pre @ _ry(s * (pr + math.pi / 2.0))
     r_h1 = r_fa @ _rz(wf)
     r_hand = r_h1 @ _rx(s * wd)
-    zero = np.zeros(3)
     elbow = -geom.upper_arm * r_hum[:, 1]
     wrist = elbow - geom.forearm * r_fa[:, 1]
     axis = -r_hand[:, 1]
     tip = wrist + geom.wrist_to_tip * axis
-    axes = np.stack([
-        np.array([1.0, 0.0, 0.0]),
+    # np.array of the rows rather than np.stack: the same rows at a third of the cost
+    axes = np.array([
+        _X,
         -s * r1[:, 1],
         s * r2r0[:, 1],
         r_hum[:, 2],
@@ -159,7 +165,7 @@ def forward(geom: ArmGeometry, q: npt.ArrayLike) -> ArmPose:
         r_fa[:, 2],
         s * r_h1[:, 0],
     ])
-    centres = np.stack([zero, zero, zero, elbow, elbow, wrist, wrist])
+    centres = np.array([_ZERO, _ZERO, _ZERO, elbow, elbow, wrist, wrist])
     return ArmPose(qa.copy(), elbow, wrist, tip, axis, r_hum, r_fa, r_hand, axes, centres)
 
 

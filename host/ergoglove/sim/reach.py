@@ -28,6 +28,7 @@ The weights encode what people do with a load in the hand: the wrist is kept str
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -72,27 +73,33 @@ class ReachResult:
     iterations: int
 
 
+_CONSTANTS: dict[tuple[DiscomfortWeights, bytes], tuple[FloatArray, FloatArray, FloatArray,
+                                                        float, float, float]] = {}
+
+
 def _residuals(
     pose: ArmPose, w: DiscomfortWeights, a_star: FloatArray | None, wj: FloatArray,
     neutral: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
     """Residual vector r (D = |r|^2) and its Jacobian."""
     q = pose.q
+    key = (w, wj.tobytes())
+    const = _CONSTANTS.get(key)
+    if const is None:  # what depends on the weights alone, once per set of weights
+        m = w.limit_margin_rad
+        const = _CONSTANTS[key] = (np.diag(wj), LOWER_LIMITS + m, UPPER_LIMITS - m,
+                                   np.sqrt(w.limit) / m, np.sqrt(w.moment), np.sqrt(w.tool))
+    d_wj, lo_in, hi_in, k, sm, st = const
     rows: list[FloatArray] = [wj * (q - neutral)]
-    jac: list[FloatArray] = [np.diag(wj)]
-    m = w.limit_margin_rad
-    lo_in, hi_in = LOWER_LIMITS + m, UPPER_LIMITS - m
+    jac: list[FloatArray] = [d_wj]
     over = np.maximum(q - hi_in, 0.0) - np.maximum(lo_in - q, 0.0)
-    k = np.sqrt(w.limit) / m
     rows.append(k * over)
     jac.append(np.diag(k * ((q > hi_in) | (q < lo_in)).astype(float)))
     if w.moment > 0:
-        sm = np.sqrt(w.moment)
         jw = cross_t(pose.axes, pose.wrist - pose.centres)
         rows.append(sm * pose.wrist[:2])
         jac.append(sm * jw[:2])
     if a_star is not None and w.tool > 0:
-        st = np.sqrt(w.tool)
         rows.append(st * (pose.tool_axis - a_star))
         jac.append(st * pose.axis_jacobian())
     return np.concatenate(rows), np.vstack(jac)
@@ -107,6 +114,9 @@ def discomfort(geom: ArmGeometry, q: npt.ArrayLike, normal: npt.ArrayLike | None
                       np.asarray(w.neutral))
     return float(r @ r)
 
+
+# One posture's (pose, residuals, their Jacobian, constraints, their Jacobian).
+_Parts = tuple[ArmPose, FloatArray, FloatArray, FloatArray, FloatArray]
 
 # Penalty weights of the continuation (per m^2 of tip error, per unit of axis error).
 _PENALTIES = (1e2, 1e4, 1e6, 1e8)
@@ -194,8 +204,24 @@ class ReachSolver:
             e1 /= np.linalg.norm(e1)
             e = np.stack([e1, np.cross(n, e1)])
         q = np.clip(seed, LOWER_LIMITS, UPPER_LIMITS)
+        # Each posture's kinematics, residuals and constraints, computed once: a stage
+        # starts where the last one ended (only the penalty weight changes) and the
+        # result is scored at the last posture evaluated - the same values, fewer
+        # forward kinematics.
+        memo: dict[bytes, _Parts] = {}
+
+        def parts(qq: FloatArray) -> _Parts:
+            key = qq.tobytes()
+            got = memo.get(key)
+            if got is None:
+                pose = forward(g, qq)
+                r, jr = _residuals(pose, w, soft_star, self._wj, self._neutral)
+                c, jc = self._constraints(pose, p, e)
+                got = memo[key] = (pose, r, jr, c, jc)
+            return got
+
         stages = _PENALTIES
-        if warm and float(np.linalg.norm(forward(g, q).tip - p)) <= WARM_M:
+        if warm and float(np.linalg.norm(parts(q)[0].tip - p)) <= WARM_M:
             stages = _PENALTIES[2:]
         it = 0
         # Penalty continuation: Levenberg-Marquardt on [r; sqrt(mu) c] for growing mu,
@@ -203,24 +229,20 @@ class ReachSolver:
         # on a poor linearisation nor diverges on an unreachable target (where it ends at
         # the closest the arm can get).
         for mu in stages:
-            q, k = self._lm(q, p, e, soft_star, math.sqrt(mu))
+            q, k = self._lm(q, parts, math.sqrt(mu))
             it += k
-        pose = forward(g, q)
-        r, _ = _residuals(pose, w, soft_star, self._wj, self._neutral)
+        pose, r = parts(q)[:2]
         dist = float(np.linalg.norm(pose.tip - p))
         ang = float(np.degrees(np.arccos(np.clip(pose.tool_axis @ (-n), -1.0, 1.0))))
         reached = dist <= self.tol_m and (
             e is None or float(np.max(np.abs(e @ pose.tool_axis))) <= self.tol_axis)
         return ReachResult(q.copy(), pose, reached, dist, ang, float(r @ r), it)
 
-    def _lm(self, q: FloatArray, p: FloatArray, e: FloatArray | None,
-            soft_star: FloatArray | None, sq_mu: float) -> tuple[FloatArray, int]:
-        g, w = self.geometry, self.weights
+    def _lm(self, q: FloatArray, parts: Callable[[FloatArray], _Parts], sq_mu: float
+            ) -> tuple[FloatArray, int]:
 
         def total(qq: FloatArray) -> tuple[FloatArray, FloatArray, float]:
-            pose = forward(g, qq)
-            r, jr = _residuals(pose, w, soft_star, self._wj, self._neutral)
-            c, jc = self._constraints(pose, p, e)
+            _pose, r, jr, c, jc = parts(qq)
             big = np.concatenate([r, sq_mu * c])
             jac = np.vstack([jr, sq_mu * jc])
             return big, jac, float(big @ big)

@@ -25,6 +25,7 @@ import collections
 import math
 import select
 import socket
+import struct
 import threading
 import time
 from collections.abc import Sequence
@@ -36,7 +37,8 @@ import numpy.typing as npt
 from ..ergonomics import quat
 from ..ergonomics.skeleton import Skeleton
 from ..ergonomics.sources import OPENNI_FRAMES, from_openni
-from ..protocol import QUAT_ONE, Flag, Receiver, Sample, SampleSensor, encode_message
+from ..protocol import QUAT_ONE, Flag, MsgType, Receiver, Sample, encode_wire
+from ..protocol.messages import SAMPLE_LAYOUT
 from ..skeleton_sources.base import HandednessPolicy, SkeletonSource
 from .anthropometry import Person
 from .arm import segment_frames
@@ -160,6 +162,14 @@ class Camera:
         self._T_world_body = np.asarray(T_world_body, float).copy()
         self._names = OPENNI_FRAMES
         self._fixed_cam = {k: self._world_to_cam(self._body_to_world(v)) for k, v in fixed.items()}
+        # publish's rows: the fixed joints where they are (the arm's two rows are set
+        # per frame), and where the arm's elbow and hand go
+        arm = person.arm
+        self._i_elbow = self._names.index(f"{arm}_elbow")
+        self._i_hand = self._names.index(f"{arm}_hand")
+        self._fixed_rows = np.array([np.zeros(3) if i in (self._i_elbow, self._i_hand)
+                                     else self._fixed_cam[k]
+                                     for i, k in enumerate(self._names)])
         self._hand_lost = 0
         self.period_s = 1.0 / c.rate_hz
         self.frames_made = 0
@@ -196,18 +206,15 @@ class Camera:
         drop = rng.random(n) < c.frame_drop_p
         starts = rng.random(n) < c.hand_drop_start_p
         lengths = rng.geometric(1.0 / c.hand_drop_mean_frames, n)
-        arm = self.person.arm
-        frames: dict[str, FloatArray] = {}
-        for k, name in enumerate(self._names):
-            if name == f"{arm}_elbow":
-                base = elbow_c
-            elif name == f"{arm}_hand":
-                base = wrist_c
-                noise[:, k] *= c.hand_noise_m / max(c.noise_m, 1e-12)
-            else:
-                base = np.broadcast_to(self._fixed_cam[name], (n, 3))
-            frames[name] = base + noise[:, k]
-        hand = frames[f"{arm}_hand"]
+        # Every joint of every frame in one (n, joints, 3) array: the fixed joints'
+        # positions, the arm's, plus the noise (the same sums as joint by joint).
+        noise[:, self._i_hand] *= c.hand_noise_m / max(c.noise_m, 1e-12)
+        pos = np.empty_like(noise)
+        pos[:] = self._fixed_rows
+        pos[:, self._i_elbow] = elbow_c
+        pos[:, self._i_hand] = wrist_c
+        pos += noise
+        hand = pos[:, self._i_hand]
         for i in range(n):
             if self._hand_lost == 0 and starts[i]:
                 self._hand_lost = int(lengths[i])
@@ -217,8 +224,10 @@ class Camera:
                 self._hand_lost -= 1
         self.frames_made += n
         self.frames_dropped += int(drop.sum())
-        return [(float(times[i]), {k: v[i] for k, v in frames.items()})
-                for i in np.flatnonzero(~drop)]
+        names = self._names
+        return [(t, dict(zip(names, pos[i], strict=True)))
+                for i, t in zip(np.flatnonzero(~drop).tolist(), times[~drop].tolist(),
+                                strict=True)]
 
     def capture(self, times: FloatArray, elbow_body: FloatArray, wrist_body: FloatArray
                 ) -> list[Skeleton]:
@@ -357,10 +366,20 @@ class GloveSim:
     def orientations(self, r_forearm: FloatArray, r_hand: FloatArray
                      ) -> tuple[FloatArray, FloatArray]:
         """Exact sensor -> IMU-world quaternions (N, 4) for segment frames (N, 3, 3)."""
-        qf = quat.qmul(quat.qmul(self.q_imu_body, quat.from_matrix(r_forearm)),
-                       self.mount_forearm)
-        qh = quat.qmul(quat.qmul(self.q_imu_body, quat.from_matrix(r_hand)), self.mount_hand)
-        return qh, qf
+        q = self._orientations(r_forearm, r_hand)
+        n = r_hand.shape[0]
+        return q[:n], q[n:]
+
+    def _orientations(self, r_forearm: FloatArray, r_hand: FloatArray) -> FloatArray:
+        """:meth:`orientations` as one (2N, 4) array, hand rows then forearm rows: both
+        sensors in one pass of each (row-wise) quaternion function - the same values as
+        two passes at half the numpy calls."""
+        n = r_hand.shape[0]
+        mounts = np.empty((2 * n, 4))
+        mounts[:n] = self.mount_hand
+        mounts[n:] = self.mount_forearm
+        q = quat.from_matrix(np.concatenate([r_hand, r_forearm]))
+        return quat.qmul(quat.qmul(self.q_imu_body, q), mounts)
 
     def device_us(self, times: FloatArray) -> npt.NDArray[np.int64]:
         """The glove's own clock at loop times ``times``: its boot offset, its crystal's
@@ -382,23 +401,23 @@ class GloveSim:
         n = times.shape[0]
         if n == 0:
             return []
-        qh, qf = self.orientations(r_forearm, r_hand)
+        q = self._orientations(r_forearm, r_hand)  # hand rows, then forearm rows
         sd = math.radians(self.config.noise_deg)
         if sd > 0:
+            # (2, N, 3): the hand's noise, then the forearm's - the rows of ``q``
             nz = self.rng.standard_normal((2, n, 3)) * sd
-            qh = quat.qmul(_small_rotation(nz[0]), qh)
-            qf = quat.qmul(_small_rotation(nz[1]), qf)
-        ih = _quantise(qh)
-        iff = _quantise(qf)
+            q = quat.qmul(_small_rotation(nz.reshape(2 * n, 3)), q)
+        iq = _quantise(q).tolist()  # Python ints, as the fields are
         t_us = self.device_us(times).tolist()
-        ih_l, if_l = ih.tolist(), iff.tolist()  # Python ints, as the fields are
+        ih_l, if_l = iq[:n], iq[n:]
         out: list[bytes] = []
         cs, fl = self.config.calib_stat, int(Flag.VALID)
+        pack, kind = _SAMPLE_BODY.pack, MsgType.SAMPLE
         for i in range(n):
-            msg = Sample(self.seq & 0xFFFF, t_us[i],
-                         (SampleSensor(tuple(ih_l[i]), cs, fl),  # type: ignore[arg-type]
-                          SampleSensor(tuple(if_l[i]), cs, fl)))  # type: ignore[arg-type]
-            frame = encode_message(msg)
+            # the SAMPLE body packed from the protocol's layout (encode_message's bytes
+            # without building the message objects, half a frame's cost)
+            body = pack(self.seq & 0xFFFF, t_us[i], *ih_l[i], cs, fl, *if_l[i], cs, fl)
+            frame = encode_wire(kind, body)
             if self.corrupt_every and self.seq % self.corrupt_every == 0:
                 b = bytearray(frame)
                 b[len(b) // 2] ^= 0x40  # a flipped bit on the line: the CRC must catch it
@@ -412,6 +431,9 @@ class GloveSim:
         """When each sample reaches the host (loop clock): after the link's delay."""
         c = self.config
         return times + self.rng.uniform(c.link_min_s, c.link_max_s, times.shape[0])
+
+
+_SAMPLE_BODY = struct.Struct("<" + "".join(code for _, code in SAMPLE_LAYOUT))
 
 
 def _small_rotation(v: FloatArray) -> FloatArray:

@@ -275,23 +275,29 @@ class Worker:
     def sway(self, times: npt.ArrayLike) -> FloatArray:
         """Advance the sway process to each of the (non-decreasing) ``times``, (N, 7)."""
         ts = np.atleast_1d(np.asarray(times, dtype=float))
-        out = np.empty((ts.shape[0], 7))
-        sd = self._sway_sd * (self.motion.still_sway_scale if self.still else 1.0)
-        noise = self.rng.standard_normal((ts.shape[0], 7))
-        x, t_prev, tau = self._sway, self._sway_t, self.motion.sway_tau_s
-        lo, hi = -3 * sd - 1e-12, 3 * sd + 1e-12
+        sd_a = self._sway_sd * (self.motion.still_sway_scale if self.still else 1.0)
+        noise = self.rng.standard_normal((ts.shape[0], 7)).tolist()
+        t_prev, tau = self._sway_t, self.motion.sway_tau_s
+        # On plain floats: the recursion is sequential and a 7-vector of numpy calls per
+        # instant cost ~5x the arithmetic (the same operations in the same order).
+        sd = sd_a.tolist()
+        lo = (-3 * sd_a - 1e-12).tolist()
+        hi = (3 * sd_a + 1e-12).tolist()
+        x = self._sway.tolist()
+        rows: list[list[float]] = []
         for i, t in enumerate(ts.tolist()):
             dt = max(t - t_prev, 0.0)
             if dt > 0:
                 a = math.exp(-dt / tau)
+                c = math.sqrt(1.0 - a * a)
                 # Exact OU discretisation, pulled towards the current amplitude (which
                 # drops when the person is asked to keep still); clipped at 3 sd.
-                x = np.minimum(np.maximum(a * x + sd * math.sqrt(1.0 - a * a) * noise[i], lo),
-                               hi)
+                x = [min(max(a * xj + sj * c * nj, lj), hj)
+                     for xj, sj, nj, lj, hj in zip(x, sd, noise[i], lo, hi, strict=True)]
                 t_prev = t
-            out[i] = x
-        self._sway, self._sway_t = x, t_prev
-        return out
+            rows.append(x)
+        self._sway, self._sway_t = np.array(x, dtype=float), t_prev
+        return np.array(rows, dtype=float).reshape(ts.shape[0], 7)
 
     def postures(self, times: npt.ArrayLike) -> FloatArray:
         """Actual postures (planned + sway, within the joint limits) at ``times``."""
