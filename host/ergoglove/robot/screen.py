@@ -21,9 +21,10 @@ import os
 
 import numpy as np
 import numpy.typing as npt
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.image import imsave
+
+# matplotlib is imported where a card is drawn: importing it costs more than a second,
+# and every simulated robot imports this module while a study or a test may never
+# render a card.
 
 __all__ = [
     "ACTION_LEVEL_COLOURS",
@@ -103,6 +104,9 @@ def render_score_card(
         colour, fg = ACTION_LEVEL_COLOURS[level], _TEXT_ON[level]
         big, level_text = str(int(score)), f"action level {level}: {_LEVEL_TEXT[level]}"
     dpi = 100
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(SCREEN_WIDTH / dpi, SCREEN_HEIGHT / dpi), dpi=dpi, facecolor=colour)
     canvas = FigureCanvasAgg(fig)
     fig.text(0.5, 0.86, label, ha="center", va="center", fontsize=40, color=fg,
@@ -130,6 +134,8 @@ def write_score_card_png(
     """Render the card (as ``render_score_card``) and write it as a 1024x600 PNG."""
     img = render_score_card(score, action_level=action_level, label=label, detail=detail,
                             threshold=threshold)
+    from matplotlib.image import imsave
+
     imsave(os.fspath(path), img, format="png")
 
 
