@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import resource
 import sys
 import time
@@ -112,6 +113,7 @@ def main() -> int:
     cfg = StudyConfig(participants=a.participants, trials=a.trials, hold_s=a.hold)
     cmd = "python bench/bench_experiment.py"
 
+    load0 = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), cpu_s()
     study = run_study(cfg, jobs=a.jobs)
     wall, cpu = time.perf_counter() - t0, cpu_s() - c0
@@ -149,7 +151,12 @@ def main() -> int:
         Figure("experiment: compute per decision frame (score, assistant, move planning)",
                dec_wall * 1e3, "ms", "camera frame interval", frame_dt * 1e3, "lower", cmd),
     ]
-    report(figures, a.json)
+    # The wall figures are what the machine left the study: say how loaded it was (1-min
+    # load average before the study and after the whole run; its own processes count).
+    load1 = os.getloadavg()[0]
+    details = {f.name: {"load": load1, "load_text": f"{load0:.2f} before, {load1:.2f} after"}
+               for f in figures}
+    report(figures, a.json, details)
     print(f"study wall time: {wall:.1f} s; responses: {len(lat)}, latency max "
           f"{max(lat) if lat else float('nan'):.3f} s", file=sys.stderr)
     return 0
