@@ -539,6 +539,13 @@ def _collect(loop: Any, res: DemoResult) -> None:
         c = loop.session.counters
         res.samples, res.skeleton_frames, res.steps = c.samples, c.skeletons, c.steps
         res.gaps = loop.session.decoder.tracker.gaps
+    # A response still executing when its target's slot ended (the slot waits at most half
+    # a slot more) finishes during the next one: its target's entry takes the final outcome.
+    final = {r.decision.id: r for r in loop.responses}
+    for ts in res.targets:
+        for d in ts.decisions:
+            if (r := final.get(d["id"])) is not None:
+                d.update(accepted=r.accepted, outcome=r.outcome, latency_s=r.latency_s)
     for r in loop.responses:
         k = f"{int(r.decision.cause)} {CAUSE_TEXT[r.decision.cause]}"
         res.decisions_by_cause[k] = res.decisions_by_cause.get(k, 0) + 1
