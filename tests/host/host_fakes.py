@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import collections
+import os
 import threading
 import time
+import tty
 from collections.abc import Callable
+from pathlib import Path
 
 from ergoglove.protocol import (
     SENSOR_BOTH,
@@ -159,3 +162,14 @@ class FakeGlove:
             case Cmd.RESET_SENSOR:
                 time.sleep(0.01)
         self._send(encode_frame(4, Ack(c.token, c.cmd, result).body()))
+
+
+def plug_pty(link: Path) -> tuple[int, int]:
+    """A new raw pty behind ``link``, swapped in atomically (like glove-sim --link-drop: the
+    old pty disappears, a new one appears behind the same path). Returns (master, slave)."""
+    m, s = os.openpty()
+    tty.setraw(s)
+    tmp = link.with_name(link.name + ".tmp")
+    tmp.symlink_to(os.ttyname(s))
+    tmp.replace(link)
+    return m, s

@@ -12,6 +12,7 @@ import tty
 from pathlib import Path
 
 import pytest
+from host_fakes import plug_pty
 
 from ergoglove.transport import (
     NotConnectedError,
@@ -163,15 +164,7 @@ def test_pty_unplugged_and_replugged_at_the_same_path(tmp_path: Path) -> None:
     same symlink; the transport finds it by itself and reports the new connection."""
     link = tmp_path / "glove"
 
-    def plug() -> tuple[int, int]:
-        m, s = os.openpty()
-        tty.setraw(s)
-        tmp = tmp_path / "glove.tmp"
-        tmp.symlink_to(os.ttyname(s))
-        tmp.replace(link)
-        return m, s
-
-    m, s = plug()
+    m, s = plug_pty(link)
     t = SerialTransport(str(link), backoff_initial=0.01, backoff_max=0.05)
     events: list[str] = []
     t.on_connect = lambda: events.append("connect")
@@ -188,7 +181,7 @@ def test_pty_unplugged_and_replugged_at_the_same_path(tmp_path: Path) -> None:
             t.read(0.02)
         assert events == ["connect", "disconnect"]
         time.sleep(0.1)
-        m, s = plug()
+        m, s = plug_pty(link)
         deadline = time.monotonic() + 3
         got = b""
         while not got and time.monotonic() < deadline:

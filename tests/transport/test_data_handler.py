@@ -5,12 +5,16 @@ place among them, and a consumer that fails does not stop the reading."""
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 import tty
 from pathlib import Path
 
-from ergoglove.transport import SerialTransport
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
+from host_fakes import plug_pty  # noqa: E402 (the path above first)
+
+from ergoglove.transport import SerialTransport  # noqa: E402
 
 
 class Collector:
@@ -135,15 +139,7 @@ def test_connection_events_come_in_order_with_the_bytes_across_a_replug(
     its connect (the consumer resynchronises its decoder there)."""
     link = tmp_path / "glove"
 
-    def plug() -> tuple[int, int]:
-        m, s = os.openpty()
-        tty.setraw(s)
-        tmp = tmp_path / "glove.tmp"
-        tmp.symlink_to(os.ttyname(s))
-        tmp.replace(link)
-        return m, s
-
-    m, s = plug()
+    m, s = plug_pty(link)
     t = SerialTransport(str(link), backoff_initial=0.01, backoff_max=0.05)
     c = Collector()
     t.on_connect = lambda: c.event("connect")
@@ -157,7 +153,7 @@ def test_connection_events_come_in_order_with_the_bytes_across_a_replug(
         os.close(s)
         link.unlink()
         assert c.wait(lambda: ("disconnect", b"") in c.events)
-        m, s = plug()
+        m, s = plug_pty(link)
         assert c.wait(lambda: c.events.count(("connect", b"")) == 2)
         os.write(m, b"after")
         assert c.wait(lambda: c.bytes().endswith(b"after"))
