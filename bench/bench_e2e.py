@@ -20,7 +20,10 @@ valid, median / p99 / max:
   decided, and the host-added part, bytes read by the transport's thread -> decided,
   each also against the goals of issue 18 (p99 < 1.5 ms and < 0.5 ms); the breakdown
   per stage (bench/latency_stages.py) printed and written into the results file, with
-  the machine's load; beside it the pty's floor (bench/c/pty_floor.c, no Python), the
+  the machine's load; the read thread's wall time split from its own CPU time
+  (``thread_time_ns``) between its read, the callback, the assistant called and the
+  decision (latency_stages.CPU_SEGMENTS: off the CPU = preempted or waiting for the GIL
+  or the lock, on it = our code); beside it the pty's floor (bench/c/pty_floor.c, no Python), the
   garbage collector's pauses during the run and the samples they fell in, the same
   path run again beside a thread drawing 5 ms in every 50 ms at Python's default switch
   interval and at the read thread's (transport/switch.py), and again with the camera
@@ -74,6 +77,7 @@ from latency_stages import (  # noqa: E402
     SPACED,
     Stamps,
     breakdown,
+    cpu_split,
     gc_pauses,
     load,
     print_breakdown,
@@ -83,6 +87,20 @@ from latency_stages import (  # noqa: E402
 )
 
 POSE = {"abduction": 35.0, "elbow": 90.0}
+_wall_ns, _cpu_ns = time.perf_counter_ns, time.thread_time_ns  # CLOCK_MONOTONIC, the thread's
+
+
+class StampedSerial(SerialTransport):
+    """SerialTransport whose read thread also stamps when its read returned, on the wall
+    clock (perf_counter_ns: CLOCK_MONOTONIC, as time.monotonic) and on its own CPU
+    clock (thread_time_ns), for latency_stages.CPU_SEGMENTS."""
+
+    rx_ns: tuple[int, int] = (0, 0)
+
+    def _read_available(self, port: Any) -> tuple[bytes, float]:
+        got = super()._read_available(port)
+        self.rx_ns = (_wall_ns(), _cpu_ns())
+        return got
 
 
 class Decider:
@@ -104,6 +122,15 @@ class Decider:
         self.pipe_lock = threading.Lock()  # the pipeline: one input at a time
         self._stop = threading.Event()
         self._camera: threading.Thread | None = None
+        # the assistant called, per thread (the camera's calls it too): "scored"
+        self._scored: dict[int, tuple[int, int]] = {}
+        update = self.pipe.assistant.update
+
+        def stamped_update(frame: Any, now: float | None = None) -> Any:
+            self._scored[threading.get_ident()] = (_wall_ns(), _cpu_ns())
+            return update(frame, now)
+
+        self.pipe.assistant.update = stamped_update  # type: ignore[method-assign]
 
     def quats(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         qh, qf = self._glove.for_pose(synth.body_points(arm="right", **POSE), "right")
@@ -143,34 +170,47 @@ class Decider:
             self.pipe.robot_done(step.decision.id)
 
     def on_sample(self, s: GloveSample) -> None:
+        cb_ns = (_wall_ns(), _cpu_ns())
+        self._scored.pop(threading.get_ident(), None)  # a sample not scored has none
         if self.camera == "thread":
-            self._on_sample_camera_thread(s)
+            self._on_sample_camera_thread(s, cb_ns)
         else:
-            self._on_sample_inline(s)
+            self._on_sample_inline(s, cb_ns)
 
-    def _on_sample_camera_thread(self, s: GloveSample) -> None:
+    def _on_sample_camera_thread(self, s: GloveSample, cb_ns: tuple[int, int]) -> None:
         held = not self.pipe_lock.acquire(blocking=False)  # a frame is being scored
         if held:
             self.pipe_lock.acquire()
         try:
             _, step = self.pipe.push_sample(s)  # scored, then the assistant decides
             decided = time.monotonic()
+            done_ns = (_wall_ns(), _cpu_ns())
             if step is not None and step.decision is not None:
                 self.decisions += 1
                 self.pipe.robot_done(step.decision.id)  # the move is done: decide again
         finally:
             self.pipe_lock.release()
-        self._stamp(s, decided, held)
+        self._stamp(s, decided, held, cb_ns, done_ns)
 
-    def _stamp(self, s: GloveSample, decided: float, behind: bool) -> None:
+    def _stamp(self, s: GloveSample, decided: float, behind: bool,
+               cb_ns: tuple[int, int] | None = None,
+               done_ns: tuple[int, int] | None = None) -> None:
         if not self.out and not (s.hand.valid and s.forearm.valid):
             return  # the sensors still booting: figures start at the first valid sample
         assert self.transport is not None and self.transport.last_rx_time is not None
+        wall = cpu = None
+        rx = getattr(self.transport, "rx_ns", None)
+        scored = self._scored.pop(threading.get_ident(), None)
+        if rx is not None and cb_ns is not None and done_ns is not None and scored:
+            at = (rx, cb_ns, scored, done_ns)
+            wall = tuple(w for w, _ in at)
+            cpu = tuple(c for _, c in at)
         with self.lock:
             self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
-                                   s.host_time, decided, behind_frame=behind))
+                                   s.host_time, decided, behind_frame=behind,
+                                   wall_ns=wall, cpu_ns=cpu))  # type: ignore[arg-type]
 
-    def _on_sample_inline(self, s: GloveSample) -> None:
+    def _on_sample_inline(self, s: GloveSample, cb_ns: tuple[int, int]) -> None:
         now = time.monotonic()
         taken = now >= self._next_sk
         self._pushed = self._frame if taken else None
@@ -179,6 +219,7 @@ class Decider:
                 self.pipe.push_skeleton(self._pushed)
         _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
+        done_ns = (_wall_ns(), _cpu_ns())
         if taken:  # the camera's next frame, at 30 Hz on the host clock, built as a source
             self._next_sk = now + 1 / 30  # builds it: on its own time, not the pipeline's
             self._frame = type(self._sk)(self._sk.positions, timestamp=self._next_sk,
@@ -186,7 +227,7 @@ class Decider:
         if step is not None and step.decision is not None:
             self.decisions += 1
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
-        self._stamp(s, decided, taken and self._pushed is not None)
+        self._stamp(s, decided, taken and self._pushed is not None, cb_ns, done_ns)
 
 
 #: the thread beside the host path in the switch-interval rows: a monitor's drawing
@@ -207,7 +248,7 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
               switch_interval: float = READ_THREAD_SWITCH_INTERVAL,
               drawing: bool = False) -> Decider:
     d = Decider(camera)
-    d.transport = SerialTransport(port, switch_interval=switch_interval)
+    d.transport = StampedSerial(port, switch_interval=switch_interval)
     stream = GloveStream(d.transport, synchronised=synchronised)
     stream.add_sample_callback(d.on_sample)
     stream.start()
@@ -384,6 +425,7 @@ def main() -> int:
             during = load()
         with d.lock:
             parts = breakdown(list(d.out), read_tx_log(log))  # glove-sim has exited
+            cpu = cpu_split(list(d.out))
             gcs.add_to(parts, list(d.out))
     parts[FLOOR] = pty_floor(a.seconds)
     for interval, rows in DRAWING.items():  # the GIL: a drawing thread beside the path
@@ -402,6 +444,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp, glove_sim(Path(tmp) / "tx.log") as port:
             di = stream_on(port, min(a.seconds, 5.0) + 1.5, camera="inline")
         parts[INLINE] = [r.done - r.rx for r in di.out if r.behind_frame]
+    parts.update(cpu)
     if not parts["frame written -> done"]:
         raise SystemExit("no received sample is in glove-sim's --tx-log")
     load_after = load()

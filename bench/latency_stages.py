@@ -60,8 +60,21 @@ INLINE = ("host-added, samples with a camera frame scored in front of them on th
 #: costs with the caches warm, and at the glove's pace (the process sleeps between)
 HOT = "host path alone, handed -> decided, back to back (in process, no pty)"
 SPACED = "host path alone, handed -> decided, one per 10 ms (in process, no pty)"
+#: bench_e2e: the read thread's wall time against its own CPU time (time.thread_time_ns)
+#: between four stamps of each sample (bytes read, the sample callback, scored - the
+#: assistant called - and decided): where wall >> CPU the thread was off the CPU
+#: (preempted, or waiting for the GIL or the pipeline's lock), where they match it is our
+#: code running; segment -> (from, to) of the stamps
+CPU_SEGMENTS = {
+    "read -> sample callback (decode, tracker, dispatch)": (0, 1),
+    "callback -> scored (glove clock, scorers)": (1, 2),
+    "scored -> decided (assistant, step)": (2, 3),
+    "read -> decided": (0, 3),
+}
+CPU_KINDS = ("wall", "on the read thread's CPU", "off the CPU (wall - CPU)")
+CPU_ROWS = tuple(f"{seg}: {kind}" for seg in CPU_SEGMENTS for kind in CPU_KINDS)
 EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED,
-         *(row for rows in DRAWING.values() for row in rows))
+         *(row for rows in DRAWING.values() for row in rows), *CPU_ROWS)
 
 
 def pct(xs: list[float], p: float) -> float:
@@ -99,6 +112,25 @@ class Stamps:
     handed: float
     done: float
     behind_frame: bool | None = None  # a camera frame held it (None: no camera)
+    #: perf_counter_ns and thread_time_ns of the read thread at read, callback, scored,
+    #: decided (CPU_SEGMENTS; None: not stamped)
+    wall_ns: tuple[int, int, int, int] | None = None
+    cpu_ns: tuple[int, int, int, int] | None = None
+
+
+def cpu_split(rows: list[Stamps]) -> dict[str, list[float]]:
+    """CPU_ROWS: per segment, its wall, on-CPU and off-CPU seconds over the samples with
+    both stamps."""
+    out: dict[str, list[float]] = {k: [] for k in CPU_ROWS}
+    for r in rows:
+        if r.wall_ns is None or r.cpu_ns is None:
+            continue
+        for seg, (a, b) in CPU_SEGMENTS.items():
+            wall = (r.wall_ns[b] - r.wall_ns[a]) * 1e-9
+            cpu = (r.cpu_ns[b] - r.cpu_ns[a]) * 1e-9
+            for kind, v in zip(CPU_KINDS, (wall, cpu, wall - cpu), strict=True):
+                out[f"{seg}: {kind}"].append(v)
+    return out
 
 
 def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]]
