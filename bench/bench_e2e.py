@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 import tempfile
@@ -74,6 +75,7 @@ from latency_stages import (  # noqa: E402
     FLOOR,
     HOT,
     INLINE,
+    SESSION_SPACED,
     SPACED,
     Stamps,
     breakdown,
@@ -328,6 +330,48 @@ def in_process(n: int, gap_s: float) -> list[float]:
         return [r.done - r.rx for r in d.out[warm:]]
 
 
+def in_process_session(n: int, gap_s: float, tmp: Path) -> list[float]:
+    """``record``'s path alone (recording/session.py's Session writing an MCAP recording
+    with its Foxglove channels, as LiveRecorder feeds it on the read thread), no pty, no
+    camera: a frame handed to ``Session.raw`` one per ``gap_s`` -> ``on_step`` called with
+    its step (where the robot link takes a decision), seconds.  Every step is stamped,
+    decision or not: each takes the same path to ``on_step``."""
+    from ergoglove.recording.session import Session
+    from ergoglove.recording.writer import RecordingWriter
+
+    cal, glove = rec_synth.calibration()
+    d = Decider("inline")
+    qh, qf = d.quats()
+    blk_h = SampleSensor(qh, 0xFF, Flag.VALID)  # type: ignore[arg-type]
+    blk_f = SampleSensor(qf, 0xFF, Flag.VALID)  # type: ignore[arg-type]
+    w = RecordingWriter(tmp / "session.mcap", rec_synth.session_info(), fsync=False)
+    out: list[float] = []
+    pipe = Pipeline(cal)
+
+    def on_step(step: Any) -> None:
+        out.append(time.monotonic())
+        if step.decision is not None:
+            session.robot_done(step.t, step.decision.id)  # the move done: decide again
+
+    session = Session(pipe, w, on_step=on_step, synchronised=True)
+    warm = 200
+    handed: list[float] = []
+    try:
+        for i in range(warm + n):
+            if gap_s:
+                time.sleep(gap_s)
+            frame = encode_message(Sample(i, i * 10_000, (blk_h, blk_f)))
+            t = time.monotonic()
+            handed.append(t)
+            k = len(out)
+            session.raw(t, frame)
+            if len(out) == k:
+                out.append(math.nan)
+    finally:
+        w.close()
+    return [b - a for a, b in zip(handed[warm:], out[warm:], strict=True)]
+
+
 def host_added(d: Decider) -> list[float]:
     """Bytes read by the transport's thread -> decided, per sample, seconds."""
     with d.lock:
@@ -440,6 +484,8 @@ def main() -> int:
             parts[row] = drawn[stage]
     parts[HOT] = in_process(2000, 0.0)
     parts[SPACED] = in_process(300, 0.01)
+    with tempfile.TemporaryDirectory() as tmp:
+        parts[SESSION_SPACED] = in_process_session(300, 0.01, Path(tmp))
     if a.camera == "thread":  # the camera frame's old place, for comparison
         with tempfile.TemporaryDirectory() as tmp, glove_sim(Path(tmp) / "tx.log") as port:
             di = stream_on(port, min(a.seconds, 5.0) + 1.5, camera="inline")

@@ -60,6 +60,9 @@ INLINE = ("host-added, samples with a camera frame scored in front of them on th
 #: costs with the caches warm, and at the glove's pace (the process sleeps between)
 HOT = "host path alone, handed -> decided, back to back (in process, no pty)"
 SPACED = "host path alone, handed -> decided, one per 10 ms (in process, no pty)"
+#: record's path: the Session writing an MCAP recording (its Foxglove channels too)
+SESSION_SPACED = ("record's path alone (Session + MCAP recording), handed -> on_step, one "
+                  "per 10 ms (in process, no pty)")
 #: bench_e2e: the read thread's wall time against its own CPU time (time.thread_time_ns)
 #: between four stamps of each sample (bytes read, the sample callback, scored - the
 #: assistant called - and decided): where wall >> CPU the thread was off the CPU
@@ -73,7 +76,7 @@ CPU_SEGMENTS = {
 }
 CPU_KINDS = ("wall", "on the read thread's CPU", "off the CPU (wall - CPU)")
 CPU_ROWS = tuple(f"{seg}: {kind}" for seg in CPU_SEGMENTS for kind in CPU_KINDS)
-EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED,
+EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
          *(row for rows in DRAWING.values() for row in rows), *CPU_ROWS)
 
 

@@ -11,6 +11,12 @@ decoding is the stream layer's own (``Receiver``, ``SampleTracker``), used the w
 Order: every call is atomic (one lock) and writes its input before its outputs, and a
 robot event lands only between inputs. Replay relies on both: it feeds the inputs in
 file order and finds each input's outputs right behind it.
+
+When: the sink (a recording, the monitor's state, a Foxglove view) gets each call's
+records in that order, but after the call's decisions: the pipeline and ``on_step``
+(the robot link) run first, so encoding and writing the records does not delay a
+decision (docs/reliability.md, "Latency"); a robot event recorded from ``on_step``
+takes its place among them.
 """
 
 from __future__ import annotations
@@ -150,6 +156,10 @@ class Session:
         self.counters = SessionCounters()
         self.last_t: float | None = None
         self._lock = threading.RLock()
+        # the sink's records of the call in progress, written when its decisions are made
+        # (None: no call in progress); only the lock's holder touches it
+        self._deferred: list[tuple[Callable[..., None], tuple[Any, ...], dict[str, Any]]] \
+            | None = None
         # reads of this many bytes or more (CHUNK_MIN_SAMPLES SAMPLE frames: a backlog,
         # a file) take the block path; a live read of a sample or two does not
         self.block_min_bytes = BLOCK_MIN_BYTES
@@ -158,48 +168,84 @@ class Session:
     def connect(self, t: float) -> None:
         """The glove link (re)connected at ``t``: call before its first bytes."""
         with self._lock:
-            self._due(t)
-            if self.sink is not None:
-                self.sink.raw(t, b"", "connect")
-            self.decoder.connect()
+            q = self._defer()
+            try:
+                self._due(t)
+                if self.sink is not None:
+                    self._record(self.sink.raw, t, b"", "connect")
+                self.decoder.connect()
+            finally:
+                self._write(q)
+
+    # ------------------------------------------------------------------ the sink's records
+    def _defer(self) -> list[Any] | None:
+        """Start collecting the sink's records (None: already collecting, for an outer
+        call on this thread - a callback's - or no sink)."""
+        if self._deferred is not None or self.sink is None:
+            return None
+        self._deferred = q = []
+        return q
+
+    def _record(self, fn: Callable[..., None], *args: Any, **kw: Any) -> None:
+        """A record for the sink: kept in order until the call's decisions are made."""
+        q = self._deferred
+        if q is None:
+            fn(*args, **kw)
+        else:
+            q.append((fn, args, kw))
+
+    def _write(self, q: list[Any] | None) -> None:
+        """The records collected since :meth:`_defer` returned ``q``, in order."""
+        if q is None:
+            return
+        self._deferred = None
+        for fn, args, kw in q:
+            fn(*args, **kw)
 
     def raw(self, t: float, data: bytes) -> list[Step]:
         """Bytes as received at session time ``t``; returns the steps they produced."""
         if not data:
             return []
         with self._lock:
-            self._due(t)
-            self.counters.raw_chunks += 1
-            if self.sink is not None:
-                self.sink.raw(t, data)
-            if len(data) >= self.block_min_bytes:
-                steps = self._raw_block(t, data)
-                self.last_t = t
-                return steps
-            steps: list[Step] = []
-            items = self.decoder.feed(data, t)
-            # The read's glove kernels at once (the same outputs as one by one); each
-            # sample is still pushed, emitted and recorded before the next, so a callback
-            # that completes or cancels a decision acts where it did.
-            samples = [s for s in items if not isinstance(s, Identify)]
-            prepared = self.pipeline.prepare_samples(samples)
-            i = 0
-            for item in items:
-                if isinstance(item, Identify):
-                    self.pipeline.device_restarted()
-                    continue
-                self.counters.samples += 1
-                if self.counters.samples > 1:  # the first sample has nothing to miss
-                    self.counters.gaps += getattr(item, "gap", 0)
-                tp, step = self.pipeline.push_sample(item, prepared, i)
-                i += 1
-                if self.sink is not None:
-                    self.sink.sample(item, tp)
-                if step is not None:
-                    self._emit(step)
-                    steps.append(step)
+            q = self._defer()
+            try:
+                return self._raw(t, data)
+            finally:
+                self._write(q)
+
+    def _raw(self, t: float, data: bytes) -> list[Step]:
+        self._due(t)
+        self.counters.raw_chunks += 1
+        if self.sink is not None:
+            self._record(self.sink.raw, t, data)
+        if len(data) >= self.block_min_bytes:
+            steps = self._raw_block(t, data)
             self.last_t = t
             return steps
+        steps: list[Step] = []
+        items = self.decoder.feed(data, t)
+        # The read's glove kernels at once (the same outputs as one by one); each
+        # sample is still pushed, emitted and recorded before the next, so a callback
+        # that completes or cancels a decision acts where it did.
+        samples = [s for s in items if not isinstance(s, Identify)]
+        prepared = self.pipeline.prepare_samples(samples)
+        i = 0
+        for item in items:
+            if isinstance(item, Identify):
+                self.pipeline.device_restarted()
+                continue
+            self.counters.samples += 1
+            if self.counters.samples > 1:  # the first sample has nothing to miss
+                self.counters.gaps += getattr(item, "gap", 0)
+            tp, step = self.pipeline.push_sample(item, prepared, i)
+            i += 1
+            if self.sink is not None:
+                self._record(self.sink.sample, item, tp)
+            if step is not None:
+                self._emit(step)
+                steps.append(step)
+        self.last_t = t
+        return steps
 
     def _raw_block(self, t: float, data: bytes) -> list[Step]:
         """:meth:`raw`'s work on the block path (GloveDecoder.feed_block,
@@ -215,7 +261,7 @@ class Session:
         steps: list[Step] = []
         pipe = self.pipeline
         c = self.counters
-        sink, emit = self.sink, self._emit
+        sink, emit, record = self.sink, self._emit, self._record
         for part in self.decoder.feed_block(data, t):
             if isinstance(part, Identify):
                 pipe.device_restarted()
@@ -233,7 +279,7 @@ class Session:
                     if c.samples > 1:  # the first sample has nothing to miss
                         c.gaps += gaps[j - i]
                     if gs is not None:
-                        sink.sample(gs[j - i], block.times[j])  # type: ignore[union-attr]
+                        record(sink.sample, gs[j - i], block.times[j])  # type: ignore[union-attr]
                     step = res.step(j)
                     if step is not None:
                         emit(step)
@@ -244,27 +290,35 @@ class Session:
     def glove(self, t: float, q_hand: Any, q_forearm: Any) -> Step | None:
         """A glove sample already decoded and timed (recordings without /glove/raw)."""
         with self._lock:
-            self._due(t)
-            self.counters.samples += 1
-            step = self.pipeline.push_glove(t, q_hand, q_forearm)
-            if step is not None:
-                self._emit(step)
-            self.last_t = t
-            return step
+            q = self._defer()
+            try:
+                self._due(t)
+                self.counters.samples += 1
+                step = self.pipeline.push_glove(t, q_hand, q_forearm)
+                if step is not None:
+                    self._emit(step)
+                self.last_t = t
+                return step
+            finally:
+                self._write(q)
 
     def skeleton(self, sk: Skeleton, source_time: float | None = None) -> Step | None:
         """A skeleton frame, its ``timestamp`` on the session clock."""
         with self._lock:
-            t = float(sk.timestamp)
-            self._due(t)
-            self.counters.skeletons += 1
-            if self.sink is not None:
-                self.sink.skeleton(sk, source_time)
-            step = self.pipeline.push_skeleton(sk)
-            if step is not None:
-                self._emit(step)
-            self.last_t = t
-            return step
+            q = self._defer()
+            try:
+                t = float(sk.timestamp)
+                self._due(t)
+                self.counters.skeletons += 1
+                if self.sink is not None:
+                    self._record(self.sink.skeleton, sk, source_time)
+                step = self.pipeline.push_skeleton(sk)
+                if step is not None:
+                    self._emit(step)
+                self.last_t = t
+                return step
+            finally:
+                self._write(q)
 
     # ------------------------------------------------------------------ robot
     def robot_command(self, t: float, decision_id: int | None, command: Any = None,
@@ -274,9 +328,9 @@ class Session:
             self.counters.robot_events += 1
             if self.sink is not None:
                 if command is not None:
-                    self.sink.robot(t, "command", decision_id, command=command)
+                    self._record(self.sink.robot, t, "command", decision_id, command=command)
                 if result is not None:
-                    self.sink.robot(t, "result", decision_id, result=result)
+                    self._record(self.sink.robot, t, "result", decision_id, result=result)
 
     def robot_done(self, t: float, decision_id: int, *, cancel: bool = False,
                    simulated: bool = False, result: Any = None) -> None:
@@ -284,8 +338,8 @@ class Session:
         with self._lock:
             self.counters.robot_events += 1
             if self.sink is not None:
-                self.sink.robot(t, "cancel" if cancel else "done", decision_id,
-                                result=result, simulated=simulated)
+                self._record(self.sink.robot, t, "cancel" if cancel else "done",
+                             decision_id, result=result, simulated=simulated)
             if cancel:
                 self.pipeline.robot_cancel(decision_id)
             else:
@@ -305,6 +359,6 @@ class Session:
         if step.decision is not None:
             self.counters.decisions += 1
         if self.sink is not None:
-            self.sink.step(step)
+            self._record(self.sink.step, step)
         if self.on_step is not None:
             self.on_step(step)
