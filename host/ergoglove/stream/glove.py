@@ -81,15 +81,19 @@ class GloveStream:
         self.reconnects = 0
         self.bytes_received = 0
         self.callback_errors = 0
-        self._sample_cbs: list[SampleCallback] = []
-        self._message_cbs: list[MessageCallback] = []
-        self._stale_cbs: list[StaleCallback] = []
-        self._subs: list[_Subscriber] = []
+        # Replaced whole (under _lock) when one is added or removed, never changed in
+        # place: the read thread takes the current tuple per message, with no lock and
+        # no copy on the decision's path.
+        self._sample_cbs: tuple[SampleCallback, ...] = ()
+        self._message_cbs: tuple[MessageCallback, ...] = ()
+        self._stale_cbs: tuple[StaleCallback, ...] = ()
+        self._subs: tuple[_Subscriber, ...] = ()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._ended = threading.Event()
         self._synced = threading.Event()
+        self._synced_flag = synchronised  # _synced.is_set(), read per chunk
         if synchronised:
             self._synced.set()
         self._stale_state: bool | None = None
@@ -157,25 +161,30 @@ class GloveStream:
     # ------------------------------------------------------------------ observers
     def add_sample_callback(self, fn: SampleCallback) -> Callable[[], None]:
         """Call ``fn(sample)`` on the reader thread for every sample; returns a remover."""
-        return self._add(self._sample_cbs, fn)
+        return self._add("_sample_cbs", fn)
 
     def add_message_callback(self, fn: MessageCallback) -> Callable[[], None]:
         """Call ``fn(message, host_time)`` for every delivered message (samples too)."""
-        return self._add(self._message_cbs, fn)
+        return self._add("_message_cbs", fn)
 
     def add_stale_callback(self, fn: StaleCallback) -> Callable[[], None]:
         """Call ``fn(stale)`` when the stream becomes stale (True) or fresh (False)."""
-        return self._add(self._stale_cbs, fn)
+        return self._add("_stale_cbs", fn)
 
-    def _add(self, lst: list[Any], fn: Any) -> Callable[[], None]:
+    def _add(self, name: str, fn: Any) -> Callable[[], None]:
         with self._lock:
-            lst.append(fn)
+            setattr(self, name, (*getattr(self, name), fn))
 
         def remove() -> None:
-            with self._lock:
-                if fn in lst:
-                    lst.remove(fn)
+            self._remove(name, fn)
         return remove
+
+    def _remove(self, name: str, fn: Any) -> None:
+        with self._lock:
+            now = list(getattr(self, name))
+            if fn in now:
+                now.remove(fn)
+                setattr(self, name, tuple(now))
 
     # ------------------------------------------------------------------ iterators
     def samples(self, timeout: float | None = None, maxsize: int = 10_000
@@ -186,7 +195,7 @@ class GloveStream:
         buffered; beyond that the oldest are dropped."""
         sub = _Subscriber(maxsize)
         with self._lock:
-            self._subs.append(sub)
+            self._subs = (*self._subs, sub)
         return self._iterate(sub, timeout)
 
     def _iterate(self, sub: _Subscriber, timeout: float | None) -> Iterator[GloveSample]:
@@ -207,9 +216,7 @@ class GloveStream:
                     return
                 yield item
         finally:
-            with self._lock:
-                if sub in self._subs:
-                    self._subs.remove(sub)
+            self._remove("_subs", sub)
 
     async def aiter_samples(self, maxsize: int = 10_000) -> AsyncIterator[GloveSample]:
         """``async for sample in stream.aiter_samples()``; ends when the stream ends."""
@@ -289,6 +296,7 @@ class GloveStream:
         if self.transport.connects > 1:  # a reconnection: we may join mid-frame
             self.reconnects += 1
             self.receiver.resync()
+            self._synced_flag = False
             self._synced.clear()
 
     def _run(self) -> None:
@@ -310,12 +318,16 @@ class GloveStream:
             self._finish()
 
     def _on_bytes(self, rx_time: float, data: bytes) -> None:
-        """A chunk, on the transport's read thread (``in_read_thread``)."""
+        """A chunk, on the transport's read thread (``in_read_thread``). Staleness is
+        checked here only while the stream is not known fresh (a sample may end the
+        silence at once); turning stale is the passing of time, which the watch thread
+        sees every ``poll_interval``, so a fresh stream's samples skip the check."""
         if self._stop.is_set():
             return
         now = time.monotonic()
         self._feed(data, now)
-        self._check_stale(now)
+        if self._stale_state is not False:
+            self._check_stale(now)
 
     def _watch(self) -> None:
         """The stream's thread when the transport's read thread decodes: staleness every
@@ -332,27 +344,23 @@ class GloveStream:
         self.bytes_received += len(data)
         for msg in self.receiver.feed(data):
             self._dispatch(msg, now)
-        if not self._synced.is_set() and self.receiver.synchronised:
+        if not self._synced_flag and self.receiver.synchronised:
+            self._synced_flag = True
             self._synced.set()
 
     def _finish(self) -> None:
         if self._ended.is_set():
             return
         self._ended.set()
-        with self._lock:
-            subs = list(self._subs)
-        for sub in subs:
+        for sub in self._subs:
             sub.put(_END)
 
     def _dispatch(self, msg: Message, now: float) -> None:
         if isinstance(msg, Sample):
             sample = self.tracker.add(msg, now)
-            with self._lock:
-                cbs = list(self._sample_cbs)
-                subs = list(self._subs)
-            for sub in subs:
+            for sub in self._subs:
                 sub.put(sample)
-            for cb in cbs:
+            for cb in self._sample_cbs:
                 self._call(cb, sample)
         elif isinstance(msg, Status):
             self.status, self.status_time = msg, now
@@ -361,9 +369,7 @@ class GloveStream:
             if self.identify is not None:
                 self.tracker.device_restarted()
             self.identify, self.identify_time = msg, now
-        with self._lock:
-            mcbs = list(self._message_cbs)
-        for mcb in mcbs:
+        for mcb in self._message_cbs:
             self._call(mcb, msg, now)
 
     def _call(self, fn: Callable[..., None], *args: Any) -> None:
@@ -382,7 +388,5 @@ class GloveStream:
                     and now - self._started_at < self.stale_after):
                 return  # give a fresh stream its first stale_after before crying
             self._stale_state = stale
-        with self._lock:
-            cbs = list(self._stale_cbs)
-        for cb in cbs:
+        for cb in self._stale_cbs:
             self._call(cb, stale)
