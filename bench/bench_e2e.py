@@ -75,6 +75,7 @@ from latency_stages import (  # noqa: E402
     FLOOR,
     HOT,
     INLINE,
+    RECORD,
     SESSION_SPACED,
     SPACED,
     Stamps,
@@ -330,6 +331,86 @@ def in_process(n: int, gap_s: float) -> list[float]:
         return [r.done - r.rx for r in d.out[warm:]]
 
 
+class _Camera:
+    """A live skeleton source (LiveRecorder's ``live`` kind) at 30 Hz: each frame built
+    on the source's thread as it comes, the synthetic pose's."""
+
+    live = True
+    ended = False
+
+    def __init__(self, sk: Any) -> None:
+        self._sk = sk
+        self._next = 0.0
+
+    def open(self) -> None:
+        self._next = time.monotonic()
+
+    def close(self) -> None:
+        pass
+
+    def recv(self, timeout: float) -> Any:
+        wait = self._next - time.monotonic()
+        if wait > timeout:
+            time.sleep(timeout)
+            return None
+        time.sleep(max(0.0, wait))
+        self._next += 1 / 30
+        return type(self._sk)(self._sk.positions, timestamp=0.0, camera=self._sk.camera)
+
+
+def record_on(port: str, seconds: float, tmp: Path, at_once: bool = False) -> list[Stamps]:
+    """``record``'s path over the port: LiveRecorder feeding a Session on the serial
+    read thread, writing an MCAP recording (Foxglove channels too), a live camera at
+    30 Hz on its own thread; ``on_step`` (where the robot link takes a decision)
+    completes each move at once. Stamps of every glove step, 'done' = on_step called.
+    ``at_once``: each record written when it is made (before the decision: the order
+    before issue 18), for comparison."""
+    from ergoglove.recording.recorder import LiveRecorder
+    from ergoglove.recording.session import Session
+    from ergoglove.recording.writer import RecordingWriter
+
+    cal, _ = rec_synth.calibration()
+    pipe = Pipeline(cal)
+    w = RecordingWriter(tmp / "record.mcap", rec_synth.session_info(), fsync=False)
+    tr = StampedSerial(port)
+    cur: list[GloveSample] = []
+    push = pipe.push_sample
+
+    def pushed(s: GloveSample, *a: Any) -> Any:  # the sample whose step on_step gets
+        cur[:] = [s]
+        return push(s, *a)
+
+    pipe.push_sample = pushed  # type: ignore[method-assign]
+    rows: list[Stamps] = []
+
+    def on_step(step: Any) -> None:
+        done = time.monotonic()
+        if step.decision is not None:
+            session.robot_done(step.t, step.decision.id)  # the move is done: decide again
+        if step.kind != "glove" or not cur:
+            return
+        s = cur[0]
+        if rows or (s.hand.valid and s.forearm.valid):
+            assert tr.last_rx_time is not None
+            rows.append(Stamps(s.seq, s.raw.t_us, tr.last_rx_time, s.host_time, done))
+
+    session = Session(pipe, w, on_step=on_step)
+    if at_once:
+        session._record = lambda fn, *a, **kw: fn(*a, **kw)  # type: ignore[method-assign]
+    rec = LiveRecorder(session, tr, skeletons=_Camera(
+        synth.skeleton(timestamp=0.0, arm="right", **POSE)))
+    th = threading.Thread(target=rec.run, name="record", daemon=True)
+    th.start()
+    try:
+        time.sleep(seconds)
+    finally:
+        rec.stop()
+        th.join(5.0)
+        tr.close()
+        w.close()
+    return rows
+
+
 def in_process_session(n: int, gap_s: float, tmp: Path) -> list[float]:
     """``record``'s path alone (recording/session.py's Session writing an MCAP recording
     with its Foxglove channels, as LiveRecorder feeds it on the read thread), no pty, no
@@ -486,6 +567,15 @@ def main() -> int:
     parts[SPACED] = in_process(300, 0.01)
     with tempfile.TemporaryDirectory() as tmp:
         parts[SESSION_SPACED] = in_process_session(300, 0.01, Path(tmp))
+    for at_once, rows in RECORD.items():  # record's path over glove-sim
+        with tempfile.TemporaryDirectory() as tmp:
+            with glove_sim(Path(tmp) / "tx.log") as port:
+                recd = record_on(port, min(a.seconds, 5.0) + 1.5, Path(tmp), at_once)
+            got = breakdown(recd, read_tx_log(Path(tmp) / "tx.log"))
+        for row, stage in zip(rows, ("frame written -> done",
+                                     "host-added: read by the transport -> done"),
+                              strict=True):
+            parts[row] = got[stage]
     if a.camera == "thread":  # the camera frame's old place, for comparison
         with tempfile.TemporaryDirectory() as tmp, glove_sim(Path(tmp) / "tx.log") as port:
             di = stream_on(port, min(a.seconds, 5.0) + 1.5, camera="inline")

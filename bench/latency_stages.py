@@ -76,7 +76,17 @@ CPU_SEGMENTS = {
 }
 CPU_KINDS = ("wall", "on the read thread's CPU", "off the CPU (wall - CPU)")
 CPU_ROWS = tuple(f"{seg}: {kind}" for seg in CPU_SEGMENTS for kind in CPU_KINDS)
+#: bench_e2e: record's path over glove-sim (LiveRecorder, Session, an MCAP recording, a
+#: live camera at 30 Hz), 'done' = on_step; with the records written after the decisions
+#: (recording/session.py) and, for comparison, each at once (the order before issue 18)
+RECORD = {
+    at_once: (f"record's path (LiveRecorder, Session, MCAP, camera), {what}: frame "
+              "written -> on_step",
+              f"record's path (LiveRecorder, Session, MCAP, camera), {what}: host-added")
+    for at_once, what in ((False, "records after the decisions"),
+                          (True, "each record written at once (the old order)"))}
 EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
+         *(row for rows in RECORD.values() for row in rows),
          *(row for rows in DRAWING.values() for row in rows), *CPU_ROWS)
 
 

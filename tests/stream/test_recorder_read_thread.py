@@ -49,6 +49,14 @@ def test_every_byte_is_recorded_once_in_order(in_read_thread: bool) -> None:
     path = os.ttyname(s)
     sink = ListSink()
     session = Session(Pipeline(nominal_calibration("right")), sink)
+    fed_on: list[str] = []  # the thread each read was fed to the session on
+    raw = session.raw
+
+    def fed(t: float, data: bytes) -> Any:
+        fed_on.append(threading.current_thread().name)
+        return raw(t, data)
+
+    session.raw = fed  # type: ignore[method-assign]
     transport = SerialTransport(path)
     transport.open()  # first: a burst into a port being opened is stale input, dropped
     rec = LiveRecorder(session, transport, in_read_thread=in_read_thread)
@@ -77,8 +85,7 @@ def test_every_byte_is_recorded_once_in_order(in_read_thread: bool) -> None:
         times = [r[0] for r in sink.raws]
         assert times == sorted(times)
         assert sink.raws[0][2] == "connect"
-        reader = {r[3] for r in data}
-        assert reader == ({f"serial-rx {path}"} if in_read_thread else {"recording"})
+        assert set(fed_on) == ({f"serial-rx {path}"} if in_read_thread else {"recording"})
         os.write(m, b"after")  # the handler is gone: the caller reads the port again
         got = b""
         deadline = time.monotonic() + 5

@@ -1,13 +1,15 @@
 """A Session makes a call's decisions before it writes the call's records: the pipeline
 and ``on_step`` (the robot link) run first, then the sink (a recording, the monitor, a
 Foxglove view) gets every record, in the order it got them when each was written at once
-- robot events recorded from ``on_step`` in their places among them.  Encoding and
-writing a record is then no part of bytes read -> decision (docs/reliability.md,
-"Latency")."""
+- robot events recorded from ``on_step`` in their places among them - outside the
+session's lock, so another input (the glove's bytes while a camera frame's records are
+written) is decided meanwhile.  Encoding and writing a record is then no part of bytes
+read -> decision (docs/reliability.md, "Latency")."""
 
 from __future__ import annotations
 
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -95,7 +97,8 @@ def _run(seconds: float = 5.0) -> tuple[list[list[tuple[str, str]]], _LoggedSink
 def runs() -> dict[str, Any]:
     deferred = _run()
     mp = pytest.MonkeyPatch()
-    mp.setattr(Session, "_defer", lambda self: None)  # each record written at once
+    # each record written at once, where it is made (the order before)
+    mp.setattr(Session, "_record", lambda self, fn, *a, **kw: fn(*a, **kw))
     try:
         at_once = _run()
     finally:
@@ -129,3 +132,76 @@ def test_the_records_and_decisions_are_the_same(runs: dict[str, Any]) -> None:
     # a command recorded from on_step lands right behind the step of its decision
     i = robot[0]
     assert sink.out[i - 1][0] == "step" and sink.out[i][2] == "command"
+
+
+class _Idle:
+    """A live skeleton source whose frames the test delivers itself (LiveRecorder's
+    _on_frame, on the test's camera thread)."""
+
+    live = True
+    ended = False
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def recv(self, timeout: float) -> None:
+        threading.Event().wait(timeout)
+
+
+def test_an_input_is_decided_while_another_calls_records_are_written() -> None:
+    """LiveRecorder running: the camera's thread writing its frame's records (a sink
+    that takes its time), the glove's bytes on the read thread are decided meanwhile
+    (neither the session's lock nor LiveRecorder's is held for the records), and the
+    records still reach the sink in call order."""
+    from test_read_thread_path import Handed
+
+    from ergoglove.recording.recorder import LiveRecorder
+
+    data, skeletons = _stream(2.0)
+    cal, _ = rec_synth.calibration()
+    log: list[tuple[str, str]] = []
+    in_write, release = threading.Event(), threading.Event()
+
+    class Slow(_LoggedSink):
+        def skeleton(self, *a: Any, **kw: Any) -> None:
+            if not in_write.is_set():
+                in_write.set()
+                assert release.wait(10)
+            super().skeleton(*a, **kw)
+
+    sink = Slow(log)
+    decided: list[float] = []
+    s = Session(Pipeline(cal), sink, on_step=lambda st: decided.append(st.t),
+                synchronised=True)
+    tr = Handed()
+    rec = LiveRecorder(s, tr, skeletons=_Idle())
+    run = threading.Thread(target=rec.run)
+    run.start()
+    try:
+        for _ in range(500):  # until the recorder takes the read thread's bytes
+            if tr.handler is not None:
+                break
+            threading.Event().wait(0.01)
+        assert tr.handler is not None
+        cut = data.find(b"\x00", 3000) + 1
+        tr.hand(data[:cut])  # the glove's first samples
+        cam = threading.Thread(target=rec._on_frame, args=(skeletons[-1][1],))
+        cam.start()
+        assert in_write.wait(10)  # the camera's thread is writing its frame's records
+        k = len(decided)
+        glove = threading.Thread(target=tr.hand, args=(data[cut: cut + 640],))
+        glove.start()
+        glove.join(5)
+        # decided meanwhile: with the records written under either lock it would wait
+        assert len(decided) > k and not glove.is_alive()
+    finally:
+        release.set()
+        rec.stop()
+        run.join(10)
+    assert not s.records_later  # as it was before the recorder ran
+    kinds = [x[0] for x in sink.out]
+    i = kinds.index("skeleton")
+    assert kinds[i + 1] == "step" and "raw" in kinds[i + 2:] and "raw" in kinds[:i]

@@ -135,6 +135,9 @@ class LiveRecorder:
         self._stop = threading.Event()
         self._last_skeleton_t = -math.inf
         self._lock = threading.Lock()  # one input at a time, stamped inside it
+        # the session's records written after each step, outside the lock (Session.
+        # records_later); a stand-in for a Session without records writes its own
+        self._write = getattr(session, "write_records", None) or (lambda: None)
         self._feed: Any = None
 
     def stop(self, reason: str = "stopped") -> None:
@@ -160,9 +163,11 @@ class LiveRecorder:
             if self._feed is None or self._stop.is_set():
                 return  # the recording is over: the session is not fed any more
             self._skeleton(self.clock(), sk)
+        self._write()  # outside the lock: a glove read is decided meanwhile
 
     def _take(self, data: bytes) -> float:
-        """One step, atomic: the skeleton frames due, then ``data`` (if any), at now."""
+        """One step, atomic: the skeleton frames due, then ``data`` (if any), at now;
+        then the session's records (Session.records_later), outside the lock."""
         with self._lock:
             now = self.clock()
             if self._feed is not None:
@@ -170,7 +175,8 @@ class LiveRecorder:
             if data:
                 self.stats.bytes += len(data)
                 self.session.raw(now, data)
-            return now
+        self._write()
+        return now
 
     def _on_bytes(self, rx_time: float, data: bytes) -> None:
         """The glove's bytes, on the transport's read thread."""
@@ -185,6 +191,7 @@ class LiveRecorder:
             seen.append(True)
             with self._lock:
                 self.session.connect(self.clock())
+            self._write()
 
         tr.on_connect = on_connect
         if not tr.is_open:
@@ -194,6 +201,9 @@ class LiveRecorder:
                 self.session.connect(self.clock())
         start = self.clock()
         direct = False
+        later = getattr(self.session, "records_later", None)
+        if later is not None:
+            self.session.records_later = True
         try:
             if self.skeleton_source is not None:
                 src = self.skeleton_source
@@ -224,4 +234,7 @@ class LiveRecorder:
             if feed is not None:
                 feed.stop()
                 self.stats.skeleton_error = feed.error
+            if later is not None:
+                self.session.records_later = later
+            self._write()  # the last ones (a robot event from its thread)
         return self.stats

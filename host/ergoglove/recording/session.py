@@ -13,14 +13,16 @@ robot event lands only between inputs. Replay relies on both: it feeds the input
 file order and finds each input's outputs right behind it.
 
 When: the sink (a recording, the monitor's state, a Foxglove view) gets each call's
-records in that order, but after the call's decisions: the pipeline and ``on_step``
-(the robot link) run first, so encoding and writing the records does not delay a
-decision (docs/reliability.md, "Latency"); a robot event recorded from ``on_step``
-takes its place among them.
+records in that order, but after the call's decisions, outside the lock: the pipeline
+and ``on_step`` (the robot link) run first, so encoding and writing the records delays
+no decision - neither the call's own nor one of another input coming meanwhile, which
+is decided while the records are written (docs/reliability.md, "Latency"); a robot
+event recorded from ``on_step`` takes its place among them.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import threading
 from collections.abc import Callable
@@ -125,6 +127,36 @@ StepCallback = Callable[[Step], None]
 BLOCK_MIN_BYTES = CHUNK_MIN_SAMPLES * 32
 
 
+_Record = tuple[Callable[..., None], tuple[Any, ...], dict[str, Any]]
+
+
+class _Call:
+    """One Session call at a time (its RLock: a callback's call nests), its records
+    queued in order at the end of the outermost and written after the lock is released
+    (unless ``records_later``: the caller writes them)."""
+
+    __slots__ = ("s",)
+
+    def __init__(self, s: Session) -> None:
+        self.s = s
+
+    def __enter__(self) -> None:
+        s = self.s
+        s._lock.acquire()
+        s._depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        s = self.s
+        s._depth -= 1
+        outer = s._depth == 0
+        if outer and s._pending:
+            s._records.extend(s._pending)
+            s._pending = []
+        s._lock.release()
+        if outer and s._records and not s.records_later:
+            s.write_records()
+
+
 @dataclass
 class SessionCounters:
     raw_chunks: int = 0
@@ -156,10 +188,16 @@ class Session:
         self.counters = SessionCounters()
         self.last_t: float | None = None
         self._lock = threading.RLock()
-        # the sink's records of the call in progress, written when its decisions are made
-        # (None: no call in progress); only the lock's holder touches it
-        self._deferred: list[tuple[Callable[..., None], tuple[Any, ...], dict[str, Any]]] \
-            | None = None
+        # The sink's records: those of the call in progress (only the lock's holder
+        # touches them), then, from its end, those waiting for write_records (in order)
+        self._pending: list[_Record] = []
+        self._records: collections.deque[_Record] = collections.deque()
+        self._sink_lock = threading.Lock()  # one writer at a time, in order
+        self._depth = 0  # calls in progress on the lock holder's thread (callbacks nest)
+        self._call = _Call(self)
+        #: the records are written by the caller (write_records), not at each call's end:
+        #: LiveRecorder, which holds a lock of its own around the calls
+        self.records_later = False
         # reads of this many bytes or more (CHUNK_MIN_SAMPLES SAMPLE frames: a backlog,
         # a file) take the block path; a live read of a sample or two does not
         self.block_min_bytes = BLOCK_MIN_BYTES
@@ -167,51 +205,40 @@ class Session:
     # ------------------------------------------------------------------ inputs
     def connect(self, t: float) -> None:
         """The glove link (re)connected at ``t``: call before its first bytes."""
-        with self._lock:
-            q = self._defer()
-            try:
-                self._due(t)
-                if self.sink is not None:
-                    self._record(self.sink.raw, t, b"", "connect")
-                self.decoder.connect()
-            finally:
-                self._write(q)
+        with self._call:
+            self._due(t)
+            if self.sink is not None:
+                self._record(self.sink.raw, t, b"", "connect")
+            self.decoder.connect()
 
     # ------------------------------------------------------------------ the sink's records
-    def _defer(self) -> list[Any] | None:
-        """Start collecting the sink's records (None: already collecting, for an outer
-        call on this thread - a callback's - or no sink)."""
-        if self._deferred is not None or self.sink is None:
-            return None
-        self._deferred = q = []
-        return q
-
     def _record(self, fn: Callable[..., None], *args: Any, **kw: Any) -> None:
-        """A record for the sink: kept in order until the call's decisions are made."""
-        q = self._deferred
-        if q is None:
-            fn(*args, **kw)
-        else:
-            q.append((fn, args, kw))
+        """A record for the sink, kept in order until the call's decisions are made."""
+        self._pending.append((fn, args, kw))
 
-    def _write(self, q: list[Any] | None) -> None:
-        """The records collected since :meth:`_defer` returned ``q``, in order."""
-        if q is None:
-            return
-        self._deferred = None
-        for fn, args, kw in q:
-            fn(*args, **kw)
+    def write_records(self) -> None:
+        """Write the records of the calls made so far to the sink, in order (from any
+        thread; outside the session's lock, so an input may be decided meanwhile).  A
+        thread finding another writing leaves its records to it (it looks again after
+        it stops) and goes on: the read thread is not held by the camera's records."""
+        recs = self._records
+        lock = self._sink_lock
+        while recs:
+            if not lock.acquire(blocking=False):
+                return
+            try:
+                while recs:
+                    fn, args, kw = recs.popleft()
+                    fn(*args, **kw)
+            finally:
+                lock.release()
 
     def raw(self, t: float, data: bytes) -> list[Step]:
         """Bytes as received at session time ``t``; returns the steps they produced."""
         if not data:
             return []
-        with self._lock:
-            q = self._defer()
-            try:
-                return self._raw(t, data)
-            finally:
-                self._write(q)
+        with self._call:
+            return self._raw(t, data)
 
     def _raw(self, t: float, data: bytes) -> list[Step]:
         self._due(t)
@@ -289,42 +316,34 @@ class Session:
 
     def glove(self, t: float, q_hand: Any, q_forearm: Any) -> Step | None:
         """A glove sample already decoded and timed (recordings without /glove/raw)."""
-        with self._lock:
-            q = self._defer()
-            try:
-                self._due(t)
-                self.counters.samples += 1
-                step = self.pipeline.push_glove(t, q_hand, q_forearm)
-                if step is not None:
-                    self._emit(step)
-                self.last_t = t
-                return step
-            finally:
-                self._write(q)
+        with self._call:
+            self._due(t)
+            self.counters.samples += 1
+            step = self.pipeline.push_glove(t, q_hand, q_forearm)
+            if step is not None:
+                self._emit(step)
+            self.last_t = t
+            return step
 
     def skeleton(self, sk: Skeleton, source_time: float | None = None) -> Step | None:
         """A skeleton frame, its ``timestamp`` on the session clock."""
-        with self._lock:
-            q = self._defer()
-            try:
-                t = float(sk.timestamp)
-                self._due(t)
-                self.counters.skeletons += 1
-                if self.sink is not None:
-                    self._record(self.sink.skeleton, sk, source_time)
-                step = self.pipeline.push_skeleton(sk)
-                if step is not None:
-                    self._emit(step)
-                self.last_t = t
-                return step
-            finally:
-                self._write(q)
+        with self._call:
+            t = float(sk.timestamp)
+            self._due(t)
+            self.counters.skeletons += 1
+            if self.sink is not None:
+                self._record(self.sink.skeleton, sk, source_time)
+            step = self.pipeline.push_skeleton(sk)
+            if step is not None:
+                self._emit(step)
+            self.last_t = t
+            return step
 
     # ------------------------------------------------------------------ robot
     def robot_command(self, t: float, decision_id: int | None, command: Any = None,
                       result: Any = None) -> None:
         """Record what was sent to the robot and what it made of it (not replayed)."""
-        with self._lock:
+        with self._call:
             self.counters.robot_events += 1
             if self.sink is not None:
                 if command is not None:
@@ -335,7 +354,7 @@ class Session:
     def robot_done(self, t: float, decision_id: int, *, cancel: bool = False,
                    simulated: bool = False, result: Any = None) -> None:
         """The robot finished (or, ``cancel``, gave up on) ``decision_id`` at ``t``."""
-        with self._lock:
+        with self._call:
             self.counters.robot_events += 1
             if self.sink is not None:
                 self._record(self.sink.robot, t, "cancel" if cancel else "done",
