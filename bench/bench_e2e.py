@@ -29,6 +29,12 @@ valid, median / p99 / max:
   interval and at the read thread's (transport/switch.py), and again with the camera
   frame in its old place (``--camera inline``), and the host path alone in this
   process (no pty), frames handed to it back to back and one per 10 ms, no camera;
+  and ``record``'s path, the one the CLI's record/monitor/station and the live loop
+  take (recording/session.py's Session writing an MCAP recording with its Foxglove
+  channels, 'done' = ``on_step``, where the robot link takes a decision): alone in
+  process one per 10 ms, and over glove-sim (LiveRecorder on the read thread, a live
+  camera at 30 Hz) with the records written after the decisions and, for comparison,
+  each where it is made (the order before issue 18);
 - baseline (same run, same host path): a Python writer puts the frames on a pty at 100 Hz,
   stamping each write: written -> decided, and its host-added part likewise;
 - ``--qemu``: the STM32F405 image under QEMU (its clock is QEMU's, not the host's, so only
