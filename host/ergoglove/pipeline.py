@@ -501,9 +501,12 @@ class Pipeline:
         ``prepared``: :meth:`prepare_samples` of the read chunk holding ``sample`` as its
         ``i``-th: the same outputs, with the chunk's glove kernels run once for all."""
         t = self.glove_clock(sample.t_us * 1e-6, sample.host_time)
-        valid = sample.hand.valid and sample.forearm.valid
+        h, f = sample.hand, sample.forearm
+        valid = h.valid and f.valid
+        if prepared is None and valid:  # _push_timed's own branch, one frame less (live)
+            return t, self.push_glove(t, h.quat, f.quat)
         return t, self._push_timed(t, valid, None if prepared is None else prepared.rows[i],
-                                   sample.hand.quat, sample.forearm.quat)
+                                   h.quat, f.quat)
 
     def prepare_block(self, cols: SampleColumns) -> PreparedBlock:
         """A block of tracked samples (SampleTracker.add_block) ready to push with

@@ -360,8 +360,12 @@ class GloveStream:
             sample = self.tracker.add(msg, now)
             for sub in self._subs:
                 sub.put(sample)
-            for cb in self._sample_cbs:
-                self._call(cb, sample)
+            for cb in self._sample_cbs:  # _call's work, inline: one frame less per sample
+                try:
+                    cb(sample)
+                except Exception:
+                    self.callback_errors += 1
+                    log.exception("stream callback %r failed", cb)
         elif isinstance(msg, Status):
             self.status, self.status_time = msg, now
         elif isinstance(msg, Identify):

@@ -297,6 +297,12 @@ class SerialTransport(Transport):
                 port.close()
 
     def _push(self, item: bytes | _Event, t: float = 0.0) -> None:
+        handler = self._handler
+        if handler is not None:  # the live path: _hand_lock alone decides (the setter
+            with self._hand_lock:  # changes the handler and delivers under it)
+                if self._handler is handler:
+                    self._hand_over(handler, item, t)
+                    return
         with self._cv:
             handler = self._handler
             if handler is None and isinstance(item, bytes):
