@@ -25,6 +25,8 @@ valid, median / p99 / max:
   decision (latency_stages.CPU_SEGMENTS: off the CPU = preempted or waiting for the GIL
   or the lock, on it = our code); beside it the pty's floor (bench/c/pty_floor.c, no Python), the
   garbage collector's pauses during the run and the samples they fell in, the same
+  path run again with the read thread at SCHED_FIFO (``SerialTransport(realtime=True)``)
+  beside the floor with its C reader at SCHED_FIFO, the same
   path run again beside a thread drawing 5 ms in every 50 ms at Python's default switch
   interval and at the read thread's (transport/switch.py), and again with the camera
   frame in its old place (``--camera inline``), and the host path alone in this
@@ -79,8 +81,10 @@ from ergoglove.transport.switch import READ_THREAD_SWITCH_INTERVAL  # noqa: E402
 from latency_stages import (  # noqa: E402
     DRAWING,
     FLOOR,
+    FLOOR_FIFO,
     HOT,
     INLINE,
+    REALTIME,
     RECORD,
     SESSION_SPACED,
     SPACED,
@@ -255,9 +259,9 @@ def _drawing(stop: threading.Event) -> None:
 def stream_on(port: str, seconds: float, synchronised: bool = True,
               before: Callable[[], None] | None = None, camera: str = "thread",
               switch_interval: float = READ_THREAD_SWITCH_INTERVAL,
-              drawing: bool = False) -> Decider:
+              drawing: bool = False, realtime: bool = False) -> Decider:
     d = Decider(camera)
-    d.transport = StampedSerial(port, switch_interval=switch_interval)
+    d.transport = StampedSerial(port, switch_interval=switch_interval, realtime=realtime)
     stream = GloveStream(d.transport, synchronised=synchronised)
     stream.add_sample_callback(d.on_sample)
     stream.start()
@@ -559,6 +563,22 @@ def main() -> int:
             cpu = cpu_split(list(d.out))
             gcs.add_to(parts, list(d.out))
     parts[FLOOR] = pty_floor(a.seconds)
+    parts[FLOOR_FIFO] = pty_floor(min(a.seconds, 5.0), fifo=True)
+    with tempfile.TemporaryDirectory() as tmp:  # the read thread at SCHED_FIFO
+        with glove_sim(Path(tmp) / "tx.log") as port:
+            dr = stream_on(port, min(a.seconds, 5.0) + 1.5, camera=a.camera, realtime=True)
+        rt = breakdown(list(dr.out), read_tx_log(Path(tmp) / "tx.log"))
+    assert dr.transport is not None
+    if dr.transport.realtime_active:  # refused: the rows say none (and why, below)
+        for row, stage in zip(REALTIME, ("write() -> read by the transport thread (pty, "
+                                         "scheduling)", "frame written -> done",
+                                         "host-added: read by the transport -> done"),
+                              strict=True):
+            parts[row] = rt[stage]
+    else:
+        for row in REALTIME:
+            parts[row] = []
+        print(f"read thread at SCHED_FIFO: {dr.transport.realtime_error}")
     for interval, rows in DRAWING.items():  # the GIL: a drawing thread beside the path
         with tempfile.TemporaryDirectory() as tmp:
             with glove_sim(Path(tmp) / "tx.log") as port:

@@ -43,6 +43,12 @@ SPLITS = {
 }
 #: measured beside the stages, not of the same samples
 FLOOR = "floor: a C writer -> a C reader blocked in read() on a pty (no Python)"
+FLOOR_FIFO = ("floor, the C reader at SCHED_FIFO (as SerialTransport(realtime=True)): a C "
+              "writer -> a C reader on a pty")
+#: bench_e2e again with the read thread at SCHED_FIFO (SerialTransport(realtime=True))
+REALTIME = ("write() -> read by the transport thread, read thread at SCHED_FIFO",
+            "frame written -> done, read thread at SCHED_FIFO (realtime=True)",
+            "host-added, read thread at SCHED_FIFO (realtime=True)")
 GC = "garbage collector pauses during the run (any thread)"
 GC_HIT = "host-added, samples a garbage collection fell within"
 #: bench_e2e again beside a thread computing 5 ms in every 50 ms (a monitor's drawing),
@@ -85,7 +91,7 @@ RECORD = {
               f"record's path (LiveRecorder, Session, MCAP, camera), {what}: host-added")
     for at_once, what in ((False, "records after the decisions"),
                           (True, "each record written at once (the old order)"))}
-EXTRA = (FLOOR, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
+EXTRA = (FLOOR, FLOOR_FIFO, *REALTIME, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
          *(row for rows in RECORD.values() for row in rows),
          *(row for rows in DRAWING.values() for row in rows), *CPU_ROWS)
 
@@ -167,9 +173,10 @@ def breakdown(rows: list[Stamps], log: dict[int, tuple[int, float, float, float]
     return out
 
 
-def pty_floor(seconds: float, period_us: int = 10_000) -> list[float]:
+def pty_floor(seconds: float, period_us: int = 10_000, fifo: bool = False) -> list[float]:
     """write() -> read() returned, seconds, of bench/c/pty_floor.c (built here with cc)
-    at the glove's 100 Hz: what the pty and the scheduler cost with no Python at all."""
+    at the glove's 100 Hz: what the pty and the scheduler cost with no Python at all.
+    ``fifo``: the reader at SCHED_FIFO (empty if the kernel refuses it)."""
     exe = ROOT / "build" / "bench" / "pty_floor"
     src = ROOT / "bench" / "c" / "pty_floor.c"
     if not exe.exists() or exe.stat().st_mtime < src.stat().st_mtime:
@@ -177,8 +184,12 @@ def pty_floor(seconds: float, period_us: int = 10_000) -> list[float]:
         subprocess.run(["cc", "-std=c11", "-O2", "-Wall", "-o", str(exe), str(src), "-lutil"],
                        check=True)
     n = max(1, int(seconds * 1e6 / period_us))
-    out = subprocess.run([str(exe), str(n), str(period_us)], capture_output=True, text=True,
-                         check=True, timeout=seconds + 30).stdout
+    run = subprocess.run([str(exe), str(n), str(period_us), *(["fifo"] if fifo else [])],
+                         capture_output=True, text=True, timeout=seconds + 30)
+    if fifo and run.returncode == 3:
+        return []  # SCHED_FIFO refused: said as "none" beside the rows
+    run.check_returncode()
+    out = run.stdout
     return [int(line.split()[1]) * 1e-9 for line in out.splitlines()]
 
 

@@ -6,19 +6,26 @@
  * kernel's pty (its flip buffer is pushed to the reader by a kworker) and the
  * scheduler waking the reader.
  *
- *   pty_floor N PERIOD_US
+ * With "fifo", the reader asks for SCHED_FIFO (priority FIFO_PRIORITY, as
+ * SerialTransport(realtime=True) does for its read thread) and exits 3 if refused.
+ *
+ *   pty_floor N PERIOD_US [fifo]
  */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <pty.h>
+#include <sched.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
+
+#define FIFO_PRIORITY 10 /* transport/serial.py's READ_THREAD_RT_PRIORITY */
 
 static uint64_t now_ns(void) {
     struct timespec ts;
@@ -27,8 +34,9 @@ static uint64_t now_ns(void) {
 }
 
 int main(int argc, char **argv) {
-    if (argc != 3) {
-        fprintf(stderr, "usage: pty_floor N PERIOD_US\n");
+    int fifo = argc == 4 && strcmp(argv[3], "fifo") == 0;
+    if (argc != 3 && !fifo) {
+        fprintf(stderr, "usage: pty_floor N PERIOD_US [fifo]\n");
         return 2;
     }
     long n = strtol(argv[1], NULL, 10), period_us = strtol(argv[2], NULL, 10);
@@ -68,6 +76,15 @@ int main(int argc, char **argv) {
         _exit(0);
     }
     close(master);
+    if (fifo) {
+        struct sched_param sp = {.sched_priority = FIFO_PRIORITY};
+        if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+            perror("pty_floor: SCHED_FIFO");
+            kill(pid, SIGTERM);
+            waitpid(pid, NULL, 0);
+            return 3;
+        }
+    }
     unsigned char buf[4096], rec[16];
     size_t have = 0;
     long got = 0;

@@ -29,6 +29,13 @@ log = logging.getLogger(__name__)
 DEFAULT_BAUDRATE = 921600
 #: bytes taken from the OS per read: more than a read chunk of the fastest link holds
 READ_SIZE = 65536
+#: SCHED_FIFO priority of a ``realtime`` read thread: above every normal task, low among
+#: real-time ones (Linux's own real-time threads - watchdogs, threaded IRQs - run at 50
+#: and 99), see sched(7)
+READ_THREAD_RT_PRIORITY = 10
+#: set (not "" or "0"), ``realtime`` is on for every SerialTransport not told otherwise:
+#: the CLI's commands (record, monitor, station, ...) without a flag each
+REALTIME_ENV = "ERGOGLOVE_REALTIME"
 
 
 class PortInUseError(TransportError):
@@ -95,6 +102,16 @@ class SerialTransport(Transport):
     consumer slower than the link leaves the bytes in the OS, then the device drops
     frames (the glove counts them, the host sees the sequence gap).
 
+    ``realtime``: the read thread asks the kernel for SCHED_FIFO at
+    ``rt_priority`` (sched(7); on Linux a thread's own policy), so a frame's arrival
+    preempts the normal tasks at once instead of waiting for the scheduler's turn -
+    on a loaded machine that wait, not the host's code, is the tail of frame written ->
+    decision (docs/reliability.md, "Latency"). It needs CAP_SYS_NICE or an RLIMIT_RTPRIO
+    (``ulimit -r``) of at least ``rt_priority``; refused, the thread runs as before and
+    :attr:`realtime_error` says why (logged once). ``None``: on if the environment sets
+    :data:`REALTIME_ENV`. The thread blocks in select() between
+    chunks, and the kernel's RT throttling (sched_rt_runtime_us) bounds what it can take.
+
     ``switch_interval``: while the read thread runs, the interpreter's thread switch
     interval is at most this (:mod:`.switch`: a thread woken with bytes otherwise waits
     up to 5 ms for the GIL while another thread computes), and the first such open in
@@ -108,6 +125,7 @@ class SerialTransport(Transport):
                  discard_stale: bool = True, stale_burst_bytes: int = 512,
                  stale_window_s: float = 0.02, stale_max_s: float = 1.0,
                  switch_interval: float | None = READ_THREAD_SWITCH_INTERVAL,
+                 realtime: bool | None = None, rt_priority: int = READ_THREAD_RT_PRIORITY,
                  **serial_kwargs: Any) -> None:
         super().__init__()
         self.url = url
@@ -123,6 +141,14 @@ class SerialTransport(Transport):
         self.stale_max_s = stale_max_s
         self._serial_kwargs = serial_kwargs
         self._switch = None if switch_interval is None else SwitchInterval(switch_interval)
+        if realtime is None:
+            realtime = os.environ.get(REALTIME_ENV, "") not in ("", "0")
+        self.realtime = realtime
+        self.rt_priority = rt_priority
+        #: the read thread runs at SCHED_FIFO (``realtime`` granted)
+        self.realtime_active = False
+        #: why ``realtime`` was refused ("" if it was not asked for or was granted)
+        self.realtime_error = ""
         self._port: serial.SerialBase | None = None
         # bytes with the monotonic time the read thread took them from the OS
         self._items: collections.deque[tuple[float, bytes] | _Event] = collections.deque()
@@ -373,7 +399,21 @@ class SerialTransport(Transport):
             self.handler_errors += 1
             log.exception("%s: data handler failed", self.url)
 
+    def _enter_realtime(self) -> None:
+        """This thread (the read thread) at SCHED_FIFO, or why not."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+        except (AttributeError, OSError) as e:  # not Linux, or not permitted
+            self.realtime_error = (f"SCHED_FIFO {self.rt_priority} refused: {e} (needs "
+                                   "CAP_SYS_NICE or ulimit -r); the read thread runs at "
+                                   "normal priority")
+            log.warning("%s: %s", self.url, self.realtime_error)
+            return
+        self.realtime_active = True
+
     def _run(self) -> None:
+        if self.realtime:
+            self._enter_realtime()
         backoff = self.backoff_initial
         while not self._closing.is_set():
             port = self._port
