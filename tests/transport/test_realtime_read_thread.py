@@ -49,7 +49,7 @@ def _read_on(tr: SerialTransport, m: int) -> tuple[bytes, int]:
     return b"".join(got), policy[-1]
 
 
-def test_a_realtime_read_thread_is_fifo_or_says_why(pty: tuple[int, str]) -> None:
+def test_a_fifo_read_thread_is_fifo_or_says_why(pty: tuple[int, str]) -> None:
     m, path = pty
     tr = SerialTransport(path, realtime=True, discard_stale=False)
     data, policy = _read_on(tr, m)
@@ -61,7 +61,7 @@ def test_a_realtime_read_thread_is_fifo_or_says_why(pty: tuple[int, str]) -> Non
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the caller's thread is left alone
 
 
-def test_refused_realtime_reads_on_at_normal_priority(pty: tuple[int, str],
+def test_refused_fifo_reads_on_at_normal_priority(pty: tuple[int, str],
                                                        monkeypatch: pytest.MonkeyPatch
                                                        ) -> None:
     def refuse(*a: object) -> None:
@@ -76,7 +76,7 @@ def test_refused_realtime_reads_on_at_normal_priority(pty: tuple[int, str],
     assert "refused" in tr.realtime_error and "ulimit -r" in tr.realtime_error
 
 
-def test_realtime_is_off_by_default(pty: tuple[int, str],
+def test_fifo_is_off_by_default(pty: tuple[int, str],
                                     monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv(serial_mod.REALTIME_ENV, raising=False)
     asked: list[object] = []
