@@ -106,13 +106,15 @@ _wall_ns, _cpu_ns = time.perf_counter_ns, time.thread_time_ns  # CLOCK_MONOTONIC
 class StampedSerial(SerialTransport):
     """SerialTransport whose read thread also stamps when its read returned, on the wall
     clock (perf_counter_ns: CLOCK_MONOTONIC, as time.monotonic) and on its own CPU
-    clock (thread_time_ns), for latency_stages.CPU_SEGMENTS."""
+    clock (thread_time_ns), for latency_stages.CPU_SEGMENTS. Plain ints, no object per
+    read: the stamps must not feed the garbage collector the path is measured under."""
 
-    rx_ns: tuple[int, int] = (0, 0)
+    rx_wall = rx_cpu = 0
 
     def _read_available(self, port: Any) -> tuple[bytes, float]:
         got = super()._read_available(port)
-        self.rx_ns = (_wall_ns(), _cpu_ns())
+        self.rx_wall = _wall_ns()
+        self.rx_cpu = _cpu_ns()
         return got
 
 
@@ -136,11 +138,13 @@ class Decider:
         self._stop = threading.Event()
         self._camera: threading.Thread | None = None
         # the assistant called, per thread (the camera's calls it too): "scored"
-        self._scored: dict[int, tuple[int, int]] = {}
+        self._scored = tl = threading.local()
+        self._cb_wall = self._cb_cpu = 0  # the sample callback's stamps (read thread)
         update = self.pipe.assistant.update
 
         def stamped_update(frame: Any, now: float | None = None) -> Any:
-            self._scored[threading.get_ident()] = (_wall_ns(), _cpu_ns())
+            tl.wall = _wall_ns()
+            tl.cpu = _cpu_ns()
             return update(frame, now)
 
         self.pipe.assistant.update = stamped_update  # type: ignore[method-assign]
@@ -183,47 +187,46 @@ class Decider:
             self.pipe.robot_done(step.decision.id)
 
     def on_sample(self, s: GloveSample) -> None:
-        cb_ns = (_wall_ns(), _cpu_ns())
-        self._scored.pop(threading.get_ident(), None)  # a sample not scored has none
+        self._cb_wall = _wall_ns()  # the read thread's alone: the camera's never stamps
+        self._cb_cpu = _cpu_ns()
+        self._scored.wall = None  # a sample not scored has none
         if self.camera == "thread":
-            self._on_sample_camera_thread(s, cb_ns)
+            self._on_sample_camera_thread(s)
         else:
-            self._on_sample_inline(s, cb_ns)
+            self._on_sample_inline(s)
 
-    def _on_sample_camera_thread(self, s: GloveSample, cb_ns: tuple[int, int]) -> None:
+    def _on_sample_camera_thread(self, s: GloveSample) -> None:
         held = not self.pipe_lock.acquire(blocking=False)  # a frame is being scored
         if held:
             self.pipe_lock.acquire()
         try:
             _, step = self.pipe.push_sample(s)  # scored, then the assistant decides
             decided = time.monotonic()
-            done_ns = (_wall_ns(), _cpu_ns())
+            done_wall, done_cpu = _wall_ns(), _cpu_ns()
             if step is not None and step.decision is not None:
                 self.decisions += 1
                 self.pipe.robot_done(step.decision.id)  # the move is done: decide again
         finally:
             self.pipe_lock.release()
-        self._stamp(s, decided, held, cb_ns, done_ns)
+        self._stamp(s, decided, held, done_wall, done_cpu)
 
-    def _stamp(self, s: GloveSample, decided: float, behind: bool,
-               cb_ns: tuple[int, int] | None = None,
-               done_ns: tuple[int, int] | None = None) -> None:
+    def _stamp(self, s: GloveSample, decided: float, behind: bool, done_wall: int = 0,
+               done_cpu: int = 0) -> None:
         if not self.out and not (s.hand.valid and s.forearm.valid):
             return  # the sensors still booting: figures start at the first valid sample
-        assert self.transport is not None and self.transport.last_rx_time is not None
+        tr = self.transport
+        assert tr is not None and tr.last_rx_time is not None
         wall = cpu = None
-        rx = getattr(self.transport, "rx_ns", None)
-        scored = self._scored.pop(threading.get_ident(), None)
-        if rx is not None and cb_ns is not None and done_ns is not None and scored:
-            at = (rx, cb_ns, scored, done_ns)
-            wall = tuple(w for w, _ in at)
-            cpu = tuple(c for _, c in at)
+        sc = self._scored
+        if isinstance(tr, StampedSerial) and done_wall and sc.wall is not None:
+            wall = (tr.rx_wall, self._cb_wall, sc.wall, done_wall)
+            cpu = (tr.rx_cpu, self._cb_cpu, sc.cpu, done_cpu)
         with self.lock:
             self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
                                    s.host_time, decided, behind_frame=behind,
                                    wall_ns=wall, cpu_ns=cpu))  # type: ignore[arg-type]
 
-    def _on_sample_inline(self, s: GloveSample, cb_ns: tuple[int, int]) -> None:
+    def _on_sample_inline(self, s: GloveSample) -> None:
         now = time.monotonic()
         taken = now >= self._next_sk
         self._pushed = self._frame if taken else None
@@ -232,7 +235,7 @@ class Decider:
                 self.pipe.push_skeleton(self._pushed)
         _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
-        done_ns = (_wall_ns(), _cpu_ns())
+        done_wall, done_cpu = _wall_ns(), _cpu_ns()
         if taken:  # the camera's next frame, at 30 Hz on the host clock, built as a source
             self._next_sk = now + 1 / 30  # builds it: on its own time, not the pipeline's
             self._frame = type(self._sk)(self._sk.positions, timestamp=self._next_sk,
@@ -240,7 +243,7 @@ class Decider:
         if step is not None and step.decision is not None:
             self.decisions += 1
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
-        self._stamp(s, decided, taken and self._pushed is not None, cb_ns, done_ns)
+        self._stamp(s, decided, taken and self._pushed is not None, done_wall, done_cpu)
 
 
 #: the thread beside the host path in the switch-interval rows: a monitor's drawing
