@@ -197,8 +197,11 @@ def study_configs(cfg: StudyConfig) -> tuple[AssistantConfig, ScoringConfig]:
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
     scene = build_scene(spec, cfg)
     assistant, scoring = study_configs(cfg)
+    # The wrist's turns chained, each later step re-judged on fresh data once the wrist
+    # has settled: a first turn the robot's bounds cut (30 deg, 0.15 m on any point of
+    # the part) is finished by the same response (docs/experiment.md).
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
-                          scoring=scoring,
+                          scoring=scoring, chain_rejudge_turns=True,
                           score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
     return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 

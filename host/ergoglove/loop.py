@@ -118,6 +118,20 @@ class LoopConfig:
     # wrist's causes 5 and 6), else translations only.
     chain_max_steps: int = CHAIN_MAX_STEPS
     chain_rotations: bool = False
+    # Turns (the wrist's causes 5, 6) chained with every later step re-judged on fresh
+    # data instead of sending what is left of the first ask: once the robot has finished
+    # a step and the wrist has settled (neither angle drifting more than
+    # ``chain_settle_deg`` over ``chain_settle_s``: ``_drift``; at most
+    # ``chain_settle_max_s``, else the chain stops), the
+    # assistant answers the same cause again on that frame (``Assistant.rejudge``). The
+    # chain ends when the cause no longer holds there (inside its hold window); each
+    # step is bounded and judged by the robot's safety layer like any move. The person
+    # re-plans the arm after each move, so the first ask's remainder is not what is left
+    # to do (docs/experiment.md, "Turns re-judged on fresh data").
+    chain_rejudge_turns: bool = False
+    chain_settle_s: float = 0.5
+    chain_settle_deg: float = 1.0
+    chain_settle_max_s: float = 3.0
 
     def __post_init__(self) -> None:
         if not (0.001 <= self.dt_s <= 0.05):
@@ -126,6 +140,10 @@ class LoopConfig:
             raise ValueError("block_s must be between dt_s and 0.5 s")
         if not 1 <= self.chain_max_steps <= 20:
             raise ValueError("chain_max_steps must be 1..20")
+        if not (0.0 < self.chain_settle_s <= self.chain_settle_max_s <= 10.0
+                and 0.0 < self.chain_settle_deg <= 10.0):
+            raise ValueError("chain_settle_s must be in (0, chain_settle_max_s], "
+                             "chain_settle_max_s <= 10 s and chain_settle_deg in (0, 10]")
         if self.score_at not in ("camera", "glove"):
             raise ValueError("score_at must be 'camera' or 'glove'")
         if self.watchdog_s <= 0 or self.calibration_hold_s <= 0 or self.calibration_attempts < 1:
@@ -182,6 +200,24 @@ class _Chain:
     translation: FloatArray  # still to do
     rotvec: FloatArray  # still to do (one axis: the steps' turns add up)
     reasons: list[str] = field(default_factory=list)  # every step's, in order
+    # ``LoopConfig.chain_rejudge_turns``: the next step comes from fresh data, once the
+    # wrist has settled after the robot's step (``wait_from``: loop time it finished)
+    rejudge: bool = False
+    wait_from: float | None = None
+    settle: deque[tuple[float, float, float]] = field(default_factory=deque)
+    last: bool = False  # a step the workspace or the path cut: nothing may follow
+
+
+def _drift(samples: deque[tuple[float, float, float]], k: int) -> float:
+    """How far column ``k`` moved over ``samples`` (deg): the difference of the means of
+    its later and earlier halves - a trend, where the range would be the glove's noise
+    and the postural sway (2-3 deg over 0.5 s on a still wrist in the study)."""
+    n = len(samples) // 2
+    if n == 0:
+        return math.inf
+    first = sum(v[k] for v in list(samples)[:n]) / n
+    second = sum(v[k] for v in list(samples)[-n:]) / n
+    return abs(second - first)
 
 
 def _chain_stop_reason(frame: ArmFrame | None, d: Decision, config: AssistantConfig
@@ -712,6 +748,8 @@ class ClosedLoop:
 
     def _on_step_inner(self, step: Step) -> None:
         self._record_frame(step.frame)
+        if self._chain is not None:
+            self._poll_rejudged(step.frame)
         if self.on_step is not None:
             self.on_step(step)
         a = self.assistant
@@ -744,6 +782,8 @@ class ClosedLoop:
     def _handle(self, frame: ArmFrame) -> None:
         now = self.t
         self._record_frame(frame)
+        if self._chain is not None:
+            self._poll_rejudged(frame)
         a = self.assistant
         if a is None:
             return
@@ -786,11 +826,12 @@ class ClosedLoop:
             self.events.append((self.t, f"refused decision {d.id}: {'; '.join(res.reasons)}"))
             return
         self._target_dirty = True
-        chained = self.config.chain_max_steps > 1 and (rot is None
+        rejudge = rot is not None and self.config.chain_rejudge_turns
+        chained = self.config.chain_max_steps > 1 and (rot is None or rejudge
                                                        or self.config.chain_rotations)
         self._chain = None if not chained else self._chain_after(
             _Chain(d, rec, self.target, pivot is not None, t,
-                   np.zeros(3) if rot is None else rot), res)
+                   np.zeros(3) if rot is None else rot, rejudge=rejudge), res)
         if not self.robot.is_moving():
             self._chain = None
             rec.t_first_motion = rec.t_done = self.t  # nothing to move: done at once
@@ -808,6 +849,10 @@ class ClosedLoop:
         chain.rotvec = chain.rotvec - np.asarray(res.rotation_body, float)
         chain.reasons.extend(res.reasons)
         codes = {i.code for i in res.issues}
+        if chain.rejudge:
+            # whether more is needed, fresh data tells; a cut path or workspace ends it
+            chain.last = bool(codes & _CHAIN_ENDS)
+            return chain
         if codes & _CHAIN_ENDS or not codes & _STEP_BOUNDS:
             return None
         if float(np.linalg.norm(chain.translation)) < 1e-3 and \
@@ -823,6 +868,12 @@ class ClosedLoop:
         if chain is None or chain.decision.id != d.id:
             return False
         rec = chain.record
+        if chain.rejudge:
+            if chain.last:
+                return False
+            chain.wait_from = self.t  # the next step from fresh data: _poll_rejudged
+            chain.settle.clear()
+            return True
         age = self._robot_t() - self._last_valid_t
         why = None
         if age > self.config.watchdog_s:
@@ -866,6 +917,93 @@ class ClosedLoop:
                        if full else tuple(chain.reasons))
         self._chain = nxt
         return self.robot.is_moving()
+
+    def _poll_rejudged(self, frame: ArmFrame) -> None:
+        """A re-judged turn's chain waiting between steps (``LoopConfig.
+        chain_rejudge_turns``): once the wrist has settled, the assistant answers the
+        same cause on this frame; the chain ends where it no longer holds, else the
+        fresh response is the next step, bounded and judged by the robot."""
+        chain = self._chain
+        if chain is None or chain.wait_from is None:
+            return
+        a, d, c = self.assistant, chain.decision, self.config
+        if a is None or a.executing is None or a.executing.id != d.id:
+            self._chain = None
+            return
+        rec = chain.record
+        w = frame.wrist
+        if frame.valid and math.isfinite(float(w.flexion)) and \
+                math.isfinite(float(w.sagittal_up)):
+            chain.settle.append((frame.t, float(w.flexion), float(w.sagittal_up)))
+        st = chain.settle
+        while st and st[0][0] < frame.t - c.chain_settle_s:
+            st.popleft()
+        waited = self.t - chain.wait_from
+        why: str | None = None
+        if self.target != chain.target:
+            why = "the target changed"
+        elif waited > c.chain_settle_max_s:
+            why = f"the wrist did not settle in {c.chain_settle_max_s:g} s"
+        else:
+            # a settled wrist: angles of the last chain_settle_s, all after the step
+            covered = bool(st) and st[0][0] >= chain.wait_from - 1e-9 and \
+                frame.t - st[0][0] >= c.chain_settle_s - 0.05
+            if not covered or waited < c.chain_settle_s or not frame.valid:
+                return
+            if _drift(st, 1) > c.chain_settle_deg or _drift(st, 2) > c.chain_settle_deg:
+                return
+            if rec.steps >= c.chain_max_steps:
+                why = f"{c.chain_max_steps} steps"
+            else:
+                why = _chain_stop_reason(frame, d, a.config)
+        chain.wait_from = None
+        if why is not None:
+            rec.reasons = (*chain.reasons, f"chain_stopped: after {rec.steps} steps: {why}")
+            self.events.append((self.t, f"decision {d.id}: response stopped after "
+                                f"{rec.steps} steps: {why}"))
+            self._end_rejudged(rec, d)
+            return
+        r = a.rejudge(d, frame)
+        if r is None or r.rotation_axis is None or r.rotation_deg is None:
+            # the cause no longer holds on fresh data: the response did its work
+            rec.reasons = (f"chained: re-judged on fresh data, done in {rec.steps} "
+                           "bounded steps",)
+            self._end_rejudged(rec, d)
+            return
+        self._sync_robot()  # judged on the robot's clock at this instant
+        t = np.zeros(3) if r.translation_m is None else np.asarray(r.translation_m, float)
+        rot = np.asarray(r.rotation_axis, float) * math.radians(r.rotation_deg)
+        pivot = (None if not chain.at_target or chain.target is None
+                 else self.robot.workpiece_pose().targets_body[chain.target].point)
+        stamp = min(frame.t, self._robot_t()) + self._robot_t0
+        res = self.robot.move_workpiece(t, rot, pivot_body=pivot, stamp=stamp)
+        if self.session is not None:
+            self.session.robot_command(self.t, d.id, command={
+                "translation_body": t, "rotation_body": rot, "pivot_body": pivot,
+                "stamp": stamp - self._robot_t0}, result=res)
+        if not res.accepted:
+            rec.reasons = (*chain.reasons, *res.reasons)
+            self.events.append((self.t, f"decision {d.id}: step {rec.steps + 1} refused: "
+                                f"{'; '.join(res.reasons)}"))
+            self._end_rejudged(rec, d)
+            return
+        rec.steps += 1
+        rec.translation_body = rec.translation_body + res.translation_body
+        rec.rotation_body = rec.rotation_body + res.rotation_body
+        rec.planned_duration_s += res.planned_duration_s
+        self._chain_after(chain, res)
+        rec.reasons = tuple(chain.reasons)
+        if not self.robot.is_moving():  # nothing to move: judge again once settled
+            if chain.last:
+                self._end_rejudged(rec, d)
+            else:
+                chain.wait_from = self.t
+
+    def _end_rejudged(self, rec: ResponseRecord, d: Decision) -> None:
+        self._chain = None
+        rec.t_done = self.t
+        rec.outcome = "done"
+        self._finish(d.id, cancel=False)
 
     def _watchdog(self) -> None:
         if not self.robot.is_moving() or self._calib_sink is not None:

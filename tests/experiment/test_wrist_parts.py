@@ -163,6 +163,18 @@ def test_the_shortest_participants_wrist_responses_are_carried_out(shortest_at_t
     assert ra.mean_score <= 1.2 and ra.true_mean <= 1.2
 
 
+def test_a_first_turn_cut_by_the_bounds_is_finished_by_the_same_response(
+        shortest_at_twist) -> None:  # noqa: ANN001
+    # 34 deg asked: the robot's 30 deg per command and 0.15 m on any point of the part
+    # cut the turn to ~25 deg. With one move per turn a second decision, after a second
+    # transient, finished it (causes [5, 5], the first counted cut down and not
+    # restoring); re-judged on fresh data once the wrist has settled
+    # (LoopConfig.chain_rejudge_turns, the study's), the same response finishes it.
+    ra = shortest_at_twist
+    assert ra.causes == [5], ra.outcomes
+    assert ra.outcomes[0][1] and ra.clamped == [False]
+
+
 @pytest.mark.parametrize("seed", [(0.0,) * 6, (0.0, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0)])
 def test_a_bad_hold_seed_is_one_clear_error(seed: tuple) -> None:
     from ergoglove.robot.baxter_robot import BaxterConfig

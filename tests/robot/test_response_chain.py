@@ -58,7 +58,10 @@ def decision(t: float, translation: tuple[float, float, float],
 def make_loop(**config: object) -> ClosedLoop:
     sim = build_session(SessionSpec(0, 0, "robot_assisted", 0, 1.75, "male"),  # type: ignore[arg-type]
                         StudyConfig(participants=1, trials=1, seed=3))
-    return ClosedLoop(BaxterRobot(), sim.sensors, dataclasses.replace(sim.config, **config))
+    # from the study's loop settings, but with its turns re-judged only where asked
+    # (the study's own setting: tests below, and tests/experiment/test_rejudged_turns.py)
+    base = dataclasses.replace(sim.config, chain_rejudge_turns=False)
+    return ClosedLoop(BaxterRobot(), sim.sensors, dataclasses.replace(base, **config))
 
 
 @pytest.fixture()
@@ -234,3 +237,127 @@ def test_a_far_pivot_turn_is_bounded_before_the_workspace_judges_it() -> None:
     assert not plan.refused, plan.issues
     assert IssueCode.DISPLACEMENT_CLAMPED in codes and plan.fraction == 1.0
     assert 0.0 < float(np.linalg.norm(plan.rotvec_base)) < math.radians(30.0)
+
+
+# ----------------------------------------------------- turns re-judged on fresh data
+
+
+class Rejudging(OneDecision):
+    """The assistant's side for a turn whose later steps it judges again: the same
+    cause's response on the frame it is given (as ``Assistant.rejudge``: a turn of
+    -flexion about z while the flexion is outside a 3 deg hold band, else None)."""
+
+    def __init__(self, d: Decision) -> None:
+        super().__init__(d)
+        self.asked: list[float] = []
+
+    def rejudge(self, d: Decision, f: SimpleNamespace) -> Response | None:
+        assert d is self.executing
+        fl = float(f.wrist.flexion)
+        self.asked.append(fl)
+        return None if abs(fl) <= 3.0 else Response(None, (0.0, 0.0, 1.0), -fl)
+
+
+class Wrist:
+    """A person at a face that needs the box turned 40 deg about -z (flexed 40 deg):
+    the wrist follows the box 0.3 s late (a reaction delay, then first-order, 0.15 s)
+    and settles at half what is left, as a worker who re-plans the arm takes part of a
+    turn with it - so what is left to do is not the first ask's remainder."""
+
+    def __init__(self, run: Run, *, drift_dps: float = 0.0) -> None:
+        self.run, self.drift = run, drift_dps
+        self.r0 = run.robot.workpiece_pose().T_body_box[:3, :3]
+        self.flexion, self.offset = 40.0, 0.0
+        self.t = run.loop.t
+        self.seen: list[tuple[float, float]] = [(self.t, 0.0)]  # (t, turned)
+        self.sent_at: list[tuple[float, float, float]] = []  # (t, flexion, settled)
+        move = run.robot.move_workpiece
+
+        def spy(*args, **kw):  # type: ignore[no-untyped-def]
+            self.sent_at.append((run.loop.t, self.flexion, self.settled()))
+            return move(*args, **kw)
+
+        run.robot.move_workpiece = spy  # type: ignore[method-assign]
+
+    def turned(self) -> float:
+        r = self.run.robot.workpiece_pose().T_body_box[:3, :3] @ self.r0.T
+        return -math.degrees(math.atan2(r[1, 0], r[0, 0]))  # about -z
+
+    def settled(self, turned: float | None = None) -> float:
+        turned = self.turned() if turned is None else turned
+        return (40.0 - turned) / 2.0 if turned > 0.5 else 40.0
+
+    def feed(self, run: Run) -> None:
+        lp = run.loop
+        dt, self.t = lp.t - self.t, lp.t
+        self.seen.append((lp.t, self.turned()))
+        late = [tu for ts, tu in self.seen if ts <= lp.t - 0.3]  # what it reacts to
+        aim = self.settled(late[-1]) if late else 40.0
+        self.offset += self.drift * dt  # a wrist wandering off (drift_dps)
+        self.flexion += (aim + self.offset - self.flexion) * min(1.0, dt / 0.15)
+        f = SimpleNamespace(t=lp.t, valid=True, angles=frame().angles,
+                            wrist=SimpleNamespace(flexion=self.flexion, sagittal_up=0.0))
+        run.feed(f)  # type: ignore[arg-type]
+        lp._poll_rejudged(f)  # type: ignore[arg-type]
+
+
+def _turn(t: float) -> Decision:
+    why = Why(angles=MappingProxyType({}), scores=MappingProxyType({}), arm_score=3,
+              threshold=2, persisted_s=1.0,
+              active_causes=(Cause.WRIST_TRANSVERSAL, Cause.UPPER_ARM_SAGITTAL))
+    return Decision(1, t, "right", Cause.WRIST_TRANSVERSAL,  # type: ignore[arg-type]
+                    Response(None, (0.0, 0.0, 1.0), -40.0), why)
+
+
+def _rejudged_run(**config: object) -> tuple[Run, Rejudging, Wrist]:
+    loop = make_loop(**config)
+    run = Run(loop, _turn(loop.t))
+    a = Rejudging(run.d)
+    loop.assistant = a  # type: ignore[assignment]
+    run.a = a
+    return run, a, Wrist(run)
+
+
+def test_a_turn_cut_by_the_robots_bounds_is_finished_from_fresh_data() -> None:
+    run, a, wrist = _rejudged_run(chain_rejudge_turns=True)
+    run.until_done(feed=wrist.feed)
+    rec = run.record
+    assert run.sent[0].has(IssueCode.ROTATION_CLAMPED)  # 40 deg asked, 30 the bound
+    # the second step is what fresh data asked (half of what was left: 5 deg), not the
+    # first ask's 10 deg remainder; then the wrist is inside its band and the chain ends
+    assert rec.steps == 2 and len(run.sent) == 2 and all(r.accepted for r in run.sent)
+    assert wrist.turned() == pytest.approx(35.0, abs=0.3)
+    assert a.asked[0] == pytest.approx(5.0, abs=0.2) and abs(a.asked[-1]) <= 3.0
+    # judged only once the wrist had settled, and not before chain_settle_s
+    t1, fl1, settled1 = wrist.sent_at[1]
+    assert abs(fl1 - settled1) < 0.5
+    end0 = rec.t_decision + run.sent[0].planned_duration_s
+    assert t1 >= end0 + loop_cfg(run).chain_settle_s
+    assert rec.reasons == ("chained: re-judged on fresh data, done in 2 bounded steps",)
+    assert run.a.ended == "done" and rec.outcome == "done"
+    run.mon.assert_within_bounds()
+
+
+def loop_cfg(run: Run):  # type: ignore[no-untyped-def]
+    return run.loop.config
+
+
+def test_a_wrist_that_does_not_settle_stops_the_rejudged_turn() -> None:
+    run, a, wrist = _rejudged_run(chain_rejudge_turns=True)
+    wrist.drift = -8.0  # deg/s, for ever: never settled
+    run.until_done(feed=wrist.feed)
+    rec = run.record
+    assert rec.steps == 1 and len(run.sent) == 1 and not a.asked
+    assert any("did not settle" in r for r in rec.reasons), rec.reasons
+    assert any(r.startswith("rotation_clamped") for r in rec.reasons)  # cut: counted so
+    assert run.a.ended == "done"
+
+
+def test_turns_are_rejudged_only_when_asked() -> None:
+    from ergoglove.loop import LoopConfig
+    assert not LoopConfig().chain_rejudge_turns  # live tools and the demo: one move
+    run, a, wrist = _rejudged_run()
+    run.until_done(feed=wrist.feed)
+    assert run.record.steps == 1 and not a.asked
+    with pytest.raises(ValueError, match="chain_settle"):
+        LoopConfig(chain_settle_s=0.0)

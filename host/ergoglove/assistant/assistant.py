@@ -381,6 +381,34 @@ class Assistant:
             self._quiet = math.inf
         return None
 
+    def rejudge(self, decision: Decision, frame: ArmFrame) -> Response | None:
+        """The executing ``decision``'s cause answered again on a fresh ``frame``, for a
+        later step of its response (``loop.LoopConfig.chain_rejudge_turns``): the
+        response to the same cause by the same rule on this frame's angles, or None
+        when the cause no longer holds there (inside its hold window: the hysteresis's)
+        or the frame cannot tell (input problems, NaN angles).  Changes no state."""
+        if self._executing is None or self._executing.id != decision.id:
+            raise ValueError(f"decision {decision.id} is not executing")
+        if frame.arm != self.arm:
+            raise ValueError(f"frame is for the {frame.arm} arm, assistant for the {self.arm}")
+        p = int(frame.problems)
+        if p & _INPUT_PROBLEMS_INT or p & _WRIST_PROBLEMS_INT:
+            return None
+        a, w = frame.angles, frame.wrist
+        vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
+                float(a["elbow_flexion"]), float(a["forearm_lateral"]),
+                float(w.flexion), float(w.sagittal_up))
+        if not all(math.isfinite(v) for v in vals):
+            return None
+        held = active_causes_scalar(*vals, self._hold if self.config.hysteresis_deg
+                                    else self.config.window)
+        k = int(decision.cause) - 1
+        still = (frame.scores.lower_arm_out_of_plane if self._worksheet4 and
+                 decision.cause is Cause.LOWER_ARM_TRANSVERSAL else held[k])
+        if not still:
+            return None
+        return self._response(decision.cause, CauseAngles(*vals), frame)  # type: ignore[arg-type]
+
     def _issue(self, frame: ArmFrame, cause: Cause, ca: CauseAngles, held: float) -> Decision:
         resp = self._response(cause, ca, frame)
         sc = frame.scores
