@@ -125,3 +125,46 @@ def test_the_axis_setting_is_a_checked_choice() -> None:
     assert AssistantConfig().cause5_axis == "vertical"  # the working note's
     with pytest.raises(ValueError, match="cause5_axis"):
         AssistantConfig(cause5_axis="diagonal")
+
+
+BENT = [  # flexion and deviation together (ulnar +): the pronated side of `bend`
+    (5.0, -3.0, 10.0, 95.0, 40.0, 15.0, 22.0),
+    (10.0, 5.0, -10.0, 80.0, -30.0, -12.0, -18.0),
+    (0.0, 0.0, 0.0, 90.0, 0.0, 20.0, 15.0),
+]
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+@pytest.mark.parametrize("posture", BENT)
+def test_with_the_deviation_too_the_hand_turn_straightens_the_tool(arm: str,
+                                                                   posture: tuple) -> None:
+    # cause5_axis="hand": with flexion and deviation both out, response 5 undoes the
+    # hand's whole rotation on the forearm; about the flexion axis alone the tool stays
+    # off by the deviation.
+    from ergoglove.assistant.causes import wrist_hand_turn
+    s = 1 if arm == "right" else -1
+    q = np.radians(posture)
+    ca, up_seg, _ = _measured(arm, q)
+    ca = CauseAngles(ca.alpha_s, ca.alpha_c, ca.beta_s, ca.beta_t, ca.wrist_flexion,
+                     -posture[6])  # type: ignore[arg-type]  # wrist_up: + radial
+    straight = q.copy()
+    straight[5] = straight[6] = 0.0
+    g = GEOM[arm]
+    tool, want = forward(g, q).tool_axis, forward(g, straight).tool_axis
+
+    def turned(r: object) -> np.ndarray:
+        rv = np.asarray(r.rotation_axis) * math.radians(r.rotation_deg)  # type: ignore[attr-defined]
+        return matrix_from_rotvec(rv) @ tool
+
+    r = wrist_hand_turn(ca, up_seg, s)
+    assert r is not None and turned(r) == pytest.approx(want, abs=1e-9)
+    axis = wrist_flexion_axis(ca, up_seg, s)
+    off = turned(wrist_transversal_turn(ca, axis, s)) @ want
+    assert math.degrees(math.acos(min(1.0, off))) > 5.0
+    # the study's setting picks it when the deviation holds too, else the flexion turn
+    c = AssistantConfig(cause5_axis="hand")
+    assert _respond(c, None, Cause.WRIST_TRANSVERSAL, ca, s, up_seg) == r  # type: ignore[arg-type]
+    mild = CauseAngles(ca.alpha_s, ca.alpha_c, ca.beta_s, ca.beta_t, ca.wrist_flexion,
+                       4.0)  # type: ignore[arg-type]
+    assert _respond(c, None, Cause.WRIST_TRANSVERSAL, mild, s, up_seg) == \
+        wrist_transversal_turn(mild, axis, s)  # type: ignore[arg-type]

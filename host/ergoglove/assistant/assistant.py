@@ -45,7 +45,10 @@ Rules (paper section II.C, working note):
 - response 5's axis (``cause5_axis``): ``"vertical"`` (default) is the note's turn about
   the vertical; ``"forearm"`` (the study's) turns about the wrist's own flexion axis,
   which the forearm's roll tilts (the glove's forearm IMU, ``ArmFrame.
-  forearm_quaternion``; ``causes.wrist_flexion_axis``), the vertical where it is unknown.
+  forearm_quaternion``; ``causes.wrist_flexion_axis``), the vertical where it is unknown;
+  ``"hand"`` as "forearm", but where the deviation (cause 6) holds too it undoes the
+  hand's whole rotation on the forearm (``causes.wrist_hand_turn``; tried in the study
+  and not kept: docs/experiment.md).
 """
 
 from __future__ import annotations
@@ -84,6 +87,7 @@ from .causes import (
     response,
     window_response,
     wrist_flexion_axis,
+    wrist_hand_turn,
     wrist_transversal_turn,
 )
 
@@ -121,8 +125,9 @@ class AssistantConfig:
     cause6_response: str = "translation"  # "translation" | "tilt"
     # Response 5's axis: the note's vertical (the welding grip's thumb-up forearm), or
     # "forearm": the wrist's own flexion axis, tilted by the forearm's roll as the
-    # glove's forearm IMU measures it (causes.wrist_flexion_axis).
-    cause5_axis: str = "vertical"  # "vertical" | "forearm"
+    # glove's forearm IMU measures it (causes.wrist_flexion_axis), or "hand": that, but
+    # with the deviation out too the hand's whole rotation undone (wrist_hand_turn).
+    cause5_axis: str = "vertical"  # "vertical" | "forearm" | "hand"
 
     def __post_init__(self) -> None:
         self.window.narrowed(self.hysteresis_deg)  # raises on a negative or NaN margin
@@ -444,7 +449,7 @@ class Assistant:
     def _response(self, cause: Cause, ca: CauseAngles, frame: ArmFrame | None = None
                   ) -> Response:
         up = None
-        if (cause is Cause.WRIST_TRANSVERSAL and self.config.cause5_axis == "forearm"
+        if (cause is Cause.WRIST_TRANSVERSAL and self.config.cause5_axis != "vertical"
                 and frame is not None and frame.forearm_quaternion is not None):
             if self._wrist_model is None:
                 self._wrist_model = self.calibration.wrist_model()
@@ -459,7 +464,12 @@ def _respond(c: AssistantConfig, cal: PersonCalibration, cause: Cause, ca: Cause
     share it); cause 5 about the wrist's flexion axis when ``c.cause5_axis`` is
     "forearm" and the frame had the glove's forearm (``forearm_up``, the forearm's roll;
     else the note's vertical)."""
-    if cause is Cause.WRIST_TRANSVERSAL and c.cause5_axis == "forearm":
+    if cause is Cause.WRIST_TRANSVERSAL and c.cause5_axis in ("forearm", "hand"):
+        if (c.cause5_axis == "hand" and forearm_up is not None
+                and abs(float(ca.wrist_up)) > c.window.wrist_deviation_deg):
+            both = wrist_hand_turn(ca, forearm_up, s)  # 6 holds too: the whole wrist
+            if both is not None:
+                return both
         axis = None if forearm_up is None else wrist_flexion_axis(ca, forearm_up, s)
         return wrist_transversal_turn(ca, axis, s)
     if c.response_rule != "paper" and cause not in (Cause.WRIST_TRANSVERSAL,

@@ -174,7 +174,7 @@ class Response:
 
 
 CAUSE6_RESPONSES: tuple[str, ...] = ("translation", "tilt")
-CAUSE5_AXES: tuple[str, ...] = ("vertical", "forearm")
+CAUSE5_AXES: tuple[str, ...] = ("vertical", "forearm", "hand")
 
 
 def wrist_flexion_axis(angles: CauseAngles, forearm_up: npt.ArrayLike, s: int
@@ -213,6 +213,48 @@ def wrist_transversal_turn(angles: CauseAngles, axis: tuple[float, float, float]
         return Response(rotation_axis=(0.0, 0.0, 1.0),
                         rotation_deg=-s * float(angles.wrist_flexion))
     return Response(rotation_axis=axis, rotation_deg=-float(angles.wrist_flexion))
+
+
+def _axis_rotation(k: int, rad: float) -> FloatArray:
+    c, s_ = math.cos(rad), math.sin(rad)
+    i, j = [(1, 2), (2, 0), (0, 1)][k]
+    r = np.eye(3)
+    r[i, i] = r[j, j] = c
+    r[i, j], r[j, i] = -s_, s_
+    return r
+
+
+def wrist_hand_turn(angles: CauseAngles, forearm_up: npt.ArrayLike, s: int
+                    ) -> Response | None:
+    """Responses 5 and 6 at once, where flexion and deviation hold together: turn the
+    workpiece (about the target) by the inverse of the hand's whole rotation on the
+    forearm - flexion about the forearm's Z, then deviation about the floating X (ISB;
+    ``sim.arm``'s hand frame ``R_forearm Rz(flexion) Rx(s ulnar)``), both angles the
+    glove's own - expressed in the body frame through the forearm's frame (Y from the
+    camera's arm angles, Z from :func:`wrist_flexion_axis`).  With no deviation it is
+    :func:`wrist_transversal_turn` about that axis.  A turn about the flexion axis
+    alone leaves the deviation, and the person re-plans the arm around what is left.
+    None where the forearm's roll cannot be read (the caller keeps response 5)."""
+    z = wrist_flexion_axis(angles, forearm_up, s)
+    if z is None:
+        return None
+    elev = forearm_elevation(float(angles.alpha_s), float(angles.alpha_c),
+                             float(angles.beta_s), float(angles.beta_t))
+    y = -forearm_direction(elev, float(angles.beta_t), s)
+    zv = np.asarray(z, dtype=np.float64)
+    r_fa = np.column_stack([np.cross(y, zv), y, zv])  # X = Y x Z (ISB: Z = X x Y)
+    ulnar = -float(angles.wrist_up)  # wrist_up: + radial
+    hand = _axis_rotation(2, math.radians(float(angles.wrist_flexion))) @ \
+        _axis_rotation(0, math.radians(s * ulnar))
+    r = r_fa @ hand.T @ r_fa.T  # the hand's rotation undone, in the body frame
+    ang = math.acos(min(1.0, max(-1.0, (float(np.trace(r)) - 1.0) / 2.0)))
+    if ang < 1e-9:
+        return Response(rotation_axis=(float(zv[0]), float(zv[1]), float(zv[2])),
+                        rotation_deg=0.0)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    w /= np.linalg.norm(w)
+    return Response(rotation_axis=(float(w[0]), float(w[1]), float(w[2])),
+                    rotation_deg=math.degrees(ang))
 
 
 def wrist_sagittal_tilt(angles: CauseAngles, hand_tool_length: float) -> Response:
