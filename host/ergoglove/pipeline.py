@@ -385,11 +385,14 @@ class BlockSteps:
 def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
     """The Step of a glove sample alike to the one that gave ``like`` (the same
     scores, problems, status; push_block's runs): that frame at ``t`` with sample
-    ``i``'s wrist, as the scorer would build it (``frozen_replace``: dataclasses.replace
+    ``i``'s wrist and forearm quaternion, as the scorer would build it (``frozen_replace``: dataclasses.replace
     at a fraction of its cost, the same objects)."""
+    q = g.forearm[i]  # the scorer's _qf: GloveColumns.row's tuple
+
     def glove_arm(f: ArmFrame) -> ArmFrame:
         return frozen_replace(f, t=t, glove_time=t, wrist=WristAngles(
-            np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])))
+            np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])),
+            forearm_quaternion=(q[0], q[1], q[2], q[3]))
 
     both = like.both
     if both is None:

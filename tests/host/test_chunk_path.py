@@ -146,7 +146,7 @@ def test_chunk_path_equals_sample_by_sample_both_arms(stream: Any) -> None:
 
 def test_the_stream_exercises_what_it_claims(stream: Any) -> None:
     data, skeletons, ref = stream
-    frames = [f for f in ref if isinstance(f, tuple) and len(f) == 13]
+    frames = [f for f in ref if isinstance(f, tuple) and len(f) == 14]
     problems = {f[7] for f in frames}
     assert len({(f[6].wrist, f[6].wrist_twist) for f in frames}) > 5
     assert any(p & Problem.GLOVE_STALE for p in problems)

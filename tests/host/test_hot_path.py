@@ -118,7 +118,7 @@ def _fields(step: Step | None) -> object:
     d = step.decision
     return (step.kind, f.t, f.skeleton_time, f.glove_time, dict(f.angles), wrist, f.scores,
             int(f.problems), f.wrist_from_imu, f.upper_arm_length_error,
-            f.lower_arm_length_error, step.status,
+            f.lower_arm_length_error, f.forearm_quaternion, step.status,
             None if d is None else (d.id, d.t, int(d.cause), d.response))
 
 
