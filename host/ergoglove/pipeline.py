@@ -385,8 +385,9 @@ class BlockSteps:
 def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
     """The Step of a glove sample alike to the one that gave ``like`` (the same
     scores, problems, status; push_block's runs): that frame at ``t`` with sample
-    ``i``'s wrist and forearm quaternion, as the scorer would build it (``frozen_replace``: dataclasses.replace
-    at a fraction of its cost, the same objects)."""
+    ``i``'s wrist and forearm quaternion, as the scorer would build it
+    (``frozen_replace``: dataclasses.replace at a fraction of its cost, the same
+    objects)."""
     q = g.forearm[i]  # the scorer's _qf: GloveColumns.row's tuple
 
     def glove_arm(f: ArmFrame) -> ArmFrame:
