@@ -217,6 +217,11 @@ _HAM_SIGN = ((1.0, -1.0, -1.0, -1.0), (1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, 1.
              (1.0, 1.0, -1.0, 1.0))
 # A (4, N) quaternion column array indexed with this gives its (k, r, N) q-operands.
 _HAM_IDX_T = np.array(_HAM_IDX, dtype=np.intp).T
+# _euler's ten products (w x y z = rows 0-3) as ScalarWrist._euler_rows stacks them:
+# x*y, x*z, w*z, w*y (r01, r20: first two minus last two), y*z, x*x, x*x, w*x, z*z, y*y
+# (r21, r11, r22: first three plus last three), each written in _euler's operand order.
+_EU_LEFT = np.array([1, 1, 0, 0, 2, 1, 1, 0, 3, 2], dtype=np.intp)
+_EU_RIGHT = np.array([2, 3, 3, 2, 3, 1, 1, 1, 3, 2], dtype=np.intp)
 
 
 def _hamilton_coefficients(p: Quat | None, q: Quat | None) -> npt.NDArray[np.float64]:
@@ -282,7 +287,7 @@ class ScalarWrist:
         in the written-out order (``_add_terms``), so the bits are those of
         :meth:`angles` and a chunk scored this way equals its samples scored one by one
         (tests/host/test_chunk_path.py).  The matrix entries and angles are
-        :meth:`_euler`, shared with the scalar path.
+        :meth:`_euler`'s, stacked the same way (:meth:`_euler_rows`).
         """
         f, h = q_forearm.T, q_hand.T
         fc = np.empty_like(f)  # conj(f) negated as _angles does it (a NaN's sign flips too)
@@ -291,8 +296,22 @@ class ScalarWrist:
         a = _add_terms(fc[:, None, :] * (h[_HAM_IDX_T] * _HAM_SIGNS))  # conj(f) (x) h
         a = _add_terms(a[_HAM_IDX_T] * self._ham_ref_conj)  # ref* (x) a
         a = _add_terms(a[_HAM_IDX_T] * self._ham_m_h)  # m_h (x) a
-        w, x, y, z = _add_terms(a[:, None, :] * self._ham_m_h_conj)  # a (x) m_h*
-        return self._euler(w, x, y, z, np.arctan2, np.arcsin, np.degrees, _clip_unit_array)
+        return self._euler_rows(_add_terms(a[:, None, :] * self._ham_m_h_conj))  # a (x) m_h*
+
+    def _euler_rows(self, q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:
+        """:meth:`_euler` of a (4, N) array of quaternion columns, its operations stacked:
+        the ten products in one multiplication, the two differences and three sums in
+        one each, both atan2 in one call (17 numpy calls instead of 33: their per-call
+        cost was a third of a 4 KiB read's glove kernels).  Each element goes through
+        the same IEEE operations in the same order as :meth:`_euler` writes them (and
+        _clip_unit_array), so the bits are the scalar path's."""
+        p = q[_EU_LEFT] * q[_EU_RIGHT]  # xy xz wz wy | yz xx xx | wx zz yy
+        two_d = 2 * (p[0:2] - p[2:4])  # r01, r20
+        two_s = 2 * (p[4:7] + p[7:10])  # r21, then 1 - these: r11, r22
+        sb = _clip_unit_array(two_s[0])
+        fl_tw = np.degrees(np.arctan2(-two_d, 1 - two_s[1:3]))  # (-r01, r11), (-r20, r22)
+        s = self._s
+        return fl_tw[0], s * np.degrees(np.arcsin(sb)), s * fl_tw[1]
 
     def _angles(self, fw: T, fx: T, fy: T, fz: T, hw: T, hx: T, hy: T, hz: T,
                 atan2: Callable[[T, T], T], asin: Callable[[T], T],

@@ -6,6 +6,7 @@ times are passed in, so tests drive it with synthetic clocks.
 
 from __future__ import annotations
 
+import bisect
 import collections
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -146,7 +147,10 @@ class SampleTracker:
         self.restarts = 0
         self.valid = [0, 0]
         self.resets_seen = [0, 0]
-        self.last: GloveSample | None = None
+        self._last: GloveSample | None = None
+        # add_block's last block: ``last`` is its last row, built when first asked for
+        # (most block consumers never ask; building it was a tenth of add_block)
+        self._last_cols: SampleColumns | None = None
 
     def device_restarted(self) -> None:
         """Forget the unwrapping state (the device booted: seq and clock start over)."""
@@ -205,13 +209,23 @@ class SampleTracker:
         sample's horizon leaves (the deques are sorted)."""
         horizon = last_t_us - int(self.rate_window_s * 1e6)
         dh, df = self._valid_times
+        # A new time at or before the horizon would be popped, and so would every
+        # older one: the deque is cleared and only the rest appended (a block's run
+        # appends a read, most of which falls out at once; a Python step per time
+        # popped was half of add_block's cost).
         if hand_t:
             self.valid[0] += len(hand_t)
             self.last_valid_host[0] = hand_host
+            if hand_t[0] <= horizon:
+                dh.clear()
+                hand_t = hand_t[bisect.bisect_right(hand_t, horizon):]
             dh.extend(hand_t)
         if fore_t:
             self.valid[1] += len(fore_t)
             self.last_valid_host[1] = fore_host
+            if fore_t[0] <= horizon:
+                df.clear()
+                fore_t = fore_t[bisect.bisect_right(fore_t, horizon):]
             df.extend(fore_t)
         if hand_resets:
             self.resets_seen[0] += hand_resets
@@ -239,7 +253,8 @@ class SampleTracker:
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
         g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
-        self.last = g
+        self._last = g
+        self._last_cols = None
         return g
 
     def add_block(self, rows: np.ndarray, host_time: float | np.ndarray) -> SampleColumns:
@@ -300,7 +315,7 @@ class SampleTracker:
         self.received += n
         cols = SampleColumns(rows, index, t_us, gap, host_time,
                              rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE)
-        self.last = cols.sample(n - 1)
+        self._last_cols = cols
         return cols
 
     def _account_run(self, t_us: np.ndarray, hv: np.ndarray, fv: np.ndarray,
@@ -321,12 +336,24 @@ class SampleTracker:
         self._account(int(ts[-1]), ts[h].tolist(), ts[f].tolist(), hh, fh,  # type: ignore[arg-type]
                       int(np.count_nonzero(hr[a:b])), int(np.count_nonzero(fr[a:b])))
 
+    @property
+    def last(self) -> GloveSample | None:
+        """The last sample added (``add``'s, or the last row of ``add_block``'s)."""
+        c = self._last_cols
+        if c is not None:
+            self._last = c.sample(len(c) - 1)
+            self._last_cols = None
+        return self._last
+
     def rate(self, sensor: int) -> float:
         """Valid samples per second of device time over the last ``rate_window_s``
         (over the time seen so far when the stream is younger than that)."""
-        if self.last is None or self._first_t_us is None:
+        c = self._last_cols
+        last_t = int(c.t_us[-1]) if c is not None else (
+            None if self._last is None else self._last.t_us)
+        if last_t is None or self._first_t_us is None:
             return 0.0
-        span = min(self.rate_window_s, (self.last.t_us - self._first_t_us) * 1e-6)
+        span = min(self.rate_window_s, (last_t - self._first_t_us) * 1e-6)
         d = self._valid_times[sensor]
         if span <= 0:
             return 0.0
