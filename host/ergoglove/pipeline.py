@@ -353,6 +353,8 @@ class BlockSteps:
     # before it: (first, end, that sample)
     _steps: dict[int, Step | None] = field(default_factory=dict)
     _alike: list[tuple[int, int, int]] = field(default_factory=list)
+    # a run alike to the last sample pushed before this block (that sample: -1)
+    _before: Step | None = None
 
     @property
     def times(self) -> list[float]:
@@ -367,7 +369,7 @@ class BlockSteps:
         k = bisect.bisect_right(self._alike, (i, math.inf, 0)) - 1
         a, b, src = self._alike[k]
         assert a <= i < b
-        like = self._steps[src]
+        like = self._steps[src] if src >= 0 else self._before
         assert like is not None and self.block.glove is not None
         return _alike_step(like, self.block.times[i], self.block.glove, i)
 
@@ -378,7 +380,8 @@ class BlockSteps:
             if st is not None:
                 out[i - self.start] = st.frame.scores.posture_a
         for a, b, src in self._alike:
-            out[a - self.start: b - self.start] = out[src - self.start]
+            out[a - self.start: b - self.start] = (
+                out[src - self.start] if src >= 0 else self._before.frame.scores.posture_a)  # type: ignore[union-attr]
         return out
 
 
@@ -442,6 +445,9 @@ class Pipeline:
         self.glove_clock = GloveClock()
         self.counters = PipelineCounters()
         self.last_step: Step | None = None
+        # push_block's last sample pushed at the end of a block (its step, run code,
+        # time and the counters then), for the next block's first run
+        self._tail: tuple[Step, int, float, tuple[int, ...]] | None = None
 
     @classmethod
     def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
@@ -559,6 +565,19 @@ class Pipeline:
         codes = self._block_codes(block)
         steps = out._steps
         i = start
+        tail, self._tail = self._tail, None
+        if (tail is not None and start == 0 and codes is not None and end > 1
+                and tail[3] == self._tail_counters() and self.last_step is tail[0]):
+            # nothing pushed since the last block's last sample: the block's first
+            # samples may be alike to it, as to a sample pushed in this block
+            j = self._alike_end(block, codes, -1, end, tail[1], tail[2])
+            if j == end or codes[0][j] < 0:
+                j -= 1
+            if j > 0:
+                out._before = tail[0]
+                out._alike.append((0, j, -1))
+                self.counters.glove += j
+                i = j
         while i < end:
             _, step = self.push_block_sample(block, i)
             steps[i] = step
@@ -571,7 +590,7 @@ class Pipeline:
                 break
             if codes is None or i >= end:
                 continue
-            j = self._alike_end(block, codes, i - 1, end)
+            j = self._alike_end(block, codes, i - 1, end, codes[0][i - 1], block.times[i - 1])
             if j == end or codes[0][j] < 0:
                 j -= 1  # the run's last is pushed: the state after it (nothing follows
                 # in this call, or what follows is not scored and sets nothing)
@@ -580,7 +599,18 @@ class Pipeline:
                 self.counters.glove += j - i
                 i = j
         out.end = i
+        if i == n and codes is not None and (n - 1) in steps:
+            last = steps[n - 1]
+            if last is not None and last.decision is None and last is self.last_step:
+                self._tail = (last, codes[0][n - 1], block.times[n - 1],
+                              self._tail_counters())
         return out
+
+    def _tail_counters(self) -> tuple[int, ...]:
+        """What any push moves (a glove sample scored, refused or not valid, a
+        skeleton frame): unchanged, and ``last_step`` the same, nothing was pushed."""
+        c = self.counters
+        return (c.glove, c.invalid_glove, c.rejected, c.skeleton)
 
     def _block_codes(self, block: PreparedBlock) -> tuple[list[int], list[int]] | None:
         """(code per sample, where the codes change) for push_block's runs."""
@@ -598,11 +628,12 @@ class Pipeline:
         return block._codes[0]
 
     def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],
-                   s: int, end: int) -> int:
+                   s: int, end: int, code_s: int, t_s: float) -> int:
         """The first sample after ``s`` (at most ``end``) that may not be alike to
-        sample ``s``, just pushed."""
+        sample ``s``, just pushed (its run code and time; ``s`` = -1: the previous
+        block's last sample)."""
         code, breaks = codes
-        if code[s] < 0:
+        if code_s < 0 or (s < 0 and code[0] != code_s):
             return s + 1
         scorers = (self.scorer,) if self.arms is None else (
             self.arms.scorer("right"), self.arms.scorer("left"))
@@ -617,7 +648,7 @@ class Pipeline:
         sk_t = self.scorer._skeleton_t
         if sk_t is not None and j > s + 1:
             age = self.scorer._rules.skeleton_age
-            if not times[s] - sk_t > age:  # _compose's test; it turns once, at most
+            if not t_s - sk_t > age:  # _compose's test; it turns once, at most
                 j = bisect.bisect_left(times, True, s + 1, j, key=lambda x: x - sk_t > age)
         return j
 
