@@ -378,6 +378,31 @@ def glove_breakdown(cs: list[bytes], setup: object, repeat: int) -> tuple[list[f
     return [b - a for a, b in zip(best, best[1:], strict=False)], share
 
 
+# Read sizes of the sweep (the block path from 2 KiB, recording.session.BLOCK_MIN_BYTES;
+# 1 KiB holds fewer than CHUNK_MIN_SAMPLES frames and goes one by one).
+SWEEP = (1024, 2048, 4096, 8192, 16384, 65536)
+
+
+def read_size_sweep(wire: bytes, setup: object, n: int, rounds: int) -> str:
+    """glove_chain (columns) in reads of each SWEEP size, the sizes interleaved in each
+    round (best of ``rounds``), and a least-squares fit of the block path's cost (2 KiB
+    and up) as a cost per sample plus a cost per read: what larger reads spread."""
+    rate = dict.fromkeys(SWEEP, 0.0)
+    for _ in range(rounds):
+        for size in SWEEP:
+            rate[size] = max(rate[size], best_rate(
+                lambda cs: glove_chain(cs, setup), chunks(wire, size), n, 1))
+    fit = [s for s in SWEEP if s >= 2048]
+    a = np.array([[1.0, 32 / s] for s in fit])  # 32 wire bytes per SAMPLE frame
+    (per_sample, per_read), *_ = np.linalg.lstsq(a, np.array([1e6 / rate[s] for s in fit]),
+                                                 rcond=None)
+    cross = next((f"{s // 1024} KiB" for s in SWEEP if rate[s] >= 1e5), "none of them")
+    return ("glove stream chain, block path, by read size: " + ", ".join(
+        f"{s // 1024} KiB {rate[s]:.3g}/s" for s in SWEEP)
+        + f"; fit (2 KiB and up): {per_sample:.2f} us per sample + {per_read / 1000:.3f} "
+        f"ms per read; the smallest read reaching 1e5 samples/s: {cross}")
+
+
 def decode_to_decision_block(cs: list[bytes], setup: object, stop: int = 9) -> int:
     """decode_to_decision on the block path (the same outputs: tests/host/
     test_block_path.py): Receiver.feed_block, SampleTracker.add_block,
@@ -663,6 +688,7 @@ def main() -> int:
                "lower", cmd),
     ]
     report(figures, str(a.json) if a.json else None)
+    print(read_size_sweep(b"".join(g_cs), g_setup, n_chain, max(1, a.repeat // 2)))
     g_parts, g_share = glove_breakdown(g_cs, g_setup, a.repeat)
     print("glove stream chain, block path, us per glove sample: " + ", ".join(
         f"{name} {us:.1f}" for name, us in zip(GLOVE_STAGES, g_parts, strict=True))
