@@ -579,12 +579,30 @@ def goals(summary: Mapping[str, Any]) -> list[tuple[str, str, bool]]:
                         not missing))
         pc_a = summary["responses"].get("robot_assisted", {}).get("per_cause", {})
         if pc_a:
-            fr = {k: v["restored_fraction"] for k, v in pc_a.items() if v["fired"]}
-            ok = all(f is not None and f >= 0.9 for f in fr.values()) and len(fr) == 6
-            out.append(("each response restores the window in >= 90 % of its firings",
-                        ", ".join(f"{k}: {'-' if f is None else f'{f * 100:.0f}%'}"
-                                  for k, f in sorted(fr.items())), ok))
+            out.append(_restores_goal(pc_a, pc_h))
     return out
+
+
+def _restores_goal(pc_a: Mapping[str, Any], pc_h: Mapping[str, Any]
+                   ) -> tuple[str, str, bool]:
+    """Every cause that fired in the assisted run restored the window in >= 90 % of its
+    firings. A cause that did not fire there has no firings to count, so it is left out
+    of the check - and named, with how often it fired in human-only (its own goal), so
+    a reader sees what was not counted. A cause that fired but had no response accepted
+    counts as failed (``restored_fraction`` None), and a run where nothing fired does
+    not meet the goal: there is nothing to show it."""
+    fr = {k: v["restored_fraction"] for k, v in pc_a.items() if v["fired"]}
+    ok = bool(fr) and all(f is not None and f >= 0.9 for f in fr.values())
+    measured = ", ".join(f"{k}: {'-' if f is None else f'{f * 100:.0f}%'}"
+                         for k, f in sorted(fr.items(), key=lambda kv: int(kv[0])))
+    idle = sorted((k for k, v in pc_a.items() if not v["fired"]), key=int)
+    if idle:
+        what = "; ".join(
+            f"{k} (fired {pc_h[k]['would_fire']} times in human-only)" if k in pc_h else k
+            for k in idle)
+        measured = (f"{measured}; " if measured else "nothing fired; ") + \
+            f"not counted, did not fire in assisted: {what}"
+    return "each response restores the window in >= 90 % of its firings", measured, ok
 
 
 def docs_block(result: StudyResult, command: str, wall_s: float) -> str:
