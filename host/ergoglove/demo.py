@@ -210,10 +210,9 @@ def build(opts: DemoOptions, link: Any, state: MonitorState,
                       settings=(("assistant.response_rule", "paper"), *opts.settings))
     spec = SessionSpec(0, 0, "robot_assisted", 0, height, sex)  # type: ignore[arg-type]
     sim = build_session(spec, cfg)
-    # One move per turn, as the live tools: the study's re-judged turns wait for the
-    # wrist to settle between steps, time the 18 s demo gives to its other causes.
-    lc = dataclasses.replace(sim.config, realtime=True, arm=opts.arm,
-                             chain_rejudge_turns=False)
+    # The study's loop settings (its turns re-judged on fresh data among them), paced
+    # to the wall clock.
+    lc = dataclasses.replace(sim.config, realtime=True, arm=opts.arm)
     robot = sim.robot
     if opts.robot != "baxter-sim":
         # The scene's layout, box and safety on the real robot; its arm must already hold

@@ -197,11 +197,11 @@ def study_configs(cfg: StudyConfig) -> tuple[AssistantConfig, ScoringConfig]:
 def build_session(spec: SessionSpec, cfg: StudyConfig) -> ClosedLoop:
     scene = build_scene(spec, cfg)
     assistant, scoring = study_configs(cfg)
-    # The wrist's turns chained, each later step re-judged on fresh data once the wrist
-    # has settled: a first turn the robot's bounds cut (30 deg, 0.15 m on any point of
-    # the part) is finished by the same response (docs/experiment.md).
+    # The loop's defaults, as the live tools and the demo run them: among them the
+    # wrist's turns chained, each later step re-judged on fresh data once the wrist has
+    # settled (LoopConfig.chain_rejudge_turns; docs/experiment.md).
     loop_cfg = LoopConfig(assisted=spec.mode == "robot_assisted", assistant=assistant,
-                          scoring=scoring, chain_rejudge_turns=True,
+                          scoring=scoring,
                           score_at=cfg.score_at, score=cfg.score)  # type: ignore[arg-type]
     return ClosedLoop(scene.robot, scene.sensors, loop_cfg, person_id=scene.person.name)
 

@@ -127,8 +127,9 @@ class LoopConfig:
     # chain ends when the cause no longer holds there (inside its hold window); each
     # step is bounded and judged by the robot's safety layer like any move. The person
     # re-plans the arm after each move, so the first ask's remainder is not what is left
-    # to do (docs/experiment.md, "Turns re-judged on fresh data").
-    chain_rejudge_turns: bool = False
+    # to do (docs/experiment.md, "Turns re-judged on fresh data"). On by default: the
+    # study measures what the live tools and the demo run.
+    chain_rejudge_turns: bool = True
     chain_settle_s: float = 0.5
     chain_settle_deg: float = 1.0
     chain_settle_max_s: float = 3.0

@@ -59,7 +59,7 @@ def make_loop(**config: object) -> ClosedLoop:
     sim = build_session(SessionSpec(0, 0, "robot_assisted", 0, 1.75, "male"),  # type: ignore[arg-type]
                         StudyConfig(participants=1, trials=1, seed=3))
     # from the study's loop settings, but with its turns re-judged only where asked
-    # (the study's own setting: tests below, and tests/experiment/test_rejudged_turns.py)
+    # (the default: tests below, and tests/experiment/test_rejudged_turns.py)
     base = dataclasses.replace(sim.config, chain_rejudge_turns=False)
     return ClosedLoop(BaxterRobot(), sim.sensors, dataclasses.replace(base, **config))
 
@@ -353,10 +353,18 @@ def test_a_wrist_that_does_not_settle_stops_the_rejudged_turn() -> None:
     assert run.a.ended == "done"
 
 
-def test_turns_are_rejudged_only_when_asked() -> None:
+def test_turns_are_rejudged_by_default_and_one_move_when_asked() -> None:
+    from ergoglove.demo import DemoOptions, build
     from ergoglove.loop import LoopConfig
-    assert not LoopConfig().chain_rejudge_turns  # live tools and the demo: one move
-    run, a, wrist = _rejudged_run()
+    from ergoglove.monitor.state import MonitorState
+
+    # the study's, the live tools' and the demo's: the study measures what users run
+    assert LoopConfig().chain_rejudge_turns
+    study = build_session(SessionSpec(0, 0, "robot_assisted", 0, 1.75, "male"),  # type: ignore[arg-type]
+                          StudyConfig(participants=1, trials=1, seed=3))
+    demo = build(DemoOptions(), None, MonitorState(), lambda p: None, lambda s: None)
+    assert study.config.chain_rejudge_turns and demo.config.chain_rejudge_turns
+    run, a, wrist = _rejudged_run(chain_rejudge_turns=False)
     run.until_done(feed=wrist.feed)
     assert run.record.steps == 1 and not a.asked
     with pytest.raises(ValueError, match="chain_settle"):
