@@ -597,7 +597,7 @@ def _restores_goal(pc_a: Mapping[str, Any], pc_h: Mapping[str, Any]
                          for k, f in sorted(fr.items(), key=lambda kv: int(kv[0])))
     idle = sorted((k for k, v in pc_a.items() if not v["fired"]), key=int)
     if idle:
-        what = "; ".join(
+        what = ", ".join(
             f"{k} (fired {pc_h[k]['would_fire']} times in human-only)" if k in pc_h else k
             for k in idle)
         measured = (f"{measured}; " if measured else "nothing fired; ") + \

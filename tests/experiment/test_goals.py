@@ -41,7 +41,14 @@ def test_a_cause_that_did_not_fire_in_assisted_is_not_counted_and_is_named() -> 
     measured, met = _goal(s)
     assert met
     assert measured.startswith("1: 100%, 3: 96%, 4: 94%, 5: 91%, 6: 100%")
-    assert "did not fire in assisted: 2 (fired 274 times in human-only)" in measured
+    assert measured.endswith("; not counted, did not fire in assisted: "
+                             "2 (fired 274 times in human-only)")
+    measured, met = _goal(_summary({"1": (0, None), "2": (0, None), "3": (7, 1.0),
+                                    "4": (3, 1.0), "5": (2, 1.0), "6": (1, 1.0)},
+                                   human={"1": 19, "2": 16, "3": 1, "4": 1, "5": 1, "6": 1}))
+    assert met and measured == ("3: 100%, 4: 100%, 5: 100%, 6: 100%; not counted, did not "
+                                "fire in assisted: 1 (fired 19 times in human-only), "
+                                "2 (fired 16 times in human-only)")
 
 
 def test_a_cause_that_fired_below_90_percent_fails_the_goal() -> None:
