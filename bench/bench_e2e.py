@@ -75,8 +75,7 @@ from ergoglove.cli.sim_glove import SimGlove  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
-from ergoglove.transport import SerialTransport, Transport  # noqa: E402
-from ergoglove.transport.base import DataHandler  # noqa: E402
+from ergoglove.transport import HandedTransport, SerialTransport  # noqa: E402
 from ergoglove.transport.switch import READ_THREAD_SWITCH_INTERVAL  # noqa: E402
 from latency_stages import (  # noqa: E402
     DRAWING,
@@ -284,34 +283,6 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
     return d
 
 
-class _Handed(Transport):
-    """No link: the bench hands the frames to the stream's data handler itself, as the
-    read thread would, on this thread."""
-
-    url = "in-process"
-    handler: DataHandler | None = None
-
-    def open(self) -> None:
-        pass
-
-    def read(self, timeout: float | None = None) -> bytes:
-        return b""
-
-    def write(self, data: bytes) -> None:
-        pass
-
-    def close(self) -> None:
-        self.handler = None
-
-    @property
-    def is_open(self) -> bool:
-        return True
-
-    def set_data_handler(self, handler: DataHandler | None) -> bool:
-        self.handler = handler
-        return True
-
-
 def in_process(n: int, gap_s: float) -> list[float]:
     """The host path alone, no pty, no other process: frames handed to the stream's data
     handler one after another (``gap_s`` = 0: back to back, the caches warm) or one per
@@ -322,7 +293,7 @@ def in_process(n: int, gap_s: float) -> list[float]:
     qh, qf = d.quats()
     blk_h = SampleSensor(qh, 0xFF, Flag.VALID)  # type: ignore[arg-type]
     blk_f = SampleSensor(qf, 0xFF, Flag.VALID)  # type: ignore[arg-type]
-    tr = _Handed()
+    tr = HandedTransport("in-process")
     d.transport = tr  # type: ignore[assignment]
     stream = GloveStream(tr, synchronised=True)
     stream.add_sample_callback(d.on_sample)

@@ -11,8 +11,7 @@ import time
 
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message
 from ergoglove.stream import GloveSample, GloveStream
-from ergoglove.transport import Transport
-from ergoglove.transport.base import DataHandler
+from ergoglove.transport import HandedTransport
 
 OK = SampleSensor((16384, 0, 0, 0), 0xFF, Flag.VALID)
 OFF = SampleSensor((16384, 0, 0, 0), 0xFF, 0)  # not VALID
@@ -22,40 +21,8 @@ def frame(i: int, forearm: SampleSensor = OK) -> bytes:
     return encode_message(Sample(i, i * 10_000, (OK, forearm)))
 
 
-class Handed(Transport):
-    """A transport with a read thread of its own, played by the test: it calls the data
-    handler itself, as SerialTransport's read thread does."""
-
-    url = "handed"
-    handler: DataHandler | None = None
-
-    def open(self) -> None:
-        pass
-
-    def read(self, timeout: float | None = None) -> bytes:
-        return b""
-
-    def write(self, data: bytes) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-    @property
-    def is_open(self) -> bool:
-        return True
-
-    def set_data_handler(self, handler: DataHandler | None) -> bool:
-        self.handler = handler
-        return True
-
-    def hand(self, data: bytes) -> None:
-        assert self.handler is not None
-        self.handler(time.monotonic(), data)
-
-
 def test_fresh_again_is_reported_on_the_read_thread() -> None:
-    tr = Handed()
+    tr = HandedTransport()
     # the stream's own thread never ticks during the test: what is seen, the read thread saw
     st = GloveStream(tr, synchronised=True, stale_after=0.1, poll_interval=60.0)
     seen: list[tuple[bool, int]] = []
@@ -79,7 +46,7 @@ def test_fresh_again_is_reported_on_the_read_thread() -> None:
 def test_invalid_samples_on_a_fresh_stream_still_turn_it_stale() -> None:
     """Bytes keep coming but no valid sample: the read thread skips the check (the
     stream was fresh), the stream's own thread reports the fault."""
-    tr = Handed()
+    tr = HandedTransport()
     st = GloveStream(tr, synchronised=True, stale_after=0.05, poll_interval=0.01)
     seen: list[tuple[bool, str]] = []
     became = threading.Event()
@@ -108,7 +75,7 @@ def test_invalid_samples_on_a_fresh_stream_still_turn_it_stale() -> None:
 def test_callbacks_added_and_removed_on_the_read_thread() -> None:
     """Added from a callback: called from the next sample on; removed (by its remover,
     from a callback or another thread): not called again; the others as before."""
-    tr = Handed()
+    tr = HandedTransport()
     st = GloveStream(tr, synchronised=True)
     a: list[int] = []
     b: list[int] = []

@@ -156,9 +156,8 @@ def test_an_input_is_decided_while_another_calls_records_are_written() -> None:
     that takes its time), the glove's bytes on the read thread are decided meanwhile
     (neither the session's lock nor LiveRecorder's is held for the records), and the
     records still reach the sink in call order."""
-    from test_read_thread_path import Handed
-
     from ergoglove.recording.recorder import LiveRecorder
+    from ergoglove.transport import HandedTransport
 
     data, skeletons = _stream(2.0)
     cal, _ = rec_synth.calibration()
@@ -176,7 +175,7 @@ def test_an_input_is_decided_while_another_calls_records_are_written() -> None:
     decided: list[float] = []
     s = Session(Pipeline(cal), sink, on_step=lambda st: decided.append(st.t),
                 synchronised=True)
-    tr = Handed()
+    tr = HandedTransport()
     rec = LiveRecorder(s, tr, skeletons=_Idle())
     run = threading.Thread(target=rec.run)
     run.start()

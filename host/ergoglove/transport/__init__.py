@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 from .base import NotConnectedError, PlaybackTransport, Transport, TransportError
+from .handed import HandedTransport
 from .replay import ReplayTransport
 from .serial import DEFAULT_BAUDRATE, PortInUseError, SerialTransport
 
@@ -56,7 +57,7 @@ def open_transport(url: str, **kwargs: Any) -> Transport:
     return t
 
 
-__all__ = ["DEFAULT_BAUDRATE", "NotConnectedError", "PlaybackTransport", "PortInUseError",
-           "ReplayTransport", "SerialTransport",
+__all__ = ["DEFAULT_BAUDRATE", "HandedTransport", "NotConnectedError", "PlaybackTransport",
+           "PortInUseError", "ReplayTransport", "SerialTransport",
            "Transport", "TransportError", "create_transport", "open_transport",
            "register_backend"]
