@@ -164,12 +164,19 @@ class FakeGlove:
         self._send(encode_frame(4, Ack(c.token, c.cmd, result).body()))
 
 
+def raw_pty() -> tuple[int, int, str]:
+    """A new pty in raw mode (no line discipline between the bytes, as a USB CDC port):
+    (master, slave, the slave's path)."""
+    m, s = os.openpty()
+    tty.setraw(s)
+    return m, s, os.ttyname(s)
+
+
 def plug_pty(link: Path) -> tuple[int, int]:
     """A new raw pty behind ``link``, swapped in atomically (like glove-sim --link-drop: the
     old pty disappears, a new one appears behind the same path). Returns (master, slave)."""
-    m, s = os.openpty()
-    tty.setraw(s)
+    m, s, path = raw_pty()
     tmp = link.with_name(link.name + ".tmp")
-    tmp.symlink_to(os.ttyname(s))
+    tmp.symlink_to(path)
     tmp.replace(link)
     return m, s

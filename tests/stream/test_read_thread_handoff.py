@@ -6,15 +6,19 @@ stream still turns stale within a second and loses nothing once it comes back.""
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
-import tty
+from pathlib import Path
 
 import pytest
 
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message
 from ergoglove.stream import GloveSample, GloveStream
 from ergoglove.transport import SerialTransport
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
+from host_fakes import raw_pty  # noqa: E402 (the path above first)
 
 BLK = SampleSensor((16384, 0, 0, 0), 0xFF, Flag.VALID)
 
@@ -23,15 +27,9 @@ def frame(i: int) -> bytes:
     return encode_message(Sample(i & 0xFFFF, (i * 10_000) & 0xFFFFFFFF, (BLK, BLK)))
 
 
-def pty_pair() -> tuple[int, int, str]:
-    m, s = os.openpty()
-    tty.setraw(s)
-    return m, s, os.ttyname(s)
-
-
 @pytest.mark.parametrize("in_read_thread", [True, False], ids=["read-thread", "hand-off"])
 def test_a_burst_is_delivered_once_each_and_in_order(in_read_thread: bool) -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     stream = GloveStream(SerialTransport(path), synchronised=False,
                          in_read_thread=in_read_thread)
     got: list[int] = []
@@ -76,7 +74,7 @@ def test_a_stuck_consumer_still_turns_the_stream_stale_within_a_second() -> None
     """The read thread blocked in a callback: the stream's own thread still reports the
     silence (a fault is visible within a second), and when the callback returns every
     sample written meanwhile comes, in order (the OS held them)."""
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     stream = GloveStream(SerialTransport(path), synchronised=False, stale_after=0.1)
     got: list[int] = []
     release = threading.Event()

@@ -8,11 +8,10 @@ import os
 import sys
 import threading
 import time
-import tty
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
-from host_fakes import plug_pty  # noqa: E402 (the path above first)
+from host_fakes import plug_pty, raw_pty  # noqa: E402 (the path above first)
 
 from ergoglove.transport import SerialTransport  # noqa: E402
 
@@ -43,14 +42,8 @@ class Collector:
             return self.cv.wait_for(pred, timeout)
 
 
-def pty_pair() -> tuple[int, int, str]:
-    m, s = os.openpty()
-    tty.setraw(s)
-    return m, s, os.ttyname(s)
-
-
 def test_a_burst_in_odd_pieces_arrives_whole_and_in_order_on_the_read_thread() -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path)
     c = Collector()
     assert t.set_data_handler(c.data) is True
@@ -76,7 +69,7 @@ def test_a_burst_in_odd_pieces_arrives_whole_and_in_order_on_the_read_thread() -
 
 
 def test_a_failing_handler_is_counted_and_the_next_bytes_still_come() -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path)
     got: list[bytes] = []
     arrived = threading.Event()
@@ -107,7 +100,7 @@ def test_a_failing_handler_is_counted_and_the_next_bytes_still_come() -> None:
 def test_a_handler_set_on_an_open_port_gets_the_buffered_bytes_first() -> None:
     """Set while bytes wait for read(): they go to the handler first, then the new ones,
     in order; unset, read() gets the bytes again."""
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path)
     t.open()
     try:

@@ -7,8 +7,8 @@ from __future__ import annotations
 import os
 import sys
 import threading
-import tty
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -16,6 +16,9 @@ from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message
 from ergoglove.stream import GloveSample, GloveStream
 from ergoglove.transport import SerialTransport
 from ergoglove.transport import switch as sw
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "host"))
+from host_fakes import raw_pty  # noqa: E402 (the path above first)
 
 BLK = SampleSensor((16384, 0, 0, 0), 0xFF, Flag.VALID)
 BEFORE = 0.004  # not the default: restoring "the default" would not be restoring
@@ -30,14 +33,8 @@ def known_interval() -> Iterator[None]:
     sys.setswitchinterval(old)
 
 
-def pty_pair() -> tuple[int, int, str]:
-    m, s = os.openpty()
-    tty.setraw(s)
-    return m, s, os.ttyname(s)
-
-
 def test_lowered_on_the_read_thread_while_a_stream_runs_and_restored_after() -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     seen: list[tuple[str, float]] = []
     got = threading.Event()
 
@@ -61,7 +58,7 @@ def test_lowered_on_the_read_thread_while_a_stream_runs_and_restored_after() -> 
 
 
 def test_two_read_threads_the_last_one_restores() -> None:
-    pairs = [pty_pair() for _ in range(2)]
+    pairs = [raw_pty() for _ in range(2)]
     ts = [SerialTransport(p) for _, _, p in pairs]
     try:
         for t in ts:
@@ -82,7 +79,7 @@ def test_two_read_threads_the_last_one_restores() -> None:
 
 
 def test_released_when_the_read_thread_ends_by_itself_and_none_leaves_it_alone() -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path, reconnect=False)
     t.open()
     assert sw.holders() == 1
@@ -95,7 +92,7 @@ def test_released_when_the_read_thread_ends_by_itself_and_none_leaves_it_alone()
     assert not t.is_open
     assert sw.holders() == 0 and sys.getswitchinterval() == pytest.approx(BEFORE)
     t.close()
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path, switch_interval=None)
     t.open()
     try:
@@ -112,7 +109,7 @@ def test_the_first_read_thread_freezes_the_start_up_objects_once() -> None:
     gc.unfreeze()
     sw._frozen = False  # as in a fresh process
     kept = [[] for _ in range(100)]  # start-up objects, tracked by the collector
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path)
     t.open()
     try:
@@ -128,7 +125,7 @@ def test_the_first_read_thread_freezes_the_start_up_objects_once() -> None:
 
 
 def test_an_interval_changed_meanwhile_by_someone_else_stands() -> None:
-    m, s, path = pty_pair()
+    m, s, path = raw_pty()
     t = SerialTransport(path)
     t.open()
     sys.setswitchinterval(0.002)
