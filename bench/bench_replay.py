@@ -13,8 +13,8 @@ Figures:
 - replay peak memory (tracemalloc) of a recording 30x as long vs the 10x one: a streaming
   replay holds one chunk and one input's outputs, so the ratio stays about 1. The 10x one
   is the baseline because a 1x (10 s) recording does not yet reach every state of a
-  session (its first responses, the largest chunk): its peak is ~15 % lower, and from
-  100 s on the peak is flat (measured: 1.28 MiB at 10 s, 1.48 at 100 s, 1.50 at 300 s).
+  session (its first responses, the largest chunk): its peak is lower, and from 100 s
+  on the peak is flat.
 
     python bench/bench_replay.py [--seconds S] [--json PATH]
 """
