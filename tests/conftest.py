@@ -47,6 +47,10 @@ TIMING_FILES = (
     # glove-sim captured in real time; fault windows and gaps judged on arrival times (a
     # busy second worker bunched the arrivals: 6 cases and the link drop failed with -n 2)
     "robustness/test_faults_end_to_end.py",
+    # the demo is paced to the wall clock (glove-sim streams in real time, the robot and
+    # the worker react on it): in a CI run at load 3 its responses at `side` came late
+    # and the score never settled, so the run exited 1
+    "demo/test_demo_cli.py",
 )
 #: single tests whose bound sits where the rules cannot see it
 TIMING_TESTS = (
