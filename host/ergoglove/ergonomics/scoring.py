@@ -662,6 +662,7 @@ def _problem(v: int) -> Problem:
     return p
 
 
+_new = object.__new__
 _new_scores = sc.frozen_builder(RulaScores)
 _new_frame = sc.frozen_builder(ArmFrame)
 _new_wrist = sc.frozen_builder(WristAngles)
@@ -1067,11 +1068,26 @@ class StreamScorer:
 
     def _compose(self, t: float) -> ArmFrame:
         r = self._rules
+        sk_t = self._skeleton_t
+        glove_t = self._glove_t
+        if glove_t is None and self.reuse_scores:
+            # An arm without the glove (BothArmsScorer's other arm, at every glove
+            # sample): only ``t`` and the skeleton's staleness change between its
+            # skeleton frames, so the last frame is the answer at the new time while
+            # the staleness holds (what the rest below would compute, field by field).
+            lat = self.latest
+            if (lat is not None and lat.skeleton_time == sk_t and lat.glove_time is None
+                    and (sk_t is not None and t - sk_t > r.skeleton_age)
+                    == bool(int(lat.problems) & _P_SKELETON_STALE)):
+                frame = _new(ArmFrame)
+                d = frame.__dict__
+                d.update(lat.__dict__)
+                d["t"] = t
+                self.latest = frame
+                return frame
         prob = 0
         wrist_from_imu = False
         err_u = err_l = 0.0
-        sk_t = self._skeleton_t
-        glove_t = self._glove_t
         arm_inputs: object = None  # what the score read of the skeleton, if reusable
         if sk_t is None:
             prob |= _P_NO_SKELETON
