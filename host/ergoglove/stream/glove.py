@@ -51,7 +51,8 @@ class GloveStream:
 
     ``stale_after``: seconds without a valid sample (of either sensor) after which the
     stream is *stale*; stale callbacks get ``True`` on entering and ``False`` on leaving
-    that state, checked every ``poll_interval`` even when no bytes arrive. Later layers
+    that state, checked every ``poll_interval`` even when no bytes arrive (a fresh
+    stream: at the first time it could turn stale, ``_watch_wait``). Later layers
     stop the robot on ``True``.
 
     ``in_read_thread``: a transport with a read thread of its own (``SerialTransport``)
@@ -330,15 +331,35 @@ class GloveStream:
             self._check_stale(now)
 
     def _watch(self) -> None:
-        """The stream's thread when the transport's read thread decodes: staleness every
-        ``poll_interval`` (a silent link is stale on time) and the end of the link."""
+        """The stream's thread when the transport's read thread decodes: staleness (a
+        silent link is stale on time) and the end of the link, every ``poll_interval``
+        - or, while the stream is fresh, when it could first turn stale
+        (:meth:`_watch_wait`)."""
         try:
-            while not self._stop.wait(self.poll_interval):
+            wait = self.poll_interval
+            while not self._stop.wait(wait):
                 if not self.transport.is_open:
                     break
-                self._check_stale(time.monotonic())
+                now = time.monotonic()
+                self._check_stale(now)
+                wait = self._watch_wait(now)
         finally:
             self._finish()
+
+    def _watch_wait(self, now: float) -> float:
+        """Seconds until the watch thread's next look. A fresh stream turns stale no
+        sooner than ``stale_after`` past its sensors' older last valid sample, so it
+        sleeps until then (never less than ``poll_interval``: staleness is still seen
+        within ``poll_interval`` of its time): not woken 100 times a second while samples
+        flow, each wake-up that fell in a sample's decision taking the GIL from the read
+        thread (issue 18's host-added tail). The end of the link is then seen within
+        ``stale_after`` rather than ``poll_interval``; close() ends it at once."""
+        if self._stale_state is not False:
+            return self.poll_interval
+        h, f = self.tracker.last_valid_host
+        if h is None or f is None:
+            return self.poll_interval
+        return max(self.poll_interval, (h if h < f else f) + self.stale_after - now)
 
     def _feed(self, data: bytes, now: float) -> None:
         self.bytes_received += len(data)
