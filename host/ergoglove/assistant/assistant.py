@@ -238,6 +238,9 @@ class Assistant:
         self.config = config or AssistantConfig()
         self._s = arm_sign(self.arm)
         self._onsets: dict[Cause, float] = {}
+        # (active, held) causes of the last update whose timers' loop ran since the
+        # timers were last reset (update skips the loop while they stay the same)
+        self._marks: tuple[tuple[bool, ...], tuple[bool, ...]] | None = None
         self._activation_onset: float | None = None
         self._hold = self.config.hold_window
         self._worksheet4 = self.config.cause4_rule == "worksheet"
@@ -284,6 +287,7 @@ class Assistant:
 
     def _reset(self, status: str) -> None:
         self._onsets.clear()
+        self._marks = None
         self._activation_onset = None
         self.status = status
         self._quiet = -math.inf  # done(), cancel(), switch_arm(): not the last update's
@@ -336,7 +340,9 @@ class Assistant:
             # NaN is never an active cause: the wrist's timers stop, the camera's go on.
             wrist_vals = (_NAN, _NAN)
         else:
-            wrist_vals = (float(w.flexion), float(w.sagittal_up))
+            # -deviation is sagittal_up (the sign flipped, the same bits) without
+            # numpy's negative on a 0-d array per sample
+            wrist_vals = (float(w.flexion), -float(w.deviation))
         vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
                 float(a["elbow_flexion"]), float(a["forearm_lateral"]), *wrist_vals)
         isf = math.isfinite
@@ -352,11 +358,17 @@ class Assistant:
             held = (held[0], held[1], held[2], out, held[4], held[5])
         t = frame.t
         onsets = self._onsets
-        for k, cause in enumerate(_CAUSES):
-            if active[k]:
-                onsets.setdefault(cause, t)
-            elif not held[k]:
-                onsets.pop(cause, None)
+        marks = (active, held)
+        if marks != self._marks:
+            # The timers' loop is idempotent: with the same causes active and held as
+            # the last time it ran, and the timers not reset since (_reset forgets the
+            # marks), it would change nothing - most samples, skipped.
+            for k, cause in enumerate(_CAUSES):
+                if active[k]:
+                    onsets.setdefault(cause, t)
+                elif not held[k]:
+                    onsets.pop(cause, None)
+            self._marks = marks
         score = frame.scores.posture_a
         if score >= c.threshold:
             if self._activation_onset is None:
