@@ -241,18 +241,33 @@ class SampleTracker:
         gap, t_us = self._unwrap(seq, s.t_us)
         h, f = s.sensors
         hq, fq = h.quat, f.quat
-        hand = _reading((hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE),
-                        h.calib_stat, h.flags)
-        fore = _reading((fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE),
-                        f.calib_stat, f.flags)
         hf, ff = h.flags, f.flags
+        # _reading's and _glove_sample's stores, written out: three calls less a sample
+        r_q, r_c, r_f = _R_SET
+        hand = _new(SensorReading)
+        r_q(hand, (hq[0] * _SCALE, hq[1] * _SCALE, hq[2] * _SCALE, hq[3] * _SCALE))
+        r_c(hand, h.calib_stat)
+        r_f(hand, hf)
+        fore = _new(SensorReading)
+        r_q(fore, (fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE))
+        r_c(fore, f.calib_stat)
+        r_f(fore, ff)
         one = (t_us,)
         self._account(t_us, one if hf & _VALID else (), one if ff & _VALID else (),
                       host_time, host_time, 1 if hf & _RESET_SEEN else 0,
                       1 if ff & _RESET_SEEN else 0)
         self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
-        g = _glove_sample(seq, self._index, t_us, host_time, hand, fore, gap, s)
+        g = _new(GloveSample)
+        s_seq, s_index, s_t, s_host, s_hand, s_fore, s_gap, s_raw = _G_SET
+        s_seq(g, seq)
+        s_index(g, self._index)
+        s_t(g, t_us)
+        s_host(g, host_time)
+        s_hand(g, hand)
+        s_fore(g, fore)
+        s_gap(g, gap)
+        s_raw(g, s)
         self._last = g
         self._last_cols = None
         return g
