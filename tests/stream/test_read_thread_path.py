@@ -105,3 +105,19 @@ def test_callbacks_added_and_removed_on_the_read_thread() -> None:
         assert st._sample_cbs == (on_a,) and st._message_cbs == ()
     finally:
         st.close()
+
+
+def test_a_chunk_delivered_as_the_stream_closes_is_not_decoded() -> None:
+    """The read thread may hand a chunk while close() runs on another thread (the
+    transport's handler is still set): once close() began, nothing is decoded or called
+    back - the flag it sets first, read per chunk."""
+    tr = HandedTransport()
+    st = GloveStream(tr, synchronised=True)
+    got: list[int] = []
+    st.add_sample_callback(lambda s: got.append(s.seq))
+    st.start()
+    tr.hand(frame(0))
+    assert got == [0]
+    st.close()
+    st._on_bytes(time.monotonic(), frame(1))  # what the read thread's late delivery runs
+    assert got == [0] and st.tracker.received == 1

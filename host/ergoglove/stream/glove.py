@@ -92,6 +92,7 @@ class GloveStream:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._closed = False  # _stop set: read per chunk without Event.is_set's call
         self._ended = threading.Event()
         self._synced = threading.Event()
         self._synced_flag = synchronised  # _synced.is_set(), read per chunk
@@ -123,6 +124,7 @@ class GloveStream:
 
     def close(self) -> None:
         """Stop the reader thread and close the transport."""
+        self._closed = True
         self._stop.set()
         self.transport.close()
         if self._thread is not None and self._thread is not threading.current_thread():
@@ -323,7 +325,7 @@ class GloveStream:
         checked here only while the stream is not known fresh (a sample may end the
         silence at once); turning stale is the passing of time, which the watch thread
         sees every ``poll_interval``, so a fresh stream's samples skip the check."""
-        if self._stop.is_set():
+        if self._closed:
             return
         now = time.monotonic()
         self._feed(data, now)
