@@ -385,7 +385,8 @@ class Assistant:
             return None
         if t - self._activation_onset < c.transient_s:
             self.status = "arm score above threshold, waiting out the transient"
-            self._quiet_at(self._activation_onset + c.transient_s)
+            # _quiet_at's own arithmetic, written out: most samples end here
+            self._quiet = self._activation_onset + c.transient_s - _QUIET_MARGIN_S
             return None
         for cause in PRIORITY:
             onset = self._onsets.get(cause)

@@ -1151,11 +1151,14 @@ class StreamScorer:
                 err_l if err_l == err_l else 0.0,
             )
             self._last_score = (arm_inputs, prob, key, scores, problems)
+        problem = _PROBLEMS.get(problems)  # _problem's cache, read here: one call less
+        if problem is None:
+            problem = _problem(problems)
         frame = _new_frame(
             t, self.arm, sk_t, glove_t, angles,
             _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)) if glove_t is not None
             else _NO_GLOVE_WRIST,  # the arm without the glove: every frame
-            scores, _problem(problems), wrist_from_imu, err_u, err_l,
+            scores, problem, wrist_from_imu, err_u, err_l,
             self._qf if glove_t is not None else None,
         )
         self.latest = frame
