@@ -231,40 +231,81 @@ class GloveClock:
              ) -> npt.NDArray[np.float64]:
         """``[self(d, h) for d, h in zip(device_s, host_s)]`` as an array, the same bits.
         The estimate can change only when a sample opens a new bin (with more than two
-        bins the fit leaves the filling bin out), so per bin the first sample goes
-        through ``__call__`` and the rest share its estimate: ClockEstimator.add_many,
-        ClockEstimate.device_to_host on the column (the same operations in the same
-        order), the forced increase written out only where it acts.  While the fit has
-        two bins or fewer, or where device time goes back, every sample takes
-        ``__call__``."""
+        bins the fit leaves the filling bin out), so per bin only the first sample's
+        pair goes to the estimator as ``__call__`` gives it (``ClockEstimator.add``,
+        the refit) and the rest's through add_many's own step (``add_min``); the
+        samples share their bin's fit, and all the read's times are
+        ClockEstimate.device_to_host's arithmetic on the column at once (each bin's
+        fit repeated over its samples: the same operations in the same order), the
+        forced increase written out only where it acts.  While the fit has two bins
+        or fewer (its first bins, or after a gap longer than the window), or where
+        device time goes back, the samples take ``__call__``."""
         n = len(device_s)
         out = np.empty(n)
         if not n:
             return out
+        call = self.__call__
+        if (device_s[1:] < device_s[:-1]).any():  # back inside the read (a restart)
+            for j, (d, h) in enumerate(zip(device_s.tolist(), host_s.tolist(), strict=True)):
+                out[j] = call(d, h)
+            return out
         est = self._est
         idx = np.floor_divide(device_s, est.bin_s)
         starts = run_starts(idx)
-        back = (np.flatnonzero(device_s[1:] < device_s[:-1]) + 1).tolist()  # back at k
-        off = host_s - device_s
-        call = self.__call__
-        for a, b in zip(starts, [*starts[1:], n], strict=True):
+        ends = [*starts[1:], n]
+        bins = est._bins
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            # the first sample through __call__ (a restart the caller did not report
+            # resets the estimator there); the rest too until the fit has settled
             out[a] = call(float(device_s[a]), float(host_s[a]))
-            if b - a == 1:
-                continue
-            dev = device_s[a + 1: b]
-            fit = est.estimate()
-            k = bisect.bisect_right(back, a)
-            if len(est._bins) <= 2 or fit is None or (k < len(back) and back[k] < b):
-                for j in range(a + 1, b):
-                    out[j] = call(float(device_s[j]), float(host_s[j]))
-                continue
-            est.add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
-            t = fit.device_to_host(dev)  # type: ignore[arg-type]
+            if len(bins) > 2:
+                m = self._many_fitted(device_s, host_s, idx, out, starts[k:], ends[k:])
+                if m < len(starts) - k:  # a gap emptied the window: as from the start
+                    c = starts[k + m]
+                    out[c:] = self.many(device_s[c:], host_s[c:])
+                return out
+            for j in range(a + 1, b):
+                out[j] = call(float(device_s[j]), float(host_s[j]))
+        return out
+
+    def _many_fitted(self, device_s: npt.NDArray[np.float64],
+                     host_s: npt.NDArray[np.float64], idx: npt.NDArray[np.float64],
+                     out: npt.NDArray[np.float64], starts: list[int], ends: list[int]
+                     ) -> int:
+        """many's bins ``starts``/``ends`` (device time going forward), the fit settled
+        at the first one's first sample (already mapped): their other samples into
+        ``out``.  Returns how many bins it mapped: it stops before a bin whose first
+        sample would leave the fit two bins or fewer (a gap longer than the window)."""
+        est = self._est
+        add, estimate, add_min, bins = est.add, est.estimate, est.add_min, est._bins
+        horizon = est.window_s / est.bin_s  # ClockEstimator.add's, the bins it keeps
+        off = host_s - device_s
+        fits: list[tuple[float, float, float]] = []
+        for m, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            if m:  # __call__'s steps on the estimator for a bin's first sample
+                ia = float(idx[a])
+                if ia != bins[-1][0] and bins[-2][0] < ia - horizon:
+                    break  # it would keep this bin and one other at most
+                add(float(device_s[a]), float(host_s[a]))
+            fit = estimate()
+            assert fit is not None
+            fits.append((fit.offset_s, fit.ref_device_s, fit.drift_ppm))
+            if b - a > 1:
+                add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
+        else:
+            m = len(starts)
+        a, b = starts[0] + 1, ends[m - 1]
+        lengths = np.subtract(ends[:m], starts[:m])
+        lengths[0] -= 1
+        if a < b:
+            o, r, d = np.repeat(np.array(fits).T, lengths, axis=1)
+            dev = device_s[a:b]
+            t = dev + o + (dev - r) * d * 1e-6  # ClockEstimate.device_to_host
             last = self._last
             assert last is not None
-            # a linear map of increasing times: only t[0] can fall back, the rest only
-            # by rounding near a -1e6 ppm drift; t[1:] <= t[:-1] wherever diff(t) <= 0
-            # (no np.diff call per bin), and the loop, __call__'s own rule, decides
+            # a linear map of increasing times per bin: only a bin's first time can
+            # fall back, the rest only by rounding near a -1e6 ppm drift; t[1:] <=
+            # t[:-1] wherever diff(t) <= 0, and the loop, __call__'s own rule, decides
             if t[0] <= last or bool((t[1:] <= t[:-1]).any()):
                 step = self.min_step_s
                 tl = t.tolist()
@@ -273,10 +314,10 @@ class GloveClock:
                         tj = last + step
                     tl[j] = last = tj
                 t = np.array(tl)
-            out[a + 1: b] = t
+            out[a:b] = t
             self._last = float(t[-1])
             self._last_device = float(dev[-1])
-        return out
+        return m
 
     def __call__(self, device_s: float, host_s: float) -> float:
         if self._last_device is not None and device_s < self._last_device:

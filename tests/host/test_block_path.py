@@ -206,6 +206,30 @@ def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
     assert (one._last, one._last_device) == (many._last, many._last_device)
 
 
+@pytest.mark.parametrize("per_read", [2, 127, 2048])
+def test_glove_clock_many_over_gaps_is_one_by_one(per_read: int) -> None:
+    """GloveClock.many across device-time gaps forward, no restart: one longer than the
+    fit's window (the estimator keeps one bin or two after it: the fit starts over
+    inside a read), one just inside it, and one of a few bins."""
+    from ergoglove.pipeline import GloveClock
+
+    rng = np.random.default_rng(per_read + 7)
+    n = 8000
+    dev = (np.arange(n) * 10_000 + 1_000_000) * 1e-6
+    dev[2500:] += 40.0  # longer than the 30 s window
+    dev[4100:] += 29.7  # inside it
+    dev[6003:] += 1.3
+    host = dev * (1 - 25e-6) + 7.0 + rng.exponential(0.002, n)
+    one, many = GloveClock(), GloveClock()
+    ref = [one(d, h) for d, h in zip(dev.tolist(), host.tolist(), strict=True)]
+    got: list[float] = []
+    for lo in range(0, n, per_read):
+        got += many.many(dev[lo: lo + per_read], host[lo: lo + per_read]).tolist()
+    assert got == ref
+    assert (one._last, one._last_device) == (many._last, many._last_device)
+    assert [list(b) for b in one._est._bins] == [list(b) for b in many._est._bins]
+
+
 # ----------------------------------------------------------------- the pipeline's block
 
 def _run_block(data: bytes, skeletons: list[tuple[float, Any]], chunk: int,

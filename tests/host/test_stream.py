@@ -214,3 +214,45 @@ def test_estimate_cache_is_the_fit() -> None:
         got = a.estimate()
         a._cache = None
         assert got == a.estimate()
+
+
+def _written_out_fit(bins: list[list[float]], min_bins: int) -> tuple[float, float, float, int]:
+    """ClockEstimator.estimate's fit as it was first written (generators, each x - mx
+    computed where used): the bits the recordings' session times were made with."""
+    pts = bins[:-1] if len(bins) > 2 else bins
+    n = len(pts)
+    ref = pts[-1][1]
+    if n < min_bins:
+        best = min(pts, key=lambda p: p[2])
+        return best[2], 0.0, best[1], n
+    xs = [p[1] - ref for p in pts]
+    ys = [p[2] for p in pts]
+    mx = sum(xs) / n
+    my = sum(ys) / n
+    sxx = sum((x - mx) ** 2 for x in xs)
+    slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx \
+        if sxx > 0 else 0.0
+    return my - slope * mx, slope * 1e6, ref, n
+
+
+def test_estimate_is_the_written_out_fit() -> None:
+    """The fit keeps its bits (operations and order: sums left to right, ``** 2`` -
+    pow, which rounds differently from x * x in about 1 value in 1000) on every bin
+    count from one to a full window, with irregular device times and offsets (most
+    samples open a bin: a refit each)."""
+    import numpy as np
+
+    rng = np.random.default_rng(11)
+    n = 20_000
+    dev = np.cumsum(rng.uniform(0.0, 0.8, n)) + 1e3 * rng.uniform()
+    host = dev * (1 + 30e-6) + 0.7 + rng.exponential(0.004, n)
+    a = ClockEstimator()
+    fits = 0
+    for x, y in zip(dev.tolist(), host.tolist(), strict=True):
+        a.add(x, y)
+        e = a.estimate()
+        assert e is not None
+        assert (e.offset_s, e.drift_ppm, e.ref_device_s, e.points) == _written_out_fit(
+            [list(b) for b in a._bins], a.MIN_FIT_BINS)
+        fits += e.points >= a.MIN_FIT_BINS
+    assert fits > 10_000

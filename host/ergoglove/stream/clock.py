@@ -11,8 +11,12 @@ from __future__ import annotations
 
 import collections
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
+
+# a bin's device time of its minimum, and that minimum (ClockEstimator._bins)
+_DEV, _OFF = itemgetter(1), itemgetter(2)
 
 
 def run_starts(x: np.ndarray) -> list[int]:
@@ -84,7 +88,7 @@ class ClockEstimator:
     def add_min(self, device_s: np.ndarray, host_s: np.ndarray, off: np.ndarray, a: int,
                 b: int) -> None:
         """add_many of pairs ``a:b``, all in one bin (``off``: host - device)."""
-        j = a + int(np.argmin(off[a:b]))  # argmin: the first of equal minima
+        j = a + int(off[a:b].argmin())  # the first of equal minima (the method: no wrapper)
         self.add(float(device_s[j]), float(host_s[j]))
 
     def estimate(self) -> ClockEstimate | None:
@@ -94,19 +98,26 @@ class ClockEstimator:
         if not bins:
             return None
         # the newest bin is still filling: it is used only when it is all there is
-        pts = list(bins)[:-1] if len(bins) > 2 else list(bins)
+        pts = list(bins)
+        if len(pts) > 2:
+            del pts[-1]
         n = len(pts)
         ref = pts[-1][1]
         if n < self.MIN_FIT_BINS:  # too short a baseline for a slope: the envelope alone
-            best = min(pts, key=lambda p: p[2])
+            best = min(pts, key=_OFF)
             est = ClockEstimate(best[2], 0.0, best[1], n)
         else:
-            xs = [p[1] - ref for p in pts]
-            ys = [p[2] for p in pts]
+            # The least-squares line, the same operations in the same order as ever
+            # (sums left to right, ``** 2``: pow's rounding, not x * x's); lists rather
+            # than generators and each x - mx once: a refit per bin was a quarter of
+            # the glove clock's cost.
+            xs = [d - ref for d in map(_DEV, pts)]
+            ys = list(map(_OFF, pts))
             mx = sum(xs) / n
             my = sum(ys) / n
-            sxx = sum((x - mx) ** 2 for x in xs)
-            slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / sxx \
+            dx = [x - mx for x in xs]
+            sxx = sum([d ** 2 for d in dx])
+            slope = sum([d * (y - my) for d, y in zip(dx, ys, strict=True)]) / sxx \
                 if sxx > 0 else 0.0
             est = ClockEstimate(my - slope * mx, slope * 1e6, ref, n)
         self._cache = est
