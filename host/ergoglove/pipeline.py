@@ -449,6 +449,21 @@ def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
     return frozen_replace(like, frame=r if like.frame.arm == "right" else left, both=nb)
 
 
+def wrist_run_codes(edges: Sequence[npt.NDArray[np.float64]],
+                    flexion: npt.NDArray[np.float64], deviation: npt.NDArray[np.float64],
+                    twist: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """One int per sample for where its wrist angles lie among ``edges`` (sorted, one
+    array per angle: Pipeline._run_edges): equal ints exactly where each angle is
+    alike - below, at or above - to every edge of its own (NaN past them all).  A
+    searchsorted each side per angle, for the ~40 numpy calls of the tests written
+    out on the columns."""
+    ef, ed, et = edges
+    cf = ef.searchsorted(flexion) + ef.searchsorted(flexion, "right")
+    cd = ed.searchsorted(deviation) + ed.searchsorted(deviation, "right")
+    ct = et.searchsorted(twist) + et.searchsorted(twist, "right")
+    return cf + (2 * len(ef) + 1) * (cd + (2 * len(ed) + 1) * ct)
+
+
 class Pipeline:
     """Glove + skeleton -> :class:`Step` (ArmFrame and Decision or None).
 
@@ -489,6 +504,8 @@ class Pipeline:
         # push_block's last sample pushed at the end of a block (its step, run code,
         # time and the counters then), for the next block's first run
         self._tail: tuple[Step, int, float, tuple[int, ...]] | None = None
+        # push_block's run codes' edges per wrist angle (_run_edges), at first use
+        self._edges: tuple[npt.NDArray[np.float64], ...] | None = None
 
     @classmethod
     def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
@@ -657,19 +674,34 @@ class Pipeline:
         return (c.glove, c.invalid_glove, c.rejected, c.skeleton)
 
     def _block_codes(self, block: PreparedBlock) -> tuple[list[int], list[int]] | None:
-        """(code per sample, where the codes change) for push_block's runs."""
+        """(code per sample, where the codes change) for push_block's runs: per wrist
+        angle, where it lies among the edges the scorer's wrist key and the assistant
+        compare it with (:meth:`_run_edges`), -1 where a sample is not scored.  Equal
+        codes, equal comparisons: the same key and the same wrist causes."""
         g = block.glove
         if g is None:
             return None
         if not block._codes:
-            wk = self.scorer.wrist_keys(g)
-            fl, de, _, _ = g.arrays
-            ac = self.assistant.wrist_codes(fl, np.negative(de))
+            fl, de, tw, ok = g.arrays
+            code = wrist_run_codes(self._edges if self._edges is not None
+                                   else self._run_edges(), fl, de, tw)
             valid = block.valid_array if block.valid_array is not None else block.valid
-            arr = np.where((wk >= 0) & valid, wk * 16 + ac, -1)
-            breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
+            arr = np.where(ok & valid, code, -1)
+            breaks = ((arr[1:] != arr[:-1]).nonzero()[0] + 1).tolist()
             block._codes.append((arr.tolist(), breaks))
         return block._codes[0]
+
+    def _run_edges(self) -> tuple[npt.NDArray[np.float64], ...]:
+        """The edges of the run codes per wrist angle (flexion, deviation, twist): the
+        scorer's (StreamScorer.wrist_edges, both arms' rules are the config's) and the
+        assistant's (Assistant.wrist_edges), and +-inf, which sets the infinite
+        angles apart from the finite beyond every edge (NaN sorts past +inf)."""
+        sf, sd, st = self.scorer.wrist_edges()
+        af, ad = self.assistant.wrist_edges()
+        inf = (-math.inf, math.inf)
+        self._edges = (np.unique([*sf, *af, *inf]), np.unique([*sd, *ad, *inf]),
+                       np.unique([*st, *inf]))
+        return self._edges
 
     def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],
                    s: int, end: int, code_s: int, t_s: float) -> int:
@@ -762,4 +794,4 @@ class Pipeline:
 
 __all__ = ["CHUNK_MIN_SAMPLES", "BlockSteps", "GloveClock", "Pipeline", "PipelineConfig",
            "PipelineCounters", "PreparedBlock", "PreparedSamples", "Step",
-           "config_to_json", "dataclass_from_json"]
+           "config_to_json", "dataclass_from_json", "wrist_run_codes"]

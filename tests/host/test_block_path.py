@@ -576,27 +576,44 @@ def _frames_above_threshold(cal: Any) -> list[Any]:
     return out
 
 
-def test_wrist_key_codes_are_the_wrist_key() -> None:
-    """The column form of the scorer's wrist key: equal codes exactly where the keys
-    are equal, on RULA's band edges and the plausible range's, NaN and beyond."""
+@pytest.mark.parametrize("hysteresis", [0.0, 2.0])
+def test_wrist_run_codes_are_the_wrist_key_and_causes(hysteresis: float) -> None:
+    """push_block's run codes of the wrist angles: equal codes only where the scorer's
+    wrist key and the assistant's wrist causes (active, held) are equal, on RULA's band
+    edges, the plausible range's, the assistant's windows, NaN and beyond; and one
+    code per key and causes wherever the angles lie within one pair of edges."""
+    from ergoglove.assistant import AssistantConfig
+    from ergoglove.assistant.causes import CauseThresholds, active_causes_scalar
     from ergoglove.ergonomics import scoring
-    from ergoglove.ergonomics.scoring import ScoringConfig
+    from ergoglove.pipeline import wrist_run_codes
 
-    r = scoring._FrameRules(ScoringConfig())
+    cal, _ = rec_synth.calibration()
+    window = CauseThresholds(wrist_flexion_deg=9.0, wrist_deviation_deg=4.0)
+    pipe = Pipeline(cal, arm=None, assistant=AssistantConfig(window=window,
+                                                              hysteresis_deg=hysteresis))
+    r, a = pipe.scorer._rules, pipe.assistant
     edges = [0.0, r.w_neutral, -r.w_neutral, 15.0, -15.0, r.w_dev, -r.w_dev, r.w_end,
-             -r.w_end, r.wf_lo, r.wf_hi, r.wd_lo, r.wd_hi, r.wt_abs, -r.wt_abs, np.nan,
-             np.inf]
-    edges += [np.nextafter(e, d) for e in edges[:15] for d in (-np.inf, np.inf)]
+             -r.w_end, r.wf_lo, r.wf_hi, r.wd_lo, r.wd_hi, r.wt_abs, -r.wt_abs, 9.0, -9.0,
+             4.0, -4.0, 7.0, -7.0, 2.0, -2.0]
+    edges += [np.nextafter(e, d) for e in edges for d in (-np.inf, np.inf)]
+    edges += [np.nan, np.inf, -np.inf, 1e300, -1e300]
     rng = np.random.default_rng(3)
-    pick = rng.choice(np.array(edges + list(rng.uniform(-120, 120, 40))), size=(6000, 3))
-    codes = scoring.wrist_key_codes(pick[:, 0], pick[:, 1], pick[:, 2], r).tolist()
-    keys = [scoring._wrist_key(a, b, c, r, 0) for a, b, c in pick.tolist()]
-    by_key: dict[object, int] = {}
+    pick = rng.choice(np.array(edges + list(rng.uniform(-120, 120, 40))), size=(8000, 3))
+    codes = wrist_run_codes(pipe._run_edges(), pick[:, 0], pick[:, 1], pick[:, 2]).tolist()
+
+    def read(f: float, d: float, t: float) -> object:
+        act = active_causes_scalar(0.0, 0.0, 90.0, 0.0, f, -d, a.config.window)[4:]
+        held = active_causes_scalar(0.0, 0.0, 90.0, 0.0, f, -d, a._hold)[4:]
+        return scoring._wrist_key(f, d, t, r, 0), act, held if hysteresis else act
+
     by_code: dict[int, object] = {}
-    for k, c in zip(keys, codes, strict=True):
-        assert by_key.setdefault(k, c) == c, (k, c)
+    for k, c in zip(map(read, *pick.T.tolist()), codes, strict=True):
         assert by_code.setdefault(c, k) == k, (k, c)
-    assert len(by_key) >= 10
+    assert len(set(by_code.values())) >= 20
+    # angles between two neighbouring edges share their code: no run is cut for nothing
+    inside = np.array([[3.0, 1.0, 10.0], [3.5, 1.5, -20.0], [6.0, 0.5, 10.0]])
+    c = wrist_run_codes(pipe._run_edges(), *inside.T)
+    assert c[0] == c[1] != c[2]
 
 
 def test_the_glove_chain_bench_keeps_deciding_alike(monkeypatch: pytest.MonkeyPatch) -> None:

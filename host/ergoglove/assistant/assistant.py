@@ -83,7 +83,6 @@ from .causes import (
     Response,
     active_causes,
     active_causes_scalar,
-    active_wrist_causes,
     response,
     window_response,
     wrist_flexion_axis,
@@ -434,17 +433,16 @@ class Assistant:
         self._quiet = -math.inf  # the next frame says "executing"
         return d
 
-    def wrist_codes(self, flexion: npt.ArrayLike, sagittal_up: npt.ArrayLike
-                    ) -> npt.NDArray[np.int64]:
-        """What :meth:`update` reads of a column of wrist angles, as one code per
-        frame: its cause tests of causes 5 and 6 (active, and held within the
-        hysteresis), by causes.active_wrist_causes (active_causes' own columns for
-        them).  Frames whose codes and other inputs are equal are alike to it."""
-        fl = np.asarray(flexion, dtype=np.float64)
-        up = np.asarray(sagittal_up, dtype=np.float64)
-        act = active_wrist_causes(fl, up, self.config.window)
-        held = active_wrist_causes(fl, up, self._hold) if self.config.hysteresis_deg else act
-        return act[0] + 2 * act[1] + 4 * held[0] + 8 * held[1]
+    def wrist_edges(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Every constant :meth:`update` compares the wrist angles with (its cause tests
+        of causes 5 and 6: active, and held within the hysteresis; active_causes_scalar),
+        as edges on the flexion and on the deviation (``abs(sagittal_up) > T``, up =
+        -deviation: the edges -T and T): frames whose wrist angles lie on the same side
+        of, or at, each edge and whose other inputs are equal are alike to it."""
+        c = self.config
+        ths = (c.window, self._hold) if c.hysteresis_deg else (c.window,)
+        return (tuple(s * th.wrist_flexion_deg for th in ths for s in (-1.0, 1.0)),
+                tuple(s * th.wrist_deviation_deg for th in ths for s in (-1.0, 1.0)))
 
     def _response(self, cause: Cause, ca: CauseAngles, frame: ArmFrame | None = None
                   ) -> Response:

@@ -137,7 +137,7 @@ def active_causes(angles: CauseAngles, th: CauseThresholds) -> BoolArray:
 def active_wrist_causes(wrist_flexion: npt.ArrayLike, wrist_up: npt.ArrayLike,
                         th: CauseThresholds) -> tuple[BoolArray, BoolArray]:
     """Causes 5 and 6 of :func:`active_causes` (its last two columns) alone, for a
-    column of wrist angles (Assistant.wrist_codes)."""
+    column of wrist angles."""
     with np.errstate(invalid="ignore"):
         return (np.abs(wrist_flexion) > th.wrist_flexion_deg,
                 np.abs(wrist_up) > th.wrist_deviation_deg)

@@ -809,7 +809,8 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     """All that :func:`_score_frame` reads of the wrist angles (its wrist-implausible
     test, then steps 3 and 4's inputs): frames with equal keys and equal other inputs
     score the same, so a glove sample that changes none of them reuses the last score.
-    ``tests/host/test_hot_path.py`` holds the two together."""
+    ``tests/host/test_hot_path.py`` holds the two together; :meth:`StreamScorer.wrist_edges`
+    lists its constants."""
     if problems & _GLOVE_ABSENT:
         return (False,)  # the wrist is not read
     isf = _isfinite
@@ -819,23 +820,6 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     w_dev = abs(wd) > r.w_dev
     w_flex = 0.0 if abs(wf) <= r.w_neutral else wf
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
-
-
-def wrist_key_codes(wf: npt.NDArray[np.float64], wd: npt.NDArray[np.float64],
-                    wt: npt.NDArray[np.float64], r: _FrameRules) -> npt.NDArray[np.int64]:
-    """:func:`_wrist_key` of a column of wrist angles (a glove that is present), as
-    ints: equal codes for equal keys and only for them (``tests/host/
-    test_block_path.py`` holds the two together on the band edges, NaN, out of range).
-    The same comparisons on columns, RULA's step 3 by ``rula.wrist_score_array``."""
-    with np.errstate(invalid="ignore"):
-        implausible = ((wf < r.wf_lo) | (wf > r.wf_hi) | (wd < r.wd_lo) | (wd > r.wd_hi)
-                       | (np.abs(wt) > r.wt_abs)
-                       | ~(np.isfinite(wf) & np.isfinite(wd) & np.isfinite(wt)))
-        w_dev = np.abs(wd) > r.w_dev
-        w_flex = np.where(implausible | (np.abs(wf) <= r.w_neutral), 0.0, wf)
-        w_end = np.abs(wt) > r.w_end
-    step = rula.wrist_score_array(w_flex, w_dev)
-    return np.where(implausible, 0, 8 + 4 * step + 2 * w_dev + w_end)
 
 
 # What the scorer reads of a skeleton frame besides its joints: up, mirrored, and
@@ -858,8 +842,9 @@ class GloveColumns:
     """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
     (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
     ``ok``: False where push_glove would refuse the sample; ``arrays``: the wrist
-    angles and ``ok`` as the arrays they came from, for the column readers - wrist_keys,
-    Assistant.wrist_codes - which would otherwise turn the lists back into arrays)."""
+    angles and ``ok`` as the arrays they came from, for the column readers -
+    Pipeline.push_block's run codes - which would otherwise turn the lists back into
+    arrays)."""
 
     forearm: list[list[float]]
     flexion: list[float]
@@ -1027,13 +1012,17 @@ class StreamScorer:
         return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(), ok.tolist(),
                             (fl, de, tw, ok))
 
-    def wrist_keys(self, g: GloveColumns) -> npt.NDArray[np.int64]:
-        """One int per row of :meth:`prepare_glove_columns` standing for
-        :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
-        refused row): glove samples with equal codes and equal other inputs score the
-        same (Pipeline.push_block's runs)."""
-        fl, de, tw, ok = g.arrays
-        return np.where(ok, wrist_key_codes(fl, de, tw, self._rules), -1)
+    def wrist_edges(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """Every constant :func:`_wrist_key` compares the wrist angles with, per angle
+        (flexion, deviation, twist; ``abs(x) > T`` as the edges -T and T): angles on
+        the same side of, or at, each of these edges (and alike in being finite) have
+        the same key - Pipeline.push_block's run codes.  Flexion 0 (step 3's "neutral")
+        needs no edge: WristRulaConfig keeps the neutral band, which holds it, >= 0."""
+        r = self._rules
+        e = rula.WRIST_EDGE
+        return ((r.wf_lo, r.wf_hi, -r.w_neutral, r.w_neutral, -e, e),
+                (r.wd_lo, r.wd_hi, -r.w_dev, r.w_dev),
+                (-r.wt_abs, r.wt_abs, -r.w_end, r.w_end))
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
