@@ -196,9 +196,12 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     q *= 1.0 + rng.choice([0.0, 1e-9, 1e-3, 0.2], size=(5000, 2, 1))  # some off unit
     q[::301, 0, 1] = np.nan
-    uh, ok_h = sc.unit_rows(q[:, 0])
-    uf, ok_f = sc.unit_rows(q[:, 1])
-    fl, de, tw = sw.angles_many(uh, uf)
+    q[::401, 1] = 1e200  # finite, its squares overflow
+    q[::503, 0, 2] = -np.inf
+    with np.errstate(all="ignore"):  # the refused rows' NaN and inf (the caller's)
+        uh, ok_h = sc.unit_rows(q[:, 0])
+        uf, ok_f = sc.unit_rows(q[:, 1])
+        fl, de, tw = sw.angles_many(uh, uf)
     n_ok = 0
     for i in range(len(q)):
         for u, ok, qi in ((uh, ok_h, q[i, 0]), (uf, ok_f, q[i, 1])):
@@ -215,7 +218,8 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
             assert got == sw.angles(tuple(uh[i].tolist()), tuple(uf[i].tolist()))
     assert 0 < n_ok < len(q)
     # the clip's edge (|r21| past 1 by rounding) and NaN take the same branch both ways
-    for v in (1.0, 1.0 + 1e-16, 1.0000001, -1.0000001, float("nan"), 0.3):
+    for v in (1.0, 1.0 + 1e-16, 1.0000001, -1.0000001, float("nan"), 0.3, -1.0,
+              np.nextafter(-1.0, -2.0), float("inf"), float("-inf"), -0.0):
         assert sc._clip_unit_array(np.array([v])).tolist() == [sc._clip_unit(v)]
 
 

@@ -159,12 +159,14 @@ def unit_rows(q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
                                                    npt.NDArray[np.bool_]]:
     """:func:`unit_quaternion` of N quaternions (N, 4) at once: (normalised rows, which
     rows pass).  A row that fails is to be taken through ``unit_quaternion`` for its
-    error; the rows that pass equal it bit for bit (same operations, see ``_norm4``)."""
+    error; the rows that pass equal it bit for bit (same operations, see ``_norm4``).
+    NaN, infinite or zero rows warn unless called under ``np.errstate`` (the caller's:
+    one for all its kernels).  ``ok``: |n - 1| within the tolerance, which is _unit's
+    two tests at once - a NaN or infinite component, or an overflowing square, makes n
+    NaN or infinite and fails it."""
     w, x, y, z = q.T
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        n = _norm4(w, x, y, z, np.sqrt)
-        ok = np.isfinite(q).all(axis=1) & ~(np.abs(n - 1.0) > _UNIT_TOL)
-        return q / n[:, None], ok
+    n = _norm4(w, x, y, z, np.sqrt)
+    return q / n[:, None], np.abs(n - 1.0) <= _UNIT_TOL
 
 
 def qmul(a: Quat, b: Quat) -> Quat:
@@ -205,9 +207,10 @@ def _clip_unit(v: float) -> float:
 
 
 def _clip_unit_array(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """:func:`_clip_unit` elementwise (the same comparisons, NaN included)."""
-    v = np.where(v < 1.0, v, 1.0)
-    return np.where(v < -1.0, -1.0, v)
+    """:func:`_clip_unit` elementwise, the same values: fmin(v, 1) is v below 1, else 1,
+    and 1 for NaN as the comparison falls; fmax then -1 below -1 (np.where with
+    scalars cost 4x as much)."""
+    return np.fmax(np.fmin(v, 1.0), -1.0)
 
 
 # The Hamilton product p (x) q as _angles writes it out: component r is the sum, in

@@ -837,35 +837,66 @@ def skeleton_flags(skeleton: Skeleton) -> SkeletonFlags:
 GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
 
 
-@dataclass(frozen=True, slots=True)
 class GloveColumns:
-    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
-    (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
-    ``ok``: False where push_glove would refuse the sample; ``arrays``: the wrist
-    angles and ``ok`` as the arrays they came from, for the column readers -
-    Pipeline.push_block's run codes - which would otherwise turn the lists back into
-    arrays)."""
+    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as columns
+    (``arrays``: the wrist angles in degrees and ``ok``, False where push_glove would
+    refuse the sample, for the column readers - Pipeline.push_block's run codes; the
+    normalised forearm quaternions (N, 4) beside them).  As lists (``forearm``,
+    ``flexion``, ``deviation``, ``twist``, ``ok``: the same floats) when first asked
+    for: a 4 KiB read pushes ~1 sample in 14 through :meth:`row`, which reads the
+    arrays, and five ``tolist`` calls a read were a sixth of the glove kernels."""
 
-    forearm: list[list[float]]
-    flexion: list[float]
-    deviation: list[float]
-    twist: list[float]
-    ok: list[bool]
-    arrays: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
-                  npt.NDArray[np.float64], npt.NDArray[np.bool_]]
+    __slots__ = ("_forearm", "_lists", "arrays")
+
+    def __init__(self, forearm: npt.NDArray[np.float64], flexion: npt.NDArray[np.float64],
+                 deviation: npt.NDArray[np.float64], twist: npt.NDArray[np.float64],
+                 ok: npt.NDArray[np.bool_]) -> None:
+        self._forearm = forearm
+        self.arrays = (flexion, deviation, twist, ok)
+        self._lists: tuple[list[list[float]], list[float], list[float], list[float],
+                           list[bool]] | None = None
+
+    def _as_lists(self) -> tuple[list[list[float]], list[float], list[float], list[float],
+                                 list[bool]]:
+        if self._lists is None:
+            fl, de, tw, ok = self.arrays
+            self._lists = (self._forearm.tolist(), fl.tolist(), de.tolist(), tw.tolist(),
+                           ok.tolist())
+        return self._lists
+
+    @property
+    def forearm(self) -> list[list[float]]:
+        return self._as_lists()[0]
+
+    @property
+    def flexion(self) -> list[float]:
+        return self._as_lists()[1]
+
+    @property
+    def deviation(self) -> list[float]:
+        return self._as_lists()[2]
+
+    @property
+    def twist(self) -> list[float]:
+        return self._as_lists()[3]
+
+    @property
+    def ok(self) -> list[bool]:
+        return self._as_lists()[4]
 
     def row(self, i: int) -> GloveRow | None:
         """The i-th row of :meth:`StreamScorer.prepare_gloves` (the same floats)."""
-        if not self.ok[i]:
+        fl, de, tw, ok = self.arrays
+        if not ok[i]:
             return None
-        q = self.forearm[i]
-        return (q[0], q[1], q[2], q[3]), (self.flexion[i], self.deviation[i], self.twist[i])
+        w, x, y, z = self._forearm[i].tolist()
+        return (w, x, y, z), (fl.item(i), de.item(i), tw.item(i))
 
     def rows(self) -> list[GloveRow | None]:
-        return [((q[0], q[1], q[2], q[3]), a) if ok else None
-                for q, a, ok in zip(self.forearm, zip(self.flexion, self.deviation,
-                                                      self.twist, strict=True),
-                                    self.ok, strict=True)]
+        forearm, flexion, deviation, twist, ok = self._as_lists()
+        return [((q[0], q[1], q[2], q[3]), a) if k else None
+                for q, a, k in zip(forearm, zip(flexion, deviation, twist, strict=True), ok,
+                                   strict=True)]
 
 
 class StreamScorer:
@@ -1004,13 +1035,12 @@ class StreamScorer:
         if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
             raise ValueError(f"q_hand {qh.shape} and q_forearm {qf.shape}: expected (N, 4)")
         n = len(qh)  # both sensors' rows through one unit_rows (row by row: the same)
-        u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
-        uh, uf = u[:n], u[n:]
-        with np.errstate(invalid="ignore"):
+        # one errstate for both kernels (refused rows: NaN, a zero norm)
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
+            uh, uf = u[:n], u[n:]
             fl, de, tw = self._wrist.angles_many(uh, uf)
-        ok = ok_hf[:n] & ok_hf[n:]
-        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(), ok.tolist(),
-                            (fl, de, tw, ok))
+        return GloveColumns(uf, fl, de, tw, ok_hf[:n] & ok_hf[n:])
 
     def wrist_edges(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
         """Every constant :func:`_wrist_key` compares the wrist angles with, per angle
