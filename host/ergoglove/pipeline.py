@@ -586,8 +586,8 @@ class Pipeline:
         holding an IDENTIFY is prepared in two parts."""
         rows = cols.rows
         times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
-        valid = (((rows["hand_flags"] & _VALID) != 0)
-                 & ((rows["forearm_flags"] & _VALID) != 0))
+        valid = cols.valid if cols.valid is not None else (
+            ((rows["hand_flags"] & _VALID) != 0) & ((rows["forearm_flags"] & _VALID) != 0))
         prepared = (self.scorer.prepare_glove_columns(cols.hand_quat, cols.forearm_quat)
                     if len(rows) >= CHUNK_MIN_SAMPLES else None)
         return PreparedBlock(times.tolist(), valid.tolist(), prepared, cols, valid)
@@ -724,7 +724,9 @@ class Pipeline:
         sk_t = self.scorer._skeleton_t
         if sk_t is not None and j > s + 1:
             age = self.scorer._rules.skeleton_age
-            if not t_s - sk_t > age:  # _compose's test; it turns once, at most
+            # _compose's test; it turns once, at most, and not before j when it does not
+            # at j - 1 (x - sk_t rounds monotonically in x): no search then
+            if not t_s - sk_t > age and times[j - 1] - sk_t > age:
                 j = bisect.bisect_left(times, True, s + 1, j, key=lambda x: x - sk_t > age)
         return j
 

@@ -21,8 +21,9 @@ _DEV, _OFF = itemgetter(1), itemgetter(2)
 
 def run_starts(x: np.ndarray) -> list[int]:
     """Where each run of equal values of ``x`` starts (0 first; ``x`` not empty).
-    Without np.r_, whose indexing machinery cost more than the block's arithmetic."""
-    return [0, *(np.flatnonzero(x[1:] != x[:-1]) + 1).tolist()]
+    Without np.r_ or np.flatnonzero, whose Python layers cost more than the block's
+    arithmetic."""
+    return [0, *((x[1:] != x[:-1]).nonzero()[0] + 1).tolist()]
 
 
 @dataclass(frozen=True, slots=True)

@@ -74,6 +74,8 @@ class SampleColumns:
     host_time: float | np.ndarray  # the read's, or one per sample
     hand_quat: np.ndarray
     forearm_quat: np.ndarray
+    # both sensors VALID per row (add_block has each sensor's flags at hand), or None
+    valid: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.rows)
@@ -276,12 +278,12 @@ class SampleTracker:
         if not n:  # most reads of a few bytes: no numpy calls for nothing
             return SampleColumns(rows, _EMPTY_I, _EMPTY_I, _EMPTY_I, host_time, _EMPTY_Q,
                                  _EMPTY_Q)
-        seq = rows["seq"].astype(np.int64)
+        seq = rows["seq"]  # uint16: its differences wrap as _unwrap's % SEQ_MOD does
         t = rows["t_us"].astype(np.int64)
         # regular: seq + 1 and t_us forward, no wrap (the rows _unwrap only counts on)
         regular = np.empty(n, bool)
-        regular[1:] = (((seq[1:] - seq[:-1]) % SEQ_MOD == 1) & (t[1:] >= t[:-1])
-                       & (t[1:] - t[:-1] < T_MOD // 2))
+        dt = t[1:] - t[:-1]
+        regular[1:] = (seq[1:] - seq[:-1] == 1) & (dt >= 0) & (dt < T_MOD // 2)
         lt = self._last_t
         regular[0] = (lt is not None and (int(seq[0]) - self._last_seq) % SEQ_MOD == 1
                       and lt <= int(t[0]) < lt + T_MOD // 2)
@@ -291,8 +293,8 @@ class SampleTracker:
         hf = rows["hand_flags"]
         ff = rows["forearm_flags"]
         hv, fv = (hf & _VALID) != 0, (ff & _VALID) != 0
-        hr, fr = (hf & _RESET_SEEN) != 0, (ff & _RESET_SEEN) != 0
-        odd = np.flatnonzero(~regular).tolist()
+        hr, fr = hf & _RESET_SEEN, ff & _RESET_SEEN  # counted where not 0
+        odd = (~regular).nonzero()[0].tolist()  # the method: no flatnonzero wrapper
         seq_l = seq.tolist() if odd else None
         t_l = t.tolist() if odd else None
         bounds = [*odd, n] if odd and odd[0] == 0 else [0, *odd, n]
@@ -314,7 +316,7 @@ class SampleTracker:
             self._account_run(t_us, hv, fv, hr, fr, hosts, host_time, first, b)
         self.received += n
         cols = SampleColumns(rows, index, t_us, gap, host_time,
-                             rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE)
+                             rows["hand_quat"] * _SCALE, rows["forearm_quat"] * _SCALE, hv & fv)
         self._last_cols = cols
         return cols
 
@@ -329,7 +331,7 @@ class SampleTracker:
             self.clock.add_many(ts * 1e-6, np.full(b - a, host_time))
         else:
             hosts_r = hosts[a:b]
-            nh, nf = np.flatnonzero(h), np.flatnonzero(f)
+            nh, nf = h.nonzero()[0], f.nonzero()[0]
             hh = float(hosts_r[nh[-1]]) if nh.size else None
             fh = float(hosts_r[nf[-1]]) if nf.size else None
             self.clock.add_many(ts * 1e-6, hosts_r)
