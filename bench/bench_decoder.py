@@ -329,7 +329,7 @@ def session_chain(cs: list[bytes], setup: object, block: bool) -> int:
 
 
 GLOVE_STAGES = ("feed_block", "add_block", "prepare_block (glove clock, kernels)",
-                "run codes (wrist keys, assistant's wrist codes)",
+                "run codes (the wrist angles among the scorer's and assistant's edges)",
                 "push_block (pushes, runs, decisions)")
 
 

@@ -485,7 +485,7 @@ def _gentle(data: bytes) -> bytes:
 
 def test_push_block_wrist_causes_off_the_rula_bands(scored: Any) -> None:
     """The assistant's wrist window away from RULA's wrist bands (the score's key alone
-    does not tell its causes 5 and 6 apart: Assistant.wrist_codes does), with and
+    does not tell its causes 5 and 6 apart: Assistant.wrist_edges does), with and
     without hysteresis."""
     from ergoglove.assistant import AssistantConfig
     from ergoglove.assistant.causes import CauseThresholds
