@@ -223,6 +223,23 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
         assert sc._clip_unit_array(np.array([v])).tolist() == [sc._clip_unit(v)]
 
 
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_angles_many_equals_angles_on_either_arm(arm: str) -> None:
+    """ScalarWrist.angles_many against angles, row by row, on both arms (the arm's sign
+    on deviation and twist: no multiplication by it for the right arm, a negation's
+    bits for the left)."""
+    import dataclasses
+
+    cal, _ = rec_synth.calibration()
+    sw = sc.ScalarWrist(dataclasses.replace(cal.wrist_model(), arm=arm))
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(2000, 2, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    fl, de, tw = sw.angles_many(q[:, 0], q[:, 1])
+    got = list(zip(fl.tolist(), de.tolist(), tw.tolist(), strict=True))
+    assert got == [sw.angles(tuple(h), tuple(f)) for h, f in q.tolist()]
+
+
 def test_session_reads_take_the_chunk_path_with_the_same_outputs(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """Session.raw's per-sample branch, reads of 4 KiB (128 samples: the default

@@ -142,7 +142,7 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
 
 
 def _norm4(w: T, x: T, y: T, z: T, sqrt: Callable[[T], T]) -> T:
-    """|q| of floats or of columns (unit_rows): the same operations either way."""
+    """|q| of floats (unit_rows: the same operations on columns)."""
     return sqrt(w * w + x * x + y * y + z * z)  # type: ignore[operator]
 
 
@@ -164,8 +164,8 @@ def unit_rows(q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
     one for all its kernels).  ``ok``: |n - 1| within the tolerance, which is _unit's
     two tests at once - a NaN or infinite component, or an overflowing square, makes n
     NaN or infinite and fails it."""
-    w, x, y, z = q.T
-    n = _norm4(w, x, y, z, np.sqrt)
+    sq = q * q  # _norm4's four squares in one call, then its sum in its order
+    n = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2] + sq[:, 3])
     return q / n[:, None], np.abs(n - 1.0) <= _UNIT_TOL
 
 
@@ -313,8 +313,10 @@ class ScalarWrist:
         two_s = 2 * (p[4:7] + p[7:10])  # r21, then 1 - these: r11, r22
         sb = _clip_unit_array(two_s[0])
         fl_tw = np.degrees(np.arctan2(-two_d, 1 - two_s[1:3]))  # (-r01, r11), (-r20, r22)
-        s = self._s
-        return fl_tw[0], s * np.degrees(np.arcsin(sb)), s * fl_tw[1]
+        dev = np.degrees(np.arcsin(sb))
+        if self._s > 0:  # the right arm: 1 * x is x, bit for bit (no call for it)
+            return fl_tw[0], dev, fl_tw[1]
+        return fl_tw[0], -1 * dev, -1 * fl_tw[1]
 
     def _angles(self, fw: T, fx: T, fy: T, fz: T, hw: T, hx: T, hy: T, hz: T,
                 atan2: Callable[[T, T], T], asin: Callable[[T], T],
