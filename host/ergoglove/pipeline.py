@@ -231,40 +231,81 @@ class GloveClock:
              ) -> npt.NDArray[np.float64]:
         """``[self(d, h) for d, h in zip(device_s, host_s)]`` as an array, the same bits.
         The estimate can change only when a sample opens a new bin (with more than two
-        bins the fit leaves the filling bin out), so per bin the first sample goes
-        through ``__call__`` and the rest share its estimate: ClockEstimator.add_many,
-        ClockEstimate.device_to_host on the column (the same operations in the same
-        order), the forced increase written out only where it acts.  While the fit has
-        two bins or fewer, or where device time goes back, every sample takes
-        ``__call__``."""
+        bins the fit leaves the filling bin out), so per bin only the first sample's
+        pair goes to the estimator as ``__call__`` gives it (``ClockEstimator.add``,
+        the refit) and the rest's through add_many's own step (``add_min``); the
+        samples share their bin's fit, and all the read's times are
+        ClockEstimate.device_to_host's arithmetic on the column at once (each bin's
+        fit repeated over its samples: the same operations in the same order), the
+        forced increase written out only where it acts.  While the fit has two bins
+        or fewer (its first bins, or after a gap longer than the window), or where
+        device time goes back, the samples take ``__call__``."""
         n = len(device_s)
         out = np.empty(n)
         if not n:
             return out
+        call = self.__call__
+        if (device_s[1:] < device_s[:-1]).any():  # back inside the read (a restart)
+            for j, (d, h) in enumerate(zip(device_s.tolist(), host_s.tolist(), strict=True)):
+                out[j] = call(d, h)
+            return out
         est = self._est
         idx = np.floor_divide(device_s, est.bin_s)
         starts = run_starts(idx)
-        back = (np.flatnonzero(device_s[1:] < device_s[:-1]) + 1).tolist()  # back at k
-        off = host_s - device_s
-        call = self.__call__
-        for a, b in zip(starts, [*starts[1:], n], strict=True):
+        ends = [*starts[1:], n]
+        bins = est._bins
+        for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            # the first sample through __call__ (a restart the caller did not report
+            # resets the estimator there); the rest too until the fit has settled
             out[a] = call(float(device_s[a]), float(host_s[a]))
-            if b - a == 1:
-                continue
-            dev = device_s[a + 1: b]
-            fit = est.estimate()
-            k = bisect.bisect_right(back, a)
-            if len(est._bins) <= 2 or fit is None or (k < len(back) and back[k] < b):
-                for j in range(a + 1, b):
-                    out[j] = call(float(device_s[j]), float(host_s[j]))
-                continue
-            est.add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
-            t = fit.device_to_host(dev)  # type: ignore[arg-type]
+            if len(bins) > 2:
+                m = self._many_fitted(device_s, host_s, idx, out, starts[k:], ends[k:])
+                if m < len(starts) - k:  # a gap emptied the window: as from the start
+                    c = starts[k + m]
+                    out[c:] = self.many(device_s[c:], host_s[c:])
+                return out
+            for j in range(a + 1, b):
+                out[j] = call(float(device_s[j]), float(host_s[j]))
+        return out
+
+    def _many_fitted(self, device_s: npt.NDArray[np.float64],
+                     host_s: npt.NDArray[np.float64], idx: npt.NDArray[np.float64],
+                     out: npt.NDArray[np.float64], starts: list[int], ends: list[int]
+                     ) -> int:
+        """many's bins ``starts``/``ends`` (device time going forward), the fit settled
+        at the first one's first sample (already mapped): their other samples into
+        ``out``.  Returns how many bins it mapped: it stops before a bin whose first
+        sample would leave the fit two bins or fewer (a gap longer than the window)."""
+        est = self._est
+        add, estimate, add_min, bins = est.add, est.estimate, est.add_min, est._bins
+        horizon = est.window_s / est.bin_s  # ClockEstimator.add's, the bins it keeps
+        off = host_s - device_s
+        fits: list[tuple[float, float, float]] = []
+        for m, (a, b) in enumerate(zip(starts, ends, strict=True)):
+            if m:  # __call__'s steps on the estimator for a bin's first sample
+                ia = float(idx[a])
+                if ia != bins[-1][0] and bins[-2][0] < ia - horizon:
+                    break  # it would keep this bin and one other at most
+                add(float(device_s[a]), float(host_s[a]))
+            fit = estimate()
+            assert fit is not None
+            fits.append((fit.offset_s, fit.ref_device_s, fit.drift_ppm))
+            if b - a > 1:
+                add_min(device_s, host_s, off, a + 1, b)  # one bin: add_many's own step
+        else:
+            m = len(starts)
+        a, b = starts[0] + 1, ends[m - 1]
+        lengths = np.subtract(ends[:m], starts[:m])
+        lengths[0] -= 1
+        if a < b:
+            o, r, d = np.repeat(np.array(fits).T, lengths, axis=1)
+            dev = device_s[a:b]
+            t = dev + o + (dev - r) * d * 1e-6  # ClockEstimate.device_to_host
             last = self._last
             assert last is not None
-            # a linear map of increasing times: only t[0] can fall back, the rest only
-            # by rounding near a -1e6 ppm drift; t[1:] <= t[:-1] wherever diff(t) <= 0
-            # (no np.diff call per bin), and the loop, __call__'s own rule, decides
+            # a linear map of increasing times per bin: only a bin's first time can
+            # fall back, the rest only by rounding near a -1e6 ppm drift; t[1:] <=
+            # t[:-1] wherever diff(t) <= 0, and the loop, __call__'s own rule, decides
             if t[0] <= last or bool((t[1:] <= t[:-1]).any()):
                 step = self.min_step_s
                 tl = t.tolist()
@@ -273,10 +314,10 @@ class GloveClock:
                         tj = last + step
                     tl[j] = last = tj
                 t = np.array(tl)
-            out[a + 1: b] = t
+            out[a:b] = t
             self._last = float(t[-1])
             self._last_device = float(dev[-1])
-        return out
+        return m
 
     def __call__(self, device_s: float, host_s: float) -> float:
         if self._last_device is not None and device_s < self._last_device:
@@ -408,6 +449,21 @@ def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
     return frozen_replace(like, frame=r if like.frame.arm == "right" else left, both=nb)
 
 
+def wrist_run_codes(edges: Sequence[npt.NDArray[np.float64]],
+                    flexion: npt.NDArray[np.float64], deviation: npt.NDArray[np.float64],
+                    twist: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+    """One int per sample for where its wrist angles lie among ``edges`` (sorted, one
+    array per angle: Pipeline._run_edges): equal ints exactly where each angle is
+    alike - below, at or above - to every edge of its own (NaN past them all).  A
+    searchsorted each side per angle, for the ~40 numpy calls of the tests written
+    out on the columns."""
+    ef, ed, et = edges
+    cf = ef.searchsorted(flexion) + ef.searchsorted(flexion, "right")
+    cd = ed.searchsorted(deviation) + ed.searchsorted(deviation, "right")
+    ct = et.searchsorted(twist) + et.searchsorted(twist, "right")
+    return cf + (2 * len(ef) + 1) * (cd + (2 * len(ed) + 1) * ct)
+
+
 class Pipeline:
     """Glove + skeleton -> :class:`Step` (ArmFrame and Decision or None).
 
@@ -448,6 +504,8 @@ class Pipeline:
         # push_block's last sample pushed at the end of a block (its step, run code,
         # time and the counters then), for the next block's first run
         self._tail: tuple[Step, int, float, tuple[int, ...]] | None = None
+        # push_block's run codes' edges per wrist angle (_run_edges), at first use
+        self._edges: tuple[npt.NDArray[np.float64], ...] | None = None
 
     @classmethod
     def from_config(cls, calibration: PersonCalibration, config: PipelineConfig) -> Pipeline:
@@ -528,8 +586,8 @@ class Pipeline:
         holding an IDENTIFY is prepared in two parts."""
         rows = cols.rows
         times = self.glove_clock.many(cols.t_us * 1e-6, cols.host_times())
-        valid = (((rows["hand_flags"] & _VALID) != 0)
-                 & ((rows["forearm_flags"] & _VALID) != 0))
+        valid = cols.valid if cols.valid is not None else (
+            ((rows["hand_flags"] & _VALID) != 0) & ((rows["forearm_flags"] & _VALID) != 0))
         prepared = (self.scorer.prepare_glove_columns(cols.hand_quat, cols.forearm_quat)
                     if len(rows) >= CHUNK_MIN_SAMPLES else None)
         return PreparedBlock(times.tolist(), valid.tolist(), prepared, cols, valid)
@@ -616,19 +674,34 @@ class Pipeline:
         return (c.glove, c.invalid_glove, c.rejected, c.skeleton)
 
     def _block_codes(self, block: PreparedBlock) -> tuple[list[int], list[int]] | None:
-        """(code per sample, where the codes change) for push_block's runs."""
+        """(code per sample, where the codes change) for push_block's runs: per wrist
+        angle, where it lies among the edges the scorer's wrist key and the assistant
+        compare it with (:meth:`_run_edges`), -1 where a sample is not scored.  Equal
+        codes, equal comparisons: the same key and the same wrist causes."""
         g = block.glove
         if g is None:
             return None
         if not block._codes:
-            wk = self.scorer.wrist_keys(g)
-            fl, de, _, _ = g.arrays
-            ac = self.assistant.wrist_codes(fl, np.negative(de))
+            fl, de, tw, ok = g.arrays
+            code = wrist_run_codes(self._edges if self._edges is not None
+                                   else self._run_edges(), fl, de, tw)
             valid = block.valid_array if block.valid_array is not None else block.valid
-            arr = np.where((wk >= 0) & valid, wk * 16 + ac, -1)
-            breaks = (np.flatnonzero(arr[1:] != arr[:-1]) + 1).tolist()
+            arr = np.where(ok & valid, code, -1)
+            breaks = ((arr[1:] != arr[:-1]).nonzero()[0] + 1).tolist()
             block._codes.append((arr.tolist(), breaks))
         return block._codes[0]
+
+    def _run_edges(self) -> tuple[npt.NDArray[np.float64], ...]:
+        """The edges of the run codes per wrist angle (flexion, deviation, twist): the
+        scorer's (StreamScorer.wrist_edges, both arms' rules are the config's) and the
+        assistant's (Assistant.wrist_edges), and +-inf, which sets the infinite
+        angles apart from the finite beyond every edge (NaN sorts past +inf)."""
+        sf, sd, st = self.scorer.wrist_edges()
+        af, ad = self.assistant.wrist_edges()
+        inf = (-math.inf, math.inf)
+        self._edges = (np.unique([*sf, *af, *inf]), np.unique([*sd, *ad, *inf]),
+                       np.unique([*st, *inf]))
+        return self._edges
 
     def _alike_end(self, block: PreparedBlock, codes: tuple[list[int], list[int]],
                    s: int, end: int, code_s: int, t_s: float) -> int:
@@ -651,7 +724,9 @@ class Pipeline:
         sk_t = self.scorer._skeleton_t
         if sk_t is not None and j > s + 1:
             age = self.scorer._rules.skeleton_age
-            if not t_s - sk_t > age:  # _compose's test; it turns once, at most
+            # _compose's test; it turns once, at most, and not before j when it does not
+            # at j - 1 (x - sk_t rounds monotonically in x): no search then
+            if not t_s - sk_t > age and times[j - 1] - sk_t > age:
                 j = bisect.bisect_left(times, True, s + 1, j, key=lambda x: x - sk_t > age)
         return j
 
@@ -721,4 +796,4 @@ class Pipeline:
 
 __all__ = ["CHUNK_MIN_SAMPLES", "BlockSteps", "GloveClock", "Pipeline", "PipelineConfig",
            "PipelineCounters", "PreparedBlock", "PreparedSamples", "Step",
-           "config_to_json", "dataclass_from_json"]
+           "config_to_json", "dataclass_from_json", "wrist_run_codes"]

@@ -196,9 +196,12 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     q *= 1.0 + rng.choice([0.0, 1e-9, 1e-3, 0.2], size=(5000, 2, 1))  # some off unit
     q[::301, 0, 1] = np.nan
-    uh, ok_h = sc.unit_rows(q[:, 0])
-    uf, ok_f = sc.unit_rows(q[:, 1])
-    fl, de, tw = sw.angles_many(uh, uf)
+    q[::401, 1] = 1e200  # finite, its squares overflow
+    q[::503, 0, 2] = -np.inf
+    with np.errstate(all="ignore"):  # the refused rows' NaN and inf (the caller's)
+        uh, ok_h = sc.unit_rows(q[:, 0])
+        uf, ok_f = sc.unit_rows(q[:, 1])
+        fl, de, tw = sw.angles_many(uh, uf)
     n_ok = 0
     for i in range(len(q)):
         for u, ok, qi in ((uh, ok_h, q[i, 0]), (uf, ok_f, q[i, 1])):
@@ -215,8 +218,26 @@ def test_wrist_and_unit_kernels_on_columns_equal_floats() -> None:
             assert got == sw.angles(tuple(uh[i].tolist()), tuple(uf[i].tolist()))
     assert 0 < n_ok < len(q)
     # the clip's edge (|r21| past 1 by rounding) and NaN take the same branch both ways
-    for v in (1.0, 1.0 + 1e-16, 1.0000001, -1.0000001, float("nan"), 0.3):
+    for v in (1.0, 1.0 + 1e-16, 1.0000001, -1.0000001, float("nan"), 0.3, -1.0,
+              np.nextafter(-1.0, -2.0), float("inf"), float("-inf"), -0.0):
         assert sc._clip_unit_array(np.array([v])).tolist() == [sc._clip_unit(v)]
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_angles_many_equals_angles_on_either_arm(arm: str) -> None:
+    """ScalarWrist.angles_many against angles, row by row, on both arms (the arm's sign
+    on deviation and twist: no multiplication by it for the right arm, a negation's
+    bits for the left)."""
+    import dataclasses
+
+    cal, _ = rec_synth.calibration()
+    sw = sc.ScalarWrist(dataclasses.replace(cal.wrist_model(), arm=arm))
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=(2000, 2, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    fl, de, tw = sw.angles_many(q[:, 0], q[:, 1])
+    got = list(zip(fl.tolist(), de.tolist(), tw.tolist(), strict=True))
+    assert got == [sw.angles(tuple(h), tuple(f)) for h, f in q.tolist()]
 
 
 def test_session_reads_take_the_chunk_path_with_the_same_outputs(

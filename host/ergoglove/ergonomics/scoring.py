@@ -810,7 +810,8 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     """All that :func:`_score_frame` reads of the wrist angles (its wrist-implausible
     test, then steps 3 and 4's inputs): frames with equal keys and equal other inputs
     score the same, so a glove sample that changes none of them reuses the last score.
-    ``tests/host/test_hot_path.py`` holds the two together."""
+    ``tests/host/test_hot_path.py`` holds the two together; :meth:`StreamScorer.wrist_edges`
+    lists its constants."""
     if problems & _GLOVE_ABSENT:
         return (False,)  # the wrist is not read
     isf = _isfinite
@@ -820,23 +821,6 @@ def _wrist_key(wf: float, wd: float, wt: float, r: _FrameRules, problems: int
     w_dev = abs(wd) > r.w_dev
     w_flex = 0.0 if abs(wf) <= r.w_neutral else wf
     return (False, rula.wrist_unchecked(w_flex, w_dev), w_dev, abs(wt) > r.w_end)
-
-
-def wrist_key_codes(wf: npt.NDArray[np.float64], wd: npt.NDArray[np.float64],
-                    wt: npt.NDArray[np.float64], r: _FrameRules) -> npt.NDArray[np.int64]:
-    """:func:`_wrist_key` of a column of wrist angles (a glove that is present), as
-    ints: equal codes for equal keys and only for them (``tests/host/
-    test_block_path.py`` holds the two together on the band edges, NaN, out of range).
-    The same comparisons on columns, RULA's step 3 by ``rula.wrist_score_array``."""
-    with np.errstate(invalid="ignore"):
-        implausible = ((wf < r.wf_lo) | (wf > r.wf_hi) | (wd < r.wd_lo) | (wd > r.wd_hi)
-                       | (np.abs(wt) > r.wt_abs)
-                       | ~(np.isfinite(wf) & np.isfinite(wd) & np.isfinite(wt)))
-        w_dev = np.abs(wd) > r.w_dev
-        w_flex = np.where(implausible | (np.abs(wf) <= r.w_neutral), 0.0, wf)
-        w_end = np.abs(wt) > r.w_end
-    step = rula.wrist_score_array(w_flex, w_dev)
-    return np.where(implausible, 0, 8 + 4 * step + 2 * w_dev + w_end)
 
 
 # What the scorer reads of a skeleton frame besides its joints: up, mirrored, and
@@ -854,34 +838,66 @@ def skeleton_flags(skeleton: Skeleton) -> SkeletonFlags:
 GloveRow = tuple[tuple[float, float, float, float], tuple[float, float, float]]
 
 
-@dataclass(frozen=True, slots=True)
 class GloveColumns:
-    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as lists
-    (``forearm``: the normalised forearm quaternions; the wrist angles in degrees;
-    ``ok``: False where push_glove would refuse the sample; ``arrays``: the wrist
-    angles and ``ok`` as the arrays they came from, for the column readers - wrist_keys,
-    Assistant.wrist_codes - which would otherwise turn the lists back into arrays)."""
+    """:meth:`StreamScorer.prepare_glove_columns`: a block's glove rows as columns
+    (``arrays``: the wrist angles in degrees and ``ok``, False where push_glove would
+    refuse the sample, for the column readers - Pipeline.push_block's run codes; the
+    normalised forearm quaternions (N, 4) beside them).  As lists (``forearm``,
+    ``flexion``, ``deviation``, ``twist``, ``ok``: the same floats) when first asked
+    for: a 4 KiB read pushes ~1 sample in 14 through :meth:`row`, which reads the
+    arrays, and five ``tolist`` calls a read were a sixth of the glove kernels."""
 
-    forearm: list[list[float]]
-    flexion: list[float]
-    deviation: list[float]
-    twist: list[float]
-    ok: list[bool]
-    arrays: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
-                  npt.NDArray[np.float64], npt.NDArray[np.bool_]]
+    __slots__ = ("_forearm", "_lists", "arrays")
+
+    def __init__(self, forearm: npt.NDArray[np.float64], flexion: npt.NDArray[np.float64],
+                 deviation: npt.NDArray[np.float64], twist: npt.NDArray[np.float64],
+                 ok: npt.NDArray[np.bool_]) -> None:
+        self._forearm = forearm
+        self.arrays = (flexion, deviation, twist, ok)
+        self._lists: tuple[list[list[float]], list[float], list[float], list[float],
+                           list[bool]] | None = None
+
+    def _as_lists(self) -> tuple[list[list[float]], list[float], list[float], list[float],
+                                 list[bool]]:
+        if self._lists is None:
+            fl, de, tw, ok = self.arrays
+            self._lists = (self._forearm.tolist(), fl.tolist(), de.tolist(), tw.tolist(),
+                           ok.tolist())
+        return self._lists
+
+    @property
+    def forearm(self) -> list[list[float]]:
+        return self._as_lists()[0]
+
+    @property
+    def flexion(self) -> list[float]:
+        return self._as_lists()[1]
+
+    @property
+    def deviation(self) -> list[float]:
+        return self._as_lists()[2]
+
+    @property
+    def twist(self) -> list[float]:
+        return self._as_lists()[3]
+
+    @property
+    def ok(self) -> list[bool]:
+        return self._as_lists()[4]
 
     def row(self, i: int) -> GloveRow | None:
         """The i-th row of :meth:`StreamScorer.prepare_gloves` (the same floats)."""
-        if not self.ok[i]:
+        fl, de, tw, ok = self.arrays
+        if not ok[i]:
             return None
-        q = self.forearm[i]
-        return (q[0], q[1], q[2], q[3]), (self.flexion[i], self.deviation[i], self.twist[i])
+        w, x, y, z = self._forearm[i].tolist()
+        return (w, x, y, z), (fl.item(i), de.item(i), tw.item(i))
 
     def rows(self) -> list[GloveRow | None]:
-        return [((q[0], q[1], q[2], q[3]), a) if ok else None
-                for q, a, ok in zip(self.forearm, zip(self.flexion, self.deviation,
-                                                      self.twist, strict=True),
-                                    self.ok, strict=True)]
+        forearm, flexion, deviation, twist, ok = self._as_lists()
+        return [((q[0], q[1], q[2], q[3]), a) if k else None
+                for q, a, k in zip(forearm, zip(flexion, deviation, twist, strict=True), ok,
+                                   strict=True)]
 
 
 class StreamScorer:
@@ -1020,21 +1036,24 @@ class StreamScorer:
         if qh.ndim != 2 or qh.shape[1:] != (4,) or qf.shape != qh.shape:
             raise ValueError(f"q_hand {qh.shape} and q_forearm {qf.shape}: expected (N, 4)")
         n = len(qh)  # both sensors' rows through one unit_rows (row by row: the same)
-        u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
-        uh, uf = u[:n], u[n:]
-        with np.errstate(invalid="ignore"):
+        # one errstate for both kernels (refused rows: NaN, a zero norm)
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            u, ok_hf = sc.unit_rows(np.concatenate((qh, qf)))
+            uh, uf = u[:n], u[n:]
             fl, de, tw = self._wrist.angles_many(uh, uf)
-        ok = ok_hf[:n] & ok_hf[n:]
-        return GloveColumns(uf.tolist(), fl.tolist(), de.tolist(), tw.tolist(), ok.tolist(),
-                            (fl, de, tw, ok))
+        return GloveColumns(uf, fl, de, tw, ok_hf[:n] & ok_hf[n:])
 
-    def wrist_keys(self, g: GloveColumns) -> npt.NDArray[np.int64]:
-        """One int per row of :meth:`prepare_glove_columns` standing for
-        :func:`_wrist_key` of its wrist angles (:func:`wrist_key_codes`; -1 for a
-        refused row): glove samples with equal codes and equal other inputs score the
-        same (Pipeline.push_block's runs)."""
-        fl, de, tw, ok = g.arrays
-        return np.where(ok, wrist_key_codes(fl, de, tw, self._rules), -1)
+    def wrist_edges(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """Every constant :func:`_wrist_key` compares the wrist angles with, per angle
+        (flexion, deviation, twist; ``abs(x) > T`` as the edges -T and T): angles on
+        the same side of, or at, each of these edges (and alike in being finite) have
+        the same key - Pipeline.push_block's run codes.  Flexion 0 (step 3's "neutral")
+        needs no edge: WristRulaConfig keeps the neutral band, which holds it, >= 0."""
+        r = self._rules
+        e = rula.WRIST_EDGE
+        return ((r.wf_lo, r.wf_hi, -r.w_neutral, r.w_neutral, -e, e),
+                (r.wd_lo, r.wd_hi, -r.w_dev, r.w_dev),
+                (-r.wt_abs, r.wt_abs, -r.w_end, r.w_end))
 
     def push_glove_prepared(self, t: float, row: GloveRow | None, q_hand: npt.ArrayLike,
                             q_forearm: npt.ArrayLike) -> ArmFrame:
