@@ -90,11 +90,24 @@ def copy_tree(dst: Path) -> None:
         shutil.copy2(src, out)
 
 
+# The venv's editable install (scikit-build-core) puts a finder in front of sys.path that
+# maps ``ergoglove`` to the checkout it was installed from, so PYTHONPATH alone imported the
+# unmutated package (check_imports_copy caught it on a fresh venv). This sitecustomize, first
+# on the copy's PYTHONPATH, drops that finder in every process the tests start.
+SITECUSTOMIZE = """import sys
+sys.meta_path[:] = [f for f in sys.meta_path
+                    if type(f).__name__ != "ScikitBuildRedirectingFinder"]
+"""
+
+
 class Runner:
-    def __init__(self, tree: Path) -> None:
+    def __init__(self, tree: Path, site: Path) -> None:
         self.tree = tree
         self.build = tree / "build" / "mutants"
-        self.env = dict(os.environ, PYTHONPATH=str(tree / "host"), PYTHONDONTWRITEBYTECODE="1")
+        site.mkdir(parents=True, exist_ok=True)
+        (site / "sitecustomize.py").write_text(SITECUSTOMIZE)
+        self.env = dict(os.environ, PYTHONPATH=os.pathsep.join((str(site), str(tree / "host"))),
+                        PYTHONDONTWRITEBYTECODE="1")
         self.configured = False
 
     def _c(self, exe: str) -> bool:
@@ -130,11 +143,12 @@ def run(mutants: tuple[Mutant, ...], keep: bool) -> list[tuple[Mutant, bool, flo
     tmp = Path(tempfile.mkdtemp(prefix="ergoglove-mutants-"))
     results: list[tuple[Mutant, bool, float]] = []
     try:
-        copy_tree(tmp)
-        r = Runner(tmp)
+        tree = tmp / "tree"
+        copy_tree(tree)
+        r = Runner(tree, tmp / "site")
         r.check_imports_copy()
         for m in mutants:  # each mutation must apply to today's code, exactly once
-            n = (tmp / m.path).read_text().count(m.old)
+            n = (tree / m.path).read_text().count(m.old)
             if n != 1:
                 raise SystemExit(f"mutants: {m.name}: the text to mutate occurs {n} times "
                                  f"in {m.path} (update the mutant)")
@@ -143,7 +157,7 @@ def run(mutants: tuple[Mutant, ...], keep: bool) -> list[tuple[Mutant, bool, flo
             if not r.passes(s):
                 raise SystemExit(f"mutants: the unmutated tree fails {' '.join(s)}")
         for m in mutants:
-            f = tmp / m.path
+            f = tree / m.path
             original = f.read_text()
             f.write_text(original.replace(m.old, m.new))
             t0 = time.monotonic()
