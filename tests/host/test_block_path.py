@@ -174,14 +174,26 @@ def test_clock_add_many_is_add_in_order() -> None:
     assert a.estimate() == b.estimate()
 
 
+def _clock_one_by_one_and_by_reads(dev: np.ndarray, host: np.ndarray, per_read: int
+                                   ) -> tuple[Any, Any, list[float]]:
+    """A GloveClock called per sample and one given the reads through ``many``: the
+    same times (asserted), both clocks and the times returned for more checks."""
+    from ergoglove.pipeline import GloveClock
+
+    one, many = GloveClock(), GloveClock()
+    ref = [one(d, h) for d, h in zip(dev.tolist(), host.tolist(), strict=True)]
+    got: list[float] = []
+    for lo in range(0, len(dev), per_read):
+        got += many.many(dev[lo: lo + per_read], host[lo: lo + per_read]).tolist()
+    assert got == ref
+    return one, many, ref
+
 
 @pytest.mark.parametrize("per_read", [1, 3, 40, 700])
 def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
     """GloveClock.many over a read's samples gives the bits of calling it per sample:
     reads of one host time, USB-like jitter, drift, device restarts (time back, by 35 s
     and by 5 ms), times the forced increase moves (host time back)."""
-    from ergoglove.pipeline import GloveClock
-
     rng = np.random.default_rng(per_read)
     n = 6000
     dev = (np.arange(n) * 10_000 + 3_000_000) * 1e-6
@@ -195,12 +207,7 @@ def test_glove_clock_many_is_one_by_one(per_read: int) -> None:
     reads = np.arange(n) // per_read
     host = np.maximum.reduceat(host, np.r_[0, np.flatnonzero(np.diff(reads)) + 1])[reads]
     host[2000:2100] -= 0.5  # the host's stamps step back: the forced increase acts
-    one, many = GloveClock(), GloveClock()
-    ref = [one(d, h) for d, h in zip(dev.tolist(), host.tolist(), strict=True)]
-    got: list[float] = []
-    for lo in range(0, n, per_read):
-        got += many.many(dev[lo: lo + per_read], host[lo: lo + per_read]).tolist()
-    assert got == ref
+    one, many, ref = _clock_one_by_one_and_by_reads(dev, host, per_read)
     forced = np.diff(ref) < 2e-6
     assert 0 < forced.sum() < n  # the forced increase acts, not everywhere
     assert (one._last, one._last_device) == (many._last, many._last_device)
@@ -211,8 +218,6 @@ def test_glove_clock_many_over_gaps_is_one_by_one(per_read: int) -> None:
     """GloveClock.many across device-time gaps forward, no restart: one longer than the
     fit's window (the estimator keeps one bin or two after it: the fit starts over
     inside a read), one just inside it, and one of a few bins."""
-    from ergoglove.pipeline import GloveClock
-
     rng = np.random.default_rng(per_read + 7)
     n = 8000
     dev = (np.arange(n) * 10_000 + 1_000_000) * 1e-6
@@ -220,12 +225,7 @@ def test_glove_clock_many_over_gaps_is_one_by_one(per_read: int) -> None:
     dev[4100:] += 29.7  # inside it
     dev[6003:] += 1.3
     host = dev * (1 - 25e-6) + 7.0 + rng.exponential(0.002, n)
-    one, many = GloveClock(), GloveClock()
-    ref = [one(d, h) for d, h in zip(dev.tolist(), host.tolist(), strict=True)]
-    got: list[float] = []
-    for lo in range(0, n, per_read):
-        got += many.many(dev[lo: lo + per_read], host[lo: lo + per_read]).tolist()
-    assert got == ref
+    one, many, ref = _clock_one_by_one_and_by_reads(dev, host, per_read)
     assert (one._last, one._last_device) == (many._last, many._last_device)
     assert [list(b) for b in one._est._bins] == [list(b) for b in many._est._bins]
 
