@@ -6,19 +6,16 @@ stream turn stale."""
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
+from pathlib import Path
 
-from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message
 from ergoglove.stream import GloveStream
 from ergoglove.transport import HandedTransport
 
-OK = SampleSensor((16384, 0, 0, 0), 0xFF, Flag.VALID)
-OFF = SampleSensor((16384, 0, 0, 0), 0xFF, 0)  # not VALID
-
-
-def frame(i: int, forearm: SampleSensor = OK) -> bytes:
-    return encode_message(Sample(i, i * 10_000, (OK, forearm)))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_read_thread_path import OFF, frame  # noqa: E402 - the read thread's own frames
 
 
 def test_watch_wait_is_the_first_time_a_fresh_stream_could_turn_stale() -> None:
