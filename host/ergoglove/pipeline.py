@@ -436,7 +436,7 @@ def _alike_step(like: Step, t: float, g: GloveColumns, i: int) -> Step:
 
     def glove_arm(f: ArmFrame) -> ArmFrame:
         return frozen_replace(f, t=t, glove_time=t, wrist=WristAngles(
-            np.asarray(g.flexion[i]), np.asarray(g.deviation[i]), np.asarray(g.twist[i])),
+            g.flexion[i], g.deviation[i], g.twist[i]),
             forearm_quaternion=(q[0], q[1], q[2], q[3]))
 
     both = like.both

@@ -90,7 +90,7 @@ def _assert_frames_equal(a: ArmFrame, b: ArmFrame) -> None:
                                [b.angles[k] for k in b.angles], rtol=0, atol=1e-9)
     for f in ("flexion", "deviation", "twist"):
         x, y = getattr(a.wrist, f), getattr(b.wrist, f)
-        assert isinstance(x, np.ndarray) and x.shape == () and x.dtype == np.float64
+        assert type(x) is float and type(y) is float, (f, type(x), type(y))  # as angles
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
     np.testing.assert_allclose([a.upper_arm_length_error, a.lower_arm_length_error],
                                [b.upper_arm_length_error, b.lower_arm_length_error],

@@ -406,7 +406,10 @@ class ArmFrame:
 
     angles: calibrated skeleton angles (``ANGLE_NAMES``) plus the measured segment
         lengths "upper_arm_length", "lower_arm_length" (m); NaN when unavailable.
-    wrist: calibrated wrist angles (ISB signs, see ``wrist.py``).
+    wrist: calibrated wrist angles (ISB signs, see ``wrist.py``), Python floats as
+        ``angles`` (NaN without the glove): a frame is one instant, and three 0-d
+        arrays per glove sample were the costliest part of the stream's decision path
+        run cold (issue 18).
     scores: all worksheet steps; 0 where not scored (see ``problems``).
     """
 
@@ -596,7 +599,7 @@ class ReferenceStreamScorer:
             glove_time=None if self._glove is None else self._glove[0],
             angles=MappingProxyType({k: float(v) for k, v in ang.as_dict().items()
                                      if k != "sagittal_defined"}),
-            wrist=WristAngles(*(np.asarray(float(x)) for x in
+            wrist=WristAngles(*(float(x) for x in
                                 (wrist.flexion, wrist.deviation, wrist.twist))),
             scores=scores.frame(),
             problems=Problem(int(problems)),
@@ -672,9 +675,7 @@ _NAN = math.nan
 _NAN_ANGLE_VALUES = [_NAN] * len(sc.ARM_ANGLE_FIELDS)
 _NAN_ANGLES_PROXY = MappingProxyType(dict.fromkeys(sc.ARM_ANGLE_FIELDS, _NAN))
 # The wrist of a frame without glove data (NaN), shared read-only by all such frames.
-_NO_GLOVE_WRIST = _new_wrist(*(np.asarray(_NAN) for _ in range(3)))
-for _a in (_NO_GLOVE_WRIST.flexion, _NO_GLOVE_WRIST.deviation, _NO_GLOVE_WRIST.twist):
-    _a.setflags(write=False)
+_NO_GLOVE_WRIST = _new_wrist(_NAN, _NAN, _NAN)
 
 
 class _FrameRules:
@@ -1175,7 +1176,7 @@ class StreamScorer:
             problem = _problem(problems)
         frame = _new_frame(
             t, self.arm, sk_t, glove_t, angles,
-            _new_wrist(np.asarray(wf), np.asarray(wd), np.asarray(wt)) if glove_t is not None
+            _new_wrist(wf, wd, wt) if glove_t is not None
             else _NO_GLOVE_WRIST,  # the arm without the glove: every frame
             scores, problem, wrist_from_imu, err_u, err_l,
             self._qf if glove_t is not None else None,

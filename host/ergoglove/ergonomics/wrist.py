@@ -53,24 +53,25 @@ WORLD_UP = np.array([0.0, 0.0, 1.0])
 
 @dataclass(frozen=True)
 class WristAngles:
-    """Degrees; arrays of the input's batch shape.
+    """Degrees; arrays of the input's batch shape, or Python floats for one scored
+    instant (``ArmFrame.wrist``).
 
     flexion: + flexion (palm side), - extension.
     deviation: + ulnar, - radial.
     twist: + pronation, - supination (hand relative to the forearm band).
     """
 
-    flexion: FloatArray
-    deviation: FloatArray
-    twist: FloatArray
+    flexion: FloatArray | float
+    deviation: FloatArray | float
+    twist: FloatArray | float
 
     @property
-    def transversal(self) -> FloatArray:
+    def transversal(self) -> FloatArray | float:
         """Welding grip: flexion/extension is the deviation in the transversal plane."""
         return self.flexion
 
     @property
-    def sagittal_up(self) -> FloatArray:
+    def sagittal_up(self) -> FloatArray | float:
         """Welding grip: radial/ulnar deviation as up (+, radial) / down (-, ulnar)."""
         return -self.deviation
 
