@@ -205,10 +205,13 @@ class Decision:
     why: Why
 
 
-def _angles_dict(ca: CauseAngles, i: int | tuple[()] = ()) -> Mapping[str, float]:
-    return MappingProxyType({k: float(np.asarray(getattr(ca, k))[i]) for k in
-                             ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
-                              "wrist_up")})
+_CAUSE_ANGLE_NAMES = ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion", "wrist_up")
+
+
+def _angles_dict(ca: CauseAngles) -> Mapping[str, float]:
+    """A decision's angles: ``ca`` holds scalars (the stream's floats, the offline
+    path's picked element) - float() alone, not np.asarray on each per decision."""
+    return MappingProxyType({k: float(getattr(ca, k)) for k in _CAUSE_ANGLE_NAMES})
 
 
 _INPUT_PROBLEMS = CAMERA_BLOCKING | Problem.SAGITTAL_ILL_DEFINED
@@ -606,9 +609,7 @@ def decide_recording(
         j = hit + i0
         ranked = [k for k in order if ok_cause[k]]
         cause = Cause(int(ranked[0]) + 1)
-        cai = CauseAngles(*(np.asarray(getattr(ca, f))[j] for f in
-                            ("alpha_s", "alpha_c", "beta_s", "beta_t", "wrist_flexion",
-                             "wrist_up")))
+        cai = CauseAngles(*(np.asarray(getattr(ca, f))[j] for f in _CAUSE_ANGLE_NAMES))
         resp = _respond(c, calibration, cause, cai, s)
         sc = rec.scores
         why = Why(

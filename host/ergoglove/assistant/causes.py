@@ -331,18 +331,37 @@ WINDOW_TO_REFERENCE: frozenset[Cause] = frozenset({Cause.LOWER_ARM_SAGITTAL,
                                                    Cause.LOWER_ARM_TRANSVERSAL})
 
 
+Vec3 = tuple[float, float, float]
+
+
 def upper_arm_direction(alpha_s: float, alpha_c: float, s: int) -> FloatArray:
     """Unit upper-arm vector (shoulder -> elbow) in the body frame from the signed angles
     (``ergonomics.angles``: alpha_s = atan2(u_y, -u_z), alpha_c = asin(s u_x))."""
-    p, c = math.radians(alpha_s), math.radians(alpha_c)
-    return np.array([s * math.sin(c), math.cos(c) * math.sin(p), -math.cos(c) * math.cos(p)])
+    return np.array(_upper_arm(alpha_s, alpha_c, s))
 
 
 def forearm_direction(elevation: float, beta_t: float, s: int) -> FloatArray:
     """Unit forearm vector (elbow -> wrist) from its elevation above the horizontal in the
     sagittal projection (deg, + up) and its transversal angle beta_t = asin(s f_x)."""
+    return np.array(_forearm(elevation, beta_t, s))
+
+
+# The two directions as floats: a decision's response takes them six times, and numpy
+# on three components (array, scale, add, dot) cost more than the trigonometry, most of
+# all on the read thread's first decision after 10 ms away (issue 18's tail).
+def _upper_arm(alpha_s: float, alpha_c: float, s: int) -> Vec3:
+    p, c = math.radians(alpha_s), math.radians(alpha_c)
+    return (s * math.sin(c), math.cos(c) * math.sin(p), -math.cos(c) * math.cos(p))
+
+
+def _forearm(elevation: float, beta_t: float, s: int) -> Vec3:
     e, t = math.radians(elevation), math.radians(beta_t)
-    return np.array([s * math.sin(t), math.cos(t) * math.cos(e), math.cos(t) * math.sin(e)])
+    return (s * math.sin(t), math.cos(t) * math.cos(e), math.cos(t) * math.sin(e))
+
+
+def _tip(a: float, u: Vec3, b: float, f: Vec3) -> Vec3:
+    """a u + b f: the tip of an arm of segments ``a`` along ``u`` and ``b`` along ``f``."""
+    return (a * u[0] + b * f[0], a * u[1] + b * f[1], a * u[2] + b * f[2])
 
 
 def forearm_elevation(alpha_s: float, alpha_c: float, beta_s: float, beta_t: float) -> float:
@@ -376,9 +395,10 @@ def window_posture(
     al_c = 0.0 if cause is Cause.UPPER_ARM_CORONAL else min(n.abduction_deg, al_c)
     lim = n.forearm_lateral_deg
     be_t = 0.0 if cause is Cause.LOWER_ARM_TRANSVERSAL else min(lim, max(-lim, be_t))
-    u = upper_arm_direction(al_s, al_c, 1)  # u.f does not depend on the side
-    f = forearm_direction(elev, be_t, 1)
-    flex = math.degrees(math.acos(min(1.0, max(-1.0, float(u @ f)))))
+    u = _upper_arm(al_s, al_c, 1)  # u.f does not depend on the side
+    f = _forearm(elev, be_t, 1)
+    flex = math.degrees(math.acos(min(1.0, max(-1.0, u[0] * f[0] + u[1] * f[1]
+                                               + u[2] * f[2]))))
     if cause is Cause.LOWER_ARM_SAGITTAL:
         flex_to: float | None = _REFERENCE_DEG[cause]
     elif not n.elbow_min_deg <= flex <= n.elbow_max_deg:
@@ -440,9 +460,8 @@ def window_response(
     al_s, al_c = float(angles.alpha_s), float(angles.alpha_c)
     be_t = float(angles.beta_t)
     elev = forearm_elevation(al_s, al_c, float(angles.beta_s), be_t)
-    now = a * upper_arm_direction(al_s, al_c, s) + b * forearm_direction(elev, be_t, s)
+    now = _tip(a, _upper_arm(al_s, al_c, s), b, _forearm(elev, be_t, s))
     aim = to_reference or cause in WINDOW_TO_REFERENCE
     ts, tc, te, tt = window_posture(cause if aim else None, angles, window, margin_deg)
-    to = a * upper_arm_direction(ts, tc, s) + b * forearm_direction(te, tt, s)
-    d = to - now
-    return Response(translation_m=(float(d[0]), float(d[1]), float(d[2])))
+    to = _tip(a, _upper_arm(ts, tc, s), b, _forearm(te, tt, s))
+    return Response(translation_m=(to[0] - now[0], to[1] - now[1], to[2] - now[2]))
