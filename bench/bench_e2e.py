@@ -20,10 +20,12 @@ valid, median / p99 / max:
   decided, and the host-added part, bytes read by the transport's thread -> decided,
   each also against the goals of issue 18 (p99 < 1.5 ms and < 0.5 ms); the breakdown
   per stage (bench/latency_stages.py) printed and written into the results file, with
-  the machine's load; the read thread's wall time split from its own CPU time
-  (``thread_time_ns``) between its read, the callback, the assistant called and the
-  decision (latency_stages.CPU_SEGMENTS: off the CPU = preempted or waiting for the GIL
-  or the lock, on it = our code); beside it the pty's floor (bench/c/pty_floor.c, no Python), the
+  the machine's load; in a run of its own (its stamps are inside the window they split,
+  so the headline's run has none but the two it is measured by), the read thread's wall
+  time split from its own CPU time (``thread_time_ns``) between its read, the callback,
+  the assistant called and the decision (latency_stages.CPU_SEGMENTS: off the CPU =
+  preempted or waiting for the GIL or the lock, on it = our code), with that run's
+  host-added beside it; beside them the pty's floor (bench/c/pty_floor.c, no Python), the
   garbage collector's pauses during the run and the samples they fell in, the same
   path run again with the read thread at SCHED_FIFO (``SerialTransport(realtime=True)``)
   beside the floor with its C reader at SCHED_FIFO, the same
@@ -87,6 +89,7 @@ from latency_stages import (  # noqa: E402
     RECORD,
     SESSION_SPACED,
     SPACED,
+    STAMPED,
     Stamps,
     breakdown,
     cpu_split,
@@ -118,7 +121,10 @@ class StampedSerial(SerialTransport):
 
 
 class Decider:
-    """The host's path behind the stream: pipeline + assistant, one verdict per sample."""
+    """The host's path behind the stream: pipeline + assistant, one verdict per sample,
+    as a consumer runs it: no stamp inside the measured window but the two it is
+    measured by (the transport's receive time and ``decided``).  :class:`StampedDecider`
+    adds the breakdown's."""
 
     def __init__(self, camera: str = "thread") -> None:
         self.camera = camera
@@ -136,17 +142,6 @@ class Decider:
         self.pipe_lock = threading.Lock()  # the pipeline: one input at a time
         self._stop = threading.Event()
         self._camera: threading.Thread | None = None
-        # the assistant called, per thread (the camera's calls it too): "scored"
-        self._scored = tl = threading.local()
-        self._cb_wall = self._cb_cpu = 0  # the sample callback's stamps (read thread)
-        update = self.pipe.assistant.update
-
-        def stamped_update(frame: Any, now: float | None = None) -> Any:
-            tl.wall = _wall_ns()
-            tl.cpu = _cpu_ns()
-            return update(frame, now)
-
-        self.pipe.assistant.update = stamped_update  # type: ignore[method-assign]
 
     def quats(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         qh, qf = self._glove.for_pose(synth.body_points(arm="right", **POSE), "right")
@@ -186,13 +181,14 @@ class Decider:
             self.pipe.robot_done(step.decision.id)
 
     def on_sample(self, s: GloveSample) -> None:
-        self._cb_wall = _wall_ns()  # the read thread's alone: the camera's never stamps
-        self._cb_cpu = _cpu_ns()
-        self._scored.wall = None  # a sample not scored has none
         if self.camera == "thread":
             self._on_sample_camera_thread(s)
         else:
             self._on_sample_inline(s)
+
+    def _done_stamps(self) -> tuple[int, int]:
+        """The breakdown's stamps at the decision (StampedDecider); none here."""
+        return 0, 0
 
     def _on_sample_camera_thread(self, s: GloveSample) -> None:
         held = not self.pipe_lock.acquire(blocking=False)  # a frame is being scored
@@ -201,7 +197,7 @@ class Decider:
         try:
             _, step = self.pipe.push_sample(s)  # scored, then the assistant decides
             decided = time.monotonic()
-            done_wall, done_cpu = _wall_ns(), _cpu_ns()
+            done_wall, done_cpu = self._done_stamps()
             if step is not None and step.decision is not None:
                 self.decisions += 1
                 self.pipe.robot_done(step.decision.id)  # the move is done: decide again
@@ -215,11 +211,7 @@ class Decider:
             return  # the sensors still booting: figures start at the first valid sample
         tr = self.transport
         assert tr is not None and tr.last_rx_time is not None
-        wall = cpu = None
-        sc = self._scored
-        if isinstance(tr, StampedSerial) and done_wall and sc.wall is not None:
-            wall = (tr.rx_wall, self._cb_wall, sc.wall, done_wall)
-            cpu = (tr.rx_cpu, self._cb_cpu, sc.cpu, done_cpu)
+        wall, cpu = self._cpu_stamps(done_wall, done_cpu)
         with self.lock:
             self.out.append(Stamps(s.seq, s.raw.t_us, self.transport.last_rx_time,
                                    s.host_time, decided, behind_frame=behind,
@@ -234,7 +226,7 @@ class Decider:
                 self.pipe.push_skeleton(self._pushed)
         _, step = self.pipe.push_sample(s)  # scored, then the assistant decides (or not)
         decided = time.monotonic()
-        done_wall, done_cpu = _wall_ns(), _cpu_ns()
+        done_wall, done_cpu = self._done_stamps()
         if taken:  # the camera's next frame, at 30 Hz on the host clock, built as a source
             self._next_sk = now + 1 / 30  # builds it: on its own time, not the pipeline's
             self._frame = type(self._sk)(self._sk.positions, timestamp=self._next_sk,
@@ -243,6 +235,48 @@ class Decider:
             self.decisions += 1
             self.pipe.robot_done(step.decision.id)  # the move is done: decide again
         self._stamp(s, decided, taken and self._pushed is not None, done_wall, done_cpu)
+
+    def _cpu_stamps(self, done_wall: int, done_cpu: int) -> tuple[Any, Any]:
+        return None, None
+
+
+class StampedDecider(Decider):
+    """:class:`Decider` with the breakdown's stamps on the read thread's wall clock and
+    CPU clock at the sample callback, at the assistant's call ("scored") and at the
+    decision (with StampedSerial's at the read: latency_stages.CPU_SEGMENTS).  They
+    are inside the window they split (three thread_time_ns system calls, a wrapper
+    around the assistant), so its host-added figure is a row of its own, not the
+    headline's."""
+
+    def __init__(self, camera: str = "thread") -> None:
+        super().__init__(camera)
+        # the assistant called, per thread (the camera's calls it too): "scored"
+        self._scored = tl = threading.local()
+        self._cb_wall = self._cb_cpu = 0  # the sample callback's stamps (read thread)
+        update = self.pipe.assistant.update
+
+        def stamped_update(frame: Any, now: float | None = None) -> Any:
+            tl.wall = _wall_ns()
+            tl.cpu = _cpu_ns()
+            return update(frame, now)
+
+        self.pipe.assistant.update = stamped_update  # type: ignore[method-assign]
+
+    def on_sample(self, s: GloveSample) -> None:
+        self._cb_wall = _wall_ns()  # the read thread's alone: the camera's never stamps
+        self._cb_cpu = _cpu_ns()
+        self._scored.wall = None  # a sample not scored has none
+        super().on_sample(s)
+
+    def _done_stamps(self) -> tuple[int, int]:
+        return _wall_ns(), _cpu_ns()
+
+    def _cpu_stamps(self, done_wall: int, done_cpu: int) -> tuple[Any, Any]:
+        tr, sc = self.transport, self._scored
+        if isinstance(tr, StampedSerial) and done_wall and sc.wall is not None:
+            return ((tr.rx_wall, self._cb_wall, sc.wall, done_wall),
+                    (tr.rx_cpu, self._cb_cpu, sc.cpu, done_cpu))
+        return None, None
 
 
 #: the thread beside the host path in the switch-interval rows: a monitor's drawing
@@ -261,9 +295,12 @@ def _drawing(stop: threading.Event) -> None:
 def stream_on(port: str, seconds: float, synchronised: bool = True,
               before: Callable[[], None] | None = None, camera: str = "thread",
               switch_interval: float = READ_THREAD_SWITCH_INTERVAL,
-              drawing: bool = False, realtime: bool = False) -> Decider:
-    d = Decider(camera)
-    d.transport = StampedSerial(port, switch_interval=switch_interval, realtime=realtime)
+              drawing: bool = False, realtime: bool = False, stamped: bool = False) -> Decider:
+    """The host path over ``port`` for ``seconds``; ``stamped``: with the breakdown's
+    stamps on the read thread (StampedDecider, StampedSerial)."""
+    d = StampedDecider(camera) if stamped else Decider(camera)
+    tr = StampedSerial if stamped else SerialTransport
+    d.transport = tr(port, switch_interval=switch_interval, realtime=realtime)
     stream = GloveStream(d.transport, synchronised=synchronised)
     stream.add_sample_callback(d.on_sample)
     stream.start()
@@ -534,8 +571,13 @@ def main() -> int:
             during = load()
         with d.lock:
             parts = breakdown(list(d.out), read_tx_log(log))  # glove-sim has exited
-            cpu = cpu_split(list(d.out))
             gcs.add_to(parts, list(d.out))
+    with tempfile.TemporaryDirectory() as tmp:  # the read thread's CPU split: its stamps
+        with glove_sim(Path(tmp) / "tx.log") as port:
+            ds = stream_on(port, min(a.seconds, 5.0) + 1.5, camera=a.camera, stamped=True)
+        with ds.lock:
+            cpu = cpu_split(list(ds.out))
+        parts[STAMPED] = host_added(ds)
     parts[FLOOR] = pty_floor(a.seconds)
     parts[FLOOR_FIFO] = pty_floor(min(a.seconds, 5.0), fifo=True)
     with tempfile.TemporaryDirectory() as tmp:  # the read thread at SCHED_FIFO

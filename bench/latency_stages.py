@@ -82,6 +82,10 @@ CPU_SEGMENTS = {
 }
 CPU_KINDS = ("wall", "on the read thread's CPU", "off the CPU (wall - CPU)")
 CPU_ROWS = tuple(f"{seg}: {kind}" for seg in CPU_SEGMENTS for kind in CPU_KINDS)
+#: the run those four stamps are taken in (a run of its own: they are inside the
+#: host-added window, three thread_time_ns system calls and a wrapper of the assistant),
+#: its host-added beside them
+STAMPED = "host-added, the run with the CPU split's stamps (below)"
 #: bench_e2e: record's path over glove-sim (LiveRecorder, Session, an MCAP recording, a
 #: live camera at 30 Hz), 'done' = on_step; with the records written after the decisions
 #: (recording/session.py) and, for comparison, each at once (the order before issue 18)
@@ -93,7 +97,7 @@ RECORD = {
                           (True, "each record written at once (the old order)"))}
 EXTRA = (FLOOR, FLOOR_FIFO, *REALTIME, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
          *(row for rows in RECORD.values() for row in rows),
-         *(row for rows in DRAWING.values() for row in rows), *CPU_ROWS)
+         *(row for rows in DRAWING.values() for row in rows), STAMPED, *CPU_ROWS)
 
 
 def pct(xs: list[float], p: float) -> float:
