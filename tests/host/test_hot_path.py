@@ -172,9 +172,18 @@ def test_unit_quaternion_tuple_path_equals_the_general_path() -> None:
         except ValueError as e:
             got = str(e)
         assert got == want
-    for bad in ((math.nan, 0.0, 0.0, 1.0), (math.inf, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)):
-        with pytest.raises(ValueError):
-            unit_quaternion(bad, "q")
+    # _unit's one norm test, then the components only to tell the errors apart: the same
+    # error as the reference (quat.as_quaternions) for each way of being bad
+    from ergoglove.ergonomics.quat import as_quaternions
+    for bad in ((math.nan, 0.0, 0.0, 1.0), (math.inf, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0),
+                (1.0, -math.inf, 0.0, 0.0), (0.0, 0.0, math.nan, math.inf),
+                (2.0, 0.0, 0.0, 0.0), (1e200, 0.0, 0.0, 0.0), (0.5, 0.5, 0.5, 0.3)):
+        with pytest.raises(ValueError) as ref:
+            as_quaternions(np.array(bad), "q")
+        kind = "NaN or infinite" if "NaN" in str(ref.value) else "not a unit quaternion"
+        for q in (bad, list(bad)):
+            with pytest.raises(ValueError, match=kind):
+                unit_quaternion(q, "q")
 
 
 def test_scalar_wrist_equals_its_quaternion_products() -> None:

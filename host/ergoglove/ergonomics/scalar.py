@@ -141,16 +141,15 @@ def unit_quaternion(q: object, name: str) -> Quat | None:
     return _unit(w, x, y, z, name)
 
 
-def _norm4(w: T, x: T, y: T, z: T, sqrt: Callable[[T], T]) -> T:
-    """|q| of floats (unit_rows: the same operations on columns)."""
-    return sqrt(w * w + x * x + y * y + z * z)  # type: ignore[operator]
-
-
 def _unit(w: float, x: float, y: float, z: float, name: str) -> Quat:
-    if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
-        raise ValueError(f"{name} contains NaN or infinite components")
-    n = _norm4(w, x, y, z, _sqrt)
-    if abs(n - 1.0) > _UNIT_TOL:
+    # |q| (unit_rows: the same operations on columns).  A NaN or infinite component, or
+    # an overflowing square, makes it NaN or infinite and fails the one test; only then
+    # are the components looked at, to tell the two errors apart (four isfinite calls
+    # per quaternion were a tenth of the scorer's glove sample).
+    n = _sqrt(w * w + x * x + y * y + z * z)
+    if not abs(n - 1.0) <= _UNIT_TOL:
+        if not (_isfinite(w) and _isfinite(x) and _isfinite(y) and _isfinite(z)):
+            raise ValueError(f"{name} contains NaN or infinite components")
         raise ValueError(f"{name} is not a unit quaternion (norm off by {abs(n - 1.0):.3g})")
     return (w / n, x / n, y / n, z / n)
 
@@ -159,12 +158,12 @@ def unit_rows(q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64],
                                                    npt.NDArray[np.bool_]]:
     """:func:`unit_quaternion` of N quaternions (N, 4) at once: (normalised rows, which
     rows pass).  A row that fails is to be taken through ``unit_quaternion`` for its
-    error; the rows that pass equal it bit for bit (same operations, see ``_norm4``).
+    error; the rows that pass equal it bit for bit (same operations, see ``_unit``).
     NaN, infinite or zero rows warn unless called under ``np.errstate`` (the caller's:
-    one for all its kernels).  ``ok``: |n - 1| within the tolerance, which is _unit's
-    two tests at once - a NaN or infinite component, or an overflowing square, makes n
-    NaN or infinite and fails it."""
-    sq = q * q  # _norm4's four squares in one call, then its sum in its order
+    one for all its kernels).  ``ok``: |n - 1| within the tolerance, _unit's one test
+    (a NaN or infinite component, or an overflowing square, makes n NaN or infinite and
+    fails it)."""
+    sq = q * q  # _unit's four squares in one call, then its sum in its order
     n = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2] + sq[:, 3])
     return q / n[:, None], np.abs(n - 1.0) <= _UNIT_TOL
 
