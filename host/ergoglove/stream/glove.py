@@ -380,7 +380,8 @@ class GloveStream:
 
     def _dispatch(self, msg: Message, now: float) -> None:
         if isinstance(msg, Sample):
-            sample = self.tracker.add(msg, now)
+            tracker = self.tracker
+            sample = tracker.take(msg, now)
             for sub in self._subs:
                 sub.put(sample)
             for cb in self._sample_cbs:  # _call's work, inline: one frame less per sample
@@ -389,6 +390,7 @@ class GloveStream:
                 except Exception:
                     self.callback_errors += 1
                     log.exception("stream callback %r failed", cb)
+            tracker.account(sample)  # the rates and clock fit: after the decisions
         elif isinstance(msg, Status):
             self.status, self.status_time = msg, now
         elif isinstance(msg, Identify):

@@ -239,6 +239,17 @@ class SampleTracker:
             df.popleft()
 
     def add(self, s: Sample, host_time: float) -> GloveSample:
+        """One sample received at ``host_time``: :meth:`take`, then :meth:`account`."""
+        g = self.take(s, host_time)
+        self.account(g)
+        return g
+
+    def take(self, s: Sample, host_time: float) -> GloveSample:
+        """:meth:`add`'s first half, all a consumer of the sample needs: seq and t_us
+        unwrapped (gaps, duplicates and restarts counted), the GloveSample built.  Its
+        rates', validity's and clock fit's bookkeeping, :meth:`account`, must follow
+        before the next sample is taken; GloveStream runs the sample's callbacks
+        between, so a decision does not wait for it (issue 18's host-added latency)."""
         seq = s.seq
         gap, t_us = self._unwrap(seq, s.t_us)
         h, f = s.sensors
@@ -254,11 +265,6 @@ class SampleTracker:
         r_q(fore, (fq[0] * _SCALE, fq[1] * _SCALE, fq[2] * _SCALE, fq[3] * _SCALE))
         r_c(fore, f.calib_stat)
         r_f(fore, ff)
-        one = (t_us,)
-        self._account(t_us, one if hf & _VALID else (), one if ff & _VALID else (),
-                      host_time, host_time, 1 if hf & _RESET_SEEN else 0,
-                      1 if ff & _RESET_SEEN else 0)
-        self.clock.add(t_us * 1e-6, host_time)
         self.received += 1
         g = _new(GloveSample)
         s_seq, s_index, s_t, s_host, s_hand, s_fore, s_gap, s_raw = _G_SET
@@ -273,6 +279,16 @@ class SampleTracker:
         self._last = g
         self._last_cols = None
         return g
+
+    def account(self, g: GloveSample) -> None:
+        """:meth:`add`'s second half for ``g``, the sample :meth:`take` returned last."""
+        t_us, host_time = g.t_us, g.host_time
+        hf, ff = g.hand.flags, g.forearm.flags
+        one = (t_us,)
+        self._account(t_us, one if hf & _VALID else (), one if ff & _VALID else (),
+                      host_time, host_time, 1 if hf & _RESET_SEEN else 0,
+                      1 if ff & _RESET_SEEN else 0)
+        self.clock.add(t_us * 1e-6, host_time)
 
     def add_block(self, rows: np.ndarray, host_time: float | np.ndarray) -> SampleColumns:
         """:meth:`add` of every row of a ``SAMPLE_DTYPE`` block (Receiver.feed_block)
