@@ -77,6 +77,7 @@ from ergoglove.cli.sim_glove import SimGlove  # noqa: E402
 from ergoglove.pipeline import Pipeline  # noqa: E402
 from ergoglove.protocol import Flag, Sample, SampleSensor, encode_message  # noqa: E402
 from ergoglove.stream import GloveSample, GloveStream  # noqa: E402
+from ergoglove.stream.cadence import ReadCadence  # noqa: E402
 from ergoglove.transport import HandedTransport, SerialTransport  # noqa: E402
 from ergoglove.transport.switch import READ_THREAD_SWITCH_INTERVAL  # noqa: E402
 from latency_stages import (  # noqa: E402
@@ -142,6 +143,7 @@ class Decider:
         self.pipe_lock = threading.Lock()  # the pipeline: one input at a time
         self._stop = threading.Event()
         self._camera: threading.Thread | None = None
+        self.cadence = ReadCadence()  # the camera's frames between two glove reads
 
     def quats(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         qh, qf = self._glove.for_pose(synth.body_points(arm="right", **POSE), "right")
@@ -161,11 +163,12 @@ class Decider:
 
     def _camera_run(self) -> None:
         """A frame every 1/30 s, built on this thread as a source builds it, stamped and
-        fed at once under the pipeline's lock (LiveRecorder._on_frame)."""
+        fed under the pipeline's lock between two glove reads (LiveRecorder._on_frame,
+        stream/cadence.py)."""
         t_next = time.monotonic()
         while not self._stop.wait(max(0.0, t_next - time.monotonic())):
             frame = type(self._sk)(self._sk.positions, timestamp=0.0, camera=self._sk.camera)
-            with self.pipe_lock:
+            with self.cadence.camera_frame(self.pipe_lock):
                 frame = type(frame)(frame.positions, timestamp=time.monotonic(),
                                     camera=frame.camera)
                 self._push_frame(frame)
@@ -203,6 +206,7 @@ class Decider:
                 self.pipe.robot_done(step.decision.id)  # the move is done: decide again
         finally:
             self.pipe_lock.release()
+        self.cadence.read_done(s.host_time)  # decided: a camera frame waiting goes
         self._stamp(s, decided, held, done_wall, done_cpu)
 
     def _stamp(self, s: GloveSample, decided: float, behind: bool, done_wall: int = 0,
@@ -661,8 +665,11 @@ def main() -> int:
         details[f.name]["breakdown_ms"] = table
     report(figures, str(a.json) if a.json else None, details)
     gens = [sum(g == k for _, _, g in gcs.pauses) for k in range(3)]
+    cs = d.cadence.stats
     print(f"glove-sim: {len(d.out)} samples, {d.decisions} decisions (each move completed "
-          f"at once), {d.frames} camera frames, garbage collections by generation {gens}; "
+          f"at once), {d.frames} camera frames ({cs.yielded} waited for a glove read due, "
+          f"{1e3 * cs.waited_s:.2f} ms in all, longest {1e3 * cs.max_wait_s:.3f} ms), "
+          f"garbage collections by generation {gens}; "
           "baseline write -> decision "
           + " / ".join(f"{b[k]:.3f}" for k in key.values()) + " ms, its host part "
           + " / ".join(f"{bh[k]:.3f}" for k in key.values()) + f" ms ({load_after})")

@@ -8,8 +8,9 @@ where it has one (``Transport.set_data_handler``: no second thread woken per chu
 skeleton source is read on a helper thread and each frame stamped with the session
 clock and fed to the session there, on arrival (the source's own time is kept as
 ``source_time``): its scoring (both arms) is done before the glove bytes that
-come after it, not on the read thread in front of them (docs/reliability.md,
-"Latency"); a finite one (a file) is paced by its own timestamps from the start of the
+come after it, not on the read thread in front of them, and fitted between two glove
+reads rather than in front of one (stream/cadence.py; docs/reliability.md, "Latency");
+a finite one (a file) is paced by its own timestamps from the start of the
 recording.
 """
 
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..ergonomics.skeleton import Skeleton
+from ..stream.cadence import ReadCadence
 from ..transport import Transport
 from .session import Session
 
@@ -139,6 +141,8 @@ class LiveRecorder:
         # records_later); a stand-in for a Session without records writes its own
         self._write = getattr(session, "write_records", None) or (lambda: None)
         self._feed: Any = None
+        # a live camera's frame is scored between two glove reads, not in front of one
+        self.cadence = ReadCadence(clock)
 
     def stop(self, reason: str = "stopped") -> None:
         if not self.stats.reason:
@@ -157,9 +161,10 @@ class LiveRecorder:
                               source_time=float(sk.timestamp))
 
     def _on_frame(self, sk: Skeleton) -> None:
-        """A live source's frame, on its thread, stamped and fed at once: the glove's
-        bytes after it find it scored (they wait only if they come during it)."""
-        with self._lock:
+        """A live source's frame, on its thread, stamped and fed at once - unless a
+        glove read is due before it would be scored, which goes first
+        (stream/cadence.py): the glove's bytes after it find it scored."""
+        with self.cadence.camera_frame(self._lock):
             if self._feed is None or self._stop.is_set():
                 return  # the recording is over: the session is not fed any more
             self._skeleton(self.clock(), sk)
@@ -175,6 +180,8 @@ class LiveRecorder:
             if data:
                 self.stats.bytes += len(data)
                 self.session.raw(now, data)
+        if data:
+            self.cadence.read_done(now)  # decided: a camera frame waiting for it goes
         self._write()
         return now
 
