@@ -219,6 +219,7 @@ _INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1
 _WRIST_PROBLEMS_INT = int(WRIST_PROBLEMS)
 _NAN = math.nan
 _CAUSES = tuple(Cause)  # enum iteration per frame is slow
+_CAUSE_NAMES = {c: c.name for c in Cause}  # Enum.name is a Python property, per decision
 # quiet_until()'s lead on a timer: far above the rounding of ``t - onset`` (1e-10 s at
 # a day's session time), far below a sample's spacing (10 ms at 100 Hz)
 _QUIET_MARGIN_S = 1e-6
@@ -445,7 +446,7 @@ class Assistant:
         d = Decision(self._next_id, frame.t, self.arm, cause, resp, why)
         self._next_id += 1
         self._executing = d
-        self.status = f"issued decision {d.id}: {cause.name}"
+        self.status = f"issued decision {d.id}: {_CAUSE_NAMES[cause]}"
         self._quiet = -math.inf  # the next frame says "executing"
         return d
 

@@ -44,6 +44,7 @@ kinematics from the measured angles and segment lengths.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from dataclasses import dataclass
 
@@ -85,6 +86,9 @@ class CauseThresholds:
     wrist_flexion_deg: float = 5.0  # the wrist's neutral band
     wrist_deviation_deg: float = 10.0
 
+    # A window and its margin are a configuration's, narrowed at every decision (the
+    # window rule's target): one object per pair (frozen, so shared safely).
+    @functools.lru_cache(maxsize=64)  # noqa: B019 - few windows, alive as configurations
     def narrowed(self, margin_deg: float) -> CauseThresholds:
         """The window shrunk by ``margin_deg`` on every edge: a cause that holds stays
         held until its angle is back inside this narrower window (hysteresis).  Each
