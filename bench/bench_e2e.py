@@ -559,7 +559,9 @@ def qemu() -> Iterator[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0)
+    # 30 s: the p99 of ~3000 samples, not of ~1000 (the 10th worst sample moved by
+    # tens of microseconds between runs); the other rows run 5 s
+    ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--qemu", action="store_true", help="also the STM32F405 image (host part)")
     ap.add_argument("--no-qemu", action="store_true", help=argparse.SUPPRESS)  # the old default
     ap.add_argument("--json", type=Path)
