@@ -194,9 +194,18 @@ def test_stream_assistant_equals_decide_recording(calibrated, seed) -> None:  # 
     vec = decide_recording(rec, cal, execution_s=1.0)
     assert [(d.id, d.cause, d.t) for d in vec] == [(d.id, d.cause, d.t) for d in stream]
     for dv, ds in zip(vec, stream, strict=True):
+        assert dv.arm == ds.arm
         assert dv.why.angles == pytest.approx(ds.why.angles, abs=1e-9)
         assert dv.why.scores == ds.why.scores
         assert dv.why.active_causes == ds.why.active_causes
+        assert (dv.why.arm_score, dv.why.threshold) == (ds.why.arm_score, ds.why.threshold)
+        assert dv.why.arm_score == ds.why.scores["posture_a"] >= ds.why.threshold
+        assert dv.why.persisted_s == pytest.approx(ds.why.persisted_s, abs=0.02)  # a sample
+        for f in ("translation_m", "rotation_axis", "rotation_deg"):
+            a, b = getattr(dv.response, f), getattr(ds.response, f)
+            assert (a is None) == (b is None), f
+            if a is not None:
+                assert np.asarray(a) == pytest.approx(np.asarray(b), abs=1e-9), f
 
 
 # --------------------------------------------------------------------------- kernels

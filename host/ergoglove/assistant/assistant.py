@@ -63,6 +63,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..ergonomics.calibration import PersonCalibration
+from ..ergonomics.scalar import frozen_builder
 from ..ergonomics.scoring import (
     CAMERA_BLOCKING,
     WRIST_PROBLEMS,
@@ -213,6 +214,11 @@ def _angles_dict(ca: CauseAngles) -> Mapping[str, float]:
     path's picked element) - float() alone, not np.asarray on each per decision."""
     return MappingProxyType({k: float(getattr(ca, k)) for k in _CAUSE_ANGLE_NAMES})
 
+
+# A decision's objects, built at the moment it is taken (issue 18's host-added latency)
+_new_why = frozen_builder(Why)
+_new_decision = frozen_builder(Decision)
+_new_cause_angles = frozen_builder(CauseAngles)
 
 _INPUT_PROBLEMS = CAMERA_BLOCKING | Problem.SAGITTAL_ILL_DEFINED
 _INPUT_PROBLEMS_INT = int(_INPUT_PROBLEMS)  # int &: IntFlag's operators cost ~1 us
@@ -394,7 +400,7 @@ class Assistant:
         for cause in PRIORITY:
             onset = self._onsets.get(cause)
             if onset is not None and t - onset >= c.transient_s:
-                return self._issue(frame, cause, CauseAngles(*vals), t - onset)  # type: ignore[arg-type]
+                return self._issue(frame, cause, _new_cause_angles(*vals), t - onset)
         self.status = "above threshold but no cause has persisted (or none is actionable)"
         if onsets:
             self._quiet_at(min(onsets.values()) + c.transient_s)
@@ -433,17 +439,18 @@ class Assistant:
     def _issue(self, frame: ArmFrame, cause: Cause, ca: CauseAngles, held: float) -> Decision:
         resp = self._response(cause, ca, frame)
         sc = frame.scores
-        why = Why(
-            angles=_angles_dict(ca),
-            scores=MappingProxyType({"upper_arm": sc.upper_arm, "lower_arm": sc.lower_arm,
-                                     "wrist": sc.wrist, "wrist_twist": sc.wrist_twist,
-                                     "posture_a": sc.posture_a}),
-            arm_score=sc.posture_a,
-            threshold=self.config.threshold,
-            persisted_s=held,
-            active_causes=tuple(k for k in PRIORITY if k in self._onsets),
+        # positional builders, field order (frozen_builder: no __setattr__ per field)
+        why = _new_why(
+            _angles_dict(ca),  # angles
+            MappingProxyType({"upper_arm": sc.upper_arm, "lower_arm": sc.lower_arm,
+                              "wrist": sc.wrist, "wrist_twist": sc.wrist_twist,
+                              "posture_a": sc.posture_a}),  # scores
+            sc.posture_a,  # arm_score
+            self.config.threshold,  # threshold
+            held,  # persisted_s
+            tuple(k for k in PRIORITY if k in self._onsets),  # active_causes
         )
-        d = Decision(self._next_id, frame.t, self.arm, cause, resp, why)
+        d = _new_decision(self._next_id, frame.t, self.arm, cause, resp, why)
         self._next_id += 1
         self._executing = d
         self.status = f"issued decision {d.id}: {_CAUSE_NAMES[cause]}"
