@@ -349,8 +349,8 @@ class Assistant:
             # NaN is never an active cause: the wrist's timers stop, the camera's go on.
             wrist_vals = (_NAN, _NAN)
         else:
-            # -deviation is sagittal_up (the sign flipped, the same bits) without
-            # numpy's negative on a 0-d array per sample
+            # -deviation is sagittal_up (the sign flipped, the same bits); float() of
+            # floats (the stream's frames) or of 0-d arrays (a frame built elsewhere)
             wrist_vals = (float(w.flexion), -float(w.deviation))
         vals = (float(a["upper_arm_flexion"]), float(a["upper_arm_abduction"]),
                 float(a["elbow_flexion"]), float(a["forearm_lateral"]), *wrist_vals)
