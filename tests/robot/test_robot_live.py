@@ -94,8 +94,11 @@ def test_a_move_without_fresh_data_is_stopped_and_the_session_told() -> None:
 
 
 def _cli(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    # faulthandler: a crash of the monitor prints every thread's stack into stderr, which
+    # the failing assertion shows (a SIGSEGV at its exit was seen twice in CI runs)
     return subprocess.run([sys.executable, "-m", "ergoglove.cli", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "PYTHONFAULTHANDLER": "1"})
 
 
 @pytest.mark.parametrize("spec", ["baxter", "rosbridge://", "http://x:9090", "ws://h:x"])
