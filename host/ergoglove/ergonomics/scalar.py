@@ -212,16 +212,16 @@ def _clip_unit_array(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return np.fmax(np.fmin(v, 1.0), -1.0)
 
 
-# The Hamilton product p (x) q as _angles writes it out: component r is the sum, in
+# The Hamilton product p (x) q as angles writes it out: component r is the sum, in
 # order k = 0..3, of _HAM_SIGN[r][k] * p[k] * q[_HAM_IDX[r][k]].
 _HAM_IDX = ((0, 1, 2, 3), (1, 0, 3, 2), (2, 3, 0, 1), (3, 2, 1, 0))
 _HAM_SIGN = ((1.0, -1.0, -1.0, -1.0), (1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, 1.0),
              (1.0, 1.0, -1.0, 1.0))
 # A (4, N) quaternion column array indexed with this gives its (k, r, N) q-operands.
 _HAM_IDX_T = np.array(_HAM_IDX, dtype=np.intp).T
-# _euler's ten products (w x y z = rows 0-3) as ScalarWrist._euler_rows stacks them:
+# angles' ten matrix products (w x y z = rows 0-3) as ScalarWrist._euler_rows stacks them:
 # x*y, x*z, w*z, w*y (r01, r20: first two minus last two), y*z, x*x, x*x, w*x, z*z, y*y
-# (r21, r11, r22: first three plus last three), each written in _euler's operand order.
+# (r21, r11, r22: first three plus last three), each written in angles' operand order.
 _EU_LEFT = np.array([1, 1, 0, 0, 2, 1, 1, 0, 3, 2], dtype=np.intp)
 _EU_RIGHT = np.array([2, 3, 3, 2, 3, 1, 1, 1, 3, 2], dtype=np.intp)
 
@@ -273,61 +273,20 @@ class ScalarWrist:
         self._ham_m_h_conj = _hamilton_coefficients(None, self._m_h_conj)
 
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
-        """WristModel.angles: (flexion, deviation, twist) in degrees."""
+        """WristModel.angles: (flexion, deviation, twist) in degrees.
+
+        The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*) and the
+        five matrix entries jcs_angles reads (quat.to_matrix), written out in one body:
+        same operations, same order as the vectorised model.  A call per product, and
+        one each for the Euler angles and the clip, cost more than their arithmetic on a
+        glove sample run cold (issue 18).  angles_many computes the same stacked."""
         fw, fx, fy, fz = q_forearm
         hw, hx, hy, hz = q_hand
-        return self._angles(fw, fx, fy, fz, hw, hx, hy, hz, _atan2, _asin, _degrees,
-                            _clip_unit)
-
-    def angles_many(self, q_hand: npt.NDArray[np.float64], q_forearm: npt.NDArray[np.float64]
-                    ) -> tuple[npt.NDArray[np.float64], ...]:
-        """:meth:`angles` of N samples at once ((N, 4) each): a read chunk of the glove.
-
-        Each of :meth:`_angles`' four quaternion products is computed stacked (one
-        (4, 4, N) array of its 16 terms) instead of 28 column operations: every term is
-        the same IEEE product with its sign folded in (exact), and the terms are summed
-        in the written-out order (``_add_terms``), so the bits are those of
-        :meth:`angles` and a chunk scored this way equals its samples scored one by one
-        (tests/host/test_chunk_path.py).  The matrix entries and angles are
-        :meth:`_euler`'s, stacked the same way (:meth:`_euler_rows`).
-        """
-        f, h = q_forearm.T, q_hand.T
-        fc = np.empty_like(f)  # conj(f) negated as _angles does it (a NaN's sign flips too)
-        fc[0] = f[0]
-        np.negative(f[1:], out=fc[1:])
-        a = _add_terms(fc[:, None, :] * (h[_HAM_IDX_T] * _HAM_SIGNS))  # conj(f) (x) h
-        a = _add_terms(a[_HAM_IDX_T] * self._ham_ref_conj)  # ref* (x) a
-        a = _add_terms(a[_HAM_IDX_T] * self._ham_m_h)  # m_h (x) a
-        return self._euler_rows(_add_terms(a[:, None, :] * self._ham_m_h_conj))  # a (x) m_h*
-
-    def _euler_rows(self, q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:
-        """:meth:`_euler` of a (4, N) array of quaternion columns, its operations stacked:
-        the ten products in one multiplication, the two differences and three sums in
-        one each, both atan2 in one call (17 numpy calls instead of 33: their per-call
-        cost was a third of a 4 KiB read's glove kernels).  Each element goes through
-        the same IEEE operations in the same order as :meth:`_euler` writes them (and
-        _clip_unit_array), so the bits are the scalar path's."""
-        p = q[_EU_LEFT] * q[_EU_RIGHT]  # xy xz wz wy | yz xx xx | wx zz yy
-        two_d = 2 * (p[0:2] - p[2:4])  # r01, r20
-        two_s = 2 * (p[4:7] + p[7:10])  # r21, then 1 - these: r11, r22
-        sb = _clip_unit_array(two_s[0])
-        fl_tw = np.degrees(np.arctan2(-two_d, 1 - two_s[1:3]))  # (-r01, r11), (-r20, r22)
-        dev = np.degrees(np.arcsin(sb))
-        if self._s > 0:  # the right arm: 1 * x is x, bit for bit (no call for it)
-            return fl_tw[0], dev, fl_tw[1]
-        return fl_tw[0], -1 * dev, -1 * fl_tw[1]
-
-    def _angles(self, fw: T, fx: T, fy: T, fz: T, hw: T, hx: T, hy: T, hz: T,
-                atan2: Callable[[T, T], T], asin: Callable[[T], T],
-                degrees: Callable[[T], T], clip_unit: Callable[[T], T]) -> tuple[T, T, T]:
-        # The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), written
-        # out (a call each cost more than its arithmetic); same operations, same order.
-        # angles_many computes the same products stacked.
-        fx, fy, fz = -fx, -fy, -fz  # type: ignore[operator]
-        aw = fw * hw - fx * hx - fy * hy - fz * hz  # type: ignore[operator]
-        ax = fw * hx + fx * hw + fy * hz - fz * hy  # type: ignore[operator]
-        ay = fw * hy - fx * hz + fy * hw + fz * hx  # type: ignore[operator]
-        az = fw * hz + fx * hy - fy * hx + fz * hw  # type: ignore[operator]
+        fx, fy, fz = -fx, -fy, -fz
+        aw = fw * hw - fx * hx - fy * hy - fz * hz
+        ax = fw * hx + fx * hw + fy * hz - fz * hy
+        ay = fw * hy - fx * hz + fy * hw + fz * hx
+        az = fw * hz + fx * hy - fy * hx + fz * hw
         bw, bx, by, bz = self._ref_conj
         cw = bw * aw - bx * ax - by * ay - bz * az
         cx = bw * ax + bx * aw + by * az - bz * ay
@@ -343,21 +302,57 @@ class ScalarWrist:
         x = aw * bx + ax * bw + ay * bz - az * by
         y = aw * by - ax * bz + ay * bw + az * bx
         z = aw * bz + ax * by - ay * bx + az * bw
-        return self._euler(w, x, y, z, atan2, asin, degrees, clip_unit)
-
-    def _euler(self, w: T, x: T, y: T, z: T, atan2: Callable[[T, T], T],
-               asin: Callable[[T], T], degrees: Callable[[T], T],
-               clip_unit: Callable[[T], T]) -> tuple[T, T, T]:
-        # Only the five matrix entries jcs_angles reads (quat.to_matrix).
         r01 = 2 * (x * y - w * z)
         r11 = 1 - 2 * (x * x + z * z)
         r20 = 2 * (x * z - w * y)
         r21 = 2 * (y * z + w * x)
         r22 = 1 - 2 * (x * x + y * y)
-        sb = clip_unit(r21)
+        # _clip_unit(r21), inline
+        sb = r21 if r21 < 1.0 else 1.0
+        if sb < -1.0:
+            sb = -1.0
         s = self._s
-        return (degrees(atan2(-r01, r11)), s * degrees(asin(sb)),  # type: ignore[return-value]
-                s * degrees(atan2(-r20, r22)))
+        return (_degrees(_atan2(-r01, r11)), s * _degrees(_asin(sb)),
+                s * _degrees(_atan2(-r20, r22)))
+
+    def angles_many(self, q_hand: npt.NDArray[np.float64], q_forearm: npt.NDArray[np.float64]
+                    ) -> tuple[npt.NDArray[np.float64], ...]:
+        """:meth:`angles` of N samples at once ((N, 4) each): a read chunk of the glove.
+
+        Each of :meth:`angles`' four quaternion products is computed stacked (one
+        (4, 4, N) array of its 16 terms) instead of 28 column operations: every term is
+        the same IEEE product with its sign folded in (exact), and the terms are summed
+        in the written-out order (``_add_terms``), so the bits are those of
+        :meth:`angles` and a chunk scored this way equals its samples scored one by one
+        (tests/host/test_chunk_path.py).  The matrix entries and angles are
+        :meth:`angles`', stacked the same way (:meth:`_euler_rows`).
+        """
+        f, h = q_forearm.T, q_hand.T
+        fc = np.empty_like(f)  # conj(f) negated as angles does it (a NaN's sign flips too)
+        fc[0] = f[0]
+        np.negative(f[1:], out=fc[1:])
+        a = _add_terms(fc[:, None, :] * (h[_HAM_IDX_T] * _HAM_SIGNS))  # conj(f) (x) h
+        a = _add_terms(a[_HAM_IDX_T] * self._ham_ref_conj)  # ref* (x) a
+        a = _add_terms(a[_HAM_IDX_T] * self._ham_m_h)  # m_h (x) a
+        return self._euler_rows(_add_terms(a[:, None, :] * self._ham_m_h_conj))  # a (x) m_h*
+
+    def _euler_rows(self, q: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], ...]:
+        """:meth:`angles`' Euler angles of a (4, N) array of quaternion columns, its
+        operations stacked: the ten products in one multiplication, the two
+        differences and three sums in one each, both atan2 in one call (17 numpy calls
+        instead of 33: their per-call cost was a third of a 4 KiB read's glove
+        kernels).  Each element goes through
+        the same IEEE operations in the same order as :meth:`angles` writes them (and
+        _clip_unit_array), so the bits are the scalar path's."""
+        p = q[_EU_LEFT] * q[_EU_RIGHT]  # xy xz wz wy | yz xx xx | wx zz yy
+        two_d = 2 * (p[0:2] - p[2:4])  # r01, r20
+        two_s = 2 * (p[4:7] + p[7:10])  # r21, then 1 - these: r11, r22
+        sb = _clip_unit_array(two_s[0])
+        fl_tw = np.degrees(np.arctan2(-two_d, 1 - two_s[1:3]))  # (-r01, r11), (-r20, r22)
+        dev = np.degrees(np.arcsin(sb))
+        if self._s > 0:  # the right arm: 1 * x is x, bit for bit (no call for it)
+            return fl_tw[0], dev, fl_tw[1]
+        return fl_tw[0], -1 * dev, -1 * fl_tw[1]
 
     def forearm_distal_world(self, q_forearm: Quat) -> Vec:
         """WristModel.forearm_distal_world: unit elbow -> wrist in the IMU world."""
