@@ -50,6 +50,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if old_sigterm is not None:
             signal.signal(signal.SIGTERM, old_sigterm)
+        if argv is None:  # the process's own run (not a test's call): threads of
+            _stop_library_threads()  # libraries end before the interpreter does
+
+
+def _stop_library_threads() -> None:
+    """Event loops that third-party libraries left running on daemon threads, stopped
+    at the end of the process (robot/rosbridge.py stop_event_loop: a SIGSEGV during the
+    interpreter's exit with Twisted's reactor still running)."""
+    if "ergoglove.robot.rosbridge" in sys.modules:
+        from ..robot.rosbridge import stop_event_loop
+        stop_event_loop()
 
 
 if __name__ == "__main__":

@@ -66,6 +66,32 @@ EVENT_LOOP_STALL_S = 0.5
 CARD_PERIOD_S = 0.25
 
 
+def stop_event_loop(timeout_s: float = 2.0) -> bool:
+    """At the end of a process: stop roslibpy's event loop (Twisted's reactor, on a
+    daemon thread of its own) and wait up to ``timeout_s`` for it to end.  Left running,
+    the reactor's thread is still inside Twisted while the interpreter finalises, where a
+    monitor ending after a rosbridge session was seen to die of SIGSEGV after it had
+    printed its summary (twice in CI).  The reactor cannot be started again in the same
+    process, so only a process's entry point calls this (cli.main run as a program).
+    True when no reactor runs any more (or none was started)."""
+    import sys
+
+    mod = sys.modules.get("twisted.internet.reactor")
+    if mod is None or not getattr(mod, "running", False):
+        return True
+    reactor: Any = mod
+    reactor.callFromThread(reactor.stop)
+    ends = [t for t in threading.enumerate()
+            if t is not threading.current_thread() and t.daemon
+            and getattr(t, "_target", None) == reactor.run]
+    deadline = time.monotonic() + timeout_s
+    for t in ends:
+        t.join(max(0.0, deadline - time.monotonic()))
+    while reactor.running and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return not reactor.running and not any(t.is_alive() for t in ends)
+
+
 def parse_rosbridge_url(url: str) -> tuple[str, int]:
     """``rosbridge://HOST:PORT`` (or ``ws://``) -> (host, port); port 9090 by default."""
     u = urlparse(url)
