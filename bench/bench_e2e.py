@@ -100,6 +100,7 @@ from latency_stages import (  # noqa: E402
     pty_floor,
     read_tx_log,
     summary_ms,
+    windows,
 )
 
 POSE = {"abduction": 35.0, "elbow": 90.0}
@@ -578,6 +579,7 @@ def main() -> int:
         with d.lock:
             parts = breakdown(list(d.out), read_tx_log(log))  # glove-sim has exited
             gcs.add_to(parts, list(d.out))
+            parts.update(windows(list(d.out)))
     with tempfile.TemporaryDirectory() as tmp:  # the read thread's CPU split: its stamps
         with glove_sim(Path(tmp) / "tx.log") as port:
             ds = stream_on(port, min(a.seconds, 5.0) + 1.5, camera=a.camera, stamped=True)

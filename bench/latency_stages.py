@@ -82,6 +82,30 @@ CPU_SEGMENTS = {
 }
 CPU_KINDS = ("wall", "on the read thread's CPU", "off the CPU (wall - CPU)")
 CPU_ROWS = tuple(f"{seg}: {kind}" for seg in CPU_SEGMENTS for kind in CPU_KINDS)
+#: bench_e2e's headline run cut into WINDOW_S pieces, each piece's host-added: how far
+#: the p99 of the same code moves within one run on this machine
+WINDOW_S = 10.0
+WINDOWS = 3  # the table's rows: a default (30 s) run's
+
+
+def window_row(i: int) -> str:
+    return (f"host-added, seconds {i * WINDOW_S:g}-{(i + 1) * WINDOW_S:g} of the headline "
+            "run")
+
+
+def windows(rows: list[Stamps]) -> dict[str, list[float]]:
+    """The run's host-added per WINDOW_S of it (from its first valid sample; a last piece
+    shorter than WINDOW_S is left out): the p99 of each piece beside the run's."""
+    if not rows:
+        return {}
+    t0 = rows[0].rx
+    pieces: dict[int, list[float]] = {}
+    for r in rows:
+        pieces.setdefault(int((r.rx - t0) // WINDOW_S), []).append(r.done - r.rx)
+    whole = int((rows[-1].rx - t0) // WINDOW_S)  # the pieces before it are whole
+    return {window_row(i): pieces.get(i, []) for i in range(whole)}
+
+
 #: the run those four stamps are taken in (a run of its own: they are inside the
 #: host-added window, three thread_time_ns system calls and a wrapper of the assistant),
 #: its host-added beside them
@@ -95,7 +119,8 @@ RECORD = {
               f"record's path (LiveRecorder, Session, MCAP, camera), {what}: host-added")
     for at_once, what in ((False, "records after the decisions"),
                           (True, "each record written at once (the old order)"))}
-EXTRA = (FLOOR, FLOOR_FIFO, *REALTIME, GC, GC_HIT, INLINE, HOT, SPACED, SESSION_SPACED,
+EXTRA = (*(window_row(i) for i in range(WINDOWS)), FLOOR, FLOOR_FIFO, *REALTIME, GC, GC_HIT,
+         INLINE, HOT, SPACED, SESSION_SPACED,
          *(row for rows in RECORD.values() for row in rows),
          *(row for rows in DRAWING.values() for row in rows), STAMPED, *CPU_ROWS)
 
