@@ -4,8 +4,10 @@ topics. Every fault stops the motion within 100 ms and is reported."""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 import pytest
@@ -139,6 +141,33 @@ def test_head_screen_card_goes_to_xdisplay(
     assert (img["width"], img["height"], img["encoding"]) == (1024, 600, "bgr8")
     px = np.frombuffer(img["bytes"], np.uint8).reshape(600, 1024, 3)[10, 10]
     assert tuple(int(c) for c in px[::-1]) == colour_rgb(1)
+
+
+def test_close_ends_the_head_screen_thread_even_while_it_draws_ahead(
+    server: RosbridgeSimProcess,
+) -> None:
+    # Left running into the interpreter's exit, the xdisplay thread drawing a card ahead
+    # (matplotlib's FreeType reading its font through a Python callback) was told to exit
+    # inside that C++ call: SIGSEGV at a monitor's exit in CI.  close() must end it.
+    r = RosbridgeBaxter(server.url)
+    drawing = threading.Event()
+    card = r._card
+
+    def slow_card(key: Any) -> Any:
+        drawing.set()
+        time.sleep(0.3)  # a card being drawn when close() comes
+        return card(key)
+
+    r._card = slow_card  # type: ignore[method-assign]
+    try:
+        r.display_score(2)
+        assert drawing.wait(5.0)
+        th = r._card_thread
+        assert th is not None and th.is_alive()
+    finally:
+        r.close()
+    assert not th.is_alive()  # ended before close() returned, not left to the exit
+    assert th.name == "xdisplay"
 
 
 def test_enable_through_the_robots_topic(

@@ -1,6 +1,7 @@
 """roslibpy's event loop (Twisted's reactor on a daemon thread) is stopped before the
-process ends: left running into the interpreter's finalisation, a monitor that had
-driven a robot over rosbridge died of SIGSEGV after its summary (seen twice in CI).
+process ends, so no thread is inside Twisted while the interpreter finalises (a daemon
+thread in a C call then is told to exit there: what crashed a monitor at its exit, in
+the head-screen thread, tests/robot/test_rosbridge.py).
 
 Each case runs in a subprocess: the reactor cannot be started twice in one process."""
 

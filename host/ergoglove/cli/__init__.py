@@ -56,8 +56,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _stop_library_threads() -> None:
     """Event loops that third-party libraries left running on daemon threads, stopped
-    at the end of the process (robot/rosbridge.py stop_event_loop: a SIGSEGV during the
-    interpreter's exit with Twisted's reactor still running)."""
+    at the end of the process (robot/rosbridge.py stop_event_loop): a daemon thread
+    still inside a C call when the interpreter finalises is told to exit there, which
+    crashed a monitor at its exit once (the head-screen thread's, RosbridgeBaxter.close)."""
     if "ergoglove.robot.rosbridge" in sys.modules:
         from ..robot.rosbridge import stop_event_loop
         stop_event_loop()

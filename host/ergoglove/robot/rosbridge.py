@@ -64,16 +64,18 @@ EVENT_LOOP_STALL_S = 0.5
 # from a thread of its own; a caller that shows every frame's score would otherwise
 # spend its time drawing.
 CARD_PERIOD_S = 0.25
+# close() waits this long for the xdisplay thread to finish a card it is drawing
+CARD_JOIN_S = 5.0
 
 
 def stop_event_loop(timeout_s: float = 2.0) -> bool:
     """At the end of a process: stop roslibpy's event loop (Twisted's reactor, on a
-    daemon thread of its own) and wait up to ``timeout_s`` for it to end.  Left running,
-    the reactor's thread is still inside Twisted while the interpreter finalises, where a
-    monitor ending after a rosbridge session was seen to die of SIGSEGV after it had
-    printed its summary (twice in CI).  The reactor cannot be started again in the same
-    process, so only a process's entry point calls this (cli.main run as a program).
-    True when no reactor runs any more (or none was started)."""
+    daemon thread of its own) and wait up to ``timeout_s`` for it to end, so that no
+    thread is inside Twisted while the interpreter finalises (a daemon thread in the
+    middle of a C call at that point is told to exit there: the head-screen thread's
+    SIGSEGV, see :meth:`RosbridgeBaxter.close`).  The reactor cannot be started again in
+    the same process, so only a process's entry point calls this (cli.main run as a
+    program).  True when no reactor runs any more (or none was started)."""
     import sys
 
     mod = sys.modules.get("twisted.internet.reactor")
@@ -443,9 +445,12 @@ class RosbridgeBaxter(HoldingArmRobot):
     def _card_loop(self) -> None:
         while self._link_up:
             if not self._card_wanted.wait(CARD_PERIOD_S):
-                self._draw_ahead()
+                if self._link_up:
+                    self._draw_ahead()
                 continue
             self._card_wanted.clear()
+            if not self._link_up:
+                break  # close() woke it
             key = self._score
             if key != self._shown:
                 self._shown = key
@@ -494,7 +499,12 @@ class RosbridgeBaxter(HoldingArmRobot):
             "data": data}))
 
     def close(self) -> None:
-        """Stop, and leave the link (the reactor thread stays: roslibpy cannot restart it)."""
+        """Stop, and leave the link (the reactor thread stays: roslibpy cannot restart it).
+        The ``xdisplay`` thread ends before this returns: left drawing a card ahead
+        (matplotlib's FreeType reading its font file through a Python callback) while the
+        interpreter finalised, it was told to exit in the middle of the C++ call and
+        crashed the process with SIGSEGV (a monitor's exit in CI; gdb's stack:
+        FT2Font.set_text -> read_from_file_callback -> dec_ref in an exiting thread)."""
         try:
             if getattr(self, "_traj", None) is not None:
                 self.stop()
@@ -502,3 +512,7 @@ class RosbridgeBaxter(HoldingArmRobot):
                 self.ros.close()
         finally:
             self._link_up = False
+            self._card_wanted.set()  # wake it: it sees the link down and returns
+            th = self._card_thread
+            if th is not None and th is not threading.current_thread():
+                th.join(CARD_JOIN_S)
