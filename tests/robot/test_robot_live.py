@@ -11,6 +11,7 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -168,6 +169,46 @@ def test_monitor_robot_rosbridge_moves_the_arm() -> None:
     assert float(np.max(np.abs(q - q[0]))) > 1e-3  # and the arm behind rosbridge moved
     assert images >= 1  # the head-screen card was shown
     assert robot_time > ROBOT_EPOCH and math.isfinite(robot_time)
+
+
+@pytest.mark.skipif(not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
+                    reason="build/glove-sim not built (make glove-sim)")
+def test_monitor_with_a_robot_leaves_no_thread_of_its_own_running() -> None:
+    # A daemon thread still running when the interpreter finalises is told to exit
+    # wherever it is: the head-screen thread, left drawing a card inside matplotlib's
+    # C++, crashed the monitor at its exit (SIGSEGV, three CI runs).  Every thread the
+    # command starts ends before it returns; only Twisted's reactor may stay (roslibpy
+    # cannot restart it in a process; the program's own exit stops it: cli.main).  A
+    # guard for any thread left behind; the head-screen thread's own case, caught every
+    # time, is test_rosbridge.py's close-while-drawing test (here only when the race
+    # falls that way: 1 run in 3 with close()'s join removed).
+    pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
+    pytest.importorskip("websockets", reason="websockets is a test dependency")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from rosbridge_sim_server import RosbridgeSimServer
+    from twisted.internet import reactor
+
+    from ergoglove.cli import main
+    from ergoglove.cli.sim_glove import SimGlove
+
+    def ours(t: threading.Thread) -> bool:
+        target = getattr(t, "_target", None)
+        return (target != reactor.run  # type: ignore[attr-defined]
+                # the test server's connection threads (websockets' sync server)
+                and not getattr(target, "__module__", "").startswith("websockets"))
+
+    server = RosbridgeSimServer(BaxterRobot().limb.q).start()
+    before = set(threading.enumerate())  # the test server's own threads among them
+    try:
+        with SimGlove(["--noise", "0.001"]) as sim:
+            rc = main(["monitor", "--port", sim.port, "--skeleton", "sim", "--frames", "3",
+                       "--interval", "1.0", "--width", "120", "--robot", server.url])
+        left = [t.name for t in threading.enumerate()
+                if t not in before and t.is_alive() and ours(t)]  # as main() returned
+    finally:
+        server.close()
+    assert rc == 0
+    assert left == []
 
 
 def test_a_failing_robot_is_shown_and_reported() -> None:
