@@ -136,22 +136,37 @@ def test_an_unreachable_rosbridge_is_one_line(monkeypatch: pytest.MonkeyPatch) -
     assert "\n" not in str(e.value)
 
 
-@pytest.mark.skipif(not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
-                    reason="build/glove-sim not built (make glove-sim)")
-def test_monitor_robot_rosbridge_moves_the_arm() -> None:
+needs_glove_sim = pytest.mark.skipif(
+    not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
+    reason="build/glove-sim not built (make glove-sim)")
+
+
+def _rosbridge_sim_server() -> Any:
+    """tests/robot/rosbridge_sim_server.py, or the test skipped without its libraries."""
     pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
     pytest.importorskip("websockets", reason="websockets is a test dependency")
     sys.path.insert(0, str(Path(__file__).parent))
-    from rosbridge_sim_server import ROBOT_EPOCH, RosbridgeSimServer
+    import rosbridge_sim_server
 
+    return rosbridge_sim_server
+
+
+def _monitor_args(port: str, robot_url: str) -> list[str]:
+    """The monitor over glove-sim with the simulated camera, a few frames, a robot."""
+    return ["monitor", "--port", port, "--skeleton", "sim", "--frames", "3",
+            "--interval", "1.0", "--width", "120", "--robot", robot_url]
+
+
+@needs_glove_sim
+def test_monitor_robot_rosbridge_moves_the_arm() -> None:
+    sim_server = _rosbridge_sim_server()
     from ergoglove.cli.sim_glove import SimGlove
 
     # The server runs in this process; the monitor (and its roslibpy) in its own.
-    server = RosbridgeSimServer(BaxterRobot().limb.q).start()
+    server = sim_server.RosbridgeSimServer(BaxterRobot().limb.q).start()
     try:
         with SimGlove(["--noise", "0.001"]) as sim:
-            p = _cli("monitor", "--port", sim.port, "--skeleton", "sim", "--frames", "3",
-                     "--interval", "1.0", "--width", "120", "--robot", server.url)
+            p = _cli(*_monitor_args(sim.port, server.url))
         with server._lock:
             history = list(server.history)
             commands = server.commands
@@ -168,11 +183,10 @@ def test_monitor_robot_rosbridge_moves_the_arm() -> None:
     q = np.array([h[1] for h in history])
     assert float(np.max(np.abs(q - q[0]))) > 1e-3  # and the arm behind rosbridge moved
     assert images >= 1  # the head-screen card was shown
-    assert robot_time > ROBOT_EPOCH and math.isfinite(robot_time)
+    assert robot_time > sim_server.ROBOT_EPOCH and math.isfinite(robot_time)
 
 
-@pytest.mark.skipif(not GLOVE_SIM.exists() and os.environ.get("CI") != "true",
-                    reason="build/glove-sim not built (make glove-sim)")
+@needs_glove_sim
 def test_monitor_with_a_robot_leaves_no_thread_of_its_own_running() -> None:
     # A daemon thread still running when the interpreter finalises is told to exit
     # wherever it is: the head-screen thread, left drawing a card inside matplotlib's
@@ -182,10 +196,7 @@ def test_monitor_with_a_robot_leaves_no_thread_of_its_own_running() -> None:
     # guard for any thread left behind; the head-screen thread's own case, caught every
     # time, is test_rosbridge.py's close-while-drawing test (here only when the race
     # falls that way: 1 run in 3 with close()'s join removed).
-    pytest.importorskip("roslibpy", reason="roslibpy is a dependency: pip install -e .[dev]")
-    pytest.importorskip("websockets", reason="websockets is a test dependency")
-    sys.path.insert(0, str(Path(__file__).parent))
-    from rosbridge_sim_server import RosbridgeSimServer
+    sim_server = _rosbridge_sim_server()
     from twisted.internet import reactor
 
     from ergoglove.cli import main
@@ -197,12 +208,11 @@ def test_monitor_with_a_robot_leaves_no_thread_of_its_own_running() -> None:
                 # the test server's connection threads (websockets' sync server)
                 and not getattr(target, "__module__", "").startswith("websockets"))
 
-    server = RosbridgeSimServer(BaxterRobot().limb.q).start()
+    server = sim_server.RosbridgeSimServer(BaxterRobot().limb.q).start()
     before = set(threading.enumerate())  # the test server's own threads among them
     try:
         with SimGlove(["--noise", "0.001"]) as sim:
-            rc = main(["monitor", "--port", sim.port, "--skeleton", "sim", "--frames", "3",
-                       "--interval", "1.0", "--width", "120", "--robot", server.url])
+            rc = main(_monitor_args(sim.port, server.url))
         left = [t.name for t in threading.enumerate()
                 if t not in before and t.is_alive() and ours(t)]  # as main() returned
     finally:

@@ -212,7 +212,7 @@ def _clip_unit_array(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return np.fmax(np.fmin(v, 1.0), -1.0)
 
 
-# The Hamilton product p (x) q as angles writes it out: component r is the sum, in
+# The Hamilton product p (x) q as qmul writes it out: component r is the sum, in
 # order k = 0..3, of _HAM_SIGN[r][k] * p[k] * q[_HAM_IDX[r][k]].
 _HAM_IDX = ((0, 1, 2, 3), (1, 0, 3, 2), (2, 3, 0, 1), (3, 2, 1, 0))
 _HAM_SIGN = ((1.0, -1.0, -1.0, -1.0), (1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, 1.0),
@@ -275,44 +275,19 @@ class ScalarWrist:
     def angles(self, q_hand: Quat, q_forearm: Quat) -> tuple[float, float, float]:
         """WristModel.angles: (flexion, deviation, twist) in degrees.
 
-        The four products of qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*) and the
-        five matrix entries jcs_angles reads (quat.to_matrix), written out in one body:
-        same operations, same order as the vectorised model.  A call per product, and
-        one each for the Euler angles and the clip, cost more than their arithmetic on a
-        glove sample run cold (issue 18).  angles_many computes the same stacked."""
+        qmul(qmul(m_h, qmul(ref*, qmul(q_f*, q_h))), m_h*), then the five matrix entries
+        jcs_angles reads (quat.to_matrix) and the Euler angles: the same operations in
+        the same order as the vectorised model.  angles_many computes the same stacked."""
         fw, fx, fy, fz = q_forearm
-        hw, hx, hy, hz = q_hand
-        fx, fy, fz = -fx, -fy, -fz
-        aw = fw * hw - fx * hx - fy * hy - fz * hz
-        ax = fw * hx + fx * hw + fy * hz - fz * hy
-        ay = fw * hy - fx * hz + fy * hw + fz * hx
-        az = fw * hz + fx * hy - fy * hx + fz * hw
-        bw, bx, by, bz = self._ref_conj
-        cw = bw * aw - bx * ax - by * ay - bz * az
-        cx = bw * ax + bx * aw + by * az - bz * ay
-        cy = bw * ay - bx * az + by * aw + bz * ax
-        cz = bw * az + bx * ay - by * ax + bz * aw
-        bw, bx, by, bz = self._m_h
-        aw = bw * cw - bx * cx - by * cy - bz * cz
-        ax = bw * cx + bx * cw + by * cz - bz * cy
-        ay = bw * cy - bx * cz + by * cw + bz * cx
-        az = bw * cz + bx * cy - by * cx + bz * cw
-        bw, bx, by, bz = self._m_h_conj
-        w = aw * bw - ax * bx - ay * by - az * bz
-        x = aw * bx + ax * bw + ay * bz - az * by
-        y = aw * by - ax * bz + ay * bw + az * bx
-        z = aw * bz + ax * by - ay * bx + az * bw
+        a = qmul((fw, -fx, -fy, -fz), q_hand)  # q_f* (x) q_h
+        w, x, y, z = qmul(qmul(self._m_h, qmul(self._ref_conj, a)), self._m_h_conj)
         r01 = 2 * (x * y - w * z)
         r11 = 1 - 2 * (x * x + z * z)
         r20 = 2 * (x * z - w * y)
         r21 = 2 * (y * z + w * x)
         r22 = 1 - 2 * (x * x + y * y)
-        # _clip_unit(r21), inline
-        sb = r21 if r21 < 1.0 else 1.0
-        if sb < -1.0:
-            sb = -1.0
         s = self._s
-        return (_degrees(_atan2(-r01, r11)), s * _degrees(_asin(sb)),
+        return (_degrees(_atan2(-r01, r11)), s * _degrees(_asin(_clip_unit(r21))),
                 s * _degrees(_atan2(-r20, r22)))
 
     def angles_many(self, q_hand: npt.NDArray[np.float64], q_forearm: npt.NDArray[np.float64]
