@@ -4,7 +4,9 @@
 
 Each benchmark appends its figures to the JSON file (see bench/common.py); the README
 table between the FIGURES markers is then produced from that file, so that the README
-always shows the figures of the last full run and the command that made them.
+always shows the figures of the last full run and the command that made them. A full
+run starts the file afresh (no figure of an older run survives it); ``--only`` keeps the
+file's other figures and replaces those of the benchmarks it runs.
 """
 
 from __future__ import annotations
@@ -44,6 +46,21 @@ def update_readme(results: dict, when: str) -> None:
     write_blocks(results)  # the figures quoted elsewhere (README, hw/README.md)
 
 
+def selected(only: list[str] | None) -> list[Path]:
+    """The benchmarks to run: all, or those ``only`` names (bench_X.py, bench_X or X);
+    a name that is none of them ends the run before anything is measured or removed."""
+    scripts = sorted((ROOT / "bench").glob("bench_*.py"))
+    if only is None:
+        return scripts
+    names = {s.stem: s for s in scripts}
+    want = [n.removesuffix(".py") for n in only]
+    bad = [n for n in want if n not in names and f"bench_{n}" not in names]
+    if bad or not want:
+        raise SystemExit(f"run_all.py: --only {' '.join(bad) or '(nothing)'}: not a benchmark; "
+                         f"they are {', '.join(s.stem[6:] for s in scripts)}")
+    return [s for s in scripts if s.stem in want or s.stem[6:] in want]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", default=str(ROOT / "bench/results.json"))
@@ -56,11 +73,11 @@ def main() -> int:
         write_blocks(json.loads(Path(a.json).read_text()))
         return 0
     out = Path(a.json)
-    out.unlink(missing_ok=True)
+    scripts = selected(a.only)
+    if a.only is None:
+        out.unlink(missing_ok=True)
     failed = []
-    for script in sorted((ROOT / "bench").glob("bench_*.py")):
-        if a.only and script.stem not in a.only and script.stem[6:] not in a.only:
-            continue
+    for script in scripts:
         print(f"== {script.name}", flush=True)
         r = subprocess.run([sys.executable, str(script), "--json", str(out)], cwd=ROOT)
         if r.returncode != 0:
