@@ -90,6 +90,7 @@ from latency_stages import (  # noqa: E402
     RECORD,
     SESSION_SPACED,
     SPACED,
+    SPACED_SPIN,
     STAMPED,
     Stamps,
     breakdown,
@@ -325,11 +326,12 @@ def stream_on(port: str, seconds: float, synchronised: bool = True,
     return d
 
 
-def in_process(n: int, gap_s: float) -> list[float]:
+def in_process(n: int, gap_s: float, spin: bool = False) -> list[float]:
     """The host path alone, no pty, no other process: frames handed to the stream's data
     handler one after another (``gap_s`` = 0: back to back, the caches warm) or one per
-    ``gap_s`` (as the glove sends them: the process sleeps between, other processes run),
-    no camera; bytes handed -> decided, seconds."""
+    ``gap_s`` (as the glove sends them: the process sleeps between, other processes run;
+    ``spin``: it busy-waits between instead, so its core is never idle and never given
+    to other work), no camera; bytes handed -> decided, seconds."""
     d = Decider("inline")
     d._next_sk = float("inf")  # no camera frame: the glove's path alone
     qh, qf = d.quats()
@@ -343,7 +345,11 @@ def in_process(n: int, gap_s: float) -> list[float]:
     warm = 200
     try:
         for i in range(warm + n):
-            if gap_s:
+            if gap_s and spin:
+                until = time.monotonic() + gap_s
+                while time.monotonic() < until:
+                    pass
+            elif gap_s:
                 time.sleep(gap_s)
             frame = encode_message(Sample(i, i * 10_000, (blk_h, blk_f)))
             handler = tr.handler
@@ -614,7 +620,10 @@ def main() -> int:
                               strict=True):
             parts[row] = drawn[stage]
     parts[HOT] = in_process(2000, 0.0)
-    parts[SPACED] = in_process(300, 0.01)
+    parts[SPACED], parts[SPACED_SPIN] = [], []
+    for _ in range(3):  # interleaved: the machine's phase moves by the minute
+        parts[SPACED] += in_process(100, 0.01)
+        parts[SPACED_SPIN] += in_process(100, 0.01, spin=True)
     with tempfile.TemporaryDirectory() as tmp:
         parts[SESSION_SPACED] = in_process_session(300, 0.01, Path(tmp))
     for at_once, rows in RECORD.items():  # record's path over glove-sim

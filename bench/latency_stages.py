@@ -66,6 +66,11 @@ INLINE = ("host-added, samples with a camera frame scored in front of them on th
 #: costs with the caches warm, and at the glove's pace (the process sleeps between)
 HOT = "host path alone, handed -> decided, back to back (in process, no pty)"
 SPACED = "host path alone, handed -> decided, one per 10 ms (in process, no pty)"
+#: the same at the same pace, the thread busy-waiting between instead of sleeping: its
+#: core never idles, so nothing else is given it meanwhile - what SPACED costs beyond it
+#: is what the caches lost while the core was away, not more work
+SPACED_SPIN = ("host path alone, handed -> decided, one per 10 ms, the thread spinning "
+               "between (its core never idle; in process, no pty)")
 #: record's path: the Session writing an MCAP recording (its Foxglove channels too)
 SESSION_SPACED = ("record's path alone (Session + MCAP recording), handed -> on_step, one "
                   "per 10 ms (in process, no pty)")
@@ -120,7 +125,7 @@ RECORD = {
     for at_once, what in ((False, "records after the decisions"),
                           (True, "each record written at once (the old order)"))}
 EXTRA = (*(window_row(i) for i in range(WINDOWS)), FLOOR, FLOOR_FIFO, *REALTIME, GC, GC_HIT,
-         INLINE, HOT, SPACED, SESSION_SPACED,
+         INLINE, HOT, SPACED, SPACED_SPIN, SESSION_SPACED,
          *(row for rows in RECORD.values() for row in rows),
          *(row for rows in DRAWING.values() for row in rows), STAMPED, *CPU_ROWS)
 
