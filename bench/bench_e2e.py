@@ -32,7 +32,8 @@ valid, median / p99 / max:
   path run again beside a thread drawing 5 ms in every 50 ms at Python's default switch
   interval and at the read thread's (transport/switch.py), and again with the camera
   frame in its old place (``--camera inline``), and the host path alone in this
-  process (no pty), frames handed to it back to back and one per 10 ms, no camera;
+  process (no pty), frames handed to it back to back and one per 10 ms (the thread
+  sleeping between, and interleaved with that, spinning between), no camera;
   and ``record``'s path, the one the CLI's record/monitor/station and the live loop
   take (recording/session.py's Session writing an MCAP recording with its Foxglove
   channels, 'done' = ``on_step``, where the robot link takes a decision): alone in

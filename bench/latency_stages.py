@@ -68,7 +68,7 @@ HOT = "host path alone, handed -> decided, back to back (in process, no pty)"
 SPACED = "host path alone, handed -> decided, one per 10 ms (in process, no pty)"
 #: the same at the same pace, the thread busy-waiting between instead of sleeping: its
 #: core never idles, so nothing else is given it meanwhile - what SPACED costs beyond it
-#: is what the caches lost while the core was away, not more work
+#: is what an idle core costs the next sample (docs/reliability.md), not more work
 SPACED_SPIN = ("host path alone, handed -> decided, one per 10 ms, the thread spinning "
                "between (its core never idle; in process, no pty)")
 #: record's path: the Session writing an MCAP recording (its Foxglove channels too)
