@@ -671,8 +671,10 @@ def add_args(p: argparse.ArgumentParser, port_required: bool = True) -> None:
 
 
 def run_args(a: argparse.Namespace) -> int:
+    t0 = time.monotonic()
     results = run_port(a.port, a.baudrate, save=not a.no_save)
     print(format_table(results))
+    print(f"run took {time.monotonic() - t0:.1f} s")  # what docs/conformance.md points to
     return 1 if any(r.ok is False for r in results) else 0
 
 

@@ -30,3 +30,5 @@ def test_conformance_kit_passes(start_glove: StartGlove, tmp_path: Path,
     assert failed <= KNOWN_FAILING, out
     assert rc == (1 if failed else 0), out
     assert re.search(r"^\d+ passed, \d+ failed, 0 skipped$", out, re.M), out
+    took = re.search(r"^run took (\d+\.\d) s$", out, re.M)  # docs/conformance.md says so
+    assert took and 0 < float(took.group(1)) < 300, out
