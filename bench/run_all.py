@@ -77,11 +77,15 @@ def main() -> int:
     if a.only is None:
         out.unlink(missing_ok=True)
     failed = []
+    t_run = time.monotonic()
     for script in scripts:
         print(f"== {script.name}", flush=True)
+        t0 = time.monotonic()
         r = subprocess.run([sys.executable, str(script), "--json", str(out)], cwd=ROOT)
+        print(f"== {script.name}: {time.monotonic() - t0:.0f} s", flush=True)
         if r.returncode != 0:
             failed.append(script.name)
+    print(f"== {len(scripts)} benchmark(s) in {time.monotonic() - t_run:.0f} s", flush=True)
     results = json.loads(out.read_text()) if out.exists() else {}
     if not a.no_readme and results:
         update_readme(results, time.strftime("%Y-%m-%d"))

@@ -49,12 +49,15 @@ def _main(monkeypatch: pytest.MonkeyPatch, *args: str) -> int:
 
 
 def test_only_keeps_the_other_benchmarks_figures(tmp_path: Path,
-                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+                                                 monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "results.json"
     out.write_text(json.dumps({"bench_robot": {"value": 1.0}, "bench_e2e": {"value": 1.0}}))
     ran = _fake_benches(monkeypatch)
     assert _main(monkeypatch, "--json", str(out), "--only", "e2e") == 0
     assert ran == ["bench_e2e.py"]
+    out_text = capsys.readouterr().out
+    assert "== bench_e2e.py: " in out_text and "== 1 benchmark(s) in " in out_text
     assert json.loads(out.read_text()) == {"bench_robot": {"value": 1.0},
                                            "bench_e2e": {"value": 2.0}}
 
