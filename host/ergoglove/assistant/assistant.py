@@ -27,8 +27,8 @@ Rules (paper section II.C, working note):
   gives its +1, the wrist across the body's midline or out beyond the shoulder, from
   joint positions; ``"paper"`` is the paper's proxy, the forearm's transversal angle
   beyond ``window.forearm_lateral_deg``.  The default follows the score the assistant
-  is meant to lower: the proxy fired on 65-74 % of the frames of a real Azure Kinect
-  recording in which the wrist crossed the midline on about 1 %.  The response is the
+  is meant to lower: the proxy fired on most frames of a real Azure Kinect recording
+  in which the wrist crossed the midline on very few (docs/ergonomics.md).  The response is the
   paper's in both cases (from beta_t).
 - the response to causes 1-4 (``response_rule``): ``"window"`` (default) moves the
   workpiece so that the tool's tip is where it would be with every arm angle inside the
